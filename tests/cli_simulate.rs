@@ -1,0 +1,54 @@
+//! End to end: `rled simulate` on both paper scenarios writes the Arrow
+//! trajectory (read back here) and the PNG figures.
+
+mod common;
+
+use arrow_array::{Array, Float64Array};
+use rled::io::read_arrow_file;
+use rled::trajectory::TRAJECTORY_COLUMNS;
+use std::process::Command;
+
+#[test]
+fn simulate_writes_trajectory_and_figures_for_both_paper_runs() {
+    for (name, robust) in [("paper_fig1", false), ("paper_fig2", true)] {
+        let dir = std::env::temp_dir().join(format!("rled-e2e-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let scenario = common::root().join("scenarios").join(format!("{name}.toml"));
+        let out = Command::new(env!("CARGO_BIN_EXE_rled")).arg("simulate").arg(&scenario).arg("--out").arg(&dir).output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{name}: {}\n{stdout}", String::from_utf8_lossy(&out.stderr));
+        assert!(stdout.contains("tail max ‖e‖"), "{stdout}");
+        assert_eq!(stdout.contains("A = "), robust, "{stdout}");
+
+        let (schema, batches, meta) = read_arrow_file(&dir.join("trajectory.arrow")).unwrap();
+        let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+        assert_eq!(names, TRAJECTORY_COLUMNS);
+        let rows: usize = batches.iter().map(|b| b.num_rows()).sum();
+        assert!((3000..=6000).contains(&rows), "{rows} rows");
+        assert!(meta["rled.scenario"].contains(name));
+        let run: serde_json::Value = serde_json::from_str(&meta["rled.run"]).unwrap();
+        assert_eq!(run["dt"], 5e-5);
+        let col = |c: &str| batches[0].column_by_name(c).unwrap().as_any().downcast_ref::<Float64Array>().unwrap().clone();
+        // t is k·dt·save_every, exactly.
+        let t = col("t");
+        assert_eq!(t.value(0), 0.0);
+        assert!((t.value(rows - 1) - 10.0).abs() < 1e-9);
+        // τ = K I with K = 1 on the nominal arm.
+        assert_eq!(col("tau1").value(rows / 2), col("I1").value(rows / 2));
+        // The robust-only columns are null for the corrective controller.
+        assert_eq!(col("envelope_r").null_count() == rows, !robust);
+        assert_eq!(col("ratio_E").null_count() == rows, !robust);
+
+        let mut pngs = vec!["fig_a_tracking_errors.png", "fig_b_torques_voltages.png"];
+        if robust {
+            pngs.push("envelope_r.png");
+        }
+        for png in pngs {
+            let bytes = std::fs::read(dir.join(png)).unwrap_or_else(|e| panic!("{name}/{png}: {e}"));
+            assert_eq!(&bytes[1..4], b"PNG", "{png} is not a PNG");
+            assert!(bytes.len() > 20_000, "{png} is suspiciously small ({} bytes)", bytes.len());
+        }
+        assert!(!dir.join("envelope_r.png").exists() || robust);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

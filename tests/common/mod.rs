@@ -1,0 +1,51 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use rled::model::ArmParams;
+use rled::scenario::Scenario;
+use std::path::PathBuf;
+
+/// SplitMix64: a tiny deterministic generator for test inputs.
+pub struct TestRng(pub u64);
+
+impl TestRng {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [lo, hi).
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+    /// Every parameter of the paper's arm scaled by a factor in [0.5, 1.5].
+    pub fn params(&mut self) -> ArmParams<f64> {
+        let nominal = ArmParams::paper_nominal().to_array();
+        ArmParams::from_array(nominal.map(|v| v * self.uniform(0.5, 1.5)))
+    }
+}
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn scenario_text(name: &str) -> String {
+    std::fs::read_to_string(root().join("scenarios").join(format!("{name}.toml"))).expect("scenario file")
+}
+
+/// A scenario file's text with each `(from, to)` replacement applied
+/// (each `from` must occur, so a test cannot silently test nothing).
+pub fn edited(name: &str, edits: &[(&str, &str)]) -> String {
+    let mut text = scenario_text(name);
+    for (from, to) in edits {
+        assert!(text.contains(from), "{name}.toml has no `{from}`");
+        text = text.replacen(from, to, 1);
+    }
+    text
+}
+
+pub fn parse(text: &str) -> Scenario {
+    Scenario::parse(text, "test").unwrap_or_else(|e| panic!("{e}"))
+}

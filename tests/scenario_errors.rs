@@ -1,0 +1,149 @@
+//! Bad scenario input: every class gets an error naming the file, the key and
+//! the reason (never a panic); the CLI exits with status 2.
+
+mod common;
+
+use common::{edited, scenario_text};
+use rled::scenario::Scenario;
+use std::process::Command;
+
+/// Parses `text` and returns the error message, which must name `key`.
+fn error_naming(text: &str, key: &str) -> String {
+    let err = Scenario::parse(text, "bad.toml").expect_err("scenario should be rejected");
+    let msg = err.to_string();
+    assert!(msg.starts_with("bad.toml: "), "error does not name the file: {msg}");
+    assert!(msg.contains(key), "error does not name `{key}`: {msg}");
+    msg
+}
+
+#[test]
+fn the_paper_scenarios_are_valid() {
+    for name in ["paper_fig1", "paper_fig2"] {
+        Scenario::parse(&scenario_text(name), name).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+#[test]
+fn unknown_key() {
+    let text = edited("paper_fig2", &[("[integration]\n", "[integration]\nstep = 1e-4\n")]);
+    let msg = error_naming(&text, "step");
+    assert!(msg.contains("unknown field"), "{msg}");
+}
+
+#[test]
+fn unknown_parameter_name_in_a_table() {
+    let text = edited("paper_fig2", &[("[design_box]\n", "[design_box]\nranges = { mass = [0.5, 1.5] }\n")]);
+    error_naming(&text, "design_box.ranges.mass");
+}
+
+#[test]
+fn missing_key() {
+    let text = edited("paper_fig2", &[("dt = 5e-5", "")]);
+    let msg = error_naming(&text, "[integration]");
+    assert!(msg.contains("missing field `dt`"), "{msg}");
+}
+
+#[test]
+fn wrong_type() {
+    let text = edited("paper_fig2", &[("t_end = 10.0", "t_end = \"ten\"")]);
+    let msg = error_naming(&text, "integration.t_end");
+    assert!(msg.contains("invalid type") || msg.contains("expected"), "{msg}");
+}
+
+#[test]
+fn non_finite_numbers() {
+    let text = edited("paper_fig2", &[("k_l = 10.0", "k_l = nan")]);
+    error_naming(&text, "controller.k_l");
+    let text = edited("paper_fig2", &[("amp = 0.1, freq = 1.5", "amp = inf, freq = 1.5")]);
+    error_naming(&text, "disturbance.torque.joint2[0].amp");
+}
+
+#[test]
+fn non_positive_physical_parameters() {
+    for (from, to, key) in [
+        ("m2 = 1.0", "m2 = 0.0", "plant.nominal.m2"),
+        ("l1 = 1.0", "l1 = -1.0", "plant.nominal.l1"),
+        ("L2 = 0.01", "L2 = 0.0", "plant.nominal.L2"),
+        ("R1 = 1.0", "R1 = -0.5", "plant.nominal.R1"),
+        ("K2 = 1.0", "K2 = 0.0", "plant.nominal.K2"),
+        ("fd1 = 0.1", "fd1 = -0.1", "plant.nominal.fd1"),
+    ] {
+        let msg = error_naming(&edited("paper_fig2", &[(from, to)]), key);
+        assert!(msg.contains("positive") || msg.contains("negative"), "{msg}");
+    }
+}
+
+#[test]
+fn lower_bound_above_upper_bound() {
+    let text = edited("paper_fig2", &[("scale = [0.5, 1.5]", "scale = [1.5, 0.5]")]);
+    let msg = error_naming(&text, "design_box.scale");
+    assert!(msg.contains("exceeds"), "{msg}");
+    let text = edited("paper_fig2", &[("[design_box]\n", "[design_box]\nranges = { K1 = [1.2, 0.8] }\n")]);
+    error_naming(&text, "design_box.ranges.K1");
+}
+
+#[test]
+fn nominal_or_true_value_outside_the_box() {
+    let text = edited("paper_fig2", &[("[design_box]\n", "[design_box]\nranges = { m1 = [1.5, 2.0] }\n")]);
+    let msg = error_naming(&text, "plant.nominal.m1");
+    assert!(msg.contains("outside the design box"), "{msg}");
+    let text = edited("paper_fig2", &[("[design_box]\n", "[plant.true]\nR2 = 3.0\n\n[design_box]\n")]);
+    let msg = error_naming(&text, "plant.true.R2");
+    assert!(msg.contains("outside the design box"), "{msg}");
+}
+
+#[test]
+fn bad_step_and_horizon() {
+    error_naming(&edited("paper_fig2", &[("dt = 5e-5", "dt = 0.0")]), "integration.dt");
+    error_naming(&edited("paper_fig2", &[("dt = 5e-5", "dt = -1e-4")]), "integration.dt");
+    let msg = error_naming(&edited("paper_fig2", &[("dt = 5e-5", "dt = 20.0")]), "integration.dt");
+    assert!(msg.contains("longer than the horizon"), "{msg}");
+    error_naming(&edited("paper_fig2", &[("t_end = 10.0", "t_end = 0.0")]), "integration.t_end");
+}
+
+#[test]
+fn tail_outside_the_horizon() {
+    error_naming(&edited("paper_fig2", &[("t_tail = 5.0", "t_tail = 11.0")]), "integration.t_tail");
+    error_naming(&edited("paper_fig2", &[("t_tail = 5.0", "t_tail = -1.0")]), "integration.t_tail");
+}
+
+#[test]
+fn negative_gains_and_epsilons() {
+    error_naming(&edited("paper_fig2", &[("alpha = 10.0", "alpha = -10.0")]), "controller.alpha");
+    error_naming(&edited("paper_fig2", &[("k_e = 10.0", "k_e = -1.0")]), "controller.k_e");
+    error_naming(&edited("paper_fig2", &[("eps_l = 1.0", "eps_l = -1.0")]), "controller.robust.eps_l");
+    error_naming(&edited("paper_fig2", &[("eps_e = 10.0", "eps_e = 0.0")]), "controller.robust.eps_e");
+    error_naming(&edited("paper_fig2", &[("zeta = [40.0, 0.0, 0.0]", "zeta = [40.0, -1.0, 0.0]")]), "controller.robust.rho_e.zeta");
+}
+
+#[test]
+fn bad_controller_choices() {
+    error_naming(&edited("paper_fig2", &[("kind = \"robust\"", "kind = \"pid\"")]), "controller.kind");
+    error_naming(&edited("paper_fig2", &[("rho_l = { form = \"box\" }", "rho_l = { form = \"poly\" }")]), "controller.robust.rho_l.zeta");
+    error_naming(
+        &edited("paper_fig2", &[("rho_e = { form = \"poly\", zeta = [40.0, 0.0, 0.0] }", "rho_e = { form = \"box\" }")]),
+        "controller.robust.rho_e.form",
+    );
+}
+
+#[test]
+fn cli_rejects_a_bad_scenario_with_status_2_and_writes_nothing() {
+    let dir = std::env::temp_dir().join(format!("rled-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("bad.toml");
+    std::fs::write(&file, edited("paper_fig2", &[("m1 = 1.0", "m1 = -1.0")])).unwrap();
+    let out_dir = dir.join("out");
+    let out = Command::new(env!("CARGO_BIN_EXE_rled")).arg("simulate").arg(&file).arg("--out").arg(&out_dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("bad.toml") && stderr.contains("plant.nominal.m1"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(!out_dir.exists(), "no output directory for a rejected scenario");
+    let out = Command::new(env!("CARGO_BIN_EXE_rled")).args(["simulate", "no_such_scenario"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = Command::new(env!("CARGO_BIN_EXE_rled")).args(["simulate", "paper_fig2", "--dt", "-1"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = Command::new(env!("CARGO_BIN_EXE_rled")).args(["simulate", "--bogus-flag"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}
