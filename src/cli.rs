@@ -27,6 +27,73 @@ struct Cli {
 enum Command {
     /// Simulate a scenario's single arm; write trajectory.arrow, plots and a summary.
     Simulate(SimulateArgs),
+    /// Monte Carlo sweep: sampled arms, one row of statistics per arm in an Arrow file.
+    Sweep(SweepArgs),
+    /// Merge shard files of one sweep into one file.
+    Merge(MergeArgs),
+    /// Summarize a sweep results file against the theory: report.md and plots beside it.
+    Report(ReportArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct SweepArgs {
+    /// Scenario file with a [sampling] table, or a built-in name.
+    #[arg(default_value = "mc_robust_box50")]
+    scenario: String,
+    /// Number of arms [default: the scenario's; for `corners`, every vertex].
+    #[arg(long)]
+    arms: Option<u64>,
+    /// Seed of the counter-based generator [default: the scenario's].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Override the horizon T [s].
+    #[arg(long)]
+    t_end: Option<f64>,
+    /// Override the integration step dt [s].
+    #[arg(long)]
+    dt: Option<f64>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Compute only shard K of N (0 ≤ K < N): a contiguous block of arm indices.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Output file [default: results/<scenario name>.arrow].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Floating-point precision of the simulation.
+    #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
+    precision: String,
+    /// Computing backend (the GPU backend is not built yet).
+    #[arg(long, default_value = "cpu", value_parser = ["cpu"])]
+    backend: String,
+    /// Rerun K arms (spread over the sweep) at dt/2 and report the change; 0 turns it off.
+    #[arg(long, value_name = "K", default_value_t = 8)]
+    check_dt: u64,
+    /// Arms held in memory per batch.
+    #[arg(long, default_value_t = 4096)]
+    batch_size: usize,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct MergeArgs {
+    /// Output file.
+    out: PathBuf,
+    /// Shard files of one sweep.
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+}
+
+#[derive(clap::Args, Debug)]
+struct ReportArgs {
+    /// A sweep results file.
+    file: PathBuf,
+    /// Do not draw the PNG plots.
+    #[arg(long)]
+    no_plots: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -52,8 +119,12 @@ struct SimulateArgs {
 }
 
 /// Built-in scenarios, compiled into the binary.
-pub const BUILTIN_SCENARIOS: [(&str, &str); 2] =
-    [("paper_fig1", include_str!("../scenarios/paper_fig1.toml")), ("paper_fig2", include_str!("../scenarios/paper_fig2.toml"))];
+pub const BUILTIN_SCENARIOS: [(&str, &str); 4] = [
+    ("paper_fig1", include_str!("../scenarios/paper_fig1.toml")),
+    ("paper_fig2", include_str!("../scenarios/paper_fig2.toml")),
+    ("mc_robust_box50", include_str!("../scenarios/mc_robust_box50.toml")),
+    ("mc_corrective_box50", include_str!("../scenarios/mc_corrective_box50.toml")),
+];
 
 /// A path to a scenario file, or a built-in scenario's name.
 fn load_scenario(arg: &str) -> Result<Scenario> {
@@ -70,6 +141,7 @@ fn load_scenario(arg: &str) -> Result<Scenario> {
 }
 
 pub fn run() -> Result<ExitCode> {
+    install_interrupt_handler();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -79,6 +151,9 @@ pub fn run() -> Result<ExitCode> {
     };
     match cli.command {
         Command::Simulate(args) => simulate(args),
+        Command::Sweep(args) => crate::sweep_cmd::sweep(args_to_sweep(args)?),
+        Command::Merge(args) => crate::sweep_cmd::merge(&args.out, &args.inputs),
+        Command::Report(args) => crate::sweep_cmd::report(&args.file, !args.no_plots),
     }
 }
 
@@ -135,4 +210,56 @@ fn simulate(args: SimulateArgs) -> Result<ExitCode> {
         Outcome::Ok(_) => ExitCode::SUCCESS,
         Outcome::Diverged { .. } => ExitCode::from(1),
     })
+}
+
+fn parse_shard(text: &str) -> Result<rled::sweep::Shard> {
+    let bad = || UsageError(format!("--shard must be K/N with 0 ≤ K < N, got {text}"));
+    let (k, n) = text.split_once('/').ok_or_else(bad)?;
+    let (index, count): (u64, u64) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if count == 0 || index >= count {
+        return Err(bad().into());
+    }
+    Ok(rled::sweep::Shard { index, count })
+}
+
+fn args_to_sweep(a: SweepArgs) -> Result<crate::sweep_cmd::SweepRequest> {
+    check_positive("--dt", a.dt)?;
+    check_positive("--t-end", a.t_end)?;
+    if a.arms == Some(0) {
+        return Err(UsageError("--arms must be at least 1".into()).into());
+    }
+    if a.threads == Some(0) {
+        return Err(UsageError("--threads must be at least 1".into()).into());
+    }
+    if a.batch_size == 0 {
+        return Err(UsageError("--batch-size must be at least 1".into()).into());
+    }
+    let shard = a.shard.as_deref().map(parse_shard).transpose()?;
+    let scenario = load_scenario(&a.scenario)?.with_overrides(a.dt, a.t_end).map_err(|e| UsageError(e.to_string()))?;
+    if scenario.sampling.is_none() {
+        return Err(
+            UsageError(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", scenario.name)).into()
+        );
+    }
+    Ok(crate::sweep_cmd::SweepRequest {
+        scenario,
+        arms: a.arms,
+        seed: a.seed,
+        threads: a.threads,
+        shard,
+        out: a.out,
+        precision: if a.precision == "f32" { rled::sweep::Precision::F32 } else { rled::sweep::Precision::F64 },
+        check_dt: a.check_dt,
+        batch_size: a.batch_size,
+        quiet: a.quiet,
+    })
+}
+
+/// Ctrl-C (or SIGTERM): remove files still being written, exit 130.
+fn install_interrupt_handler() {
+    let _ = ctrlc::set_handler(|| {
+        rled::io::remove_partial_files();
+        eprintln!("\nrled: interrupted; partial output removed");
+        std::process::exit(130);
+    });
 }

@@ -1,6 +1,7 @@
 //! The `rled` command line: a thin shell over the library (see `cli.rs`).
 
 mod cli;
+mod sweep_cmd;
 
 use std::process::ExitCode;
 

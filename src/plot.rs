@@ -210,3 +210,72 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
     }
     Ok(())
 }
+
+/// Grouped horizontal bars, one row per named category (names on the y
+/// axis, so long lists stay readable).
+pub fn render_categories(path: &Path, width: u32, title: &str, names: &[String], groups: &[(&str, Vec<f64>)]) -> Result<(), PlotError> {
+    register_embedded_font();
+    let err = |e: String| PlotError { path: path.display().to_string(), reason: e };
+    let n = names.len().max(1);
+    let height = (26 * n as u32 + 140).max(400);
+    let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let (mut lo, mut hi) = (0.0f64, 0.0f64);
+    for (_, v) in groups {
+        for x in v.iter().filter(|x| x.is_finite()) {
+            lo = lo.min(*x);
+            hi = hi.max(*x);
+        }
+    }
+    let pad = 0.05 * (hi - lo).max(1e-9);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(110)
+        .build_cartesian_2d((lo - pad)..(hi + pad), -0.5..(n as f64 - 0.5))
+        .map_err(|e| err(e.to_string()))?;
+    let label = |v: &f64| {
+        let i = v.round();
+        if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() {
+            names[names.len() - 1 - i as usize].clone()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .y_labels(n)
+        .y_label_formatter(&label)
+        .label_style(("sans-serif", 14))
+        .disable_y_mesh()
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    let g = groups.len().max(1) as f64;
+    let bar = 0.8 / g;
+    for (k, (name, values)) in groups.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        let rows = names.len();
+        chart
+            .draw_series(values.iter().enumerate().filter(|(_, v)| v.is_finite()).map(move |(i, v)| {
+                // The first name is drawn at the top.
+                let y0 = (rows - 1 - i) as f64 + 0.4 - (k as f64 + 1.0) * bar;
+                let (a, b) = if *v >= 0.0 { (0.0, *v) } else { (*v, 0.0) };
+                Rectangle::new([(a, y0), (b, y0 + bar)], color.filled())
+            }))
+            .map_err(|e| err(e.to_string()))?
+            .label(*name)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 18, y + 4)], color.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}

@@ -1,0 +1,395 @@
+//! Monte Carlo sweeps: reproducibility across threads and shards, sampling
+//! ranges, the results file, theorem checks, divergence, bad flags.
+
+mod common;
+
+use arrow_array::RecordBatch;
+use arrow_schema::DataType;
+use common::{edited, parse, scenario_text};
+use rled::model::{N_PARAMS, PARAM_NAMES};
+use rled::results::ResultsFile;
+use rled::sampling::Sampler;
+use rled::scenario::SamplingMethod;
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rled(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rled")).args(args).output().unwrap()
+}
+
+fn ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "status {:?}\nstdout: {}\nstderr: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rled-sweep-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// All rows of a results file, concatenated into one batch (for comparisons).
+fn rows(path: &Path) -> RecordBatch {
+    let f = ResultsFile::read(path).unwrap_or_else(|e| panic!("{e}"));
+    arrow_select::concat::concat_batches(&f.batches[0].schema(), &f.batches).unwrap()
+}
+
+const QUICK: [&str; 6] = ["--t-end", "0.5", "--check-dt", "0", "--quiet", "--batch-size"];
+
+#[test]
+fn rows_do_not_depend_on_threads_batches_or_shards() {
+    let d = tmpdir("repro");
+    let one = d.join("one.arrow");
+    let two = d.join("two.arrow");
+    ok(&rled(&[&["sweep", "mc_robust_box50", "--arms", "12", "--threads", "1", "--out", s(&one)][..], &QUICK, &["5"]].concat()));
+    ok(&rled(&[&["sweep", "mc_robust_box50", "--arms", "12", "--threads", "2", "--out", s(&two)][..], &QUICK, &["3"]].concat()));
+    let a = rows(&one);
+    assert_eq!(a.num_rows(), 12);
+    assert_eq!(a.columns(), rows(&two).columns(), "threads 1 vs 2 differ");
+
+    let mut parts = Vec::new();
+    for k in [2, 0, 3, 1] {
+        let p = d.join(format!("part-{k}.arrow"));
+        ok(&rled(
+            &[&["sweep", "mc_robust_box50", "--arms", "12", "--shard", &format!("{k}/4"), "--out", s(&p)][..], &QUICK, &["2"]].concat(),
+        ));
+        parts.push(p);
+    }
+    let merged = d.join("merged.arrow");
+    let mut args = vec!["merge".to_string(), s(&merged).to_string()];
+    args.extend(parts.iter().map(|p| s(p).to_string()));
+    ok(&Command::new(env!("CARGO_BIN_EXE_rled")).args(&args).output().unwrap());
+    assert_eq!(a.columns(), rows(&merged).columns(), "one run vs 4 shards merged differ");
+    let f = ResultsFile::read(&merged).unwrap();
+    assert_eq!(f.run["shard"]["count"], 1, "a complete merge is the whole sweep");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn every_sampled_value_lies_in_its_range() {
+    for method in ["uniform", "loguniform", "lhs"] {
+        let text = edited("mc_robust_box50", &[("method = \"uniform\"", &format!("method = \"{method}\""))]);
+        let sc = parse(&text);
+        let sampling = sc.sampling.clone().unwrap();
+        let arms = 500;
+        let sampler = Sampler::new(&sc, &sampling, 9, arms);
+        let mut strata = vec![HashSet::new(); N_PARAMS];
+        for i in 0..arms {
+            let a = sampler.sample(i).arm;
+            let p = a.params.to_array();
+            for k in 0..N_PARAMS {
+                let r = sampling.ranges[k];
+                assert!(r[0] <= p[k] && p[k] <= r[1], "{method}: arm {i}: {} = {} outside {r:?}", PARAM_NAMES[k], p[k]);
+                if r[0] < r[1] {
+                    strata[k].insert(((p[k] - r[0]) / (r[1] - r[0]) * arms as f64) as u64);
+                }
+            }
+            let tq = sampling.torque.unwrap();
+            for j in 0..2 {
+                let sig = a.disturbance.torque.joint[j];
+                assert!(tq.amp[0] <= sig.amp[0] && sig.amp[0] <= tq.amp[1]);
+                assert!(tq.freq[0] <= sig.freq[0] && sig.freq[0] <= tq.freq[1]);
+                assert!(tq.phase[0] <= sig.phase[0] && sig.phase[0] <= tq.phase[1]);
+                assert_eq!(sig.amp[1], 0.0, "only one harmonic is sampled");
+            }
+        }
+        if method == "lhs" {
+            // A Latin hypercube puts exactly one arm in each of the N strata of every varied parameter.
+            for k in sampling.varied_params() {
+                assert_eq!(strata[k].len() as u64, arms, "{}: strata not all hit", PARAM_NAMES[k]);
+            }
+        }
+    }
+}
+
+#[test]
+fn corners_yield_every_vertex_once() {
+    let text = edited("mc_robust_box50", &[("method = \"uniform\"", "method = \"corners\"")]);
+    let sc = parse(&text);
+    let sampling = sc.sampling.clone().unwrap();
+    assert_eq!(sampling.method, SamplingMethod::Corners);
+    let k = sampling.varied_params().len();
+    assert_eq!(k, 12, "l, m, fd, L, R, K of both joints vary; fs and g do not");
+    let sampler = Sampler::new(&sc, &sampling, 1, 1 << k);
+    let mut seen = HashSet::new();
+    for i in 0..(1u64 << k) {
+        let p = sampler.sample(i).arm.params.to_array();
+        for j in 0..N_PARAMS {
+            let r = sampling.ranges[j];
+            assert!(p[j] == r[0] || p[j] == r[1], "not a vertex");
+        }
+        seen.insert(p.map(f64::to_bits));
+    }
+    assert_eq!(seen.len(), 1 << k);
+    // And --arms defaults to their count.
+    let d = tmpdir("corners");
+    let file = d.join("c.toml");
+    std::fs::write(
+        &file,
+        text.replace("scale = [0.5, 1.5]               # every", "ranges = { m2 = [0.5, 1.5], K1 = [0.5, 1.5] }\n# every"),
+    )
+    .unwrap();
+    let out_file = d.join("c.arrow");
+    ok(&rled(&["sweep", s(&file), "--t-end", "0.1", "--check-dt", "0", "-q", "--out", s(&out_file)]));
+    assert_eq!(rows(&out_file).num_rows(), 4);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn results_file_has_the_spec_columns_types_and_metadata() {
+    let d = tmpdir("schema");
+    let out = d.join("r.arrow");
+    ok(&rled(&["sweep", "mc_robust_box50", "--arms", "4", "--t-end", "0.2", "--check-dt", "1", "-q", "--out", s(&out)]));
+    let f = ResultsFile::read(&out).unwrap();
+    let ty = |n: &str| f.schema.field_with_name(n).unwrap_or_else(|_| panic!("no column {n}")).data_type().clone();
+    assert_eq!(ty("arm"), DataType::UInt64);
+    assert_eq!(ty("status"), DataType::Utf8);
+    assert_eq!(ty("bounding_held"), DataType::Boolean);
+    assert_eq!(ty("in_box"), DataType::Boolean);
+    let mut f64_cols: Vec<String> = PARAM_NAMES.iter().map(|n| format!("p_{n}")).collect();
+    for p in ["tl", "te"] {
+        for j in 1..=2 {
+            for q in ["amp", "freq", "phase"] {
+                f64_cols.push(format!("{p}{j}_{q}0"));
+            }
+        }
+    }
+    for c in [
+        "e0_1",
+        "e0_2",
+        "ed0_1",
+        "ed0_2",
+        "r_tail_max",
+        "e_tail_max",
+        "edot_tail_max",
+        "e_tail_rms",
+        "uE_abs_max",
+        "I_abs_max",
+        "tau_abs_max",
+        "ratio_L_max",
+        "ratio_E_max",
+        "envelope_ratio_max",
+        "m1",
+        "m2",
+        "lambda1",
+        "lambda2",
+        "lambda3",
+        "lambda",
+        "A",
+        "B",
+        "r_ult_pred",
+        "e_ult_pred",
+        "r_ult_tight",
+        "r_ratio",
+        "e_ratio",
+    ] {
+        f64_cols.push(c.to_string());
+    }
+    for c in &f64_cols {
+        assert_eq!(ty(c), DataType::Float64, "{c}");
+    }
+    assert_eq!(f.schema.fields().len(), f64_cols.len() + 4);
+    for key in [
+        "rled.scenario",
+        "rled.seed",
+        "rled.backend",
+        "rled.adapter",
+        "rled.precision",
+        "rled.dt",
+        "rled.t_end",
+        "rled.t_tail",
+        "rled.A_box",
+        "rled.version",
+        "rled.check_dt",
+    ] {
+        assert!(f.metadata.contains_key(key), "metadata lacks {key}");
+    }
+    // rled.run alone reproduces the run: its scenario text parses to the same scenario.
+    let sc = parse(f.run["scenario_text"].as_str().unwrap());
+    assert_eq!(sc.name, "mc_robust_box50");
+    assert_eq!(f.run["arms"], 4);
+    assert_eq!(f.run["t_end"], 0.2);
+    let a_box: f64 = f.metadata["rled.A_box"].parse().unwrap();
+    assert!(a_box > 0.0 && a_box.is_finite());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn merge_refuses_files_from_different_runs() {
+    let d = tmpdir("merge");
+    let a = d.join("a.arrow");
+    let b = d.join("b.arrow");
+    ok(&rled(&["sweep", "mc_robust_box50", "--arms", "4", "--shard", "0/2", "--t-end", "0.1", "--check-dt", "0", "-q", "--out", s(&a)]));
+    ok(&rled(&[
+        "sweep",
+        "mc_robust_box50",
+        "--arms",
+        "4",
+        "--shard",
+        "1/2",
+        "--seed",
+        "99",
+        "--t-end",
+        "0.1",
+        "--check-dt",
+        "0",
+        "-q",
+        "--out",
+        s(&b),
+    ]));
+    let m = d.join("m.arrow");
+    let out = rled(&["merge", s(&m), s(&a), s(&b)]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("different runs") && err.contains("seed"), "{err}");
+    assert!(!m.exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A robust sweep on which the bounding condition holds for some arms (the
+/// horizontal, gently driven arm of the Theorem 3.1 test, parameters ±20%).
+fn bounded_sweep_text() -> String {
+    edited(
+        "mc_robust_box50",
+        &[
+            ("g = 9.81", "g = 0.0"),
+            ("joint1 = [{ amp = 1.0, freq = 1.0 }]", "joint1 = [{ amp = 0.3, freq = 0.5 }]"),
+            ("joint2 = [{ amp = 1.0, freq = 1.0 }]", "joint2 = [{ amp = 0.2, freq = 0.7 }]"),
+            ("eps_l = 1.0", "eps_l = 0.01"),
+            ("eps_e = 10.0", "eps_e = 0.01"),
+            ("zeta = [40.0, 0.0, 0.0]", "zeta = [4.0, 2.0, 0.0]"),
+            ("scale = [0.5, 1.5]               # every", "scale = [0.8, 1.2]               # every"),
+        ],
+    )
+}
+
+#[test]
+fn no_theorem_violations_where_the_bounding_condition_held() {
+    let d = tmpdir("theorem");
+    let file = d.join("bounded.toml");
+    std::fs::write(&file, bounded_sweep_text()).unwrap();
+    let out = d.join("b.arrow");
+    ok(&rled(&["sweep", s(&file), "--arms", "16", "--t-end", "3", "--check-dt", "0", "-q", "--out", s(&out)]));
+    let f = ResultsFile::read(&out).unwrap();
+    let held = f.bool_column("bounding_held").unwrap();
+    let env = f.f64_column("envelope_ratio_max").unwrap();
+    let n_held = held.iter().filter(|h| **h == Some(true)).count();
+    assert!(n_held >= 8, "only {n_held} of 16 arms kept the bounding condition: the test would test little");
+    for (h, e) in held.iter().zip(&env) {
+        if *h == Some(true) {
+            assert!(*e <= 1.0, "envelope ratio {e} with the bounding condition held");
+        }
+    }
+    let report = rled(&["report", s(&out)]);
+    ok(&report);
+    let text = String::from_utf8_lossy(&report.stdout);
+    assert!(text.contains("## Theorem violations") && text.contains("None:"), "{text}");
+    let report_dir = d.join("b_report");
+    for f in ["report.md", "e_ratio_histogram.png", "e_tail_vs_prediction.png", "ratio_E_vs_e_tail.png", "spearman.png"] {
+        assert!(report_dir.join(f).exists(), "report did not write {f}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn report_fails_loudly_on_a_theorem_violation() {
+    use rled::integration::{ArmStats, Outcome};
+    use rled::results::{ResultsLayout, RUN_KEY};
+    use rled::sweep::ArmRecord;
+    // A doctored record: bounding condition held, envelope exceeded.
+    let sc = parse(&scenario_text("mc_robust_box50"));
+    let sampling = sc.sampling.clone().unwrap();
+    let sample = Sampler::new(&sc, &sampling, 1, 1).sample(0);
+    let stats = ArmStats { ratio_l_max: 0.5, ratio_e_max: 0.5, envelope_ratio_max: 1.5, e_tail_max: 1e-3, ..Default::default() };
+    let theory = rled::theory::arm_theory(&sample.arm.params, &rled::trajectory::theory_inputs(&sc, 0.0, 0.0));
+    let record = ArmRecord { sample, outcome: Outcome::Ok(stats), theory: Some(theory) };
+    let layout = ResultsLayout::new(1, 1);
+    let run = serde_json::json!({"command": "sweep", "scenario": sc.name, "controller": "robust", "scenario_text": sc.source_text});
+    let schema = layout.schema([(RUN_KEY.to_string(), run.to_string())].into());
+    let d = tmpdir("violation");
+    let path = d.join("v.arrow");
+    let mut w = rled::io::ArrowFileWriter::create(&path, schema.clone()).unwrap();
+    w.write(&layout.batch(&schema, &[record]).unwrap()).unwrap();
+    w.write_metadata(RUN_KEY, &run.to_string());
+    w.finish().unwrap();
+    let out = rled(&["report", s(&path), "--no-plots"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("THEOREM 3.1 VIOLATED on 1 arms"));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("ARMS VIOLATE THEOREM 3.1"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn diverging_arms_are_recorded_and_the_sweep_goes_on() {
+    // At dt = 2e-3 the exact-model loop's electrical mode is unstable under RK4
+    // for arms with small inductance, and stable for the others.
+    let d = tmpdir("diverge");
+    let out = d.join("d.arrow");
+    let run =
+        rled(&["sweep", "mc_corrective_box50", "--arms", "24", "--dt", "2e-3", "--t-end", "3", "--check-dt", "0", "-q", "--out", s(&out)]);
+    ok(&run);
+    let f = ResultsFile::read(&out).unwrap();
+    let status = f.str_column("status").unwrap();
+    let e = f.f64_column("e_tail_max").unwrap();
+    let diverged = status.iter().filter(|s| *s == "diverged").count();
+    assert!(diverged > 0 && diverged < 24, "{diverged} of 24 diverged");
+    for (st, e) in status.iter().zip(&e) {
+        assert_eq!(st == "diverged", e.is_nan(), "statistics must be null exactly for diverged arms");
+    }
+    assert!(String::from_utf8_lossy(&run.stdout).contains(&format!("{diverged} diverged")));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_flags_exit_2_and_leave_no_file() {
+    let d = tmpdir("flags");
+    let out = d.join("x.arrow");
+    for args in [
+        vec!["sweep", "--arms", "0", "--out", s(&out)],
+        vec!["sweep", "--shard", "5/4", "--out", s(&out)],
+        vec!["sweep", "--shard", "1-4", "--out", s(&out)],
+        vec!["sweep", "--threads", "0", "--out", s(&out)],
+        vec!["sweep", "--dt", "nan", "--out", s(&out)],
+        vec!["sweep", "paper_fig2", "--out", s(&out)],
+        vec!["sweep", "--precision", "f16", "--out", s(&out)],
+    ] {
+        let r = rled(&args);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&r.stderr));
+        assert!(!String::from_utf8_lossy(&r.stderr).contains("panicked"));
+        assert!(!out.exists(), "{args:?} left {out:?}");
+    }
+    // An unwritable output path (a file where a folder should be).
+    let blocker = d.join("file");
+    std::fs::write(&blocker, "x").unwrap();
+    let r = rled(&["sweep", "--arms", "2", "--t-end", "0.1", "--out", s(&blocker.join("out.arrow"))]);
+    assert_eq!(r.status.code(), Some(2), "{}", String::from_utf8_lossy(&r.stderr));
+    // A results file that is not ours.
+    let foreign = d.join("foreign.arrow");
+    rled::io::write_f64_table(&foreign, &["x"], &[vec![1.0]], &[]).unwrap();
+    let r = rled(&["report", s(&foreign)]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("not an rled sweep results file"));
+    let junk = d.join("junk.arrow");
+    std::fs::write(&junk, "not arrow at all").unwrap();
+    assert_eq!(rled(&["report", s(&junk)]).status.code(), Some(2));
+    // Nothing half-written anywhere.
+    let left: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().contains("partial"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}
