@@ -33,6 +33,35 @@ enum Command {
     Merge(MergeArgs),
     /// Summarize a sweep results file against the theory: report.md and plots beside it.
     Report(ReportArgs),
+    /// List the GPU adapters wgpu finds: name, backend, type, driver, f64 support, limits.
+    Adapters,
+    /// Run the same arms on CPU f64, CPU f32, GPU f32 and GPU f64 and compare every statistic.
+    Validate(ValidateArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ValidateArgs {
+    /// Scenario file with a [sampling] table, or a built-in name.
+    #[arg(default_value = "mc_robust_box50")]
+    scenario: String,
+    /// Number of arms (the first N of the sweep).
+    #[arg(long, default_value_t = 64)]
+    arms: u64,
+    /// Seed [default: the scenario's].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Override the horizon T [s].
+    #[arg(long)]
+    t_end: Option<f64>,
+    /// Override the integration step dt [s].
+    #[arg(long)]
+    dt: Option<f64>,
+    /// GPU adapter name substring.
+    #[arg(long, value_name = "SUBSTRING")]
+    adapter: Option<String>,
+    /// RK4 steps per GPU dispatch.
+    #[arg(long, default_value_t = 2000)]
+    steps_per_dispatch: u32,
 }
 
 #[derive(clap::Args, Debug)]
@@ -61,18 +90,25 @@ struct SweepArgs {
     /// Output file [default: results/<scenario name>.arrow].
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Floating-point precision of the simulation.
-    #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
-    precision: String,
-    /// Computing backend (the GPU backend is not built yet).
-    #[arg(long, default_value = "cpu", value_parser = ["cpu"])]
+    /// Floating-point precision [default: f64 on the CPU, f32 on the GPU].
+    #[arg(long, value_parser = ["f64", "f32"])]
+    precision: Option<String>,
+    /// Where the arms run: the CPU reference (rayon), the WGSL kernel on a GPU
+    /// adapter, or auto (a hardware GPU if one is found, else the CPU).
+    #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu", "auto"])]
     backend: String,
+    /// Pick the GPU adapter whose name contains this (case-insensitive); see `rled adapters`.
+    #[arg(long, value_name = "SUBSTRING")]
+    adapter: Option<String>,
+    /// RK4 steps per GPU dispatch (bounds how long one dispatch runs).
+    #[arg(long, default_value_t = 2000)]
+    steps_per_dispatch: u32,
     /// Rerun K arms (spread over the sweep) at dt/2 and report the change; 0 turns it off.
     #[arg(long, value_name = "K", default_value_t = 8)]
     check_dt: u64,
-    /// Arms held in memory per batch.
-    #[arg(long, default_value_t = 4096)]
-    batch_size: usize,
+    /// Arms held in memory per batch [default: 4096 on the CPU, up to 262144 on the GPU].
+    #[arg(long)]
+    batch_size: Option<usize>,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -154,6 +190,22 @@ pub fn run() -> Result<ExitCode> {
         Command::Sweep(args) => crate::sweep_cmd::sweep(args_to_sweep(args)?),
         Command::Merge(args) => crate::sweep_cmd::merge(&args.out, &args.inputs),
         Command::Report(args) => crate::sweep_cmd::report(&args.file, !args.no_plots),
+        Command::Adapters => crate::sweep_cmd::adapters(),
+        Command::Validate(a) => {
+            check_positive("--dt", a.dt)?;
+            check_positive("--t-end", a.t_end)?;
+            if a.arms == 0 {
+                return Err(UsageError("--arms must be at least 1".into()).into());
+            }
+            if a.steps_per_dispatch == 0 {
+                return Err(UsageError("--steps-per-dispatch must be at least 1".into()).into());
+            }
+            let scenario = load_scenario(&a.scenario)?.with_overrides(a.dt, a.t_end).map_err(|e| UsageError(e.to_string()))?;
+            if scenario.sampling.is_none() {
+                return Err(UsageError(format!("scenario {} has no [sampling] table", scenario.name)).into());
+            }
+            crate::sweep_cmd::validate(&scenario, a.arms, a.seed, a.adapter.as_deref(), a.steps_per_dispatch)
+        }
     }
 }
 
@@ -231,7 +283,10 @@ fn args_to_sweep(a: SweepArgs) -> Result<crate::sweep_cmd::SweepRequest> {
     if a.threads == Some(0) {
         return Err(UsageError("--threads must be at least 1".into()).into());
     }
-    if a.batch_size == 0 {
+    if a.steps_per_dispatch == 0 {
+        return Err(UsageError("--steps-per-dispatch must be at least 1".into()).into());
+    }
+    if a.batch_size == Some(0) {
         return Err(UsageError("--batch-size must be at least 1".into()).into());
     }
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
@@ -248,9 +303,16 @@ fn args_to_sweep(a: SweepArgs) -> Result<crate::sweep_cmd::SweepRequest> {
         threads: a.threads,
         shard,
         out: a.out,
-        precision: if a.precision == "f32" { rled::sweep::Precision::F32 } else { rled::sweep::Precision::F64 },
+        backend: match a.backend.as_str() {
+            "gpu" => crate::sweep_cmd::BackendChoice::Gpu,
+            "auto" => crate::sweep_cmd::BackendChoice::Auto,
+            _ => crate::sweep_cmd::BackendChoice::Cpu,
+        },
+        adapter: a.adapter,
+        precision: parse_precision(a.precision.as_deref()),
         check_dt: a.check_dt,
         batch_size: a.batch_size,
+        steps_per_dispatch: a.steps_per_dispatch,
         quiet: a.quiet,
     })
 }
@@ -262,4 +324,8 @@ fn install_interrupt_handler() {
         eprintln!("\nrled: interrupted; partial output removed");
         std::process::exit(130);
     });
+}
+
+fn parse_precision(p: Option<&str>) -> Option<rled::sweep::Precision> {
+    p.map(|p| if p == "f32" { rled::sweep::Precision::F32 } else { rled::sweep::Precision::F64 })
 }

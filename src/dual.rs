@@ -53,9 +53,10 @@ impl<T: Real> Div for Dual<T> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: Self) -> Self {
-        let inv = T::one() / o.re;
-        let q = self.re * inv;
-        Self::new(q, (self.eps - q * o.eps) * inv)
+        // The primal is a plain division, so a dual's value is bit-for-bit the
+        // plain evaluation's.
+        let q = self.re / o.re;
+        Self::new(q, (self.eps - q * o.eps) / o.re)
     }
 }
 impl<T: Real> Neg for Dual<T> {

@@ -86,10 +86,11 @@ pub fn closed_loop_derivative<T: Real>(c: &Controller<T>, arm: &Arm<T>, t: T, x:
     plant_derivative(&arm.params, c.inv_vs, x, u_e, arm.disturbance.torque.value(t, id), arm.disturbance.voltage.value(t, id))
 }
 
-/// One classical RK4 step from (t, x) for any vector field `f(t, x)`; `k1`
-/// is f(t, x), which the caller may already have (SPEC §8).
+/// The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4) from (t, x)
+/// for any vector field `f(t, x)`; `k1` is f(t, x), which the caller may
+/// already have (SPEC §8).
 #[inline(always)]
-pub fn rk4<T: Real>(x: &State<T>, t: T, dt: T, k1: State<T>, f: impl Fn(T, &State<T>) -> State<T>) -> State<T> {
+pub fn rk4_increment<T: Real>(x: &State<T>, t: T, dt: T, k1: State<T>, f: impl Fn(T, &State<T>) -> State<T>) -> State<T> {
     let half = dt * T::from_f64(0.5);
     let t_mid = t + half;
     let k2 = f(t_mid, &x.axpy(half, &k1));
@@ -98,18 +99,42 @@ pub fn rk4<T: Real>(x: &State<T>, t: T, dt: T, k1: State<T>, f: impl Fn(T, &Stat
     let sixth = dt / T::from_f64(6.0);
     let two = T::from_f64(2.0);
     State {
-        q: x.q + (k1.q + k2.q.scale(two) + k3.q.scale(two) + k4.q).scale(sixth),
-        qd: x.qd + (k1.qd + k2.qd.scale(two) + k3.qd.scale(two) + k4.qd).scale(sixth),
-        i: x.i + (k1.i + k2.i.scale(two) + k3.i.scale(two) + k4.i).scale(sixth),
+        q: (k1.q + k2.q.scale(two) + k3.q.scale(two) + k4.q).scale(sixth),
+        qd: (k1.qd + k2.qd.scale(two) + k3.qd.scale(two) + k4.qd).scale(sixth),
+        i: (k1.i + k2.i.scale(two) + k3.i.scale(two) + k4.i).scale(sixth),
     }
 }
 
-/// One RK4 step of the closed loop from (t, x); `u_e0` is the control at
-/// (t, x), which the caller has already computed for the monitoring.
+/// One plain RK4 step: x + Δ.
 #[inline(always)]
-pub fn rk4_step<T: Real>(c: &Controller<T>, arm: &Arm<T>, t: T, dt: T, x: &State<T>, u_e0: V2<T>) -> State<T> {
+pub fn rk4<T: Real>(x: &State<T>, t: T, dt: T, k1: State<T>, f: impl Fn(T, &State<T>) -> State<T>) -> State<T> {
+    x.axpy(T::one(), &rk4_increment(x, t, dt, k1, f))
+}
+
+/// x ← x + Δ with Kahan's compensated summation: `comp` carries the rounding
+/// error of earlier updates. The increments are ~dt/T of the state, so plain
+/// summation loses them to rounding over 10⁵ steps (f32 above all); with
+/// compensation the state is as accurate as its precision allows.
+#[inline(always)]
+pub fn compensated_add<T: Real>(x: &mut State<T>, comp: &mut State<T>, delta: &State<T>) {
+    let kahan = |x: &mut V2<T>, c: &mut V2<T>, d: V2<T>| {
+        let y = d - *c;
+        let t = *x + y;
+        *c = (t - *x) - y;
+        *x = t;
+    };
+    kahan(&mut x.q, &mut comp.q, delta.q);
+    kahan(&mut x.qd, &mut comp.qd, delta.qd);
+    kahan(&mut x.i, &mut comp.i, delta.i);
+}
+
+/// One RK4 step of the closed loop from (t, x), compensated; `u_e0` is the
+/// control at (t, x), which the caller has already computed for the monitoring.
+#[inline(always)]
+pub fn rk4_step<T: Real>(c: &Controller<T>, arm: &Arm<T>, t: T, dt: T, x: &mut State<T>, comp: &mut State<T>, u_e0: V2<T>) {
     let k1 = closed_loop_derivative(c, arm, t, x, u_e0);
-    rk4(x, t, dt, k1, |ts, xs| closed_loop_derivative(c, arm, ts, xs, control(c, ts, xs)))
+    let delta = rk4_increment(x, t, dt, k1, |ts, xs| closed_loop_derivative(c, arm, ts, xs, control(c, ts, xs)));
+    compensated_add(x, comp, &delta);
 }
 
 /// A state that is not finite or beyond the divergence limit.
@@ -141,16 +166,19 @@ pub fn simulate<T: Real, O: Observer<T>>(c: &Controller<T>, arm: &Arm<T>, integ:
     if is_diverged(&x, integ.divergence_limit) {
         return Outcome::Diverged { step: 0 };
     }
+    let mut comp = State { q: V2::zero(), qd: V2::zero(), i: V2::zero() };
     let mut t = T::zero();
     let mut u_e = control(c, t, &x);
     observer.observe(0, 0.0, &x, &monitor(c, &arm.params, &arm.disturbance, t, &x, u_e));
     for k in 0..integ.steps {
-        x = rk4_step(c, arm, t, dt, &x, u_e);
+        rk4_step(c, arm, t, dt, &mut x, &mut comp, u_e);
         if is_diverged(&x, integ.divergence_limit) {
             return Outcome::Diverged { step: k + 1 };
         }
         let tk = integ.time(k + 1);
-        t = T::from_f64(tk);
+        // t_k = k·dt from the integer index, in the working precision (the
+        // kernel computes real(k) * dt the same way).
+        t = T::from_f64((k + 1) as f64) * dt;
         u_e = control(c, t, &x);
         observer.observe(k + 1, tk, &x, &monitor(c, &arm.params, &arm.disturbance, t, &x, u_e));
     }

@@ -73,7 +73,15 @@ impl ArrowFileWriter {
     }
 
     /// Writes the footer, flushes, and renames into place.
-    pub fn finish(mut self) -> Result<PathBuf, IoError> {
+    pub fn finish(self) -> Result<PathBuf, IoError> {
+        let path = self.final_path.clone();
+        self.finish_as(&path)
+    }
+
+    /// Like [`Self::finish`], under another final name (an incomplete run's
+    /// completed batches go to `NAME.incomplete.arrow`, never to `NAME`).
+    pub fn finish_as(mut self, final_path: &Path) -> Result<PathBuf, IoError> {
+        self.final_path = final_path.to_path_buf();
         let mut w = self.writer.take().expect("not finished");
         w.finish().map_err(|e| IoError::arrow(&self.final_path, e))?;
         let file = w.into_inner().map_err(|e| IoError::arrow(&self.final_path, e))?;

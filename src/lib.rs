@@ -8,6 +8,7 @@
 
 pub mod control;
 pub mod dual;
+pub mod gpu;
 pub mod integration;
 pub mod io;
 pub mod model;
@@ -18,6 +19,8 @@ pub mod sampling;
 pub mod scalar;
 pub mod scenario;
 pub mod signal;
+pub mod soft_math;
 pub mod sweep;
 pub mod theory;
 pub mod trajectory;
+pub mod validation;

@@ -56,7 +56,7 @@ pub trait Real:
 }
 
 macro_rules! impl_real_for_float {
-    ($t:ty) => {
+    ($t:ty, $sin:path, $cos:path, $tanh:path, $exp:path) => {
         impl Real for $t {
             #[inline(always)]
             fn from_f64(x: f64) -> Self {
@@ -72,19 +72,19 @@ macro_rules! impl_real_for_float {
             }
             #[inline(always)]
             fn sin(self) -> Self {
-                <$t>::sin(self)
+                $sin(self)
             }
             #[inline(always)]
             fn cos(self) -> Self {
-                <$t>::cos(self)
+                $cos(self)
             }
             #[inline(always)]
             fn tanh(self) -> Self {
-                <$t>::tanh(self)
+                $tanh(self)
             }
             #[inline(always)]
             fn exp(self) -> Self {
-                <$t>::exp(self)
+                $exp(self)
             }
             #[inline(always)]
             fn abs(self) -> Self {
@@ -110,8 +110,11 @@ macro_rules! impl_real_for_float {
     };
 }
 
-impl_real_for_float!(f64);
-impl_real_for_float!(f32);
+// f64 uses the range-reduction-and-polynomial functions that the f64 WGSL
+// kernel must use too (see soft_math); f32 uses the platform's, as the f32
+// kernel uses the GPU's builtins.
+impl_real_for_float!(f64, crate::soft_math::soft_sin, crate::soft_math::soft_cos, crate::soft_math::soft_tanh, crate::soft_math::soft_exp);
+impl_real_for_float!(f32, f32::sin, f32::cos, f32::tanh, f32::exp);
 
 /// A 2-vector, the twin of WGSL's `vec2<T>` (one entry per joint).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -75,12 +75,18 @@ impl ArmRecord {
     }
 }
 
+/// Theorem 3.1 for a sampled arm (robust controller only).
+pub fn arm_theory_for(scenario: &Scenario, sample: &ArmSample) -> Option<Theory> {
+    let arm = &sample.arm;
+    (scenario.kind == ControllerKind::Robust)
+        .then(|| arm_theory(&arm.params, &theory_inputs(scenario, initial_x_norm(scenario, arm.e0, arm.edot0), 0.0)))
+}
+
 /// Simulates one sampled arm in the given precision (SPEC §6–9).
 pub fn run_arm(scenario: &Scenario, integ: &Integration, precision: Precision, sample: &ArmSample) -> ArmRecord {
     let arm = &sample.arm;
     let p = &arm.params;
-    let robust = scenario.kind == ControllerKind::Robust;
-    let theory = robust.then(|| arm_theory(p, &theory_inputs(scenario, initial_x_norm(scenario, arm.e0, arm.edot0), 0.0)));
+    let theory = arm_theory_for(scenario, sample);
     let controller = scenario.controller_for(arm);
     let mut acc = StatsAccumulator::new(integ, p, theory);
     let outcome = match precision {
@@ -100,34 +106,69 @@ pub fn sweep_box_theory(scenario: &Scenario) -> Option<Theory> {
     (scenario.kind == ControllerKind::Robust).then(|| box_theory(&scenario.design_box, &theory_inputs(scenario, 0.0, 0.0)))
 }
 
-/// Runs the sweep: arms of the shard in batches of `batch_size`, each batch
-/// in parallel on the current rayon pool, handed in index order to `sink`.
-/// `progress` counts finished arms. Stops early if `sink` fails.
-pub fn run_sweep<E>(
+/// Runs one batch of sampled arms of a scenario; the CPU and GPU backends
+/// are both such functions (`cpu_batch`, and the GPU runner of `gpu`).
+pub trait BatchRunner {
+    type Error;
+    fn run_batch(
+        &mut self,
+        scenario: &Scenario,
+        batch: usize,
+        samples: &[ArmSample],
+        progress: &AtomicU64,
+    ) -> Result<Vec<ArmRecord>, Self::Error>;
+}
+
+/// The CPU reference: every arm of the batch on the current rayon pool.
+pub struct CpuRunner {
+    pub precision: Precision,
+}
+
+impl BatchRunner for CpuRunner {
+    type Error = std::convert::Infallible;
+    fn run_batch(
+        &mut self,
+        scenario: &Scenario,
+        _batch: usize,
+        samples: &[ArmSample],
+        progress: &AtomicU64,
+    ) -> Result<Vec<ArmRecord>, Self::Error> {
+        use rayon::prelude::*;
+        let integ = scenario.integration();
+        Ok(samples
+            .par_iter()
+            .map(|s| {
+                let r = run_arm(scenario, &integ, self.precision, s);
+                progress.fetch_add(1, Ordering::Relaxed);
+                r
+            })
+            .collect())
+    }
+}
+
+/// Runs the sweep: the shard's arms in batches of `batch_size`, sampled in
+/// parallel, run by `runner`, handed in index order to `sink`.
+pub fn run_sweep<R: BatchRunner, E: From<R::Error>>(
     scenario: &Scenario,
     sampling: &Sampling,
     settings: &SweepSettings,
+    runner: &mut R,
     progress: &AtomicU64,
     mut sink: impl FnMut(&[ArmRecord]) -> Result<(), E>,
 ) -> Result<(), E> {
     use rayon::prelude::*;
-    let integ = scenario.integration();
     let sampler = Sampler::new(scenario, sampling, settings.seed, settings.arms);
     let range = settings.shard.range(settings.arms);
     let batch = settings.batch_size.max(1) as u64;
     let mut start = range.start;
+    let mut index = 0;
     while start < range.end {
         let end = (start + batch).min(range.end);
-        let records: Vec<ArmRecord> = (start..end)
-            .into_par_iter()
-            .map(|i| {
-                let r = run_arm(scenario, &integ, settings.precision, &sampler.sample(i));
-                progress.fetch_add(1, Ordering::Relaxed);
-                r
-            })
-            .collect();
+        let samples: Vec<ArmSample> = (start..end).into_par_iter().map(|i| sampler.sample(i)).collect();
+        let records = runner.run_batch(scenario, index, &samples, progress)?;
         sink(&records)?;
         start = end;
+        index += 1;
     }
     Ok(())
 }
@@ -145,8 +186,8 @@ pub struct DtCheck {
 
 impl DtCheck {
     /// Whether every statistic changed by less than its tolerance.
-    pub fn converged(&self) -> bool {
-        let t = DT_CHECK_TOLERANCE;
+    pub fn converged(&self, precision: Precision) -> bool {
+        let t = dt_check_tolerance(precision);
         !self.divergence_differs && self.e_tail_max <= t.tail && self.r_tail_max <= t.tail && self.u_e_abs_max <= t.peak
     }
 }
@@ -162,7 +203,15 @@ pub struct DtTolerance {
     pub peak: f64,
 }
 
-pub const DT_CHECK_TOLERANCE: DtTolerance = DtTolerance { tail: 1e-5, peak: 5e-2 };
+/// In f64; in f32 the tail statistics carry rounding noise of ~1e-2 (the
+/// boundary layer of v_L amplifies the rounding of e = q_d − q), so a change
+/// below that says nothing about dt.
+pub fn dt_check_tolerance(precision: Precision) -> DtTolerance {
+    match precision {
+        Precision::F64 => DtTolerance { tail: 1e-5, peak: 5e-2 },
+        Precision::F32 => DtTolerance { tail: 5e-2, peak: 5e-2 },
+    }
+}
 
 /// The largest relative change of each statistic over the checked arms
 /// (e_tail_max, r_tail_max, uE_abs_max); infinite where divergence differed.
@@ -184,19 +233,27 @@ pub fn dt_check_arms(range: std::ops::Range<u64>, k: u64) -> Vec<u64> {
     (0..k).map(|j| range.start + ((j as u128 * n as u128) / k as u128) as u64).collect()
 }
 
-/// Reruns the given arms at dt and dt/2 and compares.
-pub fn check_dt(scenario: &Scenario, sampling: &Sampling, settings: &SweepSettings, arms: &[u64]) -> Vec<DtCheck> {
-    use rayon::prelude::*;
-    let integ = scenario.integration();
-    let half = Integration::new(scenario.dt / 2.0, scenario.t_end, scenario.t_tail, scenario.divergence_limit);
+/// Reruns the given arms at dt and dt/2 with `runner` and compares.
+pub fn check_dt<R: BatchRunner>(
+    scenario: &Scenario,
+    sampling: &Sampling,
+    settings: &SweepSettings,
+    arms: &[u64],
+    runner: &mut R,
+) -> Result<Vec<DtCheck>, R::Error> {
+    let half = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None).expect("dt/2 of a valid scenario is valid");
     let sampler = Sampler::new(scenario, sampling, settings.seed, settings.arms);
+    let samples: Vec<ArmSample> = arms.iter().map(|&i| sampler.sample(i)).collect();
+    let progress = AtomicU64::new(0);
+    let coarse = runner.run_batch(scenario, 0, &samples, &progress)?;
+    let fine = runner.run_batch(&half, 0, &samples, &progress)?;
     let rel = |a: f64, b: f64| if a == b { 0.0 } else { (a - b).abs() / a.abs().max(b.abs()) };
-    arms.par_iter()
-        .map(|&i| {
-            let sample = sampler.sample(i);
-            let coarse = run_arm(scenario, &integ, settings.precision, &sample);
-            let fine = run_arm(scenario, &half, settings.precision, &sample);
-            match (coarse.stats(), fine.stats()) {
+    Ok(coarse
+        .iter()
+        .zip(&fine)
+        .map(|(c, f)| {
+            let i = c.sample.index;
+            match (c.stats(), f.stats()) {
                 (Some(a), Some(b)) => DtCheck {
                     arm: i,
                     e_tail_max: rel(a.e_tail_max, b.e_tail_max),
@@ -208,5 +265,5 @@ pub fn check_dt(scenario: &Scenario, sampling: &Sampling, settings: &SweepSettin
                 _ => DtCheck { arm: i, e_tail_max: f64::NAN, r_tail_max: f64::NAN, u_e_abs_max: f64::NAN, divergence_differs: true },
             }
         })
-        .collect()
+        .collect())
 }

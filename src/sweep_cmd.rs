@@ -2,11 +2,14 @@
 
 use crate::cli::UsageError;
 use anyhow::{Context, Result};
+use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
 use rled::io::ArrowFileWriter;
 use rled::results::{harmonic_count, ResultsFile, ResultsLayout, RUN_KEY};
+use rled::sampling::ArmSample;
 use rled::scenario::{SamplingMethod, Scenario};
 use rled::sweep::{
-    check_dt, dt_check_arms, dt_check_worst, run_sweep, sweep_box_theory, Precision, Shard, SweepSettings, DT_CHECK_TOLERANCE,
+    check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, run_sweep, sweep_box_theory, ArmRecord, BatchRunner, CpuRunner, Precision,
+    Shard, SweepSettings,
 };
 use std::collections::HashMap;
 use std::io::IsTerminal;
@@ -16,6 +19,15 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+/// Where the arms run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BackendChoice {
+    Cpu,
+    Gpu,
+    /// A hardware GPU if one is found, else the CPU.
+    Auto,
+}
+
 /// A validated `rled sweep` request.
 pub struct SweepRequest {
     pub scenario: Scenario,
@@ -24,10 +36,91 @@ pub struct SweepRequest {
     pub threads: Option<usize>,
     pub shard: Option<Shard>,
     pub out: Option<PathBuf>,
-    pub precision: Precision,
+    pub backend: BackendChoice,
+    pub adapter: Option<String>,
+    /// None: f32 on the GPU, f64 on the CPU.
+    pub precision: Option<Precision>,
     pub check_dt: u64,
-    pub batch_size: usize,
+    pub batch_size: Option<usize>,
+    pub steps_per_dispatch: u32,
     pub quiet: bool,
+}
+
+/// A sweep's backend, opened.
+pub enum Runner {
+    Cpu(CpuRunner),
+    Gpu(Box<GpuRunner>),
+}
+
+impl Runner {
+    /// Opens the requested backend; `auto` takes a hardware GPU if there is
+    /// one (software adapters such as lavapipe are not taken), else the CPU.
+    pub fn open(choice: BackendChoice, adapter: Option<&str>, precision: Option<Precision>, steps_per_dispatch: u32) -> Result<Runner> {
+        let gpu = |p: Precision| -> Result<Runner> {
+            let gpu = Gpu::open(adapter, p).map_err(|e| UsageError(e.to_string()))?;
+            Ok(Runner::Gpu(Box::new(GpuRunner { gpu, settings: DispatchSettings { steps_per_dispatch, ..Default::default() } })))
+        };
+        match choice {
+            BackendChoice::Cpu => Ok(Runner::Cpu(CpuRunner { precision: precision.unwrap_or(Precision::F64) })),
+            BackendChoice::Gpu => gpu(precision.unwrap_or(Precision::F32)),
+            BackendChoice::Auto => {
+                let hardware = rled::gpu::list_adapters()
+                    .into_iter()
+                    .any(|a| a.device_type != "Cpu" && adapter.is_none_or(|f| a.name.to_lowercase().contains(&f.to_lowercase())));
+                let picked = if hardware { gpu(precision.unwrap_or(Precision::F32)).ok() } else { None };
+                match picked {
+                    Some(r) => {
+                        eprintln!("rled: --backend auto: using the GPU ({})", r.adapter());
+                        Ok(r)
+                    }
+                    None => {
+                        eprintln!("rled: --backend auto: no hardware GPU found, using the CPU");
+                        Ok(Runner::Cpu(CpuRunner { precision: precision.unwrap_or(Precision::F64) }))
+                    }
+                }
+            }
+        }
+    }
+
+    pub fn backend(&self) -> &'static str {
+        match self {
+            Runner::Cpu(_) => "cpu",
+            Runner::Gpu(_) => "gpu",
+        }
+    }
+
+    pub fn adapter(&self) -> String {
+        match self {
+            Runner::Cpu(_) => "rayon (CPU reference)".to_string(),
+            Runner::Gpu(g) => {
+                format!("{} ({}, {} {})", g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info)
+            }
+        }
+    }
+
+    pub fn precision(&self) -> Precision {
+        match self {
+            Runner::Cpu(c) => c.precision,
+            Runner::Gpu(g) => g.gpu.precision,
+        }
+    }
+
+    fn default_batch(&self) -> usize {
+        match self {
+            Runner::Cpu(_) => 4096,
+            Runner::Gpu(g) => g.gpu.max_batch.min(1 << 18),
+        }
+    }
+}
+
+impl BatchRunner for Runner {
+    type Error = anyhow::Error;
+    fn run_batch(&mut self, scenario: &Scenario, batch: usize, samples: &[ArmSample], progress: &AtomicU64) -> Result<Vec<ArmRecord>> {
+        match self {
+            Runner::Cpu(c) => Ok(c.run_batch(scenario, batch, samples, progress).unwrap_or_else(|e| match e {})),
+            Runner::Gpu(g) => Ok(g.run_batch(scenario, batch, samples, progress)?),
+        }
+    }
 }
 
 /// Prepares the output path: its folder must exist or be creatable, and
@@ -114,8 +207,12 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
     let corners = 1u64.checked_shl(sampling.varied_params().len() as u32).unwrap_or(u64::MAX);
     let arms = req.arms.unwrap_or(if sampling.method == SamplingMethod::Corners { corners } else { sampling.arms });
     let shard = req.shard.unwrap_or(Shard::WHOLE);
-    let settings = SweepSettings { arms, seed, shard, precision: req.precision, batch_size: req.batch_size };
     let path = output_path(&req, &scenario.name)?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(req.threads.unwrap_or(0)).build().context("starting the worker threads")?;
+    let mut runner = pool.install(|| Runner::open(req.backend, req.adapter.as_deref(), req.precision, req.steps_per_dispatch))?;
+    let precision = runner.precision();
+    let settings = SweepSettings { arms, seed, shard, precision, batch_size: req.batch_size.unwrap_or_else(|| runner.default_batch()) };
+    let (backend, adapter) = (runner.backend(), runner.adapter());
 
     let box_theory = sweep_box_theory(scenario);
     let layout = ResultsLayout::new(
@@ -136,9 +233,9 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
         "t_end": scenario.t_end,
         "t_tail": scenario.t_tail,
         "divergence_limit": scenario.divergence_limit,
-        "precision": req.precision.name(),
-        "backend": "cpu",
-        "adapter": "rayon (CPU reference)",
+        "precision": precision.name(),
+        "backend": backend,
+        "adapter": adapter,
     });
     // Known up front: in the schema (what most readers show) and the footer.
     let mut metadata = HashMap::new();
@@ -146,9 +243,9 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
     metadata.insert("rled.scenario".to_string(), scenario.source_text.clone());
     metadata.insert("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string());
     metadata.insert("rled.seed".to_string(), seed.to_string());
-    metadata.insert("rled.backend".to_string(), "cpu".to_string());
-    metadata.insert("rled.adapter".to_string(), "rayon (CPU reference)".to_string());
-    metadata.insert("rled.precision".to_string(), req.precision.name().to_string());
+    metadata.insert("rled.backend".to_string(), backend.to_string());
+    metadata.insert("rled.adapter".to_string(), adapter.clone());
+    metadata.insert("rled.precision".to_string(), precision.name().to_string());
     metadata.insert("rled.dt".to_string(), scenario.dt.to_string());
     metadata.insert("rled.t_end".to_string(), scenario.t_end.to_string());
     metadata.insert("rled.t_tail".to_string(), scenario.t_tail.to_string());
@@ -162,32 +259,48 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
     let schema = layout.schema(metadata.clone());
     let mut writer = ArrowFileWriter::create(&path, schema.clone()).map_err(|e| UsageError(format!("cannot write the output: {e}")))?;
 
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(req.threads.unwrap_or(0)).build().context("starting the worker threads")?;
     let range = shard.range(arms);
     let total = range.end - range.start;
     let counter = Arc::new(AtomicU64::new(0));
     let progress = Progress::start(counter.clone(), total, !req.quiet && std::io::stderr().is_terminal());
     let t0 = Instant::now();
     let mut summary = SweepCounts::default();
-    let result = pool.install(|| {
-        run_sweep(scenario, sampling, &settings, &counter, |records| {
+    let mut rows_written = 0u64;
+    let result: Result<()> = pool.install(|| {
+        run_sweep(scenario, sampling, &settings, &mut runner, &counter, |records| {
             summary.add(records);
             let batch = layout.batch(&schema, records).map_err(|e| anyhow::anyhow!("building a results batch: {e}"))?;
-            writer.write(&batch).map_err(anyhow::Error::from)
+            writer.write(&batch)?;
+            rows_written += records.len() as u64;
+            Ok(())
         })
     });
     progress.finish();
-    result?;
+    if let Err(e) = result {
+        // Completed batches are kept, under a name that cannot be taken for the whole run.
+        if rows_written > 0 {
+            let incomplete = path.with_extension("incomplete.arrow");
+            for (k, v) in &metadata {
+                writer.write_metadata(k, v);
+            }
+            writer.write_metadata("rled.incomplete", &format!("{} of {total} arms, from arm {}: {e:#}", rows_written, range.start));
+            if let Ok(p) = writer.finish_as(&incomplete) {
+                eprintln!("rled: the {rows_written} arms completed before the failure are in {}", p.display());
+            }
+        }
+        return Err(e);
+    }
     let elapsed = t0.elapsed().as_secs_f64();
 
     let checks = if req.check_dt > 0 {
         let arms_to_check = dt_check_arms(range.clone(), req.check_dt);
-        pool.install(|| check_dt(scenario, sampling, &settings, &arms_to_check))
+        pool.install(|| check_dt(scenario, sampling, &settings, &arms_to_check, &mut runner))?
     } else {
         Vec::new()
     };
     let worst = dt_check_worst(&checks);
-    let tolerance = serde_json::json!({"tail": DT_CHECK_TOLERANCE.tail, "peak": DT_CHECK_TOLERANCE.peak});
+    let tol = dt_check_tolerance(precision);
+    let tolerance = serde_json::json!({"tail": tol.tail, "peak": tol.peak});
 
     for (k, v) in &metadata {
         writer.write_metadata(k, v);
@@ -202,13 +315,14 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
 
     let steps = scenario.integration().steps;
     println!(
-        "sweep {}: {} arms (shard {}/{}), {} controller, {} on the CPU, dt = {} s, T = {} s",
+        "sweep {}: {} arms (shard {}/{}), {} controller, {} on {}, dt = {} s, T = {} s",
         scenario.name,
         total,
         shard.index,
         shard.count,
         scenario.kind.name(),
-        req.precision.name(),
+        precision.name(),
+        adapter,
         scenario.dt,
         scenario.t_end
     );
@@ -223,11 +337,11 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
             checks.len(),
             worst[0],
             worst[1],
-            DT_CHECK_TOLERANCE.tail,
+            tol.tail,
             worst[2],
-            DT_CHECK_TOLERANCE.peak
+            tol.peak
         );
-        let failing: Vec<u64> = checks.iter().filter(|c| !c.converged()).map(|c| c.arm).collect();
+        let failing: Vec<u64> = checks.iter().filter(|c| !c.converged(precision)).map(|c| c.arm).collect();
         if !failing.is_empty() {
             eprintln!("rled: warning: halving dt changed the statistics beyond tolerance: the run is not converged in dt (arms {failing:?}); try --dt {}", scenario.dt / 2.0);
         }
@@ -337,8 +451,7 @@ pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<ExitCode> {
             writer.write_metadata(k, v);
         }
     }
-    let tolerance = serde_json::json!({"tail": DT_CHECK_TOLERANCE.tail, "peak": DT_CHECK_TOLERANCE.peak});
-    writer.write_metadata("rled.check_dt", &serde_json::json!({"tolerance": tolerance, "arms": checks}).to_string());
+    writer.write_metadata("rled.check_dt", &serde_json::json!({"arms": checks}).to_string());
     let written = writer.finish()?;
     println!("merged {} files ({rows} arms) into {}", files.len(), written.display());
     if !complete {
@@ -369,6 +482,119 @@ pub fn report(file: &Path, plots: bool) -> Result<ExitCode> {
             "rled: THEOREM 3.1 VIOLATED on {} arms: the bounding condition held but ‖r(t)‖ left the envelope. This is a defect of the implementation or an integration error, never a result.",
             report.violations
         );
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn adapters() -> Result<ExitCode> {
+    let list = rled::gpu::list_adapters();
+    if list.is_empty() {
+        println!("no adapters found. For a software Vulkan adapter install Mesa's lavapipe (apt-get install mesa-vulkan-drivers).");
+        return Ok(ExitCode::SUCCESS);
+    }
+    for (i, a) in list.iter().enumerate() {
+        println!("[{i}] {}", a.name);
+        println!("    backend {}, type {}, driver {} ({})", a.backend, a.device_type, a.driver, a.driver_info);
+        println!("    SHADER_F64: {}", if a.shader_f64 { "yes (--precision f64 available)" } else { "no (f32 only)" });
+        println!(
+            "    limits: storage binding {} MiB, buffer {} MiB, {} workgroups per dimension, {} storage buffers per stage",
+            a.max_storage_buffer_binding_size >> 20,
+            a.max_buffer_size >> 20,
+            a.max_compute_workgroups_per_dimension,
+            a.max_storage_buffers_per_shader_stage
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn validate(scenario: &Scenario, arms: u64, seed: Option<u64>, adapter: Option<&str>, steps_per_dispatch: u32) -> Result<ExitCode> {
+    use rled::validation::{compare, CHECKS};
+    let sampling = scenario.sampling.as_ref().expect("checked by the CLI");
+    let seed = seed.unwrap_or(sampling.seed);
+    let sampler = rled::sampling::Sampler::new(scenario, sampling, seed, arms);
+    let samples: Vec<ArmSample> = (0..arms).map(|i| sampler.sample(i)).collect();
+    let progress = AtomicU64::new(0);
+    println!(
+        "validate {}: {arms} arms, {} controller, dt = {} s, T = {} s, {} steps",
+        scenario.name,
+        scenario.kind.name(),
+        scenario.dt,
+        scenario.t_end,
+        scenario.integration().steps
+    );
+    let mut runs: Vec<(&str, Vec<ArmRecord>, f64)> = Vec::new();
+    for p in [Precision::F64, Precision::F32] {
+        let t0 = Instant::now();
+        let mut cpu = CpuRunner { precision: p };
+        let r = cpu.run_batch(scenario, 0, &samples, &progress).unwrap_or_else(|e| match e {});
+        runs.push((if p == Precision::F64 { "cpu-f64" } else { "cpu-f32" }, r, t0.elapsed().as_secs_f64()));
+    }
+    let mut skipped = Vec::new();
+    for p in [Precision::F32, Precision::F64] {
+        let name = if p == Precision::F64 { "gpu-f64" } else { "gpu-f32" };
+        match Gpu::open(adapter, p) {
+            Ok(gpu) => {
+                println!("{name}: {} ({}, {} {})", gpu.adapter.name, gpu.adapter.backend, gpu.adapter.driver, gpu.adapter.driver_info);
+                let mut runner = GpuRunner { gpu, settings: DispatchSettings { steps_per_dispatch, ..Default::default() } };
+                let t0 = Instant::now();
+                let r = runner.run_batch(scenario, 0, &samples, &progress)?;
+                runs.push((name, r, t0.elapsed().as_secs_f64()));
+            }
+            Err(e) => {
+                println!("{name}: SKIPPED — {e}");
+                skipped.push(name);
+            }
+        }
+    }
+    let steps = scenario.integration().steps as f64 * arms as f64;
+    for (name, _, secs) in &runs {
+        println!("  {name}: {secs:.2} s, {:.3e} arm-steps/s", steps / secs);
+    }
+    let get = |n: &str| runs.iter().find(|r| r.0 == n).map(|r| &r.1);
+    let mut failed = false;
+    for check in CHECKS {
+        let (Some(run), Some(reference)) = (get(check.run), get(check.against)) else { continue };
+        let cmp = compare(reference, run);
+        let verdict = cmp.max() <= check.tolerance;
+        println!(
+            "\n{} against {} (tolerance {:e} relative): {}",
+            check.run,
+            check.against,
+            check.tolerance,
+            if verdict { "ok" } else { "EXCEEDED" }
+        );
+        println!("  {:<20} {:>12} {:>12} {:>10}", "statistic", "max", "median", "worst arm");
+        for c in &cmp.columns {
+            println!("  {:<20} {:>12.3e} {:>12.3e} {:>10}", c.column, c.max, c.median, c.worst_arm);
+        }
+        failed |= !verdict;
+        if !cmp.status_mismatches.is_empty() {
+            // A mismatch is tolerated only for arms whose divergence the CPU
+            // reference itself cannot decide: its status changes under dt/2.
+            let half = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let mut cpu = CpuRunner { precision: Precision::F64 };
+            let subset: Vec<ArmSample> = samples.iter().filter(|s| cmp.status_mismatches.contains(&s.index)).copied().collect();
+            let a = cpu.run_batch(scenario, 0, &subset, &progress).unwrap_or_else(|e| match e {});
+            let b = cpu.run_batch(&half, 0, &subset, &progress).unwrap_or_else(|e| match e {});
+            let marginal: Vec<u64> =
+                a.iter().zip(&b).filter(|(x, y)| x.stats().is_some() != y.stats().is_some()).map(|(x, _)| x.sample.index).collect();
+            let real: Vec<u64> = cmp.status_mismatches.iter().copied().filter(|i| !marginal.contains(i)).collect();
+            println!(
+                "  diverged status differs on arms {:?}; marginal (the CPU reference's status changes under dt/2): {marginal:?}",
+                cmp.status_mismatches
+            );
+            if !real.is_empty() {
+                println!("  status mismatch on non-marginal arms {real:?}: FAILED");
+                failed = true;
+            }
+        }
+    }
+    if !skipped.is_empty() {
+        println!("\nnot checked (no usable adapter): {}", skipped.join(", "));
+    }
+    if failed {
+        eprintln!("rled: validation FAILED: a backend differs from the CPU f64 reference beyond tolerance");
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)

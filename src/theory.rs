@@ -50,7 +50,8 @@ pub struct Theory {
 impl Theory {
     /// ‖r(t)‖ ≤ (𝒜 + ℬ e^{−λt})^{1/2} (eq. 48).
     pub fn envelope_r(&self, t: f64) -> f64 {
-        (self.a + self.b * (-self.lambda * t).exp()).max(0.0).sqrt()
+        // soft_exp: the same algorithm as the kernel's f64 path (`envelope_r`).
+        (self.a + self.b * crate::soft_math::soft_exp(-self.lambda * t)).max(0.0).sqrt()
     }
 }
 

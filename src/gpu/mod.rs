@@ -1,0 +1,649 @@
+//! The GPU path: the WGSL kernel of `shaders/rled.wgsl` run with wgpu, one
+//! invocation per arm, long horizons split into dispatches of a bounded
+//! number of steps with the state kept in GPU buffers between them.
+//!
+//! The CPU reference (`model`, `control`, `integration`) mirrors the kernel
+//! function for function; `rled validate` and `tests/gpu_parity.rs` hold the
+//! two against each other.
+
+pub mod layout;
+pub mod shader;
+
+use crate::control::{Law, RhoL};
+use crate::integration::{ArmStats, Outcome};
+use crate::sampling::ArmSample;
+use crate::scenario::Scenario;
+use crate::signal::JointSines;
+use crate::sweep::{ArmRecord, Precision};
+use crate::theory::Theory;
+use layout::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// Why the GPU path could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error("no usable GPU adapter{detail}. Install a GPU driver, or Mesa's software Vulkan driver lavapipe (Debian/Ubuntu: `apt-get install mesa-vulkan-drivers`), or run with --backend cpu")]
+    NoAdapter { detail: String },
+    #[error("adapter \"{adapter}\" has no SHADER_F64 support: use --precision f32, or a Vulkan adapter with f64 (lavapipe has it; its GL adapter does not)")]
+    NoF64 { adapter: String },
+    #[error("could not open adapter \"{adapter}\": {reason}")]
+    Device { adapter: String, reason: String },
+    #[error("the {precision} kernel did not compile on \"{adapter}\": {reason}")]
+    Shader { adapter: String, precision: &'static str, reason: String },
+    #[error("GPU failure in batch {batch} (arms {first}..{end}): {reason}; the batches before it are complete")]
+    Batch { batch: usize, first: u64, end: u64, reason: String },
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// What `rled adapters` lists about an adapter.
+#[derive(Clone, Debug)]
+pub struct AdapterSummary {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+    pub driver_info: String,
+    pub shader_f64: bool,
+    pub max_storage_buffer_binding_size: u64,
+    pub max_buffer_size: u64,
+    pub max_compute_workgroups_per_dimension: u32,
+    pub max_storage_buffers_per_shader_stage: u32,
+}
+
+fn instance() -> wgpu::Instance {
+    // Mesa's Vulkan loader complains on stderr ("XDG_RUNTIME_DIR is invalid")
+    // when the variable is unset, as on CI and in containers; compute needs no
+    // display, so point it at the temporary folder.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        // SAFETY: set before any GPU thread exists; rled reads no environment concurrently.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
+    }
+    // Honours WGPU_BACKEND (and the other instance variables wgpu reads).
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+fn summarize(a: &wgpu::Adapter) -> AdapterSummary {
+    let info = a.get_info();
+    let limits = a.limits();
+    AdapterSummary {
+        name: info.name,
+        backend: format!("{:?}", info.backend),
+        device_type: format!("{:?}", info.device_type),
+        driver: info.driver,
+        driver_info: info.driver_info,
+        shader_f64: a.features().contains(wgpu::Features::SHADER_F64),
+        max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size as u64,
+        max_buffer_size: limits.max_buffer_size,
+        max_compute_workgroups_per_dimension: limits.max_compute_workgroups_per_dimension,
+        max_storage_buffers_per_shader_stage: limits.max_storage_buffers_per_shader_stage,
+    }
+}
+
+/// Every adapter wgpu finds (after `WGPU_BACKEND`).
+pub fn list_adapters() -> Vec<AdapterSummary> {
+    let inst = instance();
+    pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all())).iter().map(summarize).collect()
+}
+
+fn type_rank(t: wgpu::DeviceType, low_power: bool) -> u32 {
+    use wgpu::DeviceType::*;
+    match (t, low_power) {
+        (DiscreteGpu, false) | (IntegratedGpu, true) => 0,
+        (IntegratedGpu, false) | (DiscreteGpu, true) => 1,
+        (VirtualGpu, _) => 2,
+        (Cpu, _) => 3,
+        (Other, _) => 4,
+    }
+}
+
+/// An opened adapter with the kernel compiled for one precision.
+pub struct Gpu {
+    pub adapter: AdapterSummary,
+    pub precision: Precision,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipeline: wgpu::ComputePipeline,
+    bind_layout: wgpu::BindGroupLayout,
+    lost: Arc<AtomicBool>,
+    errors: Arc<Mutex<Vec<String>>>,
+    /// Arms per batch that fit the adapter's buffer and dispatch limits.
+    pub max_batch: usize,
+}
+
+impl Gpu {
+    /// Picks an adapter: `name_filter` (or `WGPU_ADAPTER_NAME`) as a
+    /// case-insensitive substring of its name, with SHADER_F64 when the
+    /// precision is f64, preferring discrete GPUs (integrated with
+    /// `WGPU_POWER_PREF=low`), then virtual, then CPU (software) adapters.
+    pub fn open(name_filter: Option<&str>, precision: Precision) -> Result<Gpu, GpuError> {
+        let inst = instance();
+        let adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
+        let env_name = std::env::var("WGPU_ADAPTER_NAME").ok();
+        let filter = name_filter.map(str::to_string).or(env_name).map(|f| f.to_lowercase());
+        let low_power = wgpu::PowerPreference::from_env() == Some(wgpu::PowerPreference::LowPower);
+        let named: Vec<&wgpu::Adapter> =
+            adapters.iter().filter(|a| filter.as_ref().is_none_or(|f| a.get_info().name.to_lowercase().contains(f))).collect();
+        if named.is_empty() {
+            let found: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+            let detail = match (&filter, found.is_empty()) {
+                (_, true) => String::new(),
+                (Some(f), false) => format!(" matching \"{f}\" (found: {})", found.join(", ")),
+                (None, false) => String::new(),
+            };
+            return Err(GpuError::NoAdapter { detail });
+        }
+        let wants_f64 = precision == Precision::F64;
+        let mut usable: Vec<&wgpu::Adapter> =
+            named.iter().copied().filter(|a| !wants_f64 || a.features().contains(wgpu::Features::SHADER_F64)).collect();
+        if usable.is_empty() {
+            return Err(GpuError::NoF64 { adapter: named[0].get_info().name });
+        }
+        usable.sort_by_key(|a| type_rank(a.get_info().device_type, low_power));
+        Self::open_adapter(usable[0], precision)
+    }
+
+    fn open_adapter(adapter: &wgpu::Adapter, precision: Precision) -> Result<Gpu, GpuError> {
+        let summary = summarize(adapter);
+        let mut features = wgpu::Features::empty();
+        if precision == Precision::F64 {
+            features |= wgpu::Features::SHADER_F64;
+        }
+        let limits = adapter.limits();
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("rled"),
+            required_features: features,
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::default(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&desc))
+            .map_err(|e| GpuError::Device { adapter: summary.name.clone(), reason: e.to_string() })?;
+        let lost = Arc::new(AtomicBool::new(false));
+        let errors = Arc::new(Mutex::new(Vec::new()));
+        {
+            let lost = lost.clone();
+            let errors = errors.clone();
+            device.set_device_lost_callback(move |reason, msg| {
+                lost.store(true, Ordering::SeqCst);
+                if let Ok(mut e) = errors.lock() {
+                    e.push(format!("device lost ({reason:?}): {msg}"));
+                }
+            });
+        }
+        {
+            let errors = errors.clone();
+            // Without a handler wgpu panics on an uncaptured error.
+            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                if let Ok(mut v) = errors.lock() {
+                    v.push(e.to_string());
+                }
+            }));
+        }
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("rled.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(shader::kernel_source(precision).into()),
+        });
+        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("rled bindings"),
+            entries: &[storage(0, true), storage(1, true), storage(2, false)],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("rled"),
+            bind_group_layouts: &[Some(&bind_layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("rled main"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(GpuError::Shader { adapter: summary.name.clone(), precision: precision.name(), reason: e.to_string() });
+        }
+        let (arm_size, state_size) = match precision {
+            Precision::F32 => (std::mem::size_of::<GpuArmF32>(), std::mem::size_of::<GpuStateF32>()),
+            Precision::F64 => (std::mem::size_of::<GpuArmF64>(), std::mem::size_of::<GpuStateF64>()),
+        };
+        let binding = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+        let by_buffer = binding / arm_size.max(state_size) as u64;
+        let by_dispatch = limits.max_compute_workgroups_per_dimension as u64 * shader::WORKGROUP_SIZE as u64;
+        let max_batch = by_buffer.min(by_dispatch).min(1 << 22) as usize;
+        Ok(Gpu { adapter: summary, precision, device, queue, pipeline, bind_layout, lost, errors, max_batch })
+    }
+
+    fn failure(&self) -> Option<String> {
+        let errs = self.errors.lock().ok()?;
+        if errs.is_empty() && !self.lost.load(Ordering::SeqCst) {
+            None
+        } else {
+            Some(errs.join("; "))
+        }
+    }
+}
+
+/// Kernel settings of a scenario, in f64 (converted for the f32 kernel).
+pub fn kernel_config(scenario: &Scenario, knows_disturbance: bool) -> GpuConfigF64 {
+    let integ = scenario.integration();
+    // The controller's arm-independent part (the corrective law's disturbance
+    // model is per arm and read from the arm's own disturbance in the kernel).
+    let c = scenario.controller_for(&scenario.single_arm());
+    let mut cfg = GpuConfigF64 {
+        n_arms: 0,
+        step_begin: 0,
+        step_count: 0,
+        steps_total: integ.steps as u32,
+        tail_start: integ.tail_start as u32,
+        kind: 0,
+        rho_l_form: 0,
+        knows_disturbance: knows_disturbance as u32,
+        dt: integ.dt,
+        divergence_limit: integ.divergence_limit,
+        alpha: c.alpha,
+        k_l: c.k_l,
+        k_e: c.k_e,
+        inv_vs: c.inv_vs,
+        k_lower: 1.0,
+        eps_l: 1.0,
+        eps_e: 1.0,
+        unit: 1.0,
+        rho_l: [0.0; 6],
+        rho_e: [0.0; 3],
+        model: [0.0; 16],
+        trajectory: signal_array(&c.trajectory),
+    };
+    match &c.law {
+        Law::Robust(r) => {
+            cfg.kind = 1;
+            cfg.k_lower = r.k_lower;
+            cfg.eps_l = r.eps_l;
+            cfg.eps_e = r.eps_e;
+            match r.rho_l {
+                RhoL::Box(b) => cfg.rho_l = [b.m_bar, b.c_bar, b.g_bar, b.f_bar, b.fs_bar, b.tl_bar],
+                RhoL::Poly(z) => {
+                    cfg.rho_l_form = 1;
+                    cfg.rho_l[..3].copy_from_slice(&z);
+                }
+            }
+            cfg.rho_e = r.rho_e;
+        }
+        Law::Corrective { model, .. } => cfg.model[..15].copy_from_slice(&model.to_array()),
+    }
+    cfg
+}
+
+/// [bias_1, bias_2, then per joint and harmonic: amp, freq, phase].
+pub fn signal_array(s: &JointSines<f64>) -> [f64; SIGNAL_LEN] {
+    let mut a = [0.0; SIGNAL_LEN];
+    a[0] = s.joint[0].bias;
+    a[1] = s.joint[1].bias;
+    for (j, sines) in s.joint.iter().enumerate() {
+        for h in 0..crate::signal::MAX_HARMONICS {
+            let base = 2 + (j * crate::signal::MAX_HARMONICS + h) * 3;
+            a[base] = sines.amp[h];
+            a[base + 1] = sines.freq[h];
+            a[base + 2] = sines.phase[h];
+        }
+    }
+    a
+}
+
+/// One arm's kernel input.
+pub fn kernel_arm(sample: &ArmSample, theory: Option<&Theory>) -> GpuArmF64 {
+    let a = &sample.arm;
+    let mut params = [0.0; 16];
+    params[..15].copy_from_slice(&a.params.to_array());
+    GpuArmF64 {
+        params,
+        torque: signal_array(&a.disturbance.torque),
+        voltage: signal_array(&a.disturbance.voltage),
+        init: [a.e0.x, a.e0.y, a.edot0.x, a.edot0.y],
+        theory: theory.map_or([0.0; 4], |t| [t.a, t.b, t.lambda, 1.0]),
+    }
+}
+
+fn f32s<const N: usize>(a: [f64; N]) -> [f32; N] {
+    a.map(|v| v as f32)
+}
+
+fn config_f32(c: &GpuConfigF64) -> GpuConfigF32 {
+    GpuConfigF32 {
+        n_arms: c.n_arms,
+        step_begin: c.step_begin,
+        step_count: c.step_count,
+        steps_total: c.steps_total,
+        tail_start: c.tail_start,
+        kind: c.kind,
+        rho_l_form: c.rho_l_form,
+        knows_disturbance: c.knows_disturbance,
+        dt: c.dt as f32,
+        divergence_limit: c.divergence_limit as f32,
+        alpha: c.alpha as f32,
+        k_l: c.k_l as f32,
+        k_e: c.k_e as f32,
+        inv_vs: c.inv_vs as f32,
+        k_lower: c.k_lower as f32,
+        eps_l: c.eps_l as f32,
+        eps_e: c.eps_e as f32,
+        unit: c.unit as f32,
+        rho_l: f32s(c.rho_l),
+        rho_e: f32s(c.rho_e),
+        model: f32s(c.model),
+        trajectory: f32s(c.trajectory),
+    }
+}
+
+fn arm_f32(a: &GpuArmF64) -> GpuArmF32 {
+    GpuArmF32 { params: f32s(a.params), torque: f32s(a.torque), voltage: f32s(a.voltage), init: f32s(a.init), theory: f32s(a.theory) }
+}
+
+/// A kernel state read back, in f64.
+struct StateOut {
+    stats: [f64; STATS_LEN],
+    status: u32,
+    step: u32,
+}
+
+/// Statistics from the kernel's accumulators (SPEC §9), as the CPU's
+/// `StatsAccumulator::finish` forms them.
+fn stats_from(s: &[f64; STATS_LEN], robust: bool) -> ArmStats {
+    let nan_unless = |v: f64| if robust { v } else { f64::NAN };
+    ArmStats {
+        r_tail_max: s[0],
+        e_tail_max: s[1],
+        edot_tail_max: s[2],
+        e_tail_rms: (s[3] / s[10].max(1.0)).sqrt(),
+        u_e_abs_max: s[4],
+        i_abs_max: s[5],
+        tau_abs_max: s[6],
+        ratio_l_max: nan_unless(s[7]),
+        ratio_e_max: nan_unless(s[8]),
+        envelope_ratio_max: nan_unless(s[9]),
+    }
+}
+
+/// Settings of a GPU batch run.
+#[derive(Clone, Copy, Debug)]
+pub struct DispatchSettings {
+    /// RK4 steps per dispatch (bounds the time of one dispatch).
+    pub steps_per_dispatch: u32,
+    /// Longest wait for one dispatch before the run is declared hung.
+    pub timeout: Duration,
+}
+
+impl Default for DispatchSettings {
+    fn default() -> Self {
+        Self { steps_per_dispatch: 2000, timeout: Duration::from_secs(600) }
+    }
+}
+
+impl Gpu {
+    /// Runs one batch of sampled arms to the end of the horizon.
+    /// `batch` numbers the batch in error messages; `on_dispatch(done_steps)`
+    /// reports progress after each dispatch.
+    pub fn run_batch(
+        &self,
+        scenario: &Scenario,
+        samples: &[ArmSample],
+        theories: &[Option<Theory>],
+        batch: usize,
+        settings: &DispatchSettings,
+        mut on_dispatch: impl FnMut(u32),
+    ) -> Result<Vec<ArmRecord>, GpuError> {
+        let fail = |reason: String| GpuError::Batch {
+            batch,
+            first: samples.first().map_or(0, |s| s.index),
+            end: samples.last().map_or(0, |s| s.index + 1),
+            reason,
+        };
+        if samples.is_empty() {
+            return Ok(Vec::new());
+        }
+        if samples.len() > self.max_batch {
+            return Err(fail(format!("{} arms exceed this adapter's batch limit of {}", samples.len(), self.max_batch)));
+        }
+        let integ = scenario.integration();
+        if integ.steps > u32::MAX as u64 - settings.steps_per_dispatch as u64 {
+            return Err(GpuError::Unsupported(format!("{} steps are more than the GPU kernel counts (2^32)", integ.steps)));
+        }
+        let knows = scenario.corrective.is_some_and(|c| c.knows_disturbance);
+        let mut cfg = kernel_config(scenario, knows);
+        cfg.n_arms = samples.len() as u32;
+        cfg.step_count = settings.steps_per_dispatch.max(1);
+        let arms64: Vec<GpuArmF64> = samples.iter().zip(theories).map(|(s, t)| kernel_arm(s, t.as_ref())).collect();
+        let (arm_bytes, state_size): (Vec<u8>, usize) = match self.precision {
+            Precision::F64 => (bytemuck::cast_slice(&arms64).to_vec(), std::mem::size_of::<GpuStateF64>()),
+            Precision::F32 => {
+                let a: Vec<GpuArmF32> = arms64.iter().map(arm_f32).collect();
+                (bytemuck::cast_slice(&a).to_vec(), std::mem::size_of::<GpuStateF32>())
+            }
+        };
+        let config_bytes = |c: &GpuConfigF64| -> Vec<u8> {
+            match self.precision {
+                Precision::F64 => bytemuck::bytes_of(c).to_vec(),
+                Precision::F32 => bytemuck::bytes_of(&config_f32(c)).to_vec(),
+            }
+        };
+        let dev = &self.device;
+        let make = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+            dev.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        };
+        let su = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        let config_buf = make("config", config_bytes(&cfg).len() as u64, su);
+        let arms_buf = make("arms", arm_bytes.len() as u64, su);
+        let states_len = (state_size * samples.len()) as u64;
+        let states_buf = make("states", states_len, su | wgpu::BufferUsages::COPY_SRC);
+        let readback = make("readback", states_len, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
+        self.queue.write_buffer(&arms_buf, 0, &arm_bytes);
+        self.queue.write_buffer(&states_buf, 0, &vec![0u8; states_len as usize]);
+        let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("rled"),
+            layout: &self.bind_layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: config_buf.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: arms_buf.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: states_buf.as_entire_binding() },
+            ],
+        });
+        let groups = (samples.len() as u32).div_ceil(shader::WORKGROUP_SIZE);
+        let mut step = 0u32;
+        loop {
+            cfg.step_begin = step;
+            self.queue.write_buffer(&config_buf, 0, &config_bytes(&cfg));
+            let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("rled steps") });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("rled steps"), timestamp_writes: None });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &bind, &[]);
+                pass.dispatch_workgroups(groups, 1, 1);
+            }
+            let last = step as u64 + cfg.step_count as u64 >= cfg.steps_total as u64;
+            if last {
+                enc.copy_buffer_to_buffer(&states_buf, 0, &readback, 0, states_len);
+            }
+            let index = self.queue.submit([enc.finish()]);
+            dev.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(settings.timeout) })
+                .map_err(|e| fail(format!("waiting for the dispatch at step {step}: {e}")))?;
+            if let Some(e) = self.failure() {
+                return Err(fail(e));
+            }
+            step = (step as u64 + cfg.step_count as u64).min(cfg.steps_total as u64) as u32;
+            on_dispatch(step);
+            if last {
+                break;
+            }
+        }
+        let slice = readback.slice(..);
+        let mapped = Arc::new(Mutex::new(None));
+        {
+            let mapped = mapped.clone();
+            slice.map_async(wgpu::MapMode::Read, move |r| {
+                if let Ok(mut m) = mapped.lock() {
+                    *m = Some(r);
+                }
+            });
+        }
+        dev.poll(wgpu::PollType::Wait { submission_index: None, timeout: Some(settings.timeout) })
+            .map_err(|e| fail(format!("reading the results back: {e}")))?;
+        match mapped.lock().ok().and_then(|m| m.clone()) {
+            Some(Ok(())) => {}
+            Some(Err(e)) => return Err(fail(format!("mapping the results: {e}"))),
+            None => return Err(fail("the results buffer was never mapped".into())),
+        }
+        let view = slice.get_mapped_range().map_err(|e| fail(format!("reading the results: {e}")))?;
+        let states: Vec<StateOut> = match self.precision {
+            Precision::F64 => bytemuck::cast_slice::<u8, GpuStateF64>(&view)
+                .iter()
+                .map(|s| StateOut { stats: s.stats, status: s.status, step: s.diverged_step })
+                .collect(),
+            Precision::F32 => bytemuck::cast_slice::<u8, GpuStateF32>(&view)
+                .iter()
+                .map(|s| StateOut { stats: s.stats.map(|v| v as f64), status: s.status, step: s.diverged_step })
+                .collect(),
+        };
+        drop(view);
+        readback.unmap();
+        let robust = cfg.kind == 1;
+        Ok(samples
+            .iter()
+            .zip(theories)
+            .zip(states)
+            .map(|((sample, theory), st)| ArmRecord {
+                sample: *sample,
+                outcome: if st.status == 0 {
+                    Outcome::Ok(stats_from(&st.stats, robust))
+                } else {
+                    Outcome::Diverged { step: st.step as u64 }
+                },
+                theory: *theory,
+            })
+            .collect())
+    }
+}
+
+/// The GPU backend of a sweep: batches split to the adapter's limits.
+pub struct GpuRunner {
+    pub gpu: Gpu,
+    pub settings: DispatchSettings,
+}
+
+impl crate::sweep::BatchRunner for GpuRunner {
+    type Error = GpuError;
+    fn run_batch(
+        &mut self,
+        scenario: &Scenario,
+        batch: usize,
+        samples: &[ArmSample],
+        progress: &std::sync::atomic::AtomicU64,
+    ) -> Result<Vec<ArmRecord>, GpuError> {
+        let steps = scenario.integration().steps.max(1);
+        let mut out = Vec::with_capacity(samples.len());
+        for chunk in samples.chunks(self.gpu.max_batch.max(1)) {
+            let theories: Vec<Option<Theory>> = chunk.iter().map(|s| crate::sweep::arm_theory_for(scenario, s)).collect();
+            let mut reported = 0u64;
+            let records = self.gpu.run_batch(scenario, chunk, &theories, batch, &self.settings, |step| {
+                let done = chunk.len() as u64 * step as u64 / steps;
+                progress.fetch_add(done - reported, Ordering::Relaxed);
+                reported = done;
+            })?;
+            out.extend(records);
+        }
+        Ok(out)
+    }
+}
+
+/// What `probe_f64_math` returns: per input, [r_sin, r_cos, r_exp, r_tanh] of
+/// the f64 WGSL library, and the builtin `sin` for comparison.
+pub struct F64MathProbe {
+    pub ours: Vec<[f64; 4]>,
+    pub builtin_sin: Vec<f64>,
+}
+
+const PROBE_KERNEL: &str = r#"
+@group(0) @binding(0) var<storage, read> xs: array<f64>;
+@group(0) @binding(1) var<storage, read_write> out: array<f64>;
+@compute @workgroup_size(64)
+fn probe(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= arrayLength(&xs) { return; }
+    let x = xs[i];
+    out[5u * i] = r_sin(x);
+    out[5u * i + 1u] = r_cos(x);
+    out[5u * i + 2u] = r_exp(x);
+    out[5u * i + 3u] = r_tanh(x);
+    out[5u * i + 4u] = sin(x);
+}
+"#;
+
+/// Runs the f64 math library of the kernel (and the builtin sin) on inputs;
+/// the probe behind the test that catches NaN-returning f64 builtins.
+pub fn probe_f64_math(gpu: &Gpu, xs: &[f64]) -> Result<F64MathProbe, GpuError> {
+    let dev = &gpu.device;
+    let fail = |r: String| GpuError::Batch { batch: 0, first: 0, end: xs.len() as u64, reason: r };
+    let scope = dev.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("f64 probe"),
+        source: wgpu::ShaderSource::Wgsl(format!("{}\n{PROBE_KERNEL}", shader::REAL_F64).into()),
+    });
+    let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("f64 probe"),
+        layout: None,
+        module: &module,
+        entry_point: Some("probe"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        return Err(GpuError::Shader { adapter: gpu.adapter.name.clone(), precision: "f64 probe", reason: e.to_string() });
+    }
+    let make = |size: u64, usage: wgpu::BufferUsages| {
+        dev.create_buffer(&wgpu::BufferDescriptor { label: None, size, usage, mapped_at_creation: false })
+    };
+    let input = make((xs.len() * 8) as u64, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST);
+    let out_len = (xs.len() * 5 * 8) as u64;
+    let output = make(out_len, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC);
+    let readback = make(out_len, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
+    gpu.queue.write_buffer(&input, 0, bytemuck::cast_slice(xs));
+    let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &[
+            wgpu::BindGroupEntry { binding: 0, resource: input.as_entire_binding() },
+            wgpu::BindGroupEntry { binding: 1, resource: output.as_entire_binding() },
+        ],
+    });
+    let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+    {
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bind, &[]);
+        pass.dispatch_workgroups((xs.len() as u32).div_ceil(64), 1, 1);
+    }
+    enc.copy_buffer_to_buffer(&output, 0, &readback, 0, out_len);
+    gpu.queue.submit([enc.finish()]);
+    let slice = readback.slice(..);
+    slice.map_async(wgpu::MapMode::Read, |_| {});
+    dev.poll(wgpu::PollType::Wait { submission_index: None, timeout: Some(Duration::from_secs(60)) }).map_err(|e| fail(e.to_string()))?;
+    let view = slice.get_mapped_range().map_err(|e| fail(e.to_string()))?;
+    let v: &[f64] = bytemuck::cast_slice(&view);
+    let ours = (0..xs.len()).map(|i| [v[5 * i], v[5 * i + 1], v[5 * i + 2], v[5 * i + 3]]).collect();
+    let builtin_sin = (0..xs.len()).map(|i| v[5 * i + 4]).collect();
+    Ok(F64MathProbe { ours, builtin_sin })
+}

@@ -1,0 +1,175 @@
+//! f64 transcendental functions by range reduction and polynomials, twins of
+//! `shaders/real_f64.wgsl`. They exist because Vulkan's GLSL.std.450 defines
+//! `sin`, `cos`, `tanh`, `exp` only for 16/32-bit floats: on lavapipe those
+//! builtins return NaN for f64. The CPU's f64 path uses these same algorithms,
+//! so the f64 GPU kernel and the f64 CPU reference agree to rounding.
+//!
+//! Coefficients are fdlibm's (Sun Microsystems, 1993): `__kernel_sin`,
+//! `__kernel_cos`, `__ieee754_exp`; accuracy ≈ 1 ulp for |x| up to ~1e5.
+
+// π/2 split for Cody–Waite reduction: PIO2_1 + PIO2_2 + PIO2_3 ≈ π/2, each
+// with enough trailing zero bits that n·PIO2_k is exact for |n| < 2^20.
+const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
+const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
+const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
+const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
+const TWO_OVER_PI: f64 = 6.366_197_723_675_813_824_33e-01;
+
+const S1: f64 = -1.666_666_666_666_663_243_48e-01;
+const S2: f64 = 8.333_333_333_322_489_461_24e-03;
+const S3: f64 = -1.984_126_982_985_794_931_34e-04;
+const S4: f64 = 2.755_731_370_707_006_767_89e-06;
+const S5: f64 = -2.505_076_025_340_686_341_95e-08;
+const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+
+const C1: f64 = 4.166_666_666_666_660_190_37e-02;
+const C2: f64 = -1.388_888_888_887_410_957_49e-03;
+const C3: f64 = 2.480_158_728_947_672_941_78e-05;
+const C4: f64 = -2.755_731_435_139_066_330_35e-07;
+const C5: f64 = 2.087_572_321_298_174_827_90e-09;
+const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+
+/// sin on [−π/4, π/4].
+#[inline(always)]
+pub fn kernel_sin(x: f64) -> f64 {
+    let z = x * x;
+    let r = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    x + x * z * (S1 + z * r)
+}
+
+/// cos on [−π/4, π/4].
+#[inline(always)]
+pub fn kernel_cos(x: f64) -> f64 {
+    let z = x * x;
+    let r = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    w + (((1.0 - w) - hz) + z * r)
+}
+
+/// x = n·π/2 + r with |r| ≤ π/4 (about); returns (r, n mod 4).
+#[inline(always)]
+pub fn reduce_half_pi(x: f64) -> (f64, i32) {
+    // floor(y + ½) rather than round(): WGSL's round() rounds half to even.
+    let n = (x * TWO_OVER_PI + 0.5).floor();
+    let r = x - n * PIO2_1 - n * PIO2_2 - n * PIO2_3 - n * PIO2_3T;
+    // n mod 4 in 0..4, also for negative n.
+    let quadrant = (n - 4.0 * (n * 0.25).floor()) as i32;
+    (r, quadrant)
+}
+
+pub fn soft_sin(x: f64) -> f64 {
+    let (r, q) = reduce_half_pi(x);
+    let s = kernel_sin(r);
+    let c = kernel_cos(r);
+    match q {
+        0 => s,
+        1 => c,
+        2 => -s,
+        _ => -c,
+    }
+}
+
+pub fn soft_cos(x: f64) -> f64 {
+    let (r, q) = reduce_half_pi(x);
+    let s = kernel_sin(r);
+    let c = kernel_cos(r);
+    match q {
+        0 => c,
+        1 => -s,
+        2 => -c,
+        _ => s,
+    }
+}
+
+const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
+const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+const INV_LN2: f64 = 1.442_695_040_888_963_387_00e+00;
+const P1: f64 = 1.666_666_666_666_660_190_37e-01;
+const P2: f64 = -2.777_777_777_701_559_338_42e-03;
+const P3: f64 = 6.613_756_321_437_934_361_17e-05;
+const P4: f64 = -1.653_390_220_546_525_153_90e-06;
+const P5: f64 = 4.138_136_797_057_238_460_39e-08;
+
+/// e^x; 0 below −745.2, and e^709.78 (≈ 1.8e308) above 709.78.
+pub fn soft_exp(x: f64) -> f64 {
+    let xc = x.clamp(-745.2, 709.78);
+    let k = (xc * INV_LN2 + 0.5).floor();
+    let hi = xc - k * LN2_HI;
+    let lo = k * LN2_LO;
+    let r = hi - lo;
+    let z = r * r;
+    let c = r - z * (P1 + z * (P2 + z * (P3 + z * (P4 + z * P5))));
+    let y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
+    if x < -745.2 {
+        0.0
+    } else {
+        ldexp(y, k as i32)
+    }
+}
+
+/// y · 2^k by two exact power-of-two multiplications (k in [−1075, 1024]).
+#[inline(always)]
+pub fn ldexp(y: f64, k: i32) -> f64 {
+    let half = k / 2;
+    y * pow2(half) * pow2(k - half)
+}
+
+/// 2^k for k in [−1022, 1023] from its bits.
+#[inline(always)]
+fn pow2(k: i32) -> f64 {
+    f64::from_bits(((k + 1023).clamp(1, 2046) as u64) << 52)
+}
+
+/// tanh x = sign(x) (1 − 2/(e^{2|x|} + 1)); absolute error ≈ 1e-16.
+pub fn soft_tanh(x: f64) -> f64 {
+    let a = x.abs();
+    let t = 1.0 - 2.0 / (soft_exp(2.0 * a) + 1.0);
+    if x < 0.0 {
+        -t
+    } else {
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ulps(a: f64, b: f64) -> f64 {
+        ((a - b) / (b.abs().max(f64::MIN_POSITIVE) * f64::EPSILON)).abs()
+    }
+
+    #[test]
+    fn sin_and_cos_agree_with_libm_to_about_an_ulp() {
+        let mut worst: f64 = 0.0;
+        let mut x: f64 = -2000.0;
+        while x < 2000.0 {
+            let (s, c) = x.sin_cos();
+            // Relative error where the value is not tiny; absolute near zeros.
+            worst = worst.max(if s.abs() > 1e-3 { ulps(soft_sin(x), s) } else { (soft_sin(x) - s).abs() / f64::EPSILON });
+            worst = worst.max(if c.abs() > 1e-3 { ulps(soft_cos(x), c) } else { (soft_cos(x) - c).abs() / f64::EPSILON });
+            x += 0.012_345_6;
+        }
+        assert!(worst < 4.0, "worst error {worst} ulps");
+        assert_eq!(soft_sin(0.0), 0.0);
+        assert_eq!(soft_cos(0.0), 1.0);
+    }
+
+    #[test]
+    fn exp_and_tanh_agree_with_libm() {
+        let mut x: f64 = -700.0;
+        while x < 700.0 {
+            // fdlibm's exp is < 1 ulp; ours lacks only its subnormal handling.
+            assert!(ulps(soft_exp(x), x.exp()) < 3.0, "exp({x}) = {} vs {}", soft_exp(x), x.exp());
+            x += 0.731;
+        }
+        let mut x: f64 = -30.0;
+        while x < 30.0 {
+            assert!((soft_tanh(x) - x.tanh()).abs() < 4.0 * f64::EPSILON, "tanh({x})");
+            x += 0.0173;
+        }
+        assert_eq!(soft_exp(0.0), 1.0);
+        assert_eq!(soft_exp(-1e6), 0.0);
+    }
+}

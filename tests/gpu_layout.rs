@@ -1,0 +1,82 @@
+//! The WGSL kernel without an adapter: naga parses and validates both
+//! precisions; the Rust twins of the shared structs have the WGSL layouts;
+//! the f64 kernel calls no transcendental builtin (lavapipe returns NaN for
+//! them on f64).
+
+use naga::valid::{Capabilities, ValidationFlags, Validator};
+use rled::gpu::layout::{rust_offsets_f32, rust_offsets_f64};
+use rled::gpu::shader::kernel_source;
+use rled::sweep::Precision;
+
+fn module(precision: Precision) -> (naga::Module, naga::valid::ModuleInfo) {
+    let src = kernel_source(precision);
+    let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+    let caps = match precision {
+        Precision::F32 => Capabilities::empty(),
+        Precision::F64 => Capabilities::FLOAT64,
+    };
+    let info = Validator::new(ValidationFlags::all(), caps)
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{precision:?} kernel does not validate: {}", e.emit_to_string(&src)));
+    (module, info)
+}
+
+#[test]
+fn both_kernels_validate() {
+    module(Precision::F32);
+    module(Precision::F64);
+}
+
+#[test]
+fn the_f64_kernel_needs_the_f64_capability() {
+    let src = kernel_source(Precision::F64);
+    let m = naga::front::wgsl::parse_str(&src).unwrap();
+    assert!(Validator::new(ValidationFlags::all(), Capabilities::empty()).validate(&m).is_err());
+}
+
+fn check_layout(precision: Precision, expected: Vec<(&'static str, Vec<(&'static str, usize)>, usize)>) {
+    let (m, _) = module(precision);
+    let mut checked = 0;
+    for (_, ty) in m.types.iter() {
+        let (Some(name), naga::TypeInner::Struct { members, span }) = (&ty.name, &ty.inner) else { continue };
+        let Some((_, fields, size)) = expected.iter().find(|(n, _, _)| n == name) else { continue };
+        assert_eq!(*span as usize, *size, "{precision:?} {name}: WGSL size {span}, Rust size {size}");
+        assert_eq!(members.len(), fields.len(), "{precision:?} {name}: member count");
+        for (m, (field, offset)) in members.iter().zip(fields) {
+            assert_eq!(m.name.as_deref(), Some(*field), "{precision:?} {name}: member order");
+            assert_eq!(m.offset as usize, *offset, "{precision:?} {name}.{field}: WGSL offset {}, Rust offset {offset}", m.offset);
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 3, "Config, ArmInput and ArmState must all be found");
+}
+
+#[test]
+fn rust_twins_have_the_wgsl_layouts() {
+    check_layout(Precision::F32, rust_offsets_f32());
+    check_layout(Precision::F64, rust_offsets_f64());
+}
+
+#[test]
+fn the_f64_kernel_uses_no_transcendental_builtin() {
+    use naga::MathFunction as F;
+    let (m, _) = module(Precision::F64);
+    let forbidden =
+        [F::Sin, F::Cos, F::Tan, F::Sinh, F::Cosh, F::Tanh, F::Asin, F::Acos, F::Atan, F::Atan2, F::Exp, F::Exp2, F::Log, F::Log2, F::Pow];
+    let mut found = Vec::new();
+    for (_, f) in m.functions.iter() {
+        for (_, e) in f.expressions.iter() {
+            if let naga::Expression::Math { fun, .. } = e {
+                if forbidden.contains(fun) {
+                    found.push(format!("{:?} in {}", fun, f.name.as_deref().unwrap_or("?")));
+                }
+            }
+        }
+    }
+    assert!(found.is_empty(), "the f64 kernel calls builtins that are NaN on f64 under Vulkan: {found:?}");
+    // And the f32 kernel does use them (so the check above can see them).
+    let (m32, _) = module(Precision::F32);
+    let uses =
+        m32.functions.iter().any(|(_, f)| f.expressions.iter().any(|(_, e)| matches!(e, naga::Expression::Math { fun: F::Sin, .. })));
+    assert!(uses, "the f32 kernel should call the builtin sin");
+}
