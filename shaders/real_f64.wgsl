@@ -71,6 +71,15 @@ fn r_cos(x: f64) -> f64 {
     return select(select(select(s, -c, red.quadrant == 2), -s, red.quadrant == 1), c, red.quadrant == 0);
 }
 
+// (sin x, cos x) from one reduction (twin: soft_sin_cos).
+fn r_sin_cos(x: f64) -> vec2<f64> {
+    let red = reduce_half_pi(x);
+    let s = kernel_sin(red.r);
+    let c = kernel_cos(red.r);
+    let q = red.quadrant;
+    return select(select(select(vec2<f64>(-c, s), vec2<f64>(-s, -c), q == 2), vec2<f64>(c, -s), q == 1), vec2<f64>(s, c), q == 0);
+}
+
 fn r_exp(x: f64) -> f64 {
     let xc = clamp(x, -745.2, 709.78);
     let k = floor(xc * INV_LN2 + 0.5);

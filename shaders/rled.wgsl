@@ -40,6 +40,12 @@ struct Config {
     kind: u32,
     rho_l_form: u32,
     knows_disturbance: u32,
+    // Active harmonics of the trajectory and of the disturbances (the rest
+    // are zero and not evaluated); the same for every arm of a batch.
+    n_trajectory: u32,
+    n_torque: u32,
+    n_voltage: u32,
+    pad0: u32,
     dt: real,
     divergence_limit: real,
     alpha: real,
@@ -105,7 +111,13 @@ fn d_div(a: Dual, b: Dual) -> Dual {
     return Dual(q, (a.eps - q * b.eps) / b.re);
 }
 fn d_sin(a: Dual) -> Dual { return Dual(r_sin(a.re), r_cos(a.re) * a.eps); }
+// twin: Dual::sin_cos
 fn d_cos(a: Dual) -> Dual { return Dual(r_cos(a.re), -r_sin(a.re) * a.eps); }
+struct DSinCos { s: Dual, c: Dual }
+fn d_sin_cos(a: Dual) -> DSinCos {
+    let sc = r_sin_cos(a.re);
+    return DSinCos(Dual(sc.x, sc.y * a.eps), Dual(sc.y, -sc.x * a.eps));
+}
 fn d_tanh(a: Dual) -> Dual {
     let t = r_tanh(a.re);
     return Dual(t, (1.0 - t * t) * a.eps);
@@ -249,41 +261,51 @@ fn sines_eval(sig: array<real, 26>, j: u32, t: Dual) -> SinesEval {
     var v = d_const(sig[j]);
     var d1 = d_const(0.0);
     var d2 = d_const(0.0);
+    // A constant trip count (unrolled by the compiler) with a uniform branch,
+    // not `h < n`: lavapipe's loop limiter silently ends a dispatch after
+    // 65535 loop iterations in total, inner loops included.
     for (var h = 0u; h < MAX_HARMONICS; h++) {
-        let base = 2u + (j * MAX_HARMONICS + h) * 3u;
-        let a = sig[base];
-        let w = sig[base + 1u];
-        let arg = d_add(d_mulc(t, w), d_const(sig[base + 2u]));
-        let s = d_sin(arg);
-        let c = d_cos(arg);
-        v = d_add(v, d_mulc(s, a));
-        d1 = d_add(d1, d_mulc(c, a * w));
-        d2 = d_sub(d2, d_mulc(s, a * w * w));
+        if h < cfg.n_trajectory {
+            let base = 2u + (j * MAX_HARMONICS + h) * 3u;
+            let a = sig[base];
+            let w = sig[base + 1u];
+            let arg = d_add(d_mulc(t, w), d_const(sig[base + 2u]));
+            let sc = d_sin_cos(arg);
+            let s = sc.s;
+            let c = sc.c;
+            v = d_add(v, d_mulc(s, a));
+            d1 = d_add(d1, d_mulc(c, a * w));
+            d2 = d_sub(d2, d_mulc(s, a * w * w));
+        }
     }
     return SinesEval(v, d1, d2);
 }
 
-// Sines::value on both joints at a plain time.
-fn sines_value(sig: array<real, 26>, t: real) -> vec2<real> {
+// Sines::value on both joints at a plain time, the first n harmonics.
+fn sines_value(sig: array<real, 26>, n: u32, t: real) -> vec2<real> {
     var out = vec2<real>(sig[0], sig[1]);
     for (var j = 0u; j < 2u; j++) {
         var v = sig[j];
         for (var h = 0u; h < MAX_HARMONICS; h++) {
-            let base = 2u + (j * MAX_HARMONICS + h) * 3u;
-            v += sig[base] * r_sin(sig[base + 1u] * t + sig[base + 2u]);
+            if h < n {
+                let base = 2u + (j * MAX_HARMONICS + h) * 3u;
+                v += sig[base] * r_sin(sig[base + 1u] * t + sig[base + 2u]);
+            }
         }
         out[j] = v;
     }
     return out;
 }
 
-fn sines_value_dual(sig: array<real, 26>, t: Dual) -> DV2 {
+fn sines_value_dual(sig: array<real, 26>, n: u32, t: Dual) -> DV2 {
     var out = array<Dual, 2>();
     for (var j = 0u; j < 2u; j++) {
         var v = d_const(sig[j]);
         for (var h = 0u; h < MAX_HARMONICS; h++) {
-            let base = 2u + (j * MAX_HARMONICS + h) * 3u;
-            v = d_add(v, d_mulc(d_sin(d_add(d_mulc(t, sig[base + 1u]), d_const(sig[base + 2u]))), sig[base]));
+            if h < n {
+                let base = 2u + (j * MAX_HARMONICS + h) * 3u;
+                v = d_add(v, d_mulc(d_sin(d_add(d_mulc(t, sig[base + 1u]), d_const(sig[base + 2u]))), sig[base]));
+            }
         }
         out[j] = v;
     }
@@ -377,7 +399,7 @@ fn fictitious_current_with_rate(arm: ArmInput, t: real, x: State, qdd: vec2<real
     let model = params_from(cfg.model);
     var t_l = dv_const(vec2<real>(0.0, 0.0));
     if cfg.knows_disturbance != 0u {
-        t_l = sines_value_dual(arm.torque, td);
+        t_l = sines_value_dual(arm.torque, cfg.n_torque, td);
     }
     return CurrentRate(tr, fictitious_current_corrective(model, tr, q, qd, t_l), d_const(0.0));
 }
@@ -396,8 +418,8 @@ fn control_corrective(arm: ArmInput, t: real, x: State) -> vec2<real> {
     var t_l = vec2<real>(0.0, 0.0);
     var t_e = vec2<real>(0.0, 0.0);
     if cfg.knows_disturbance != 0u {
-        t_l = sines_value(arm.torque, t);
-        t_e = sines_value(arm.voltage, t);
+        t_l = sines_value(arm.torque, cfg.n_torque, t);
+        t_e = sines_value(arm.voltage, cfg.n_voltage, t);
     }
     let qdd_model = link_acceleration(model, cfg.inv_vs, x.q, x.qd, x.i, t_l);
     let c = fictitious_current_with_rate(arm, t, x, qdd_model);
@@ -423,13 +445,13 @@ fn monitor(arm: ArmInput, p: Params, t: real, x: State, u_e: vec2<real>) -> Obse
         let tr = tracking(d_const(t), dv_const(x.q), dv_const(x.qd));
         return Observation(dv_re(tr.e), dv_re(tr.edot), dv_re(tr.r), u_e, 0.0, 0.0, 1.0, 1.0);
     }
-    let t_l = sines_value(arm.torque, t);
+    let t_l = sines_value(arm.torque, cfg.n_torque, t);
     let qdd = link_acceleration(p, cfg.inv_vs, x.q, x.qd, x.i, t_l);
     let c = fictitious_current_with_rate(arm, t, x, qdd);
     let eta = dv_sub(c.u_l, dv_const(x.i));
     let rho = rho_e(c.tr, eta);
     let w_l = model_w_l(p, c.tr, x.q, x.qd, t_l);
-    let w_e = inductance(p) * dv_eps(c.u_l) + resistance(p) * x.i + torque_constant(p) * x.qd + sines_value(arm.voltage, t)
+    let w_e = inductance(p) * dv_eps(c.u_l) + resistance(p) * x.i + torque_constant(p) * x.qd + sines_value(arm.voltage, cfg.n_voltage, t)
         + torque_constant(p) * dv_re(c.tr.r);
     return Observation(dv_re(c.tr.e), dv_re(c.tr.edot), dv_re(c.tr.r), u_e, length_2(w_l), length_2(w_e), c.rho_l.re, rho.re);
 }
@@ -454,7 +476,7 @@ fn initial_state(arm: ArmInput) -> State {
 }
 
 fn closed_loop_derivative(arm: ArmInput, p: Params, t: real, x: State, u_e: vec2<real>) -> State {
-    return plant_derivative(p, cfg.inv_vs, x, u_e, sines_value(arm.torque, t), sines_value(arm.voltage, t));
+    return plant_derivative(p, cfg.inv_vs, x, u_e, sines_value(arm.torque, cfg.n_torque, t), sines_value(arm.voltage, cfg.n_voltage, t));
 }
 
 // The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4) from (t, x);

@@ -115,6 +115,11 @@ impl<T: Real> Real for Dual<T> {
         Self::new(self.re.cos(), -self.re.sin() * self.eps)
     }
     #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = self.re.sin_cos();
+        (Self::new(s, c * self.eps), Self::new(c, -s * self.eps))
+    }
+    #[inline(always)]
     fn tanh(self) -> Self {
         let t = self.re.tanh();
         Self::new(t, (T::one() - t * t) * self.eps)

@@ -4,7 +4,7 @@
 
 use crate::io::{read_arrow_file, IoError};
 use crate::model::PARAM_NAMES;
-use crate::signal::{JointSines, MAX_HARMONICS};
+use crate::signal::JointSines;
 use crate::sweep::ArmRecord;
 use arrow_array::{Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
@@ -15,9 +15,9 @@ use std::sync::Arc;
 /// Metadata key holding the fully resolved run as JSON.
 pub const RUN_KEY: &str = "rled.run";
 
-/// Number of harmonics with a nonzero amplitude or frequency.
+/// Number of harmonics a signal carries.
 pub fn harmonic_count(s: &JointSines<f64>) -> usize {
-    (0..MAX_HARMONICS).rev().find(|&h| s.joint.iter().any(|j| j.amp[h] != 0.0 || j.freq[h] != 0.0)).map_or(0, |h| h + 1)
+    s.harmonics
 }
 
 type Getter = Box<dyn Fn(&ArmRecord) -> Option<f64> + Send + Sync>;

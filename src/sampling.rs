@@ -185,6 +185,7 @@ impl<'a> Sampler<'a> {
 
 fn sample_signal(s: &ArmStream, base: u32, r: &SignalRanges) -> JointSines<f64> {
     let mut out = JointSines::zero();
+    out.harmonics = r.harmonics.min(MAX_HARMONICS);
     for (j, sines) in out.joint.iter_mut().enumerate() {
         for h in 0..r.harmonics.min(MAX_HARMONICS) {
             let d = base + (j * MAX_HARMONICS + h) as u32 * 3;

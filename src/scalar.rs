@@ -34,6 +34,11 @@ pub trait Real:
     fn cos(self) -> Self;
     fn tanh(self) -> Self;
     fn exp(self) -> Self;
+    /// (sin, cos) of one argument, sharing the work where the type can.
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        (self.sin(), self.cos())
+    }
     fn abs(self) -> Self;
     fn max(self, other: Self) -> Self;
     fn min(self, other: Self) -> Self;
@@ -56,7 +61,7 @@ pub trait Real:
 }
 
 macro_rules! impl_real_for_float {
-    ($t:ty, $sin:path, $cos:path, $tanh:path, $exp:path) => {
+    ($t:ty, $sin:path, $cos:path, $sincos:path, $tanh:path, $exp:path) => {
         impl Real for $t {
             #[inline(always)]
             fn from_f64(x: f64) -> Self {
@@ -77,6 +82,10 @@ macro_rules! impl_real_for_float {
             #[inline(always)]
             fn cos(self) -> Self {
                 $cos(self)
+            }
+            #[inline(always)]
+            fn sin_cos(self) -> (Self, Self) {
+                $sincos(self)
             }
             #[inline(always)]
             fn tanh(self) -> Self {
@@ -113,8 +122,20 @@ macro_rules! impl_real_for_float {
 // f64 uses the range-reduction-and-polynomial functions that the f64 WGSL
 // kernel must use too (see soft_math); f32 uses the platform's, as the f32
 // kernel uses the GPU's builtins.
-impl_real_for_float!(f64, crate::soft_math::soft_sin, crate::soft_math::soft_cos, crate::soft_math::soft_tanh, crate::soft_math::soft_exp);
-impl_real_for_float!(f32, f32::sin, f32::cos, f32::tanh, f32::exp);
+impl_real_for_float!(
+    f64,
+    crate::soft_math::soft_sin,
+    crate::soft_math::soft_cos,
+    crate::soft_math::soft_sin_cos,
+    crate::soft_math::soft_tanh,
+    crate::soft_math::soft_exp
+);
+impl_real_for_float!(f32, f32::sin, f32::cos, f32_sin_cos, f32::tanh, f32::exp);
+
+#[inline(always)]
+fn f32_sin_cos(x: f32) -> (f32, f32) {
+    (x.sin(), x.cos())
+}
 
 /// A 2-vector, the twin of WGSL's `vec2<T>` (one entry per joint).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -6,7 +6,7 @@ use crate::control::{Controller, Disturbance, Law, RhoL, RhoLBox, RobustLaw};
 use crate::integration::{Arm, Integration};
 use crate::model::{ArmParams, N_PARAMS, PARAM_NAMES};
 use crate::scalar::V2;
-use crate::signal::{JointSines, Sines, MAX_HARMONICS};
+use crate::signal::{JointSines, MAX_HARMONICS};
 use crate::theory::{box_inertia_max, ParamBox};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -397,6 +397,7 @@ impl Checker<'_> {
     fn signal(&self, table: &str, s: &RawSignal) -> Result<JointSines<f64>, ScenarioError> {
         let bias = s.bias.unwrap_or([0.0, 0.0]);
         let mut out = JointSines::zero();
+        out.harmonics = s.joint1.len().max(s.joint2.len()).min(MAX_HARMONICS);
         for (j, harmonics) in [&s.joint1, &s.joint2].into_iter().enumerate() {
             let key = format!("{table}.joint{}", j + 1);
             if harmonics.len() > MAX_HARMONICS {
@@ -822,9 +823,4 @@ fn sampling_from_raw(ck: &Checker, rs: &RawSampling, nominal: &ArmParams<f64>) -
         return Err(ck.err("sampling.arms", "must be at least 1"));
     }
     Ok(Sampling { arms, seed: rs.seed.unwrap_or(0), method, ranges, torque, voltage, e0, edot0 })
-}
-
-/// Sines of one sampled signal — used by the sampler.
-pub fn sines_from(amp: [f64; MAX_HARMONICS], freq: [f64; MAX_HARMONICS], phase: [f64; MAX_HARMONICS]) -> Sines<f64> {
-    Sines { bias: 0.0, amp, freq, phase }
 }

@@ -23,19 +23,19 @@ impl<T: Real> Sines<T> {
         Sines { bias: f(self.bias), amp: self.amp.map(&f), freq: self.freq.map(&f), phase: self.phase.map(&f) }
     }
 
-    /// Value and first two time derivatives at `t` (`S` may be a dual number,
-    /// whose tangent then carries the next derivative).
+    /// Value and first two time derivatives at `t` of the first `n`
+    /// harmonics (`S` may be a dual number, whose tangent then carries the
+    /// next derivative).
     #[inline(always)]
-    pub fn eval<S: Real>(&self, t: S, lift: impl Fn(T) -> S) -> [S; 3] {
+    pub fn eval<S: Real>(&self, n: usize, t: S, lift: impl Fn(T) -> S) -> [S; 3] {
         let mut v = lift(self.bias);
         let mut d1 = S::zero();
         let mut d2 = S::zero();
-        for h in 0..MAX_HARMONICS {
+        for h in 0..n {
             let a = lift(self.amp[h]);
             let w = lift(self.freq[h]);
             let arg = w * t + lift(self.phase[h]);
-            let s = arg.sin();
-            let c = arg.cos();
+            let (s, c) = arg.sin_cos();
             v += a * s;
             d1 += a * w * c;
             d2 -= a * w * w * s;
@@ -45,9 +45,9 @@ impl<T: Real> Sines<T> {
 
     /// Value only (the disturbances need no derivatives).
     #[inline(always)]
-    pub fn value<S: Real>(&self, t: S, lift: impl Fn(T) -> S) -> S {
+    pub fn value<S: Real>(&self, n: usize, t: S, lift: impl Fn(T) -> S) -> S {
         let mut v = lift(self.bias);
-        for h in 0..MAX_HARMONICS {
+        for h in 0..n {
             v += lift(self.amp[h]) * (lift(self.freq[h]) * t + lift(self.phase[h])).sin();
         }
         v
@@ -63,29 +63,31 @@ impl<T: Real> Sines<T> {
     }
 }
 
-/// A signal on both joints.
+/// A signal on both joints: `harmonics` active terms each (the rest are
+/// zero and not evaluated).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct JointSines<T> {
     pub joint: [Sines<T>; 2],
+    pub harmonics: usize,
 }
 
 impl<T: Real> JointSines<T> {
     pub fn zero() -> Self {
-        Self { joint: [Sines::zero(); 2] }
+        Self { joint: [Sines::zero(); 2], harmonics: 0 }
     }
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> JointSines<U> {
-        JointSines { joint: [self.joint[0].map(f), self.joint[1].map(f)] }
+        JointSines { joint: [self.joint[0].map(f), self.joint[1].map(f)], harmonics: self.harmonics }
     }
     /// (value, first, second derivative) as 2-vectors.
     #[inline(always)]
     pub fn eval<S: Real>(&self, t: S, lift: impl Fn(T) -> S + Copy) -> [V2<S>; 3] {
-        let a = self.joint[0].eval(t, lift);
-        let b = self.joint[1].eval(t, lift);
+        let a = self.joint[0].eval(self.harmonics, t, lift);
+        let b = self.joint[1].eval(self.harmonics, t, lift);
         [V2::new(a[0], b[0]), V2::new(a[1], b[1]), V2::new(a[2], b[2])]
     }
     /// Value only.
     #[inline(always)]
     pub fn value<S: Real>(&self, t: S, lift: impl Fn(T) -> S + Copy) -> V2<S> {
-        V2::new(self.joint[0].value(t, lift), self.joint[1].value(t, lift))
+        V2::new(self.joint[0].value(self.harmonics, t, lift), self.joint[1].value(self.harmonics, t, lift))
     }
 }

@@ -58,6 +58,19 @@ pub fn reduce_half_pi(x: f64) -> (f64, i32) {
     (r, quadrant)
 }
 
+/// (sin x, cos x) from one reduction: the same bits as the two separately.
+pub fn soft_sin_cos(x: f64) -> (f64, f64) {
+    let (r, q) = reduce_half_pi(x);
+    let s = kernel_sin(r);
+    let c = kernel_cos(r);
+    match q {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
 pub fn soft_sin(x: f64) -> f64 {
     let (r, q) = reduce_half_pi(x);
     let s = kernel_sin(r);

@@ -28,6 +28,11 @@ macro_rules! gpu_structs {
             /// 0 box, 1 poly.
             pub rho_l_form: u32,
             pub knows_disturbance: u32,
+            /// Active harmonics of the trajectory, torque and voltage disturbances.
+            pub n_trajectory: u32,
+            pub n_torque: u32,
+            pub n_voltage: u32,
+            pub _pad0: u32,
             pub dt: $real,
             pub divergence_limit: $real,
             pub alpha: $real,
@@ -94,6 +99,10 @@ macro_rules! offsets {
                     ("kind", offset_of!($config, kind)),
                     ("rho_l_form", offset_of!($config, rho_l_form)),
                     ("knows_disturbance", offset_of!($config, knows_disturbance)),
+                    ("n_trajectory", offset_of!($config, n_trajectory)),
+                    ("n_torque", offset_of!($config, n_torque)),
+                    ("n_voltage", offset_of!($config, n_voltage)),
+                    ("pad0", offset_of!($config, _pad0)),
                     ("dt", offset_of!($config, dt)),
                     ("divergence_limit", offset_of!($config, divergence_limit)),
                     ("alpha", offset_of!($config, alpha)),

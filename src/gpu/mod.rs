@@ -254,6 +254,10 @@ pub fn kernel_config(scenario: &Scenario, knows_disturbance: bool) -> GpuConfigF
         kind: 0,
         rho_l_form: 0,
         knows_disturbance: knows_disturbance as u32,
+        n_trajectory: c.trajectory.harmonics as u32,
+        n_torque: 0,
+        n_voltage: 0,
+        _pad0: 0,
         dt: integ.dt,
         divergence_limit: integ.divergence_limit,
         alpha: c.alpha,
@@ -333,6 +337,10 @@ fn config_f32(c: &GpuConfigF64) -> GpuConfigF32 {
         kind: c.kind,
         rho_l_form: c.rho_l_form,
         knows_disturbance: c.knows_disturbance,
+        n_trajectory: c.n_trajectory,
+        n_torque: c.n_torque,
+        n_voltage: c.n_voltage,
+        _pad0: 0,
         dt: c.dt as f32,
         divergence_limit: c.divergence_limit as f32,
         alpha: c.alpha as f32,
@@ -379,6 +387,10 @@ fn stats_from(s: &[f64; STATS_LEN], robust: bool) -> ArmStats {
     }
 }
 
+/// Upper bound of `steps_per_dispatch`: lavapipe's loop limiter ends a
+/// shader after 65535 loop iterations, and the step loop is one.
+pub const MAX_STEPS_PER_DISPATCH: u32 = 32768;
+
 /// Settings of a GPU batch run.
 #[derive(Clone, Copy, Debug)]
 pub struct DispatchSettings {
@@ -420,6 +432,12 @@ impl Gpu {
             return Err(fail(format!("{} arms exceed this adapter's batch limit of {}", samples.len(), self.max_batch)));
         }
         let integ = scenario.integration();
+        if settings.steps_per_dispatch > MAX_STEPS_PER_DISPATCH {
+            return Err(GpuError::Unsupported(format!(
+                "--steps-per-dispatch {} exceeds {MAX_STEPS_PER_DISPATCH}: software drivers end shaders after 65535 loop iterations",
+                settings.steps_per_dispatch
+            )));
+        }
         if integ.steps > u32::MAX as u64 - settings.steps_per_dispatch as u64 {
             return Err(GpuError::Unsupported(format!("{} steps are more than the GPU kernel counts (2^32)", integ.steps)));
         }
@@ -427,6 +445,9 @@ impl Gpu {
         let mut cfg = kernel_config(scenario, knows);
         cfg.n_arms = samples.len() as u32;
         cfg.step_count = settings.steps_per_dispatch.max(1);
+        // Every arm of a sweep carries the same number of harmonics.
+        cfg.n_torque = samples.iter().map(|s| s.arm.disturbance.torque.harmonics).max().unwrap_or(0) as u32;
+        cfg.n_voltage = samples.iter().map(|s| s.arm.disturbance.voltage.harmonics).max().unwrap_or(0) as u32;
         let arms64: Vec<GpuArmF64> = samples.iter().zip(theories).map(|(s, t)| kernel_arm(s, t.as_ref())).collect();
         let (arm_bytes, state_size): (Vec<u8>, usize) = match self.precision {
             Precision::F64 => (bytemuck::cast_slice(&arms64).to_vec(), std::mem::size_of::<GpuStateF64>()),
@@ -520,6 +541,15 @@ impl Gpu {
         };
         drop(view);
         readback.unmap();
+        // Every arm still running must have done every step: a driver that
+        // ends a shader early (lavapipe's loop limiter stops a dispatch after
+        // 65535 loop iterations) would otherwise return short statistics.
+        if let Some((i, st)) = states.iter().enumerate().find(|(_, s)| s.status == 0 && s.step != cfg.steps_total) {
+            return Err(fail(format!(
+                "arm {} stopped at step {} of {} without diverging: the driver ended the shader early (try a smaller --steps-per-dispatch)",
+                samples[i].index, st.step, cfg.steps_total
+            )));
+        }
         let robust = cfg.kind == 1;
         Ok(samples
             .iter()
