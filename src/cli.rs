@@ -37,6 +37,30 @@ enum Command {
     Adapters,
     /// Run the same arms on CPU f64, CPU f32, GPU f32 and GPU f64 and compare every statistic.
     Validate(ValidateArgs),
+    /// Measure arm-steps per second of every backend, the machine's FMA peak and memory; print Markdown.
+    Bench(BenchArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Largest arm count measured (of 10^2, 10^3, 10^4, 10^5).
+    #[arg(long, default_value_t = 100_000)]
+    pub max_arms: u64,
+    /// RK4 steps per measured run.
+    #[arg(long, default_value_t = 200)]
+    pub steps: u64,
+    /// Runs per measurement (the median is reported, with min and max).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    /// Skip the GPU backends.
+    #[arg(long)]
+    pub no_gpu: bool,
+    /// Skip the peak-memory measurement of a 10^6-arm sweep.
+    #[arg(long)]
+    pub no_memory: bool,
+    /// GPU adapter name substring.
+    #[arg(long, value_name = "SUBSTRING")]
+    pub adapter: Option<String>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -191,6 +215,13 @@ pub fn run() -> Result<ExitCode> {
         Command::Merge(args) => crate::sweep_cmd::merge(&args.out, &args.inputs),
         Command::Report(args) => crate::sweep_cmd::report(&args.file, !args.no_plots),
         Command::Adapters => crate::sweep_cmd::adapters(),
+        Command::Bench(a) => {
+            if a.steps == 0 || a.repeats == 0 || a.max_arms < 100 {
+                return Err(UsageError("--steps and --repeats must be at least 1, --max-arms at least 100".into()).into());
+            }
+            let scenarios = [load_scenario("mc_robust_box50")?, load_scenario("mc_corrective_box50")?];
+            crate::bench_cmd::bench(&a, &scenarios)
+        }
         Command::Validate(a) => {
             check_positive("--dt", a.dt)?;
             check_positive("--t-end", a.t_end)?;

@@ -6,6 +6,7 @@
 //! `gpu` (the same kernel in WGSL) → `theory` (Theorem 3.1 per arm) →
 //! `io` (Arrow files) → `report` (summaries and plots).
 
+pub mod bench;
 pub mod control;
 pub mod dual;
 pub mod gpu;

@@ -1,5 +1,6 @@
 //! The `rled` command line: a thin shell over the library (see `cli.rs`).
 
+mod bench_cmd;
 mod cli;
 mod sweep_cmd;
 

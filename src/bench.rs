@@ -1,0 +1,294 @@
+//! Throughput measurement (`rled bench`): arm-steps per second of every
+//! backend and precision, the machine's floating-point peak, and the
+//! floating-point operations of one arm-step, counted.
+
+use crate::control::Observation;
+use crate::integration::{simulate, Observer, StatsAccumulator};
+use crate::model::State;
+use crate::sampling::{ArmSample, Sampler};
+use crate::scalar::Real;
+use crate::scenario::Scenario;
+use std::cell::Cell;
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+use std::time::Instant;
+
+/// Median and spread of repeated timings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measured {
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Measured {
+    pub fn of(mut v: Vec<f64>) -> Measured {
+        v.sort_by(|a, b| a.total_cmp(b));
+        Measured { median: v[v.len() / 2], min: v[0], max: v[v.len() - 1] }
+    }
+}
+
+/// The first `n` arms of a scenario's sweep.
+pub fn bench_arms(scenario: &Scenario, n: u64) -> Vec<ArmSample> {
+    let sampling = scenario.sampling.as_ref().expect("a sweep scenario");
+    let sampler = Sampler::new(scenario, sampling, sampling.seed, n);
+    (0..n).map(|i| sampler.sample(i)).collect()
+}
+
+/// Runs `f` `repeats` times and returns arm-steps/s statistics.
+pub fn arm_steps_per_second(arm_steps: f64, repeats: usize, mut f: impl FnMut()) -> Measured {
+    let v = (0..repeats.max(1))
+        .map(|_| {
+            let t0 = Instant::now();
+            f();
+            arm_steps / t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    Measured::of(v)
+}
+
+// ------------------------------------------------------------------ peak
+
+/// FMA throughput of this machine: (GFLOP/s f64, GFLOP/s f32, vector width
+/// used) for one thread; an FMA counts as 2 floating-point operations.
+pub fn fma_peak_one_thread() -> (f64, f64, &'static str) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the feature was detected at run time.
+            return unsafe { (peak_avx512_f64(), peak_avx512_f32(), "AVX-512: 8 f64 / 16 f32 lanes, 2×12 independent FMA chains") };
+        }
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the features were detected at run time.
+            return unsafe { (peak_avx2_f64(), peak_avx2_f32(), "AVX2+FMA: 4 f64 / 8 f32 lanes, 12 independent FMA chains") };
+        }
+    }
+    (peak_scalar::<f64>(), peak_scalar::<f32>(), "scalar mul_add")
+}
+
+const PEAK_ITERS: usize = 20_000_000;
+
+#[cfg(target_arch = "x86_64")]
+macro_rules! peak_fn {
+    ($name:ident, $feat:literal, $vec:ty, $set1:ident, $fma:ident, $add:ident, $store:ident, $elem:ty, $lanes:expr) => {
+        #[target_feature(enable = $feat)]
+        unsafe fn $name() -> f64 {
+            use std::arch::x86_64::*;
+            const CHAINS: usize = 12;
+            let mut acc: [$vec; CHAINS] = [$set1(1.0 as $elem); CHAINS];
+            let a = $set1(0.999_999 as $elem);
+            let b = $set1(1e-7 as $elem);
+            let iters = PEAK_ITERS / $lanes;
+            let t0 = Instant::now();
+            for _ in 0..iters {
+                for c in acc.iter_mut() {
+                    *c = $fma(*c, a, b);
+                }
+            }
+            let el = t0.elapsed().as_secs_f64();
+            let mut sum = $set1(0.0 as $elem);
+            for c in acc {
+                sum = $add(sum, c);
+            }
+            let mut out = [0.0 as $elem; $lanes];
+            $store(out.as_mut_ptr(), sum);
+            std::hint::black_box(out);
+            (iters * CHAINS * $lanes * 2) as f64 / el / 1e9
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+peak_fn!(peak_avx512_f64, "avx512f", __m512d, _mm512_set1_pd, _mm512_fmadd_pd, _mm512_add_pd, _mm512_storeu_pd, f64, 8);
+#[cfg(target_arch = "x86_64")]
+peak_fn!(peak_avx512_f32, "avx512f", __m512, _mm512_set1_ps, _mm512_fmadd_ps, _mm512_add_ps, _mm512_storeu_ps, f32, 16);
+#[cfg(target_arch = "x86_64")]
+peak_fn!(peak_avx2_f64, "avx2,fma", __m256d, _mm256_set1_pd, _mm256_fmadd_pd, _mm256_add_pd, _mm256_storeu_pd, f64, 4);
+#[cfg(target_arch = "x86_64")]
+peak_fn!(peak_avx2_f32, "avx2,fma", __m256, _mm256_set1_ps, _mm256_fmadd_ps, _mm256_add_ps, _mm256_storeu_ps, f32, 8);
+
+trait MulAdd: Copy {
+    fn fma(self, a: Self, b: Self) -> Self;
+    fn from(v: f64) -> Self;
+    fn to(self) -> f64;
+}
+impl MulAdd for f64 {
+    fn fma(self, a: Self, b: Self) -> Self {
+        self.mul_add(a, b)
+    }
+    fn from(v: f64) -> Self {
+        v
+    }
+    fn to(self) -> f64 {
+        self
+    }
+}
+impl MulAdd for f32 {
+    fn fma(self, a: Self, b: Self) -> Self {
+        self.mul_add(a, b)
+    }
+    fn from(v: f64) -> Self {
+        v as f32
+    }
+    fn to(self) -> f64 {
+        self as f64
+    }
+}
+
+fn peak_scalar<T: MulAdd>() -> f64 {
+    let mut acc = [T::from(1.0); 12];
+    let (a, b) = (T::from(0.999_999), T::from(1e-7));
+    let iters = PEAK_ITERS / 4;
+    let t0 = Instant::now();
+    for _ in 0..iters {
+        for c in acc.iter_mut() {
+            *c = c.fma(a, b);
+        }
+    }
+    let el = t0.elapsed().as_secs_f64();
+    std::hint::black_box(acc.iter().map(|c| c.to()).sum::<f64>());
+    (iters * 12 * 2) as f64 / el / 1e9
+}
+
+// ------------------------------------------------------- operation count
+
+thread_local! {
+    static FLOPS: Cell<u64> = const { Cell::new(0) };
+}
+
+#[inline(always)]
+fn count(n: u64) {
+    FLOPS.with(|c| c.set(c.get() + n));
+}
+
+/// Operations of the f64 transcendental functions, counted by hand from
+/// `soft_math.rs` (adds, multiplies, divisions, floors; selects not counted).
+pub const SIN_COS_FLOPS: u64 = 48;
+pub const SIN_OR_COS_FLOPS: u64 = 48;
+pub const EXP_FLOPS: u64 = 26;
+pub const TANH_FLOPS: u64 = EXP_FLOPS + 5;
+
+/// An f64 that counts the floating-point operations done on it: +, −, ×, ÷,
+/// √ and comparisons/selects count 1; transcendental functions count what
+/// their `soft_math` implementations do.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Counted(pub f64);
+
+macro_rules! counted_op {
+    ($tr:ident, $f:ident, $op:tt, $tra:ident, $fa:ident) => {
+        impl $tr for Counted {
+            type Output = Counted;
+            #[inline(always)]
+            fn $f(self, o: Counted) -> Counted {
+                count(1);
+                Counted(self.0 $op o.0)
+            }
+        }
+        impl $tra for Counted {
+            #[inline(always)]
+            fn $fa(&mut self, o: Counted) {
+                *self = self.$f(o);
+            }
+        }
+    };
+}
+counted_op!(Add, add, +, AddAssign, add_assign);
+counted_op!(Sub, sub, -, SubAssign, sub_assign);
+counted_op!(Mul, mul, *, MulAssign, mul_assign);
+
+impl Div for Counted {
+    type Output = Counted;
+    fn div(self, o: Counted) -> Counted {
+        count(1);
+        Counted(self.0 / o.0)
+    }
+}
+impl Neg for Counted {
+    type Output = Counted;
+    fn neg(self) -> Counted {
+        Counted(-self.0)
+    }
+}
+
+impl Real for Counted {
+    fn from_f64(x: f64) -> Self {
+        Counted(x)
+    }
+    fn to_f64(self) -> f64 {
+        self.0
+    }
+    fn sqrt(self) -> Self {
+        count(1);
+        Counted(self.0.sqrt())
+    }
+    fn sin(self) -> Self {
+        count(SIN_OR_COS_FLOPS);
+        Counted(self.0.sin())
+    }
+    fn cos(self) -> Self {
+        count(SIN_OR_COS_FLOPS);
+        Counted(self.0.cos())
+    }
+    fn sin_cos(self) -> (Self, Self) {
+        count(SIN_COS_FLOPS);
+        (Counted(self.0.sin()), Counted(self.0.cos()))
+    }
+    fn tanh(self) -> Self {
+        count(TANH_FLOPS);
+        Counted(self.0.tanh())
+    }
+    fn exp(self) -> Self {
+        count(EXP_FLOPS);
+        Counted(self.0.exp())
+    }
+    fn abs(self) -> Self {
+        Counted(self.0.abs())
+    }
+    fn max(self, o: Self) -> Self {
+        count(1);
+        Counted(self.0.max(o.0))
+    }
+    fn min(self, o: Self) -> Self {
+        count(1);
+        Counted(self.0.min(o.0))
+    }
+    fn select_pos(self, a: Self, b: Self) -> Self {
+        count(1);
+        if self.0 > 0.0 {
+            a
+        } else {
+            b
+        }
+    }
+}
+
+struct CountingStats(StatsAccumulator);
+
+impl Observer<Counted> for CountingStats {
+    fn observe(&mut self, k: u64, t: f64, x: &State<Counted>, obs: &Observation<Counted>) {
+        // The statistics are f64 work of the same kind: count them the way the
+        // kernel does them (norms, maxima, the envelope).
+        self.0.observe(k, t, x, obs);
+        count(STATS_FLOPS);
+    }
+}
+
+/// Operations of `accumulate_stats` per step (robust, tail window), counted by
+/// hand: three norms (3 each), five maxima of pairs, the e² sum (2), two
+/// ratios with maxima (4), the envelope (exp + 4) and its ratio (2).
+pub const STATS_FLOPS: u64 = 9 + 10 + 2 + 4 + EXP_FLOPS + 4 + 2;
+
+/// Floating-point operations of one arm-step (RK4 with 4 control
+/// evaluations, the SPEC §6 monitoring and the statistics), counted by
+/// running `steps` steps of the scenario's first arm on [`Counted`].
+pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> f64 {
+    let s = scenario.clone().with_overrides(None, Some(scenario.dt * steps as f64)).expect("valid");
+    let sample = bench_arms(&s, 1)[0];
+    let arm = sample.arm.map(Counted::from_f64);
+    let c = s.controller_for(&sample.arm).map(Counted::from_f64);
+    let integ = s.integration();
+    let theory = crate::sweep::arm_theory_for(&s, &sample);
+    let mut obs = CountingStats(StatsAccumulator::new(&integ, &sample.arm.params, theory));
+    FLOPS.with(|c| c.set(0));
+    simulate(&c, &arm, &integ, &mut obs);
+    FLOPS.with(|c| c.get()) as f64 / steps as f64
+}

@@ -1,0 +1,176 @@
+//! `rled bench`: measures and prints Markdown (copied into docs/benchmarks.md).
+
+use crate::cli::BenchArgs;
+use anyhow::{Context, Result};
+use rled::bench::{arm_steps_per_second, bench_arms, flops_per_arm_step, fma_peak_one_thread, Measured};
+use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
+use rled::scenario::Scenario;
+use rled::sweep::{BatchRunner, CpuRunner, Precision};
+use std::process::ExitCode;
+use std::sync::atomic::AtomicU64;
+
+fn fmt(m: &Measured) -> String {
+    format!("{:.3e} ({:.2e}–{:.2e})", m.median, m.min, m.max)
+}
+
+fn pool(threads: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("starting threads")
+}
+
+/// Peak resident memory of a child `rled sweep` of 10^6 arms (2 steps each).
+fn sweep_peak_rss(scenario: &Scenario) -> Result<(f64, f64)> {
+    let dir = std::env::temp_dir().join(format!("rled-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let out = dir.join("million.arrow");
+    let t_end = format!("{}", scenario.dt * 2.0);
+    let status = std::process::Command::new(std::env::current_exe()?)
+        .args(["sweep", "mc_robust_box50", "--arms", "1000000", "--t-end", &t_end, "--check-dt", "0", "-q", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .status()?;
+    anyhow::ensure!(status.success(), "the 10^6-arm sweep failed");
+    let size = std::fs::metadata(&out)?.len() as f64;
+    let _ = std::fs::remove_dir_all(&dir);
+    // SAFETY: getrusage only writes into the struct we pass.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) };
+    Ok((usage.ru_maxrss as f64 / 1024.0, size / 1e6))
+}
+
+pub fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
+    let progress = AtomicU64::new(0);
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let cpu_name = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .unwrap_or_else(|| "unknown CPU".into());
+    println!("# rled bench\n");
+    println!("CPU: {cpu_name}, {cores} threads. Steps per run: {}, repeats: {} (median, and min–max).\n", a.steps, a.repeats);
+
+    // First, while this process is small: a forked child's peak memory
+    // counts the parent's pages until it execs.
+    if !a.no_memory {
+        let (rss, size) = sweep_peak_rss(&scenarios[0])?;
+        println!("## Memory\n");
+        println!(
+            "`rled sweep mc_robust_box50 --arms 1000000 --t-end {} --check-dt 0`: peak resident memory {rss:.0} MiB (batches of 4096 arms), results file {size:.0} MB.\n",
+            scenarios[0].dt * 2.0
+        );
+    }
+
+    // The machine's limit.
+    let (p64, p32, width) = fma_peak_one_thread();
+    let both = pool(cores)?.install(|| {
+        use rayon::prelude::*;
+        (0..cores).into_par_iter().map(|_| fma_peak_one_thread()).collect::<Vec<_>>()
+    });
+    let (p64_all, p32_all) = (both.iter().map(|p| p.0).sum::<f64>(), both.iter().map(|p| p.1).sum::<f64>());
+    println!("## Floating-point peak\n");
+    println!("| | 1 thread | {cores} threads |\n|---|---|---|");
+    println!("| f64 FMA GFLOP/s | {p64:.1} | {p64_all:.1} |\n| f32 FMA GFLOP/s | {p32:.1} | {p32_all:.1} |\n");
+    println!("Vector width: {width}.\n");
+
+    // Work per arm-step.
+    let flops: Vec<f64> = scenarios.iter().map(|s| flops_per_arm_step(s, 200)).collect();
+    println!("## Floating-point operations per arm-step\n");
+    println!("Counted by running 200 steps of each scenario's first arm on a counting f64 type (`rled::bench::Counted`).\n");
+    for (s, f) in scenarios.iter().zip(&flops) {
+        println!("- {} ({}): {:.0} flops per arm-step", s.name, s.kind.name(), f);
+    }
+    println!();
+
+    let mut gpus: Vec<(Precision, GpuRunner)> = Vec::new();
+    if !a.no_gpu {
+        for p in [Precision::F32, Precision::F64] {
+            match Gpu::open(a.adapter.as_deref(), p) {
+                Ok(g) => gpus.push((p, GpuRunner { gpu: g, settings: DispatchSettings::default() })),
+                Err(e) => println!("GPU {}: not measured — {e}\n", p.name()),
+            }
+        }
+    }
+    if let Some((_, g)) = gpus.first() {
+        println!(
+            "GPU adapter: {} ({}, {} {}).\n",
+            g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info
+        );
+    }
+
+    println!("## Arm-steps per second\n");
+    println!("| controller | arms | CPU f64 | CPU f32 | GPU f32 | GPU f64 |\n|---|---|---|---|---|---|");
+    let mut best_cpu64 = [0.0f64; 2];
+    let all = pool(cores)?;
+    for (ci, s) in scenarios.iter().enumerate() {
+        let s = s.clone().with_overrides(None, Some(s.dt * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
+        for (gp, g) in gpus.iter_mut() {
+            // Warm-up: the driver compiles the kernel on first use.
+            let warm = bench_arms(&s, 64);
+            g.run_batch(&s, 0, &warm, &progress)?;
+            let _ = gp;
+        }
+        let mut n = 100u64;
+        while n <= a.max_arms {
+            let arms = bench_arms(&s, n);
+            let work = (n * a.steps) as f64;
+            let mut cells = Vec::new();
+            for p in [Precision::F64, Precision::F32] {
+                let m = all.install(|| {
+                    arm_steps_per_second(work, a.repeats, || {
+                        CpuRunner { precision: p }.run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+                    })
+                });
+                if p == Precision::F64 {
+                    best_cpu64[ci] = best_cpu64[ci].max(m.median);
+                }
+                cells.push(fmt(&m));
+            }
+            for want in [Precision::F32, Precision::F64] {
+                match gpus.iter_mut().find(|(p, _)| *p == want) {
+                    Some((_, g)) => {
+                        let mut err = None;
+                        let m = arm_steps_per_second(work, a.repeats, || {
+                            if let Err(e) = g.run_batch(&s, 0, &arms, &progress) {
+                                err = Some(e);
+                            }
+                        });
+                        if let Some(e) = err {
+                            return Err(e.into());
+                        }
+                        cells.push(fmt(&m));
+                    }
+                    None => cells.push("–".into()),
+                }
+            }
+            println!("| {} | {n} | {} |", s.kind.name(), cells.join(" | "));
+            n *= 10;
+        }
+    }
+    println!();
+
+    // Thread scaling.
+    let s = scenarios[0].clone().with_overrides(None, Some(scenarios[0].dt * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let n = a.max_arms.min(10_000);
+    let arms = bench_arms(&s, n);
+    println!("## Thread scaling (robust, CPU f64, {n} arms)\n\n| threads | arm-steps/s |\n|---|---|");
+    let mut one = 0.0;
+    for t in 1..=cores.min(2) {
+        let m = pool(t)?.install(|| {
+            arm_steps_per_second((n * a.steps) as f64, a.repeats, || {
+                CpuRunner { precision: Precision::F64 }.run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+            })
+        });
+        if t == 1 {
+            one = m.median;
+        }
+        println!("| {t} | {} (×{:.2}) |", fmt(&m), m.median / one);
+    }
+    println!();
+
+    println!("## Fraction of peak (CPU f64, {cores} threads)\n");
+    for (ci, s) in scenarios.iter().enumerate() {
+        let gflops = flops[ci] * best_cpu64[ci] / 1e9;
+        println!("- {}: {:.2} GFLOP/s = {:.1}% of the f64 FMA peak ({p64_all:.1} GFLOP/s)", s.name, gflops, 100.0 * gflops / p64_all);
+    }
+    println!();
+
+    Ok(ExitCode::SUCCESS)
+}
