@@ -49,8 +49,14 @@ pub fn arm_steps_per_second(arm_steps: f64, repeats: usize, mut f: impl FnMut())
 // ------------------------------------------------------------------ peak
 
 /// FMA throughput of this machine: (GFLOP/s f64, GFLOP/s f32, vector width
-/// used) for one thread; an FMA counts as 2 floating-point operations.
+/// used) for one thread, the best of three runs (the first ones also warm the
+/// core up); an FMA counts as 2 floating-point operations.
 pub fn fma_peak_one_thread() -> (f64, f64, &'static str) {
+    let runs = [fma_peak_once(), fma_peak_once(), fma_peak_once()];
+    (runs.iter().map(|r| r.0).fold(0.0, f64::max), runs.iter().map(|r| r.1).fold(0.0, f64::max), runs[0].2)
+}
+
+fn fma_peak_once() -> (f64, f64, &'static str) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::is_x86_feature_detected!("avx512f") {

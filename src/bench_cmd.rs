@@ -46,6 +46,14 @@ pub fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         .unwrap_or_else(|| "unknown CPU".into());
     println!("# rled bench\n");
     println!("CPU: {cpu_name}, {cores} threads. Steps per run: {}, repeats: {} (median, and min–max).\n", a.steps, a.repeats);
+    println!(
+        "CPU f64 runs {}; CPU f32 runs the scalar generic body.\n",
+        if rled::lanes::lanes_available() {
+            "eight arms per instruction on AVX-512 lanes (`src/lanes.rs`)"
+        } else {
+            "the scalar generic body (no AVX-512 here)"
+        }
+    );
 
     // First, while this process is small: a forked child's peak memory
     // counts the parent's pages until it execs.
@@ -115,7 +123,7 @@ pub fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
             for p in [Precision::F64, Precision::F32] {
                 let m = all.install(|| {
                     arm_steps_per_second(work, a.repeats, || {
-                        CpuRunner { precision: p }.run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+                        CpuRunner::new(p).run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
                     })
                 });
                 if p == Precision::F64 {
@@ -155,7 +163,7 @@ pub fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     for t in 1..=cores.min(2) {
         let m = pool(t)?.install(|| {
             arm_steps_per_second((n * a.steps) as f64, a.repeats, || {
-                CpuRunner { precision: Precision::F64 }.run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+                CpuRunner::new(Precision::F64).run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
             })
         });
         if t == 1 {

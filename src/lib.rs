@@ -12,6 +12,7 @@ pub mod dual;
 pub mod gpu;
 pub mod integration;
 pub mod io;
+pub mod lanes;
 pub mod model;
 pub mod plot;
 pub mod report;

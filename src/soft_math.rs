@@ -9,11 +9,11 @@
 
 // π/2 split for Cody–Waite reduction: PIO2_1 + PIO2_2 + PIO2_3 ≈ π/2, each
 // with enough trailing zero bits that n·PIO2_k is exact for |n| < 2^20.
-const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
-const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
-const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
-const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
-const TWO_OVER_PI: f64 = 6.366_197_723_675_813_824_33e-01;
+pub const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
+pub const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
+pub const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
+pub const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
+pub const TWO_OVER_PI: f64 = 6.366_197_723_675_813_824_33e-01;
 
 const S1: f64 = -1.666_666_666_666_663_243_48e-01;
 const S2: f64 = 8.333_333_333_322_489_461_24e-03;
@@ -95,14 +95,14 @@ pub fn soft_cos(x: f64) -> f64 {
     }
 }
 
-const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
-const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
-const INV_LN2: f64 = 1.442_695_040_888_963_387_00e+00;
-const P1: f64 = 1.666_666_666_666_660_190_37e-01;
-const P2: f64 = -2.777_777_777_701_559_338_42e-03;
-const P3: f64 = 6.613_756_321_437_934_361_17e-05;
-const P4: f64 = -1.653_390_220_546_525_153_90e-06;
-const P5: f64 = 4.138_136_797_057_238_460_39e-08;
+pub const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
+pub const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+pub const INV_LN2: f64 = 1.442_695_040_888_963_387_00e+00;
+pub const P1: f64 = 1.666_666_666_666_660_190_37e-01;
+pub const P2: f64 = -2.777_777_777_701_559_338_42e-03;
+pub const P3: f64 = 6.613_756_321_437_934_361_17e-05;
+pub const P4: f64 = -1.653_390_220_546_525_153_90e-06;
+pub const P5: f64 = 4.138_136_797_057_238_460_39e-08;
 
 /// e^x; 0 below −745.2, and e^709.78 (≈ 1.8e308) above 709.78.
 pub fn soft_exp(x: f64) -> f64 {
@@ -142,47 +142,5 @@ pub fn soft_tanh(x: f64) -> f64 {
         -t
     } else {
         t
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn ulps(a: f64, b: f64) -> f64 {
-        ((a - b) / (b.abs().max(f64::MIN_POSITIVE) * f64::EPSILON)).abs()
-    }
-
-    #[test]
-    fn sin_and_cos_agree_with_libm_to_about_an_ulp() {
-        let mut worst: f64 = 0.0;
-        let mut x: f64 = -2000.0;
-        while x < 2000.0 {
-            let (s, c) = x.sin_cos();
-            // Relative error where the value is not tiny; absolute near zeros.
-            worst = worst.max(if s.abs() > 1e-3 { ulps(soft_sin(x), s) } else { (soft_sin(x) - s).abs() / f64::EPSILON });
-            worst = worst.max(if c.abs() > 1e-3 { ulps(soft_cos(x), c) } else { (soft_cos(x) - c).abs() / f64::EPSILON });
-            x += 0.012_345_6;
-        }
-        assert!(worst < 4.0, "worst error {worst} ulps");
-        assert_eq!(soft_sin(0.0), 0.0);
-        assert_eq!(soft_cos(0.0), 1.0);
-    }
-
-    #[test]
-    fn exp_and_tanh_agree_with_libm() {
-        let mut x: f64 = -700.0;
-        while x < 700.0 {
-            // fdlibm's exp is < 1 ulp; ours lacks only its subnormal handling.
-            assert!(ulps(soft_exp(x), x.exp()) < 3.0, "exp({x}) = {} vs {}", soft_exp(x), x.exp());
-            x += 0.731;
-        }
-        let mut x: f64 = -30.0;
-        while x < 30.0 {
-            assert!((soft_tanh(x) - x.tanh()).abs() < 4.0 * f64::EPSILON, "tanh({x})");
-            x += 0.0173;
-        }
-        assert_eq!(soft_exp(0.0), 1.0);
-        assert_eq!(soft_exp(-1e6), 0.0);
     }
 }

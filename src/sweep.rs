@@ -119,9 +119,19 @@ pub trait BatchRunner {
     ) -> Result<Vec<ArmRecord>, Self::Error>;
 }
 
-/// The CPU reference: every arm of the batch on the current rayon pool.
+/// The CPU reference: every arm of the batch on the current rayon pool; f64
+/// arms run eight to a SIMD lane group when `lanes` is set (it must only be
+/// set where `lanes::lanes_available()`).
 pub struct CpuRunner {
     pub precision: Precision,
+    pub lanes: bool,
+}
+
+impl CpuRunner {
+    /// The default: lanes where the CPU has them (AVX-512).
+    pub fn new(precision: Precision) -> Self {
+        Self { precision, lanes: crate::lanes::lanes_available() }
+    }
 }
 
 impl BatchRunner for CpuRunner {
@@ -135,6 +145,17 @@ impl BatchRunner for CpuRunner {
     ) -> Result<Vec<ArmRecord>, Self::Error> {
         use rayon::prelude::*;
         let integ = scenario.integration();
+        if self.precision == Precision::F64 && self.lanes {
+            // Eight arms per instruction; bit-for-bit the scalar results.
+            return Ok(samples
+                .par_chunks(crate::lanes::LANES)
+                .flat_map_iter(|group| {
+                    let r = run_group(scenario, &integ, group);
+                    progress.fetch_add(group.len() as u64, Ordering::Relaxed);
+                    r
+                })
+                .collect());
+        }
         Ok(samples
             .par_iter()
             .map(|s| {
@@ -144,6 +165,18 @@ impl BatchRunner for CpuRunner {
             })
             .collect())
     }
+}
+
+/// Up to eight arms on SIMD lanes ([`crate::lanes`]), f64.
+pub fn run_group(scenario: &Scenario, integ: &Integration, samples: &[ArmSample]) -> Vec<ArmRecord> {
+    let controllers: Vec<_> = samples.iter().map(|s| scenario.controller_for(&s.arm)).collect();
+    let arms: Vec<_> = samples.iter().map(|s| s.arm).collect();
+    let theories: Vec<_> = samples.iter().map(|s| arm_theory_for(scenario, s)).collect();
+    crate::lanes::simulate_group(&controllers, &arms, integ, &theories)
+        .into_iter()
+        .zip(samples.iter().zip(theories))
+        .map(|(outcome, (sample, theory))| ArmRecord { sample: *sample, outcome, theory })
+        .collect()
 }
 
 /// Runs the sweep: the shard's arms in batches of `batch_size`, sampled in

@@ -61,7 +61,7 @@ impl Runner {
             Ok(Runner::Gpu(Box::new(GpuRunner { gpu, settings: DispatchSettings { steps_per_dispatch, ..Default::default() } })))
         };
         match choice {
-            BackendChoice::Cpu => Ok(Runner::Cpu(CpuRunner { precision: precision.unwrap_or(Precision::F64) })),
+            BackendChoice::Cpu => Ok(Runner::Cpu(CpuRunner::new(precision.unwrap_or(Precision::F64)))),
             BackendChoice::Gpu => gpu(precision.unwrap_or(Precision::F32)),
             BackendChoice::Auto => {
                 let hardware = rled::gpu::list_adapters()
@@ -75,7 +75,7 @@ impl Runner {
                     }
                     None => {
                         eprintln!("rled: --backend auto: no hardware GPU found, using the CPU");
-                        Ok(Runner::Cpu(CpuRunner { precision: precision.unwrap_or(Precision::F64) }))
+                        Ok(Runner::Cpu(CpuRunner::new(precision.unwrap_or(Precision::F64))))
                     }
                 }
             }
@@ -91,7 +91,11 @@ impl Runner {
 
     pub fn adapter(&self) -> String {
         match self {
-            Runner::Cpu(_) => "rayon (CPU reference)".to_string(),
+            Runner::Cpu(c) => format!(
+                "rayon (CPU reference, {} threads{})",
+                rayon::current_num_threads(),
+                if c.lanes && c.precision == Precision::F64 { ", f64 on AVX-512 lanes" } else { "" }
+            ),
             Runner::Gpu(g) => {
                 format!("{} ({}, {} {})", g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info)
             }
@@ -212,7 +216,7 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
     let mut runner = pool.install(|| Runner::open(req.backend, req.adapter.as_deref(), req.precision, req.steps_per_dispatch))?;
     let precision = runner.precision();
     let settings = SweepSettings { arms, seed, shard, precision, batch_size: req.batch_size.unwrap_or_else(|| runner.default_batch()) };
-    let (backend, adapter) = (runner.backend(), runner.adapter());
+    let (backend, adapter) = (runner.backend(), pool.install(|| runner.adapter()));
 
     let box_theory = sweep_box_theory(scenario);
     let layout = ResultsLayout::new(
@@ -526,7 +530,7 @@ pub fn validate(scenario: &Scenario, arms: u64, seed: Option<u64>, adapter: Opti
     let mut runs: Vec<(&str, Vec<ArmRecord>, f64)> = Vec::new();
     for p in [Precision::F64, Precision::F32] {
         let t0 = Instant::now();
-        let mut cpu = CpuRunner { precision: p };
+        let mut cpu = CpuRunner::new(p);
         let r = cpu.run_batch(scenario, 0, &samples, &progress).unwrap_or_else(|e| match e {});
         runs.push((if p == Precision::F64 { "cpu-f64" } else { "cpu-f32" }, r, t0.elapsed().as_secs_f64()));
     }
@@ -573,7 +577,7 @@ pub fn validate(scenario: &Scenario, arms: u64, seed: Option<u64>, adapter: Opti
             // A mismatch is tolerated only for arms whose divergence the CPU
             // reference itself cannot decide: its status changes under dt/2.
             let half = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None).map_err(|e| anyhow::anyhow!("{e}"))?;
-            let mut cpu = CpuRunner { precision: Precision::F64 };
+            let mut cpu = CpuRunner::new(Precision::F64);
             let subset: Vec<ArmSample> = samples.iter().filter(|s| cmp.status_mismatches.contains(&s.index)).copied().collect();
             let a = cpu.run_batch(scenario, 0, &subset, &progress).unwrap_or_else(|e| match e {});
             let b = cpu.run_batch(&half, 0, &subset, &progress).unwrap_or_else(|e| match e {});

@@ -52,7 +52,7 @@ fn parity(test: &str, s: &Scenario, precision: Precision, tolerance: f64) {
     let Some(gpu) = gpu_or_skip(test, precision) else { return };
     let arms = samples(s, 24);
     let progress = AtomicU64::new(0);
-    let cpu = CpuRunner { precision }.run_batch(s, 0, &arms, &progress).unwrap();
+    let cpu = CpuRunner::new(precision).run_batch(s, 0, &arms, &progress).unwrap();
     let mut runner = GpuRunner { gpu, settings: DispatchSettings { steps_per_dispatch: 1500, ..Default::default() } };
     let gpu = runner.run_batch(s, 0, &arms, &progress).unwrap();
     let cmp = compare(&cpu, &gpu);
@@ -95,7 +95,7 @@ fn diverging_arms_agree_between_gpu_and_cpu() {
     let Some(gpu) = gpu_or_skip("diverging", Precision::F64) else { return };
     let arms = samples(&s, 24);
     let progress = AtomicU64::new(0);
-    let cpu = CpuRunner { precision: Precision::F64 }.run_batch(&s, 0, &arms, &progress).unwrap();
+    let cpu = CpuRunner::new(Precision::F64).run_batch(&s, 0, &arms, &progress).unwrap();
     let gpu = GpuRunner { gpu, settings: DispatchSettings { steps_per_dispatch: 300, ..Default::default() } }
         .run_batch(&s, 0, &arms, &progress)
         .unwrap();
