@@ -91,11 +91,11 @@ impl Runner {
 
     pub fn adapter(&self) -> String {
         match self {
-            Runner::Cpu(c) => format!(
-                "rayon (CPU reference, {} threads{})",
-                rayon::current_num_threads(),
-                if c.lanes && c.precision == Precision::F64 { ", f64 on AVX-512 lanes" } else { "" }
-            ),
+            // No thread count here: it is part of `rled.run`, which shards
+            // computed with different --threads must share to be merged.
+            Runner::Cpu(c) => {
+                format!("rayon (CPU reference{})", if c.lanes && c.precision == Precision::F64 { ", f64 on AVX-512 lanes" } else { "" })
+            }
             Runner::Gpu(g) => {
                 format!("{} ({}, {} {})", g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info)
             }
@@ -216,7 +216,7 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
     let mut runner = pool.install(|| Runner::open(req.backend, req.adapter.as_deref(), req.precision, req.steps_per_dispatch))?;
     let precision = runner.precision();
     let settings = SweepSettings { arms, seed, shard, precision, batch_size: req.batch_size.unwrap_or_else(|| runner.default_batch()) };
-    let (backend, adapter) = (runner.backend(), pool.install(|| runner.adapter()));
+    let (backend, adapter) = (runner.backend(), runner.adapter());
 
     let box_theory = sweep_box_theory(scenario);
     let layout = ResultsLayout::new(
@@ -249,6 +249,7 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
     metadata.insert("rled.seed".to_string(), seed.to_string());
     metadata.insert("rled.backend".to_string(), backend.to_string());
     metadata.insert("rled.adapter".to_string(), adapter.clone());
+    metadata.insert("rled.threads".to_string(), pool.current_num_threads().to_string());
     metadata.insert("rled.precision".to_string(), precision.name().to_string());
     metadata.insert("rled.dt".to_string(), scenario.dt.to_string());
     metadata.insert("rled.t_end".to_string(), scenario.t_end.to_string());
