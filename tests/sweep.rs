@@ -61,9 +61,11 @@ fn rows_do_not_depend_on_threads_batches_or_shards() {
     let mut parts = Vec::new();
     for k in [2, 0, 3, 1] {
         let p = d.join(format!("part-{k}.arrow"));
-        ok(&rled(
-            &[&["sweep", "mc_robust_box50", "--arms", "12", "--shard", &format!("{k}/4"), "--out", s(&p)][..], &QUICK, &["2"]].concat(),
-        ));
+        // Shards may run with any thread count (here 1 or 2) and still merge.
+        let threads = if k % 2 == 0 { "1" } else { "2" };
+        let shard = format!("{k}/4");
+        let args = ["sweep", "mc_robust_box50", "--arms", "12", "--threads", threads, "--shard", &shard, "--out", s(&p)];
+        ok(&rled(&[&args[..], &QUICK, &["2"]].concat()));
         parts.push(p);
     }
     let merged = d.join("merged.arrow");
