@@ -158,20 +158,8 @@ fn theorem_2_1_exponential_bound_holds_at_every_step() {
 /// L u̇_L term of w_E outrun any modest ρ_E), ρ_E above ‖w_E‖. Theorem 3.1
 /// must then hold at every step.
 fn bounded_robust_scenario() -> Scenario {
-    let text = edited(
-        "paper_fig2",
-        &[
-            ("g = 9.81", "g = 0.0"),
-            ("joint1 = [{ amp = 1.0, freq = 1.0 }]", "joint1 = [{ amp = 0.3, freq = 0.5 }]"),
-            ("joint2 = [{ amp = 1.0, freq = 1.0 }]", "joint2 = [{ amp = 0.2, freq = 0.7 }]"),
-            ("eps_l = 1.0", "eps_l = 0.01"),
-            ("eps_e = 10.0", "eps_e = 0.01"),
-            ("zeta = [40.0, 0.0, 0.0]", "zeta = [4.0, 2.0, 0.0]"),
-            ("t_end = 10.0", "t_end = 6.0"),
-            ("t_tail = 5.0", "t_tail = 3.0"),
-        ],
-    );
-    parse(&text)
+    let edits = [&common::BOUNDED_ROBUST_EDITS[..], &[("t_end = 10.0", "t_end = 6.0"), ("t_tail = 5.0", "t_tail = 3.0")]].concat();
+    parse(&edited("paper_fig2", &edits))
 }
 
 #[test]

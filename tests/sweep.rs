@@ -262,18 +262,10 @@ fn merge_refuses_files_from_different_runs() {
 /// A robust sweep on which the bounding condition holds for some arms (the
 /// horizontal, gently driven arm of the Theorem 3.1 test, parameters ±20%).
 fn bounded_sweep_text() -> String {
-    edited(
-        "mc_robust_box50",
-        &[
-            ("g = 9.81", "g = 0.0"),
-            ("joint1 = [{ amp = 1.0, freq = 1.0 }]", "joint1 = [{ amp = 0.3, freq = 0.5 }]"),
-            ("joint2 = [{ amp = 1.0, freq = 1.0 }]", "joint2 = [{ amp = 0.2, freq = 0.7 }]"),
-            ("eps_l = 1.0", "eps_l = 0.01"),
-            ("eps_e = 10.0", "eps_e = 0.01"),
-            ("zeta = [40.0, 0.0, 0.0]", "zeta = [4.0, 2.0, 0.0]"),
-            ("scale = [0.5, 1.5]               # every", "scale = [0.8, 1.2]               # every"),
-        ],
-    )
+    let edits =
+        [&common::BOUNDED_ROBUST_EDITS[..], &[("scale = [0.5, 1.5]               # every", "scale = [0.8, 1.2]               # every")]]
+            .concat();
+    edited("mc_robust_box50", &edits)
 }
 
 #[test]

@@ -49,3 +49,15 @@ pub fn edited(name: &str, edits: &[(&str, &str)]) -> String {
 pub fn parse(text: &str) -> Scenario {
     Scenario::parse(text, "test").unwrap_or_else(|e| panic!("{e}"))
 }
+
+/// Edits that make the robust controller's bounding condition (47) hold along
+/// a whole run: a horizontal arm (g = 0), a slow small trajectory, small ε and
+/// a ρ_E above ‖w_E‖ (apply to paper_fig2 or mc_robust_box50).
+pub const BOUNDED_ROBUST_EDITS: [(&str, &str); 6] = [
+    ("g = 9.81", "g = 0.0"),
+    ("joint1 = [{ amp = 1.0, freq = 1.0 }]", "joint1 = [{ amp = 0.3, freq = 0.5 }]"),
+    ("joint2 = [{ amp = 1.0, freq = 1.0 }]", "joint2 = [{ amp = 0.2, freq = 0.7 }]"),
+    ("eps_l = 1.0", "eps_l = 0.01"),
+    ("eps_e = 10.0", "eps_e = 0.01"),
+    ("zeta = [40.0, 0.0, 0.0]", "zeta = [4.0, 2.0, 0.0]"),
+];
