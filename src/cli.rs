@@ -63,6 +63,26 @@ pub struct BenchArgs {
     pub adapter: Option<String>,
 }
 
+/// Overrides of the scenario's integration settings, shared by the commands.
+#[derive(clap::Args, Debug)]
+struct Horizon {
+    /// Override the horizon T [s].
+    #[arg(long)]
+    t_end: Option<f64>,
+    /// Override the integration step dt [s].
+    #[arg(long)]
+    dt: Option<f64>,
+}
+
+impl Horizon {
+    /// Loads the scenario (file or built-in name) and applies the overrides.
+    fn load(&self, scenario: &str) -> Result<Scenario> {
+        check_positive("--dt", self.dt)?;
+        check_positive("--t-end", self.t_end)?;
+        load_scenario(scenario)?.with_overrides(self.dt, self.t_end).map_err(|e| UsageError(e.to_string()).into())
+    }
+}
+
 #[derive(clap::Args, Debug)]
 struct ValidateArgs {
     /// Scenario file with a [sampling] table, or a built-in name.
@@ -74,12 +94,8 @@ struct ValidateArgs {
     /// Seed [default: the scenario's].
     #[arg(long)]
     seed: Option<u64>,
-    /// Override the horizon T [s].
-    #[arg(long)]
-    t_end: Option<f64>,
-    /// Override the integration step dt [s].
-    #[arg(long)]
-    dt: Option<f64>,
+    #[command(flatten)]
+    horizon: Horizon,
     /// GPU adapter name substring.
     #[arg(long, value_name = "SUBSTRING")]
     adapter: Option<String>,
@@ -99,12 +115,8 @@ struct SweepArgs {
     /// Seed of the counter-based generator [default: the scenario's].
     #[arg(long)]
     seed: Option<u64>,
-    /// Override the horizon T [s].
-    #[arg(long)]
-    t_end: Option<f64>,
-    /// Override the integration step dt [s].
-    #[arg(long)]
-    dt: Option<f64>,
+    #[command(flatten)]
+    horizon: Horizon,
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
@@ -167,12 +179,8 @@ struct SimulateArgs {
     /// Save every K-th step [default: so that the run has about 4000 rows].
     #[arg(long, value_name = "K")]
     save_every: Option<u64>,
-    /// Override the integration step dt [s].
-    #[arg(long)]
-    dt: Option<f64>,
-    /// Override the horizon T [s].
-    #[arg(long)]
-    t_end: Option<f64>,
+    #[command(flatten)]
+    horizon: Horizon,
     /// Do not draw the PNG plots.
     #[arg(long)]
     no_plots: bool,
@@ -223,15 +231,13 @@ pub fn run() -> Result<ExitCode> {
             crate::bench_cmd::bench(&a, &scenarios)
         }
         Command::Validate(a) => {
-            check_positive("--dt", a.dt)?;
-            check_positive("--t-end", a.t_end)?;
             if a.arms == 0 {
                 return Err(UsageError("--arms must be at least 1".into()).into());
             }
             if a.steps_per_dispatch == 0 {
                 return Err(UsageError("--steps-per-dispatch must be at least 1".into()).into());
             }
-            let scenario = load_scenario(&a.scenario)?.with_overrides(a.dt, a.t_end).map_err(|e| UsageError(e.to_string()))?;
+            let scenario = a.horizon.load(&a.scenario)?;
             if scenario.sampling.is_none() {
                 return Err(UsageError(format!("scenario {} has no [sampling] table", scenario.name)).into());
             }
@@ -248,9 +254,7 @@ fn check_positive(flag: &str, v: Option<f64>) -> Result<()> {
 }
 
 fn simulate(args: SimulateArgs) -> Result<ExitCode> {
-    check_positive("--dt", args.dt)?;
-    check_positive("--t-end", args.t_end)?;
-    let scenario = load_scenario(&args.scenario)?.with_overrides(args.dt, args.t_end).map_err(|e| UsageError(e.to_string()))?;
+    let scenario = args.horizon.load(&args.scenario)?;
     if args.save_every == Some(0) {
         return Err(UsageError("--save-every must be at least 1".into()).into());
     }
@@ -306,8 +310,6 @@ fn parse_shard(text: &str) -> Result<rled::sweep::Shard> {
 }
 
 fn args_to_sweep(a: SweepArgs) -> Result<crate::sweep_cmd::SweepRequest> {
-    check_positive("--dt", a.dt)?;
-    check_positive("--t-end", a.t_end)?;
     if a.arms == Some(0) {
         return Err(UsageError("--arms must be at least 1".into()).into());
     }
@@ -321,7 +323,7 @@ fn args_to_sweep(a: SweepArgs) -> Result<crate::sweep_cmd::SweepRequest> {
         return Err(UsageError("--batch-size must be at least 1".into()).into());
     }
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
-    let scenario = load_scenario(&a.scenario)?.with_overrides(a.dt, a.t_end).map_err(|e| UsageError(e.to_string()))?;
+    let scenario = a.horizon.load(&a.scenario)?;
     if scenario.sampling.is_none() {
         return Err(
             UsageError(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", scenario.name)).into()
