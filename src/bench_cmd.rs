@@ -47,9 +47,9 @@ pub fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     println!("# rled bench\n");
     println!("CPU: {cpu_name}, {cores} threads. Steps per run: {}, repeats: {} (median, and min–max).\n", a.steps, a.repeats);
     println!(
-        "CPU f64 runs {}; CPU f32 runs the scalar generic body.\n",
+        "The CPU paths run {}.\n",
         if rled::lanes::lanes_available() {
-            "eight arms per instruction on AVX-512 lanes (`src/lanes.rs`)"
+            "on AVX-512 lanes (`src/lanes.rs`): eight f64 or sixteen f32 arms per instruction"
         } else {
             "the scalar generic body (no AVX-512 here)"
         }

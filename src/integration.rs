@@ -132,8 +132,33 @@ pub fn compensated_add<T: Real>(x: &mut State<T>, comp: &mut State<T>, delta: &S
 /// control at (t, x), which the caller has already computed for the monitoring.
 #[inline(always)]
 pub fn rk4_step<T: Real>(c: &Controller<T>, arm: &Arm<T>, t: T, dt: T, x: &mut State<T>, comp: &mut State<T>, u_e0: V2<T>) {
+    rk4_step_with(c, arm, t, dt, x, comp, u_e0, |ts, xs| closed_loop_stage(c, arm, ts, xs));
+}
+
+/// ẋ of the closed loop at an RK4 stage: the control at (t, x), then the plant.
+#[inline(always)]
+pub fn closed_loop_stage<T: Real>(c: &Controller<T>, arm: &Arm<T>, t: T, x: &State<T>) -> State<T> {
+    closed_loop_derivative(c, arm, t, x, control(c, t, x))
+}
+
+/// [`rk4_step`] with the stage evaluation given: `stage(t, x)` must be
+/// [`closed_loop_stage`]. The SIMD lanes pass one defined inside their
+/// `#[target_feature]` function, so that it is compiled for the wide
+/// instructions (a closure takes the features of the function it is written in).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn rk4_step_with<T: Real>(
+    c: &Controller<T>,
+    arm: &Arm<T>,
+    t: T,
+    dt: T,
+    x: &mut State<T>,
+    comp: &mut State<T>,
+    u_e0: V2<T>,
+    stage: impl Fn(T, &State<T>) -> State<T>,
+) {
     let k1 = closed_loop_derivative(c, arm, t, x, u_e0);
-    let delta = rk4_increment(x, t, dt, k1, |ts, xs| closed_loop_derivative(c, arm, ts, xs, control(c, ts, xs)));
+    let delta = rk4_increment(x, t, dt, k1, stage);
     compensated_add(x, comp, &delta);
 }
 

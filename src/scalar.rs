@@ -120,8 +120,9 @@ macro_rules! impl_real_for_float {
 }
 
 // f64 uses the range-reduction-and-polynomial functions that the f64 WGSL
-// kernel must use too (see soft_math); f32 uses the platform's, as the f32
-// kernel uses the GPU's builtins.
+// kernel must use too (see soft_math); f32 uses their single-precision twins,
+// which the f32 SIMD lanes run bit for bit (the f32 kernel uses the GPU's
+// builtins, within the tolerance of `validation`).
 impl_real_for_float!(
     f64,
     crate::soft_math::soft_sin,
@@ -130,12 +131,14 @@ impl_real_for_float!(
     crate::soft_math::soft_tanh,
     crate::soft_math::soft_exp
 );
-impl_real_for_float!(f32, f32::sin, f32::cos, f32_sin_cos, f32::tanh, f32::exp);
-
-#[inline(always)]
-fn f32_sin_cos(x: f32) -> (f32, f32) {
-    (x.sin(), x.cos())
-}
+impl_real_for_float!(
+    f32,
+    crate::soft_math::single::soft_sin,
+    crate::soft_math::single::soft_cos,
+    crate::soft_math::single::soft_sin_cos,
+    crate::soft_math::single::soft_tanh,
+    crate::soft_math::single::soft_exp
+);
 
 /// A 2-vector, the twin of WGSL's `vec2<T>` (one entry per joint).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -15,6 +15,79 @@ pub const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
 pub const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
 pub const TWO_OVER_PI: f64 = 6.366_197_723_675_813_824_33e-01;
 
+/// The scalar functions over a module's constants and kernels; one text for
+/// f64 and f32. The SIMD lanes (`crate::lanes`) run the same operations.
+macro_rules! soft_functions {
+    ($t:ty) => {
+        /// x = n·π/2 + r with |r| ≤ π/4 (about); returns (r, n mod 4).
+        #[inline(always)]
+        pub fn reduce_half_pi(x: $t) -> ($t, i32) {
+            // floor(y + ½) rather than round(): WGSL's round() rounds half to even.
+            let n = (x * TWO_OVER_PI + 0.5).floor();
+            let r = cody_waite(x, n);
+            // n mod 4 in 0..4, also for negative n.
+            let quadrant = (n - 4.0 * (n * 0.25).floor()) as i32;
+            (r, quadrant)
+        }
+
+        /// (sin x, cos x) from one reduction: the same bits as the two separately.
+        pub fn soft_sin_cos(x: $t) -> ($t, $t) {
+            let (r, q) = reduce_half_pi(x);
+            let s = kernel_sin(r);
+            let c = kernel_cos(r);
+            match q {
+                0 => (s, c),
+                1 => (c, -s),
+                2 => (-s, -c),
+                _ => (-c, s),
+            }
+        }
+
+        pub fn soft_sin(x: $t) -> $t {
+            soft_sin_cos(x).0
+        }
+
+        pub fn soft_cos(x: $t) -> $t {
+            soft_sin_cos(x).1
+        }
+
+        /// e^x by x = k ln2 + r and a rational approximation of e^r (fdlibm).
+        pub fn soft_exp(x: $t) -> $t {
+            let xc = x.clamp(EXP_LO, EXP_HI);
+            let k = (xc * INV_LN2 + 0.5).floor();
+            let hi = xc - k * LN2_HI;
+            let lo = k * LN2_LO;
+            let r = hi - lo;
+            let z = r * r;
+            let c = r - z * exp_poly(z);
+            let y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
+            if x < EXP_LO {
+                0.0
+            } else {
+                ldexp(y, k as i32)
+            }
+        }
+
+        /// y · 2^k by two exact power-of-two multiplications.
+        #[inline(always)]
+        pub fn ldexp(y: $t, k: i32) -> $t {
+            let half = k / 2;
+            y * pow2(half) * pow2(k - half)
+        }
+
+        /// tanh x = sign(x) (1 − 2/(e^{2|x|} + 1)); absolute error ≈ 1 ulp of 1.
+        pub fn soft_tanh(x: $t) -> $t {
+            let a = x.abs();
+            let t = 1.0 - 2.0 / (soft_exp(2.0 * a) + 1.0);
+            if x < 0.0 {
+                -t
+            } else {
+                t
+            }
+        }
+    };
+}
+
 const S1: f64 = -1.666_666_666_666_663_243_48e-01;
 const S2: f64 = 8.333_333_333_322_489_461_24e-03;
 const S3: f64 = -1.984_126_982_985_794_931_34e-04;
@@ -47,52 +120,10 @@ pub fn kernel_cos(x: f64) -> f64 {
     w + (((1.0 - w) - hz) + z * r)
 }
 
-/// x = n·π/2 + r with |r| ≤ π/4 (about); returns (r, n mod 4).
+/// r = x − n·π/2 in three (four) parts, exact in n·PIO2_k (Cody–Waite).
 #[inline(always)]
-pub fn reduce_half_pi(x: f64) -> (f64, i32) {
-    // floor(y + ½) rather than round(): WGSL's round() rounds half to even.
-    let n = (x * TWO_OVER_PI + 0.5).floor();
-    let r = x - n * PIO2_1 - n * PIO2_2 - n * PIO2_3 - n * PIO2_3T;
-    // n mod 4 in 0..4, also for negative n.
-    let quadrant = (n - 4.0 * (n * 0.25).floor()) as i32;
-    (r, quadrant)
-}
-
-/// (sin x, cos x) from one reduction: the same bits as the two separately.
-pub fn soft_sin_cos(x: f64) -> (f64, f64) {
-    let (r, q) = reduce_half_pi(x);
-    let s = kernel_sin(r);
-    let c = kernel_cos(r);
-    match q {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
-}
-
-pub fn soft_sin(x: f64) -> f64 {
-    let (r, q) = reduce_half_pi(x);
-    let s = kernel_sin(r);
-    let c = kernel_cos(r);
-    match q {
-        0 => s,
-        1 => c,
-        2 => -s,
-        _ => -c,
-    }
-}
-
-pub fn soft_cos(x: f64) -> f64 {
-    let (r, q) = reduce_half_pi(x);
-    let s = kernel_sin(r);
-    let c = kernel_cos(r);
-    match q {
-        0 => c,
-        1 => -s,
-        2 => -c,
-        _ => s,
-    }
+pub fn cody_waite(x: f64, n: f64) -> f64 {
+    x - n * PIO2_1 - n * PIO2_2 - n * PIO2_3 - n * PIO2_3T
 }
 
 pub const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
@@ -104,29 +135,15 @@ pub const P3: f64 = 6.613_756_321_437_934_361_17e-05;
 pub const P4: f64 = -1.653_390_220_546_525_153_90e-06;
 pub const P5: f64 = 4.138_136_797_057_238_460_39e-08;
 
-/// e^x; 0 below −745.2, and e^709.78 (≈ 1.8e308) above 709.78.
-pub fn soft_exp(x: f64) -> f64 {
-    let xc = x.clamp(-745.2, 709.78);
-    let k = (xc * INV_LN2 + 0.5).floor();
-    let hi = xc - k * LN2_HI;
-    let lo = k * LN2_LO;
-    let r = hi - lo;
-    let z = r * r;
-    let c = r - z * (P1 + z * (P2 + z * (P3 + z * (P4 + z * P5))));
-    let y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
-    if x < -745.2 {
-        0.0
-    } else {
-        ldexp(y, k as i32)
-    }
+/// e^x's polynomial R(z) = P1 + z(P2 + …), z = r² (fdlibm `__ieee754_exp`).
+#[inline(always)]
+pub fn exp_poly(z: f64) -> f64 {
+    P1 + z * (P2 + z * (P3 + z * (P4 + z * P5)))
 }
 
-/// y · 2^k by two exact power-of-two multiplications (k in [−1075, 1024]).
-#[inline(always)]
-pub fn ldexp(y: f64, k: i32) -> f64 {
-    let half = k / 2;
-    y * pow2(half) * pow2(k - half)
-}
+/// e^x is 0 below EXP_LO (−745.2) and e^EXP_HI (≈ 1.8e308) above EXP_HI.
+pub const EXP_LO: f64 = -745.2;
+pub const EXP_HI: f64 = 709.78;
 
 /// 2^k for k in [−1022, 1023] from its bits.
 #[inline(always)]
@@ -134,13 +151,59 @@ fn pow2(k: i32) -> f64 {
     f64::from_bits(((k + 1023).clamp(1, 2046) as u64) << 52)
 }
 
-/// tanh x = sign(x) (1 − 2/(e^{2|x|} + 1)); absolute error ≈ 1e-16.
-pub fn soft_tanh(x: f64) -> f64 {
-    let a = x.abs();
-    let t = 1.0 - 2.0 / (soft_exp(2.0 * a) + 1.0);
-    if x < 0.0 {
-        -t
-    } else {
-        t
+soft_functions!(f64);
+
+/// The f32 twins, for the CPU's f32 path (scalar and SIMD lanes alike, so
+/// that the two agree bit for bit): the same algorithms as the f64 ones with
+/// Cephes' single-precision split of π/2 and minimax polynomials (`sinf.c`,
+/// S. L. Moshier, 1989), and FreeBSD's `e_expf.c` reduction and polynomial.
+/// Accuracy ≈ 1–2 ulp of f32 for |x| up to ~1e4 (`tests/units.rs`).
+pub mod single {
+    pub const TWO_OVER_PI: f32 = 6.366_197_7e-1;
+    /// π/2 = PIO2_1 + PIO2_2 + PIO2_3 (Cephes DP1..DP3 × 2); PIO2_1 has 8
+    /// significant bits, so n·PIO2_1 is exact for |n| < 2^16.
+    pub const PIO2_1: f32 = 1.570_312_5;
+    pub const PIO2_2: f32 = 4.837_512_969_970_703_125e-4;
+    pub const PIO2_3: f32 = 7.549_789_954_891_882_16e-8;
+
+    #[inline(always)]
+    pub fn cody_waite(x: f32, n: f32) -> f32 {
+        x - n * PIO2_1 - n * PIO2_2 - n * PIO2_3
     }
+
+    /// sin on [−π/4, π/4] (Cephes `sinf`).
+    #[inline(always)]
+    pub fn kernel_sin(x: f32) -> f32 {
+        let z = x * x;
+        x + x * z * (-1.666_665_461_1e-1 + z * (8.332_160_873_6e-3 + z * -1.951_529_589_1e-4))
+    }
+
+    /// cos on [−π/4, π/4] (Cephes `cosf`).
+    #[inline(always)]
+    pub fn kernel_cos(x: f32) -> f32 {
+        let z = x * x;
+        1.0 - 0.5 * z + z * z * (4.166_664_568_298_827e-2 + z * (-1.388_731_625_493_765e-3 + z * 2.443_315_711_809_948e-5))
+    }
+
+    pub const LN2_HI: f32 = 6.931_457_519_5e-1;
+    pub const LN2_LO: f32 = 1.428_606_765_3e-6;
+    pub const INV_LN2: f32 = 1.442_695_021_6;
+
+    /// FreeBSD `e_expf.c`: R(z) = P1 + z P2 on |r| ≤ ln2/2.
+    #[inline(always)]
+    pub fn exp_poly(z: f32) -> f32 {
+        1.666_662_544_0e-1 + z * -2.766_733_290_6e-3
+    }
+
+    /// e^x is 0 below EXP_LO and e^EXP_HI (≈ 3.4e38) above EXP_HI.
+    pub const EXP_LO: f32 = -103.97;
+    pub const EXP_HI: f32 = 88.72;
+
+    /// 2^k for k in [−126, 127] from its bits.
+    #[inline(always)]
+    fn pow2(k: i32) -> f32 {
+        f32::from_bits(((k + 127).clamp(1, 254) as u32) << 23)
+    }
+
+    soft_functions!(f32);
 }

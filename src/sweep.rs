@@ -119,9 +119,9 @@ pub trait BatchRunner {
     ) -> Result<Vec<ArmRecord>, Self::Error>;
 }
 
-/// The CPU reference: every arm of the batch on the current rayon pool; f64
-/// arms run eight to a SIMD lane group when `lanes` is set (it must only be
-/// set where `lanes::lanes_available()`).
+/// The CPU reference: every arm of the batch on the current rayon pool; arms
+/// run on SIMD lanes (eight f64 or sixteen f32 to a group) when `lanes` is
+/// set (it must only be set where `lanes::lanes_available()`).
 pub struct CpuRunner {
     pub precision: Precision,
     pub lanes: bool,
@@ -145,12 +145,13 @@ impl BatchRunner for CpuRunner {
     ) -> Result<Vec<ArmRecord>, Self::Error> {
         use rayon::prelude::*;
         let integ = scenario.integration();
-        if self.precision == Precision::F64 && self.lanes {
-            // Eight arms per instruction; bit-for-bit the scalar results.
+        if self.lanes {
+            // Eight (f64) or sixteen (f32) arms per instruction; bit-for-bit
+            // the scalar results.
             return Ok(samples
-                .par_chunks(crate::lanes::LANES)
+                .par_chunks(lane_width(self.precision))
                 .flat_map_iter(|group| {
-                    let r = run_group(scenario, &integ, group);
+                    let r = run_group(scenario, &integ, self.precision, group);
                     progress.fetch_add(group.len() as u64, Ordering::Relaxed);
                     r
                 })
@@ -167,16 +168,29 @@ impl BatchRunner for CpuRunner {
     }
 }
 
-/// Up to eight arms on SIMD lanes ([`crate::lanes`]), f64.
-pub fn run_group(scenario: &Scenario, integ: &Integration, samples: &[ArmSample]) -> Vec<ArmRecord> {
+/// Arms per SIMD lane group in this precision.
+pub fn lane_width(precision: Precision) -> usize {
+    use crate::lanes::{F32x16, F64x8, Lanes};
+    match precision {
+        Precision::F64 => F64x8::WIDTH,
+        Precision::F32 => F32x16::WIDTH,
+    }
+}
+
+/// Up to [`lane_width`] arms on SIMD lanes ([`crate::lanes`]).
+pub fn run_group(scenario: &Scenario, integ: &Integration, precision: Precision, samples: &[ArmSample]) -> Vec<ArmRecord> {
+    use crate::lanes::{simulate_group, F32x16, F64x8};
     let controllers: Vec<_> = samples.iter().map(|s| scenario.controller_for(&s.arm)).collect();
     let arms: Vec<_> = samples.iter().map(|s| s.arm).collect();
     let theories: Vec<_> = samples.iter().map(|s| arm_theory_for(scenario, s)).collect();
-    crate::lanes::simulate_group(&controllers, &arms, integ, &theories)
-        .into_iter()
-        .zip(samples.iter().zip(theories))
-        .map(|(outcome, (sample, theory))| ArmRecord { sample: *sample, outcome, theory })
-        .collect()
+    match precision {
+        Precision::F64 => simulate_group::<F64x8>(&controllers, &arms, integ, &theories),
+        Precision::F32 => simulate_group::<F32x16>(&controllers, &arms, integ, &theories),
+    }
+    .into_iter()
+    .zip(samples.iter().zip(theories))
+    .map(|(outcome, (sample, theory))| ArmRecord { sample: *sample, outcome, theory })
+    .collect()
 }
 
 /// Runs the sweep: the shard's arms in batches of `batch_size`, sampled in

@@ -94,7 +94,7 @@ impl Runner {
             // No thread count here: it is part of `rled.run`, which shards
             // computed with different --threads must share to be merged.
             Runner::Cpu(c) => {
-                format!("rayon (CPU reference{})", if c.lanes && c.precision == Precision::F64 { ", f64 on AVX-512 lanes" } else { "" })
+                format!("rayon (CPU reference{})", if c.lanes { ", on AVX-512 lanes" } else { "" })
             }
             Runner::Gpu(g) => {
                 format!("{} ({}, {} {})", g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info)

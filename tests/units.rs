@@ -1,8 +1,9 @@
-//! Unit-level checks of the sampler and of the f64 math library (kept out
-//! of the library crate so that `cargo test` compiles the library once).
+//! Unit-level checks of the sampler and of the f64 and f32 math libraries
+//! (kept out of the library crate so that `cargo test` compiles the library
+//! once).
 
 use rled::sampling::{permute_index, philox4x32, ArmStream};
-use rled::soft_math::{soft_cos, soft_exp, soft_sin, soft_tanh};
+use rled::soft_math::{self, single, soft_cos, soft_exp, soft_sin, soft_tanh};
 
 /// Known-answer vectors of Philox4x32-10 from the Random123 distribution.
 #[test]
@@ -76,4 +77,59 @@ fn exp_and_tanh_agree_with_libm() {
     }
     assert_eq!(soft_exp(0.0), 1.0);
     assert_eq!(soft_exp(-1e6), 0.0);
+}
+
+/// Error of an f32 result in f32 ulps of the f64 reference (absolute, in
+/// units of f32's epsilon, where the reference is below `tiny`).
+fn ulps32(a: f32, reference: f64, tiny: f64) -> f64 {
+    let scale = if reference.abs() > tiny { reference.abs() } else { 1.0 };
+    (a as f64 - reference).abs() / (scale * f32::EPSILON as f64)
+}
+
+#[test]
+fn f32_split_of_half_pi_is_exact_in_its_leading_part_and_sums_to_half_pi() {
+    // n·PIO2_1 must be exact for |n| < 2^16: at most 24 − 16 = 8 significant bits.
+    assert_eq!(single::PIO2_1.to_bits() & ((1 << 16) - 1), 0);
+    let sum = single::PIO2_1 as f64 + single::PIO2_2 as f64 + single::PIO2_3 as f64;
+    assert!((sum - std::f64::consts::FRAC_PI_2).abs() < 1e-14, "{sum}");
+    assert!((single::TWO_OVER_PI as f64 - std::f64::consts::FRAC_2_PI).abs() < f32::EPSILON as f64);
+    // And the f64 split, to f64's precision beyond π/2 itself.
+    let sum64 = soft_math::PIO2_1 + soft_math::PIO2_2 + soft_math::PIO2_3;
+    assert!((sum64 - std::f64::consts::FRAC_PI_2).abs() <= f64::EPSILON);
+}
+
+#[test]
+fn f32_sin_and_cos_agree_with_the_f64_reference_to_a_few_ulps() {
+    let mut worst: f64 = 0.0;
+    let mut x: f32 = -2000.0;
+    while x < 2000.0 {
+        let (s, c) = single::soft_sin_cos(x);
+        let (rs, rc) = (x as f64).sin_cos();
+        worst = worst.max(ulps32(s, rs, 1e-2)).max(ulps32(c, rc, 1e-2));
+        assert_eq!((single::soft_sin(x), single::soft_cos(x)), (s, c));
+        x += 0.012_345_6;
+    }
+    assert!(worst < 4.0, "worst error {worst} f32 ulps");
+    assert_eq!(single::soft_sin(0.0), 0.0);
+    assert_eq!(single::soft_cos(0.0), 1.0);
+}
+
+#[test]
+fn f32_exp_and_tanh_agree_with_the_f64_reference() {
+    let mut worst: f64 = 0.0;
+    let mut x: f32 = -87.0;
+    while x < 88.0 {
+        worst = worst.max(ulps32(single::soft_exp(x), (x as f64).exp(), 0.0));
+        x += 0.0731;
+    }
+    assert!(worst < 3.0, "exp: worst error {worst} f32 ulps");
+    let mut x: f32 = -20.0;
+    while x < 20.0 {
+        let err = (single::soft_tanh(x) as f64 - (x as f64).tanh()).abs();
+        assert!(err < 3.0 * f32::EPSILON as f64, "tanh({x}): error {err}");
+        x += 0.0173;
+    }
+    assert_eq!(single::soft_exp(0.0), 1.0);
+    assert_eq!(single::soft_exp(-1e6), 0.0);
+    assert!(single::soft_exp(1e6).is_finite());
 }
