@@ -439,17 +439,20 @@ fn control(arm: ArmInput, t: real, x: State) -> vec2<real> {
 
 struct Observation { e: vec2<real>, edot: vec2<real>, r: vec2<real>, u_e: vec2<real>, w_l_norm: real, w_e_norm: real, rho_l: real, rho_e: real }
 
-// SPEC §6 at (t, x) with the true parameters.
-fn monitor(arm: ArmInput, p: Params, t: real, x: State, u_e: vec2<real>) -> Observation {
+// SPEC §6 at (t, x) with the true parameters, and the control u_E there: for
+// the robust law eq. (45)–(46) on the monitoring's own η and ρ_E (bit for bit
+// control_robust), so the step loop evaluates the law once less.
+fn monitor(arm: ArmInput, p: Params, t: real, x: State) -> Observation {
     if cfg.kind != KIND_ROBUST {
         let tr = tracking(d_const(t), dv_const(x.q), dv_const(x.qd));
-        return Observation(dv_re(tr.e), dv_re(tr.edot), dv_re(tr.r), u_e, 0.0, 0.0, 1.0, 1.0);
+        return Observation(dv_re(tr.e), dv_re(tr.edot), dv_re(tr.r), control_corrective(arm, t, x), 0.0, 0.0, 1.0, 1.0);
     }
     let t_l = sines_value(arm.torque, cfg.n_torque, t);
     let qdd = link_acceleration(p, cfg.inv_vs, x.q, x.qd, x.i, t_l);
     let c = fictitious_current_with_rate(arm, t, x, qdd);
     let eta = dv_sub(c.u_l, dv_const(x.i));
     let rho = rho_e(c.tr, eta);
+    let u_e = dv_re(dv_add(dv_scalec(eta, cfg.k_e), robust_term(eta, rho, cfg.eps_e)));
     let w_l = model_w_l(p, c.tr, x.q, x.qd, t_l);
     let w_e = inductance(p) * dv_eps(c.u_l) + resistance(p) * x.i + torque_constant(p) * x.qd + sines_value(arm.voltage, cfg.n_voltage, t)
         + torque_constant(p) * dv_re(c.tr.r);
@@ -584,11 +587,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             states[a].diverged_step = 0u;
             return;
         }
-        accumulate_stats(&stats, arm, p, 0u, 0.0, x, monitor(arm, p, 0.0, x, control(arm, 0.0, x)));
+        accumulate_stats(&stats, arm, p, 0u, 0.0, x, monitor(arm, p, 0.0, x));
     }
     let k_end = min(k + cfg.step_count, cfg.steps_total);
     let dt = cfg.dt;
     var t = real(k) * dt;
+    // u_E at (t, x): the first stage's control (after that, the monitoring's).
     var u_e = control(arm, t, x);
     var status = STATUS_RUNNING;
     while k < k_end {
@@ -601,8 +605,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             break;
         }
         t = real(k) * dt;
-        u_e = control(arm, t, x);
-        accumulate_stats(&stats, arm, p, k, t, x, monitor(arm, p, t, x, u_e));
+        let obs = monitor(arm, p, t, x);
+        u_e = obs.u_e;
+        accumulate_stats(&stats, arm, p, k, t, x, obs);
     }
     st.x = array<real, 6>(x.q.x, x.q.y, x.qd.x, x.qd.y, x.i.x, x.i.y);
     st.comp = array<real, 6>(comp.q.x, comp.q.y, comp.qd.x, comp.qd.y, comp.i.x, comp.i.y);

@@ -218,3 +218,36 @@ fn robust_controller_tracks_better_than_corrective_on_the_paper_runs() {
     let robust = tail("paper_fig2");
     assert!(robust < corrective, "robust tail max ‖e‖ {robust} vs corrective {corrective}");
 }
+
+/// The WGSL kernel takes the next step's u_E from its monitoring: eq.
+/// (45)–(46) on the η and ρ_E of the dual evaluation along the true q̈. That
+/// must be bit for bit the robust law evaluated plain, `control`, and the
+/// observed tracking that of plain `tracking`, at every state of a
+/// trajectory, f64 and f32. (The CPU evaluates the law again: measured
+/// faster on its SIMD lanes, where the compiler shares the plain operations
+/// with the identical primal ones.)
+#[test]
+fn monitoring_gives_the_robust_control_and_the_tracking_bit_for_bit() {
+    use rled::control::{control, monitor, robust_term, tracking};
+    fn check<T: rled::scalar::Real>(c: &Controller<T>, arm: &Arm<T>, t: T, x: &State<T>) {
+        let Law::Robust(law) = &c.law else { panic!("a robust scenario") };
+        let u = control(c, t, x);
+        let obs = monitor(c, &arm.params, &arm.disturbance, t, x, u);
+        let from_monitoring = obs.eta.scale(c.k_e) + robust_term(obs.eta, obs.rho_e, law.eps_e);
+        assert_eq!(format!("{from_monitoring:?}"), format!("{u:?}"), "t = {t:?}");
+        let tr = tracking(&c.trajectory, c.alpha, t, x.q, x.qd, |v| v);
+        assert_eq!(format!("{:?}", obs.tracking), format!("{tr:?}"), "t = {t:?}");
+    }
+    let s = parse(&scenario_text("paper_fig2"));
+    let (c, arm, keep) = run(&s);
+    let (c32, arm32) = (c.map(|v| v as f32), arm.map(|v| v as f32));
+    let mut checked = 0;
+    for k in (0..keep.x.len()).step_by(101) {
+        let (t, x) = (keep.t[k], keep.x[k]);
+        check(&c, &arm, t, &x);
+        let x32 = State { q: x.q.map(|v| v as f32), qd: x.qd.map(|v| v as f32), i: x.i.map(|v| v as f32) };
+        check(&c32, &arm32, t as f32, &x32);
+        checked += 1;
+    }
+    assert!(checked > 10, "{checked} states");
+}
