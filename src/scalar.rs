@@ -121,8 +121,7 @@ macro_rules! impl_real_for_float {
 
 // f64 uses the range-reduction-and-polynomial functions that the f64 WGSL
 // kernel must use too (see soft_math); f32 uses their single-precision twins,
-// which the f32 SIMD lanes run bit for bit (the f32 kernel uses the GPU's
-// builtins, within the tolerance of `validation`).
+// which the f32 SIMD lanes and the f32 kernel (shaders/real_f32.wgsl) run too.
 impl_real_for_float!(
     f64,
     crate::soft_math::soft_sin,

@@ -1,7 +1,7 @@
 //! The WGSL kernel without an adapter: naga parses and validates both
 //! precisions; the Rust twins of the shared structs have the WGSL layouts;
-//! the f64 kernel calls no transcendental builtin (lavapipe returns NaN for
-//! them on f64).
+//! neither kernel calls a transcendental builtin (lavapipe returns NaN for
+//! them on f64; the f32 kernel runs its CPU twin's functions).
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 use rled::gpu::layout::{rust_offsets_f32, rust_offsets_f64};
@@ -57,10 +57,9 @@ fn rust_twins_have_the_wgsl_layouts() {
     check_layout(Precision::F64, rust_offsets_f64());
 }
 
-#[test]
-fn the_f64_kernel_uses_no_transcendental_builtin() {
+/// The transcendental builtins a module calls, as "Fun in function".
+fn transcendental_builtins(m: &naga::Module) -> Vec<String> {
     use naga::MathFunction as F;
-    let (m, _) = module(Precision::F64);
     let forbidden =
         [F::Sin, F::Cos, F::Tan, F::Sinh, F::Cosh, F::Tanh, F::Asin, F::Acos, F::Atan, F::Atan2, F::Exp, F::Exp2, F::Log, F::Log2, F::Pow];
     let mut found = Vec::new();
@@ -73,10 +72,20 @@ fn the_f64_kernel_uses_no_transcendental_builtin() {
             }
         }
     }
+    found
+}
+
+#[test]
+fn the_kernels_use_no_transcendental_builtin() {
+    // f64: Vulkan defines none for f64 (lavapipe returns NaN). f32: the
+    // kernel runs the CPU f32 path's own functions, not the adapter's.
+    let (m, _) = module(Precision::F64);
+    let found = transcendental_builtins(&m);
     assert!(found.is_empty(), "the f64 kernel calls builtins that are NaN on f64 under Vulkan: {found:?}");
-    // And the f32 kernel does use them (so the check above can see them).
     let (m32, _) = module(Precision::F32);
-    let uses =
-        m32.functions.iter().any(|(_, f)| f.expressions.iter().any(|(_, e)| matches!(e, naga::Expression::Math { fun: F::Sin, .. })));
-    assert!(uses, "the f32 kernel should call the builtin sin");
+    let found = transcendental_builtins(&m32);
+    assert!(found.is_empty(), "the f32 kernel calls builtins its CPU twin does not have: {found:?}");
+    // And the check sees a builtin where there is one.
+    let probe = naga::front::wgsl::parse_str("fn f(x: f32) -> f32 { return tanh(x) + sin(x); }").unwrap();
+    assert_eq!(transcendental_builtins(&probe), ["Tanh in f", "Sin in f"]);
 }
