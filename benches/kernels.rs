@@ -1,0 +1,122 @@
+//! Criterion benchmarks of the inner kernels, one thread: the math library,
+//! one RK4 step and one monitoring of one arm (scalar f64 and f32), a lane
+//! group of 8 (f64) or 16 (f32) arms over 100 steps, and the sampler.
+//! Throughputs are in elements: calls, arm-steps or arms per second.
+//!
+//!     cargo bench --bench kernels
+//!
+//! The end-to-end figures (threads, arm counts, GPU, memory, FMA peak) are
+//! `rled bench`'s; both go into docs/benchmarks.md.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use rled::control::{control, monitor, Controller};
+use rled::integration::{rk4_step, Arm, Integration};
+use rled::lanes::{lanes_available, simulate_group, F32x16, F64x8, Lanes};
+use rled::model::State;
+use rled::sampling::Sampler;
+use rled::scalar::{Real, V2};
+use rled::scenario::Scenario;
+use rled::soft_math::{self, single};
+use rled::sweep::arm_theory_for;
+use std::hint::black_box;
+use std::time::Duration;
+
+fn scenario(name: &str) -> Scenario {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(format!("{name}.toml"));
+    Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Arm `i` of the scenario's sweep (seed 1) with its controller.
+fn sampled(s: &Scenario, n: u64) -> Vec<(Controller<f64>, Arm<f64>, rled::sampling::ArmSample)> {
+    let sampling = s.sampling.clone().expect("a sweep scenario");
+    let sampler = Sampler::new(s, &sampling, 1, n);
+    (0..n)
+        .map(|i| {
+            let sample = sampler.sample(i);
+            (s.controller_for(&sample.arm), sample.arm, sample)
+        })
+        .collect()
+}
+
+fn math(c: &mut Criterion) {
+    let xs: Vec<f64> = (0..1024).map(|i| -50.0 + 0.0977 * i as f64).collect();
+    let xs32: Vec<f32> = xs.iter().map(|&x| x as f32).collect();
+    let mut g = c.benchmark_group("math");
+    g.throughput(Throughput::Elements(xs.len() as u64));
+    g.bench_function("sin_cos f64", |b| b.iter(|| xs.iter().map(|&x| soft_math::soft_sin_cos(black_box(x)).0).sum::<f64>()));
+    g.bench_function("exp f64", |b| b.iter(|| xs.iter().map(|&x| soft_math::soft_exp(black_box(x))).sum::<f64>()));
+    g.bench_function("sin_cos f32", |b| b.iter(|| xs32.iter().map(|&x| single::soft_sin_cos(black_box(x)).0).sum::<f32>()));
+    g.bench_function("exp f32", |b| b.iter(|| xs32.iter().map(|&x| single::soft_exp(black_box(x))).sum::<f32>()));
+    g.finish();
+}
+
+/// One arm-step of the scalar path in `T`, as `integration::simulate` does
+/// it: the control and the monitoring at (t, x), then the RK4 step.
+fn step_of<T: Real>(c: &Controller<T>, arm: &Arm<T>, x0: &State<T>, dt: T) -> State<T> {
+    let mut x = *x0;
+    let mut comp = State { q: V2::zero(), qd: V2::zero(), i: V2::zero() };
+    let u_e = control(c, T::zero(), &x);
+    black_box(monitor(c, &arm.params, &arm.disturbance, T::zero(), &x, u_e));
+    rk4_step(c, arm, T::zero(), dt, &mut x, &mut comp, u_e);
+    x
+}
+
+fn scalar_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("scalar arm-step");
+    g.throughput(Throughput::Elements(1));
+    for name in ["mc_robust_box50", "mc_corrective_box50"] {
+        let s = scenario(name);
+        let (ctl, arm, _) = sampled(&s, 1).remove(0);
+        let x0 = rled::integration::initial_state(&ctl, &arm);
+        g.bench_function(BenchmarkId::new("f64", name), |b| b.iter(|| step_of(black_box(&ctl), &arm, &x0, s.dt)));
+        let (c32, a32) = (ctl.map(f32::from_f64), arm.map(f32::from_f64));
+        let x32 = State { q: x0.q.map(|v| v as f32), qd: x0.qd.map(|v| v as f32), i: x0.i.map(|v| v as f32) };
+        g.bench_function(BenchmarkId::new("f32", name), |b| b.iter(|| step_of(black_box(&c32), &a32, &x32, s.dt as f32)));
+    }
+    g.finish();
+}
+
+fn lane_group<L: Lanes>(c: &mut Criterion, label: &str) {
+    const STEPS: u64 = 100;
+    let mut g = c.benchmark_group("lane group, 100 steps");
+    g.throughput(Throughput::Elements(L::WIDTH as u64 * STEPS));
+    for name in ["mc_robust_box50", "mc_corrective_box50"] {
+        let s = scenario(name);
+        let s = s.clone().with_overrides(None, Some(STEPS as f64 * s.dt)).expect("a valid horizon");
+        let integ: Integration = s.integration();
+        let arms = sampled(&s, L::WIDTH as u64);
+        let controllers: Vec<_> = arms.iter().map(|a| a.0.clone()).collect();
+        let params: Vec<_> = arms.iter().map(|a| a.1).collect();
+        let theories: Vec<_> = arms.iter().map(|a| arm_theory_for(&s, &a.2)).collect();
+        g.bench_function(BenchmarkId::new(label, name), |b| {
+            b.iter(|| simulate_group::<L>(black_box(&controllers), &params, &integ, &theories))
+        });
+    }
+    g.finish();
+}
+
+fn lanes(c: &mut Criterion) {
+    if !lanes_available() {
+        eprintln!("no AVX-512 on this CPU: the lane-group benchmarks are skipped");
+        return;
+    }
+    lane_group::<F64x8>(c, "f64x8");
+    lane_group::<F32x16>(c, "f32x16");
+}
+
+fn sampling(c: &mut Criterion) {
+    let s = scenario("mc_robust_box50");
+    let sampling = s.sampling.clone().expect("a sweep scenario");
+    let sampler = Sampler::new(&s, &sampling, 1, 1 << 20);
+    let mut g = c.benchmark_group("sampling");
+    g.throughput(Throughput::Elements(1024));
+    g.bench_function("1024 arms", |b| b.iter(|| (0..1024).map(|i| sampler.sample(black_box(i)).arm.params.m1).sum::<f64>()));
+    g.finish();
+}
+
+criterion_group! {
+    name = kernels;
+    config = Criterion::default().warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2)).sample_size(20);
+    targets = math, scalar_step, lanes, sampling
+}
+criterion_main!(kernels);
