@@ -105,7 +105,8 @@ pub fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
 
     println!("## Arm-steps per second\n");
     println!("| controller | arms | CPU f64 | CPU f32 | GPU f32 | GPU f64 |\n|---|---|---|---|---|---|");
-    let mut best_cpu64 = [0.0f64; 2];
+    // Best median per scenario and CPU precision (f64, f32).
+    let mut best_cpu = [[0.0f64; 2]; 2];
     let all = pool(cores)?;
     for (ci, s) in scenarios.iter().enumerate() {
         let s = s.clone().with_overrides(None, Some(s.dt * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -126,9 +127,8 @@ pub fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
                         CpuRunner::new(p).run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
                     })
                 });
-                if p == Precision::F64 {
-                    best_cpu64[ci] = best_cpu64[ci].max(m.median);
-                }
+                let pi = usize::from(p == Precision::F32);
+                best_cpu[ci][pi] = best_cpu[ci][pi].max(m.median);
                 cells.push(fmt(&m));
             }
             for want in [Precision::F32, Precision::F64] {
@@ -158,25 +158,31 @@ pub fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     let s = scenarios[0].clone().with_overrides(None, Some(scenarios[0].dt * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
     let n = a.max_arms.min(10_000);
     let arms = bench_arms(&s, n);
-    println!("## Thread scaling (robust, CPU f64, {n} arms)\n\n| threads | arm-steps/s |\n|---|---|");
-    let mut one = 0.0;
+    println!("## Thread scaling (robust, CPU, {n} arms)\n\n| threads | f64 arm-steps/s | f32 arm-steps/s |\n|---|---|---|");
+    let mut one = [0.0; 2];
     for t in 1..=cores.min(2) {
-        let m = pool(t)?.install(|| {
-            arm_steps_per_second((n * a.steps) as f64, a.repeats, || {
-                CpuRunner::new(Precision::F64).run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
-            })
-        });
-        if t == 1 {
-            one = m.median;
+        let mut cells = Vec::new();
+        for (pi, p) in [Precision::F64, Precision::F32].into_iter().enumerate() {
+            let m = pool(t)?.install(|| {
+                arm_steps_per_second((n * a.steps) as f64, a.repeats, || {
+                    CpuRunner::new(p).run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+                })
+            });
+            if t == 1 {
+                one[pi] = m.median;
+            }
+            cells.push(format!("{} (×{:.2})", fmt(&m), m.median / one[pi]));
         }
-        println!("| {t} | {} (×{:.2}) |", fmt(&m), m.median / one);
+        println!("| {t} | {} |", cells.join(" | "));
     }
     println!();
 
-    println!("## Fraction of peak (CPU f64, {cores} threads)\n");
+    println!("## Fraction of peak (CPU, {cores} threads, best median above)\n");
     for (ci, s) in scenarios.iter().enumerate() {
-        let gflops = flops[ci] * best_cpu64[ci] / 1e9;
-        println!("- {}: {:.2} GFLOP/s = {:.1}% of the f64 FMA peak ({p64_all:.1} GFLOP/s)", s.name, gflops, 100.0 * gflops / p64_all);
+        for (pi, (name, peak)) in [("f64", p64_all), ("f32", p32_all)].into_iter().enumerate() {
+            let gflops = flops[ci] * best_cpu[ci][pi] / 1e9;
+            println!("- {} {name}: {gflops:.2} GFLOP/s = {:.1}% of the {name} FMA peak ({peak:.1} GFLOP/s)", s.name, 100.0 * gflops / peak);
+        }
     }
     println!();
 
