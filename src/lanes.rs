@@ -118,7 +118,7 @@ macro_rules! lane_type {
                 let z = r * r;
                 let c = r - z * z.map(m::exp_poly);
                 let y = s(1.0) - ((lo - (r * c) / (s(2.0) - c)) - hi);
-                let v = y.zip(k, |y, k| m::ldexp(y, k as i32));
+                let v = y.zip(k, m::ldexp);
                 self.select_lt(m::EXP_LO, s(0.0), v)
             }
 

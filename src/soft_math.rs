@@ -64,14 +64,18 @@ macro_rules! soft_functions {
             if x < EXP_LO {
                 0.0
             } else {
-                ldexp(y, k as i32)
+                ldexp(y, k)
             }
         }
 
-        /// y · 2^k by two exact power-of-two multiplications.
+        /// y · 2^k for an integral k (as a float) by two exact power-of-two
+        /// multiplications, 2^⌊k/2⌉ · 2^(k − ⌊k/2⌉) with k/2 truncated as the
+        /// kernel's i32 division truncates. Float arithmetic and bit
+        /// operations only, so that it vectorizes on the SIMD lanes (a
+        /// float-to-int conversion does not).
         #[inline(always)]
-        pub fn ldexp(y: $t, k: i32) -> $t {
-            let half = k / 2;
+        pub fn ldexp(y: $t, k: $t) -> $t {
+            let half = (k * 0.5).trunc();
             y * pow2(half) * pow2(k - half)
         }
 
@@ -145,10 +149,14 @@ pub fn exp_poly(z: f64) -> f64 {
 pub const EXP_LO: f64 = -745.2;
 pub const EXP_HI: f64 = 709.78;
 
-/// 2^k for k in [−1022, 1023] from its bits.
+/// 2^k for an integral k in [−1022, 1023] (clamped to it) from its bits:
+/// the biased exponent k + 1023, added to 2^52, is the low bits of the sum's
+/// representation; shifted into the exponent field it is 2^k.
 #[inline(always)]
-fn pow2(k: i32) -> f64 {
-    f64::from_bits(((k + 1023).clamp(1, 2046) as u64) << 52)
+fn pow2(k: f64) -> f64 {
+    let shift = (1u64 << 52) as f64;
+    let biased = (k + 1023.0).clamp(1.0, 2046.0);
+    f64::from_bits(((biased + shift).to_bits() - shift.to_bits()) << 52)
 }
 
 soft_functions!(f64);
@@ -199,10 +207,13 @@ pub mod single {
     pub const EXP_LO: f32 = -103.97;
     pub const EXP_HI: f32 = 88.72;
 
-    /// 2^k for k in [−126, 127] from its bits.
+    /// 2^k for an integral k in [−126, 127] (clamped to it) from its bits,
+    /// as the f64 `pow2`.
     #[inline(always)]
-    fn pow2(k: i32) -> f32 {
-        f32::from_bits(((k + 127).clamp(1, 254) as u32) << 23)
+    fn pow2(k: f32) -> f32 {
+        let shift = (1u32 << 23) as f32;
+        let biased = (k + 127.0).clamp(1.0, 254.0);
+        f32::from_bits(((biased + shift).to_bits() - shift.to_bits()) << 23)
     }
 
     soft_functions!(f32);

@@ -133,3 +133,21 @@ fn f32_exp_and_tanh_agree_with_the_f64_reference() {
     assert_eq!(single::soft_exp(-1e6), 0.0);
     assert!(single::soft_exp(1e6).is_finite());
 }
+
+/// ldexp by float arithmetic against 2^k built from integer exponent bits,
+/// over the normal range and at the ends exp reaches (subnormal, near overflow).
+#[test]
+fn ldexp_is_exact_scaling_by_powers_of_two() {
+    for k in -1022i32..=1023 {
+        let two_k = f64::from_bits(((k + 1023) as u64) << 52);
+        assert_eq!(soft_math::ldexp(1.5, k as f64), 1.5 * two_k, "k = {k}");
+        assert_eq!(soft_math::ldexp(-0.75, k as f64), -0.75 * two_k, "k = {k}");
+    }
+    assert_eq!(soft_math::ldexp(1.0, -1074.0), f64::from_bits(1));
+    assert_eq!(soft_math::ldexp(0.99, 1024.0), 0.99 * 2.0 * f64::from_bits(2046 << 52));
+    for k in -126i32..=127 {
+        let two_k = f32::from_bits(((k + 127) as u32) << 23);
+        assert_eq!(single::ldexp(1.5, k as f32), 1.5 * two_k, "k = {k}");
+    }
+    assert_eq!(single::ldexp(1.0, -149.0), f32::from_bits(1));
+}
