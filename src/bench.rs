@@ -167,10 +167,13 @@ fn count(n: u64) {
 }
 
 /// Operations of the f64 transcendental functions, counted by hand from
-/// `soft_math.rs` (adds, multiplies, divisions, floors; selects not counted).
+/// `soft_math.rs` (adds, multiplies, divisions, floors, truncations; clamps
+/// and selects not counted). exp: reduction 7, polynomial 8, r² and the
+/// rational step 9, ldexp 9 (k/2, trunc, k − k/2, two biased exponents of 2
+/// each, two multiplications).
 pub const SIN_COS_FLOPS: u64 = 48;
 pub const SIN_OR_COS_FLOPS: u64 = 48;
-pub const EXP_FLOPS: u64 = 26;
+pub const EXP_FLOPS: u64 = 7 + 8 + 9 + 9;
 pub const TANH_FLOPS: u64 = EXP_FLOPS + 5;
 
 /// An f64 that counts the floating-point operations done on it: +, −, ×, ÷,

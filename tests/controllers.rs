@@ -223,9 +223,8 @@ fn robust_controller_tracks_better_than_corrective_on_the_paper_runs() {
 /// (45)–(46) on the η and ρ_E of the dual evaluation along the true q̈. That
 /// must be bit for bit the robust law evaluated plain, `control`, and the
 /// observed tracking that of plain `tracking`, at every state of a
-/// trajectory, f64 and f32. (The CPU evaluates the law again: measured
-/// faster on its SIMD lanes, where the compiler shares the plain operations
-/// with the identical primal ones.)
+/// trajectory, f64 and f32. (The CPU evaluates the law again, which
+/// measured faster on its SIMD lanes: docs/benchmarks.md.)
 #[test]
 fn monitoring_gives_the_robust_control_and_the_tracking_bit_for_bit() {
     use rled::control::{control, monitor, robust_term, tracking};
