@@ -6,6 +6,11 @@
 //!
 //! Coefficients are fdlibm's (Sun Microsystems, 1993): `__kernel_sin`,
 //! `__kernel_cos`, `__ieee754_exp`; accuracy ≈ 1 ulp for |x| up to ~1e5.
+//!
+//! [`single`] holds the f32 twins (of `shaders/real_f32.wgsl`). Both are
+//! written once (`soft_functions!`) over each module's constants and
+//! kernels; `crate::lanes` runs the same operations lane by lane, with
+//! selects where these branch on the quadrant or the range.
 
 // π/2 split for Cody–Waite reduction: PIO2_1 + PIO2_2 + PIO2_3 ≈ π/2, each
 // with enough trailing zero bits that n·PIO2_k is exact for |n| < 2^20.
