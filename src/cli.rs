@@ -81,6 +81,40 @@ impl Horizon {
         check_positive("--t-end", self.t_end)?;
         load_scenario(scenario)?.with_overrides(self.dt, self.t_end).map_err(|e| UsageError(e.to_string()).into())
     }
+
+    /// [`Horizon::load`] for a command that samples arms: the scenario must
+    /// have a [sampling] table.
+    fn load_sweep(&self, scenario: &str) -> Result<Scenario> {
+        let scenario = self.load(scenario)?;
+        if scenario.sampling.is_none() {
+            return Err(UsageError(format!(
+                "scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)",
+                scenario.name
+            ))
+            .into());
+        }
+        Ok(scenario)
+    }
+}
+
+/// How the GPU backend is chosen and driven, shared by sweep and validate.
+#[derive(clap::Args, Debug)]
+struct GpuOptions {
+    /// Pick the GPU adapter whose name contains this (case-insensitive); see `rled adapters`.
+    #[arg(long, value_name = "SUBSTRING")]
+    adapter: Option<String>,
+    /// RK4 steps per GPU dispatch (bounds how long one dispatch runs).
+    #[arg(long, default_value_t = 2000)]
+    steps_per_dispatch: u32,
+}
+
+impl GpuOptions {
+    fn checked(self) -> Result<GpuOptions> {
+        if self.steps_per_dispatch == 0 {
+            return Err(UsageError("--steps-per-dispatch must be at least 1".into()).into());
+        }
+        Ok(self)
+    }
 }
 
 #[derive(clap::Args, Debug)]
@@ -96,12 +130,8 @@ struct ValidateArgs {
     seed: Option<u64>,
     #[command(flatten)]
     horizon: Horizon,
-    /// GPU adapter name substring.
-    #[arg(long, value_name = "SUBSTRING")]
-    adapter: Option<String>,
-    /// RK4 steps per GPU dispatch.
-    #[arg(long, default_value_t = 2000)]
-    steps_per_dispatch: u32,
+    #[command(flatten)]
+    gpu: GpuOptions,
 }
 
 #[derive(clap::Args, Debug)]
@@ -133,12 +163,8 @@ struct SweepArgs {
     /// adapter, or auto (a hardware GPU if one is found, else the CPU).
     #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu", "auto"])]
     backend: String,
-    /// Pick the GPU adapter whose name contains this (case-insensitive); see `rled adapters`.
-    #[arg(long, value_name = "SUBSTRING")]
-    adapter: Option<String>,
-    /// RK4 steps per GPU dispatch (bounds how long one dispatch runs).
-    #[arg(long, default_value_t = 2000)]
-    steps_per_dispatch: u32,
+    #[command(flatten)]
+    gpu: GpuOptions,
     /// Rerun K arms (spread over the sweep) at dt/2 and report the change; 0 turns it off.
     #[arg(long, value_name = "K", default_value_t = 8)]
     check_dt: u64,
@@ -234,14 +260,9 @@ pub fn run() -> Result<ExitCode> {
             if a.arms == 0 {
                 return Err(UsageError("--arms must be at least 1".into()).into());
             }
-            if a.steps_per_dispatch == 0 {
-                return Err(UsageError("--steps-per-dispatch must be at least 1".into()).into());
-            }
-            let scenario = a.horizon.load(&a.scenario)?;
-            if scenario.sampling.is_none() {
-                return Err(UsageError(format!("scenario {} has no [sampling] table", scenario.name)).into());
-            }
-            crate::sweep_cmd::validate(&scenario, a.arms, a.seed, a.adapter.as_deref(), a.steps_per_dispatch)
+            let gpu = a.gpu.checked()?;
+            let scenario = a.horizon.load_sweep(&a.scenario)?;
+            crate::sweep_cmd::validate(&scenario, a.arms, a.seed, gpu.adapter.as_deref(), gpu.steps_per_dispatch)
         }
     }
 }
@@ -316,19 +337,12 @@ fn args_to_sweep(a: SweepArgs) -> Result<crate::sweep_cmd::SweepRequest> {
     if a.threads == Some(0) {
         return Err(UsageError("--threads must be at least 1".into()).into());
     }
-    if a.steps_per_dispatch == 0 {
-        return Err(UsageError("--steps-per-dispatch must be at least 1".into()).into());
-    }
+    let gpu = a.gpu.checked()?;
     if a.batch_size == Some(0) {
         return Err(UsageError("--batch-size must be at least 1".into()).into());
     }
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
-    let scenario = a.horizon.load(&a.scenario)?;
-    if scenario.sampling.is_none() {
-        return Err(
-            UsageError(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", scenario.name)).into()
-        );
-    }
+    let scenario = a.horizon.load_sweep(&a.scenario)?;
     Ok(crate::sweep_cmd::SweepRequest {
         scenario,
         arms: a.arms,
@@ -341,11 +355,11 @@ fn args_to_sweep(a: SweepArgs) -> Result<crate::sweep_cmd::SweepRequest> {
             "auto" => crate::sweep_cmd::BackendChoice::Auto,
             _ => crate::sweep_cmd::BackendChoice::Cpu,
         },
-        adapter: a.adapter,
+        adapter: gpu.adapter,
         precision: parse_precision(a.precision.as_deref()),
         check_dt: a.check_dt,
         batch_size: a.batch_size,
-        steps_per_dispatch: a.steps_per_dispatch,
+        steps_per_dispatch: gpu.steps_per_dispatch,
         quiet: a.quiet,
     })
 }
