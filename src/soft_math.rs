@@ -74,9 +74,9 @@ macro_rules! soft_functions {
         }
 
         /// y · 2^k for an integral k (as a float) by two exact power-of-two
-        /// multiplications, 2^⌊k/2⌉ · 2^(k − ⌊k/2⌉) with k/2 truncated as the
-        /// kernel's i32 division truncates. Float arithmetic and bit
-        /// operations only, so that it vectorizes on the SIMD lanes (a
+        /// multiplications, y · 2^h · 2^(k − h) with h = k/2 truncated toward
+        /// zero, as the kernel's i32 division truncates. Float arithmetic and
+        /// bit operations only, so that it vectorizes on the SIMD lanes (a
         /// float-to-int conversion does not).
         #[inline(always)]
         pub fn ldexp(y: $t, k: $t) -> $t {
