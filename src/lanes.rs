@@ -232,39 +232,30 @@ lane_type!(F64x8, f64, 8, soft_math, "Eight f64 lanes (one AVX-512 register).");
 lane_type!(F64x16, f64, 16, soft_math, "Sixteen f64 lanes: the statistics of an [`F32x16`] group.");
 lane_type!(F32x16, f32, 16, soft_math::single, "Sixteen f32 lanes (one AVX-512 register).");
 
-impl Lanes for F64x8 {
-    const WIDTH: usize = 8;
-    type Wide = F64x8;
-    #[inline(always)]
-    fn from_lanes(f: impl FnMut(usize) -> f64) -> Self {
-        F64x8(std::array::from_fn(f))
-    }
-    #[inline(always)]
-    fn lane(self, i: usize) -> f64 {
-        self.0[i]
-    }
-    #[inline(always)]
-    fn widen(self) -> F64x8 {
-        self
-    }
+/// [`Lanes`] for an f64 lane type: it is its own wide type.
+macro_rules! f64_lanes {
+    ($name:ident, $n:expr) => {
+        impl Lanes for $name {
+            const WIDTH: usize = $n;
+            type Wide = $name;
+            #[inline(always)]
+            fn from_lanes(f: impl FnMut(usize) -> f64) -> Self {
+                $name(std::array::from_fn(f))
+            }
+            #[inline(always)]
+            fn lane(self, i: usize) -> f64 {
+                self.0[i]
+            }
+            #[inline(always)]
+            fn widen(self) -> $name {
+                self
+            }
+        }
+    };
 }
 
-impl Lanes for F64x16 {
-    const WIDTH: usize = 16;
-    type Wide = F64x16;
-    #[inline(always)]
-    fn from_lanes(f: impl FnMut(usize) -> f64) -> Self {
-        F64x16(std::array::from_fn(f))
-    }
-    #[inline(always)]
-    fn lane(self, i: usize) -> f64 {
-        self.0[i]
-    }
-    #[inline(always)]
-    fn widen(self) -> F64x16 {
-        self
-    }
-}
+f64_lanes!(F64x8, 8);
+f64_lanes!(F64x16, 16);
 
 impl Lanes for F32x16 {
     const WIDTH: usize = 16;

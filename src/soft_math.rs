@@ -23,7 +23,7 @@ pub const TWO_OVER_PI: f64 = 6.366_197_723_675_813_824_33e-01;
 /// The scalar functions over a module's constants and kernels; one text for
 /// f64 and f32. The SIMD lanes (`crate::lanes`) run the same operations.
 macro_rules! soft_functions {
-    ($t:ty) => {
+    ($t:ty, $bits:ty) => {
         /// x = n·π/2 + r with |r| ≤ π/4 (about); returns (r, n mod 4).
         #[inline(always)]
         pub fn reduce_half_pi(x: $t) -> ($t, i32) {
@@ -82,6 +82,19 @@ macro_rules! soft_functions {
         pub fn ldexp(y: $t, k: $t) -> $t {
             let half = (k * 0.5).trunc();
             y * pow2(half) * pow2(k - half)
+        }
+
+        /// 2^k for an integral k within the normal exponents (clamped to
+        /// them; [−1022, 1023] for f64) from its bits: the biased exponent,
+        /// added to 2^(fraction bits), is the low bits of the sum's
+        /// representation; shifted into the exponent field it is 2^k.
+        #[inline(always)]
+        fn pow2(k: $t) -> $t {
+            const FRACTION_BITS: u32 = <$t>::MANTISSA_DIGITS - 1;
+            let bias = (<$t>::MAX_EXP - 1) as $t;
+            let shift = ((1 as $bits) << FRACTION_BITS) as $t;
+            let biased = (k + bias).clamp(1.0, 2.0 * bias);
+            <$t>::from_bits(((biased + shift).to_bits() - shift.to_bits()) << FRACTION_BITS)
         }
 
         /// tanh x = sign(x) (1 − 2/(e^{2|x|} + 1)); absolute error ≈ 1 ulp of 1.
@@ -154,17 +167,7 @@ pub fn exp_poly(z: f64) -> f64 {
 pub const EXP_LO: f64 = -745.2;
 pub const EXP_HI: f64 = 709.78;
 
-/// 2^k for an integral k in [−1022, 1023] (clamped to it) from its bits:
-/// the biased exponent k + 1023, added to 2^52, is the low bits of the sum's
-/// representation; shifted into the exponent field it is 2^k.
-#[inline(always)]
-fn pow2(k: f64) -> f64 {
-    let shift = (1u64 << 52) as f64;
-    let biased = (k + 1023.0).clamp(1.0, 2046.0);
-    f64::from_bits(((biased + shift).to_bits() - shift.to_bits()) << 52)
-}
-
-soft_functions!(f64);
+soft_functions!(f64, u64);
 
 /// The f32 twins, for the CPU's f32 path (scalar and SIMD lanes alike, so
 /// that the two agree bit for bit): the same algorithms as the f64 ones with
@@ -212,14 +215,5 @@ pub mod single {
     pub const EXP_LO: f32 = -103.97;
     pub const EXP_HI: f32 = 88.72;
 
-    /// 2^k for an integral k in [−126, 127] (clamped to it) from its bits,
-    /// as the f64 `pow2`.
-    #[inline(always)]
-    fn pow2(k: f32) -> f32 {
-        let shift = (1u32 << 23) as f32;
-        let biased = (k + 127.0).clamp(1.0, 254.0);
-        f32::from_bits(((biased + shift).to_bits() - shift.to_bits()) << 23)
-    }
-
-    soft_functions!(f32);
+    soft_functions!(f32, u32);
 }
