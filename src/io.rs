@@ -62,6 +62,11 @@ impl ArrowFileWriter {
         &self.schema
     }
 
+    /// The name the file will have once finished.
+    pub fn path(&self) -> &Path {
+        &self.final_path
+    }
+
     pub fn write(&mut self, batch: &RecordBatch) -> Result<(), IoError> {
         let w = self.writer.as_mut().expect("not finished");
         w.write(batch).map_err(|e| IoError::arrow(&self.final_path, e))

@@ -2,14 +2,16 @@
 //! its schema, the conversion of [`ArmRecord`]s to Arrow batches, and reading
 //! a results file back for `merge` and `report`.
 
-use crate::io::{read_arrow_file, IoError};
+use crate::io::{read_arrow_file, ArrowFileWriter, IoError};
 use crate::model::PARAM_NAMES;
+use crate::scenario::{Sampling, Scenario};
 use crate::signal::JointSines;
-use crate::sweep::ArmRecord;
+use crate::sweep::{run_sweep, ArmRecord, BatchRunner, SweepSettings};
 use arrow_array::{Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicU64;
 use std::sync::Arc;
 
 /// Metadata key holding the fully resolved run as JSON.
@@ -118,6 +120,64 @@ impl ResultsLayout {
         cols.push(Arc::new(BooleanArray::from_iter(records.iter().map(|r| Some(r.sample.in_box)))));
         RecordBatch::try_new(schema.clone(), cols)
     }
+}
+
+/// A sweep that failed part-way.
+#[derive(Debug)]
+pub struct SweepFailure<E> {
+    pub error: E,
+    /// The file the completed batches were kept in: none when no batch had
+    /// completed (or keeping them failed as well).
+    pub kept: Option<PathBuf>,
+    pub rows_kept: u64,
+}
+
+/// Runs a sweep ([`run_sweep`]) into a results file, each batch written as
+/// it completes and then shown to `observe`. On success the writer comes back
+/// unfinished: the caller adds the footer it computes afterwards, then
+/// finishes it. If the run fails part-way (a lost GPU, a full disk) the
+/// completed batches are neither lost nor taken for the whole run: they are
+/// kept in `NAME.incomplete.arrow`, never under `NAME`, with `metadata` and
+/// `rled.incomplete` (how many arms, from which, and the error) in its footer.
+#[allow(clippy::too_many_arguments)]
+pub fn write_sweep<R, E>(
+    scenario: &Scenario,
+    sampling: &Sampling,
+    settings: &SweepSettings,
+    runner: &mut R,
+    progress: &AtomicU64,
+    layout: &ResultsLayout,
+    mut writer: ArrowFileWriter,
+    metadata: &HashMap<String, String>,
+    mut observe: impl FnMut(&[ArmRecord]),
+) -> Result<ArrowFileWriter, SweepFailure<E>>
+where
+    R: BatchRunner,
+    E: From<R::Error> + From<IoError> + std::fmt::Display,
+{
+    let schema = writer.schema().clone();
+    let path = writer.path().to_path_buf();
+    let mut rows = 0u64;
+    let result = run_sweep(scenario, sampling, settings, runner, progress, |records| -> Result<(), E> {
+        let batch = layout.batch(&schema, records).map_err(|e| IoError::arrow(&path, e))?;
+        writer.write(&batch)?;
+        rows += records.len() as u64;
+        observe(records);
+        Ok(())
+    });
+    let Err(error) = result else { return Ok(writer) };
+    let kept = (rows > 0)
+        .then(|| {
+            let range = settings.shard.range(settings.arms);
+            for (k, v) in metadata {
+                writer.write_metadata(k, v);
+            }
+            let reason = format!("{rows} of {} arms, from arm {}: {error:#}", range.end - range.start, range.start);
+            writer.write_metadata("rled.incomplete", &reason);
+            writer.finish_as(&path.with_extension("incomplete.arrow")).ok()
+        })
+        .flatten();
+    Err(SweepFailure { error, rows_kept: if kept.is_some() { rows } else { 0 }, kept })
 }
 
 /// A results file read back: batches, metadata, and columns by name.

@@ -4,12 +4,12 @@ use crate::cli::UsageError;
 use anyhow::{Context, Result};
 use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
 use rled::io::ArrowFileWriter;
-use rled::results::{harmonic_count, ResultsFile, ResultsLayout, RUN_KEY};
+use rled::results::{harmonic_count, write_sweep, ResultsFile, ResultsLayout, RUN_KEY};
 use rled::sampling::ArmSample;
 use rled::scenario::{SamplingMethod, Scenario};
 use rled::sweep::{
-    check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, run_sweep, sweep_box_theory, ArmRecord, BatchRunner, CpuRunner, Precision,
-    Shard, SweepSettings,
+    check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, sweep_box_theory, ArmRecord, BatchRunner, CpuRunner, Precision, Shard,
+    SweepSettings,
 };
 use std::collections::HashMap;
 use std::io::IsTerminal;
@@ -262,7 +262,7 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
         );
     }
     let schema = layout.schema(metadata.clone());
-    let mut writer = ArrowFileWriter::create(&path, schema.clone()).map_err(|e| UsageError(format!("cannot write the output: {e}")))?;
+    let writer = ArrowFileWriter::create(&path, schema.clone()).map_err(|e| UsageError(format!("cannot write the output: {e}")))?;
 
     let range = shard.range(arms);
     let total = range.end - range.start;
@@ -270,31 +270,21 @@ pub fn sweep(req: SweepRequest) -> Result<ExitCode> {
     let progress = Progress::start(counter.clone(), total, !req.quiet && std::io::stderr().is_terminal());
     let t0 = Instant::now();
     let mut summary = SweepCounts::default();
-    let mut rows_written = 0u64;
-    let result: Result<()> = pool.install(|| {
-        run_sweep(scenario, sampling, &settings, &mut runner, &counter, |records| {
-            summary.add(records);
-            let batch = layout.batch(&schema, records).map_err(|e| anyhow::anyhow!("building a results batch: {e}"))?;
-            writer.write(&batch)?;
-            rows_written += records.len() as u64;
-            Ok(())
+    let result = pool.install(|| {
+        write_sweep::<_, anyhow::Error>(scenario, sampling, &settings, &mut runner, &counter, &layout, writer, &metadata, |records| {
+            summary.add(records)
         })
     });
     progress.finish();
-    if let Err(e) = result {
-        // Completed batches are kept, under a name that cannot be taken for the whole run.
-        if rows_written > 0 {
-            let incomplete = path.with_extension("incomplete.arrow");
-            for (k, v) in &metadata {
-                writer.write_metadata(k, v);
+    let mut writer = match result {
+        Ok(w) => w,
+        Err(failure) => {
+            if let Some(p) = &failure.kept {
+                eprintln!("rled: the {} arms completed before the failure are in {}", failure.rows_kept, p.display());
             }
-            writer.write_metadata("rled.incomplete", &format!("{} of {total} arms, from arm {}: {e:#}", rows_written, range.start));
-            if let Ok(p) = writer.finish_as(&incomplete) {
-                eprintln!("rled: the {rows_written} arms completed before the failure are in {}", p.display());
-            }
+            return Err(failure.error);
         }
-        return Err(e);
-    }
+    };
     let elapsed = t0.elapsed().as_secs_f64();
 
     let checks = if req.check_dt > 0 {

@@ -1,18 +1,22 @@
 //! Monte Carlo sweeps: reproducibility across threads and shards, sampling
-//! ranges, the results file, theorem checks, divergence, bad flags.
+//! ranges, the results file, theorem checks, divergence, bad flags, a
+//! backend lost mid-sweep.
 
 mod common;
 
 use arrow_array::RecordBatch;
 use arrow_schema::DataType;
 use common::{edited, parse, scenario_text};
+use rled::io::ArrowFileWriter;
 use rled::model::{N_PARAMS, PARAM_NAMES};
-use rled::results::ResultsFile;
-use rled::sampling::Sampler;
-use rled::scenario::SamplingMethod;
-use std::collections::HashSet;
+use rled::results::{write_sweep, ResultsFile, ResultsLayout, SweepFailure, RUN_KEY};
+use rled::sampling::{ArmSample, Sampler};
+use rled::scenario::{SamplingMethod, Scenario};
+use rled::sweep::{ArmRecord, BatchRunner, CpuRunner, Precision, Shard, SweepSettings};
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::atomic::AtomicU64;
 
 fn rled(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_rled")).args(args).output().unwrap()
@@ -385,5 +389,89 @@ fn bad_flags_exit_2_and_leave_no_file() {
         .filter(|n| n.to_string_lossy().contains("partial"))
         .collect();
     assert!(left.is_empty(), "{left:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A backend lost at batch `fail_at`, as a GPU can be mid-sweep; the batches
+/// before it run on the CPU reference.
+struct LostAtBatch {
+    cpu: CpuRunner,
+    fail_at: usize,
+}
+
+impl BatchRunner for LostAtBatch {
+    type Error = anyhow::Error;
+    fn run_batch(
+        &mut self,
+        scenario: &Scenario,
+        batch: usize,
+        samples: &[ArmSample],
+        progress: &AtomicU64,
+    ) -> anyhow::Result<Vec<ArmRecord>> {
+        anyhow::ensure!(batch != self.fail_at, "device lost (injected at batch {batch})");
+        Ok(self.cpu.run_batch(scenario, batch, samples, progress).unwrap_or_else(|e| match e {}))
+    }
+}
+
+/// Runs 10 arms in batches of 4 into `path` on `runner`.
+fn write_ten_arms<R: BatchRunner>(path: &Path, runner: &mut R) -> Result<PathBuf, SweepFailure<anyhow::Error>>
+where
+    anyhow::Error: From<R::Error>,
+{
+    let mut scenario = parse(&scenario_text("mc_robust_box50"));
+    scenario.t_end = 0.3;
+    scenario.t_tail = 0.1;
+    let sampling = scenario.sampling.clone().unwrap();
+    let settings = SweepSettings { arms: 10, seed: 7, shard: Shard::WHOLE, precision: Precision::F64, batch_size: 4 };
+    let layout = ResultsLayout::new(1, 1);
+    let metadata = HashMap::from([(RUN_KEY.to_string(), r#"{"command": "sweep", "test": "lost-device"}"#.to_string())]);
+    let writer = ArrowFileWriter::create(path, layout.schema(metadata.clone())).unwrap();
+    let mut seen = 0;
+    let written =
+        write_sweep(&scenario, &sampling, &settings, runner, &AtomicU64::new(0), &layout, writer, &metadata, |r| seen += r.len())?;
+    assert_eq!(seen, 10);
+    let mut written = written;
+    for (k, v) in &metadata {
+        written.write_metadata(k, v);
+    }
+    Ok(written.finish().unwrap())
+}
+
+fn metadata_of(path: &Path) -> HashMap<String, String> {
+    ResultsFile::read(path).unwrap().metadata
+}
+
+fn file_names(d: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_backend_lost_mid_sweep_keeps_the_completed_batches_under_an_incomplete_name() {
+    let d = tmpdir("lost");
+    let whole = write_ten_arms(&d.join("whole.arrow"), &mut CpuRunner::new(Precision::F64)).unwrap();
+    let reference = rows(&whole);
+
+    let lost = d.join("lost.arrow");
+    let failure = write_ten_arms(&lost, &mut LostAtBatch { cpu: CpuRunner::new(Precision::F64), fail_at: 2 }).unwrap_err();
+    assert!(failure.error.to_string().contains("device lost"), "{}", failure.error);
+    let kept = d.join("lost.incomplete.arrow");
+    assert_eq!(failure.kept.as_deref(), Some(kept.as_path()));
+    assert_eq!(failure.rows_kept, 8, "two batches of 4 completed");
+    // Never under the final name, and no temporary file left behind.
+    assert_eq!(file_names(&d), ["lost.incomplete.arrow", "whole.arrow"]);
+    let footer = ResultsFile::read(&kept).unwrap().metadata;
+    assert_eq!(footer[RUN_KEY], metadata_of(&whole)[RUN_KEY]);
+    let reason = &footer["rled.incomplete"];
+    assert!(reason.starts_with("8 of 10 arms, from arm 0: device lost"), "{reason}");
+    // The kept rows are the complete run's first eight, bit for bit.
+    assert_eq!(rows(&kept).columns(), reference.slice(0, 8).columns());
+
+    // Lost before any batch completed: nothing is written at all.
+    let early = d.join("early.arrow");
+    let failure = write_ten_arms(&early, &mut LostAtBatch { cpu: CpuRunner::new(Precision::F64), fail_at: 0 }).unwrap_err();
+    assert_eq!((failure.kept, failure.rows_kept), (None, 0));
+    assert_eq!(file_names(&d), ["lost.incomplete.arrow", "whole.arrow"]);
     let _ = std::fs::remove_dir_all(&d);
 }
