@@ -30,6 +30,20 @@ const STATUS_DIVERGED: u32 = 1u;
 // Signals: [bias_1, bias_2, then per joint j and harmonic h: amp, freq, phase].
 const SIGNAL_LEN: u32 = 26u;
 
+// Pipeline constants (twin: gpu::Specialization), set when the pipeline is
+// compiled: what decides the kernel's branches and loop trip counts, so that a
+// driver compiles only the code that runs. A branch on a uniform value read at
+// run time is not enough: lavapipe runs both sides of it under a mask, and the
+// robust kernel ran 6.7× faster specialized (docs/benchmarks.md).
+override KIND: u32;
+override RHO_L_FORM: u32;
+override KNOWS_DISTURBANCE: bool;
+// Active harmonics of the trajectory and of the disturbances (the rest are
+// zero and not evaluated); the same for every arm of a batch.
+override N_TRAJECTORY: u32;
+override N_TORQUE: u32;
+override N_VOLTAGE: u32;
+
 // Twin: gpu::layout::GpuConfig. Shared by every arm of a dispatch.
 struct Config {
     n_arms: u32,
@@ -37,14 +51,6 @@ struct Config {
     step_count: u32,
     steps_total: u32,
     tail_start: u32,
-    kind: u32,
-    rho_l_form: u32,
-    knows_disturbance: u32,
-    // Active harmonics of the trajectory and of the disturbances (the rest
-    // are zero and not evaluated); the same for every arm of a batch.
-    n_trajectory: u32,
-    n_torque: u32,
-    n_voltage: u32,
     pad0: u32,
     dt: real,
     divergence_limit: real,
@@ -261,11 +267,11 @@ fn sines_eval(sig: array<real, 26>, j: u32, t: Dual) -> SinesEval {
     var v = d_const(sig[j]);
     var d1 = d_const(0.0);
     var d2 = d_const(0.0);
-    // A constant trip count (unrolled by the compiler) with a uniform branch,
-    // not `h < n`: lavapipe's loop limiter silently ends a dispatch after
-    // 65535 loop iterations in total, inner loops included.
+    // A constant trip count (unrolled by the compiler) with a branch on a
+    // pipeline constant: lavapipe's loop limiter silently ends a dispatch
+    // after 65535 loop iterations in total, inner loops included.
     for (var h = 0u; h < MAX_HARMONICS; h++) {
-        if h < cfg.n_trajectory {
+        if h < N_TRAJECTORY {
             let base = 2u + (j * MAX_HARMONICS + h) * 3u;
             let a = sig[base];
             let w = sig[base + 1u];
@@ -330,7 +336,7 @@ fn tracking(t: Dual, q: DV2, qd: DV2) -> Tracking {
 
 // SPEC §5
 fn rho_l(tr: Tracking, qd: DV2) -> Dual {
-    if cfg.rho_l_form == RHO_L_BOX {
+    if RHO_L_FORM == RHO_L_BOX {
         let qd_norm = dv_norm(qd);
         var rho = d_mulc(d_add(dv_norm(tr.qdd_des), d_mulc(dv_norm(tr.edot), cfg.alpha)), cfg.rho_l[0]);
         rho = d_add(rho, d_mul(d_mulc(qd_norm, cfg.rho_l[1]), dv_norm(dv_add(tr.qd_des, dv_scalec(tr.e, cfg.alpha)))));
@@ -393,13 +399,13 @@ fn fictitious_current_with_rate(arm: ArmInput, t: real, x: State, qdd: vec2<real
     let q = DV2(Dual(x.q.x, x.qd.x), Dual(x.q.y, x.qd.y));
     let qd = DV2(Dual(x.qd.x, qdd.x), Dual(x.qd.y, qdd.y));
     let tr = tracking(td, q, qd);
-    if cfg.kind == KIND_ROBUST {
+    if KIND == KIND_ROBUST {
         return fictitious_current_robust(tr, qd);
     }
     let model = params_from(cfg.model);
     var t_l = dv_const(vec2<real>(0.0, 0.0));
-    if cfg.knows_disturbance != 0u {
-        t_l = sines_value_dual(arm.torque, cfg.n_torque, td);
+    if KNOWS_DISTURBANCE {
+        t_l = sines_value_dual(arm.torque, N_TORQUE, td);
     }
     return CurrentRate(tr, fictitious_current_corrective(model, tr, q, qd, t_l), d_const(0.0));
 }
@@ -417,9 +423,9 @@ fn control_corrective(arm: ArmInput, t: real, x: State) -> vec2<real> {
     let model = params_from(cfg.model);
     var t_l = vec2<real>(0.0, 0.0);
     var t_e = vec2<real>(0.0, 0.0);
-    if cfg.knows_disturbance != 0u {
-        t_l = sines_value(arm.torque, cfg.n_torque, t);
-        t_e = sines_value(arm.voltage, cfg.n_voltage, t);
+    if KNOWS_DISTURBANCE {
+        t_l = sines_value(arm.torque, N_TORQUE, t);
+        t_e = sines_value(arm.voltage, N_VOLTAGE, t);
     }
     let qdd_model = link_acceleration(model, cfg.inv_vs, x.q, x.qd, x.i, t_l);
     let c = fictitious_current_with_rate(arm, t, x, qdd_model);
@@ -431,7 +437,7 @@ fn control_corrective(arm: ArmInput, t: real, x: State) -> vec2<real> {
 }
 
 fn control(arm: ArmInput, t: real, x: State) -> vec2<real> {
-    if cfg.kind == KIND_ROBUST {
+    if KIND == KIND_ROBUST {
         return control_robust(arm, t, x);
     }
     return control_corrective(arm, t, x);
@@ -443,18 +449,18 @@ struct Observation { e: vec2<real>, edot: vec2<real>, r: vec2<real>, u_e: vec2<r
 // the robust law eq. (45)–(46) on the monitoring's own η and ρ_E (bit for bit
 // control_robust), so the step loop evaluates the law once less.
 fn monitor(arm: ArmInput, p: Params, t: real, x: State) -> Observation {
-    if cfg.kind != KIND_ROBUST {
+    if KIND != KIND_ROBUST {
         let tr = tracking(d_const(t), dv_const(x.q), dv_const(x.qd));
         return Observation(dv_re(tr.e), dv_re(tr.edot), dv_re(tr.r), control_corrective(arm, t, x), 0.0, 0.0, 1.0, 1.0);
     }
-    let t_l = sines_value(arm.torque, cfg.n_torque, t);
+    let t_l = sines_value(arm.torque, N_TORQUE, t);
     let qdd = link_acceleration(p, cfg.inv_vs, x.q, x.qd, x.i, t_l);
     let c = fictitious_current_with_rate(arm, t, x, qdd);
     let eta = dv_sub(c.u_l, dv_const(x.i));
     let rho = rho_e(c.tr, eta);
     let u_e = dv_re(dv_add(dv_scalec(eta, cfg.k_e), robust_term(eta, rho, cfg.eps_e)));
     let w_l = model_w_l(p, c.tr, x.q, x.qd, t_l);
-    let w_e = inductance(p) * dv_eps(c.u_l) + resistance(p) * x.i + torque_constant(p) * x.qd + sines_value(arm.voltage, cfg.n_voltage, t)
+    let w_e = inductance(p) * dv_eps(c.u_l) + resistance(p) * x.i + torque_constant(p) * x.qd + sines_value(arm.voltage, N_VOLTAGE, t)
         + torque_constant(p) * dv_re(c.tr.r);
     return Observation(dv_re(c.tr.e), dv_re(c.tr.edot), dv_re(c.tr.r), u_e, length_2(w_l), length_2(w_e), c.rho_l.re, rho.re);
 }
@@ -479,7 +485,7 @@ fn initial_state(arm: ArmInput) -> State {
 }
 
 fn closed_loop_derivative(arm: ArmInput, p: Params, t: real, x: State, u_e: vec2<real>) -> State {
-    return plant_derivative(p, cfg.inv_vs, x, u_e, sines_value(arm.torque, cfg.n_torque, t), sines_value(arm.voltage, cfg.n_voltage, t));
+    return plant_derivative(p, cfg.inv_vs, x, u_e, sines_value(arm.torque, N_TORQUE, t), sines_value(arm.voltage, N_VOLTAGE, t));
 }
 
 // The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4) from (t, x);

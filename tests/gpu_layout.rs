@@ -1,7 +1,8 @@
 //! The WGSL kernel without an adapter: naga parses and validates both
 //! precisions; the Rust twins of the shared structs have the WGSL layouts;
 //! neither kernel calls a transcendental builtin (lavapipe returns NaN for
-//! them on f64; the f32 kernel runs its CPU twin's functions).
+//! them on f64; the f32 kernel runs its CPU twin's functions); the pipeline
+//! constants set from Rust are the kernel's overrides.
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 use rled::gpu::layout::{rust_offsets_f32, rust_offsets_f64};
@@ -88,4 +89,21 @@ fn the_kernels_use_no_transcendental_builtin() {
     // And the check sees a builtin where there is one.
     let probe = naga::front::wgsl::parse_str("fn f(x: f32) -> f32 { return tanh(x) + sin(x); }").unwrap();
     assert_eq!(transcendental_builtins(&probe), ["Tanh in f", "Sin in f"]);
+}
+
+#[test]
+fn the_pipeline_constants_are_the_kernels_overrides() {
+    // Every value gpu::Specialization sets names an `override` of the kernel,
+    // and every override is set: none has a default to fall back on silently.
+    let s = rled::scenario::Scenario::parse(&std::fs::read_to_string("scenarios/mc_robust_box50.toml").unwrap(), "test").unwrap();
+    let mut set: Vec<&str> = rled::gpu::Specialization::for_batch(&s, &[]).constants().iter().map(|(n, _)| *n).collect();
+    set.sort();
+    for precision in [Precision::F32, Precision::F64] {
+        let (m, _) = module(precision);
+        let mut declared: Vec<&str> = m.overrides.iter().map(|(_, o)| o.name.as_deref().unwrap_or("?")).collect();
+        declared.sort();
+        assert_eq!(declared, set, "{precision:?}");
+        let defaulted: Vec<_> = m.overrides.iter().filter(|(_, o)| o.init.is_some()).map(|(_, o)| o.name.clone()).collect();
+        assert!(defaulted.is_empty(), "{precision:?} overrides with defaults: {defaulted:?}");
+    }
 }

@@ -14,7 +14,9 @@ pub const STATS_LEN: usize = 12;
 
 macro_rules! gpu_structs {
     ($real:ty, $config:ident, $arm:ident, $state:ident) => {
-        /// Twin of WGSL `Config`: settings shared by every arm of a dispatch.
+        /// Twin of WGSL `Config`: settings shared by every arm of a dispatch
+        /// (those that decide branches are pipeline constants instead:
+        /// [`super::Specialization`]).
         #[repr(C)]
         #[derive(Clone, Copy, Debug, Pod, Zeroable)]
         pub struct $config {
@@ -23,15 +25,6 @@ macro_rules! gpu_structs {
             pub step_count: u32,
             pub steps_total: u32,
             pub tail_start: u32,
-            /// 0 corrective, 1 robust.
-            pub kind: u32,
-            /// 0 box, 1 poly.
-            pub rho_l_form: u32,
-            pub knows_disturbance: u32,
-            /// Active harmonics of the trajectory, torque and voltage disturbances.
-            pub n_trajectory: u32,
-            pub n_torque: u32,
-            pub n_voltage: u32,
             pub _pad0: u32,
             pub dt: $real,
             pub divergence_limit: $real,
@@ -96,12 +89,6 @@ macro_rules! offsets {
                     ("step_count", offset_of!($config, step_count)),
                     ("steps_total", offset_of!($config, steps_total)),
                     ("tail_start", offset_of!($config, tail_start)),
-                    ("kind", offset_of!($config, kind)),
-                    ("rho_l_form", offset_of!($config, rho_l_form)),
-                    ("knows_disturbance", offset_of!($config, knows_disturbance)),
-                    ("n_trajectory", offset_of!($config, n_trajectory)),
-                    ("n_torque", offset_of!($config, n_torque)),
-                    ("n_voltage", offset_of!($config, n_voltage)),
                     ("pad0", offset_of!($config, _pad0)),
                     ("dt", offset_of!($config, dt)),
                     ("divergence_limit", offset_of!($config, divergence_limit)),

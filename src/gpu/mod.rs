@@ -18,6 +18,7 @@ use crate::sweep::{ArmRecord, Precision};
 use crate::theory::Theory;
 use layout::*;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -105,7 +106,10 @@ pub struct Gpu {
     pub precision: Precision,
     device: wgpu::Device,
     queue: wgpu::Queue,
-    pipeline: wgpu::ComputePipeline,
+    module: wgpu::ShaderModule,
+    pipeline_layout: wgpu::PipelineLayout,
+    /// The kernel compiled per [`Specialization`], on first use.
+    pipelines: Mutex<HashMap<Specialization, wgpu::ComputePipeline>>,
     bind_layout: wgpu::BindGroupLayout,
     lost: Arc<AtomicBool>,
     errors: Arc<Mutex<Vec<String>>>,
@@ -207,14 +211,6 @@ impl Gpu {
             bind_group_layouts: &[Some(&bind_layout)],
             immediate_size: 0,
         });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("rled main"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("main"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(GpuError::Shader { adapter: summary.name.clone(), precision: precision.name(), reason: e.to_string() });
         }
@@ -226,7 +222,32 @@ impl Gpu {
         let by_buffer = binding / arm_size.max(state_size) as u64;
         let by_dispatch = limits.max_compute_workgroups_per_dimension as u64 * shader::WORKGROUP_SIZE as u64;
         let max_batch = by_buffer.min(by_dispatch).min(1 << 22) as usize;
-        Ok(Gpu { adapter: summary, precision, device, queue, pipeline, bind_layout, lost, errors, max_batch })
+        let pipelines = Mutex::new(HashMap::new());
+        Ok(Gpu { adapter: summary, precision, device, queue, module, pipeline_layout, pipelines, bind_layout, lost, errors, max_batch })
+    }
+
+    /// The kernel compiled for `spec` (compiled on first use, then kept).
+    fn pipeline(&self, spec: Specialization) -> Result<wgpu::ComputePipeline, GpuError> {
+        let mut cache = self.pipelines.lock().map_err(|_| GpuError::Unsupported("the pipeline cache was poisoned".into()))?;
+        if let Some(p) = cache.get(&spec) {
+            return Ok(p.clone());
+        }
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let constants = spec.constants();
+        let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("rled main"),
+            layout: Some(&self.pipeline_layout),
+            module: &self.module,
+            entry_point: Some("main"),
+            compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            let reason = format!("{e} (pipeline constants {spec:?})");
+            return Err(GpuError::Shader { adapter: self.adapter.name.clone(), precision: self.precision.name(), reason });
+        }
+        cache.insert(spec, pipeline.clone());
+        Ok(pipeline)
     }
 
     fn failure(&self) -> Option<String> {
@@ -239,8 +260,58 @@ impl Gpu {
     }
 }
 
+/// The kernel's pipeline constants (its WGSL `override`s): the settings that
+/// decide its branches and loop trip counts, fixed when a pipeline is
+/// compiled, so that the driver compiles only the code that runs (lavapipe
+/// runs both sides of a branch on a uniform run-time value).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Specialization {
+    pub robust: bool,
+    /// ρ_L in the polynomial form of SPEC §5 (else the box form).
+    pub rho_l_poly: bool,
+    /// The corrective law models the disturbances.
+    pub knows_disturbance: bool,
+    /// Active harmonics of the trajectory and of the disturbances.
+    pub n_trajectory: u32,
+    pub n_torque: u32,
+    pub n_voltage: u32,
+}
+
+impl Specialization {
+    /// The kernel a batch of a scenario's arms needs.
+    pub fn for_batch(scenario: &Scenario, samples: &[ArmSample]) -> Specialization {
+        let c = scenario.controller_for(&scenario.single_arm());
+        let (robust, rho_l_poly) = match &c.law {
+            Law::Robust(r) => (true, matches!(r.rho_l, RhoL::Poly(_))),
+            Law::Corrective { .. } => (false, false),
+        };
+        let harmonics = |f: fn(&ArmSample) -> usize| samples.iter().map(f).max().unwrap_or(0) as u32;
+        Specialization {
+            robust,
+            rho_l_poly,
+            knows_disturbance: scenario.corrective.is_some_and(|c| c.knows_disturbance),
+            n_trajectory: c.trajectory.harmonics as u32,
+            // Every arm of a sweep carries the same number of harmonics.
+            n_torque: harmonics(|s| s.arm.disturbance.torque.harmonics),
+            n_voltage: harmonics(|s| s.arm.disturbance.voltage.harmonics),
+        }
+    }
+
+    /// The values of the kernel's `override`s, by name.
+    pub fn constants(&self) -> [(&'static str, f64); 6] {
+        [
+            ("KIND", self.robust as u32 as f64),
+            ("RHO_L_FORM", self.rho_l_poly as u32 as f64),
+            ("KNOWS_DISTURBANCE", self.knows_disturbance as u32 as f64),
+            ("N_TRAJECTORY", self.n_trajectory as f64),
+            ("N_TORQUE", self.n_torque as f64),
+            ("N_VOLTAGE", self.n_voltage as f64),
+        ]
+    }
+}
+
 /// Kernel settings of a scenario, in f64 (converted for the f32 kernel).
-pub fn kernel_config(scenario: &Scenario, knows_disturbance: bool) -> GpuConfigF64 {
+pub fn kernel_config(scenario: &Scenario) -> GpuConfigF64 {
     let integ = scenario.integration();
     // The controller's arm-independent part (the corrective law's disturbance
     // model is per arm and read from the arm's own disturbance in the kernel).
@@ -251,12 +322,6 @@ pub fn kernel_config(scenario: &Scenario, knows_disturbance: bool) -> GpuConfigF
         step_count: 0,
         steps_total: integ.steps as u32,
         tail_start: integ.tail_start as u32,
-        kind: 0,
-        rho_l_form: 0,
-        knows_disturbance: knows_disturbance as u32,
-        n_trajectory: c.trajectory.harmonics as u32,
-        n_torque: 0,
-        n_voltage: 0,
         _pad0: 0,
         dt: integ.dt,
         divergence_limit: integ.divergence_limit,
@@ -275,16 +340,12 @@ pub fn kernel_config(scenario: &Scenario, knows_disturbance: bool) -> GpuConfigF
     };
     match &c.law {
         Law::Robust(r) => {
-            cfg.kind = 1;
             cfg.k_lower = r.k_lower;
             cfg.eps_l = r.eps_l;
             cfg.eps_e = r.eps_e;
             match r.rho_l {
                 RhoL::Box(b) => cfg.rho_l = [b.m_bar, b.c_bar, b.g_bar, b.f_bar, b.fs_bar, b.tl_bar],
-                RhoL::Poly(z) => {
-                    cfg.rho_l_form = 1;
-                    cfg.rho_l[..3].copy_from_slice(&z);
-                }
+                RhoL::Poly(z) => cfg.rho_l[..3].copy_from_slice(&z),
             }
             cfg.rho_e = r.rho_e;
         }
@@ -334,12 +395,6 @@ fn config_f32(c: &GpuConfigF64) -> GpuConfigF32 {
         step_count: c.step_count,
         steps_total: c.steps_total,
         tail_start: c.tail_start,
-        kind: c.kind,
-        rho_l_form: c.rho_l_form,
-        knows_disturbance: c.knows_disturbance,
-        n_trajectory: c.n_trajectory,
-        n_torque: c.n_torque,
-        n_voltage: c.n_voltage,
         _pad0: 0,
         dt: c.dt as f32,
         divergence_limit: c.divergence_limit as f32,
@@ -441,13 +496,11 @@ impl Gpu {
         if integ.steps > u32::MAX as u64 - settings.steps_per_dispatch as u64 {
             return Err(GpuError::Unsupported(format!("{} steps are more than the GPU kernel counts (2^32)", integ.steps)));
         }
-        let knows = scenario.corrective.is_some_and(|c| c.knows_disturbance);
-        let mut cfg = kernel_config(scenario, knows);
+        let spec = Specialization::for_batch(scenario, samples);
+        let pipeline = self.pipeline(spec)?;
+        let mut cfg = kernel_config(scenario);
         cfg.n_arms = samples.len() as u32;
         cfg.step_count = settings.steps_per_dispatch.max(1);
-        // Every arm of a sweep carries the same number of harmonics.
-        cfg.n_torque = samples.iter().map(|s| s.arm.disturbance.torque.harmonics).max().unwrap_or(0) as u32;
-        cfg.n_voltage = samples.iter().map(|s| s.arm.disturbance.voltage.harmonics).max().unwrap_or(0) as u32;
         let arms64: Vec<GpuArmF64> = samples.iter().zip(theories).map(|(s, t)| kernel_arm(s, t.as_ref())).collect();
         let (arm_bytes, state_size): (Vec<u8>, usize) = match self.precision {
             Precision::F64 => (bytemuck::cast_slice(&arms64).to_vec(), std::mem::size_of::<GpuStateF64>()),
@@ -491,7 +544,7 @@ impl Gpu {
             let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("rled steps") });
             {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("rled steps"), timestamp_writes: None });
-                pass.set_pipeline(&self.pipeline);
+                pass.set_pipeline(&pipeline);
                 pass.set_bind_group(0, &bind, &[]);
                 pass.dispatch_workgroups(groups, 1, 1);
             }
@@ -550,7 +603,7 @@ impl Gpu {
                 samples[i].index, st.step, cfg.steps_total
             )));
         }
-        let robust = cfg.kind == 1;
+        let robust = spec.robust;
         Ok(samples
             .iter()
             .zip(theories)
