@@ -7,6 +7,10 @@
 //! Coefficients are fdlibm's (Sun Microsystems, 1993): `__kernel_sin`,
 //! `__kernel_cos`, `__ieee754_exp`; accuracy ≈ 1 ulp for |x| up to ~1e5.
 //!
+//! The polynomials and the Cody–Waite reduction are written with fused
+//! multiply-adds (`mul_add`; `fma` in the kernels): one instruction for two
+//! flops on the AVX-512 lanes, and one rounding less.
+//!
 //! [`single`] holds the f32 twins (of `shaders/real_f32.wgsl`). Both are
 //! written once (`soft_functions!`) over each module's constants and
 //! kernels; `crate::lanes` runs the same operations lane by lane, with
@@ -124,28 +128,31 @@ const C4: f64 = -2.755_731_435_139_066_330_35e-07;
 const C5: f64 = 2.087_572_321_298_174_827_90e-09;
 const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 
-/// sin on [−π/4, π/4].
+/// sin on [−π/4, π/4]: x + x z (S1 + z r), r = S2 + z (S3 + …), by fused
+/// multiply-adds.
 #[inline(always)]
 pub fn kernel_sin(x: f64) -> f64 {
     let z = x * x;
-    let r = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
-    x + x * z * (S1 + z * r)
+    let r = z.mul_add(z.mul_add(z.mul_add(z.mul_add(S6, S5), S4), S3), S2);
+    (x * z).mul_add(z.mul_add(r, S1), x)
 }
 
-/// cos on [−π/4, π/4].
+/// cos on [−π/4, π/4]: w + (((1 − w) − z/2) + z r) with w = 1 − z/2 and
+/// r = z (C1 + z (C2 + …)), by fused multiply-adds.
 #[inline(always)]
 pub fn kernel_cos(x: f64) -> f64 {
     let z = x * x;
-    let r = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    let r = z * z.mul_add(z.mul_add(z.mul_add(z.mul_add(z.mul_add(C6, C5), C4), C3), C2), C1);
     let hz = 0.5 * z;
     let w = 1.0 - hz;
-    w + (((1.0 - w) - hz) + z * r)
+    w + z.mul_add(r, (1.0 - w) - hz)
 }
 
-/// r = x − n·π/2 in three (four) parts, exact in n·PIO2_k (Cody–Waite).
+/// r = x − n·π/2 in four parts (Cody–Waite), each subtracted by one fused
+/// multiply-add (n·PIO2_1 is exact in any case).
 #[inline(always)]
 pub fn cody_waite(x: f64, n: f64) -> f64 {
-    x - n * PIO2_1 - n * PIO2_2 - n * PIO2_3 - n * PIO2_3T
+    n.mul_add(-PIO2_3T, n.mul_add(-PIO2_3, n.mul_add(-PIO2_2, n.mul_add(-PIO2_1, x))))
 }
 
 pub const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
@@ -160,7 +167,7 @@ pub const P5: f64 = 4.138_136_797_057_238_460_39e-08;
 /// e^x's polynomial R(z) = P1 + z(P2 + …), z = r² (fdlibm `__ieee754_exp`).
 #[inline(always)]
 pub fn exp_poly(z: f64) -> f64 {
-    P1 + z * (P2 + z * (P3 + z * (P4 + z * P5)))
+    z.mul_add(z.mul_add(z.mul_add(z.mul_add(P5, P4), P3), P2), P1)
 }
 
 /// e^x is 0 below EXP_LO (−745.2) and e^EXP_HI (≈ 1.8e308) above EXP_HI.
@@ -184,21 +191,22 @@ pub mod single {
 
     #[inline(always)]
     pub fn cody_waite(x: f32, n: f32) -> f32 {
-        x - n * PIO2_1 - n * PIO2_2 - n * PIO2_3
+        n.mul_add(-PIO2_3, n.mul_add(-PIO2_2, n.mul_add(-PIO2_1, x)))
     }
 
     /// sin on [−π/4, π/4] (Cephes `sinf`).
     #[inline(always)]
     pub fn kernel_sin(x: f32) -> f32 {
         let z = x * x;
-        x + x * z * (-1.666_665_461_1e-1 + z * (8.332_160_873_6e-3 + z * -1.951_529_589_1e-4))
+        (x * z).mul_add(z.mul_add(z.mul_add(-1.951_529_589_1e-4, 8.332_160_873_6e-3), -1.666_665_461_1e-1), x)
     }
 
     /// cos on [−π/4, π/4] (Cephes `cosf`).
     #[inline(always)]
     pub fn kernel_cos(x: f32) -> f32 {
         let z = x * x;
-        1.0 - 0.5 * z + z * z * (4.166_664_568_298_827e-2 + z * (-1.388_731_625_493_765e-3 + z * 2.443_315_711_809_948e-5))
+        let poly = z.mul_add(z.mul_add(2.443_315_711_809_948e-5, -1.388_731_625_493_765e-3), 4.166_664_568_298_827e-2);
+        (z * z).mul_add(poly, z.mul_add(-0.5, 1.0))
     }
 
     pub const LN2_HI: f32 = 6.931_457_519_5e-1;
@@ -208,7 +216,7 @@ pub mod single {
     /// FreeBSD `e_expf.c`: R(z) = P1 + z P2 on |r| ≤ ln2/2.
     #[inline(always)]
     pub fn exp_poly(z: f32) -> f32 {
-        1.666_662_544_0e-1 + z * -2.766_733_290_6e-3
+        z.mul_add(-2.766_733_290_6e-3, 1.666_662_544_0e-1)
     }
 
     /// e^x is 0 below EXP_LO and e^EXP_HI (≈ 3.4e38) above EXP_HI.

@@ -122,23 +122,27 @@ impl<S> Status for rled::integration::Outcome<S> {
 
 /// The trap the f64 kernel avoids: Vulkan defines sin/cos/tanh/exp only for
 /// 16/32-bit floats, and lavapipe returns NaN for f64. The kernel's own
-/// r_sin/r_cos/r_exp/r_tanh must agree with their CPU twins to the last bits.
+/// r_sin/r_cos/r_exp/r_tanh must agree with their CPU twins to rounding:
+/// within 2 ε of max(|f|, 1). (The CPU twins evaluate the polynomials with
+/// fused multiply-adds; the kernel writes a·b + c, because Vulkan does not
+/// promise `fma` fused: with it, lavapipe's f64 sin was 22 ε off.)
 #[test]
 fn f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan() {
     let Some(gpu) = gpu_or_skip("f64_math", Precision::F64) else { return };
     let inputs: Vec<f64> = (0..256).map(|i| -40.0 + i as f64 * 0.3137).collect();
     let out = rled::gpu::probe_f64_math(&gpu, &inputs).unwrap();
+    let mut worst = [0.0f64; 4];
     for (k, x) in inputs.iter().enumerate() {
         let ours =
             [rled::soft_math::soft_sin(*x), rled::soft_math::soft_cos(*x), rled::soft_math::soft_exp(*x), rled::soft_math::soft_tanh(*x)];
         for (j, want) in ours.iter().enumerate() {
             let got = out.ours[k][j];
-            assert!(
-                (got - want).abs() <= 2.0 * f64::EPSILON * want.abs().max(1e-300),
-                "x = {x}: function {j}: GPU {got:e} vs CPU {want:e}"
-            );
+            let ulps = (got - want).abs() / (f64::EPSILON * want.abs().max(1.0));
+            worst[j] = worst[j].max(ulps);
         }
     }
+    eprintln!("GPU against CPU, in ε of max(|f|, 1), for sin cos exp tanh: {worst:?}");
+    assert!(worst.iter().all(|w| *w <= 2.0), "GPU against CPU, in ε of max(|f|, 1), for sin cos exp tanh: {worst:?}");
     // What the builtin does on this adapter: on lavapipe, NaN or denormal garbage.
     let wrong = out.builtin_sin.iter().zip(&inputs).filter(|(b, x)| !((**b - x.sin()).abs() < 1e-6)).count();
     eprintln!("builtin sin on f64 ({}): {wrong} of {} results wrong (NaN or off by > 1e-6)", gpu.adapter.name, inputs.len());
