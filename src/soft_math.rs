@@ -41,6 +41,25 @@ macro_rules! soft_functions {
 
         /// (sin x, cos x) from one reduction: the same bits as the two separately.
         pub fn soft_sin_cos(x: $t) -> ($t, $t) {
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU has FMA, checked on the line above.
+                return unsafe { sin_cos_fma(x) };
+            }
+            sin_cos(x)
+        }
+
+        /// [`soft_sin_cos`] compiled with hardware FMA: `mul_add` is one
+        /// instruction here, and a libm call (a software fma) without it.
+        /// The same bits either way.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "fma")]
+        fn sin_cos_fma(x: $t) -> ($t, $t) {
+            sin_cos(x)
+        }
+
+        #[inline(always)]
+        fn sin_cos(x: $t) -> ($t, $t) {
             let (r, q) = reduce_half_pi(x);
             let s = kernel_sin(r);
             let c = kernel_cos(r);
@@ -62,6 +81,23 @@ macro_rules! soft_functions {
 
         /// e^x by x = k ln2 + r and a rational approximation of e^r (fdlibm).
         pub fn soft_exp(x: $t) -> $t {
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU has FMA, checked on the line above.
+                return unsafe { exp_fma(x) };
+            }
+            exp(x)
+        }
+
+        /// [`soft_exp`] compiled with hardware FMA (see [`sin_cos_fma`]).
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "fma")]
+        fn exp_fma(x: $t) -> $t {
+            exp(x)
+        }
+
+        #[inline(always)]
+        fn exp(x: $t) -> $t {
             let xc = x.clamp(EXP_LO, EXP_HI);
             let k = (xc * INV_LN2 + 0.5).floor();
             let hi = xc - k * LN2_HI;
