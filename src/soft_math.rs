@@ -8,8 +8,10 @@
 //! `__kernel_cos`, `__ieee754_exp`; accuracy ≈ 1 ulp for |x| up to ~1e5.
 //!
 //! The polynomials and the Cody–Waite reduction are written with fused
-//! multiply-adds (`mul_add`; `fma` in the kernels): one instruction for two
-//! flops on the AVX-512 lanes, and one rounding less.
+//! multiply-adds (`mul_add`): one instruction for two flops on the AVX-512
+//! lanes, and one rounding less. The WGSL twins write a·b + c (Vulkan does
+//! not promise `fma` fused), so the kernels agree with these to rounding,
+//! not bit for bit (docs/validation.md).
 //!
 //! [`single`] holds the f32 twins (of `shaders/real_f32.wgsl`). Both are
 //! written once (`soft_functions!`) over each module's constants and

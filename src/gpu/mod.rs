@@ -17,8 +17,8 @@ use crate::signal::JointSines;
 use crate::sweep::{ArmRecord, Precision};
 use crate::theory::Theory;
 use layout::*;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
