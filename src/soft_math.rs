@@ -18,6 +18,11 @@
 //! kernels; `crate::lanes` runs the same operations lane by lane, with
 //! selects where these branch on the quadrant or the range.
 
+// fdlibm's and Cephes' constants are kept digit for digit as published (the
+// rounded literal is the same f64 or f32; the extra digits let a reader check
+// them against the source).
+#![allow(clippy::excessive_precision, clippy::approx_constant)]
+
 // π/2 split for Cody–Waite reduction: PIO2_1 + PIO2_2 + PIO2_3 ≈ π/2, each
 // with enough trailing zero bits that n·PIO2_k is exact for |n| < 2^20.
 pub const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;

@@ -73,6 +73,14 @@ fn robust_f64_kernel_matches_the_cpu_reference() {
 }
 
 #[test]
+fn robust_f64_kernel_with_the_polynomial_rho_l_matches_the_cpu_reference() {
+    // The other ρ_L form of SPEC §5: a different pipeline constant, so a
+    // different compiled kernel.
+    let text = edited("mc_robust_box50", &[(r#"rho_l = { form = "box" }"#, r#"rho_l = { form = "poly", zeta = [5.0, 20.0, 10.0] }"#)]);
+    parity("robust_f64_rho_l_poly", &parse(&text).with_overrides(None, Some(0.3)).unwrap(), Precision::F64, 1e-9);
+}
+
+#[test]
 fn robust_f32_kernel_matches_the_cpu_f32_twin() {
     parity("robust_f32", &robust(), Precision::F32, 1e-2);
 }

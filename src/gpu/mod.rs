@@ -76,7 +76,7 @@ fn summarize(a: &wgpu::Adapter) -> AdapterSummary {
         driver: info.driver,
         driver_info: info.driver_info,
         shader_f64: a.features().contains(wgpu::Features::SHADER_F64),
-        max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size as u64,
+        max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size,
         max_buffer_size: limits.max_buffer_size,
         max_compute_workgroups_per_dimension: limits.max_compute_workgroups_per_dimension,
         max_storage_buffers_per_shader_stage: limits.max_storage_buffers_per_shader_stage,
@@ -218,7 +218,7 @@ impl Gpu {
             Precision::F32 => (std::mem::size_of::<GpuArmF32>(), std::mem::size_of::<GpuStateF32>()),
             Precision::F64 => (std::mem::size_of::<GpuArmF64>(), std::mem::size_of::<GpuStateF64>()),
         };
-        let binding = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+        let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         let by_buffer = binding / arm_size.max(state_size) as u64;
         let by_dispatch = limits.max_compute_workgroups_per_dimension as u64 * shader::WORKGROUP_SIZE as u64;
         let max_batch = by_buffer.min(by_dispatch).min(1 << 22) as usize;
