@@ -31,6 +31,28 @@ pub const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
 pub const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
 pub const TWO_OVER_PI: f64 = 6.366_197_723_675_813_824_33e-01;
 
+/// `pub fn NAME(x) = BODY`: calls the `#[inline(always)]` function BODY
+/// through a copy compiled with hardware FMA when the CPU has it (checked by a
+/// cached load). There each `mul_add` of BODY is one instruction; without the
+/// feature it is a libm call (a software fma). The same bits either way.
+macro_rules! fma_dispatched {
+    ($(#[$doc:meta])* pub fn $name:ident($x:ident: $t:ty) -> $r:ty = $body:ident) => {
+        $(#[$doc])*
+        pub fn $name($x: $t) -> $r {
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("fma") {
+                #[target_feature(enable = "fma")]
+                fn with_fma($x: $t) -> $r {
+                    $body($x)
+                }
+                // SAFETY: the CPU has FMA, checked on the line above.
+                return unsafe { with_fma($x) };
+            }
+            $body($x)
+        }
+    };
+}
+
 /// The scalar functions over a module's constants and kernels; one text for
 /// f64 and f32. The SIMD lanes (`crate::lanes`) run the same operations.
 macro_rules! soft_functions {
@@ -46,23 +68,9 @@ macro_rules! soft_functions {
             (r, quadrant)
         }
 
-        /// (sin x, cos x) from one reduction: the same bits as the two separately.
-        pub fn soft_sin_cos(x: $t) -> ($t, $t) {
-            #[cfg(target_arch = "x86_64")]
-            if std::is_x86_feature_detected!("fma") {
-                // SAFETY: the CPU has FMA, checked on the line above.
-                return unsafe { sin_cos_fma(x) };
-            }
-            sin_cos(x)
-        }
-
-        /// [`soft_sin_cos`] compiled with hardware FMA: `mul_add` is one
-        /// instruction here, and a libm call (a software fma) without it.
-        /// The same bits either way.
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "fma")]
-        fn sin_cos_fma(x: $t) -> ($t, $t) {
-            sin_cos(x)
+        fma_dispatched! {
+            /// (sin x, cos x) from one reduction: the same bits as the two separately.
+            pub fn soft_sin_cos(x: $t) -> ($t, $t) = sin_cos
         }
 
         #[inline(always)]
@@ -86,21 +94,9 @@ macro_rules! soft_functions {
             soft_sin_cos(x).1
         }
 
-        /// e^x by x = k ln2 + r and a rational approximation of e^r (fdlibm).
-        pub fn soft_exp(x: $t) -> $t {
-            #[cfg(target_arch = "x86_64")]
-            if std::is_x86_feature_detected!("fma") {
-                // SAFETY: the CPU has FMA, checked on the line above.
-                return unsafe { exp_fma(x) };
-            }
-            exp(x)
-        }
-
-        /// [`soft_exp`] compiled with hardware FMA (see [`sin_cos_fma`]).
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "fma")]
-        fn exp_fma(x: $t) -> $t {
-            exp(x)
+        fma_dispatched! {
+            /// e^x by x = k ln2 + r and a rational approximation of e^r (fdlibm).
+            pub fn soft_exp(x: $t) -> $t = exp
         }
 
         #[inline(always)]
