@@ -2,12 +2,10 @@
 //! backend and precision, the machine's floating-point peak, and the
 //! floating-point operations of one arm-step, counted.
 
-use crate::control::Observation;
-use crate::integration::{simulate, Observer, StatsAccumulator};
-use crate::model::State;
-use crate::sampling::{ArmSample, Sampler};
-use crate::scalar::Real;
+use crate::montecarlo::sampling::{ArmSample, Sampler};
+use crate::numeric::{Lanes, Real};
 use crate::scenario::Scenario;
+use crate::sim::{simulate, StatsAccumulator};
 use std::cell::Cell;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 use std::time::Instant;
@@ -270,21 +268,21 @@ impl Real for Counted {
     }
 }
 
-struct CountingStats(StatsAccumulator);
-
-impl Observer<Counted> for CountingStats {
-    fn observe(&mut self, k: u64, t: f64, x: &State<Counted>, obs: &Observation<Counted>) {
-        // The statistics are f64 work of the same kind: count them the way the
-        // kernel does them (norms, maxima, the envelope).
-        self.0.observe(k, t, x, obs);
-        count(STATS_FLOPS);
+/// [`Counted`] carries one arm: the statistics run on it too, so their
+/// operations are counted with the rest.
+impl Lanes for Counted {
+    const WIDTH: usize = 1;
+    type Wide = Counted;
+    fn from_lanes(mut f: impl FnMut(usize) -> f64) -> Self {
+        Counted(f(0))
+    }
+    fn lane(self, _: usize) -> f64 {
+        self.0
+    }
+    fn widen(self) -> Counted {
+        self
     }
 }
-
-/// Operations of `accumulate_stats` per step (robust, tail window), counted by
-/// hand: three norms (3 each), five maxima of pairs, the e² sum (2), two
-/// ratios with maxima (4), the envelope (exp + 4) and its ratio (2).
-pub const STATS_FLOPS: u64 = 9 + 10 + 2 + 4 + EXP_FLOPS + 4 + 2;
 
 /// Floating-point operations of one arm-step (RK4 with 4 control
 /// evaluations, the SPEC §6 monitoring and the statistics), counted by
@@ -295,9 +293,9 @@ pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> f64 {
     let arm = sample.arm.map(Counted::from_f64);
     let c = s.controller_for(&sample.arm).map(Counted::from_f64);
     let integ = s.integration();
-    let theory = crate::sweep::arm_theory_for(&s, &sample);
-    let mut obs = CountingStats(StatsAccumulator::new(&integ, &sample.arm.params, theory));
+    let theory = s.arm_theory(&sample.arm);
+    let mut stats = StatsAccumulator::<Counted>::new(&integ, arm.params.torque_constant(), &[theory]);
     FLOPS.with(|c| c.set(0));
-    simulate(&c, &arm, &integ, &mut obs);
+    simulate(&c, &arm, &integ, &mut stats);
     FLOPS.with(|c| c.get()) as f64 / steps as f64
 }

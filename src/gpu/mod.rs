@@ -1,4 +1,4 @@
-//! The GPU path: the WGSL kernel of `shaders/rled.wgsl` run with wgpu, one
+//! The GPU path: the WGSL kernel of `shaders/` run with wgpu, one
 //! invocation per arm, long horizons split into dispatches of a bounded
 //! number of steps with the state kept in GPU buffers between them.
 //!
@@ -9,13 +9,13 @@
 pub mod layout;
 pub mod shader;
 
+use crate::control::theory::Theory;
 use crate::control::{Law, RhoL};
-use crate::integration::{ArmStats, Outcome};
-use crate::sampling::ArmSample;
+use crate::montecarlo::sampling::ArmSample;
+use crate::montecarlo::sweep::{ArmRecord, BatchRunner};
+use crate::plant::{JointSines, MAX_HARMONICS};
 use crate::scenario::Scenario;
-use crate::signal::JointSines;
-use crate::sweep::{ArmRecord, Precision};
-use crate::theory::Theory;
+use crate::sim::{ArmStats, Outcome, Precision};
 use layout::*;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -289,7 +289,7 @@ impl Specialization {
         Specialization {
             robust,
             rho_l_poly,
-            knows_disturbance: scenario.corrective.is_some_and(|c| c.knows_disturbance),
+            knows_disturbance: scenario.corrective().is_some_and(|c| c.knows_disturbance),
             n_trajectory: c.trajectory.harmonics as u32,
             // Every arm of a sweep carries the same number of harmonics.
             n_torque: harmonics(|s| s.arm.disturbance.torque.harmonics),
@@ -360,8 +360,8 @@ pub fn signal_array(s: &JointSines<f64>) -> [f64; SIGNAL_LEN] {
     a[0] = s.joint[0].bias;
     a[1] = s.joint[1].bias;
     for (j, sines) in s.joint.iter().enumerate() {
-        for h in 0..crate::signal::MAX_HARMONICS {
-            let base = 2 + (j * crate::signal::MAX_HARMONICS + h) * 3;
+        for h in 0..MAX_HARMONICS {
+            let base = 2 + (j * MAX_HARMONICS + h) * 3;
             a[base] = sines.amp[h];
             a[base + 1] = sines.freq[h];
             a[base + 2] = sines.phase[h];
@@ -422,24 +422,6 @@ struct StateOut {
     stats: [f64; STATS_LEN],
     status: u32,
     step: u32,
-}
-
-/// Statistics from the kernel's accumulators (SPEC §9), as the CPU's
-/// `StatsAccumulator::finish` forms them.
-fn stats_from(s: &[f64; STATS_LEN], robust: bool) -> ArmStats {
-    let nan_unless = |v: f64| if robust { v } else { f64::NAN };
-    ArmStats {
-        r_tail_max: s[0],
-        e_tail_max: s[1],
-        edot_tail_max: s[2],
-        e_tail_rms: (s[3] / s[10].max(1.0)).sqrt(),
-        u_e_abs_max: s[4],
-        i_abs_max: s[5],
-        tau_abs_max: s[6],
-        ratio_l_max: nan_unless(s[7]),
-        ratio_e_max: nan_unless(s[8]),
-        envelope_ratio_max: nan_unless(s[9]),
-    }
 }
 
 /// Upper bound of `steps_per_dispatch`: lavapipe's loop limiter ends a
@@ -589,7 +571,7 @@ impl Gpu {
                 .collect(),
             Precision::F32 => bytemuck::cast_slice::<u8, GpuStateF32>(&view)
                 .iter()
-                .map(|s| StateOut { stats: s.stats.map(|v| v as f64), status: s.status, step: s.diverged_step })
+                .map(|s| StateOut { stats: s.stats.map(f64::from), status: s.status, step: s.diverged_step })
                 .collect(),
         };
         drop(view);
@@ -604,6 +586,7 @@ impl Gpu {
             )));
         }
         let robust = spec.robust;
+        let tail_samples = integ.steps + 1 - integ.tail_start;
         Ok(samples
             .iter()
             .zip(theories)
@@ -611,7 +594,7 @@ impl Gpu {
             .map(|((sample, theory), st)| ArmRecord {
                 sample: *sample,
                 outcome: if st.status == 0 {
-                    Outcome::Ok(stats_from(&st.stats, robust))
+                    Outcome::Ok(ArmStats::from_accumulated(st.stats, tail_samples, robust))
                 } else {
                     Outcome::Diverged { step: st.step as u64 }
                 },
@@ -627,7 +610,7 @@ pub struct GpuRunner {
     pub settings: DispatchSettings,
 }
 
-impl crate::sweep::BatchRunner for GpuRunner {
+impl BatchRunner for GpuRunner {
     type Error = GpuError;
     fn run_batch(
         &mut self,
@@ -639,7 +622,7 @@ impl crate::sweep::BatchRunner for GpuRunner {
         let steps = scenario.integration().steps.max(1);
         let mut out = Vec::with_capacity(samples.len());
         for chunk in samples.chunks(self.gpu.max_batch.max(1)) {
-            let theories: Vec<Option<Theory>> = chunk.iter().map(|s| crate::sweep::arm_theory_for(scenario, s)).collect();
+            let theories: Vec<Option<Theory>> = chunk.iter().map(|s| scenario.arm_theory(&s.arm)).collect();
             let mut reported = 0u64;
             let records = self.gpu.run_batch(scenario, chunk, &theories, batch, &self.settings, |step| {
                 let done = chunk.len() as u64 * step as u64 / steps;

@@ -1,21 +1,40 @@
 //! WGSL source of the kernel, assembled for a precision: the precision's
 //! `real` library (`shaders/real_f32.wgsl` or `shaders/real_f64.wgsl`)
-//! followed by `shaders/rled.wgsl`.
+//! followed by one file per Rust module it mirrors.
 
-use crate::sweep::Precision;
+use crate::sim::Precision;
 
-pub const KERNEL: &str = include_str!("../../shaders/rled.wgsl");
 pub const REAL_F32: &str = include_str!("../../shaders/real_f32.wgsl");
 pub const REAL_F64: &str = include_str!("../../shaders/real_f64.wgsl");
+
+/// The kernel's files after `real`, each with the Rust module it mirrors.
+pub const MODULES: [(&str, &str); 7] = [
+    ("dual.wgsl", include_str!("../../shaders/dual.wgsl")),
+    ("model.wgsl", include_str!("../../shaders/model.wgsl")),
+    ("signal.wgsl", include_str!("../../shaders/signal.wgsl")),
+    ("control.wgsl", include_str!("../../shaders/control.wgsl")),
+    ("rk4.wgsl", include_str!("../../shaders/rk4.wgsl")),
+    ("stats.wgsl", include_str!("../../shaders/stats.wgsl")),
+    ("engine.wgsl", include_str!("../../shaders/engine.wgsl")),
+];
 
 /// Workgroup size of `main` (`@workgroup_size(64)` in the kernel).
 pub const WORKGROUP_SIZE: u32 = 64;
 
-/// The complete WGSL module for a precision.
-pub fn kernel_source(precision: Precision) -> String {
-    let real = match precision {
+/// The `real` library of a precision.
+pub fn real_library(precision: Precision) -> &'static str {
+    match precision {
         Precision::F32 => REAL_F32,
         Precision::F64 => REAL_F64,
-    };
-    format!("{real}\n{KERNEL}")
+    }
+}
+
+/// The complete WGSL module for a precision.
+pub fn kernel_source(precision: Precision) -> String {
+    let mut src = real_library(precision).to_string();
+    for (_, text) in MODULES {
+        src.push('\n');
+        src.push_str(text);
+    }
+    src
 }

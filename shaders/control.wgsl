@@ -1,0 +1,173 @@
+// control.wgsl — the two controllers and the monitoring, twin of
+// src/control/laws.rs: the corrective controller with exact model knowledge
+// (§2, eq. 23, 38–41) and the corrective robust controller (§3, eq. 45–47).
+
+const KIND_CORRECTIVE: u32 = 0u;
+const KIND_ROBUST: u32 = 1u;
+const RHO_L_BOX: u32 = 0u;
+const RHO_L_POLY: u32 = 1u;
+
+// Pipeline constants (twin: gpu::Specialization), set when the pipeline is
+// compiled: what decides the kernel's branches and loop trip counts, so that a
+// driver compiles only the code that runs. A branch on a uniform value read at
+// run time is not enough: lavapipe runs both sides of it under a mask, and the
+// robust kernel ran 6.7× faster specialized (docs/benchmarks.md).
+override KIND: u32;
+override RHO_L_FORM: u32;
+override KNOWS_DISTURBANCE: bool;
+// Active harmonics of the trajectory and of the disturbances (the rest are
+// zero and not evaluated); the same for every arm of a batch.
+override N_TRAJECTORY: u32;
+override N_TORQUE: u32;
+override N_VOLTAGE: u32;
+
+
+struct Tracking { q_des: DV2, qd_des: DV2, qdd_des: DV2, e: DV2, edot: DV2, r: DV2 }
+
+// eq. (14), (15)
+fn tracking(t: Dual, q: DV2, qd: DV2) -> Tracking {
+    let a = sines_eval(cfg.trajectory, 0u, t);
+    let b = sines_eval(cfg.trajectory, 1u, t);
+    let q_des = DV2(a.v, b.v);
+    let qd_des = DV2(a.d1, b.d1);
+    let qdd_des = DV2(a.d2, b.d2);
+    let e = dv_sub(q_des, q);
+    let edot = dv_sub(qd_des, qd);
+    return Tracking(q_des, qd_des, qdd_des, e, edot, dv_add(edot, dv_scalec(e, cfg.alpha)));
+}
+
+// SPEC §5
+fn rho_l(tr: Tracking, qd: DV2) -> Dual {
+    if RHO_L_FORM == RHO_L_BOX {
+        let qd_norm = dv_norm(qd);
+        var rho = d_mulc(d_add(dv_norm(tr.qdd_des), d_mulc(dv_norm(tr.edot), cfg.alpha)), cfg.rho_l[0]);
+        rho = d_add(rho, d_mul(d_mulc(qd_norm, cfg.rho_l[1]), dv_norm(dv_add(tr.qd_des, dv_scalec(tr.e, cfg.alpha)))));
+        rho = d_add(rho, d_const(cfg.rho_l[2]));
+        rho = d_add(rho, d_mulc(qd_norm, cfg.rho_l[3]));
+        rho = d_add(rho, d_const(cfg.rho_l[4]));
+        return d_add(rho, d_const(cfg.rho_l[5]));
+    }
+    let s = d_norm_sqrt(d_add(dv_norm_squared(tr.e), dv_norm_squared(tr.edot)));
+    return d_add(d_add(d_const(cfg.rho_l[0]), d_mulc(s, cfg.rho_l[1])), d_mul(d_mulc(s, cfg.rho_l[2]), s));
+}
+
+// ρ_E = ζE0 + ζE1‖z‖ + ζE2‖z‖², z = (e, ė, η)
+fn rho_e(tr: Tracking, eta: DV2) -> Dual {
+    let s = d_norm_sqrt(d_add(d_add(dv_norm_squared(tr.e), dv_norm_squared(tr.edot)), dv_norm_squared(eta)));
+    return d_add(d_add(d_const(cfg.rho_e[0]), d_mulc(s, cfg.rho_e[1])), d_mul(d_mulc(s, cfg.rho_e[2]), s));
+}
+
+// eq. (46): v = x ρ² / (‖x‖ρ + ε)
+fn robust_term(x: DV2, rho: Dual, eps: real) -> DV2 {
+    return dv_scale(x, d_div(d_mul(rho, rho), d_add(d_mul(dv_norm(x), rho), d_const(eps))));
+}
+
+struct CurrentRate { tr: Tracking, u_l: DV2, rho_l: Dual }
+
+// eq. (45): u_L = (k_L r + v_L)/k̲
+fn fictitious_current_robust(tr: Tracking, qd: DV2) -> CurrentRate {
+    let rho = rho_l(tr, qd);
+    let v_l = robust_term(tr.r, rho, cfg.eps_l);
+    let u = dv_scale(dv_add(dv_scalec(tr.r, cfg.k_l), v_l), d_div(d_const(1.0), d_const(cfg.k_lower)));
+    return CurrentRate(tr, u, rho);
+}
+
+// ŵ_L of SPEC §4 on duals
+fn model_w_l_dual(p: Params, tr: Tracking, q: DV2, qd: DV2, t_l: DV2) -> DV2 {
+    var w = dm2_mul_vec(mass_matrix_dual(p, q), dv_add(tr.qdd_des, dv_scalec(tr.edot, cfg.alpha)));
+    w = dv_add(w, dm2_mul_vec(coriolis_matrix_dual(p, q, qd), dv_add(tr.qd_des, dv_scalec(tr.e, cfg.alpha))));
+    w = dv_add(w, gravity_dual(p, q));
+    w = dv_add(w, friction_dual(p, qd, cfg.inv_vs));
+    return dv_add(w, t_l);
+}
+
+// eq. (17) with the true parameters, plain (the monitoring of SPEC §6)
+fn model_w_l(p: Params, tr: Tracking, q: vec2<real>, qd: vec2<real>, t_l: vec2<real>) -> vec2<real> {
+    return m2_mul_vec(mass_matrix(p, q), dv_re(tr.qdd_des) + dv_re(tr.edot) * cfg.alpha)
+        + m2_mul_vec(coriolis_matrix(p, q, qd), dv_re(tr.qd_des) + dv_re(tr.e) * cfg.alpha)
+        + gravity(p, q)
+        + friction(p, qd, cfg.inv_vs)
+        + t_l;
+}
+
+// eq. (23): u_L = K̂⁻¹ (k_L r + ŵ_L)
+fn fictitious_current_corrective(model: Params, tr: Tracking, q: DV2, qd: DV2, t_l: DV2) -> DV2 {
+    return dv_divc(dv_add(dv_scalec(tr.r, cfg.k_l), model_w_l_dual(model, tr, q, qd, t_l)), torque_constant(model));
+}
+
+// u_L(t, q, q̇) and its exact derivative along (1, q̇, qdd), by duals.
+fn fictitious_current_with_rate(arm: ArmInput, t: real, x: State, qdd: vec2<real>) -> CurrentRate {
+    let td = Dual(t, 1.0);
+    let q = DV2(Dual(x.q.x, x.qd.x), Dual(x.q.y, x.qd.y));
+    let qd = DV2(Dual(x.qd.x, qdd.x), Dual(x.qd.y, qdd.y));
+    let tr = tracking(td, q, qd);
+    if KIND == KIND_ROBUST {
+        return fictitious_current_robust(tr, qd);
+    }
+    let model = params_from(cfg.model);
+    var t_l = dv_const(vec2<real>(0.0, 0.0));
+    if KNOWS_DISTURBANCE {
+        t_l = sines_value_dual(arm.torque, N_TORQUE, td);
+    }
+    return CurrentRate(tr, fictitious_current_corrective(model, tr, q, qd, t_l), d_const(0.0));
+}
+
+// eq. (45)–(46): u_E = k_E η + v_E
+fn control_robust(arm: ArmInput, t: real, x: State) -> vec2<real> {
+    let c = fictitious_current_with_rate(arm, t, x, vec2<real>(0.0, 0.0));
+    let eta = dv_sub(c.u_l, dv_const(x.i));
+    let rho = rho_e(c.tr, eta);
+    return dv_re(dv_add(dv_scalec(eta, cfg.k_e), robust_term(eta, rho, cfg.eps_e)));
+}
+
+// eq. (23), (38)–(40): u_E = k_E η + L̂ u̇_L + R̂ I + K̂ q̇ + T̂_E + K̂ r
+fn control_corrective(arm: ArmInput, t: real, x: State) -> vec2<real> {
+    let model = params_from(cfg.model);
+    var t_l = vec2<real>(0.0, 0.0);
+    var t_e = vec2<real>(0.0, 0.0);
+    if KNOWS_DISTURBANCE {
+        t_l = sines_value(arm.torque, N_TORQUE, t);
+        t_e = sines_value(arm.voltage, N_VOLTAGE, t);
+    }
+    let qdd_model = link_acceleration(model, cfg.inv_vs, x.q, x.qd, x.i, t_l);
+    let c = fictitious_current_with_rate(arm, t, x, qdd_model);
+    let u_l = dv_re(c.u_l);
+    let eta = u_l - x.i;
+    let w_e = inductance(model) * dv_eps(c.u_l) + resistance(model) * x.i + torque_constant(model) * x.qd + t_e
+        + torque_constant(model) * dv_re(c.tr.r);
+    return eta * cfg.k_e + w_e;
+}
+
+fn control(arm: ArmInput, t: real, x: State) -> vec2<real> {
+    if KIND == KIND_ROBUST {
+        return control_robust(arm, t, x);
+    }
+    return control_corrective(arm, t, x);
+}
+
+struct Observation { e: vec2<real>, edot: vec2<real>, r: vec2<real>, u_e: vec2<real>, w_l_norm: real, w_e_norm: real, rho_l: real, rho_e: real }
+
+// SPEC §6 at (t, x) with the true parameters, and the control u_E there: for
+// the robust law eq. (45)–(46) on the monitoring's own η and ρ_E (bit for bit
+// control_robust), so the step loop evaluates the law once less.
+fn monitor(arm: ArmInput, p: Params, t: real, x: State) -> Observation {
+    if KIND != KIND_ROBUST {
+        let tr = tracking(d_const(t), dv_const(x.q), dv_const(x.qd));
+        return Observation(dv_re(tr.e), dv_re(tr.edot), dv_re(tr.r), control_corrective(arm, t, x), 0.0, 0.0, 1.0, 1.0);
+    }
+    let t_l = sines_value(arm.torque, N_TORQUE, t);
+    let qdd = link_acceleration(p, cfg.inv_vs, x.q, x.qd, x.i, t_l);
+    let c = fictitious_current_with_rate(arm, t, x, qdd);
+    let eta = dv_sub(c.u_l, dv_const(x.i));
+    let rho = rho_e(c.tr, eta);
+    let u_e = dv_re(dv_add(dv_scalec(eta, cfg.k_e), robust_term(eta, rho, cfg.eps_e)));
+    let w_l = model_w_l(p, c.tr, x.q, x.qd, t_l);
+    let w_e = inductance(p) * dv_eps(c.u_l) + resistance(p) * x.i + torque_constant(p) * x.qd + sines_value(arm.voltage, N_VOLTAGE, t)
+        + torque_constant(p) * dv_re(c.tr.r);
+    return Observation(dv_re(c.tr.e), dv_re(c.tr.edot), dv_re(c.tr.r), u_e, length_2(w_l), length_2(w_e), c.rho_l.re, rho.re);
+}
+
+// ‖v‖ as V2::norm computes it (not the builtin length, whose rounding differs).
+fn length_2(v: vec2<real>) -> real {
+    return sqrt(v.x * v.x + v.y * v.y);
+}

@@ -1,0 +1,137 @@
+// engine.wgsl — the step loop, twin of src/sim/engine.rs: one invocation
+// integrates one arm for a bounded number of RK4 steps (a dispatch),
+// monitoring and accumulating the statistics at every step end; the state
+// is carried between dispatches in `states`.
+//
+// The kernel is the concatenation of one file per Rust module, under the
+// same function names (src/gpu/shader.rs assembles it):
+//   real_f32.wgsl / real_f64.wgsl  src/numeric/soft_math.rs  (real, r_sin, r_cos, r_exp, r_tanh)
+//   dual.wgsl                      src/numeric/dual.rs       (the Dual arithmetic, d_*)
+//   model.wgsl                     src/plant/model.rs
+//   signal.wgsl                    src/plant/signal.rs
+//   control.wgsl                   src/control/laws.rs
+//   rk4.wgsl                       src/sim/rk4.rs
+//   stats.wgsl                     src/sim/stats.rs
+//   engine.wgsl                    src/sim/engine.rs, and the structs of src/gpu/layout.rs
+// The Rust twins are generic over the scalar; here the controller's u_L is
+// written once on dual numbers, and its primal part is bit for bit the plain
+// evaluation (the CPU's Dual computes its value with the same operations).
+// Constants shared with Rust are checked against their twins by a test
+// (src/gpu/layout.rs).
+
+const STATUS_RUNNING: u32 = 0u;
+const STATUS_DIVERGED: u32 = 1u;
+
+// Twin: gpu::layout::GpuConfig. Shared by every arm of a dispatch.
+struct Config {
+    n_arms: u32,
+    step_begin: u32,
+    step_count: u32,
+    steps_total: u32,
+    tail_start: u32,
+    pad0: u32,
+    dt: real,
+    divergence_limit: real,
+    alpha: real,
+    k_l: real,
+    k_e: real,
+    inv_vs: real,
+    k_lower: real,
+    eps_l: real,
+    eps_e: real,
+    // 1.0, read at run time: an optimization barrier for compensated_add.
+    unit: real,
+    // box: m_bar, c_bar, g_bar, f_bar, fs_bar, tl_bar; poly: z0, z1, z2
+    rho_l: array<real, 6>,
+    rho_e: array<real, 3>,
+    // The corrective controller's model p̂ (SPEC §1 order, one pad).
+    model: array<real, 16>,
+    trajectory: array<real, SIGNAL_LEN>,
+}
+
+// Twin: gpu::layout::GpuArm. What the sampler drew for one arm.
+struct ArmInput {
+    params: array<real, 16>,
+    torque: array<real, SIGNAL_LEN>,
+    voltage: array<real, SIGNAL_LEN>,
+    // e0_1, e0_2, edot0_1, edot0_2
+    init: array<real, 4>,
+    // A, B, λ of the Theorem 3.1 envelope; has_envelope (1 robust, 0 not)
+    theory: array<real, 4>,
+}
+
+// Twin: gpu::layout::GpuState. Carried between dispatches.
+struct ArmState {
+    // q1, q2, q̇1, q̇2, I1, I2
+    x: array<real, 6>,
+    // the compensation of the Kahan-summed state, same order
+    comp: array<real, 6>,
+    // the accumulated statistics, slot S_<COLUMN> for each row of the
+    // table in src/sim/stats.rs (stats.wgsl)
+    stats: array<real, STATS_LEN>,
+    status: u32,
+    diverged_step: u32,
+}
+
+@group(0) @binding(0) var<storage, read> cfg: Config;
+@group(0) @binding(1) var<storage, read> arms: array<ArmInput>;
+@group(0) @binding(2) var<storage, read_write> states: array<ArmState>;
+
+fn is_diverged(x: State) -> bool {
+    let lim = cfg.divergence_limit;
+    let ok = abs(x.q) < vec2<real>(lim) & abs(x.qd) < vec2<real>(lim) & abs(x.i) < vec2<real>(lim);
+    return !all(ok);
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let a = gid.x;
+    if a >= cfg.n_arms {
+        return;
+    }
+    var st = states[a];
+    if st.status != STATUS_RUNNING {
+        return;
+    }
+    let arm = arms[a];
+    let p = params_from(arm.params);
+    var stats = st.stats;
+    var k = cfg.step_begin;
+    var x = State(vec2<real>(st.x[0], st.x[1]), vec2<real>(st.x[2], st.x[3]), vec2<real>(st.x[4], st.x[5]));
+    var comp = State(vec2<real>(st.comp[0], st.comp[1]), vec2<real>(st.comp[2], st.comp[3]), vec2<real>(st.comp[4], st.comp[5]));
+    if k == 0u {
+        x = initial_state(arm);
+        if is_diverged(x) {
+            states[a].status = STATUS_DIVERGED;
+            states[a].diverged_step = 0u;
+            return;
+        }
+        accumulate_stats(&stats, arm, p, 0u, 0.0, x, monitor(arm, p, 0.0, x));
+    }
+    let k_end = min(k + cfg.step_count, cfg.steps_total);
+    let dt = cfg.dt;
+    var t = real(k) * dt;
+    // u_E at (t, x): the first stage's control (after that, the monitoring's).
+    var u_e = control(arm, t, x);
+    var status = STATUS_RUNNING;
+    while k < k_end {
+        let stepped = rk4_step(arm, p, t, dt, x, comp, u_e);
+        x = stepped.x;
+        comp = stepped.comp;
+        k += 1u;
+        if is_diverged(x) {
+            status = STATUS_DIVERGED;
+            break;
+        }
+        t = real(k) * dt;
+        let obs = monitor(arm, p, t, x);
+        u_e = obs.u_e;
+        accumulate_stats(&stats, arm, p, k, t, x, obs);
+    }
+    st.x = array<real, 6>(x.q.x, x.q.y, x.qd.x, x.qd.y, x.i.x, x.i.y);
+    st.comp = array<real, 6>(comp.q.x, comp.q.y, comp.qd.x, comp.qd.y, comp.i.x, comp.i.y);
+    st.stats = stats;
+    st.status = status;
+    st.diverged_step = k;
+    states[a] = st;
+}

@@ -1,0 +1,114 @@
+// model.wgsl — the plant, twin of src/plant/model.rs: the two-link arm in
+// a vertical plane with DC motors (SPEC §1, paper eq. 8, 9, 62), plain and
+// on dual numbers (the corrective controller's model terms).
+
+struct Params {
+    l1: real, l2: real, m1: real, m2: real, fd1: real, fd2: real, fs1: real, fs2: real, g: real,
+    L1: real, L2: real, R1: real, R2: real, K1: real, K2: real,
+}
+
+fn params_from(a: array<real, 16>) -> Params {
+    return Params(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14]);
+}
+
+fn inductance(p: Params) -> vec2<real> { return vec2<real>(p.L1, p.L2); }
+fn resistance(p: Params) -> vec2<real> { return vec2<real>(p.R1, p.R2); }
+fn torque_constant(p: Params) -> vec2<real> { return vec2<real>(p.K1, p.K2); }
+
+struct M2 { a11: real, a12: real, a21: real, a22: real }
+
+fn m2_mul_vec(m: M2, v: vec2<real>) -> vec2<real> {
+    return vec2<real>(m.a11 * v.x + m.a12 * v.y, m.a21 * v.x + m.a22 * v.y);
+}
+
+fn m2_solve(m: M2, b: vec2<real>) -> vec2<real> {
+    let inv_det = 1.0 / (m.a11 * m.a22 - m.a12 * m.a21);
+    return vec2<real>((m.a22 * b.x - m.a12 * b.y) * inv_det, (m.a11 * b.y - m.a21 * b.x) * inv_det);
+}
+
+fn mass_matrix_at_cos(p: Params, c2: real) -> M2 {
+    let m22 = p.l2 * p.l2 * p.m2;
+    let l1l2m2c2 = p.l1 * p.l2 * p.m2 * c2;
+    let m12 = m22 + l1l2m2c2;
+    let m11 = m22 + l1l2m2c2 + l1l2m2c2 + p.l1 * p.l1 * (p.m1 + p.m2);
+    return M2(m11, m12, m12, m22);
+}
+
+fn mass_matrix(p: Params, q: vec2<real>) -> M2 {
+    return mass_matrix_at_cos(p, r_cos(q.y));
+}
+
+fn coriolis_matrix(p: Params, q: vec2<real>, qd: vec2<real>) -> M2 {
+    let h = p.m2 * p.l1 * p.l2 * r_sin(q.y);
+    return M2(-h * qd.y, -h * (qd.x + qd.y), h * qd.x, 0.0);
+}
+
+fn gravity(p: Params, q: vec2<real>) -> vec2<real> {
+    let c1 = r_cos(q.x);
+    let c12 = r_cos(q.x + q.y);
+    let g2 = p.m2 * p.l2 * p.g * c12;
+    return vec2<real>(g2 + (p.m1 + p.m2) * p.l1 * p.g * c1, g2);
+}
+
+fn friction(p: Params, qd: vec2<real>, inv_vs: real) -> vec2<real> {
+    return vec2<real>(p.fd1 * qd.x + p.fs1 * r_tanh(qd.x * inv_vs), p.fd2 * qd.y + p.fs2 * r_tanh(qd.y * inv_vs));
+}
+
+// eq. (8): q̈ = M⁻¹ (K I − Vm q̇ − G − F − T_L)
+fn link_acceleration(p: Params, inv_vs: real, q: vec2<real>, qd: vec2<real>, current: vec2<real>, t_l: vec2<real>) -> vec2<real> {
+    let m = mass_matrix(p, q);
+    let vm = coriolis_matrix(p, q, qd);
+    let rhs = torque_constant(p) * current - m2_mul_vec(vm, qd) - gravity(p, q) - friction(p, qd, inv_vs) - t_l;
+    return m2_solve(m, rhs);
+}
+
+struct State { q: vec2<real>, qd: vec2<real>, i: vec2<real> }
+
+fn axpy(x: State, h: real, d: State) -> State {
+    return State(x.q + d.q * h, x.qd + d.qd * h, x.i + d.i * h);
+}
+
+// eq. (8), (62)
+fn plant_derivative(p: Params, inv_vs: real, x: State, u_e: vec2<real>, t_l: vec2<real>, t_e: vec2<real>) -> State {
+    let qdd = link_acceleration(p, inv_vs, x.q, x.qd, x.i, t_l);
+    let di = (u_e - resistance(p) * x.i - torque_constant(p) * x.qd - t_e) / inductance(p);
+    return State(x.qd, qdd, di);
+}
+
+// The model's parts on dual numbers (the corrective controller's ŵ_L).
+struct DM2 { a11: Dual, a12: Dual, a21: Dual, a22: Dual }
+
+fn dm2_mul_vec(m: DM2, v: DV2) -> DV2 {
+    return DV2(d_add(d_mul(m.a11, v.x), d_mul(m.a12, v.y)), d_add(d_mul(m.a21, v.x), d_mul(m.a22, v.y)));
+}
+
+fn mass_matrix_dual(p: Params, q: DV2) -> DM2 {
+    let c2 = d_cos(q.y);
+    let m22 = p.l2 * p.l2 * p.m2;
+    let l1l2m2c2 = d_mulc(c2, p.l1 * p.l2 * p.m2);
+    let m12 = d_add(d_const(m22), l1l2m2c2);
+    let m11 = d_add(d_add(d_add(d_const(m22), l1l2m2c2), l1l2m2c2), d_const(p.l1 * p.l1 * (p.m1 + p.m2)));
+    return DM2(m11, m12, m12, d_const(m22));
+}
+
+fn coriolis_matrix_dual(p: Params, q: DV2, qd: DV2) -> DM2 {
+    let h = d_mulc(d_sin(q.y), p.m2 * p.l1 * p.l2);
+    return DM2(d_mul(d_neg(h), qd.y), d_mul(d_neg(h), d_add(qd.x, qd.y)), d_mul(h, qd.x), d_const(0.0));
+}
+
+fn gravity_dual(p: Params, q: DV2) -> DV2 {
+    let c1 = d_cos(q.x);
+    let c12 = d_cos(d_add(q.x, q.y));
+    let g2 = d_mulc(c12, p.m2 * p.l2 * p.g);
+    return DV2(d_add(g2, d_mulc(c1, (p.m1 + p.m2) * p.l1 * p.g)), g2);
+}
+
+fn friction_dual(p: Params, qd: DV2, inv_vs: real) -> DV2 {
+    return DV2(
+        d_add(d_mulc(qd.x, p.fd1), d_mulc(d_tanh(d_mulc(qd.x, inv_vs)), p.fs1)),
+        d_add(d_mulc(qd.y, p.fd2), d_mulc(d_tanh(d_mulc(qd.y, inv_vs)), p.fs2)),
+    );
+}
+fn abs_max(v: vec2<real>) -> real {
+    return max(abs(v.x), abs(v.y));
+}

@@ -1,0 +1,28 @@
+//! `rled adapters`: every wgpu adapter, with what it can run.
+
+use super::output::print;
+use anyhow::Result;
+use std::process::ExitCode;
+
+pub fn run() -> Result<ExitCode> {
+    let list = rled::gpu::list_adapters();
+    if list.is_empty() {
+        print("no adapters found. For a software Vulkan adapter install Mesa's lavapipe (apt-get install mesa-vulkan-drivers).\n")?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut out = String::new();
+    for (i, a) in list.iter().enumerate() {
+        out += &format!("[{i}] {}\n", a.name);
+        out += &format!("    backend {}, type {}, driver {} ({})\n", a.backend, a.device_type, a.driver, a.driver_info);
+        out += &format!("    SHADER_F64: {}\n", if a.shader_f64 { "yes (--precision f64 available)" } else { "no (f32 only)" });
+        out += &format!(
+            "    limits: storage binding {} MiB, buffer {} MiB, {} workgroups per dimension, {} storage buffers per stage\n",
+            a.max_storage_buffer_binding_size >> 20,
+            a.max_buffer_size >> 20,
+            a.max_compute_workgroups_per_dimension,
+            a.max_storage_buffers_per_shader_stage
+        );
+    }
+    print(&out)?;
+    Ok(ExitCode::SUCCESS)
+}

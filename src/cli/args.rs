@@ -1,0 +1,219 @@
+//! The command line as clap parses it; the doc comments are the help text.
+//! Raw flags become validated settings in each command's module, once.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// rled — how robust is a tracking controller for a rigid-link
+/// electrically-driven robot arm over its whole uncertainty box?
+#[derive(Parser, Debug)]
+#[command(name = "rled", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Simulate a scenario's single arm; write trajectory.arrow, plots and a summary.
+    Simulate(SimulateArgs),
+    /// Monte Carlo sweep: sampled arms, one row of statistics per arm in an Arrow file.
+    Sweep(SweepArgs),
+    /// Merge the files of one sweep (shards, or merges of shards) into one file.
+    Merge(MergeArgs),
+    /// Summarize a sweep results file against the theory: report.md and plots beside it.
+    Report(ReportArgs),
+    /// List the GPU adapters wgpu finds: name, backend, type, driver, f64 support, limits.
+    Adapters,
+    /// Run the same arms on CPU f64, CPU f32, GPU f32 and GPU f64 and compare every statistic.
+    Validate(ValidateArgs),
+    /// Measure arm-steps per second of every backend, the machine's FMA peak and memory; print Markdown.
+    Bench(BenchArgs),
+}
+
+/// Floating-point precision of the arithmetic.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PrecisionArg {
+    F64,
+    F32,
+}
+
+impl From<PrecisionArg> for rled::sim::Precision {
+    fn from(p: PrecisionArg) -> Self {
+        match p {
+            PrecisionArg::F64 => rled::sim::Precision::F64,
+            PrecisionArg::F32 => rled::sim::Precision::F32,
+        }
+    }
+}
+
+/// Where the arms run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BackendArg {
+    /// The CPU reference (rayon threads, AVX-512 lanes where the CPU has them).
+    Cpu,
+    /// The WGSL kernel on a GPU adapter (see `rled adapters`).
+    Gpu,
+    /// A hardware GPU if one is found, else the CPU.
+    Auto,
+}
+
+impl From<BackendArg> for rled::backend::BackendChoice {
+    fn from(b: BackendArg) -> Self {
+        match b {
+            BackendArg::Cpu => rled::backend::BackendChoice::Cpu,
+            BackendArg::Gpu => rled::backend::BackendChoice::Gpu,
+            BackendArg::Auto => rled::backend::BackendChoice::Auto,
+        }
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Largest arm count measured (of 10^2, 10^3, 10^4, 10^5).
+    #[arg(long, default_value_t = 100_000)]
+    pub max_arms: u64,
+    /// RK4 steps per measured run.
+    #[arg(long, default_value_t = 200)]
+    pub steps: u64,
+    /// Runs per measurement (the median is reported, with min and max).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    /// Skip the GPU backends.
+    #[arg(long)]
+    pub no_gpu: bool,
+    /// Skip the peak-memory measurement of a 10^6-arm sweep.
+    #[arg(long)]
+    pub no_memory: bool,
+    /// GPU adapter name substring.
+    #[arg(long, value_name = "SUBSTRING")]
+    pub adapter: Option<String>,
+}
+
+/// Overrides of the scenario's integration settings, shared by the commands.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct Horizon {
+    /// Override the horizon T [s].
+    #[arg(long)]
+    pub t_end: Option<f64>,
+    /// Override the integration step dt [s].
+    #[arg(long)]
+    pub dt: Option<f64>,
+}
+
+/// How the GPU backend is chosen and driven, shared by sweep and validate.
+#[derive(Args, Debug, Clone)]
+pub struct GpuOptions {
+    /// Pick the GPU adapter whose name contains this (case-insensitive); see `rled adapters`.
+    #[arg(long, value_name = "SUBSTRING")]
+    pub adapter: Option<String>,
+    /// RK4 steps per GPU dispatch (bounds how long one dispatch runs; at most 32768).
+    #[arg(long, default_value_t = 2000)]
+    pub steps_per_dispatch: u32,
+}
+
+#[derive(Args, Debug)]
+pub struct ValidateArgs {
+    /// Scenario file with a [sampling] table, or a built-in name.
+    #[arg(default_value = "mc_robust_box50")]
+    pub scenario: String,
+    /// Number of arms (the first N of the sweep).
+    #[arg(long, default_value_t = 64)]
+    pub arms: u64,
+    /// Seed [default: the scenario's].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub horizon: Horizon,
+    #[command(flatten)]
+    pub gpu: GpuOptions,
+}
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// Scenario file with a [sampling] table, or a built-in name.
+    #[arg(default_value = "mc_robust_box50")]
+    pub scenario: String,
+    /// Number of arms [default: the scenario's; for `corners`, every vertex].
+    #[arg(long)]
+    pub arms: Option<u64>,
+    /// Seed of the counter-based generator [default: the scenario's].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub horizon: Horizon,
+    /// Worker threads [default: all cores; at most 8 per core].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Compute only shard K of N (0 ≤ K < N): a contiguous block of arm indices.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Output file [default: results/<scenario name>.arrow, with the overrides in the name].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace an existing output file, and start over where an earlier run left a checkpoint.
+    #[arg(long)]
+    pub force: bool,
+    /// Continue an interrupted run of this same sweep from the batches its checkpoint holds.
+    #[arg(long, conflicts_with = "force")]
+    pub resume: bool,
+    /// Floating-point precision [default: f64 on the CPU, f32 on the GPU].
+    #[arg(long, value_enum)]
+    pub precision: Option<PrecisionArg>,
+    /// Where the arms run.
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: BackendArg,
+    #[command(flatten)]
+    pub gpu: GpuOptions,
+    /// Rerun K arms (spread over the sweep) at dt/2 and report the change; 0 turns it off.
+    #[arg(long, value_name = "K", default_value_t = 8)]
+    pub check_dt: u64,
+    /// Arms held in memory and written per batch [default: 4096 on the CPU, up to 262144 on the GPU].
+    #[arg(long)]
+    pub batch_size: Option<usize>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// Output file (it must not exist, unless --force).
+    pub out: PathBuf,
+    /// The files of one sweep: shards, or merges of shards.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Merge even when arms are missing (incomplete shards, absent shards); the output records which.
+    #[arg(long)]
+    pub allow_incomplete: bool,
+    /// Replace an existing output file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// A sweep results file.
+    pub file: PathBuf,
+    /// Do not draw the PNG plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// Scenario file, or the name of a built-in scenario (paper_fig1, paper_fig2, ...).
+    #[arg(default_value = "paper_fig2")]
+    pub scenario: String,
+    /// Output directory [default: results/<scenario name>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Save every K-th step [default: so that the run has about 4000 rows].
+    #[arg(long, value_name = "K")]
+    pub save_every: Option<u64>,
+    #[command(flatten)]
+    pub horizon: Horizon,
+    /// Do not draw the PNG plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}

@@ -1,0 +1,211 @@
+//! `rled bench`: measures and prints Markdown (copied into docs/benchmarks.md).
+
+use super::args::BenchArgs;
+use super::usage;
+use anyhow::{Context, Result};
+use rled::bench::{arm_steps_per_second, bench_arms, flops_per_arm_step, fma_peak_one_thread, Measured};
+use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
+use rled::montecarlo::sweep::{BatchRunner, CpuRunner};
+use rled::scenario::Scenario;
+use rled::sim::Precision;
+use std::process::ExitCode;
+use std::sync::atomic::AtomicU64;
+
+/// `println!` that ends the program quietly on a closed pipe instead of panicking.
+macro_rules! say {
+    () => {
+        super::output::line("")?
+    };
+    ($($t:tt)*) => {
+        super::output::line(&format!($($t)*))?
+    };
+}
+
+pub fn run(a: BenchArgs) -> Result<ExitCode> {
+    if a.steps == 0 || a.repeats == 0 || a.max_arms < 100 || a.steps > 1_000_000 || a.repeats > 100 {
+        return usage("--steps must be between 1 and 10^6, --repeats between 1 and 100, --max-arms at least 100");
+    }
+    let scenarios = [super::scenarios::load("mc_robust_box50")?, super::scenarios::load("mc_corrective_box50")?];
+    bench(&a, &scenarios)
+}
+
+fn fmt(m: &Measured) -> String {
+    format!("{:.3e} ({:.2e}–{:.2e})", m.median, m.min, m.max)
+}
+
+fn pool(threads: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("starting threads")
+}
+
+/// Peak resident memory of a child `rled sweep` of 10^6 arms (2 steps each).
+fn sweep_peak_rss(scenario: &Scenario) -> Result<(f64, f64)> {
+    let dir = std::env::temp_dir().join(format!("rled-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let out = dir.join("million.arrow");
+    let t_end = format!("{}", scenario.dt * 2.0);
+    let status = std::process::Command::new(std::env::current_exe()?)
+        .args(["sweep", "mc_robust_box50", "--arms", "1000000", "--t-end", &t_end, "--check-dt", "0", "-q", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .status()?;
+    anyhow::ensure!(status.success(), "the 10^6-arm sweep failed");
+    let size = std::fs::metadata(&out)?.len() as f64;
+    let _ = std::fs::remove_dir_all(&dir);
+    // SAFETY: getrusage only writes into the struct we pass.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) };
+    Ok((usage.ru_maxrss as f64 / 1024.0, size / 1e6))
+}
+
+fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
+    let progress = AtomicU64::new(0);
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let cpu_name = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .unwrap_or_else(|| "unknown CPU".into());
+    say!("# rled bench\n");
+    say!("CPU: {cpu_name}, {cores} threads. Steps per run: {}, repeats: {} (median, and min–max).\n", a.steps, a.repeats);
+    say!(
+        "The CPU paths run {}.\n",
+        if rled::numeric::lanes_available() {
+            "on AVX-512 lanes (`src/numeric/lanes.rs`): eight f64 or sixteen f32 arms per instruction"
+        } else {
+            "the scalar generic body (no AVX-512 here)"
+        }
+    );
+
+    // First, while this process is small: a forked child's peak memory
+    // counts the parent's pages until it execs.
+    if !a.no_memory {
+        let (rss, size) = sweep_peak_rss(&scenarios[0])?;
+        say!("## Memory\n");
+        say!(
+            "`rled sweep mc_robust_box50 --arms 1000000 --t-end {} --check-dt 0`: peak resident memory {rss:.0} MiB (batches of 4096 arms), results file {size:.0} MB.\n",
+            scenarios[0].dt * 2.0
+        );
+    }
+
+    // The machine's limit.
+    let (p64, p32, width) = fma_peak_one_thread();
+    let both = pool(cores)?.install(|| {
+        use rayon::prelude::*;
+        (0..cores).into_par_iter().map(|_| fma_peak_one_thread()).collect::<Vec<_>>()
+    });
+    let (p64_all, p32_all) = (both.iter().map(|p| p.0).sum::<f64>(), both.iter().map(|p| p.1).sum::<f64>());
+    say!("## Floating-point peak\n");
+    say!("| | 1 thread | {cores} threads |\n|---|---|---|");
+    say!("| f64 FMA GFLOP/s | {p64:.1} | {p64_all:.1} |\n| f32 FMA GFLOP/s | {p32:.1} | {p32_all:.1} |\n");
+    say!("Vector width: {width}.\n");
+
+    // Work per arm-step.
+    let flops: Vec<f64> = scenarios.iter().map(|s| flops_per_arm_step(s, 200)).collect();
+    say!("## Floating-point operations per arm-step\n");
+    say!("Counted by running 200 steps of each scenario's first arm on a counting f64 type (`rled::bench::Counted`).\n");
+    for (s, f) in scenarios.iter().zip(&flops) {
+        say!("- {} ({}): {:.0} flops per arm-step", s.name, s.kind().name(), f);
+    }
+    say!();
+
+    let mut gpus: Vec<(Precision, GpuRunner)> = Vec::new();
+    if !a.no_gpu {
+        for p in [Precision::F32, Precision::F64] {
+            match Gpu::open(a.adapter.as_deref(), p) {
+                Ok(g) => gpus.push((p, GpuRunner { gpu: g, settings: DispatchSettings::default() })),
+                Err(e) => say!("GPU {}: not measured — {e}\n", p.name()),
+            }
+        }
+    }
+    if let Some((_, g)) = gpus.first() {
+        say!(
+            "GPU adapter: {} ({}, {} {}).\n",
+            g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info
+        );
+    }
+
+    say!("## Arm-steps per second\n");
+    say!("| controller | arms | CPU f64 | CPU f32 | GPU f32 | GPU f64 |\n|---|---|---|---|---|---|");
+    // Best median per scenario and CPU precision (f64, f32).
+    let mut best_cpu = [[0.0f64; 2]; 2];
+    let all = pool(cores)?;
+    for (ci, s) in scenarios.iter().enumerate() {
+        let s = s.clone().with_overrides(None, Some(s.dt * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
+        for (gp, g) in gpus.iter_mut() {
+            // Warm-up: the driver compiles the kernel on first use.
+            let warm = bench_arms(&s, 64);
+            g.run_batch(&s, 0, &warm, &progress)?;
+            let _ = gp;
+        }
+        let mut n = 100u64;
+        while n <= a.max_arms {
+            let arms = bench_arms(&s, n);
+            let work = (n * a.steps) as f64;
+            let mut cells = Vec::new();
+            for p in [Precision::F64, Precision::F32] {
+                let m = all.install(|| {
+                    arm_steps_per_second(work, a.repeats, || {
+                        CpuRunner::new(p).run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+                    })
+                });
+                let pi = usize::from(p == Precision::F32);
+                best_cpu[ci][pi] = best_cpu[ci][pi].max(m.median);
+                cells.push(fmt(&m));
+            }
+            for want in [Precision::F32, Precision::F64] {
+                match gpus.iter_mut().find(|(p, _)| *p == want) {
+                    Some((_, g)) => {
+                        let mut err = None;
+                        let m = arm_steps_per_second(work, a.repeats, || {
+                            if let Err(e) = g.run_batch(&s, 0, &arms, &progress) {
+                                err = Some(e);
+                            }
+                        });
+                        if let Some(e) = err {
+                            return Err(e.into());
+                        }
+                        cells.push(fmt(&m));
+                    }
+                    None => cells.push("–".into()),
+                }
+            }
+            say!("| {} | {n} | {} |", s.kind().name(), cells.join(" | "));
+            n *= 10;
+        }
+    }
+    say!();
+
+    // Thread scaling.
+    let s = scenarios[0].clone().with_overrides(None, Some(scenarios[0].dt * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let n = a.max_arms.min(10_000);
+    let arms = bench_arms(&s, n);
+    say!("## Thread scaling (robust, CPU, {n} arms)\n\n| threads | f64 arm-steps/s | f32 arm-steps/s |\n|---|---|---|");
+    let mut one = [0.0; 2];
+    let counts: Vec<usize> = std::iter::successors(Some(1usize), |t| Some(t * 2)).take_while(|t| *t < cores).chain([cores]).collect();
+    for t in counts {
+        let mut cells = Vec::new();
+        for (pi, p) in [Precision::F64, Precision::F32].into_iter().enumerate() {
+            let m = pool(t)?.install(|| {
+                arm_steps_per_second((n * a.steps) as f64, a.repeats, || {
+                    CpuRunner::new(p).run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+                })
+            });
+            if t == 1 {
+                one[pi] = m.median;
+            }
+            cells.push(format!("{} (×{:.2})", fmt(&m), m.median / one[pi]));
+        }
+        say!("| {t} | {} |", cells.join(" | "));
+    }
+    say!();
+
+    say!("## Fraction of peak (CPU, {cores} threads, best median above)\n");
+    for (ci, s) in scenarios.iter().enumerate() {
+        for (pi, (name, peak)) in [("f64", p64_all), ("f32", p32_all)].into_iter().enumerate() {
+            let gflops = flops[ci] * best_cpu[ci][pi] / 1e9;
+            say!("- {} {name}: {gflops:.2} GFLOP/s = {:.1}% of the {name} FMA peak ({peak:.1} GFLOP/s)", s.name, 100.0 * gflops / peak);
+        }
+    }
+    say!();
+
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,25 @@
+//! `rled merge`: the files of one sweep into one (`rled::montecarlo::merge`).
+
+use super::args::MergeArgs;
+use super::output::{error, line};
+use super::usage;
+use anyhow::Result;
+use rled::montecarlo::merge::{merge, MergeError};
+use std::process::ExitCode;
+
+pub fn run(a: MergeArgs) -> Result<ExitCode> {
+    let merged = match merge(&a.inputs, &a.out, a.allow_incomplete, a.force) {
+        Ok(m) => m,
+        Err(MergeError::Refused(msg)) => return usage(msg),
+        Err(MergeError::Io(e)) => return usage(e.to_string()),
+    };
+    line(&format!("merged {} files ({} arms) into {}", merged.files, merged.rows, merged.path.display()))?;
+    if !merged.missing.is_empty() {
+        let missing: u64 = merged.missing.iter().map(|r| r.len()).sum();
+        error(&format!(
+            "rled: warning: {missing} arms of the sweep are missing ({} ranges): the merged file says so in its `rled.incomplete` metadata, and `rled report` shows it",
+            merged.missing.len()
+        ));
+    }
+    Ok(ExitCode::SUCCESS)
+}

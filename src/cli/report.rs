@@ -1,0 +1,38 @@
+//! `rled report`: a results file summarized against the theory, with plots.
+
+use super::args::ReportArgs;
+use super::output::{error, line, print};
+use super::UsageError;
+use anyhow::Result;
+use rled::montecarlo::results::ResultsFile;
+use rled::output::io::write_atomic;
+use rled::output::report::SweepReport;
+use std::path::Path;
+use std::process::ExitCode;
+
+pub fn run(a: ReportArgs) -> Result<ExitCode> {
+    let results = ResultsFile::read(&a.file).map_err(|e| UsageError(e.to_string()))?;
+    let report = SweepReport::from_results(&results);
+    // Beside the file: <stem>_report/report.md and its PNGs.
+    let parent = a.file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let stem = a.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());
+    let dir = parent.join(format!("{stem}_report"));
+    std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
+    let images = if a.no_plots { Vec::new() } else { report.plots(&dir)? };
+    let md = report.markdown(&images);
+    let md_path = write_atomic(&dir.join("report.md"), md.as_bytes(), true)?;
+    print(&md)?;
+    let mut wrote = format!("\nwrote {}", md_path.display());
+    for p in &images {
+        wrote += &format!("\nwrote {}", p.display());
+    }
+    line(&wrote)?;
+    if report.violations > 0 {
+        error(&format!(
+            "rled: THEOREM 3.1 VIOLATED on {} arms: the bounding condition held but ‖r(t)‖ left the envelope. This is a defect of the implementation or an integration error, never a result.",
+            report.violations
+        ));
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,68 @@
+//! Scenarios by file or by built-in name, loaded and validated once.
+
+use super::args::Horizon;
+use super::usage;
+use anyhow::Result;
+use rled::scenario::Scenario;
+use std::path::Path;
+
+/// Built-in scenarios, compiled into the binary.
+pub const BUILTIN_SCENARIOS: [(&str, &str); 4] = [
+    ("paper_fig1", include_str!("../../scenarios/paper_fig1.toml")),
+    ("paper_fig2", include_str!("../../scenarios/paper_fig2.toml")),
+    ("mc_robust_box50", include_str!("../../scenarios/mc_robust_box50.toml")),
+    ("mc_corrective_box50", include_str!("../../scenarios/mc_corrective_box50.toml")),
+];
+
+/// A path to a scenario file, or a built-in scenario's name.
+pub fn load(arg: &str) -> Result<Scenario> {
+    let path = Path::new(arg);
+    let result = if path.exists() {
+        Scenario::load(path)
+    } else if let Some((name, text)) = BUILTIN_SCENARIOS.iter().find(|(n, _)| *n == arg) {
+        Scenario::parse(text, &format!("built-in scenario {name}"))
+    } else {
+        let names: Vec<&str> = BUILTIN_SCENARIOS.iter().map(|(n, _)| *n).collect();
+        return usage(format!("{arg}: no such scenario file, and not a built-in scenario ({})", names.join(", ")));
+    };
+    result.map_err(|e| super::UsageError(e.to_string()).into())
+}
+
+fn check_positive(flag: &str, v: Option<f64>) -> Result<()> {
+    match v {
+        Some(x) if !(x.is_finite() && x > 0.0) => usage(format!("{flag} must be a positive number, got {x}")),
+        _ => Ok(()),
+    }
+}
+
+impl Horizon {
+    /// Loads the scenario (file or built-in name) and applies the overrides.
+    pub fn load(&self, scenario: &str) -> Result<Scenario> {
+        check_positive("--dt", self.dt)?;
+        check_positive("--t-end", self.t_end)?;
+        load(scenario)?.with_overrides(self.dt, self.t_end).map_err(|e| super::UsageError(e.to_string()).into())
+    }
+
+    /// [`Horizon::load`] for a command that samples arms: the scenario must
+    /// have a [sampling] table.
+    pub fn load_sweep(&self, scenario: &str) -> Result<Scenario> {
+        let scenario = self.load(scenario)?;
+        if scenario.sampling.is_none() {
+            return usage(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", scenario.name));
+        }
+        Ok(scenario)
+    }
+}
+
+impl super::args::GpuOptions {
+    pub fn checked(self) -> Result<Self> {
+        let max = rled::gpu::MAX_STEPS_PER_DISPATCH;
+        if self.steps_per_dispatch == 0 || self.steps_per_dispatch > max {
+            return usage(format!(
+                "--steps-per-dispatch must be between 1 and {max} (software drivers end a shader after 65535 loop iterations), got {}",
+                self.steps_per_dispatch
+            ));
+        }
+        Ok(self)
+    }
+}

@@ -1,0 +1,69 @@
+//! `rled simulate`: a scenario's single arm, recorded; the paper's figures.
+
+use super::args::SimulateArgs;
+use super::output::{error, line, print};
+use super::{usage, UsageError};
+use anyhow::{Context, Result};
+use rled::montecarlo::run_info::{Command, RunInfo, RUN_KEY};
+use rled::montecarlo::single::simulate_single;
+use rled::output::io::{read_arrow_file, write_f64_table};
+use rled::sim::trajectory::TRAJECTORY_COLUMNS;
+use rled::sim::{Outcome, Precision};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Whether `path` may be written: absent, or an earlier `rled simulate`'s
+/// trajectory (which a new run replaces); anything else is not ours.
+fn ours_or_absent(path: &Path) -> bool {
+    if path.symlink_metadata().is_err() {
+        return true;
+    }
+    read_arrow_file(path)
+        .ok()
+        .and_then(|(_, _, m)| m.get(RUN_KEY).and_then(|r| RunInfo::from_json(r).ok()))
+        .is_some_and(|r| r.command == Command::Simulate)
+}
+
+pub fn run(args: SimulateArgs) -> Result<ExitCode> {
+    let scenario = args.horizon.load(&args.scenario)?;
+    if args.save_every == Some(0) {
+        return usage("--save-every must be at least 1");
+    }
+    let integ = scenario.integration();
+    let save_every = args.save_every.unwrap_or_else(|| (integ.steps / 4000).max(1));
+    let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&scenario.name));
+    if dir.is_file() {
+        return usage(format!("--out {} is a file; give a folder", dir.display()));
+    }
+    std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create output directory {}: {e}", dir.display())))?;
+    let traj = dir.join("trajectory.arrow");
+    if !ours_or_absent(&traj) {
+        return usage(format!("{} exists and is not an rled trajectory: refusing to write over it; choose another --out", traj.display()));
+    }
+
+    let run = simulate_single(&scenario, save_every);
+    let mut info = RunInfo::new(Command::Simulate, &scenario, Precision::F64, "cpu", "scalar f64");
+    info.save_every = Some(save_every);
+    let metadata = vec![
+        (RUN_KEY.to_string(), info.to_json()),
+        ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("rled.scenario".to_string(), scenario.source_text.clone()),
+    ];
+    write_f64_table(&traj, &TRAJECTORY_COLUMNS, &run.recording.columns, &metadata, true).with_context(|| "writing the trajectory")?;
+    print(&rled::output::report::single_run_summary(&scenario, &run))?;
+    line(&format!("wrote {} ({} rows)", traj.display(), run.recording.rows()))?;
+    match run.outcome {
+        Outcome::Ok(_) => {
+            if !args.no_plots {
+                for p in rled::output::report::single_run_plots(&scenario, &run, &dir)? {
+                    line(&format!("wrote {}", p.display()))?;
+                }
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Outcome::Diverged { .. } => {
+            error("rled: the arm diverged: no figures are drawn (the trajectory up to the divergence is in trajectory.arrow)");
+            Ok(ExitCode::from(1))
+        }
+    }
+}

@@ -1,0 +1,380 @@
+//! `rled sweep`: a Monte Carlo sweep into a results file that is never lost,
+//! never half-written and never written over by accident (docs/sweeps.md).
+
+use super::args::SweepArgs;
+use super::output::{error, line};
+use super::progress::Progress;
+use super::{usage, UsageError};
+use anyhow::{Context, Result};
+use arrow_array::{Array, BooleanArray, RecordBatch, StringArray, UInt64Array};
+use rled::backend::Runner;
+use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
+use rled::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
+use rled::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, Shard, SweepSettings};
+use rled::output::io::{self, Checkpoint, IoError};
+use rled::scenario::{Scenario, MAX_ARMS};
+use std::collections::HashMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::AtomicU64;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// The most arm-steps a sweep takes: a year at 10^10 arm-steps/s, beyond
+/// the fastest backend measured (docs/benchmarks.md).
+const MAX_ARM_STEPS: f64 = 3.15e17;
+const REFERENCE_RATE: f64 = 1e10;
+
+/// Largest `--batch-size`.
+const MAX_BATCH: usize = 1 << 22;
+
+fn parse_shard(text: &str) -> Result<Shard> {
+    let bad = || UsageError(format!("--shard must be K/N with 0 ≤ K < N, got {text}"));
+    let (k, n) = text.split_once('/').ok_or_else(bad)?;
+    let (index, count): (u64, u64) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if count == 0 || index >= count {
+        return Err(bad().into());
+    }
+    Ok(Shard { index, count })
+}
+
+/// `results/<name>.arrow`, with every setting that differs from the
+/// scenario's own in the name, so that runs with overrides never collide
+/// with the scenario's default run (or with each other).
+fn default_output(scenario: &Scenario, a: &SweepArgs, runner: &Runner, shard: Option<Shard>, arms: u64, seed: u64) -> PathBuf {
+    let sampling = scenario.sampling.as_ref().expect("a sweep scenario");
+    let mut name = scenario.name.clone();
+    if a.arms.is_some() && arms != sampling.default_arms() {
+        name.push_str(&format!("-arms{arms}"));
+    }
+    if a.seed.is_some() && seed != sampling.seed {
+        name.push_str(&format!("-seed{seed}"));
+    }
+    if let Some(t) = a.horizon.t_end {
+        name.push_str(&format!("-T{t}"));
+    }
+    if let Some(dt) = a.horizon.dt {
+        name.push_str(&format!("-dt{dt}"));
+    }
+    if runner.backend() != "cpu" {
+        name.push_str(&format!("-{}", runner.backend()));
+    }
+    let default_precision = rled::backend::BackendChoice::Cpu.default_precision(runner.backend() == "gpu");
+    if runner.precision() != default_precision {
+        name.push_str(&format!("-{}", runner.precision().name()));
+    }
+    if let Some(s) = shard {
+        name.push_str(&format!(".shard-{:04}-of-{:04}", s.index, s.count));
+    }
+    PathBuf::from("results").join(format!("{name}.arrow"))
+}
+
+/// Whether two paths name the same file (the second may not exist yet).
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Counts printed after a sweep.
+#[derive(Default)]
+struct SweepCounts {
+    ok: u64,
+    diverged: u64,
+    in_box: u64,
+    bounding_held: u64,
+}
+
+impl SweepCounts {
+    fn add(&mut self, records: &[ArmRecord]) {
+        for r in records {
+            if r.stats().is_some() {
+                self.ok += 1;
+            } else {
+                self.diverged += 1;
+            }
+            self.in_box += r.sample.in_box as u64;
+            self.bounding_held += (r.bounding_held() == Some(true)) as u64;
+        }
+    }
+
+    /// The same counts from a batch read back (a resumed sweep's earlier batches).
+    fn add_batch(&mut self, b: &RecordBatch) {
+        let col = |n: &str| b.column_by_name(n);
+        if let Some(s) = col("status").and_then(|c| c.as_any().downcast_ref::<StringArray>().cloned()) {
+            let ok = s.iter().filter(|v| *v == Some("ok")).count() as u64;
+            self.ok += ok;
+            self.diverged += s.len() as u64 - ok;
+        }
+        let count_true = |n: &str| {
+            col(n).and_then(|c| c.as_any().downcast_ref::<BooleanArray>().map(|a| a.iter().filter(|v| *v == Some(true)).count() as u64))
+        };
+        self.in_box += count_true("in_box").unwrap_or(0);
+        self.bounding_held += count_true("bounding_held").unwrap_or(0);
+    }
+}
+
+pub fn run(a: SweepArgs) -> Result<ExitCode> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if let Some(t) = a.threads {
+        if t == 0 || t > 8 * cores {
+            return usage(format!("--threads must be between 1 and {} (8 per core of this machine), got {t}", 8 * cores));
+        }
+    }
+    if let Some(b) = a.batch_size {
+        if b == 0 || b > MAX_BATCH {
+            return usage(format!("--batch-size must be between 1 and {MAX_BATCH}, got {b}"));
+        }
+    }
+    let gpu = a.gpu.clone().checked()?;
+    let shard = a.shard.as_deref().map(parse_shard).transpose()?;
+    let scenario = a.horizon.load_sweep(&a.scenario)?;
+    let sampling = scenario.sampling.clone().expect("load_sweep checks it");
+    let seed = a.seed.unwrap_or(sampling.seed);
+    let arms = a.arms.unwrap_or(sampling.default_arms());
+    if arms == 0 || arms > MAX_ARMS {
+        return usage(format!("--arms must be between 1 and 2^40 = {MAX_ARMS}, got {arms}"));
+    }
+    let integ = scenario.integration();
+    let shard_ = shard.unwrap_or(Shard::WHOLE);
+    let range = shard_.range(arms);
+    let work = (range.end - range.start) as f64 * integ.steps as f64;
+    if work > MAX_ARM_STEPS {
+        let years = work / REFERENCE_RATE / 3.15e7;
+        return usage(format!(
+            "{} arms × {} steps = {work:.2e} arm-steps: {years:.0} years even at {REFERENCE_RATE:e} arm-steps/s. Shard it (--shard K/N) or shorten it (--arms, --t-end)",
+            range.end - range.start,
+            integ.steps
+        ));
+    }
+    if a.check_dt > 0 {
+        if let Err(e) = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None) {
+            return usage(format!("--check-dt reruns arms at dt/2, which this scenario cannot take ({e}); pass --check-dt 0"));
+        }
+    }
+
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("starting the worker threads")?;
+    let precision = a.precision.map(Into::into);
+    let mut runner = pool
+        .install(|| Runner::open(a.backend.into(), gpu.adapter.as_deref(), precision, gpu.steps_per_dispatch))
+        .map_err(|e| UsageError(e.to_string()))?;
+
+    let path = a.out.clone().unwrap_or_else(|| default_output(&scenario, &a, &runner, shard, arms, seed));
+    if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
+        return usage(format!("--out {} is a folder; give a file name", path.display()));
+    }
+    if same_file(&path, Path::new(&a.scenario)) {
+        return usage(format!("--out {} is the scenario file being run: refusing to write over an input", path.display()));
+    }
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| UsageError(format!("cannot create the folder of {}: {e}", path.display())))?;
+    }
+
+    let precision = runner.precision();
+    let settings = SweepSettings { arms, seed, shard: shard_, precision, batch_size: a.batch_size.unwrap_or_else(|| runner.default_batch()), done: 0 };
+    let (backend, adapter) = (runner.backend(), runner.adapter());
+    let mut run = RunInfo::new(Command::Sweep, &scenario, precision, backend, &adapter);
+    run.arms = Some(arms);
+    run.seed = Some(seed);
+    run.method = Some(sampling.method.name().to_string());
+    run.arm_range = Some(ArmRange { first: range.start, end: range.end });
+    let box_theory = scenario.box_theory();
+    // Known up front: in the schema (what most readers show) and the footer.
+    let mut metadata: Vec<(String, String)> = vec![
+        (RUN_KEY.to_string(), run.to_json()),
+        ("rled.scenario".to_string(), scenario.source_text.clone()),
+        ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("rled.seed".to_string(), seed.to_string()),
+        ("rled.backend".to_string(), backend.to_string()),
+        ("rled.adapter".to_string(), adapter.clone()),
+        ("rled.precision".to_string(), precision.name().to_string()),
+        ("rled.dt".to_string(), scenario.dt.to_string()),
+        ("rled.t_end".to_string(), scenario.t_end.to_string()),
+        ("rled.t_tail".to_string(), scenario.t_tail.to_string()),
+    ];
+    if let Some(bt) = &box_theory {
+        metadata.push(("rled.A_box".to_string(), bt.a.to_string()));
+        metadata.push((
+            "rled.box_theory".to_string(),
+            serde_json::json!({"A": bt.a, "sqrt_A": bt.r_ult_pred, "e_ult_pred": bt.e_ult_pred, "lambda1": bt.lambda1, "lambda2": bt.lambda2, "lambda3": bt.lambda3, "lambda": bt.lambda, "m1": bt.m1, "m2": bt.m2}).to_string(),
+        ));
+    }
+    let layout = ResultsLayout::for_scenario(&scenario);
+    let schema = layout.schema(metadata.iter().cloned().collect::<HashMap<_, _>>());
+
+    // What an earlier run left under this name.
+    if path.exists() {
+        if a.resume {
+            if let Ok(done) = ResultsFile::read(&path) {
+                if done.run.differences(&run).is_empty() && done.run.arm_range == run.arm_range && done.incomplete().is_none() {
+                    line(&format!("{} is complete already: nothing to resume", path.display()))?;
+                    return Ok(ExitCode::SUCCESS);
+                }
+            }
+            return usage(format!("{} exists and is not a run of this sweep: choose another --out", path.display()));
+        }
+        io::check_new_output(&path, a.force).map_err(|e| UsageError(e.to_string()))?;
+    }
+    let mut counts = SweepCounts::default();
+    let leftover = io::leftover(&path);
+    let checkpoint = match (leftover, a.resume) {
+        (Some(old), false) if !a.force => {
+            let rows = io::read_batches(&old).map(|b| b.map(|b| b.num_rows() as u64).sum::<u64>()).unwrap_or(0);
+            return usage(format!(
+                "an earlier run of this sweep left {} ({rows} arms done). Continue it with the same command and --resume, or pass --force to start over (that removes it)",
+                old.display()
+            ));
+        }
+        (Some(old), false) => {
+            std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
+            Checkpoint::create(&path, &schema)?
+        }
+        (Some(old), true) => resume_from(&path, &old, &schema, &run, &mut counts)?,
+        (None, true) => {
+            error(&format!("rled: --resume: no earlier run of this sweep was found beside {}; starting it", path.display()));
+            Checkpoint::create(&path, &schema)?
+        }
+        (None, false) => Checkpoint::create(&path, &schema)?,
+    };
+    let settings = SweepSettings { done: checkpoint.rows(), ..settings };
+    if settings.done > 0 {
+        error(&format!("rled: resuming: {} of {} arms are done already", settings.done, range.end - range.start));
+    }
+
+    let total = range.end - range.start;
+    let counter = Arc::new(AtomicU64::new(0));
+    let progress = Progress::start(counter.clone(), total, settings.done, !a.quiet && std::io::stderr().is_terminal());
+    let t0 = Instant::now();
+    let result = pool.install(|| {
+        write_sweep::<_, anyhow::Error>(
+            &scenario,
+            &sampling,
+            &settings,
+            &mut runner,
+            &counter,
+            &layout,
+            &schema,
+            checkpoint,
+            &metadata,
+            |records| counts.add(records),
+        )
+    });
+    progress.finish();
+    let checkpoint = match result {
+        Ok(c) => c,
+        Err(failure) => {
+            if let Some(p) = &failure.kept {
+                error(&format!(
+                    "rled: the {} arms completed before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
+                    failure.rows_kept,
+                    p.display()
+                ));
+            }
+            return Err(failure.error);
+        }
+    };
+    let elapsed = t0.elapsed().as_secs_f64();
+
+    let checks = if a.check_dt > 0 {
+        let arms_to_check = dt_check_arms(range.clone(), a.check_dt);
+        pool.install(|| check_dt::<_, anyhow::Error>(&scenario, &sampling, &settings, &arms_to_check, &mut runner))?
+    } else {
+        Vec::new()
+    };
+    let worst = dt_check_worst(&checks);
+    let tol = dt_check_tolerance(precision);
+    let check_json: Vec<_> = checks
+        .iter()
+        .map(|c| serde_json::json!({"arm": c.arm, "e_tail_max": c.e_tail_max, "r_tail_max": c.r_tail_max, "uE_abs_max": c.u_e_abs_max, "divergence_differs": c.divergence_differs}))
+        .collect();
+    let mut footer = metadata.clone();
+    footer.push(("rled.threads".to_string(), pool.current_num_threads().to_string()));
+    footer.push((
+        "rled.check_dt".to_string(),
+        serde_json::json!({"tolerance": {"tail": tol.tail, "peak": tol.peak}, "arms": check_json}).to_string(),
+    ));
+    footer.push(("rled.elapsed_s".to_string(), format!("{elapsed:.3}")));
+    let written = checkpoint.finish(&footer, a.force)?;
+
+    let computed = total - settings.done;
+    let mut out = format!(
+        "sweep {}: {} arms ({}), {} controller, {} on {}, dt = {} s, T = {} s\n",
+        scenario.name,
+        total,
+        if shard.is_some() { format!("shard {}/{}, arms {}..{}", shard_.index, shard_.count, range.start, range.end) } else { "all".into() },
+        scenario.kind().name(),
+        precision.name(),
+        adapter,
+        scenario.dt,
+        scenario.t_end
+    );
+    out += &format!(
+        "  {} ok, {} diverged, {} inside the design box, bounding condition held on {}\n",
+        counts.ok, counts.diverged, counts.in_box, counts.bounding_held
+    );
+    let resumed = if settings.done > 0 { format!(" ({computed} arms computed now, {} resumed)", settings.done) } else { String::new() };
+    out += &format!("  {elapsed:.1} s, {:.3e} arm-steps/s{resumed}\n", computed as f64 * integ.steps as f64 / elapsed.max(1e-9));
+    if !checks.is_empty() {
+        out += &format!(
+            "  step-size check: {} arms rerun at dt/2; largest relative change: e_tail_max {:.2e}, r_tail_max {:.2e} (tolerance {:e}), uE_abs_max {:.2e} (tolerance {:e})\n",
+            checks.len(),
+            worst[0],
+            worst[1],
+            tol.tail,
+            worst[2],
+            tol.peak
+        );
+    }
+    out += &format!("wrote {}", written.display());
+    line(&out)?;
+    let failing: Vec<u64> = checks.iter().filter(|c| !c.converged(precision)).map(|c| c.arm).collect();
+    if !failing.is_empty() {
+        error(&format!(
+            "rled: warning: halving dt changed the statistics beyond tolerance: the run is not converged in dt (arms {failing:?}); try --dt {}",
+            scenario.dt / 2.0
+        ));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The checkpoint of this sweep continued from `old`: `old` must be a run of
+/// this very sweep, and its batches the sweep's first arms in order.
+fn resume_from(path: &Path, old: &Path, schema: &arrow_schema::SchemaRef, run: &RunInfo, counts: &mut SweepCounts) -> Result<Checkpoint> {
+    let batches = io::read_batches(old).map_err(|e| UsageError(format!("cannot resume from {}: {e}", old.display())))?;
+    let theirs = batches.schema.metadata().get(RUN_KEY).and_then(|t| RunInfo::from_json(t).ok());
+    let Some(theirs) = theirs else {
+        return usage(format!("{} is not a checkpoint of an rled sweep: remove it, or pass --force to start over", old.display()));
+    };
+    let mut differ = theirs.differences(run);
+    if theirs.arm_range != run.arm_range {
+        differ.push("arm_range");
+    }
+    if !differ.is_empty() {
+        return usage(format!(
+            "{} is from a different run (it differs in {}): resume with the same scenario, flags and backend, or pass --force to start over",
+            old.display(),
+            differ.join(", ")
+        ));
+    }
+    if batches.schema.fields() != schema.fields() {
+        return usage(format!("{} has other columns than this sweep writes: pass --force to start over", old.display()));
+    }
+    drop(batches);
+    let mut next = run.arm_range.expect("a sweep has its arms").first;
+    let checkpoint = io::recover(path, old, schema, |b| {
+        let arms = b.column_by_name("arm").and_then(|c| c.as_any().downcast_ref::<UInt64Array>().cloned());
+        let ok = arms.is_some_and(|a| a.values().iter().all(|&v| {
+            let expected = v == next;
+            next += 1;
+            expected
+        }));
+        if !ok {
+            return Err(IoError::invalid(old, "its rows are not the sweep's arms in order: it is damaged; pass --force to start over"));
+        }
+        counts.add_batch(b);
+        Ok(())
+    })?;
+    Ok(checkpoint)
+}

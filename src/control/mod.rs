@@ -1,0 +1,11 @@
+//! The paper's two controllers (SPEC §4, §5), the monitoring of the
+//! bounding condition along a trajectory (SPEC §6), and the theory that
+//! predicts the ultimate bound (SPEC §7).
+
+pub mod laws;
+pub mod theory;
+
+pub use laws::{
+    control, control_corrective, control_robust, fictitious_current, fictitious_current_with_rate, monitor, Controller, Law, Observation, RhoL, RhoLBox,
+    RobustLaw, Tracking,
+};

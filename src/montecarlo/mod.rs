@@ -1,0 +1,13 @@
+//! Monte Carlo over the uncertainty box: arm i drawn from (seed, i)
+//! ([`sampling`]), batches of arms run on a backend ([`sweep`]), one row per
+//! arm in an Arrow file ([`results`]) described by its [`run_info`], shard
+//! files merged ([`merge`]), backends held against each other
+//! ([`validation`]); and a scenario's single arm, recorded ([`single`]).
+
+pub mod merge;
+pub mod results;
+pub mod run_info;
+pub mod sampling;
+pub mod single;
+pub mod sweep;
+pub mod validation;

@@ -1,0 +1,297 @@
+//! The per-arm results table of a sweep (SPEC §9 columns plus `in_box`):
+//! its schema, the conversion of [`ArmRecord`]s to Arrow batches, and reading
+//! a results file back for `merge` and `report`.
+
+use super::run_info::{ArmRange, RunInfo, RUN_KEY};
+use super::sweep::{run_sweep, ArmRecord, BatchRunner, SweepSettings};
+use crate::control::theory::Theory;
+use crate::output::io::{read_arrow_file, Checkpoint, IoError};
+use crate::plant::PARAM_NAMES;
+use crate::scenario::{Sampling, Scenario};
+use crate::sim::STATISTICS;
+use arrow_array::{Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicU64;
+use std::sync::Arc;
+
+type Getter = Box<dyn Fn(&ArmRecord) -> Option<f64> + Send + Sync>;
+
+/// The layout of a results table: which disturbance harmonics it records.
+pub struct ResultsLayout {
+    pub torque_harmonics: usize,
+    pub voltage_harmonics: usize,
+    /// The sampled inputs, then the statistics.
+    f64_columns: Vec<(String, Getter)>,
+}
+
+fn theory(f: fn(&Theory) -> f64) -> Getter {
+    Box::new(move |r| r.theory.as_ref().map(f))
+}
+
+impl ResultsLayout {
+    /// The layout of a sweep of `scenario`.
+    pub fn for_scenario(scenario: &Scenario) -> Self {
+        let sampling = scenario.sampling.as_ref();
+        Self::new(
+            sampling.and_then(|s| s.torque).map_or(scenario.disturbance.torque.harmonics, |r| r.harmonics),
+            sampling.and_then(|s| s.voltage).map_or(scenario.disturbance.voltage.harmonics, |r| r.harmonics),
+        )
+    }
+
+    pub fn new(torque_harmonics: usize, voltage_harmonics: usize) -> Self {
+        let mut cols: Vec<(String, Getter)> = Vec::new();
+        for (i, name) in PARAM_NAMES.iter().enumerate() {
+            cols.push((format!("p_{name}"), Box::new(move |r| Some(r.sample.arm.params.to_array()[i]))));
+        }
+        for (prefix, harmonics, voltage) in [("tl", torque_harmonics, false), ("te", voltage_harmonics, true)] {
+            for j in 0..2 {
+                for h in 0..harmonics {
+                    let sig = move |r: &ArmRecord| {
+                        let d = &r.sample.arm.disturbance;
+                        if voltage {
+                            d.voltage.joint[j]
+                        } else {
+                            d.torque.joint[j]
+                        }
+                    };
+                    cols.push((format!("{prefix}{}_amp{h}", j + 1), Box::new(move |r| Some(sig(r).amp[h]))));
+                    cols.push((format!("{prefix}{}_freq{h}", j + 1), Box::new(move |r| Some(sig(r).freq[h]))));
+                    cols.push((format!("{prefix}{}_phase{h}", j + 1), Box::new(move |r| Some(sig(r).phase[h]))));
+                }
+            }
+        }
+        cols.push(("e0_1".into(), Box::new(|r| Some(r.sample.arm.e0.x))));
+        cols.push(("e0_2".into(), Box::new(|r| Some(r.sample.arm.e0.y))));
+        cols.push(("ed0_1".into(), Box::new(|r| Some(r.sample.arm.edot0.x))));
+        cols.push(("ed0_2".into(), Box::new(|r| Some(r.sample.arm.edot0.y))));
+        // The statistics table (crate::sim::stats), in its order; null where
+        // the arm diverged or the controller has no such statistic (NaN).
+        for (i, stat) in STATISTICS.iter().enumerate() {
+            cols.push((stat.column.to_string(), Box::new(move |r| r.stats().map(|s| s.to_array()[i]).filter(|v| !v.is_nan()))));
+        }
+        Self { torque_harmonics, voltage_harmonics, f64_columns: cols }
+    }
+
+    /// The theory columns (SPEC §7) and the empirical-to-predicted ratios.
+    fn theory_columns() -> Vec<(String, Getter)> {
+        let mut cols: Vec<(String, Getter)> = Vec::new();
+        cols.push(("m1".into(), theory(|t| t.m1)));
+        cols.push(("m2".into(), theory(|t| t.m2)));
+        cols.push(("lambda1".into(), theory(|t| t.lambda1)));
+        cols.push(("lambda2".into(), theory(|t| t.lambda2)));
+        cols.push(("lambda3".into(), theory(|t| t.lambda3)));
+        cols.push(("lambda".into(), theory(|t| t.lambda)));
+        cols.push(("A".into(), theory(|t| t.a)));
+        cols.push(("B".into(), theory(|t| t.b)));
+        cols.push(("r_ult_pred".into(), theory(|t| t.r_ult_pred)));
+        cols.push(("e_ult_pred".into(), theory(|t| t.e_ult_pred)));
+        cols.push(("r_ult_tight".into(), theory(|t| t.r_ult_tight)));
+        cols.push(("r_ratio".into(), Box::new(|r| Some(r.stats()?.r_tail_max / r.theory?.r_ult_pred))));
+        cols.push(("e_ratio".into(), Box::new(|r| Some(r.stats()?.e_tail_max / r.theory?.e_ult_pred))));
+        cols
+    }
+
+    /// The Arrow schema: `arm`, `status`, the sampled inputs, the statistics,
+    /// `bounding_held`, the theory, `in_box`.
+    pub fn schema(&self, metadata: HashMap<String, String>) -> SchemaRef {
+        let mut fields = vec![Field::new("arm", DataType::UInt64, false), Field::new("status", DataType::Utf8, false)];
+        fields.extend(self.f64_columns.iter().map(|(n, _)| Field::new(n, DataType::Float64, true)));
+        fields.push(Field::new("bounding_held", DataType::Boolean, true));
+        fields.extend(Self::theory_columns().iter().map(|(n, _)| Field::new(n, DataType::Float64, true)));
+        fields.push(Field::new("in_box", DataType::Boolean, false));
+        Arc::new(Schema::new_with_metadata(fields, metadata))
+    }
+
+    /// One Arrow batch from records.
+    pub fn batch(&self, schema: &SchemaRef, records: &[ArmRecord]) -> Result<RecordBatch, arrow_schema::ArrowError> {
+        let mut cols: Vec<ArrayRef> = vec![
+            Arc::new(UInt64Array::from_iter_values(records.iter().map(|r| r.sample.index))),
+            Arc::new(StringArray::from_iter_values(records.iter().map(|r| if r.stats().is_some() { "ok" } else { "diverged" }))),
+        ];
+        let f64_col = |g: &Getter| Arc::new(Float64Array::from_iter(records.iter().map(|r| g(r)))) as ArrayRef;
+        cols.extend(self.f64_columns.iter().map(|(_, g)| f64_col(g)));
+        cols.push(Arc::new(BooleanArray::from_iter(records.iter().map(|r| r.bounding_held()))));
+        cols.extend(Self::theory_columns().iter().map(|(_, g)| f64_col(g)));
+        cols.push(Arc::new(BooleanArray::from_iter(records.iter().map(|r| Some(r.sample.in_box)))));
+        RecordBatch::try_new(schema.clone(), cols)
+    }
+}
+
+/// A sweep that failed part-way.
+#[derive(Debug)]
+pub struct SweepFailure<E> {
+    pub error: E,
+    /// Where the completed batches are: `NAME.incomplete.arrow`, or the
+    /// checkpoint where finishing that failed too; none when no batch had
+    /// completed (then nothing is left behind).
+    pub kept: Option<PathBuf>,
+    pub rows_kept: u64,
+}
+
+/// Runs a sweep ([`run_sweep`]) into its checkpoint, each batch durable on
+/// disk once written, then shown to `observe`. On success the checkpoint
+/// comes back unfinished: the caller adds the footer it computes
+/// afterwards, then finishes it. If the run fails part-way (a lost GPU, a
+/// full disk) the completed batches are neither lost nor taken for the
+/// whole run: they are kept in `NAME.incomplete.arrow` (or, if even that
+/// cannot be written, in the checkpoint), never under `NAME`, with
+/// `metadata` and `rled.incomplete` (which arms are missing, and why).
+#[allow(clippy::too_many_arguments)]
+pub fn write_sweep<R, E>(
+    scenario: &Scenario,
+    sampling: &Sampling,
+    settings: &SweepSettings,
+    runner: &mut R,
+    progress: &AtomicU64,
+    layout: &ResultsLayout,
+    schema: &SchemaRef,
+    mut checkpoint: Checkpoint,
+    metadata: &[(String, String)],
+    mut observe: impl FnMut(&[ArmRecord]),
+) -> Result<Checkpoint, SweepFailure<E>>
+where
+    R: BatchRunner,
+    E: From<R::Error> + From<IoError> + std::fmt::Display,
+{
+    let path = checkpoint.path().to_path_buf();
+    let result = run_sweep(scenario, sampling, settings, runner, progress, |records| -> Result<(), E> {
+        let batch = layout.batch(schema, records).map_err(|e| IoError::arrow(&path, e))?;
+        checkpoint.write(&batch)?;
+        observe(records);
+        Ok(())
+    });
+    let Err(error) = result else { return Ok(checkpoint) };
+    let range = settings.shard.range(settings.arms);
+    let rows = checkpoint.rows();
+    let missing = ArmRange { first: range.start + rows, end: range.end };
+    let mut footer = metadata.to_vec();
+    footer.push((INCOMPLETE_KEY.to_string(), Incomplete { missing: vec![missing], reason: format!("{error:#}") }.to_json()));
+    let kept = checkpoint.abandon(&footer);
+    Err(SweepFailure { error, rows_kept: if kept.is_some() { rows } else { 0 }, kept })
+}
+
+/// Metadata key of a file that does not hold every arm of its range: why,
+/// and which arms are missing ([`Incomplete`] as JSON).
+pub const INCOMPLETE_KEY: &str = "rled.incomplete";
+
+/// What a file that does not hold every arm of its range is missing.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Incomplete {
+    /// The missing arms, as sorted disjoint ranges inside the file's `arm_range`.
+    pub missing: Vec<ArmRange>,
+    /// Why they are missing (the error that stopped the run, say).
+    pub reason: String,
+}
+
+impl Incomplete {
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("an Incomplete is always JSON")
+    }
+
+    /// How many arms are missing.
+    pub fn count(&self) -> u64 {
+        self.missing.iter().map(|r| r.len()).sum()
+    }
+}
+
+/// The Arrow type every column of a results file must have, by name.
+pub fn column_type(name: &str) -> DataType {
+    match name {
+        "arm" | "design" | "generation" => DataType::UInt64,
+        "status" => DataType::Utf8,
+        "bounding_held" | "in_box" => DataType::Boolean,
+        _ => DataType::Float64,
+    }
+}
+
+/// A results file read back: batches, metadata, and columns by name.
+pub struct ResultsFile {
+    pub schema: SchemaRef,
+    pub batches: Vec<RecordBatch>,
+    pub metadata: HashMap<String, String>,
+    pub run: RunInfo,
+    incomplete: Option<Incomplete>,
+}
+
+impl ResultsFile {
+    /// Reads a sweep results file, refusing files that are not ours or whose
+    /// columns do not have the types rled writes.
+    pub fn read(path: &Path) -> Result<ResultsFile, IoError> {
+        let (schema, batches, metadata) = read_arrow_file(path)?;
+        let run_text = metadata
+            .get(RUN_KEY)
+            .ok_or_else(|| IoError::invalid(path, format!("not an rled results file (no `{RUN_KEY}` metadata)")))?;
+        let run = RunInfo::from_json(run_text)
+            .map_err(|e| IoError::invalid(path, format!("`{RUN_KEY}` metadata is not an rled run description: {e}")))?;
+        if run.arm_range.is_none() || run.arms.is_none() {
+            return Err(IoError::invalid(path, "not an rled sweep results file (its run has no arms)"));
+        }
+        for required in ["arm", "status", "e_tail_max", "in_box"] {
+            if schema.field_with_name(required).is_err() {
+                return Err(IoError::invalid(path, format!("results file lacks the column `{required}`")));
+            }
+        }
+        for field in schema.fields() {
+            let want = column_type(field.name());
+            if field.data_type() != &want {
+                return Err(IoError::invalid(path, format!("column `{}` is {}, not {want} as rled writes it", field.name(), field.data_type())));
+            }
+        }
+        let incomplete = match metadata.get(INCOMPLETE_KEY) {
+            None => None,
+            Some(text) => Some(
+                serde_json::from_str::<Incomplete>(text)
+                    .map_err(|e| IoError::invalid(path, format!("`{INCOMPLETE_KEY}` metadata is not readable: {e}")))?,
+            ),
+        };
+        Ok(ResultsFile { schema, batches, metadata, run, incomplete })
+    }
+
+    /// What the file is missing, if it is incomplete.
+    pub fn incomplete(&self) -> Option<&Incomplete> {
+        self.incomplete.as_ref()
+    }
+
+    pub fn rows(&self) -> usize {
+        self.batches.iter().map(|b| b.num_rows()).sum()
+    }
+
+    /// A Float64 column as values with NaN for nulls.
+    pub fn f64_column(&self, name: &str) -> Option<Vec<f64>> {
+        let mut out = Vec::with_capacity(self.rows());
+        for b in &self.batches {
+            let a = b.column_by_name(name)?.as_any().downcast_ref::<Float64Array>()?;
+            out.extend((0..a.len()).map(|i| if a.is_null(i) { f64::NAN } else { a.value(i) }));
+        }
+        Some(out)
+    }
+
+    pub fn u64_column(&self, name: &str) -> Option<Vec<u64>> {
+        let mut out = Vec::with_capacity(self.rows());
+        for b in &self.batches {
+            let a = b.column_by_name(name)?.as_any().downcast_ref::<UInt64Array>()?;
+            out.extend(a.values().iter().copied());
+        }
+        Some(out)
+    }
+
+    pub fn bool_column(&self, name: &str) -> Option<Vec<Option<bool>>> {
+        let mut out = Vec::with_capacity(self.rows());
+        for b in &self.batches {
+            let a = b.column_by_name(name)?.as_any().downcast_ref::<BooleanArray>()?;
+            out.extend(a.iter());
+        }
+        Some(out)
+    }
+
+    pub fn str_column(&self, name: &str) -> Option<Vec<String>> {
+        let mut out = Vec::with_capacity(self.rows());
+        for b in &self.batches {
+            let a = b.column_by_name(name)?.as_any().downcast_ref::<StringArray>()?;
+            out.extend(a.iter().map(|s| s.unwrap_or("").to_string()));
+        }
+        Some(out)
+    }
+}

@@ -1,0 +1,143 @@
+//! `rled.run`: the fully resolved run behind a results file, as one typed
+//! record written and read here only. With it, any row can be recomputed.
+
+use crate::scenario::Scenario;
+use crate::sim::Precision;
+use serde::{Deserialize, Serialize};
+
+/// Metadata key holding the [`RunInfo`] as JSON (in the schema and the footer).
+pub const RUN_KEY: &str = "rled.run";
+
+/// Which command wrote a file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Command {
+    Sweep,
+    Simulate,
+    Worst,
+}
+
+/// A contiguous range of arm indices, `first..end`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ArmRange {
+    pub first: u64,
+    pub end: u64,
+}
+
+impl ArmRange {
+    pub fn len(&self) -> u64 {
+        self.end - self.first
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.end == self.first
+    }
+
+    pub fn contains(&self, arm: u64) -> bool {
+        (self.first..self.end).contains(&arm)
+    }
+}
+
+impl std::fmt::Display for ArmRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "arms {}..{}", self.first, self.end)
+    }
+}
+
+/// The design sweep a file belongs to: the varied parameters and every design.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DesignInfo {
+    pub params: Vec<String>,
+    pub grid: String,
+    pub designs: Vec<Vec<f64>>,
+}
+
+/// The run behind a file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    pub command: Command,
+    pub version: String,
+    pub scenario: String,
+    /// The scenario file's full text: it parses to the scenario that ran.
+    pub scenario_text: String,
+    pub controller: String,
+    /// Sweeps: the arm count of the whole sweep (all shards), its seed and
+    /// sampling method, and the arms this file covers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arms: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm_range: Option<ArmRange>,
+    /// Design sweeps: every design; rows carry their design's index.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub design: Option<DesignInfo>,
+    pub dt: f64,
+    pub t_end: f64,
+    pub t_tail: f64,
+    pub divergence_limit: f64,
+    pub precision: String,
+    pub backend: String,
+    pub adapter: String,
+    /// Single runs: every how many steps a row was saved.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub save_every: Option<u64>,
+}
+
+impl RunInfo {
+    /// What every file of a scenario's runs records, the rest left empty.
+    pub fn new(command: Command, scenario: &Scenario, precision: Precision, backend: &str, adapter: &str) -> RunInfo {
+        RunInfo {
+            command,
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            scenario: scenario.name.clone(),
+            scenario_text: scenario.source_text.clone(),
+            controller: scenario.kind().name().to_string(),
+            arms: None,
+            seed: None,
+            method: None,
+            arm_range: None,
+            design: None,
+            dt: scenario.dt,
+            t_end: scenario.t_end,
+            t_tail: scenario.t_tail,
+            divergence_limit: scenario.divergence_limit,
+            precision: precision.name().to_string(),
+            backend: backend.to_string(),
+            adapter: adapter.to_string(),
+            save_every: None,
+        }
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a RunInfo is always JSON")
+    }
+
+    pub fn from_json(text: &str) -> Result<RunInfo, serde_json::Error> {
+        serde_json::from_str(text)
+    }
+
+    /// The scenario that ran, from its recorded text.
+    pub fn scenario(&self) -> Result<Scenario, crate::scenario::ScenarioError> {
+        let s = Scenario::parse(&self.scenario_text, &format!("{RUN_KEY} scenario {}", self.scenario))?;
+        s.with_overrides(Some(self.dt), Some(self.t_end))
+    }
+
+    /// The fields in which two files' runs differ, apart from the arms each
+    /// covers: empty when the files are parts of one run.
+    pub fn differences(&self, other: &RunInfo) -> Vec<&'static str> {
+        let mut out = Vec::new();
+        macro_rules! compare {
+            ($($field:ident),*) => {
+                $(if self.$field != other.$field {
+                    out.push(stringify!($field));
+                })*
+            };
+        }
+        compare!(command, version, scenario, scenario_text, controller, arms, seed, method, design, dt, t_end, t_tail);
+        compare!(divergence_limit, precision, backend, adapter, save_every);
+        out
+    }
+}

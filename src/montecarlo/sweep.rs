@@ -1,0 +1,245 @@
+//! Monte Carlo sweeps: sampled arms, run in batches by a [`BatchRunner`]
+//! (the CPU reference here, the GPU kernel in `crate::gpu`), one
+//! [`ArmRecord`] per arm handed to the sink batch by batch, in arm order.
+
+use super::sampling::{ArmSample, Sampler};
+use crate::control::theory::Theory;
+use crate::scenario::{Sampling, Scenario};
+use crate::sim::{group_width, run_group, ArmStats, Integration, Outcome, Precision};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Which part of a sweep this run computes: shard `index` of `count`
+/// (0-based), the contiguous arm range `[index·N/count, (index+1)·N/count)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: u64,
+    pub count: u64,
+}
+
+impl Shard {
+    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
+
+    pub fn range(&self, arms: u64) -> std::ops::Range<u64> {
+        let bound = |k: u64| ((k as u128 * arms as u128) / self.count as u128) as u64;
+        bound(self.index)..bound(self.index + 1)
+    }
+}
+
+/// Resolved settings of a sweep (after defaults and overrides).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepSettings {
+    pub arms: u64,
+    pub seed: u64,
+    pub shard: Shard,
+    pub precision: Precision,
+    /// Arms per batch held in memory at once (and written at once).
+    pub batch_size: usize,
+    /// Arms of the shard already in the results (a resumed sweep): the run
+    /// starts after them.
+    pub done: u64,
+}
+
+/// The result of one arm: its sample, outcome and (robust only) theory.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmRecord {
+    pub sample: ArmSample,
+    pub outcome: Outcome<ArmStats>,
+    pub theory: Option<Theory>,
+}
+
+impl ArmRecord {
+    pub fn stats(&self) -> Option<&ArmStats> {
+        self.outcome.ok()
+    }
+
+    /// Bounding condition (47) held along the whole run (robust, not diverged).
+    pub fn bounding_held(&self) -> Option<bool> {
+        let s = self.stats()?;
+        self.theory.map(|_| s.ratio_l_max <= 1.0 && s.ratio_e_max <= 1.0)
+    }
+}
+
+/// Runs one batch of sampled arms of a scenario: [`CpuRunner`] and the GPU
+/// runner of `crate::gpu` are the two implementations.
+pub trait BatchRunner {
+    type Error;
+    fn run_batch(
+        &mut self,
+        scenario: &Scenario,
+        batch: usize,
+        samples: &[ArmSample],
+        progress: &AtomicU64,
+    ) -> Result<Vec<ArmRecord>, Self::Error>;
+}
+
+/// The CPU reference: every arm of the batch on the current rayon pool, in
+/// groups of eight f64 or sixteen f32 arms on SIMD lanes when `lanes` is set
+/// and the CPU has AVX-512 (bit for bit the one-arm results), else one by one.
+pub struct CpuRunner {
+    pub precision: Precision,
+    pub lanes: bool,
+}
+
+impl CpuRunner {
+    /// The default: lanes where the CPU has them.
+    pub fn new(precision: Precision) -> Self {
+        Self { precision, lanes: true }
+    }
+}
+
+impl BatchRunner for CpuRunner {
+    type Error = std::convert::Infallible;
+    fn run_batch(
+        &mut self,
+        scenario: &Scenario,
+        _batch: usize,
+        samples: &[ArmSample],
+        progress: &AtomicU64,
+    ) -> Result<Vec<ArmRecord>, Self::Error> {
+        use rayon::prelude::*;
+        let integ = scenario.integration();
+        Ok(samples
+            .par_chunks(group_width(self.precision, self.lanes))
+            .flat_map_iter(|group| {
+                let records = run_arms(scenario, &integ, self.precision, self.lanes, group);
+                progress.fetch_add(group.len() as u64, Ordering::Relaxed);
+                records
+            })
+            .collect())
+    }
+}
+
+/// Up to [`group_width`] sampled arms of a scenario, run together.
+pub fn run_arms(scenario: &Scenario, integ: &Integration, precision: Precision, lanes: bool, samples: &[ArmSample]) -> Vec<ArmRecord> {
+    let controllers: Vec<_> = samples.iter().map(|s| scenario.controller_for(&s.arm)).collect();
+    let arms: Vec<_> = samples.iter().map(|s| s.arm).collect();
+    let theories: Vec<_> = samples.iter().map(|s| scenario.arm_theory(&s.arm)).collect();
+    run_group(precision, lanes, &controllers, &arms, integ, &theories)
+        .into_iter()
+        .zip(samples.iter().zip(theories))
+        .map(|(outcome, (sample, theory))| ArmRecord { sample: *sample, outcome, theory })
+        .collect()
+}
+
+/// Runs the sweep: the shard's arms in batches of `batch_size`, sampled in
+/// parallel, run by `runner`, handed in index order to `sink`.
+pub fn run_sweep<R: BatchRunner, E: From<R::Error>>(
+    scenario: &Scenario,
+    sampling: &Sampling,
+    settings: &SweepSettings,
+    runner: &mut R,
+    progress: &AtomicU64,
+    mut sink: impl FnMut(&[ArmRecord]) -> Result<(), E>,
+) -> Result<(), E> {
+    use rayon::prelude::*;
+    let sampler = Sampler::new(scenario, sampling, settings.seed, settings.arms);
+    let range = settings.shard.range(settings.arms);
+    let batch = settings.batch_size.max(1) as u64;
+    let mut start = (range.start + settings.done).min(range.end);
+    let mut index = 0;
+    while start < range.end {
+        let end = (start + batch).min(range.end);
+        let samples: Vec<ArmSample> = (start..end).into_par_iter().map(|i| sampler.sample(i)).collect();
+        let records = runner.run_batch(scenario, index, &samples, progress)?;
+        sink(&records)?;
+        start = end;
+        index += 1;
+    }
+    Ok(())
+}
+
+/// Relative change of the step-size-sensitive statistics under dt → dt/2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DtCheck {
+    pub arm: u64,
+    pub e_tail_max: f64,
+    pub r_tail_max: f64,
+    pub u_e_abs_max: f64,
+    /// One of the two runs diverged and the other did not.
+    pub divergence_differs: bool,
+}
+
+impl DtCheck {
+    /// Whether every statistic changed by less than its tolerance.
+    pub fn converged(&self, precision: Precision) -> bool {
+        let t = dt_check_tolerance(precision);
+        !self.divergence_differs && self.e_tail_max <= t.tail && self.r_tail_max <= t.tail && self.u_e_abs_max <= t.peak
+    }
+}
+
+/// Relative changes above which `--check-dt` warns (docs/sweeps.md).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DtTolerance {
+    /// For the tail statistics e_tail_max, r_tail_max: integration error proper.
+    pub tail: f64,
+    /// For the peak voltage uE_abs_max: the maximum of the fast initial
+    /// transient is sampled at step ends, so it moves by O(dt) in time even
+    /// when the trajectory is converged.
+    pub peak: f64,
+}
+
+/// In f64; in f32 the tail statistics carry rounding noise of ~1e-2 (the
+/// boundary layer of v_L amplifies the rounding of e = q_d − q), so a change
+/// below that says nothing about dt.
+pub fn dt_check_tolerance(precision: Precision) -> DtTolerance {
+    match precision {
+        Precision::F64 => DtTolerance { tail: 1e-5, peak: 5e-2 },
+        Precision::F32 => DtTolerance { tail: 5e-2, peak: 5e-2 },
+    }
+}
+
+/// The largest relative change of each statistic over the checked arms
+/// (e_tail_max, r_tail_max, uE_abs_max); infinite where divergence differed.
+pub fn dt_check_worst(checks: &[DtCheck]) -> [f64; 3] {
+    let mut w = [0.0f64; 3];
+    for c in checks {
+        if c.divergence_differs {
+            return [f64::INFINITY; 3];
+        }
+        w = [w[0].max(c.e_tail_max), w[1].max(c.r_tail_max), w[2].max(c.u_e_abs_max)];
+    }
+    w
+}
+
+/// The arms `--check-dt K` reruns: K indices spread evenly over the shard.
+pub fn dt_check_arms(range: std::ops::Range<u64>, k: u64) -> Vec<u64> {
+    let n = range.end - range.start;
+    let k = k.min(n);
+    (0..k).map(|j| range.start + ((j as u128 * n as u128) / k as u128) as u64).collect()
+}
+
+/// Reruns the given arms at dt and dt/2 with `runner` and compares.
+pub fn check_dt<R: BatchRunner, E: From<R::Error> + From<crate::scenario::ScenarioError>>(
+    scenario: &Scenario,
+    sampling: &Sampling,
+    settings: &SweepSettings,
+    arms: &[u64],
+    runner: &mut R,
+) -> Result<Vec<DtCheck>, E> {
+    // dt/2 doubles the steps, which may pass the step limit: an error, not a panic.
+    let half = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None)?;
+    let sampler = Sampler::new(scenario, sampling, settings.seed, settings.arms);
+    let samples: Vec<ArmSample> = arms.iter().map(|&i| sampler.sample(i)).collect();
+    let progress = AtomicU64::new(0);
+    let coarse = runner.run_batch(scenario, 0, &samples, &progress)?;
+    let fine = runner.run_batch(&half, 0, &samples, &progress)?;
+    let rel = |a: f64, b: f64| if a == b { 0.0 } else { (a - b).abs() / a.abs().max(b.abs()) };
+    Ok(coarse
+        .iter()
+        .zip(&fine)
+        .map(|(c, f)| {
+            let i = c.sample.index;
+            match (c.stats(), f.stats()) {
+                (Some(a), Some(b)) => DtCheck {
+                    arm: i,
+                    e_tail_max: rel(a.e_tail_max, b.e_tail_max),
+                    r_tail_max: rel(a.r_tail_max, b.r_tail_max),
+                    u_e_abs_max: rel(a.u_e_abs_max, b.u_e_abs_max),
+                    divergence_differs: false,
+                },
+                (None, None) => DtCheck { arm: i, e_tail_max: 0.0, r_tail_max: 0.0, u_e_abs_max: 0.0, divergence_differs: false },
+                _ => DtCheck { arm: i, e_tail_max: f64::NAN, r_tail_max: f64::NAN, u_e_abs_max: f64::NAN, divergence_differs: true },
+            }
+        })
+        .collect())
+}

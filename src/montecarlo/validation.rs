@@ -1,0 +1,105 @@
+//! Cross-validation of backends and precisions (`rled validate`): the same
+//! arms on CPU f64 (the reference), CPU f32, GPU f32 and GPU f64, compared
+//! statistic by statistic. Tolerances and their reasoning: docs/validation.md.
+
+use super::sweep::ArmRecord;
+use crate::sim::STATISTICS;
+
+/// |a − b| / |b|, 0 when equal (both NaN included), ∞ when only one is NaN.
+pub fn relative_difference(a: f64, b: f64) -> f64 {
+    if a == b || (a.is_nan() && b.is_nan()) {
+        0.0
+    } else if a.is_nan() || b.is_nan() {
+        f64::INFINITY
+    } else {
+        (a - b).abs() / b.abs().max(f64::MIN_POSITIVE)
+    }
+}
+
+/// How one statistic differs between two runs of the same arms.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColumnDiff {
+    pub column: &'static str,
+    pub max: f64,
+    pub median: f64,
+    /// The arm of the largest difference.
+    pub worst_arm: u64,
+}
+
+/// The comparison of one run against the reference.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Comparison {
+    pub columns: Vec<ColumnDiff>,
+    /// Arms that diverged in one run and not in the other.
+    pub status_mismatches: Vec<u64>,
+}
+
+impl Comparison {
+    pub fn max(&self) -> f64 {
+        self.columns.iter().map(|c| c.max).fold(0.0, f64::max)
+    }
+}
+
+/// Compares `other` with `reference`, arm by arm (same arms, same order).
+pub fn compare(reference: &[ArmRecord], other: &[ArmRecord]) -> Comparison {
+    assert_eq!(reference.len(), other.len(), "compare the same arms");
+    let mut status_mismatches = Vec::new();
+    let mut both = Vec::new();
+    for (r, o) in reference.iter().zip(other) {
+        debug_assert_eq!(r.sample.index, o.sample.index);
+        match (r.stats(), o.stats()) {
+            (Some(a), Some(b)) => both.push((r.sample.index, *a, *b)),
+            (None, None) => {}
+            _ => status_mismatches.push(r.sample.index),
+        }
+    }
+    let columns = STATISTICS
+        .iter()
+        .enumerate()
+        .map(|(k, stat)| {
+            let name = stat.column;
+            let mut d: Vec<(f64, u64)> =
+                both.iter().map(|(i, a, b)| (relative_difference(b.to_array()[k], a.to_array()[k]), *i)).collect();
+            d.sort_by(|x, y| x.0.total_cmp(&y.0));
+            let (max, worst_arm) = d.last().copied().unwrap_or((0.0, 0));
+            let median = if d.is_empty() { 0.0 } else { d[d.len() / 2].0 };
+            ColumnDiff { column: name, max, median, worst_arm }
+        })
+        .collect();
+    Comparison { columns, status_mismatches }
+}
+
+/// A backend/precision pair checked by `rled validate`, and the largest
+/// relative difference of any statistic it tolerates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Check {
+    pub run: &'static str,
+    pub against: &'static str,
+    pub tolerance: f64,
+}
+
+/// The checks and their tolerances (measured and argued in docs/validation.md).
+pub const CHECKS: [Check; 4] = [
+    Check { run: "gpu-f64", against: "cpu-f64", tolerance: 1e-9 },
+    Check { run: "cpu-f32", against: "cpu-f64", tolerance: 5e-2 },
+    Check { run: "gpu-f32", against: "cpu-f64", tolerance: 5e-2 },
+    Check { run: "gpu-f32", against: "cpu-f32", tolerance: 1e-2 },
+];
+
+/// Arms whose diverged status the CPU f64 reference itself cannot decide:
+/// it changes when dt is halved. A backend that disagrees with the
+/// reference on such an arm is not wrong (docs/validation.md).
+pub fn marginal_arms(
+    scenario: &crate::scenario::Scenario,
+    samples: &[super::sampling::ArmSample],
+    arms: &[u64],
+) -> Result<Vec<u64>, crate::scenario::ScenarioError> {
+    use super::sweep::{BatchRunner, CpuRunner};
+    let half = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None)?;
+    let subset: Vec<_> = samples.iter().filter(|s| arms.contains(&s.index)).copied().collect();
+    let progress = std::sync::atomic::AtomicU64::new(0);
+    let mut cpu = CpuRunner::new(crate::sim::Precision::F64);
+    let a = cpu.run_batch(scenario, 0, &subset, &progress).unwrap_or_else(|e| match e {});
+    let b = cpu.run_batch(&half, 0, &subset, &progress).unwrap_or_else(|e| match e {});
+    Ok(a.iter().zip(&b).filter(|(x, y)| x.stats().is_some() != y.stats().is_some()).map(|(x, _)| x.sample.index).collect())
+}

@@ -1,0 +1,13 @@
+//! Numbers: the [`Real`] trait every numerical body is written against, and
+//! its implementations — `f64`, `f32`, forward-mode [`Dual`] numbers (exact
+//! time derivatives), and SIMD [`lanes`] of several arms — with the soft
+//! transcendental functions the GPU kernel shares ([`soft_math`]).
+
+pub mod dual;
+pub mod lanes;
+pub mod real;
+pub mod soft_math;
+
+pub use dual::Dual;
+pub use lanes::{lanes_available, Lanes};
+pub use real::{Real, M2, V2};

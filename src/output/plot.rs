@@ -1,0 +1,316 @@
+//! PNG plots on an embedded font (no system fonts needed): stacked panels of
+//! lines, points and bars, a thin layer over plotters' bitmap backend. Each
+//! plot is drawn into memory, encoded as PNG and written atomically.
+
+use super::io::write_atomic;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+/// How a series is drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mark {
+    Line,
+    Dashed,
+    Points,
+    /// Vertical bars of the given width (in x units), from 0 to y.
+    Bars(f64),
+}
+
+/// One labelled series of (x, y) values.
+#[derive(Clone, Debug)]
+pub struct Series {
+    pub label: String,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub color: RGBColor,
+    pub mark: Mark,
+}
+
+impl Series {
+    pub fn new(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>, color: RGBColor, mark: Mark) -> Self {
+        Self { label: label.into(), x, y, color, mark }
+    }
+}
+
+/// One panel: axes, title and series. With `log_y` (or `log_x`) the values
+/// are plotted as log10 and the ticks are labelled as powers of ten;
+/// non-positive values are left out.
+#[derive(Clone, Debug, Default)]
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    pub log_x: bool,
+    pub log_y: bool,
+    /// Horizontal reference lines (value, label).
+    pub hlines: Vec<(f64, String)>,
+    /// Vertical reference lines (value, label).
+    pub vlines: Vec<(f64, String)>,
+}
+
+/// Colors for series, in order.
+pub const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(90, 90, 90),
+];
+
+static FONT: Once = Once::new();
+
+fn register_embedded_font() {
+    FONT.call_once(|| {
+        // Ubuntu Light, shipped inside the epaint_default_fonts crate.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT);
+    });
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw {path}: {reason}")]
+pub struct PlotError {
+    pub path: String,
+    pub reason: String,
+}
+
+fn transform(v: f64, log: bool) -> Option<f64> {
+    if log {
+        (v > 0.0 && v.is_finite()).then(|| v.log10())
+    } else {
+        v.is_finite().then_some(v)
+    }
+}
+
+fn span(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo < 1e-300_f64.max(1e-12 * hi.abs()) {
+        return (lo - 0.5 - lo.abs() * 0.05, hi + 0.5 + hi.abs() * 0.05);
+    }
+    let pad = 0.05 * (hi - lo);
+    (lo - pad, hi + pad)
+}
+
+/// An RGB image of `width` × `height` pixels drawn by `draw`, encoded as
+/// PNG and written to `path` atomically.
+fn draw_png(
+    path: &Path,
+    width: u32,
+    height: u32,
+    draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
+) -> Result<(), PlotError> {
+    register_embedded_font();
+    let err = |e: String| PlotError { path: path.display().to_string(), reason: e };
+    let mut pixels = vec![255u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
+        draw(&root).map_err(err)?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
+    let mut png = Vec::new();
+    {
+        let mut encoder = png::Encoder::new(&mut png, width, height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut w = encoder.write_header().map_err(|e| err(e.to_string()))?;
+        w.write_image_data(&pixels).map_err(|e| err(e.to_string()))?;
+    }
+    write_atomic(path, &png, true).map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+/// Draws panels stacked vertically into a PNG of `width` × `height` pixels.
+pub fn render(path: &Path, width: u32, height: u32, panels: &[Panel]) -> Result<(), PlotError> {
+    draw_png(path, width, height, |root| {
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let areas = root.split_evenly((panels.len().max(1), 1));
+        for (panel, area) in panels.iter().zip(areas.iter()) {
+            draw_panel(panel, area)?;
+        }
+        Ok(())
+    })
+}
+
+fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String> {
+    let pts: Vec<Vec<(f64, f64)>> = panel
+        .series
+        .iter()
+        .map(|s| s.x.iter().zip(&s.y).filter_map(|(&x, &y)| Some((transform(x, panel.log_x)?, transform(y, panel.log_y)?))).collect())
+        .collect();
+    let mut xs: Vec<f64> = pts.iter().flatten().map(|p| p.0).collect();
+    let mut ys: Vec<f64> = pts.iter().flatten().map(|p| p.1).collect();
+    for (s, p) in panel.series.iter().zip(&pts) {
+        if let Mark::Bars(w) = s.mark {
+            xs.extend(p.iter().flat_map(|q| [q.0 - w / 2.0, q.0 + w / 2.0]));
+            ys.push(0.0);
+        }
+    }
+    ys.extend(panel.hlines.iter().filter_map(|h| transform(h.0, panel.log_y)));
+    xs.extend(panel.vlines.iter().filter_map(|v| transform(v.0, panel.log_x)));
+    let (x0, x1) = span(xs.into_iter());
+    let (y0, y1) = span(ys.into_iter());
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(72)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    let fmt_axis = |log: bool, lo: f64, hi: f64| {
+        let tiny = 1e-9 * lo.abs().max(hi.abs());
+        move |v: &f64| {
+            if log {
+                format!("{:.0e}", 10f64.powf(*v))
+            } else if v.abs() <= tiny {
+                "0".to_string()
+            } else if v.abs() >= 1e4 || (v.abs() < 1e-2 && *v != 0.0) {
+                format!("{v:.1e}")
+            } else {
+                format!("{}", (*v * 1e4).round() / 1e4)
+            }
+        }
+    };
+    let fx = fmt_axis(panel.log_x, x0, x1);
+    let fy = fmt_axis(panel.log_y, y0, y1);
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc(&panel.y_label)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (s, p) in panel.series.iter().zip(pts) {
+        let color = s.color;
+        let drawn = match s.mark {
+            Mark::Line => chart.draw_series(LineSeries::new(p, color.stroke_width(2))),
+            Mark::Dashed => chart.draw_series(DashedLineSeries::new(p, 8, 5, color.stroke_width(2))),
+            Mark::Points => chart.draw_series(p.into_iter().map(move |q| Circle::new(q, 2, color.filled()))),
+            Mark::Bars(w) => chart.draw_series(p.into_iter().map(move |q| {
+                let (a, b) = if q.1 >= 0.0 { (0.0, q.1) } else { (q.1, 0.0) };
+                Rectangle::new([(q.0 - w / 2.0, a), (q.0 + w / 2.0, b)], color.mix(0.8).filled())
+            })),
+        }
+        .map_err(|e| e.to_string())?;
+        if !s.label.is_empty() {
+            drawn.label(&s.label).legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 18, y + 4)], color.filled()));
+        }
+    }
+    for (v, label) in &panel.hlines {
+        if let Some(v) = transform(*v, panel.log_y) {
+            chart
+                .draw_series(DashedLineSeries::new([(x0, v), (x1, v)], 6, 4, BLACK.stroke_width(1)))
+                .map_err(|e| e.to_string())?
+                .label(label)
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
+        }
+    }
+    for (v, label) in &panel.vlines {
+        if let Some(v) = transform(*v, panel.log_x) {
+            chart
+                .draw_series(DashedLineSeries::new([(v, y0), (v, y1)], 6, 4, BLACK.stroke_width(1)))
+                .map_err(|e| e.to_string())?
+                .label(label)
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
+        }
+    }
+    let labelled = panel.series.iter().any(|s| !s.label.is_empty()) || !panel.hlines.is_empty() || !panel.vlines.is_empty();
+    if labelled {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// Grouped horizontal bars, one row per named category (names on the y
+/// axis, so long lists stay readable).
+pub fn render_categories(path: &Path, width: u32, title: &str, names: &[String], groups: &[(&str, Vec<f64>)]) -> Result<(), PlotError> {
+    let n = names.len().max(1);
+    let height = (26 * n as u32 + 140).max(400);
+    draw_png(path, width, height, |root| draw_categories(root, title, names, groups))
+}
+
+fn draw_categories(
+    root: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+    title: &str,
+    names: &[String],
+    groups: &[(&str, Vec<f64>)],
+) -> Result<(), String> {
+    let err = |e: String| e;
+    let n = names.len().max(1);
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let (mut lo, mut hi) = (0.0f64, 0.0f64);
+    for (_, v) in groups {
+        for x in v.iter().filter(|x| x.is_finite()) {
+            lo = lo.min(*x);
+            hi = hi.max(*x);
+        }
+    }
+    let pad = 0.05 * (hi - lo).max(1e-9);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(110)
+        .build_cartesian_2d((lo - pad)..(hi + pad), -0.5..(n as f64 - 0.5))
+        .map_err(|e| err(e.to_string()))?;
+    let label = |v: &f64| {
+        let i = v.round();
+        if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() {
+            names[names.len() - 1 - i as usize].clone()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .y_labels(n)
+        .y_label_formatter(&label)
+        .label_style(("sans-serif", 14))
+        .disable_y_mesh()
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    let g = groups.len().max(1) as f64;
+    let bar = 0.8 / g;
+    for (k, (name, values)) in groups.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        let rows = names.len();
+        chart
+            .draw_series(values.iter().enumerate().filter(|(_, v)| v.is_finite()).map(move |(i, v)| {
+                // The first name is drawn at the top.
+                let y0 = (rows - 1 - i) as f64 + 0.4 - (k as f64 + 1.0) * bar;
+                let (a, b) = if *v >= 0.0 { (0.0, *v) } else { (*v, 0.0) };
+                Rectangle::new([(a, y0), (b, y0 + bar)], color.filled())
+            }))
+            .map_err(|e| err(e.to_string()))?
+            .label(*name)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 18, y + 4)], color.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    Ok(())
+}

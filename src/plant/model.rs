@@ -1,0 +1,215 @@
+//! The plant: a planar two-link revolute arm in a vertical plane with point
+//! masses at the link tips (Craig 1986), driven by permanent-magnet DC motors
+//! (SPEC §1, paper eq. 8, 9, 62).
+//!
+//! Every function here has a twin of the same name in `shaders/model.wgsl`.
+
+use crate::numeric::{Real, M2, V2};
+
+/// Number of joints (the paper's two-link arm).
+pub const N_JOINTS: usize = 2;
+
+/// Names of the physical parameters in SPEC §1 order; the Arrow columns are
+/// `p_<name>` and the scenario keys are these names.
+pub const PARAM_NAMES: [&str; 15] = ["l1", "l2", "m1", "m2", "fd1", "fd2", "fs1", "fs2", "g", "L1", "L2", "R1", "R2", "K1", "K2"];
+pub const N_PARAMS: usize = PARAM_NAMES.len();
+
+/// Physical parameters of one arm (SI units, SPEC §1).
+#[allow(non_snake_case)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmParams<T> {
+    /// Link lengths [m].
+    pub l1: T,
+    pub l2: T,
+    /// Tip masses [kg].
+    pub m1: T,
+    pub m2: T,
+    /// Viscous friction [N·m·s/rad].
+    pub fd1: T,
+    pub fd2: T,
+    /// Smooth Coulomb friction level [N·m].
+    pub fs1: T,
+    pub fs2: T,
+    /// Gravity [m/s²].
+    pub g: T,
+    /// Armature inductance [H].
+    pub L1: T,
+    pub L2: T,
+    /// Armature resistance [Ω].
+    pub R1: T,
+    pub R2: T,
+    /// Torque constant = back-EMF constant [N·m/A].
+    pub K1: T,
+    pub K2: T,
+}
+
+impl<T: Real> ArmParams<T> {
+    /// Values in [`PARAM_NAMES`] order.
+    pub fn to_array(&self) -> [T; N_PARAMS] {
+        [
+            self.l1, self.l2, self.m1, self.m2, self.fd1, self.fd2, self.fs1, self.fs2, self.g, self.L1, self.L2, self.R1, self.R2,
+            self.K1, self.K2,
+        ]
+    }
+
+    /// Inverse of [`Self::to_array`].
+    pub fn from_array(a: [T; N_PARAMS]) -> Self {
+        Self {
+            l1: a[0],
+            l2: a[1],
+            m1: a[2],
+            m2: a[3],
+            fd1: a[4],
+            fd2: a[5],
+            fs1: a[6],
+            fs2: a[7],
+            g: a[8],
+            L1: a[9],
+            L2: a[10],
+            R1: a[11],
+            R2: a[12],
+            K1: a[13],
+            K2: a[14],
+        }
+    }
+
+    pub fn map<U: Real>(&self, f: impl Fn(T) -> U) -> ArmParams<U> {
+        ArmParams::from_array(self.to_array().map(f))
+    }
+
+    #[inline(always)]
+    pub fn inductance(&self) -> V2<T> {
+        V2::new(self.L1, self.L2)
+    }
+    #[inline(always)]
+    pub fn resistance(&self) -> V2<T> {
+        V2::new(self.R1, self.R2)
+    }
+    #[inline(always)]
+    pub fn torque_constant(&self) -> V2<T> {
+        V2::new(self.K1, self.K2)
+    }
+}
+
+impl ArmParams<f64> {
+    /// The paper's arm (eq. 63–64), frictionless in the Coulomb sense.
+    pub fn paper_nominal() -> Self {
+        Self {
+            l1: 1.0,
+            l2: 1.0,
+            m1: 1.0,
+            m2: 1.0,
+            fd1: 0.1,
+            fd2: 0.1,
+            fs1: 0.0,
+            fs2: 0.0,
+            g: 9.81,
+            L1: 0.01,
+            L2: 0.01,
+            R1: 1.0,
+            R2: 1.0,
+            K1: 1.0,
+            K2: 1.0,
+        }
+    }
+}
+
+/// Arm state x = (q1, q2, q̇1, q̇2, I1, I2) (SPEC §1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct State<T> {
+    /// Link positions [rad].
+    pub q: V2<T>,
+    /// Link velocities [rad/s].
+    pub qd: V2<T>,
+    /// Armature currents [A].
+    pub i: V2<T>,
+}
+
+impl<T: Real> State<T> {
+    #[inline(always)]
+    pub fn axpy(&self, h: T, d: &State<T>) -> State<T> {
+        State { q: self.q + d.q.scale(h), qd: self.qd + d.qd.scale(h), i: self.i + d.i.scale(h) }
+    }
+    pub fn to_array(&self) -> [T; 6] {
+        [self.q.x, self.q.y, self.qd.x, self.qd.y, self.i.x, self.i.y]
+    }
+}
+
+/// Inertia matrix M(q) (SPEC §1).
+#[inline(always)]
+pub fn mass_matrix<T: Real>(p: &ArmParams<T>, q: V2<T>) -> M2<T> {
+    let c2 = q.y.cos();
+    mass_matrix_at_cos(p, c2)
+}
+
+/// M as a function of cos q2 alone (it depends on q only through it).
+#[inline(always)]
+pub fn mass_matrix_at_cos<T: Real>(p: &ArmParams<T>, c2: T) -> M2<T> {
+    let m22 = p.l2 * p.l2 * p.m2;
+    let l1l2m2c2 = p.l1 * p.l2 * p.m2 * c2;
+    let m12 = m22 + l1l2m2c2;
+    let m11 = m22 + l1l2m2c2 + l1l2m2c2 + p.l1 * p.l1 * (p.m1 + p.m2);
+    M2::new(m11, m12, m12, m22)
+}
+
+/// Centripetal/Coriolis matrix Vm(q, q̇), chosen so that Ṁ − 2Vm is
+/// skew-symmetric (eq. 13).
+#[inline(always)]
+pub fn coriolis_matrix<T: Real>(p: &ArmParams<T>, q: V2<T>, qd: V2<T>) -> M2<T> {
+    let h = p.m2 * p.l1 * p.l2 * q.y.sin();
+    M2::new(-h * qd.y, -h * (qd.x + qd.y), h * qd.x, T::zero())
+}
+
+/// Gravity vector G(q).
+#[inline(always)]
+pub fn gravity<T: Real>(p: &ArmParams<T>, q: V2<T>) -> V2<T> {
+    let c1 = q.x.cos();
+    let c12 = (q.x + q.y).cos();
+    let g2 = p.m2 * p.l2 * p.g * c12;
+    V2::new(g2 + (p.m1 + p.m2) * p.l1 * p.g * c1, g2)
+}
+
+/// Friction F(q̇): viscous plus smooth Coulomb, `v_s` the smoothing velocity.
+#[inline(always)]
+pub fn friction<T: Real>(p: &ArmParams<T>, qd: V2<T>, inv_vs: T) -> V2<T> {
+    V2::new(p.fd1 * qd.x + p.fs1 * (qd.x * inv_vs).tanh(), p.fd2 * qd.y + p.fs2 * (qd.y * inv_vs).tanh())
+}
+
+/// Link acceleration from eq. (8): q̈ = M⁻¹ (K I − Vm q̇ − G − F − T_L).
+#[inline(always)]
+pub fn link_acceleration<T: Real>(p: &ArmParams<T>, inv_vs: T, q: V2<T>, qd: V2<T>, current: V2<T>, torque_disturbance: V2<T>) -> V2<T> {
+    let m = mass_matrix(p, q);
+    let vm = coriolis_matrix(p, q, qd);
+    let rhs = p.torque_constant().mul_elem(current) - vm.mul_vec(qd) - gravity(p, q) - friction(p, qd, inv_vs) - torque_disturbance;
+    m.solve(rhs)
+}
+
+/// Time derivative of the state under terminal voltages `u_e` (eq. 8, 62).
+#[inline(always)]
+pub fn plant_derivative<T: Real>(
+    p: &ArmParams<T>,
+    inv_vs: T,
+    x: &State<T>,
+    u_e: V2<T>,
+    torque_disturbance: V2<T>,
+    voltage_disturbance: V2<T>,
+) -> State<T> {
+    let qdd = link_acceleration(p, inv_vs, x.q, x.qd, x.i, torque_disturbance);
+    // L İ = u_E − R I − K q̇ − T_E
+    let di = (u_e - p.resistance().mul_elem(x.i) - p.torque_constant().mul_elem(x.qd) - voltage_disturbance).div_elem(p.inductance());
+    State { q: x.qd, qd: qdd, i: di }
+}
+
+/// Mechanical energy ½ q̇ᵀ M q̇ + potential (zero at q1 = q2 = 0 heights).
+pub fn mechanical_energy<T: Real>(p: &ArmParams<T>, x: &State<T>) -> T {
+    let m = mass_matrix(p, x.q);
+    let kinetic = x.qd.dot(m.mul_vec(x.qd)) * T::from_f64(0.5);
+    kinetic + potential_energy(p, x.q)
+}
+
+/// Potential energy of the two tip masses; G(q) is its gradient.
+pub fn potential_energy<T: Real>(p: &ArmParams<T>, q: V2<T>) -> T {
+    let y1 = p.l1 * q.x.sin();
+    let y2 = y1 + p.l2 * (q.x + q.y).sin();
+    p.g * (p.m1 * y1 + p.m2 * y2)
+}

@@ -1,0 +1,429 @@
+//! Scenario files: TOML in ([`raw`]), checked once ([`validate`]), a
+//! [`Scenario`] out, in which invalid states cannot be represented; the
+//! core never re-checks. Every key is documented in `docs/scenarios.md`.
+
+mod raw;
+mod validate;
+
+pub use validate::{param_index, ScenarioError, MAX_ARMS, MAX_STEPS};
+
+use crate::control::theory::{box_inertia_max, box_theory, ParamBox, Theory, TheoryInputs};
+use crate::control::{Controller, Law, RhoL, RhoLBox, RobustLaw};
+use crate::numeric::V2;
+use crate::plant::{ArmParams, Disturbance, JointSines, N_PARAMS, PARAM_NAMES};
+use crate::sim::{Arm, Integration};
+use std::path::Path;
+
+/// Which of the paper's controllers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControllerKind {
+    Corrective,
+    Robust,
+}
+
+impl ControllerKind {
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControllerKind::Corrective => "corrective",
+            ControllerKind::Robust => "robust",
+        }
+    }
+}
+
+/// The form of ρ_L (SPEC §5).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RhoLForm {
+    /// The measurement-based bound from the design box.
+    Box,
+    /// ζ0 + ζ1‖(e, ė)‖ + ζ2‖(e, ė)‖² (eq. 60).
+    Poly([f64; 3]),
+}
+
+/// Robust-law settings as written in the scenario (§3, eq. 45–47).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobustSpec {
+    pub eps_l: f64,
+    pub eps_e: f64,
+    pub rho_l: RhoLForm,
+    /// ρ_E = ζE0 + ζE1‖z‖ + ζE2‖z‖², z = (e, ė, η).
+    pub rho_e: [f64; 3],
+}
+
+/// Exact-model-law settings (§2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CorrectiveSpec {
+    /// The controller's parameter set p̂.
+    pub model: ArmParams<f64>,
+    /// Whether T̂_L = T_L and T̂_E = T_E (else both are zero).
+    pub knows_disturbance: bool,
+}
+
+/// The controller of a scenario: one law with its settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LawSpec {
+    Robust(RobustSpec),
+    Corrective(CorrectiveSpec),
+}
+
+/// How the true parameters of a Monte Carlo arm are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SamplingMethod {
+    Uniform,
+    LogUniform,
+    Corners,
+    LatinHypercube,
+}
+
+impl SamplingMethod {
+    pub fn name(&self) -> &'static str {
+        match self {
+            SamplingMethod::Uniform => "uniform",
+            SamplingMethod::LogUniform => "loguniform",
+            SamplingMethod::Corners => "corners",
+            SamplingMethod::LatinHypercube => "lhs",
+        }
+    }
+}
+
+/// Ranges of a sampled sum-of-sines signal: `harmonics` terms per joint.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SignalRanges {
+    pub harmonics: usize,
+    pub amp: [f64; 2],
+    pub freq: [f64; 2],
+    pub phase: [f64; 2],
+}
+
+/// The Monte Carlo part of a scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sampling {
+    pub arms: u64,
+    pub seed: u64,
+    pub method: SamplingMethod,
+    /// Range of every true parameter (a degenerate range is not sampled).
+    pub ranges: [[f64; 2]; N_PARAMS],
+    pub torque: Option<SignalRanges>,
+    pub voltage: Option<SignalRanges>,
+    pub e0: Option<[f64; 2]>,
+    pub edot0: Option<[f64; 2]>,
+}
+
+impl Sampling {
+    /// Indices (in [`PARAM_NAMES`] order) of the parameters that vary.
+    pub fn varied_params(&self) -> Vec<usize> {
+        (0..N_PARAMS).filter(|&i| self.ranges[i][0] < self.ranges[i][1]).collect()
+    }
+
+    /// Number of box vertices of the varied parameters (`corners`), saturated.
+    pub fn corner_count(&self) -> u64 {
+        1u64.checked_shl(self.varied_params().len() as u32).unwrap_or(u64::MAX)
+    }
+
+    /// The default arm count: the scenario's, or for `corners` every vertex.
+    pub fn default_arms(&self) -> u64 {
+        if self.method == SamplingMethod::Corners {
+            self.corner_count()
+        } else {
+            self.arms
+        }
+    }
+}
+
+/// A design parameter a design sweep may vary (SPEC §12).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum DesignParam {
+    Alpha,
+    KL,
+    KE,
+    EpsL,
+    EpsE,
+    /// ζE0, ζE1, ζE2 of ρ_E.
+    ZetaE(usize),
+}
+
+impl DesignParam {
+    /// Every design parameter, in column order.
+    pub const ALL: [DesignParam; 8] = [
+        DesignParam::Alpha,
+        DesignParam::KL,
+        DesignParam::KE,
+        DesignParam::EpsL,
+        DesignParam::EpsE,
+        DesignParam::ZetaE(0),
+        DesignParam::ZetaE(1),
+        DesignParam::ZetaE(2),
+    ];
+
+    /// Its name in `[design]`, `--design` and the `d_<name>` columns.
+    pub fn name(&self) -> &'static str {
+        match self {
+            DesignParam::Alpha => "alpha",
+            DesignParam::KL => "k_l",
+            DesignParam::KE => "k_e",
+            DesignParam::EpsL => "eps_l",
+            DesignParam::EpsE => "eps_e",
+            DesignParam::ZetaE(0) => "zeta_e0",
+            DesignParam::ZetaE(1) => "zeta_e1",
+            DesignParam::ZetaE(_) => "zeta_e2",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<DesignParam> {
+        DesignParam::ALL.into_iter().find(|p| p.name() == name)
+    }
+
+    /// Whether only the robust controller has it.
+    pub fn robust_only(&self) -> bool {
+        matches!(self, DesignParam::EpsL | DesignParam::EpsE | DesignParam::ZetaE(_))
+    }
+}
+
+/// How the listed values of a design sweep combine into designs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GridKind {
+    /// Every combination (the default).
+    Factorial,
+    /// The i-th value of every list together (equal-length lists).
+    Zip,
+}
+
+/// The designs of a design sweep: each one a value for every varied parameter.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DesignGrid {
+    pub params: Vec<DesignParam>,
+    pub kind: GridKind,
+    /// One row per design, values in `params` order.
+    pub designs: Vec<Vec<f64>>,
+}
+
+impl DesignGrid {
+    /// The designs of `values` (one list per parameter) combined by `kind`;
+    /// the first parameter varies slowest.
+    pub fn new(values: Vec<(DesignParam, Vec<f64>)>, kind: GridKind) -> DesignGrid {
+        let params = values.iter().map(|v| v.0).collect();
+        let designs = match kind {
+            GridKind::Zip => (0..values.first().map_or(0, |v| v.1.len())).map(|i| values.iter().map(|v| v.1[i]).collect()).collect(),
+            GridKind::Factorial => values.iter().fold(vec![Vec::new()], |acc, (_, list)| {
+                acc.iter().flat_map(|d| list.iter().map(move |v| [&d[..], &[*v]].concat())).collect()
+            }),
+        };
+        DesignGrid { params, kind, designs }
+    }
+
+    pub fn len(&self) -> usize {
+        self.designs.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.designs.is_empty()
+    }
+}
+
+/// A validated scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    pub name: String,
+    pub description: String,
+    /// The file's text, recorded in results metadata.
+    pub source_text: String,
+    pub nominal: ArmParams<f64>,
+    pub true_params: ArmParams<f64>,
+    pub design_box: ParamBox,
+    /// Designer's margin on the disturbance amplitudes (single runs).
+    pub disturbance_scale: f64,
+    /// α of r = ė + αe (eq. 15).
+    pub alpha: f64,
+    pub k_l: f64,
+    pub k_e: f64,
+    pub law: LawSpec,
+    pub trajectory: JointSines<f64>,
+    pub disturbance: Disturbance<f64>,
+    pub e0: V2<f64>,
+    pub edot0: V2<f64>,
+    pub v_s: f64,
+    pub dt: f64,
+    pub t_end: f64,
+    pub t_tail: f64,
+    pub divergence_limit: f64,
+    pub sampling: Option<Sampling>,
+    /// The designs of a design sweep (`[design]`), if any.
+    pub design: Option<DesignGrid>,
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: file.clone(),
+            key: "(file)".into(),
+            reason: format!("cannot read: {e}"),
+        })?;
+        Self::parse(&text, &file)
+    }
+
+    /// Parses and validates scenario text; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
+        validate::parse(text, file)
+    }
+
+    pub fn kind(&self) -> ControllerKind {
+        match self.law {
+            LawSpec::Robust(_) => ControllerKind::Robust,
+            LawSpec::Corrective(_) => ControllerKind::Corrective,
+        }
+    }
+
+    pub fn robust(&self) -> Option<&RobustSpec> {
+        match &self.law {
+            LawSpec::Robust(r) => Some(r),
+            LawSpec::Corrective(_) => None,
+        }
+    }
+
+    pub fn corrective(&self) -> Option<&CorrectiveSpec> {
+        match &self.law {
+            LawSpec::Corrective(c) => Some(c),
+            LawSpec::Robust(_) => None,
+        }
+    }
+
+    /// Applies command-line overrides of dt and T (the tail keeps its share
+    /// of the horizon) and re-validates.
+    pub fn with_overrides(mut self, dt: Option<f64>, t_end: Option<f64>) -> Result<Scenario, ScenarioError> {
+        let tail_fraction = self.t_tail / self.t_end;
+        if let Some(dt) = dt {
+            self.dt = dt;
+        }
+        if let Some(t) = t_end {
+            self.t_end = t;
+            self.t_tail = tail_fraction * t;
+        }
+        let name = format!("scenario {} (command-line overrides)", self.name);
+        validate::check_integration(&mut self, &name, false)?;
+        Ok(self)
+    }
+
+    /// This scenario under design `d` of its grid: the design's values in
+    /// place of the controller's.
+    pub fn with_design(&self, grid: &DesignGrid, d: usize) -> Scenario {
+        let mut s = self.clone();
+        for (p, v) in grid.params.iter().zip(&grid.designs[d]) {
+            match (p, &mut s.law) {
+                (DesignParam::Alpha, _) => s.alpha = *v,
+                (DesignParam::KL, _) => s.k_l = *v,
+                (DesignParam::KE, _) => s.k_e = *v,
+                (DesignParam::EpsL, LawSpec::Robust(r)) => r.eps_l = *v,
+                (DesignParam::EpsE, LawSpec::Robust(r)) => r.eps_e = *v,
+                (DesignParam::ZetaE(i), LawSpec::Robust(r)) => r.rho_e[*i] = *v,
+                // Validation refuses robust-only parameters on the corrective law.
+                (_, LawSpec::Corrective(_)) => {}
+            }
+        }
+        s
+    }
+
+    pub fn integration(&self) -> Integration {
+        Integration::new(self.dt, self.t_end, self.t_tail, self.divergence_limit)
+    }
+
+    /// k̲: the smallest lower bound of the torque constants in the box.
+    pub fn k_lower(&self) -> f64 {
+        self.design_box.lo.K1.min(self.design_box.lo.K2)
+    }
+
+    /// ε = ε_L + ε_E, 0 for the corrective controller.
+    pub fn eps(&self) -> f64 {
+        self.robust().map_or(0.0, |r| r.eps_l + r.eps_e)
+    }
+
+    /// The largest torque-disturbance amplitudes the designer allows for,
+    /// per joint: the sampling range's upper end in a sweep, else the
+    /// scenario's amplitudes times `disturbance_scale`.
+    pub fn torque_amplitude_bound(&self) -> [f64; 2] {
+        match self.sampling.as_ref().and_then(|s| s.torque) {
+            Some(r) => [r.harmonics as f64 * r.amp[0].abs().max(r.amp[1].abs()); 2],
+            None => [0, 1].map(|j| self.disturbance_scale * self.disturbance.torque.joint[j].amplitude_sum()),
+        }
+    }
+
+    /// The constants of ρ_L's `box` form (SPEC §5).
+    pub fn rho_l_box(&self) -> RhoLBox<f64> {
+        let hi = &self.design_box.hi;
+        let tl = self.torque_amplitude_bound();
+        RhoLBox {
+            m_bar: box_inertia_max(&self.design_box),
+            c_bar: 3f64.sqrt() * hi.m2 * hi.l1 * hi.l2,
+            g_bar: crate::plant::gravity(hi, V2::zero()).norm(),
+            f_bar: hi.fd1.max(hi.fd2),
+            fs_bar: V2::new(hi.fs1, hi.fs2).norm(),
+            tl_bar: V2::new(tl[0], tl[1]).norm(),
+        }
+    }
+
+    /// The controller as it runs on `arm` (the same for every arm of a sweep,
+    /// but for the corrective law's disturbance model when it knows the
+    /// arm's disturbances).
+    pub fn controller_for(&self, arm: &Arm<f64>) -> Controller<f64> {
+        let law = match &self.law {
+            LawSpec::Robust(r) => Law::Robust(RobustLaw {
+                k_lower: self.k_lower(),
+                eps_l: r.eps_l,
+                eps_e: r.eps_e,
+                rho_l: match r.rho_l {
+                    RhoLForm::Box => RhoL::Box(self.rho_l_box()),
+                    RhoLForm::Poly(z) => RhoL::Poly(z),
+                },
+                rho_e: r.rho_e,
+            }),
+            LawSpec::Corrective(cr) => {
+                let zero = JointSines::zero();
+                Law::Corrective {
+                    model: cr.model,
+                    model_torque_disturbance: if cr.knows_disturbance { arm.disturbance.torque } else { zero },
+                    model_voltage_disturbance: if cr.knows_disturbance { arm.disturbance.voltage } else { zero },
+                }
+            }
+        };
+        Controller { alpha: self.alpha, k_l: self.k_l, k_e: self.k_e, law, trajectory: self.trajectory, inv_vs: 1.0 / self.v_s }
+    }
+
+    /// The scenario's single arm (true parameters, its disturbances, initial errors).
+    pub fn single_arm(&self) -> Arm<f64> {
+        Arm { params: self.true_params, disturbance: self.disturbance, e0: self.e0, edot0: self.edot0 }
+    }
+
+    /// ‖x(0)‖ = ‖(r(0), η(0))‖ = ‖ė0 + αe0‖, since η(0) = 0 by construction.
+    pub fn initial_x_norm(&self, arm: &Arm<f64>) -> f64 {
+        (arm.edot0 + arm.e0.scale(self.alpha)).norm()
+    }
+
+    /// Theorem inputs for an arm of this scenario, given ‖x(0)‖.
+    /// Robust: Theorem 3.1. Corrective: Theorem 2.1 (exact model), ε = 0 and
+    /// λ3 = min(k_L, k_E) (eq. 29) through k̲ = the arm's smallest K.
+    pub fn theory_inputs(&self, x0_norm: f64, k_min_true: f64) -> TheoryInputs {
+        let (k_lower, eps) = match self.kind() {
+            ControllerKind::Robust => (self.k_lower(), self.eps()),
+            ControllerKind::Corrective => (k_min_true, 0.0),
+        };
+        TheoryInputs { alpha: self.alpha, k_l: self.k_l, k_e: self.k_e, k_lower, eps, x0_norm }
+    }
+
+    /// Theorem 3.1 for an arm (robust controller only: the corrective one has
+    /// no ultimate bound to check).
+    pub fn arm_theory(&self, arm: &Arm<f64>) -> Option<Theory> {
+        (self.kind() == ControllerKind::Robust)
+            .then(|| crate::control::theory::arm_theory(&arm.params, &self.theory_inputs(self.initial_x_norm(arm), 0.0)))
+    }
+
+    /// The designer's prediction from the box (robust only), for zero
+    /// initial errors (x(0) = 0).
+    pub fn box_theory(&self) -> Option<Theory> {
+        (self.kind() == ControllerKind::Robust).then(|| box_theory(&self.design_box, &self.theory_inputs(0.0, 0.0)))
+    }
+
+    /// The names of the true parameters that a sweep of this scenario varies.
+    pub fn varied_param_names(&self) -> Vec<&'static str> {
+        self.sampling.as_ref().map_or_else(Vec::new, |s| s.varied_params().into_iter().map(|i| PARAM_NAMES[i]).collect())
+    }
+}

@@ -1,0 +1,582 @@
+//! From raw TOML to a [`Scenario`]: every value checked once, every error
+//! naming the file, the key and the reason.
+
+use super::raw::*;
+use super::{
+    CorrectiveSpec, DesignGrid, DesignParam, GridKind, LawSpec, RhoLForm, RobustSpec, Sampling, SamplingMethod, Scenario, SignalRanges,
+};
+use crate::control::theory::ParamBox;
+use crate::numeric::V2;
+use crate::plant::{ArmParams, Disturbance, JointSines, MAX_HARMONICS, N_PARAMS, PARAM_NAMES};
+
+/// A scenario that failed to load: which file, which key, and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}: {key}: {reason}")]
+pub struct ScenarioError {
+    pub file: String,
+    pub key: String,
+    pub reason: String,
+}
+
+/// The most arms a sweep takes (2^40 ≈ 1.1·10^12): beyond it, arm indices
+/// and the Latin hypercube's permutation would need more than 64 bits of room.
+pub const MAX_ARMS: u64 = 1 << 40;
+
+/// The most RK4 steps a run takes.
+pub const MAX_STEPS: f64 = 1e10;
+
+/// The most designs a design sweep takes.
+pub const MAX_DESIGNS: usize = 10_000;
+
+/// Longest scenario name (it becomes a file name, with suffixes).
+const MAX_NAME_LEN: usize = 100;
+
+pub(super) struct Checker<'a> {
+    pub file: &'a str,
+}
+
+impl Checker<'_> {
+    pub fn err(&self, key: &str, reason: impl Into<String>) -> ScenarioError {
+        ScenarioError { file: self.file.to_string(), key: key.to_string(), reason: reason.into() }
+    }
+
+    fn finite(&self, key: &str, v: f64) -> Result<f64, ScenarioError> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("must be a finite number, got {v}")))
+        }
+    }
+
+    pub fn positive(&self, key: &str, v: f64) -> Result<f64, ScenarioError> {
+        self.finite(key, v)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("must be positive, got {v}")))
+        }
+    }
+
+    fn non_negative(&self, key: &str, v: f64) -> Result<f64, ScenarioError> {
+        self.finite(key, v)?;
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("must not be negative, got {v}")))
+        }
+    }
+
+    /// A list of exactly N numbers.
+    fn exactly<const N: usize>(&self, key: &str, v: &[f64], what: &str) -> Result<[f64; N], ScenarioError> {
+        <[f64; N]>::try_from(v).map_err(|_| self.err(key, format!("must be {what} ({N} numbers), got {} numbers", v.len())))
+    }
+
+    /// `[lo, hi]` with both finite and lo ≤ hi.
+    fn range(&self, key: &str, r: &[f64]) -> Result<[f64; 2], ScenarioError> {
+        let r: [f64; 2] = self.exactly(key, r, "[lo, hi]")?;
+        self.finite(key, r[0])?;
+        self.finite(key, r[1])?;
+        if r[0] > r[1] {
+            return Err(self.err(key, format!("lower bound {} exceeds upper bound {}", r[0], r[1])));
+        }
+        Ok(r)
+    }
+
+    /// A per-joint pair of finite numbers.
+    fn pair(&self, key: &str, v: &[f64]) -> Result<[f64; 2], ScenarioError> {
+        let p: [f64; 2] = self.exactly(key, v, "one value per joint")?;
+        self.finite(key, p[0])?;
+        self.finite(key, p[1])?;
+        Ok(p)
+    }
+
+    /// Physical parameters: every one finite; lengths, masses, L, R, K positive;
+    /// friction and gravity non-negative.
+    fn params(&self, table: &str, p: &ArmParams<f64>) -> Result<(), ScenarioError> {
+        for (name, v) in PARAM_NAMES.iter().zip(p.to_array()) {
+            let key = format!("{table}.{name}");
+            if must_be_positive(name) {
+                self.positive(&key, v)?;
+            } else {
+                self.non_negative(&key, v)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn partial(&self, table: &str, base: ArmParams<f64>, over: &RawPartialParams) -> Result<ArmParams<f64>, ScenarioError> {
+        let mut a = base.to_array();
+        for (name, &v) in over {
+            let i = param_index(name).ok_or_else(|| {
+                self.err(&format!("{table}.{name}"), format!("unknown parameter; expected one of {}", PARAM_NAMES.join(", ")))
+            })?;
+            a[i] = v;
+        }
+        let p = ArmParams::from_array(a);
+        self.params(table, &p)?;
+        Ok(p)
+    }
+
+    fn signal(&self, table: &str, s: &RawSignal) -> Result<JointSines<f64>, ScenarioError> {
+        let bias = match &s.bias {
+            Some(b) => self.pair(&format!("{table}.bias"), b)?,
+            None => [0.0, 0.0],
+        };
+        let mut out = JointSines::zero();
+        for (j, harmonics) in [&s.joint1, &s.joint2].into_iter().enumerate() {
+            let key = format!("{table}.joint{}", j + 1);
+            if harmonics.len() > MAX_HARMONICS {
+                return Err(self.err(&key, format!("at most {MAX_HARMONICS} harmonics are supported, got {}", harmonics.len())));
+            }
+            let sines = &mut out.joint[j];
+            sines.bias = bias[j];
+            for (h, raw) in harmonics.iter().enumerate() {
+                let hk = format!("{key}[{h}]");
+                sines.amp[h] = self.finite(&format!("{hk}.amp"), raw.amp)?;
+                sines.freq[h] = self.finite(&format!("{hk}.freq"), raw.freq)?;
+                sines.phase[h] = self.finite(&format!("{hk}.phase"), raw.phase.unwrap_or(0.0))?;
+            }
+        }
+        out.harmonics = s.joint1.len().max(s.joint2.len());
+        Ok(out)
+    }
+
+    fn param_ranges(
+        &self,
+        table: &str,
+        nominal: &ArmParams<f64>,
+        scale: Option<&Vec<f64>>,
+        ranges: Option<&RawRanges>,
+        scale_g: bool,
+    ) -> Result<[[f64; 2]; N_PARAMS], ScenarioError> {
+        let nom = nominal.to_array();
+        let scale = match scale {
+            Some(s) => {
+                let s = self.range(&format!("{table}.scale"), s)?;
+                self.non_negative(&format!("{table}.scale"), s[0])?;
+                s
+            }
+            None => [1.0, 1.0],
+        };
+        let mut out = [[0.0; 2]; N_PARAMS];
+        for i in 0..N_PARAMS {
+            out[i] = if PARAM_NAMES[i] == "g" && !scale_g { [nom[i], nom[i]] } else { [nom[i] * scale[0], nom[i] * scale[1]] };
+        }
+        if let Some(ranges) = ranges {
+            for (name, r) in ranges {
+                let key = format!("{table}.ranges.{name}");
+                let i = param_index(name)
+                    .ok_or_else(|| self.err(&key, format!("unknown parameter; expected one of {}", PARAM_NAMES.join(", "))))?;
+                out[i] = self.range(&key, r)?;
+            }
+        }
+        for i in 0..N_PARAMS {
+            let key = format!("{table}.ranges.{}", PARAM_NAMES[i]);
+            if !out[i][1].is_finite() {
+                return Err(self.err(&key, format!("upper bound {} is not a finite number (scale × nominal overflows)", out[i][1])));
+            }
+            if must_be_positive(PARAM_NAMES[i]) {
+                if out[i][0] <= 0.0 {
+                    return Err(self.err(&key, format!("lower bound must be positive, got {}", out[i][0])));
+                }
+            } else if out[i][0] < 0.0 {
+                return Err(self.err(&key, format!("lower bound must not be negative, got {}", out[i][0])));
+            }
+        }
+        Ok(out)
+    }
+
+    fn rho_zeta(&self, key: &str, z: &[f64]) -> Result<[f64; 3], ScenarioError> {
+        let z: [f64; 3] = self.exactly(key, z, "[z0, z1, z2]")?;
+        for v in z {
+            self.non_negative(key, v)?;
+        }
+        if z[0] <= 0.0 {
+            return Err(self.err(key, "z0 must be positive (ρ must be positive for the bound to mean anything)"));
+        }
+        Ok(z)
+    }
+}
+
+/// "line N, table.key" for a byte offset into TOML text: the line, the
+/// nearest table header above it and the key written on that line.
+fn toml_location(text: &str, offset: usize) -> String {
+    let offset = offset.min(text.len());
+    let line_no = text[..offset].matches('\n').count() + 1;
+    let line = text.lines().nth(line_no - 1).unwrap_or("").trim();
+    let line_end = text[offset..].find('\n').map_or(text.len(), |i| offset + i);
+    let table = text[..line_end]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('[') && l.contains(']'))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').split(']').next().unwrap_or("").trim().to_string());
+    let key = line.split_once('=').map(|(k, _)| k.trim().to_string()).filter(|k| !k.starts_with('['));
+    match (table, key) {
+        (Some(t), Some(k)) => format!("line {line_no}, {t}.{k}"),
+        (None, Some(k)) => format!("line {line_no}, {k}"),
+        (Some(t), None) => format!("line {line_no}, [{t}]"),
+        (None, None) => format!("line {line_no}"),
+    }
+}
+
+fn must_be_positive(name: &str) -> bool {
+    !matches!(name, "fd1" | "fd2" | "fs1" | "fs2" | "g")
+}
+
+/// Index of a parameter name in [`PARAM_NAMES`].
+pub fn param_index(name: &str) -> Option<usize> {
+    PARAM_NAMES.iter().position(|n| *n == name)
+}
+
+/// Why `name` cannot be a file name component, if it cannot: it is used
+/// as one (`results/<name>/`, `results/<name>.arrow`).
+fn name_problem(name: &str) -> Option<String> {
+    if name.trim().is_empty() {
+        return Some("must not be empty".into());
+    }
+    if name.chars().count() > MAX_NAME_LEN {
+        return Some(format!("must be at most {MAX_NAME_LEN} characters (it becomes a file name)"));
+    }
+    if let Some(c) = name.chars().find(|c| matches!(c, '/' | '\\' | ':') || c.is_control()) {
+        return Some(format!("must not contain {c:?}: it becomes a file name"));
+    }
+    if name.starts_with('.') || name.ends_with(' ') || name.starts_with(' ') {
+        return Some("must not start with '.' or begin or end with a space: it becomes a file name".into());
+    }
+    None
+}
+
+pub(super) fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
+    let ck = Checker { file };
+    let raw: RawScenario = toml::from_str(text).map_err(|e| {
+        let at = e.span().map(|span| toml_location(text, span.start)).unwrap_or_else(|| "(document)".into());
+        ck.err(&at, e.message().to_string())
+    })?;
+    let mut s = from_raw(&ck, raw)?;
+    s.source_text = text.to_string();
+    Ok(s)
+}
+
+fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
+    if let Some(problem) = name_problem(&raw.name) {
+        return Err(ck.err("name", format!("{problem}, got {:?}", raw.name)));
+    }
+    let nominal = ArmParams::from_array([
+        raw.plant.nominal.l1,
+        raw.plant.nominal.l2,
+        raw.plant.nominal.m1,
+        raw.plant.nominal.m2,
+        raw.plant.nominal.fd1,
+        raw.plant.nominal.fd2,
+        raw.plant.nominal.fs1,
+        raw.plant.nominal.fs2,
+        raw.plant.nominal.g,
+        raw.plant.nominal.L1,
+        raw.plant.nominal.L2,
+        raw.plant.nominal.R1,
+        raw.plant.nominal.R2,
+        raw.plant.nominal.K1,
+        raw.plant.nominal.K2,
+    ]);
+    ck.params("plant.nominal", &nominal)?;
+    let true_params = match &raw.plant.true_params {
+        Some(over) => ck.partial("plant.true", nominal, over)?,
+        None => nominal,
+    };
+    let v_s = ck.positive("plant.v_s", raw.plant.v_s.unwrap_or(0.05))?;
+
+    let box_ranges = ck.param_ranges("design_box", &nominal, raw.design_box.scale.as_ref(), raw.design_box.ranges.as_ref(), true)?;
+    let design_box = ParamBox { lo: ArmParams::from_array(box_ranges.map(|r| r[0])), hi: ArmParams::from_array(box_ranges.map(|r| r[1])) };
+    for (what, p) in [("plant.nominal", &nominal), ("plant.true", &true_params)] {
+        let (lo, hi, v) = (design_box.lo.to_array(), design_box.hi.to_array(), p.to_array());
+        for i in 0..N_PARAMS {
+            if v[i] < lo[i] || v[i] > hi[i] {
+                return Err(ck.err(
+                    &format!("{what}.{}", PARAM_NAMES[i]),
+                    format!("value {} lies outside the design box [{}, {}]", v[i], lo[i], hi[i]),
+                ));
+            }
+        }
+    }
+    let disturbance_scale = ck.positive("design_box.disturbance_scale", raw.design_box.disturbance_scale.unwrap_or(1.0))?;
+    if disturbance_scale < 1.0 {
+        return Err(ck.err(
+            "design_box.disturbance_scale",
+            format!("must be at least 1 (the designer's bound cannot be below the disturbance), got {disturbance_scale}"),
+        ));
+    }
+
+    let c = &raw.controller;
+    let alpha = ck.positive("controller.alpha", c.alpha)?;
+    let k_l = ck.positive("controller.k_l", c.k_l)?;
+    let k_e = ck.positive("controller.k_e", c.k_e)?;
+    let law = match c.kind.as_str() {
+        "robust" => {
+            if c.corrective.is_some() {
+                return Err(ck.err("controller.corrective", "given for the robust controller (kind = \"robust\"): remove it or change kind"));
+            }
+            let r = c.robust.as_ref().ok_or_else(|| {
+                ck.err("controller.robust", "missing table: the robust controller needs eps_l, eps_e, rho_l, rho_e")
+            })?;
+            let eps_l = ck.positive("controller.robust.eps_l", r.eps_l)?;
+            let eps_e = ck.positive("controller.robust.eps_e", r.eps_e)?;
+            let rho_l = match (r.rho_l.form.as_str(), &r.rho_l.zeta) {
+                ("box", None) => RhoLForm::Box,
+                ("box", Some(_)) => {
+                    return Err(
+                        ck.err("controller.robust.rho_l.zeta", "form \"box\" takes no zeta (its constants come from the design box)")
+                    )
+                }
+                ("poly", Some(z)) => RhoLForm::Poly(ck.rho_zeta("controller.robust.rho_l.zeta", z)?),
+                ("poly", None) => return Err(ck.err("controller.robust.rho_l.zeta", "form \"poly\" needs zeta = [z0, z1, z2]")),
+                (other, _) => return Err(ck.err("controller.robust.rho_l.form", format!("must be \"box\" or \"poly\", got \"{other}\""))),
+            };
+            let rho_e = match (r.rho_e.form.as_str(), &r.rho_e.zeta) {
+                ("poly", Some(z)) => ck.rho_zeta("controller.robust.rho_e.zeta", z)?,
+                ("poly", None) => return Err(ck.err("controller.robust.rho_e.zeta", "form \"poly\" needs zeta = [z0, z1, z2]")),
+                (other, _) => return Err(ck.err("controller.robust.rho_e.form", format!("must be \"poly\", got \"{other}\""))),
+            };
+            LawSpec::Robust(RobustSpec { eps_l, eps_e, rho_l, rho_e })
+        }
+        "corrective" => {
+            if c.robust.is_some() {
+                return Err(ck.err("controller.robust", "given for the corrective controller (kind = \"corrective\"): remove it or change kind"));
+            }
+            let spec = match &c.corrective {
+                Some(cr) => {
+                    let scale = ck.positive("controller.corrective.model_scale", cr.model_scale.unwrap_or(1.0))?;
+                    let scaled = nominal.map(|v| v * scale);
+                    let model = match &cr.model {
+                        Some(over) => ck.partial("controller.corrective.model", scaled, over)?,
+                        None => {
+                            ck.params("controller.corrective.model", &scaled)?;
+                            scaled
+                        }
+                    };
+                    CorrectiveSpec { model, knows_disturbance: cr.knows_disturbance.unwrap_or(false) }
+                }
+                None => CorrectiveSpec { model: nominal, knows_disturbance: false },
+            };
+            LawSpec::Corrective(spec)
+        }
+        other => return Err(ck.err("controller.kind", format!("must be \"robust\" or \"corrective\", got \"{other}\""))),
+    };
+
+    let trajectory = ck.signal("trajectory", &raw.trajectory)?;
+    let mut disturbance = Disturbance { torque: JointSines::zero(), voltage: JointSines::zero() };
+    if let Some(d) = &raw.disturbance {
+        if let Some(t) = &d.torque {
+            disturbance.torque = ck.signal("disturbance.torque", t)?;
+        }
+        if let Some(v) = &d.voltage {
+            disturbance.voltage = ck.signal("disturbance.voltage", v)?;
+        }
+    }
+    let initial = raw.initial.clone().unwrap_or(RawInitial { e0: None, edot0: None });
+    let e0 = initial.e0.as_ref().map(|v| ck.pair("initial.e0", v)).transpose()?.unwrap_or([0.0; 2]);
+    let edot0 = initial.edot0.as_ref().map(|v| ck.pair("initial.edot0", v)).transpose()?.unwrap_or([0.0; 2]);
+
+    let sampling = raw.sampling.as_ref().map(|rs| sampling_from_raw(ck, rs, &nominal)).transpose()?;
+    let design = raw.design.as_ref().map(|d| design_from_raw(ck, d, &law)).transpose()?;
+
+    let mut s = Scenario {
+        name: raw.name.clone(),
+        description: raw.description.clone().unwrap_or_default(),
+        source_text: String::new(),
+        nominal,
+        true_params,
+        design_box,
+        disturbance_scale,
+        alpha,
+        k_l,
+        k_e,
+        law,
+        trajectory,
+        disturbance,
+        e0: V2::new(e0[0], e0[1]),
+        edot0: V2::new(edot0[0], edot0[1]),
+        v_s,
+        dt: raw.integration.dt,
+        t_end: raw.integration.t_end,
+        t_tail: raw.integration.t_tail.unwrap_or(f64::NAN),
+        divergence_limit: raw.integration.divergence_limit.unwrap_or(1e6),
+        sampling,
+        design,
+    };
+    check_integration(&mut s, ck.file, raw.integration.t_tail.is_none())?;
+    check_bounds_are_finite(ck, &s)?;
+    Ok(s)
+}
+
+/// The bounding constants and the designer's prediction must be finite
+/// numbers: a box too large for f64 (say `scale = [0.5, 1e308]`) makes them
+/// overflow, and nothing computed from them would mean anything.
+fn check_bounds_are_finite(ck: &Checker, s: &Scenario) -> Result<(), ScenarioError> {
+    if s.robust().is_none() {
+        return Ok(());
+    }
+    let b = s.rho_l_box();
+    for (name, v) in [("m̄", b.m_bar), ("c̄", b.c_bar), ("ḡ", b.g_bar), ("f̄", b.f_bar), ("f̄_s", b.fs_bar), ("t̄_L", b.tl_bar)] {
+        if !v.is_finite() {
+            return Err(ck.err("design_box", format!("the box's upper bounds make ρ_L's constant {name} = {v}: not a finite number")));
+        }
+    }
+    if let Some(th) = s.box_theory() {
+        if !(th.a.is_finite() && th.a > 0.0) {
+            return Err(ck.err("design_box", format!("the box makes the designer's A_box = {}: not a positive finite number", th.a)));
+        }
+    }
+    Ok(())
+}
+
+/// Validates (and defaults) the integration settings; called again after
+/// command-line overrides of dt or T.
+pub(super) fn check_integration(s: &mut Scenario, file: &str, default_tail: bool) -> Result<(), ScenarioError> {
+    let ck = Checker { file };
+    ck.positive("integration.dt", s.dt)?;
+    ck.positive("integration.t_end", s.t_end)?;
+    if s.dt > s.t_end {
+        return Err(ck.err("integration.dt", format!("step {} is longer than the horizon t_end = {}", s.dt, s.t_end)));
+    }
+    let steps = (s.t_end / s.dt).round();
+    if steps > MAX_STEPS {
+        return Err(ck.err("integration.dt", format!("t_end/dt = {steps:e} steps is more than this program takes ({MAX_STEPS:e})")));
+    }
+    if ((steps * s.dt) - s.t_end).abs() > 1e-9 * s.t_end {
+        return Err(ck.err(
+            "integration.t_end",
+            format!("must be a whole number of steps of dt = {} (t_end/dt = {})", s.dt, s.t_end / s.dt),
+        ));
+    }
+    if default_tail {
+        s.t_tail = s.t_end / 2.0;
+    }
+    ck.finite("integration.t_tail", s.t_tail)?;
+    if !(0.0..=s.t_end).contains(&s.t_tail) {
+        return Err(ck.err("integration.t_tail", format!("must lie in [0, t_end = {}], got {}", s.t_end, s.t_tail)));
+    }
+    ck.positive("integration.divergence_limit", s.divergence_limit)?;
+    Ok(())
+}
+
+fn sampling_from_raw(ck: &Checker, rs: &RawSampling, nominal: &ArmParams<f64>) -> Result<Sampling, ScenarioError> {
+    let method = match rs.method.as_deref().unwrap_or("uniform") {
+        "uniform" => SamplingMethod::Uniform,
+        "loguniform" => SamplingMethod::LogUniform,
+        "corners" => SamplingMethod::Corners,
+        "lhs" => SamplingMethod::LatinHypercube,
+        other => return Err(ck.err("sampling.method", format!("must be one of uniform, loguniform, corners, lhs; got \"{other}\""))),
+    };
+    let ranges = ck.param_ranges("sampling", nominal, rs.scale.as_ref(), rs.ranges.as_ref(), false)?;
+    if method == SamplingMethod::LogUniform {
+        for (i, r) in ranges.iter().enumerate() {
+            if r[0] < r[1] && r[0] <= 0.0 {
+                return Err(ck.err(&format!("sampling.ranges.{}", PARAM_NAMES[i]), "loguniform sampling needs a positive lower bound"));
+            }
+        }
+    }
+    let signal = |key: &str, r: &Option<RawSignalRanges>| -> Result<Option<SignalRanges>, ScenarioError> {
+        let Some(r) = r else { return Ok(None) };
+        if r.harmonics == 0 || r.harmonics > MAX_HARMONICS as u64 {
+            return Err(ck.err(&format!("{key}.harmonics"), format!("must be between 1 and {MAX_HARMONICS}, got {}", r.harmonics)));
+        }
+        let amp = ck.range(&format!("{key}.amp"), &r.amp)?;
+        ck.non_negative(&format!("{key}.amp"), amp[0])?;
+        let freq = ck.range(&format!("{key}.freq"), &r.freq)?;
+        ck.non_negative(&format!("{key}.freq"), freq[0])?;
+        let phase = match &r.phase {
+            Some(p) => ck.range(&format!("{key}.phase"), p)?,
+            None => [0.0, std::f64::consts::TAU],
+        };
+        Ok(Some(SignalRanges { harmonics: r.harmonics as usize, amp, freq, phase }))
+    };
+    let torque = signal("sampling.torque", &rs.torque)?;
+    let voltage = signal("sampling.voltage", &rs.voltage)?;
+    let (e0, edot0) = match &rs.initial {
+        Some(i) => (
+            i.e0.as_ref().map(|r| ck.range("sampling.initial.e0", r)).transpose()?,
+            i.edot0.as_ref().map(|r| ck.range("sampling.initial.edot0", r)).transpose()?,
+        ),
+        None => (None, None),
+    };
+    let arms = rs.arms.unwrap_or(1000);
+    if arms == 0 || arms > MAX_ARMS {
+        return Err(ck.err("sampling.arms", format!("must be between 1 and 2^40 = {MAX_ARMS}, got {arms}")));
+    }
+    Ok(Sampling { arms, seed: rs.seed.unwrap_or(0), method, ranges, torque, voltage, e0, edot0 })
+}
+
+/// The values of a design parameter: finite, and positive where the law
+/// needs it (the gains, ε, ζE0), non-negative for ζE1, ζE2.
+pub(super) fn design_values(ck: &Checker, key: &str, p: DesignParam, values: &[f64]) -> Result<Vec<f64>, ScenarioError> {
+    if values.is_empty() {
+        return Err(ck.err(key, "needs at least one value"));
+    }
+    for &v in values {
+        match p {
+            DesignParam::ZetaE(1) | DesignParam::ZetaE(2) => ck.non_negative(key, v)?,
+            _ => ck.positive(key, v)?,
+        };
+    }
+    Ok(values.to_vec())
+}
+
+/// The grid of `values` after the checks every design grid must pass.
+pub(super) fn design_grid(
+    ck: &Checker,
+    key: &str,
+    values: Vec<(DesignParam, Vec<f64>)>,
+    kind: GridKind,
+    law: &LawSpec,
+) -> Result<DesignGrid, ScenarioError> {
+    if values.is_empty() {
+        return Err(ck.err(key, format!("lists no design parameter; expected some of {}", design_names())));
+    }
+    for (p, _) in &values {
+        if p.robust_only() && matches!(law, LawSpec::Corrective(_)) {
+            return Err(ck.err(&format!("{key}.{}", p.name()), "is a parameter of the robust controller; this scenario's is corrective"));
+        }
+    }
+    if kind == GridKind::Zip {
+        let n = values[0].1.len();
+        if let Some((p, v)) = values.iter().find(|(_, v)| v.len() != n) {
+            return Err(ck.err(
+                &format!("{key}.{}", p.name()),
+                format!("has {} values, but grid = \"zip\" needs as many as {} has ({n})", v.len(), values[0].0.name()),
+            ));
+        }
+    }
+    let count = values.iter().try_fold(1usize, |acc, (_, v)| match kind {
+        GridKind::Factorial => acc.checked_mul(v.len()),
+        GridKind::Zip => Some(v.len()),
+    });
+    match count {
+        Some(n) if n <= MAX_DESIGNS => Ok(DesignGrid::new(values, kind)),
+        _ => Err(ck.err(key, format!("makes more than {MAX_DESIGNS} designs"))),
+    }
+}
+
+fn design_names() -> String {
+    DesignParam::ALL.iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
+}
+
+fn design_from_raw(ck: &Checker, d: &RawDesign, law: &LawSpec) -> Result<DesignGrid, ScenarioError> {
+    let kind = match d.grid.as_deref().unwrap_or("factorial") {
+        "factorial" => GridKind::Factorial,
+        "zip" => GridKind::Zip,
+        other => return Err(ck.err("design.grid", format!("must be \"factorial\" or \"zip\", got \"{other}\""))),
+    };
+    let mut values = Vec::new();
+    // In DesignParam order, so that a grid's columns do not depend on the
+    // order of the keys in the file.
+    for p in DesignParam::ALL {
+        if let Some(v) = d.values.get(p.name()) {
+            values.push((p, design_values(ck, &format!("design.{}", p.name()), p, v)?));
+        }
+    }
+    if let Some(unknown) = d.values.keys().find(|k| DesignParam::from_name(k).is_none()) {
+        return Err(ck.err(&format!("design.{unknown}"), format!("unknown design parameter; expected one of {}", design_names())));
+    }
+    design_grid(ck, "design", values, kind, law)
+}

@@ -1,0 +1,225 @@
+//! The simulation loop (SPEC §8): fixed-step RK4 of the closed loop, the
+//! monitoring of SPEC §6 at every step end, divergence per lane, and an
+//! [`Observer`] that sees every step end k = 0 … N. One body for one arm
+//! (`f64`, `f32`: lanes of width 1) and for a group of eight or sixteen
+//! arms on AVX-512 lanes; the kernel's `main` in `shaders/main.wgsl` is its
+//! twin.
+//!
+//! The body is `#[inline(always)]` and calls only `#[inline(always)]`
+//! functions (no closures in the step loop), so that in [`run_group`] it is
+//! compiled inside a `#[target_feature]` function with the wide
+//! instructions, and as plain code in [`simulate`].
+
+use super::rk4::{initial_state, rk4_step};
+use super::stats::{ArmStats, StatsAccumulator};
+use super::{Arm, Integration, Outcome};
+use crate::control::{control, monitor, Controller, Observation};
+use crate::numeric::{Lanes, Real, V2};
+use crate::plant::State;
+use crate::control::theory::Theory;
+
+/// One step end as an [`Observer`] sees it.
+pub struct Step<'a, L: Lanes> {
+    /// Step index k; t_k = k·dt.
+    pub k: u64,
+    /// t_k [s], from the integer index in f64.
+    pub t: f64,
+    pub x: &'a State<L>,
+    pub obs: &'a Observation<L>,
+    /// Per lane: 1 while the arm runs, 0 once it has diverged (its values
+    /// are then meaningless and must not be folded in).
+    pub alive: L::Wide,
+}
+
+/// Receives every step end k = 0 … N of a run.
+pub trait Observer<L: Lanes> {
+    fn observe(&mut self, step: &Step<'_, L>);
+}
+
+/// Marks lanes whose state is not finite or beyond the divergence limit
+/// (|v| < limit in f64 for every entry, false for NaN); returns whether any
+/// lane is still alive.
+#[inline(always)]
+fn check_divergence<L: Lanes>(x: &State<L>, step: u64, limit: f64, alive: &mut L::Wide, diverged_at: &mut [Option<u64>]) -> bool {
+    let one = L::Wide::one();
+    let zero = L::Wide::zero();
+    let bound = L::Wide::from_f64(limit);
+    let mut within = one;
+    for v in x.to_array() {
+        // bound − |v| > 0 exactly when |v| < bound (NaN gives 0).
+        within = (bound - v.widen().abs()).select_pos(within, zero);
+    }
+    if (0..L::WIDTH).all(|i| within.lane(i) == 1.0) {
+        return true;
+    }
+    for (i, at) in diverged_at.iter_mut().enumerate() {
+        if at.is_none() && within.lane(i) != 1.0 {
+            *at = Some(step);
+        }
+    }
+    *alive = L::Wide::from_lanes(|i| if diverged_at[i].is_none() { 1.0 } else { 0.0 });
+    diverged_at.iter().any(Option::is_none)
+}
+
+/// Integrates `L::WIDTH` arms over the horizon and shows every step end to
+/// `observer`; returns, per lane, the step after which the arm diverged.
+#[inline(always)]
+fn run<L: Lanes, O: Observer<L>>(c: &Controller<L>, arm: &Arm<L>, integ: &Integration, observer: &mut O) -> Vec<Option<u64>> {
+    let mut diverged_at = vec![None; L::WIDTH];
+    let mut alive = L::Wide::one();
+    let limit = integ.divergence_limit;
+    let dt = L::from_f64(integ.dt);
+    let mut x = initial_state(c, arm);
+    if !check_divergence(&x, 0, limit, &mut alive, &mut diverged_at) {
+        return diverged_at;
+    }
+    let mut comp = State { q: V2::zero(), qd: V2::zero(), i: V2::zero() };
+    let mut t = L::zero();
+    let mut u_e = control(c, t, &x);
+    let obs = monitor(c, &arm.params, &arm.disturbance, t, &x, u_e);
+    observer.observe(&Step { k: 0, t: 0.0, x: &x, obs: &obs, alive });
+    for k in 0..integ.steps {
+        rk4_step(c, arm, t, dt, &mut x, &mut comp, u_e);
+        if !check_divergence(&x, k + 1, limit, &mut alive, &mut diverged_at) {
+            break;
+        }
+        // t_k = k·dt from the integer index, in the working precision (the
+        // kernel computes real(k) * dt the same way).
+        t = L::from_f64((k + 1) as f64) * dt;
+        u_e = control(c, t, &x);
+        let obs = monitor(c, &arm.params, &arm.disturbance, t, &x, u_e);
+        observer.observe(&Step { k: k + 1, t: integ.time(k + 1), x: &x, obs: &obs, alive });
+    }
+    diverged_at
+}
+
+/// Integrates one arm (`T` of width 1: f64, f32, or a counting type),
+/// showing every step end to `observer`.
+pub fn simulate<T: Lanes, O: Observer<T>>(c: &Controller<T>, arm: &Arm<T>, integ: &Integration, observer: &mut O) -> Outcome<()> {
+    assert_eq!(T::WIDTH, 1, "simulate runs one arm; groups run with run_group");
+    match run(c, arm, integ, observer)[0] {
+        None => Outcome::Ok(()),
+        Some(step) => Outcome::Diverged { step },
+    }
+}
+
+/// `L::WIDTH` scalar structures made into one of lanes: `map` visits the
+/// scalars of each item in a fixed order, so the k-th scalar of every item
+/// becomes the k-th lane vector.
+fn gather<S, L: Lanes, O>(items: &[&S], map: impl Fn(&S, &dyn Fn(f64) -> L) -> O) -> O {
+    use std::cell::{Cell, RefCell};
+    assert_eq!(items.len(), L::WIDTH);
+    let columns: Vec<Vec<f64>> = items
+        .iter()
+        .map(|item| {
+            let seen = RefCell::new(Vec::new());
+            let _ = map(item, &|x| {
+                seen.borrow_mut().push(x);
+                L::from_f64(x)
+            });
+            seen.into_inner()
+        })
+        .collect();
+    let k = Cell::new(0);
+    map(items[0], &|_| {
+        let i = k.get();
+        k.set(i + 1);
+        L::from_lanes(|lane| columns[lane][i])
+    })
+}
+
+/// Runs up to `L::WIDTH` arms on lanes of `L` (fewer are padded with copies
+/// of the last) with the statistics of `super::stats`; one outcome per arm.
+#[inline(always)]
+fn run_group_body<L: Lanes>(
+    controllers: &[Controller<f64>],
+    arms: &[Arm<f64>],
+    integ: &Integration,
+    theories: &[Option<Theory>],
+) -> Vec<Outcome<ArmStats>> {
+    let n = arms.len();
+    assert!(n > 0 && n <= L::WIDTH && controllers.len() == n && theories.len() == n);
+    let pick = |i: usize| i.min(n - 1);
+    let arm_refs: Vec<&Arm<f64>> = (0..L::WIDTH).map(|i| &arms[pick(i)]).collect();
+    let ctl_refs: Vec<&Controller<f64>> = (0..L::WIDTH).map(|i| &controllers[pick(i)]).collect();
+    let arm: Arm<L> = gather(&arm_refs, |a, f| a.map(f));
+    let c: Controller<L> = gather(&ctl_refs, |c, f| c.map(f));
+    let torque_constant: V2<L::Wide> = gather(&arm_refs, |a, f| a.params.torque_constant().map(f));
+    let padded: Vec<Option<Theory>> = (0..L::WIDTH).map(|i| theories[pick(i)]).collect();
+    let mut stats = StatsAccumulator::<L>::new(integ, torque_constant, &padded);
+    let diverged_at = run(&c, &arm, integ, &mut stats);
+    (0..n)
+        .map(|i| match diverged_at[i] {
+            Some(step) => Outcome::Diverged { step },
+            None => Outcome::Ok(stats.finish(i)),
+        })
+        .collect()
+}
+
+/// Precision of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Precision {
+    F32,
+    F64,
+}
+
+impl Precision {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+}
+
+/// Arms per group of [`run_group`] in this precision: eight f64 or sixteen
+/// f32 on AVX-512 lanes when `wide` and the CPU has them
+/// ([`crate::numeric::lanes_available`]), else one.
+pub fn group_width(precision: Precision, wide: bool) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if wide && crate::numeric::lanes_available() {
+        use crate::numeric::lanes::{F32x16, F64x8};
+        return match precision {
+            Precision::F64 => F64x8::WIDTH,
+            Precision::F32 => F32x16::WIDTH,
+        };
+    }
+    let _ = (precision, wide);
+    1
+}
+
+/// Runs up to [`group_width`] arms with their statistics: on AVX-512 lanes
+/// when `wide` and the CPU has them (bit for bit the width-1 run of each
+/// arm), else one by one.
+pub fn run_group(
+    precision: Precision,
+    wide: bool,
+    controllers: &[Controller<f64>],
+    arms: &[Arm<f64>],
+    integ: &Integration,
+    theories: &[Option<Theory>],
+) -> Vec<Outcome<ArmStats>> {
+    assert!(arms.len() <= group_width(precision, wide));
+    #[cfg(target_arch = "x86_64")]
+    if wide && crate::numeric::lanes_available() {
+        use crate::numeric::lanes::{F32x16, F64x8};
+        /// The group body compiled with the wide instructions.
+        #[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
+        fn wide<L: Lanes>(c: &[Controller<f64>], a: &[Arm<f64>], integ: &Integration, th: &[Option<Theory>]) -> Vec<Outcome<ArmStats>> {
+            run_group_body::<L>(c, a, integ, th)
+        }
+        // SAFETY: the CPU has AVX-512F/DQ (and with them AVX2 and FMA), checked above.
+        return unsafe {
+            match precision {
+                Precision::F64 => wide::<F64x8>(controllers, arms, integ, theories),
+                Precision::F32 => wide::<F32x16>(controllers, arms, integ, theories),
+            }
+        };
+    }
+    let (c, a, th) = (controllers, arms, theories);
+    match precision {
+        Precision::F64 => run_group_body::<f64>(c, a, integ, th),
+        // The model and controller rounded to f32, the statistics in f64.
+        Precision::F32 => run_group_body::<f32>(c, a, integ, th),
+    }
+}

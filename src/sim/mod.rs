@@ -1,0 +1,102 @@
+//! Simulation of one arm or a group of arms: fixed-step RK4 of the closed
+//! loop (SPEC §8), the step loop with its monitoring and divergence checks,
+//! the per-arm statistics (SPEC §9) and the recording of a trajectory.
+
+pub mod engine;
+pub mod rk4;
+pub mod stats;
+pub mod trajectory;
+
+pub use engine::{group_width, run_group, simulate, Observer, Precision, Step};
+pub use stats::{ArmStats, StatsAccumulator, STATISTICS};
+
+use crate::control::Controller;
+use crate::numeric::{Real, V2};
+use crate::plant::{ArmParams, Disturbance};
+
+/// Settings of the fixed-step integration (SPEC §8).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Integration {
+    /// Step size dt [s].
+    pub dt: f64,
+    /// Number of steps N; the horizon is T = N·dt.
+    pub steps: u64,
+    /// First step index of the tail window: the smallest k with k·dt ≥ t_tail.
+    pub tail_start: u64,
+    /// An arm whose |q_i|, |q̇_i| or |I_i| exceeds this (or is not finite) has
+    /// diverged.
+    pub divergence_limit: f64,
+}
+
+impl Integration {
+    /// From dt, T and t_tail; T is rounded to a whole number of steps.
+    pub fn new(dt: f64, t_end: f64, t_tail: f64, divergence_limit: f64) -> Self {
+        let steps = (t_end / dt).round() as u64;
+        let mut tail_start = (t_tail / dt).floor() as u64;
+        while (tail_start as f64) * dt < t_tail {
+            tail_start += 1;
+        }
+        while tail_start > 0 && ((tail_start - 1) as f64) * dt >= t_tail {
+            tail_start -= 1;
+        }
+        Self { dt, steps, tail_start: tail_start.min(steps), divergence_limit }
+    }
+
+    /// t_k = k·dt from the integer index (never accumulated).
+    #[inline(always)]
+    pub fn time(&self, k: u64) -> f64 {
+        k as f64 * self.dt
+    }
+
+    pub fn t_end(&self) -> f64 {
+        self.time(self.steps)
+    }
+}
+
+/// Everything that makes one simulated arm: its true parameters, its true
+/// disturbances, its initial errors.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Arm<T> {
+    pub params: ArmParams<T>,
+    pub disturbance: Disturbance<T>,
+    /// e(0)
+    pub e0: V2<T>,
+    /// ė(0)
+    pub edot0: V2<T>,
+}
+
+impl<T: Real> Arm<T> {
+    pub fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> Arm<U> {
+        Arm { params: self.params.map(f), disturbance: self.disturbance.map(f), e0: self.e0.map(f), edot0: self.edot0.map(f) }
+    }
+}
+
+/// What happened to one arm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outcome<S> {
+    Ok(S),
+    /// The state diverged after this step index.
+    Diverged { step: u64 },
+}
+
+impl<S> Outcome<S> {
+    /// The result of a run that did not diverge.
+    pub fn ok(&self) -> Option<&S> {
+        match self {
+            Outcome::Ok(s) => Some(s),
+            Outcome::Diverged { .. } => None,
+        }
+    }
+}
+
+/// Two observers of one run, in order.
+impl<L: crate::numeric::Lanes, A: Observer<L>, B: Observer<L>> Observer<L> for (A, B) {
+    #[inline(always)]
+    fn observe(&mut self, step: &Step<'_, L>) {
+        self.0.observe(step);
+        self.1.observe(step);
+    }
+}
+
+/// The controller and arm of a run, for callers that build them elsewhere.
+pub type Run<'a, T> = (&'a Controller<T>, &'a Arm<T>);

@@ -1,0 +1,304 @@
+//! The per-arm statistics of a run, as one table ([`statistics!`]): each row
+//! names a statistic, how it folds its per-step value over the run, which
+//! controllers have it, how closely two backends must agree on it, and the
+//! per-step value itself. The table generates the accumulator (generic over
+//! [`Lanes`], so one body serves one arm and sixteen), the finished
+//! [`ArmStats`], the Arrow columns and their order, the kernel's slot
+//! indices (`S_<COLUMN>` in `shaders/stats.wgsl`, checked against
+//! [`STATISTICS`] by `tests/gpu_layout.rs`) and the validation classes.
+//!
+//! Adding a statistic is one row here (with its per-step value, a method of
+//! [`StepContext`] if it needs a new quantity) and its twin in
+//! `shaders/stats.wgsl`.
+
+use crate::control::Observation;
+use crate::numeric::{Lanes, Real, V2};
+use crate::plant::State;
+use crate::sim::{Integration, Step};
+use crate::control::theory::Theory;
+
+/// How a statistic folds its per-step value v_k over the step ends k = 0 … N.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fold {
+    /// max of v_k over the tail window (k ≥ the first step with t ≥ t_tail).
+    TailMax,
+    /// sqrt(mean of v_k² over the tail window); the kernel accumulates Σ v_k².
+    TailRms,
+    /// max of v_k over the whole run, t = 0 included.
+    RunMax,
+    /// max of v_k over t > 0.
+    AfterStartMax,
+}
+
+/// Which controllers a statistic exists for (null in the results otherwise).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scope {
+    /// Both controllers.
+    All,
+    /// The robust controller only: it needs ρ_L, ρ_E or Theorem 3.1.
+    Robust,
+}
+
+/// What kind of quantity a statistic is, for the tolerances of comparisons
+/// between backends, precisions and step sizes (docs/validation.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Class {
+    /// A tail-window error: integration error proper.
+    Tail,
+    /// A peak of the initial transient, sampled at step ends.
+    Peak,
+    /// A ratio to a bounding function or an envelope.
+    Ratio,
+}
+
+/// One row of the table, without its per-step value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Statistic {
+    /// The Arrow column (SPEC §9 names).
+    pub column: &'static str,
+    pub fold: Fold,
+    pub scope: Scope,
+    pub class: Class,
+}
+
+/// The quantities of one step end that the statistics are made of, in the
+/// statistics' f64 lanes `L::Wide`; each is computed where a row asks for
+/// it (the compiler shares repeated ones).
+pub struct StepContext<'a, L: Lanes> {
+    pub x: &'a State<L>,
+    pub obs: &'a Observation<L>,
+    pub t: L::Wide,
+    /// The arms' true torque constants (f64), for τ = K I.
+    pub torque_constant: &'a V2<L::Wide>,
+    pub envelope: &'a LaneEnvelope<L::Wide>,
+}
+
+impl<L: Lanes> StepContext<'_, L> {
+    /// ‖r‖ (eq. 15).
+    #[inline(always)]
+    pub fn r_norm(&self) -> L::Wide {
+        self.obs.tracking.r.norm().widen()
+    }
+    #[inline(always)]
+    pub fn e_norm(&self) -> L::Wide {
+        self.obs.tracking.e.norm().widen()
+    }
+    #[inline(always)]
+    pub fn edot_norm(&self) -> L::Wide {
+        self.obs.tracking.edot.norm().widen()
+    }
+    /// max_i |u_E,i|.
+    #[inline(always)]
+    pub fn u_e_abs(&self) -> L::Wide {
+        self.obs.u_e.abs_max().widen()
+    }
+    #[inline(always)]
+    fn current(&self) -> V2<L::Wide> {
+        self.x.i.map(|v| v.widen())
+    }
+    /// max_i |I_i|.
+    #[inline(always)]
+    pub fn i_abs(&self) -> L::Wide {
+        self.current().abs_max()
+    }
+    /// max_i |K_i I_i|.
+    #[inline(always)]
+    pub fn tau_abs(&self) -> L::Wide {
+        self.torque_constant.mul_elem(self.current()).abs_max()
+    }
+    /// ‖w_L‖/ρ_L (SPEC §6).
+    #[inline(always)]
+    pub fn ratio_l(&self) -> L::Wide {
+        (self.obs.w_l_norm / self.obs.rho_l).widen()
+    }
+    /// ‖w_E‖/ρ_E (SPEC §6).
+    #[inline(always)]
+    pub fn ratio_e(&self) -> L::Wide {
+        (self.obs.w_e_norm / self.obs.rho_e).widen()
+    }
+    /// ‖r(t)‖ / (A + B e^{−λt})^{1/2} (eq. 48).
+    #[inline(always)]
+    pub fn envelope_ratio(&self) -> L::Wide {
+        self.r_norm() / self.envelope.at(self.t)
+    }
+}
+
+/// The Theorem 3.1 envelope of each lane's arm, `Theory::envelope_r` on lanes.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneEnvelope<W> {
+    a: W,
+    b: W,
+    neg_lambda: W,
+}
+
+impl<W: Lanes> LaneEnvelope<W> {
+    /// From each lane's theory (zeros where there is none: the corrective
+    /// controller, which has no envelope).
+    pub fn new(theories: &[Option<Theory>]) -> Self {
+        let gather = |f: fn(&Theory) -> f64| W::from_lanes(|i| theories[i].as_ref().map_or(0.0, f));
+        LaneEnvelope { a: gather(|t| t.a), b: gather(|t| t.b), neg_lambda: -gather(|t| t.lambda) }
+    }
+
+    /// (A + B e^{−λt})^{1/2}, as `Theory::envelope_r` computes it.
+    #[inline(always)]
+    pub fn at(&self, t: W) -> W {
+        (self.a + self.b * (self.neg_lambda * t).exp()).max(W::zero()).sqrt()
+    }
+}
+
+/// The statistics table. Each row:
+/// `field = "column", Fold, Scope, Class, |s| per-step value from s: &StepContext`.
+macro_rules! statistics {
+    ($($(#[$doc:meta])* $field:ident = $column:literal, $fold:ident, $scope:ident, $class:ident, |$s:ident| $value:expr;)*) => {
+        /// Per-arm statistics of SPEC §9 (one value per lane while they are
+        /// accumulated; [`ArmStats`] once finished). NaN where a statistic
+        /// does not exist for the controller.
+        #[derive(Clone, Copy, Debug, PartialEq, Default)]
+        pub struct Stats<W> {
+            $($(#[$doc])* pub $field: W,)*
+        }
+
+        /// The rows of the table, in column order.
+        pub const STATISTICS: [Statistic; [$($column),*].len()] = [
+            $(Statistic { column: $column, fold: Fold::$fold, scope: Scope::$scope, class: Class::$class }),*
+        ];
+
+        impl<W: Copy> Stats<W> {
+            /// The values in table order.
+            pub fn to_array(&self) -> [W; STATISTICS.len()] {
+                [$(self.$field),*]
+            }
+            /// Inverse of [`Stats::to_array`].
+            pub fn from_array(a: [W; STATISTICS.len()]) -> Self {
+                let [$($field),*] = a;
+                Stats { $($field),* }
+            }
+        }
+
+        impl<L: Lanes> StatsAccumulator<L> {
+            /// Folds step end k into every statistic of the table.
+            #[inline(always)]
+            fn fold(&mut self, k: u64, context: &StepContext<'_, L>, alive: L::Wide) {
+                let tail = k >= self.tail_start;
+                $(
+                    let active = match Fold::$fold {
+                        Fold::TailMax | Fold::TailRms => tail,
+                        Fold::RunMax => true,
+                        Fold::AfterStartMax => k > 0,
+                    };
+                    if active && (Scope::$scope == Scope::All || self.robust) {
+                        let $s = context;
+                        let value = $value;
+                        let old = self.stats.$field;
+                        let new = if Fold::$fold == Fold::TailRms { old + value * value } else { old.max(value) };
+                        self.stats.$field = keep::<L>(alive, new, old);
+                    }
+                )*
+            }
+        }
+    };
+}
+
+statistics! {
+    /// max ‖r‖ over the tail window.
+    r_tail_max = "r_tail_max", TailMax, All, Tail, |s| s.r_norm();
+    /// max ‖e‖ over the tail window [rad].
+    e_tail_max = "e_tail_max", TailMax, All, Tail, |s| s.e_norm();
+    /// max ‖ė‖ over the tail window [rad/s].
+    edot_tail_max = "edot_tail_max", TailMax, All, Tail, |s| s.edot_norm();
+    /// RMS of ‖e‖ over the tail samples [rad].
+    e_tail_rms = "e_tail_rms", TailRms, All, Tail, |s| s.e_norm();
+    /// max over the run and joints of |u_E,i| [V].
+    u_e_abs_max = "uE_abs_max", RunMax, All, Peak, |s| s.u_e_abs();
+    /// max over the run and joints of |I_i| [A].
+    i_abs_max = "I_abs_max", RunMax, All, Peak, |s| s.i_abs();
+    /// max over the run and joints of |K_i I_i| [N·m].
+    tau_abs_max = "tau_abs_max", RunMax, All, Peak, |s| s.tau_abs();
+    /// max over the run (t = 0 included) of ‖w_L‖/ρ_L.
+    ratio_l_max = "ratio_L_max", RunMax, Robust, Ratio, |s| s.ratio_l();
+    /// max over the run (t = 0 included) of ‖w_E‖/ρ_E.
+    ratio_e_max = "ratio_E_max", RunMax, Robust, Ratio, |s| s.ratio_e();
+    /// max over t > 0 of ‖r(t)‖/envelope_r(t).
+    envelope_ratio_max = "envelope_ratio_max", AfterStartMax, Robust, Ratio, |s| s.envelope_ratio();
+}
+
+/// The finished statistics of one arm.
+pub type ArmStats = Stats<f64>;
+
+impl ArmStats {
+    /// The value of a statistic by its column name.
+    pub fn get(&self, column: &str) -> Option<f64> {
+        STATISTICS.iter().position(|s| s.column == column).map(|i| self.to_array()[i])
+    }
+
+    /// The finished statistics from the accumulated values (the kernel's
+    /// slots): RMS folds hold Σ v², divided here by the tail's sample count;
+    /// statistics the controller does not have are NaN.
+    pub fn from_accumulated(values: [f64; STATISTICS.len()], tail_samples: u64, robust: bool) -> ArmStats {
+        let mut out = values;
+        for (v, s) in out.iter_mut().zip(&STATISTICS) {
+            if s.fold == Fold::TailRms {
+                *v = (*v / tail_samples.max(1) as f64).sqrt();
+            }
+            if s.scope == Scope::Robust && !robust {
+                *v = f64::NAN;
+            }
+        }
+        ArmStats::from_array(out)
+    }
+}
+
+/// `new` where the lane is alive, `old` where it has diverged (at width 1
+/// the engine stops at divergence, so there is nothing to mask).
+#[inline(always)]
+fn keep<L: Lanes>(alive: L::Wide, new: L::Wide, old: L::Wide) -> L::Wide {
+    if L::WIDTH == 1 {
+        new
+    } else {
+        alive.select_pos(new, old)
+    }
+}
+
+/// Accumulates the table's statistics of `L::WIDTH` arms along their runs.
+pub struct StatsAccumulator<L: Lanes> {
+    tail_start: u64,
+    tail_samples: u64,
+    robust: bool,
+    torque_constant: V2<L::Wide>,
+    envelope: LaneEnvelope<L::Wide>,
+    stats: Stats<L::Wide>,
+}
+
+impl<L: Lanes> StatsAccumulator<L> {
+    /// `torque_constant`: the arms' true K; `theories`: their Theorem 3.1
+    /// constants (robust controller), None for the corrective one.
+    pub fn new(integ: &Integration, torque_constant: V2<L::Wide>, theories: &[Option<Theory>]) -> Self {
+        let robust = theories[0].is_some();
+        let zero = L::Wide::zero();
+        let nan = L::Wide::from_f64(f64::NAN);
+        let init = Stats::from_array(STATISTICS.map(|s| if s.scope == Scope::Robust && !robust { nan } else { zero }));
+        StatsAccumulator {
+            tail_start: integ.tail_start,
+            tail_samples: integ.steps + 1 - integ.tail_start,
+            robust,
+            torque_constant,
+            envelope: LaneEnvelope::new(theories),
+            stats: init,
+        }
+    }
+
+    /// Lane i's statistics (meaningful only where the lane did not diverge).
+    pub fn finish(&self, lane: usize) -> ArmStats {
+        ArmStats::from_accumulated(self.stats.to_array().map(|v| v.lane(lane)), self.tail_samples, self.robust)
+    }
+}
+
+impl<L: Lanes> crate::sim::Observer<L> for StatsAccumulator<L> {
+    #[inline(always)]
+    fn observe(&mut self, step: &Step<'_, L>) {
+        let (torque_constant, envelope) = (self.torque_constant, self.envelope);
+        let context =
+            StepContext { x: step.x, obs: step.obs, t: L::Wide::from_f64(step.t), torque_constant: &torque_constant, envelope: &envelope };
+        self.fold(step.k, &context, step.alive);
+    }
+}
