@@ -114,7 +114,13 @@ impl Runner {
 
 impl BatchRunner for Runner {
     type Error = GpuError;
-    fn run_batch(&mut self, scenario: &Scenario, batch: usize, samples: &[ArmSample], progress: &AtomicU64) -> Result<Vec<ArmRecord>, GpuError> {
+    fn run_batch(
+        &mut self,
+        scenario: &Scenario,
+        batch: usize,
+        samples: &[ArmSample],
+        progress: &AtomicU64,
+    ) -> Result<Vec<ArmRecord>, GpuError> {
         match self {
             Runner::Cpu(c) => Ok(c.run_batch(scenario, batch, samples, progress).unwrap_or_else(|e| match e {})),
             Runner::Gpu(g) => g.run_batch(scenario, batch, samples, progress),

@@ -4,13 +4,13 @@
 mod common;
 
 use common::{edited, parse, scenario_text};
-use rled::control::{fictitious_current_with_rate, Controller, Law, Observation};
-use rled::integration::{simulate, Arm, Observer, Outcome};
-use rled::model::{link_acceleration, State};
-use rled::scalar::V2;
+use rled::control::theory::arm_theory;
+use rled::control::{fictitious_current_with_rate, Controller, Law};
+use rled::montecarlo::single::simulate_single;
+use rled::numeric::V2;
+use rled::plant::{link_acceleration, State};
 use rled::scenario::Scenario;
-use rled::theory::arm_theory;
-use rled::trajectory::{initial_x_norm, simulate_single, theory_inputs};
+use rled::sim::{simulate, Arm, Observer, Outcome, Step};
 
 /// Keeps every state, with ‖r‖ and the observation's bounding ratios.
 #[derive(Default)]
@@ -23,7 +23,8 @@ struct Keep {
 }
 
 impl Observer<f64> for Keep {
-    fn observe(&mut self, _k: u64, t: f64, x: &State<f64>, obs: &Observation<f64>) {
+    fn observe(&mut self, step: &Step<'_, f64>) {
+        let (t, x, obs) = (step.t, step.x, step.obs);
         self.t.push(t);
         self.x.push(*x);
         self.r_norm.push(obs.tracking.r.norm());
@@ -140,7 +141,7 @@ fn theorem_2_1_exponential_bound_holds_at_every_step() {
     let s = parse(&text);
     let (_, arm, keep) = run(&s);
     let p = &arm.params;
-    let th = arm_theory(p, &theory_inputs(&s, initial_x_norm(&s, arm.e0, arm.edot0), p.K1.min(p.K2)));
+    let th = arm_theory(p, &s.theory_inputs(s.initial_x_norm(&arm), p.K1.min(p.K2)));
     assert_eq!(th.a, 0.0);
     let mut worst: f64 = 0.0;
     for (t, r) in keep.t.iter().zip(&keep.r_norm) {
@@ -169,7 +170,7 @@ fn theorem_3_1_envelope_holds_when_the_bounding_condition_holds() {
     let ratio_l = keep.ratio_l.iter().cloned().fold(0.0, f64::max);
     let ratio_e = keep.ratio_e.iter().cloned().fold(0.0, f64::max);
     assert!(ratio_l <= 1.0 && ratio_e <= 1.0, "test scenario must satisfy (47): ratio_L {ratio_l}, ratio_E {ratio_e}");
-    let th = arm_theory(&arm.params, &theory_inputs(&s, initial_x_norm(&s, arm.e0, arm.edot0), 0.0));
+    let th = arm_theory(&arm.params, &s.theory_inputs(s.initial_x_norm(&arm), 0.0));
     let mut worst: f64 = 0.0;
     for (t, r) in keep.t.iter().zip(&keep.r_norm).skip(1) {
         worst = worst.max(r / th.envelope_r(*t));
@@ -227,8 +228,8 @@ fn robust_controller_tracks_better_than_corrective_on_the_paper_runs() {
 /// measured faster on its SIMD lanes: docs/benchmarks.md.)
 #[test]
 fn monitoring_gives_the_robust_control_and_the_tracking_bit_for_bit() {
-    use rled::control::{control, monitor, robust_term, tracking};
-    fn check<T: rled::scalar::Real>(c: &Controller<T>, arm: &Arm<T>, t: T, x: &State<T>) {
+    use rled::control::laws::{control, monitor, robust_term, tracking};
+    fn check<T: rled::numeric::Real>(c: &Controller<T>, arm: &Arm<T>, t: T, x: &State<T>) {
         let Law::Robust(law) = &c.law else { panic!("a robust scenario") };
         let u = control(c, t, x);
         let obs = monitor(c, &arm.params, &arm.disturbance, t, x, u);

@@ -1,29 +1,43 @@
 //! The SIMD lane paths (eight f64 or sixteen f32 arms per instruction)
-//! against the scalar reference in the same precision: bit-for-bit the same
-//! statistics, divergence steps and theory.
+//! against the one-arm path in the same precision: every lane operation bit
+//! for bit its scalar twin, and so the same statistics, divergence steps and
+//! theory, bit for bit. Without AVX-512 these tests are reported as
+//! ignored; with `RLED_REQUIRE_AVX512=1` they fail instead.
 
 mod common;
 
-use rled::integration::{ArmStats, Outcome};
-use rled::sampling::Sampler;
+use rled::montecarlo::sampling::Sampler;
+use rled::montecarlo::sweep::{ArmRecord, BatchRunner, CpuRunner};
 use rled::scenario::Scenario;
-use rled::sweep::{ArmRecord, BatchRunner, CpuRunner, Precision};
+use rled::sim::{ArmStats, Outcome, Precision};
 use std::sync::atomic::AtomicU64;
 
-fn bits(s: &ArmStats) -> [u64; 10] {
-    [
-        s.r_tail_max,
-        s.e_tail_max,
-        s.edot_tail_max,
-        s.e_tail_rms,
-        s.u_e_abs_max,
-        s.i_abs_max,
-        s.tau_abs_max,
-        s.ratio_l_max,
-        s.ratio_e_max,
-        s.envelope_ratio_max,
-    ]
-    .map(f64::to_bits)
+fn main() -> std::process::ExitCode {
+    let missing = (!rled::numeric::lanes_available()).then(|| "this CPU has no AVX-512, so the lane path is not used".to_string());
+    common::run_requiring(
+        missing,
+        "RLED_REQUIRE_AVX512",
+        vec![
+            ("every_lane_operation_is_its_scalar_twin_bit_for_bit", every_lane_operation_is_its_scalar_twin_bit_for_bit),
+            ("robust_lanes_are_bit_for_bit_the_scalar_reference", robust_lanes_are_bit_for_bit_the_scalar_reference),
+            ("corrective_lanes_are_bit_for_bit_the_scalar_reference", corrective_lanes_are_bit_for_bit_the_scalar_reference),
+            (
+                "lanes_record_divergence_at_the_scalar_step_and_keep_the_others",
+                lanes_record_divergence_at_the_scalar_step_and_keep_the_others,
+            ),
+        ],
+    )
+}
+
+fn every_lane_operation_is_its_scalar_twin_bit_for_bit() -> Result<(), String> {
+    match rled::numeric::lanes::check_lane_operations()? {
+        true => Ok(()),
+        false => Err("no wide lanes on this CPU".into()),
+    }
+}
+
+fn bits(s: &ArmStats) -> Vec<u64> {
+    s.to_array().iter().map(|v| v.to_bits()).collect()
 }
 
 fn run(s: &Scenario, n: u64, precision: Precision, lanes: bool) -> Vec<ArmRecord> {
@@ -34,10 +48,6 @@ fn run(s: &Scenario, n: u64, precision: Precision, lanes: bool) -> Vec<ArmRecord
 }
 
 fn same(s: &Scenario, n: u64, precision: Precision) -> usize {
-    if !rled::lanes::lanes_available() {
-        eprintln!("SKIPPED {}: this CPU has no AVX-512, so the lane path is not used", s.name);
-        return usize::MAX;
-    }
     let scalar = run(s, n, precision, false);
     let lanes = run(s, n, precision, true);
     assert_eq!(scalar.len(), lanes.len());
@@ -59,26 +69,26 @@ fn same(s: &Scenario, n: u64, precision: Precision) -> usize {
     diverged
 }
 
-#[test]
-fn robust_lanes_are_bit_for_bit_the_scalar_reference() {
+fn robust_lanes_are_bit_for_bit_the_scalar_reference() -> Result<(), String> {
     // 13 arms: one full f64 group and one padded; 21: one full f32 group and one padded.
     let s = common::parse(&common::scenario_text("mc_robust_box50")).with_overrides(None, Some(0.2)).unwrap();
     same(&s, 13, Precision::F64);
     same(&s, 21, Precision::F32);
+    Ok(())
 }
 
-#[test]
-fn corrective_lanes_are_bit_for_bit_the_scalar_reference() {
+fn corrective_lanes_are_bit_for_bit_the_scalar_reference() -> Result<(), String> {
     let s = common::parse(&common::scenario_text("mc_corrective_box50")).with_overrides(None, Some(0.2)).unwrap();
     same(&s, 11, Precision::F64);
     same(&s, 19, Precision::F32);
+    Ok(())
 }
 
-#[test]
-fn lanes_record_divergence_at_the_scalar_step_and_keep_the_others() {
+fn lanes_record_divergence_at_the_scalar_step_and_keep_the_others() -> Result<(), String> {
     let s = common::parse(&common::scenario_text("mc_corrective_box50")).with_overrides(Some(2e-3), Some(3.0)).unwrap();
     for precision in [Precision::F64, Precision::F32] {
         let diverged = same(&s, 24, precision);
-        assert!(diverged == usize::MAX || (diverged > 0 && diverged < 24), "{precision:?}: {diverged} of 24 diverged");
+        assert!(diverged > 0 && diverged < 24, "{precision:?}: {diverged} of 24 diverged");
     }
+    Ok(())
 }

@@ -5,9 +5,9 @@ mod common;
 
 use common::TestRng;
 use nalgebra::{Matrix2, SymmetricEigen};
-use rled::integration::rk4;
-use rled::model::{coriolis_matrix, gravity, mass_matrix, mechanical_energy, plant_derivative, potential_energy, ArmParams, State};
-use rled::scalar::{M2, V2};
+use rled::numeric::{M2, V2};
+use rled::plant::{coriolis_matrix, gravity, mass_matrix, mechanical_energy, plant_derivative, potential_energy, ArmParams, State};
+use rled::sim::rk4::rk4;
 
 fn to_na(m: &M2<f64>) -> Matrix2<f64> {
     Matrix2::new(m.a11, m.a12, m.a21, m.a22)
@@ -156,7 +156,7 @@ fn free_energy_drift(dt: f64) -> f64 {
     let mut worst: f64 = 0.0;
     for k in 0..steps {
         let t = k as f64 * dt;
-        x = rk4(&x, t, dt, f(t, &x), f);
+        x = rk4(&x, t, dt, f(t, &x), &f);
         worst = worst.max((mechanical_energy(&p, &x) - e0).abs());
     }
     worst / e0.abs().max(1.0)

@@ -7,12 +7,14 @@ mod common;
 use arrow_array::RecordBatch;
 use arrow_schema::DataType;
 use common::{edited, parse, scenario_text};
-use rled::io::ArrowFileWriter;
-use rled::model::{N_PARAMS, PARAM_NAMES};
-use rled::results::{write_sweep, ResultsFile, ResultsLayout, SweepFailure, RUN_KEY};
-use rled::sampling::{ArmSample, Sampler};
+use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout, SweepFailure};
+use rled::montecarlo::run_info::{ArmRange, Command as RunCommand, RunInfo, RUN_KEY};
+use rled::montecarlo::sampling::{ArmSample, Sampler};
+use rled::montecarlo::sweep::{ArmRecord, BatchRunner, CpuRunner, Shard, SweepSettings};
+use rled::output::io::{ArrowFileWriter, Checkpoint};
+use rled::plant::{N_PARAMS, PARAM_NAMES};
 use rled::scenario::{SamplingMethod, Scenario};
-use rled::sweep::{ArmRecord, BatchRunner, CpuRunner, Precision, Shard, SweepSettings};
+use rled::sim::Precision;
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -78,7 +80,8 @@ fn rows_do_not_depend_on_threads_batches_or_shards() {
     ok(&Command::new(env!("CARGO_BIN_EXE_rled")).args(&args).output().unwrap());
     assert_eq!(a.columns(), rows(&merged).columns(), "one run vs 4 shards merged differ");
     let f = ResultsFile::read(&merged).unwrap();
-    assert_eq!(f.run["shard"]["count"], 1, "a complete merge is the whole sweep");
+    assert_eq!(f.run.arm_range, Some(ArmRange { first: 0, end: 12 }), "a complete merge is the whole sweep");
+    assert!(f.incomplete().is_none());
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -131,9 +134,8 @@ fn corners_yield_every_vertex_once() {
     let mut seen = HashSet::new();
     for i in 0..(1u64 << k) {
         let p = sampler.sample(i).arm.params.to_array();
-        for j in 0..N_PARAMS {
-            let r = sampling.ranges[j];
-            assert!(p[j] == r[0] || p[j] == r[1], "not a vertex");
+        for (v, r) in p.iter().zip(&sampling.ranges) {
+            assert!(*v == r[0] || *v == r[1], "not a vertex");
         }
         seen.insert(p.map(f64::to_bits));
     }
@@ -222,10 +224,10 @@ fn results_file_has_the_spec_columns_types_and_metadata() {
         assert!(f.metadata.contains_key(key), "metadata lacks {key}");
     }
     // rled.run alone reproduces the run: its scenario text parses to the same scenario.
-    let sc = parse(f.run["scenario_text"].as_str().unwrap());
+    let sc = parse(&f.run.scenario_text);
     assert_eq!(sc.name, "mc_robust_box50");
-    assert_eq!(f.run["arms"], 4);
-    assert_eq!(f.run["t_end"], 0.2);
+    assert_eq!(f.run.arms, Some(4));
+    assert_eq!(f.run.t_end, 0.2);
     let a_box: f64 = f.metadata["rled.A_box"].parse().unwrap();
     assert!(a_box > 0.0 && a_box.is_finite());
     let _ = std::fs::remove_dir_all(&d);
@@ -302,24 +304,22 @@ fn no_theorem_violations_where_the_bounding_condition_held() {
 
 #[test]
 fn report_fails_loudly_on_a_theorem_violation() {
-    use rled::integration::{ArmStats, Outcome};
-    use rled::results::{ResultsLayout, RUN_KEY};
-    use rled::sweep::ArmRecord;
+    use rled::sim::{ArmStats, Outcome};
     // A doctored record: bounding condition held, envelope exceeded.
     let sc = parse(&scenario_text("mc_robust_box50"));
     let sampling = sc.sampling.clone().unwrap();
     let sample = Sampler::new(&sc, &sampling, 1, 1).sample(0);
     let stats = ArmStats { ratio_l_max: 0.5, ratio_e_max: 0.5, envelope_ratio_max: 1.5, e_tail_max: 1e-3, ..Default::default() };
-    let theory = rled::theory::arm_theory(&sample.arm.params, &rled::trajectory::theory_inputs(&sc, 0.0, 0.0));
+    let theory = sc.arm_theory(&sample.arm).unwrap();
     let record = ArmRecord { sample, outcome: Outcome::Ok(stats), theory: Some(theory) };
     let layout = ResultsLayout::new(1, 1);
-    let run = serde_json::json!({"command": "sweep", "scenario": sc.name, "controller": "robust", "scenario_text": sc.source_text});
-    let schema = layout.schema([(RUN_KEY.to_string(), run.to_string())].into());
+    let run = sweep_run(&sc, 1, 1).to_json();
+    let schema = layout.schema([(RUN_KEY.to_string(), run.clone())].into());
     let d = tmpdir("violation");
     let path = d.join("v.arrow");
-    let mut w = rled::io::ArrowFileWriter::create(&path, schema.clone()).unwrap();
+    let mut w = ArrowFileWriter::create(&path, schema.clone(), false).unwrap();
     w.write(&layout.batch(&schema, &[record]).unwrap()).unwrap();
-    w.write_metadata(RUN_KEY, &run.to_string());
+    w.write_metadata(RUN_KEY, &run);
     w.finish().unwrap();
     let out = rled(&["report", s(&path), "--no-plots"]);
     assert_eq!(out.status.code(), Some(1));
@@ -374,10 +374,10 @@ fn bad_flags_exit_2_and_leave_no_file() {
     assert_eq!(r.status.code(), Some(2), "{}", String::from_utf8_lossy(&r.stderr));
     // A results file that is not ours.
     let foreign = d.join("foreign.arrow");
-    rled::io::write_f64_table(&foreign, &["x"], &[vec![1.0]], &[]).unwrap();
+    rled::output::io::write_f64_table(&foreign, &["x"], &[vec![1.0]], &[], false).unwrap();
     let r = rled(&["report", s(&foreign)]);
     assert_eq!(r.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&r.stderr).contains("not an rled sweep results file"));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("not an rled results file"), "{}", String::from_utf8_lossy(&r.stderr));
     let junk = d.join("junk.arrow");
     std::fs::write(&junk, "not arrow at all").unwrap();
     assert_eq!(rled(&["report", s(&junk)]).status.code(), Some(2));
@@ -422,19 +422,27 @@ where
     scenario.t_end = 0.3;
     scenario.t_tail = 0.1;
     let sampling = scenario.sampling.clone().unwrap();
-    let settings = SweepSettings { arms: 10, seed: 7, shard: Shard::WHOLE, precision: Precision::F64, batch_size: 4 };
+    let settings = SweepSettings { arms: 10, seed: 7, shard: Shard::WHOLE, precision: Precision::F64, batch_size: 4, done: 0 };
     let layout = ResultsLayout::new(1, 1);
-    let metadata = HashMap::from([(RUN_KEY.to_string(), r#"{"command": "sweep", "test": "lost-device"}"#.to_string())]);
-    let writer = ArrowFileWriter::create(path, layout.schema(metadata.clone())).unwrap();
+    let metadata = vec![(RUN_KEY.to_string(), sweep_run(&scenario, 10, 7).to_json())];
+    let schema = layout.schema(metadata.iter().cloned().collect());
+    let checkpoint = Checkpoint::create(path, &schema).unwrap();
     let mut seen = 0;
-    let written =
-        write_sweep(&scenario, &sampling, &settings, runner, &AtomicU64::new(0), &layout, writer, &metadata, |r| seen += r.len())?;
+    let written = write_sweep(&scenario, &sampling, &settings, runner, &AtomicU64::new(0), &layout, &schema, checkpoint, &metadata, |r| {
+        seen += r.len()
+    })?;
     assert_eq!(seen, 10);
-    let mut written = written;
-    for (k, v) in &metadata {
-        written.write_metadata(k, v);
-    }
-    Ok(written.finish().unwrap())
+    Ok(written.finish(&metadata, false).unwrap())
+}
+
+/// The run description of a whole sweep of `arms` arms of `s`.
+fn sweep_run(s: &Scenario, arms: u64, seed: u64) -> RunInfo {
+    let mut run = RunInfo::new(RunCommand::Sweep, s, Precision::F64, "cpu", "test");
+    run.arms = Some(arms);
+    run.seed = Some(seed);
+    run.method = Some("uniform".into());
+    run.arm_range = Some(ArmRange { first: 0, end: arms });
+    run
 }
 
 fn metadata_of(path: &Path) -> HashMap<String, String> {
@@ -463,8 +471,9 @@ fn a_backend_lost_mid_sweep_keeps_the_completed_batches_under_an_incomplete_name
     assert_eq!(file_names(&d), ["lost.incomplete.arrow", "whole.arrow"]);
     let footer = ResultsFile::read(&kept).unwrap().metadata;
     assert_eq!(footer[RUN_KEY], metadata_of(&whole)[RUN_KEY]);
-    let reason = &footer["rled.incomplete"];
-    assert!(reason.starts_with("8 of 10 arms, from arm 0: device lost"), "{reason}");
+    let incomplete = ResultsFile::read(&kept).unwrap().incomplete().cloned().unwrap();
+    assert_eq!(incomplete.missing, [ArmRange { first: 8, end: 10 }]);
+    assert!(incomplete.reason.starts_with("device lost"), "{incomplete:?}");
     // The kept rows are the complete run's first eight, bit for bit.
     assert_eq!(rows(&kept).columns(), reference.slice(0, 8).columns());
 

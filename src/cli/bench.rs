@@ -117,10 +117,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         }
     }
     if let Some((_, g)) = gpus.first() {
-        say!(
-            "GPU adapter: {} ({}, {} {}).\n",
-            g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info
-        );
+        say!("GPU adapter: {} ({}, {} {}).\n", g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info);
     }
 
     say!("## Arm-steps per second\n");

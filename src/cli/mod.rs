@@ -34,6 +34,8 @@ pub fn usage<T>(msg: impl Into<String>) -> Result<T> {
 }
 
 pub fn main() -> ExitCode {
+    // SAFETY: first thing in main, while the process has one thread.
+    unsafe { rled::gpu::quiet_vulkan_loader() };
     signals::install();
     let code = match run() {
         Ok(code) => code,

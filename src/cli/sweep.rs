@@ -173,7 +173,8 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     }
 
     let precision = runner.precision();
-    let settings = SweepSettings { arms, seed, shard: shard_, precision, batch_size: a.batch_size.unwrap_or_else(|| runner.default_batch()), done: 0 };
+    let settings =
+        SweepSettings { arms, seed, shard: shard_, precision, batch_size: a.batch_size.unwrap_or_else(|| runner.default_batch()), done: 0 };
     let (backend, adapter) = (runner.backend(), runner.adapter());
     let mut run = RunInfo::new(Command::Sweep, &scenario, precision, backend, &adapter);
     run.arms = Some(arms);
@@ -303,7 +304,11 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         "sweep {}: {} arms ({}), {} controller, {} on {}, dt = {} s, T = {} s\n",
         scenario.name,
         total,
-        if shard.is_some() { format!("shard {}/{}, arms {}..{}", shard_.index, shard_.count, range.start, range.end) } else { "all".into() },
+        if shard.is_some() {
+            format!("shard {}/{}, arms {}..{}", shard_.index, shard_.count, range.start, range.end)
+        } else {
+            "all".into()
+        },
         scenario.kind().name(),
         precision.name(),
         adapter,
@@ -365,11 +370,13 @@ fn resume_from(path: &Path, old: &Path, schema: &arrow_schema::SchemaRef, run: &
     let mut next = run.arm_range.expect("a sweep has its arms").first;
     let checkpoint = io::recover(path, old, schema, |b| {
         let arms = b.column_by_name("arm").and_then(|c| c.as_any().downcast_ref::<UInt64Array>().cloned());
-        let ok = arms.is_some_and(|a| a.values().iter().all(|&v| {
-            let expected = v == next;
-            next += 1;
-            expected
-        }));
+        let ok = arms.is_some_and(|a| {
+            a.values().iter().all(|&v| {
+                let expected = v == next;
+                next += 1;
+                expected
+            })
+        });
         if !ok {
             return Err(IoError::invalid(old, "its rows are not the sweep's arms in order: it is damaged; pass --force to start over"));
         }

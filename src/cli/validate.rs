@@ -44,7 +44,10 @@ pub fn run(a: ValidateArgs) -> Result<ExitCode> {
     for (name, p) in [("gpu-f32", Precision::F32), ("gpu-f64", Precision::F64)] {
         match Gpu::open(gpu_options.adapter.as_deref(), p) {
             Ok(gpu) => {
-                out += &format!("{name}: {} ({}, {} {})\n", gpu.adapter.name, gpu.adapter.backend, gpu.adapter.driver, gpu.adapter.driver_info);
+                out += &format!(
+                    "{name}: {} ({}, {} {})\n",
+                    gpu.adapter.name, gpu.adapter.backend, gpu.adapter.driver, gpu.adapter.driver_info
+                );
                 let settings = DispatchSettings { steps_per_dispatch: gpu_options.steps_per_dispatch, ..Default::default() };
                 let mut runner = GpuRunner { gpu, settings };
                 let t0 = Instant::now();

@@ -199,6 +199,8 @@ pub fn model_w_l<S: Real>(model: &ArmParams<S>, inv_vs: S, alpha: S, tr: &Tracki
 }
 
 /// u_L = K̂⁻¹(k_L r + ŵ_L) (eq. 23).
+// The WGSL twin reads the gains from its globals; here they are arguments.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn fictitious_current_corrective<S: Real>(
     model: &ArmParams<S>,

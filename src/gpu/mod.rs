@@ -54,14 +54,21 @@ pub struct AdapterSummary {
     pub max_storage_buffers_per_shader_stage: u32,
 }
 
-fn instance() -> wgpu::Instance {
-    // Mesa's Vulkan loader complains on stderr ("XDG_RUNTIME_DIR is invalid")
-    // when the variable is unset, as on CI and in containers; compute needs no
-    // display, so point it at the temporary folder.
+/// Points `XDG_RUNTIME_DIR` at the temporary folder when it is unset, as on
+/// CI and in containers, where Mesa's Vulkan loader otherwise complains on
+/// stderr ("XDG_RUNTIME_DIR is invalid"); compute needs no display.
+///
+/// # Safety
+/// Changes the environment: call it while the process has one thread
+/// (first thing in `main`), as `std::env::set_var` requires.
+pub unsafe fn quiet_vulkan_loader() {
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-        // SAFETY: set before any GPU thread exists; rled reads no environment concurrently.
+        // SAFETY: the caller guarantees no other thread exists.
         unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
     }
+}
+
+fn instance() -> wgpu::Instance {
     // Honours WGPU_BACKEND (and the other instance variables wgpu reads).
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
 }

@@ -157,13 +157,9 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
     }
     let missing = gaps(total, &present);
     if !missing.is_empty() && !allow_incomplete {
-        let incomplete_inputs: Vec<String> =
-            parts.iter().filter(|p| !p.missing.is_empty()).map(|p| p.path.display().to_string()).collect();
-        let note = if incomplete_inputs.is_empty() {
-            String::new()
-        } else {
-            format!("; incomplete inputs: {}", incomplete_inputs.join(", "))
-        };
+        let incomplete_inputs: Vec<String> = parts.iter().filter(|p| !p.missing.is_empty()).map(|p| p.path.display().to_string()).collect();
+        let note =
+            if incomplete_inputs.is_empty() { String::new() } else { format!("; incomplete inputs: {}", incomplete_inputs.join(", ")) };
         return Err(refused(format!(
             "the inputs do not cover the sweep: arms {} of 0..{} are missing{note}. Run the missing shards (or resume them with --resume), or merge anyway with --allow-incomplete",
             describe(&missing),
@@ -191,8 +187,12 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
         .filter_map(|p| p.file.metadata.get("rled.check_dt").and_then(|c| serde_json::from_str::<serde_json::Value>(c).ok()))
         .flat_map(|c| c["arms"].as_array().cloned().unwrap_or_default())
         .collect();
-    let tolerance =
-        parts[0].file.metadata.get("rled.check_dt").and_then(|c| serde_json::from_str::<serde_json::Value>(c).ok()).map(|c| c["tolerance"].clone());
+    let tolerance = parts[0]
+        .file
+        .metadata
+        .get("rled.check_dt")
+        .and_then(|c| serde_json::from_str::<serde_json::Value>(c).ok())
+        .map(|c| c["tolerance"].clone());
     metadata.insert("rled.check_dt".to_string(), serde_json::json!({"tolerance": tolerance, "arms": checks}).to_string());
 
     let schema = Arc::new(arrow_schema::Schema::new_with_metadata(parts[0].file.schema.fields().clone(), metadata.clone()));

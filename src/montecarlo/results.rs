@@ -76,21 +76,21 @@ impl ResultsLayout {
 
     /// The theory columns (SPEC §7) and the empirical-to-predicted ratios.
     fn theory_columns() -> Vec<(String, Getter)> {
-        let mut cols: Vec<(String, Getter)> = Vec::new();
-        cols.push(("m1".into(), theory(|t| t.m1)));
-        cols.push(("m2".into(), theory(|t| t.m2)));
-        cols.push(("lambda1".into(), theory(|t| t.lambda1)));
-        cols.push(("lambda2".into(), theory(|t| t.lambda2)));
-        cols.push(("lambda3".into(), theory(|t| t.lambda3)));
-        cols.push(("lambda".into(), theory(|t| t.lambda)));
-        cols.push(("A".into(), theory(|t| t.a)));
-        cols.push(("B".into(), theory(|t| t.b)));
-        cols.push(("r_ult_pred".into(), theory(|t| t.r_ult_pred)));
-        cols.push(("e_ult_pred".into(), theory(|t| t.e_ult_pred)));
-        cols.push(("r_ult_tight".into(), theory(|t| t.r_ult_tight)));
-        cols.push(("r_ratio".into(), Box::new(|r| Some(r.stats()?.r_tail_max / r.theory?.r_ult_pred))));
-        cols.push(("e_ratio".into(), Box::new(|r| Some(r.stats()?.e_tail_max / r.theory?.e_ult_pred))));
-        cols
+        vec![
+            ("m1".into(), theory(|t| t.m1)),
+            ("m2".into(), theory(|t| t.m2)),
+            ("lambda1".into(), theory(|t| t.lambda1)),
+            ("lambda2".into(), theory(|t| t.lambda2)),
+            ("lambda3".into(), theory(|t| t.lambda3)),
+            ("lambda".into(), theory(|t| t.lambda)),
+            ("A".into(), theory(|t| t.a)),
+            ("B".into(), theory(|t| t.b)),
+            ("r_ult_pred".into(), theory(|t| t.r_ult_pred)),
+            ("e_ult_pred".into(), theory(|t| t.e_ult_pred)),
+            ("r_ult_tight".into(), theory(|t| t.r_ult_tight)),
+            ("r_ratio".into(), Box::new(|r| Some(r.stats()?.r_tail_max / r.theory?.r_ult_pred))),
+            ("e_ratio".into(), Box::new(|r| Some(r.stats()?.e_tail_max / r.theory?.e_ult_pred))),
+        ]
     }
 
     /// The Arrow schema: `arm`, `status`, the sampled inputs, the statistics,
@@ -110,7 +110,7 @@ impl ResultsLayout {
             Arc::new(UInt64Array::from_iter_values(records.iter().map(|r| r.sample.index))),
             Arc::new(StringArray::from_iter_values(records.iter().map(|r| if r.stats().is_some() { "ok" } else { "diverged" }))),
         ];
-        let f64_col = |g: &Getter| Arc::new(Float64Array::from_iter(records.iter().map(|r| g(r)))) as ArrayRef;
+        let f64_col = |g: &Getter| Arc::new(Float64Array::from_iter(records.iter().map(g))) as ArrayRef;
         cols.extend(self.f64_columns.iter().map(|(_, g)| f64_col(g)));
         cols.push(Arc::new(BooleanArray::from_iter(records.iter().map(|r| r.bounding_held()))));
         cols.extend(Self::theory_columns().iter().map(|(_, g)| f64_col(g)));
@@ -220,9 +220,8 @@ impl ResultsFile {
     /// columns do not have the types rled writes.
     pub fn read(path: &Path) -> Result<ResultsFile, IoError> {
         let (schema, batches, metadata) = read_arrow_file(path)?;
-        let run_text = metadata
-            .get(RUN_KEY)
-            .ok_or_else(|| IoError::invalid(path, format!("not an rled results file (no `{RUN_KEY}` metadata)")))?;
+        let run_text =
+            metadata.get(RUN_KEY).ok_or_else(|| IoError::invalid(path, format!("not an rled results file (no `{RUN_KEY}` metadata)")))?;
         let run = RunInfo::from_json(run_text)
             .map_err(|e| IoError::invalid(path, format!("`{RUN_KEY}` metadata is not an rled run description: {e}")))?;
         if run.arm_range.is_none() || run.arms.is_none() {
@@ -236,7 +235,10 @@ impl ResultsFile {
         for field in schema.fields() {
             let want = column_type(field.name());
             if field.data_type() != &want {
-                return Err(IoError::invalid(path, format!("column `{}` is {}, not {want} as rled writes it", field.name(), field.data_type())));
+                return Err(IoError::invalid(
+                    path,
+                    format!("column `{}` is {}, not {want} as rled writes it", field.name(), field.data_type()),
+                ));
             }
         }
         let incomplete = match metadata.get(INCOMPLETE_KEY) {

@@ -197,3 +197,45 @@ fn sample_signal(s: &ArmStream, base: u32, r: &SignalRanges) -> JointSines<f64> 
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{permute_index, philox4x32, ArmStream};
+
+    /// Known-answer vectors of Philox4x32-10 from the Random123 distribution.
+    #[test]
+    fn philox_matches_random123_known_answers() {
+        assert_eq!(philox4x32([0, 0, 0, 0], [0, 0]), [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]);
+        assert_eq!(philox4x32([u32::MAX; 4], [u32::MAX; 2]), [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd]);
+        assert_eq!(
+            philox4x32([0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344], [0xa4093822, 0x299f31d0]),
+            [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1]
+        );
+    }
+
+    #[test]
+    fn permutation_is_a_bijection() {
+        for n in [1u64, 2, 3, 7, 16, 100, 1000] {
+            let mut seen = vec![false; n as usize];
+            for i in 0..n {
+                let j = permute_index(i, n, 42, 3) as usize;
+                assert!(!seen[j], "n = {n}: {j} hit twice");
+                seen[j] = true;
+            }
+        }
+    }
+
+    #[test]
+    fn uniform_draws_are_in_the_unit_interval_and_look_uniform() {
+        let s = ArmStream::new(7, 123);
+        let n = 20000;
+        let mut mean = 0.0;
+        for d in 0..n {
+            let u = s.uniform(d);
+            assert!((0.0..1.0).contains(&u));
+            mean += u / n as f64;
+        }
+        // Standard error of the mean is 1/sqrt(12 n) ≈ 0.002.
+        assert!((mean - 0.5).abs() < 0.01, "mean {mean}");
+    }
+}

@@ -58,8 +58,7 @@ pub fn compare(reference: &[ArmRecord], other: &[ArmRecord]) -> Comparison {
         .enumerate()
         .map(|(k, stat)| {
             let name = stat.column;
-            let mut d: Vec<(f64, u64)> =
-                both.iter().map(|(i, a, b)| (relative_difference(b.to_array()[k], a.to_array()[k]), *i)).collect();
+            let mut d: Vec<(f64, u64)> = both.iter().map(|(i, a, b)| (relative_difference(b.to_array()[k], a.to_array()[k]), *i)).collect();
             d.sort_by(|x, y| x.0.total_cmp(&y.0));
             let (max, worst_arm) = d.last().copied().unwrap_or((0.0, 0));
             let median = if d.is_empty() { 0.0 } else { d[d.len() / 2].0 };

@@ -531,4 +531,136 @@ mod x86 {
             self
         }
     }
+
+    /// Inputs for the checks: every f64 class and magnitude that matters.
+    fn inputs() -> Vec<f64> {
+        let mut v = vec![0.0, -0.0, 1.0, -1.0, 0.5, -2.5, 3.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 1e-310, -1e-310];
+        v.extend([
+            1e300,
+            -1e300,
+            1e-3,
+            7.25,
+            -123.456,
+            1e6,
+            -3.9e4,
+            709.0,
+            -745.0,
+            800.0,
+            -800.0,
+            std::f64::consts::FRAC_PI_4,
+            std::f64::consts::FRAC_PI_2,
+        ]);
+        let mut x = 0.123_f64;
+        for _ in 0..40 {
+            x = (x * 7919.0 + 0.417).fract();
+            v.push((x - 0.5) * 60.0);
+        }
+        v
+    }
+
+    fn same64(a: f64, b: f64) -> bool {
+        a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    fn same32(a: f32, b: f32) -> bool {
+        a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    /// The lane results of `wide` against `scalar` on every input triple,
+    /// eight (or sixteen) at a time.
+    macro_rules! check_op {
+        ($lanes:ty, $elem:ty, $same:ident, $name:expr, $xs:expr, |$a:ident, $b:ident, $c:ident| $wide:expr, |$x:ident, $y:ident, $z:ident| $scalar:expr) => {{
+            let xs: Vec<$elem> = $xs.iter().map(|v| *v as $elem).collect();
+            let n = <$lanes as Lanes>::WIDTH;
+            for chunk in 0..xs.len() {
+                let pick = |off: usize| -> Vec<$elem> { (0..n).map(|i| xs[(chunk + i * 7 + off) % xs.len()]).collect() };
+                let (p, q, r) = (pick(0), pick(3), pick(11));
+                let lanes = |v: &Vec<$elem>| <$lanes as Lanes>::from_lanes(|i| v[i] as f64);
+                let ($a, $b, $c) = (lanes(&p), lanes(&q), lanes(&r));
+                let got: $lanes = $wide;
+                for i in 0..n {
+                    let ($x, $y, $z) = (p[i], q[i], r[i]);
+                    let want: $elem = $scalar;
+                    if !$same(got.lane(i) as $elem, want) {
+                        return Err(format!(
+                            "{} on {}: lane {i} of ({:?}, {:?}, {:?}) gave {:?}, the scalar {:?}",
+                            $name,
+                            stringify!($lanes),
+                            p[i],
+                            q[i],
+                            r[i],
+                            got.lane(i),
+                            want
+                        ));
+                    }
+                }
+            }
+        }};
+    }
+
+    /// Every operation of one lane type against its scalar twin.
+    macro_rules! check_type {
+        ($lanes:ty, $elem:ty, $same:ident, $soft:path, $xs:expr) => {{
+            use $soft as m;
+            check_op!($lanes, $elem, $same, "+", $xs, |a, b, _c| a + b, |x, y, _z| x + y);
+            check_op!($lanes, $elem, $same, "-", $xs, |a, b, _c| a - b, |x, y, _z| x - y);
+            check_op!($lanes, $elem, $same, "*", $xs, |a, b, _c| a * b, |x, y, _z| x * y);
+            check_op!($lanes, $elem, $same, "/", $xs, |a, b, _c| a / b, |x, y, _z| x / y);
+            check_op!($lanes, $elem, $same, "neg", $xs, |a, _b, _c| -a, |x, _y, _z| -x);
+            check_op!($lanes, $elem, $same, "sqrt", $xs, |a, _b, _c| Real::sqrt(a), |x, _y, _z| x.sqrt());
+            check_op!($lanes, $elem, $same, "abs", $xs, |a, _b, _c| Real::abs(a), |x, _y, _z| x.abs());
+            check_op!($lanes, $elem, $same, "max", $xs, |a, b, _c| Real::max(a, b), |x, y, _z| Real::max(x, y));
+            check_op!($lanes, $elem, $same, "min", $xs, |a, b, _c| Real::min(a, b), |x, y, _z| Real::min(x, y));
+            check_op!($lanes, $elem, $same, "select_pos", $xs, |a, b, c| a.select_pos(b, c), |x, y, z| x.select_pos(y, z));
+            check_op!($lanes, $elem, $same, "floor", $xs, |a, _b, _c| a.floor(), |x, _y, _z| x.floor());
+            check_op!($lanes, $elem, $same, "trunc", $xs, |a, _b, _c| a.trunc(), |x, _y, _z| x.trunc());
+            check_op!($lanes, $elem, $same, "mul_add", $xs, |a, b, c| a.mul_add(b, c), |x, y, z| x.mul_add(y, z));
+            check_op!($lanes, $elem, $same, "select_lt", $xs, |a, b, c| a.select_lt(b, c, a), |x, y, z| x.select_lt(y, z, x));
+            check_op!($lanes, $elem, $same, "clamp", $xs, |a, _b, _c| a.clamp(<$lanes>::splat(-2.0), <$lanes>::splat(3.0)), |x, _y, _z| {
+                SimdFloat::clamp(x, -2.0, 3.0)
+            });
+            check_op!($lanes, $elem, $same, "pow2", $xs, |a, _b, _c| a.floor().pow2(), |x, _y, _z| x.floor().pow2());
+            check_op!($lanes, $elem, $same, "sin", $xs, |a, _b, _c| m::sin_cos(a).0, |x, _y, _z| m::sin_cos(x).0);
+            check_op!($lanes, $elem, $same, "cos", $xs, |a, _b, _c| m::sin_cos(a).1, |x, _y, _z| m::sin_cos(x).1);
+            check_op!($lanes, $elem, $same, "exp", $xs, |a, _b, _c| m::exp(a), |x, _y, _z| m::exp(x));
+            check_op!($lanes, $elem, $same, "tanh", $xs, |a, _b, _c| m::tanh(a), |x, _y, _z| m::tanh(x));
+        }};
+    }
+
+    /// The checks of [`super::check_lane_operations`], compiled with the
+    /// wide instructions (the scalar twins are inlined into the same code,
+    /// so `mul_add` is a hardware FMA on both sides).
+    #[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
+    pub(super) fn check_all() -> Result<(), String> {
+        let xs = inputs();
+        check_type!(F64x8, f64, same64, soft_math, xs);
+        check_type!(F64x16, f64, same64, soft_math, xs);
+        check_type!(F32x16, f32, same32, soft_math::single, xs);
+        // f32 lanes widen exactly, and round from f64 as `as f32` does.
+        for &x in &xs {
+            let v = F32x16::from_f64(x);
+            if !same32(v.lane(3) as f32, x as f32) {
+                return Err(format!("F32x16::from_f64({x:?}) gave {:?}, not {:?}", v.lane(3), x as f32));
+            }
+            let w = v.widen();
+            if !same64(w.lane(13), (x as f32) as f64) {
+                return Err(format!("F32x16::widen of {x:?} gave {:?}", w.lane(13)));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Checks every operation of the wide lane types against the same
+/// operation on scalars, bit for bit, on inputs that include ±0, ±∞, NaN,
+/// subnormals and large and small magnitudes. The lane loop's bit-exact
+/// agreement with the one-arm path rests on it. Errors name the operation
+/// and the input; `Ok(false)` means there are no wide lanes on this CPU.
+pub fn check_lane_operations() -> Result<bool, String> {
+    #[cfg(target_arch = "x86_64")]
+    if lanes_available() {
+        // SAFETY: the CPU has AVX-512F/DQ, checked above.
+        return unsafe { x86::check_all() }.map(|()| true);
+    }
+    Ok(false)
 }

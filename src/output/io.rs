@@ -367,9 +367,12 @@ pub fn write_f64_table(
     w.finish()
 }
 
+/// An Arrow IPC file read whole: schema, batches, metadata.
+pub type ArrowContents = (SchemaRef, Vec<RecordBatch>, HashMap<String, String>);
+
 /// Reads every batch of an Arrow IPC file, with its metadata: the schema's,
 /// overridden by the footer's where both have a key.
-pub fn read_arrow_file(path: &Path) -> Result<(SchemaRef, Vec<RecordBatch>, HashMap<String, String>), IoError> {
+pub fn read_arrow_file(path: &Path) -> Result<ArrowContents, IoError> {
     let file = File::open(path).map_err(|e| IoError::io(path, e))?;
     let reader = arrow_ipc::reader::FileReader::try_new(BufReader::new(file), None)
         .map_err(|e| IoError::invalid(path, format!("not an Arrow IPC file ({e})")))?;
@@ -435,10 +438,7 @@ impl Checkpoint {
         schema: &SchemaRef,
         batches: impl Iterator<Item = Result<RecordBatch, IoError>>,
     ) -> Result<Checkpoint, IoError> {
-        let lock = match Lock::take(&file, &path) {
-            Ok(l) => l,
-            Err(e) => return Err(e),
-        };
+        let lock = Lock::take(&file, &path)?;
         let mut c = Checkpoint { final_path: final_path.to_path_buf(), path: path.clone(), writer: None, durable: 0, rows: 0, _lock: lock };
         let started = (|| {
             let writer = FileWriter::try_new(Tracked { file, written: 0 }, schema).map_err(|e| IoError::arrow(&path, e))?;

@@ -156,7 +156,6 @@ pub fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec
 
 // ------------------------------------------------------------------ sweeps
 
-
 /// min, p50, p90, p99, max of the finite values (None if there are none).
 pub fn quantiles(values: &[f64]) -> Option<[f64; 5]> {
     let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
@@ -205,6 +204,9 @@ pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
     (va > 0.0 && vb > 0.0).then(|| cov / (va * vb).sqrt())
 }
 
+/// One of the worst arms: its index, its e_tail_max, its parameters by name.
+pub type WorstArm = (u64, f64, Vec<(String, f64)>);
+
 /// Everything `rled report` says about a sweep.
 pub struct SweepReport {
     pub scenario: String,
@@ -221,8 +223,8 @@ pub struct SweepReport {
     pub alpha: f64,
     /// (column, Spearman with e_tail_max, Spearman with uE_abs_max)
     pub correlations: Vec<(String, Option<f64>, Option<f64>)>,
-    /// Worst arms by e_tail_max: (arm, e_tail_max, [(param, value)])
-    pub worst: Vec<(u64, f64, Vec<(String, f64)>)>,
+    /// Worst arms by e_tail_max.
+    pub worst: Vec<WorstArm>,
     columns: HashMap<String, Vec<f64>>,
     bounding: Vec<Option<bool>>,
 }

@@ -314,11 +314,14 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
     let law = match c.kind.as_str() {
         "robust" => {
             if c.corrective.is_some() {
-                return Err(ck.err("controller.corrective", "given for the robust controller (kind = \"robust\"): remove it or change kind"));
+                return Err(
+                    ck.err("controller.corrective", "given for the robust controller (kind = \"robust\"): remove it or change kind")
+                );
             }
-            let r = c.robust.as_ref().ok_or_else(|| {
-                ck.err("controller.robust", "missing table: the robust controller needs eps_l, eps_e, rho_l, rho_e")
-            })?;
+            let r = c
+                .robust
+                .as_ref()
+                .ok_or_else(|| ck.err("controller.robust", "missing table: the robust controller needs eps_l, eps_e, rho_l, rho_e"))?;
             let eps_l = ck.positive("controller.robust.eps_l", r.eps_l)?;
             let eps_e = ck.positive("controller.robust.eps_e", r.eps_e)?;
             let rho_l = match (r.rho_l.form.as_str(), &r.rho_l.zeta) {
@@ -341,7 +344,9 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
         }
         "corrective" => {
             if c.robust.is_some() {
-                return Err(ck.err("controller.robust", "given for the corrective controller (kind = \"corrective\"): remove it or change kind"));
+                return Err(
+                    ck.err("controller.robust", "given for the corrective controller (kind = \"corrective\"): remove it or change kind")
+                );
             }
             let spec = match &c.corrective {
                 Some(cr) => {
@@ -444,10 +449,9 @@ pub(super) fn check_integration(s: &mut Scenario, file: &str, default_tail: bool
         return Err(ck.err("integration.dt", format!("t_end/dt = {steps:e} steps is more than this program takes ({MAX_STEPS:e})")));
     }
     if ((steps * s.dt) - s.t_end).abs() > 1e-9 * s.t_end {
-        return Err(ck.err(
-            "integration.t_end",
-            format!("must be a whole number of steps of dt = {} (t_end/dt = {})", s.dt, s.t_end / s.dt),
-        ));
+        return Err(
+            ck.err("integration.t_end", format!("must be a whole number of steps of dt = {} (t_end/dt = {})", s.dt, s.t_end / s.dt))
+        );
     }
     if default_tail {
         s.t_tail = s.t_end / 2.0;

@@ -13,10 +13,10 @@
 use super::rk4::{initial_state, rk4_step};
 use super::stats::{ArmStats, StatsAccumulator};
 use super::{Arm, Integration, Outcome};
+use crate::control::theory::Theory;
 use crate::control::{control, monitor, Controller, Observation};
 use crate::numeric::{Lanes, Real, V2};
 use crate::plant::State;
-use crate::control::theory::Theory;
 
 /// One step end as an [`Observer`] sees it.
 pub struct Step<'a, L: Lanes> {

@@ -10,7 +10,6 @@ pub mod trajectory;
 pub use engine::{group_width, run_group, simulate, Observer, Precision, Step};
 pub use stats::{ArmStats, StatsAccumulator, STATISTICS};
 
-use crate::control::Controller;
 use crate::numeric::{Real, V2};
 use crate::plant::{ArmParams, Disturbance};
 
@@ -76,7 +75,9 @@ impl<T: Real> Arm<T> {
 pub enum Outcome<S> {
     Ok(S),
     /// The state diverged after this step index.
-    Diverged { step: u64 },
+    Diverged {
+        step: u64,
+    },
 }
 
 impl<S> Outcome<S> {
@@ -97,6 +98,3 @@ impl<L: crate::numeric::Lanes, A: Observer<L>, B: Observer<L>> Observer<L> for (
         self.1.observe(step);
     }
 }
-
-/// The controller and arm of a run, for callers that build them elsewhere.
-pub type Run<'a, T> = (&'a Controller<T>, &'a Arm<T>);

@@ -11,11 +11,11 @@
 //! [`StepContext`] if it needs a new quantity) and its twin in
 //! `shaders/stats.wgsl`.
 
+use crate::control::theory::Theory;
 use crate::control::Observation;
 use crate::numeric::{Lanes, Real, V2};
 use crate::plant::State;
 use crate::sim::{Integration, Step};
-use crate::control::theory::Theory;
 
 /// How a statistic folds its per-step value v_k over the step ends k = 0 … N.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -4,13 +4,35 @@
 use super::engine::{simulate, Observer, Step};
 use super::stats::{ArmStats, StatsAccumulator};
 use super::{Arm, Integration, Outcome};
-use crate::control::Controller;
 use crate::control::theory::Theory;
+use crate::control::Controller;
 
 /// Column names of `trajectory.arrow`, in order.
 pub const TRAJECTORY_COLUMNS: [&str; 24] = [
-    "t", "q1", "q2", "qd1", "qd2", "e1", "e2", "edot1", "edot2", "I1", "I2", "tau1", "tau2", "uE1", "uE2", "r_norm", "eta_norm", "rhoL",
-    "rhoE", "ratio_L", "ratio_E", "envelope_r", "e_norm", "edot_norm",
+    "t",
+    "q1",
+    "q2",
+    "qd1",
+    "qd2",
+    "e1",
+    "e2",
+    "edot1",
+    "edot2",
+    "I1",
+    "I2",
+    "tau1",
+    "tau2",
+    "uE1",
+    "uE2",
+    "r_norm",
+    "eta_norm",
+    "rhoL",
+    "rhoE",
+    "ratio_L",
+    "ratio_E",
+    "envelope_r",
+    "e_norm",
+    "edot_norm",
 ];
 
 /// Saved rows, column-major (one `Vec` per entry of [`TRAJECTORY_COLUMNS`]).
@@ -34,7 +56,7 @@ impl Recording {
 
 impl Observer<f64> for Recording {
     fn observe(&mut self, step: &Step<'_, f64>) {
-        if step.k % self.save_every != 0 {
+        if !step.k.is_multiple_of(self.save_every) {
             return;
         }
         let (t, x, obs) = (step.t, step.x, step.obs);
@@ -83,8 +105,12 @@ pub struct RecordedRun {
 /// `theory` is the arm's Theorem 3.1 (robust controller) for the envelope.
 pub fn record(c: &Controller<f64>, arm: &Arm<f64>, integ: &Integration, theory: Option<Theory>, save_every: u64) -> RecordedRun {
     let p = &arm.params;
-    let recording =
-        Recording { columns: vec![Vec::new(); TRAJECTORY_COLUMNS.len()], save_every: save_every.max(1), torque_constant: [p.K1, p.K2], theory };
+    let recording = Recording {
+        columns: vec![Vec::new(); TRAJECTORY_COLUMNS.len()],
+        save_every: save_every.max(1),
+        torque_constant: [p.K1, p.K2],
+        theory,
+    };
     let stats = StatsAccumulator::<f64>::new(integ, p.torque_constant(), &[theory]);
     let mut both = (stats, recording);
     let outcome = match simulate(c, arm, integ, &mut both) {

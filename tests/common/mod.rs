@@ -1,7 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use rled::model::ArmParams;
+use rled::plant::ArmParams;
 use rled::scenario::Scenario;
 use std::path::PathBuf;
 
@@ -61,3 +61,36 @@ pub const BOUNDED_ROBUST_EDITS: [(&str, &str); 6] = [
     ("eps_e = 10.0", "eps_e = 0.01"),
     ("zeta = [40.0, 0.0, 0.0]", "zeta = [4.0, 2.0, 0.0]"),
 ];
+
+/// A test for [`run_requiring`]: Err (or a panic) fails it.
+pub type TestFn = fn() -> Result<(), String>;
+
+/// Runs `tests` with a harness that can report them as ignored: when the
+/// machine lacks what they need (`missing` says what), they are ignored —
+/// visibly, in the summary — unless `require_var=1` is set, and then they
+/// fail. `missing` is None when they can run.
+pub fn run_requiring(missing: Option<String>, require_var: &'static str, tests: Vec<(&'static str, TestFn)>) -> std::process::ExitCode {
+    use libtest_mimic::{Arguments, Failed, Trial};
+    let args = Arguments::from_args();
+    let required = std::env::var(require_var).is_ok_and(|v| v == "1");
+    if let Some(why) = &missing {
+        if required {
+            eprintln!("{require_var}=1, but {why}: these tests fail");
+        } else {
+            eprintln!("ignoring these tests: {why} (set {require_var}=1 to make that a failure)");
+        }
+    }
+    let trials = tests
+        .into_iter()
+        .map(|(name, f)| {
+            let missing = missing.clone();
+            let ignore = missing.is_some() && !required;
+            Trial::test(name, move || match &missing {
+                Some(why) => Err(Failed::from(format!("{require_var}=1 but {why}"))),
+                None => f().map_err(Failed::from),
+            })
+            .with_ignored_flag(ignore)
+        })
+        .collect();
+    libtest_mimic::run(&args, trials).exit_code()
+}

@@ -1,30 +1,44 @@
 //! The WGSL kernel on a real adapter (Mesa's lavapipe in CI) against its CPU
-//! twin: both controllers, both precisions, a small sweep. Where no adapter
-//! exists these tests print that they were skipped and why; with
-//! `RLED_REQUIRE_GPU=1` (set by `.ci/run`, which installs lavapipe) a missing
-//! adapter is a failure instead.
+//! twin: both controllers, both precisions, a small sweep. Without an
+//! adapter with f64 these tests are reported as ignored, with the reason;
+//! with `RLED_REQUIRE_GPU=1` (set by `.ci/run`, which installs lavapipe)
+//! they fail instead.
 
 mod common;
 
 use common::{edited, parse};
 use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
-use rled::sampling::{ArmSample, Sampler};
+use rled::montecarlo::sampling::{ArmSample, Sampler};
+use rled::montecarlo::sweep::{BatchRunner, CpuRunner};
+use rled::montecarlo::validation::compare;
 use rled::scenario::Scenario;
-use rled::sweep::{BatchRunner, CpuRunner, Precision};
-use rled::validation::compare;
+use rled::sim::Precision;
 use std::sync::atomic::AtomicU64;
 
-fn gpu_or_skip(test: &str, precision: Precision) -> Option<Gpu> {
-    match Gpu::open(None, precision) {
-        Ok(g) => Some(g),
-        Err(e) => {
-            if std::env::var("RLED_REQUIRE_GPU").is_ok_and(|v| v == "1") {
-                panic!("{test}: RLED_REQUIRE_GPU=1 but no usable adapter: {e}");
-            }
-            eprintln!("SKIPPED {test}: no usable GPU adapter ({e})");
-            None
-        }
-    }
+fn main() -> std::process::ExitCode {
+    // SAFETY: before the harness starts its threads.
+    unsafe { rled::gpu::quiet_vulkan_loader() };
+    let missing = Gpu::open(None, Precision::F64).err().map(|e| format!("no usable GPU adapter with f64 ({e})"));
+    common::run_requiring(
+        missing,
+        "RLED_REQUIRE_GPU",
+        vec![
+            ("robust_f64_kernel_matches_the_cpu_reference", robust_f64_kernel_matches_the_cpu_reference),
+            (
+                "robust_f64_kernel_with_the_polynomial_rho_l_matches_the_cpu_reference",
+                robust_f64_kernel_with_the_polynomial_rho_l_matches_the_cpu_reference,
+            ),
+            ("robust_f32_kernel_matches_the_cpu_f32_twin", robust_f32_kernel_matches_the_cpu_f32_twin),
+            ("corrective_f64_kernel_matches_the_cpu_reference", corrective_f64_kernel_matches_the_cpu_reference),
+            ("corrective_f32_kernel_matches_the_cpu_f32_twin", corrective_f32_kernel_matches_the_cpu_f32_twin),
+            ("diverging_arms_agree_between_gpu_and_cpu", diverging_arms_agree_between_gpu_and_cpu),
+            ("f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan", f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan),
+        ],
+    )
+}
+
+fn open(precision: Precision) -> Gpu {
+    Gpu::open(None, precision).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn samples(s: &Scenario, n: u64) -> Vec<ArmSample> {
@@ -49,7 +63,7 @@ fn corrective(knows: bool) -> Scenario {
 }
 
 fn parity(test: &str, s: &Scenario, precision: Precision, tolerance: f64) {
-    let Some(gpu) = gpu_or_skip(test, precision) else { return };
+    let gpu = open(precision);
     let arms = samples(s, 24);
     let progress = AtomicU64::new(0);
     let cpu = CpuRunner::new(precision).run_batch(s, 0, &arms, &progress).unwrap();
@@ -67,40 +81,39 @@ fn parity(test: &str, s: &Scenario, precision: Precision, tolerance: f64) {
     }
 }
 
-#[test]
-fn robust_f64_kernel_matches_the_cpu_reference() {
+fn robust_f64_kernel_matches_the_cpu_reference() -> Result<(), String> {
     parity("robust_f64", &robust(), Precision::F64, 1e-9);
+    Ok(())
 }
 
-#[test]
-fn robust_f64_kernel_with_the_polynomial_rho_l_matches_the_cpu_reference() {
+fn robust_f64_kernel_with_the_polynomial_rho_l_matches_the_cpu_reference() -> Result<(), String> {
     // The other ρ_L form of SPEC §5: a different pipeline constant, so a
     // different compiled kernel.
     let text = edited("mc_robust_box50", &[(r#"rho_l = { form = "box" }"#, r#"rho_l = { form = "poly", zeta = [5.0, 20.0, 10.0] }"#)]);
     parity("robust_f64_rho_l_poly", &parse(&text).with_overrides(None, Some(0.3)).unwrap(), Precision::F64, 1e-9);
+    Ok(())
 }
 
-#[test]
-fn robust_f32_kernel_matches_the_cpu_f32_twin() {
+fn robust_f32_kernel_matches_the_cpu_f32_twin() -> Result<(), String> {
     parity("robust_f32", &robust(), Precision::F32, 1e-2);
+    Ok(())
 }
 
-#[test]
-fn corrective_f64_kernel_matches_the_cpu_reference() {
+fn corrective_f64_kernel_matches_the_cpu_reference() -> Result<(), String> {
     parity("corrective_f64", &corrective(false), Precision::F64, 1e-9);
     parity("corrective_f64_knows_disturbance", &corrective(true), Precision::F64, 1e-9);
+    Ok(())
 }
 
-#[test]
-fn corrective_f32_kernel_matches_the_cpu_f32_twin() {
+fn corrective_f32_kernel_matches_the_cpu_f32_twin() -> Result<(), String> {
     parity("corrective_f32", &corrective(false), Precision::F32, 1e-3);
+    Ok(())
 }
 
-#[test]
-fn diverging_arms_agree_between_gpu_and_cpu() {
+fn diverging_arms_agree_between_gpu_and_cpu() -> Result<(), String> {
     // dt = 2e-3 makes the exact-model loop unstable for small inductances.
     let s = parse(&common::scenario_text("mc_corrective_box50")).with_overrides(Some(2e-3), Some(3.0)).unwrap();
-    let Some(gpu) = gpu_or_skip("diverging", Precision::F64) else { return };
+    let gpu = open(Precision::F64);
     let arms = samples(&s, 24);
     let progress = AtomicU64::new(0);
     let cpu = CpuRunner::new(Precision::F64).run_batch(&s, 0, &arms, &progress).unwrap();
@@ -112,18 +125,19 @@ fn diverging_arms_agree_between_gpu_and_cpu() {
     for (a, b) in cpu.iter().zip(&gpu) {
         assert_eq!(a.outcome.clone_status(), b.outcome.clone_status(), "arm {}", a.sample.index);
     }
+    Ok(())
 }
 
 trait Status {
     fn clone_status(&self) -> Option<u64>;
 }
 
-impl<S> Status for rled::integration::Outcome<S> {
+impl<S> Status for rled::sim::Outcome<S> {
     /// None when ok, the divergence step otherwise.
     fn clone_status(&self) -> Option<u64> {
         match self {
-            rled::integration::Outcome::Ok(_) => None,
-            rled::integration::Outcome::Diverged { step } => Some(*step),
+            rled::sim::Outcome::Ok(_) => None,
+            rled::sim::Outcome::Diverged { step } => Some(*step),
         }
     }
 }
@@ -134,15 +148,18 @@ impl<S> Status for rled::integration::Outcome<S> {
 /// within 2 ε of max(|f|, 1). (The CPU twins evaluate the polynomials with
 /// fused multiply-adds; the kernel writes a·b + c, because Vulkan does not
 /// promise `fma` fused: with it, lavapipe's f64 sin was 22 ε off.)
-#[test]
-fn f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan() {
-    let Some(gpu) = gpu_or_skip("f64_math", Precision::F64) else { return };
+fn f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan() -> Result<(), String> {
+    let gpu = open(Precision::F64);
     let inputs: Vec<f64> = (0..256).map(|i| -40.0 + i as f64 * 0.3137).collect();
     let out = rled::gpu::probe_f64_math(&gpu, &inputs).unwrap();
     let mut worst = [0.0f64; 4];
     for (k, x) in inputs.iter().enumerate() {
-        let ours =
-            [rled::soft_math::soft_sin(*x), rled::soft_math::soft_cos(*x), rled::soft_math::soft_exp(*x), rled::soft_math::soft_tanh(*x)];
+        let ours = [
+            rled::numeric::soft_math::soft_sin(*x),
+            rled::numeric::soft_math::soft_cos(*x),
+            rled::numeric::soft_math::soft_exp(*x),
+            rled::numeric::soft_math::soft_tanh(*x),
+        ];
         for (j, want) in ours.iter().enumerate() {
             let got = out.ours[k][j];
             let ulps = (got - want).abs() / (f64::EPSILON * want.abs().max(1.0));
@@ -152,7 +169,12 @@ fn f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan() {
     eprintln!("GPU against CPU, in ε of max(|f|, 1), for sin cos exp tanh: {worst:?}");
     assert!(worst.iter().all(|w| *w <= 2.0), "GPU against CPU, in ε of max(|f|, 1), for sin cos exp tanh: {worst:?}");
     // What the builtin does on this adapter: on lavapipe, NaN or denormal garbage.
-    let wrong = out.builtin_sin.iter().zip(&inputs).filter(|(b, x)| !((**b - x.sin()).abs() < 1e-6)).count();
+    let wrong = out
+        .builtin_sin
+        .iter()
+        .zip(&inputs)
+        .filter(|(b, x)| (**b - x.sin()).abs().partial_cmp(&1e-6) != Some(std::cmp::Ordering::Less))
+        .count();
     eprintln!("builtin sin on f64 ({}): {wrong} of {} results wrong (NaN or off by > 1e-6)", gpu.adapter.name, inputs.len());
     if gpu.adapter.name.contains("llvmpipe") {
         assert!(
@@ -160,18 +182,5 @@ fn f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan() {
             "lavapipe's f64 sin was expected to be broken; if it is fixed, docs/validation.md needs updating"
         );
     }
-}
-
-#[test]
-fn cli_gpu_backend_without_an_adapter_explains_how_to_get_one() {
-    // No adapter for a backend this build does not include.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rled"))
-        .args(["sweep", "--backend", "gpu", "--arms", "2", "--t-end", "0.1", "--out"])
-        .arg(std::env::temp_dir().join(format!("rled-noadapter-{}.arrow", std::process::id())))
-        .env("WGPU_BACKEND", "dx12")
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("mesa-vulkan-drivers") && err.contains("--backend cpu"), "{err}");
+    Ok(())
 }
