@@ -25,8 +25,8 @@ fn simulate_writes_trajectory_and_figures_for_both_paper_runs() {
         assert_eq!(names, TRAJECTORY_COLUMNS);
         let rows: usize = batches.iter().map(|b| b.num_rows()).sum();
         assert!((3000..=6000).contains(&rows), "{rows} rows");
-        assert!(meta["rled.scenario"].contains(name));
         let run: serde_json::Value = serde_json::from_str(&meta["rled.run"]).unwrap();
+        assert!(run["scenario_text"].as_str().unwrap().contains(name));
         assert_eq!(run["dt"], 5e-5);
         let col = |c: &str| batches[0].column_by_name(c).unwrap().as_any().downcast_ref::<Float64Array>().unwrap().clone();
         // t is k·dt·save_every, exactly.

@@ -147,3 +147,54 @@ fn cli_rejects_a_bad_scenario_with_status_2_and_writes_nothing() {
     assert_eq!(out.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn arrays_of_the_wrong_length_are_refused_too_long_as_too_short() {
+    for (name, from, to, key) in [
+        ("paper_fig2", "zeta = [40.0, 0.0, 0.0]", "zeta = [40.0, 0.0, 0.0, 1.0]", "controller.robust.rho_e.zeta"),
+        ("paper_fig2", "scale = [0.5, 1.5]", "scale = [0.5, 1.5, 99.0]", "design_box.scale"),
+        ("paper_fig2", "e0 = [0.0, 0.0]", "e0 = [0.0, 0.0, 7.0]", "initial.e0"),
+        ("paper_fig2", "edot0 = [0.0, 0.0]", "edot0 = [0.0]", "initial.edot0"),
+        ("mc_robust_box50", "amp = [0.0, 0.15]", "amp = [0.0, 0.15, 0.3]", "sampling.torque.amp"),
+    ] {
+        let msg = error_naming(&edited(name, &[(from, to)]), key);
+        assert!(msg.contains("numbers"), "{msg}");
+    }
+}
+
+#[test]
+fn a_box_too_large_for_f64_is_refused() {
+    let msg = error_naming(&edited("paper_fig2", &[("scale = [0.5, 1.5]", "scale = [0.5, 1e308]")]), "design_box");
+    assert!(msg.contains("not a finite number") || msg.contains("A_box"), "{msg}");
+}
+
+#[test]
+fn an_initial_error_range_wider_than_f64_samples_finite_values_inside_it() {
+    use rled::montecarlo::sampling::Sampler;
+    let text = edited("mc_robust_box50", &[("[sampling.torque]", "[sampling.initial]\ne0 = [-1e308, 1e308]\n\n[sampling.torque]")]);
+    let s = Scenario::parse(&text, "wide.toml").unwrap();
+    let sampling = s.sampling.clone().unwrap();
+    let sampler = Sampler::new(&s, &sampling, 3, 64);
+    let values: Vec<f64> = (0..64)
+        .flat_map(|i| {
+            let a = sampler.sample(i).arm;
+            [a.e0.x, a.e0.y]
+        })
+        .collect();
+    assert!(values.iter().all(|v| v.is_finite() && v.abs() <= 1e308), "{values:?}");
+    // Spread over the range, not piled at one end.
+    assert!(values.iter().any(|v| *v < -1e307) && values.iter().any(|v| *v > 1e307), "{values:?}");
+}
+
+#[test]
+fn names_that_would_leave_their_folder_are_refused() {
+    for bad in ["..", ".", "a/b", "a\\\\b", ".hidden", "tab\\there", ""] {
+        error_naming(&edited("paper_fig2", &[("name = \"paper_fig2\"", &format!("name = \"{bad}\""))]), "name");
+    }
+}
+
+#[test]
+fn a_robust_table_on_the_corrective_controller_is_refused() {
+    let text = edited("paper_fig1", &[("[controller.corrective]", "[controller.robust]\neps_l = 1.0\neps_e = 1.0\nrho_l = { form = \"box\" }\nrho_e = { form = \"poly\", zeta = [1.0, 0.0, 0.0] }\n\n[controller.corrective]")]);
+    error_naming(&text, "controller.robust");
+}

@@ -209,7 +209,6 @@ fn results_file_has_the_spec_columns_types_and_metadata() {
     }
     assert_eq!(f.schema.fields().len(), f64_cols.len() + 4);
     for key in [
-        "rled.scenario",
         "rled.seed",
         "rled.backend",
         "rled.adapter",

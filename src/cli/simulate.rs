@@ -44,11 +44,7 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
     let run = simulate_single(&scenario, save_every);
     let mut info = RunInfo::new(Command::Simulate, &scenario, Precision::F64, "cpu", "scalar f64");
     info.save_every = Some(save_every);
-    let metadata = vec![
-        (RUN_KEY.to_string(), info.to_json()),
-        ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ("rled.scenario".to_string(), scenario.source_text.clone()),
-    ];
+    let metadata = vec![(RUN_KEY.to_string(), info.to_json()), ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string())];
     write_f64_table(&traj, &TRAJECTORY_COLUMNS, &run.recording.columns, &metadata, true).with_context(|| "writing the trajectory")?;
     print(&rled::output::report::single_run_summary(&scenario, &run))?;
     line(&format!("wrote {} ({} rows)", traj.display(), run.recording.rows()))?;

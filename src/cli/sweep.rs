@@ -182,10 +182,11 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     run.method = Some(sampling.method.name().to_string());
     run.arm_range = Some(ArmRange { first: range.start, end: range.end });
     let box_theory = scenario.box_theory();
-    // Known up front: in the schema (what most readers show) and the footer.
+    // Known up front, so in the schema, where every reader sees it (Arrow
+    // repeats the schema in the footer). The scenario text is stored once,
+    // in rled.run.
     let mut metadata: Vec<(String, String)> = vec![
         (RUN_KEY.to_string(), run.to_json()),
-        ("rled.scenario".to_string(), scenario.source_text.clone()),
         ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
         ("rled.seed".to_string(), seed.to_string()),
         ("rled.backend".to_string(), backend.to_string()),
@@ -258,7 +259,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
             &layout,
             &schema,
             checkpoint,
-            &metadata,
+            &[],
             |records| counts.add(records),
         )
     });
@@ -290,14 +291,23 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         .iter()
         .map(|c| serde_json::json!({"arm": c.arm, "e_tail_max": c.e_tail_max, "r_tail_max": c.r_tail_max, "uE_abs_max": c.u_e_abs_max, "divergence_differs": c.divergence_differs}))
         .collect();
-    let mut footer = metadata.clone();
+    // Known at the end: in the footer only.
+    let mut footer = Vec::new();
     footer.push(("rled.threads".to_string(), pool.current_num_threads().to_string()));
     footer.push((
         "rled.check_dt".to_string(),
         serde_json::json!({"tolerance": {"tail": tol.tail, "peak": tol.peak}, "arms": check_json}).to_string(),
     ));
     footer.push(("rled.elapsed_s".to_string(), format!("{elapsed:.3}")));
-    let written = checkpoint.finish(&footer, a.force)?;
+    let checkpoint_path = checkpoint.path().to_path_buf();
+    let written = checkpoint.finish(&footer, a.force).inspect_err(|_| {
+        if checkpoint_path.exists() {
+            error(&format!(
+                "rled: every arm is computed, but the results could not be put in place; they are in {}: the same command with --resume finishes",
+                checkpoint_path.display()
+            ));
+        }
+    })?;
 
     let computed = total - settings.done;
     let mut out = format!(

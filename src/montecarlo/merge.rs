@@ -72,11 +72,11 @@ fn check_rows(path: &Path, file: &ResultsFile, range: ArmRange, missing: &[ArmRa
             Some(want) if want == arm => {}
             Some(want) => {
                 return Err(refused(format!(
-                    "{}: row {row} holds arm {arm} where arm {want} belongs: the file does not hold exactly its {range}",
+                    "{}: row {row} holds arm {arm} where arm {want} belongs: the file does not hold exactly its {range}; it is damaged",
                     path.display()
                 )))
             }
-            None => return Err(refused(format!("{}: row {row} holds arm {arm}, beyond its {range}", path.display()))),
+            None => return Err(refused(format!("{}: row {row} holds arm {arm}, beyond its {range}; it is damaged", path.display()))),
         }
     }
     if let Some(want) = expected.next() {
@@ -112,6 +112,9 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
             p.display()
         )));
     }
+    // The forgotten output argument (`rled merge shard-*.arrow`) makes the
+    // first shard the output: it exists, so the merge stops here.
+    crate::output::io::check_new_output(out, force)?;
     let mut parts = Vec::new();
     for p in inputs {
         if parts.iter().any(|q: &Part| same_file(&q.path, p)) {
@@ -204,9 +207,6 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
             rows += b.num_rows() as u64;
             writer.write(&b)?;
         }
-    }
-    for (k, v) in &metadata {
-        writer.write_metadata(k, v);
     }
     let path = writer.finish()?;
     Ok(Merged { path, files: parts.len(), rows, missing: missing_in_hull })

@@ -59,7 +59,8 @@ impl IoError {
 /// tests can check what a full disk or a failing rename leaves behind.
 /// Values: `write@N` (every write fails once N bytes are in a file, as a
 /// full disk does), `fsync` (every fsync fails), `rename` (every rename into
-/// place fails), `create` (creating a file fails). Unset, it costs one check.
+/// place fails), `create` (creating a file fails), `batch@N` (a sweep's
+/// backend fails at batch N, as a lost GPU does). Unset, it costs one check.
 pub mod fault {
     use std::sync::OnceLock;
 
@@ -69,6 +70,8 @@ pub mod fault {
         Fsync,
         Rename,
         Create,
+        /// The sweep's backend fails at this batch (as a lost GPU does).
+        Batch(usize),
     }
 
     pub fn current() -> Option<Fault> {
@@ -79,7 +82,11 @@ pub mod fault {
                 "fsync" => Some(Fault::Fsync),
                 "rename" => Some(Fault::Rename),
                 "create" => Some(Fault::Create),
-                _ => v.strip_prefix("write@").and_then(|n| n.parse().ok()).map(Fault::WriteAt),
+                _ => match v.split_once('@') {
+                    Some(("write", n)) => n.parse().ok().map(Fault::WriteAt),
+                    Some(("batch", n)) => n.parse().ok().map(Fault::Batch),
+                    _ => None,
+                },
             }
         })
     }
@@ -259,14 +266,22 @@ impl AtomicFile {
         self.file.as_mut().expect("an uncommitted AtomicFile has its writer")
     }
 
-    /// Flushes, fsyncs, renames into place, fsyncs the folder.
+    /// Flushes, fsyncs, renames into place, fsyncs the folder. On failure
+    /// the temporary file is removed.
     pub fn commit(mut self) -> Result<PathBuf, IoError> {
         let path = self.final_path.clone();
         let w = self.file.take().expect("commit once");
-        let tracked = w.into_inner().map_err(|e| IoError::io(&path, e.into_error()))?;
-        sync(&tracked.file).map_err(|e| IoError::io(&path, e))?;
-        drop(tracked);
-        rename(&self.tmp_path, &path).map_err(|e| IoError::io(&path, e))?;
+        let put_in_place = (|| {
+            let tracked = w.into_inner().map_err(|e| IoError::io(&path, e.into_error()))?;
+            sync(&tracked.file).map_err(|e| IoError::io(&path, e))?;
+            drop(tracked);
+            rename(&self.tmp_path, &path).map_err(|e| IoError::io(&path, e))
+        })();
+        if let Err(e) = put_in_place {
+            let _ = std::fs::remove_file(&self.tmp_path);
+            self.forget();
+            return Err(e);
+        }
         self.forget();
         sync_folder(&path).map_err(|e| IoError::io(&path, e))?;
         Ok(path)
@@ -343,8 +358,8 @@ impl ArrowFileWriter {
     }
 }
 
-/// Writes a table of f64 columns (NaN as null) with `metadata` on both the
-/// schema and the footer, in one batch, atomically.
+/// Writes a table of f64 columns (NaN as null) with `metadata` in the schema
+/// (which Arrow repeats in the footer), in one batch, atomically.
 pub fn write_f64_table(
     path: &Path,
     names: &[&str],
@@ -361,9 +376,6 @@ pub fn write_f64_table(
     let batch = RecordBatch::try_new(schema.clone(), arrays).map_err(|e| IoError::arrow(path, e))?;
     let mut w = ArrowFileWriter::create(path, schema, force)?;
     w.write(&batch)?;
-    for (k, v) in metadata {
-        w.write_metadata(k, v);
-    }
     w.finish()
 }
 
@@ -619,14 +631,20 @@ impl Iterator for Batches {
 /// Opens the batches of a checkpoint or an incomplete file.
 pub fn read_batches(path: &Path) -> Result<Batches, IoError> {
     let mut file = File::open(path).map_err(|e| IoError::io(path, e))?;
-    let mut magic = [0u8; 8];
-    file.read_exact(&mut magic).map_err(|_| IoError::invalid(path, "not an Arrow IPC file (too short)"))?;
-    if &magic[..6] != b"ARROW1" {
+    // An IPC file is the magic "ARROW1", padding to the writer's alignment,
+    // then an IPC stream (the footer, if any, follows the stream's end
+    // marker). The stream's first message starts with the continuation
+    // marker 0xFFFFFFFF at a multiple of 8.
+    let mut head = [0u8; 256];
+    let n = file.read(&mut head).map_err(|e| IoError::io(path, e))?;
+    if n < 8 || &head[..6] != b"ARROW1" {
         return Err(IoError::invalid(path, "not an Arrow IPC file"));
     }
-    // After its 8-byte header an IPC file is an IPC stream (the footer, if
-    // any, follows the stream's end marker).
-    file.seek(SeekFrom::Start(8)).map_err(|e| IoError::io(path, e))?;
+    let start = (8..n.saturating_sub(4))
+        .step_by(8)
+        .find(|&i| head[i..i + 4] == [0xff; 4])
+        .ok_or_else(|| IoError::invalid(path, "no schema after the Arrow magic"))?;
+    file.seek(SeekFrom::Start(start as u64)).map_err(|e| IoError::io(path, e))?;
     let reader = arrow_ipc::reader::StreamReader::try_new(BufReader::new(file), None)
         .map_err(|e| IoError::invalid(path, format!("no readable schema ({e})")))?;
     Ok(Batches { path: path.to_path_buf(), schema: reader.schema(), reader, done: false })

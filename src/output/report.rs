@@ -211,6 +211,10 @@ pub type WorstArm = (u64, f64, Vec<(String, f64)>);
 pub struct SweepReport {
     pub scenario: String,
     pub controller: String,
+    /// What the file is missing, if it is incomplete.
+    pub incomplete: Option<crate::montecarlo::results::Incomplete>,
+    /// The arms the file covers (incomplete: some of them are missing).
+    pub arm_range: Option<crate::montecarlo::run_info::ArmRange>,
     pub arms: usize,
     pub diverged: usize,
     pub in_box: usize,
@@ -275,6 +279,8 @@ impl SweepReport {
             .collect();
         let alpha = f.run.scenario().map(|s| s.alpha).unwrap_or(f64::NAN);
         SweepReport {
+            incomplete: f.incomplete().cloned(),
+            arm_range: f.run.arm_range,
             scenario: f.run.scenario.clone(),
             controller: f.run.controller.clone(),
             arms: arm.len(),
@@ -301,6 +307,19 @@ impl SweepReport {
     pub fn markdown(&self, images: &[PathBuf]) -> String {
         let mut o = String::new();
         let _ = writeln!(o, "# Sweep report: {} ({} controller)\n", self.scenario, self.controller);
+        if let Some(inc) = &self.incomplete {
+            let ranges: Vec<String> = inc.missing.iter().take(6).map(|r| format!("{}..{}", r.first, r.end)).collect();
+            let more = if inc.missing.len() > 6 { format!(" and {} more ranges", inc.missing.len() - 6) } else { String::new() };
+            let covered = self.arm_range.map_or(String::new(), |r| format!(" of the {} it covers", r));
+            let _ = writeln!(
+                o,
+                "> **INCOMPLETE RESULTS**: {} arms{covered} are missing (arms {}{more}): {}. Every number below is over the {} arms present only.\n",
+                inc.count(),
+                ranges.join(", "),
+                inc.reason,
+                self.arms
+            );
+        }
         let _ = writeln!(o, "## Counts\n");
         let _ = writeln!(o, "| arms | diverged | inside the box | bounding condition held |\n|---|---|---|---|");
         let _ = writeln!(o, "| {} | {} | {} | {} |\n", self.arms, self.diverged, self.in_box, self.bounding_held);

@@ -254,11 +254,15 @@ impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-            file: file.clone(),
-            key: "(file)".into(),
-            reason: format!("cannot read: {e}"),
-        })?;
+        let err = |reason: String| ScenarioError { file: file.clone(), key: "(file)".into(), reason };
+        let size = std::fs::metadata(path).map_err(|e| err(format!("cannot read: {e}")))?.len();
+        if size > validate::MAX_SCENARIO_BYTES as u64 {
+            return Err(err(format!(
+                "is {size} bytes; a scenario file may have at most {} (it is stored in every results file)",
+                validate::MAX_SCENARIO_BYTES
+            )));
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
         Self::parse(&text, &file)
     }
 

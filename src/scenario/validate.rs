@@ -28,6 +28,9 @@ pub const MAX_STEPS: f64 = 1e10;
 /// The most designs a design sweep takes.
 pub const MAX_DESIGNS: usize = 10_000;
 
+/// Largest scenario text: it is stored in every results file.
+pub const MAX_SCENARIO_BYTES: usize = 1 << 20;
+
 /// Longest scenario name (it becomes a file name, with suffixes).
 const MAX_NAME_LEN: usize = 100;
 
@@ -249,6 +252,12 @@ fn name_problem(name: &str) -> Option<String> {
 
 pub(super) fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
     let ck = Checker { file };
+    if text.len() > MAX_SCENARIO_BYTES {
+        return Err(ck.err(
+            "(file)",
+            format!("is {} bytes; a scenario may have at most {MAX_SCENARIO_BYTES} (it is stored in every results file)", text.len()),
+        ));
+    }
     let raw: RawScenario = toml::from_str(text).map_err(|e| {
         let at = e.span().map(|span| toml_location(text, span.start)).unwrap_or_else(|| "(document)".into());
         ck.err(&at, e.message().to_string())
