@@ -337,7 +337,7 @@ fn sigterm_and_sigint_keep_the_checkpoint_say_how_to_resume_and_exit_128_plus_th
     let d = tmpdir("sigterm");
     for (sig, code) in [(libc_sig::TERM, 143), (libc_sig::INT, 130)] {
         let out = d.join(format!("r{code}.arrow"));
-        let mut child = rled()
+        let child = rled()
             .args([
                 "sweep",
                 "mc_robust_box50",
