@@ -36,7 +36,7 @@ fn tracking(t: Dual, q: DV2, qd: DV2) -> Tracking {
     return Tracking(q_des, qd_des, qdd_des, e, edot, dv_add(edot, dv_scalec(e, cfg.alpha)));
 }
 
-// SPEC §5
+// model.md §5
 fn rho_l(tr: Tracking, qd: DV2) -> Dual {
     if RHO_L_FORM == RHO_L_BOX {
         let qd_norm = dv_norm(qd);
@@ -72,7 +72,7 @@ fn fictitious_current_robust(tr: Tracking, qd: DV2) -> CurrentRate {
     return CurrentRate(tr, u, rho);
 }
 
-// ŵ_L of SPEC §4 on duals
+// ŵ_L of model.md §4 on duals
 fn model_w_l_dual(p: Params, tr: Tracking, q: DV2, qd: DV2, t_l: DV2) -> DV2 {
     var w = dm2_mul_vec(mass_matrix_dual(p, q), dv_add(tr.qdd_des, dv_scalec(tr.edot, cfg.alpha)));
     w = dv_add(w, dm2_mul_vec(coriolis_matrix_dual(p, q, qd), dv_add(tr.qd_des, dv_scalec(tr.e, cfg.alpha))));
@@ -81,7 +81,7 @@ fn model_w_l_dual(p: Params, tr: Tracking, q: DV2, qd: DV2, t_l: DV2) -> DV2 {
     return dv_add(w, t_l);
 }
 
-// eq. (17) with the true parameters, plain (the monitoring of SPEC §6)
+// eq. (17) with the true parameters, plain (the monitoring of model.md §6)
 fn model_w_l(p: Params, tr: Tracking, q: vec2<real>, qd: vec2<real>, t_l: vec2<real>) -> vec2<real> {
     return m2_mul_vec(mass_matrix(p, q), dv_re(tr.qdd_des) + dv_re(tr.edot) * cfg.alpha)
         + m2_mul_vec(coriolis_matrix(p, q, qd), dv_re(tr.qd_des) + dv_re(tr.e) * cfg.alpha)
@@ -145,15 +145,27 @@ fn control(arm: ArmInput, t: real, x: State) -> vec2<real> {
     return control_corrective(arm, t, x);
 }
 
-struct Observation { e: vec2<real>, edot: vec2<real>, r: vec2<real>, u_e: vec2<real>, w_l_norm: real, w_e_norm: real, rho_l: real, rho_e: real }
+struct Observation {
+    e: vec2<real>,
+    edot: vec2<real>,
+    r: vec2<real>,
+    u_e: vec2<real>,
+    w_l_norm: real,
+    w_e_norm: real,
+    rho_l: real,
+    rho_e: real,
+    // V = ½ rᵀ M r + ½ ηᵀ L η with the true M, L (eq. 25), and ‖x‖² = ‖r‖² + ‖η‖².
+    lyapunov: real,
+    x_norm_squared: real,
+}
 
-// SPEC §6 at (t, x) with the true parameters, and the control u_E there: for
+// model.md §6 at (t, x) with the true parameters, and the control u_E there: for
 // the robust law eq. (45)–(46) on the monitoring's own η and ρ_E (bit for bit
 // control_robust), so the step loop evaluates the law once less.
 fn monitor(arm: ArmInput, p: Params, t: real, x: State) -> Observation {
     if KIND != KIND_ROBUST {
         let tr = tracking(d_const(t), dv_const(x.q), dv_const(x.qd));
-        return Observation(dv_re(tr.e), dv_re(tr.edot), dv_re(tr.r), control_corrective(arm, t, x), 0.0, 0.0, 1.0, 1.0);
+        return Observation(dv_re(tr.e), dv_re(tr.edot), dv_re(tr.r), control_corrective(arm, t, x), 0.0, 0.0, 1.0, 1.0, 0.0, 0.0);
     }
     let t_l = sines_value(arm.torque, N_TORQUE, t);
     let qdd = link_acceleration(p, cfg.inv_vs, x.q, x.qd, x.i, t_l);
@@ -164,7 +176,15 @@ fn monitor(arm: ArmInput, p: Params, t: real, x: State) -> Observation {
     let w_l = model_w_l(p, c.tr, x.q, x.qd, t_l);
     let w_e = inductance(p) * dv_eps(c.u_l) + resistance(p) * x.i + torque_constant(p) * x.qd + sines_value(arm.voltage, N_VOLTAGE, t)
         + torque_constant(p) * dv_re(c.tr.r);
-    return Observation(dv_re(c.tr.e), dv_re(c.tr.edot), dv_re(c.tr.r), u_e, length_2(w_l), length_2(w_e), c.rho_l.re, rho.re);
+    let r = dv_re(c.tr.r);
+    let eta_v = dv_re(eta);
+    let m_r = m2_mul_vec(mass_matrix(p, x.q), r);
+    let l_eta = inductance(p) * eta_v;
+    let lyapunov = 0.5 * (r.x * m_r.x + r.y * m_r.y) + 0.5 * (eta_v.x * l_eta.x + eta_v.y * l_eta.y);
+    let x_norm_squared = (r.x * r.x + r.y * r.y) + (eta_v.x * eta_v.x + eta_v.y * eta_v.y);
+    return Observation(
+        dv_re(c.tr.e), dv_re(c.tr.edot), r, u_e, length_2(w_l), length_2(w_e), c.rho_l.re, rho.re, lyapunov, x_norm_squared,
+    );
 }
 
 // ‖v‖ as V2::norm computes it (not the builtin length, whose rounding differs).

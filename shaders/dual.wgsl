@@ -1,6 +1,6 @@
 // dual.wgsl — forward-mode dual numbers re + eps·ε (ε² = 0), twin of
 // src/numeric/dual.rs: evaluating u_L on them gives its exact time
-// derivative u̇_L (SPEC §4, eq. 38–40).
+// derivative u̇_L (model.md §4, eq. 38–40).
 
 struct Dual { re: real, eps: real }
 struct DV2 { x: Dual, y: Dual }
@@ -28,7 +28,7 @@ fn d_tanh(a: Dual) -> Dual {
     let t = r_tanh(a.re);
     return Dual(t, (1.0 - t * t) * a.eps);
 }
-// sqrt with derivative 0 at the origin (SPEC §3).
+// sqrt with derivative 0 at the origin (model.md §3).
 fn d_norm_sqrt(a: Dual) -> Dual {
     let s = sqrt(a.re);
     let safe = select(1.0, s, s > 0.0);

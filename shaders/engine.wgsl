@@ -44,7 +44,7 @@ struct Config {
     // box: m_bar, c_bar, g_bar, f_bar, fs_bar, tl_bar; poly: z0, z1, z2
     rho_l: array<real, 6>,
     rho_e: array<real, 3>,
-    // The corrective controller's model p̂ (SPEC §1 order, one pad).
+    // The corrective controller's model p̂ (model.md §1 order, one pad).
     model: array<real, 16>,
     trajectory: array<real, SIGNAL_LEN>,
 }
@@ -56,8 +56,8 @@ struct ArmInput {
     voltage: array<real, SIGNAL_LEN>,
     // e0_1, e0_2, edot0_1, edot0_2
     init: array<real, 4>,
-    // A, B, λ of the Theorem 3.1 envelope; has_envelope (1 robust, 0 not)
-    theory: array<real, 4>,
+    // A, B, λ of the Theorem 3.1 envelope, ε/λ, λ2/λ1, (pad)
+    theory: array<real, 6>,
 }
 
 // Twin: gpu::layout::GpuState. Carried between dispatches.
@@ -69,8 +69,15 @@ struct ArmState {
     // the accumulated statistics, slot S_<COLUMN> for each row of the
     // table in src/sim/stats.rs (stats.wgsl)
     stats: array<real, STATS_LEN>,
+    // The hypothesis window (stats.wgsl): V and ‖x‖² at its start
+    window: array<real, 2>,
     status: u32,
     diverged_step: u32,
+    // k_h, steps held, 1 while no window is open, (pad)
+    hyp_start: u32,
+    held_count: u32,
+    pending: u32,
+    pad1: u32,
 }
 
 @group(0) @binding(0) var<storage, read> cfg: Config;
@@ -99,6 +106,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var k = cfg.step_begin;
     var x = State(vec2<real>(st.x[0], st.x[1]), vec2<real>(st.x[2], st.x[3]), vec2<real>(st.x[4], st.x[5]));
     var comp = State(vec2<real>(st.comp[0], st.comp[1]), vec2<real>(st.comp[2], st.comp[3]), vec2<real>(st.comp[4], st.comp[5]));
+    var window = Window(st.window[0], st.window[1], st.hyp_start, st.held_count, st.pending);
     if k == 0u {
         x = initial_state(arm);
         if is_diverged(x) {
@@ -106,7 +114,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             states[a].diverged_step = 0u;
             return;
         }
-        accumulate_stats(&stats, arm, p, 0u, 0.0, x, monitor(arm, p, 0.0, x));
+        window = Window(0.0, 0.0, 0u, 0u, 1u);
+        let obs = monitor(arm, p, 0.0, x);
+        accumulate_stats(&stats, arm, p, 0u, 0.0, x, obs);
+        if KIND == KIND_ROBUST {
+            hypothesis_step(&stats, &window, arm, 0u, obs);
+        }
     }
     let k_end = min(k + cfg.step_count, cfg.steps_total);
     let dt = cfg.dt;
@@ -127,10 +140,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let obs = monitor(arm, p, t, x);
         u_e = obs.u_e;
         accumulate_stats(&stats, arm, p, k, t, x, obs);
+        if KIND == KIND_ROBUST {
+            hypothesis_step(&stats, &window, arm, k, obs);
+        }
     }
     st.x = array<real, 6>(x.q.x, x.q.y, x.qd.x, x.qd.y, x.i.x, x.i.y);
     st.comp = array<real, 6>(comp.q.x, comp.q.y, comp.qd.x, comp.qd.y, comp.i.x, comp.i.y);
     st.stats = stats;
+    st.window = array<real, 2>(window.v_start, window.x2_start);
+    st.hyp_start = window.start;
+    st.held_count = window.held;
+    st.pending = window.pending;
     st.status = status;
     st.diverged_step = k;
     states[a] = st;

@@ -1,5 +1,5 @@
 // model.wgsl — the plant, twin of src/plant/model.rs: the two-link arm in
-// a vertical plane with DC motors (SPEC §1, paper eq. 8, 9, 62), plain and
+// a vertical plane with DC motors (model.md §1, paper eq. 8, 9, 62), plain and
 // on dual numbers (the corrective controller's model terms).
 
 struct Params {

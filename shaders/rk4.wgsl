@@ -1,5 +1,5 @@
 // rk4.wgsl — fixed-step classical RK4 of the closed loop with the
-// compensated state update, twin of src/sim/rk4.rs (SPEC §8).
+// compensated state update, twin of src/sim/rk4.rs (model.md §8).
 
 fn initial_state(arm: ArmInput) -> State {
     let a = sines_eval(cfg.trajectory, 0u, d_const(0.0));

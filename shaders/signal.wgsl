@@ -1,5 +1,5 @@
 // signal.wgsl — sums of sinusoids, twin of src/plant/signal.rs: the
-// desired trajectory and the disturbances (SPEC §2).
+// desired trajectory and the disturbances (model.md §2).
 
 const MAX_HARMONICS: u32 = 4u;
 // Signals: [bias_1, bias_2, then per joint j and harmonic h: amp, freq, phase].

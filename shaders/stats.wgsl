@@ -13,7 +13,18 @@ const S_TAU_ABS_MAX: u32 = 6u;
 const S_RATIO_L_MAX: u32 = 7u;
 const S_RATIO_E_MAX: u32 = 8u;
 const S_ENVELOPE_RATIO_MAX: u32 = 9u;
-const STATS_LEN: u32 = 10u;
+const S_V_TAIL_MAX: u32 = 10u;
+// The hypothesis window's rows: t_hyp and hyp_fraction are formed by the
+// host from the window's step counts (exactly, whatever the precision);
+// the two maxima are the kernel's.
+const S_T_HYP: u32 = 11u;
+const S_HYP_FRACTION: u32 = 12u;
+const S_LYAP_RATIO_MAX: u32 = 13u;
+const S_ENVELOPE_HYP_RATIO_MAX: u32 = 14u;
+const STATS_LEN: u32 = 15u;
+
+// What a running maximum of the window holds before its first value.
+const EMPTY: real = -1.0;
 
 // (A + B e^{−λt})^{1/2} (eq. 48); twin: LaneEnvelope::at.
 fn envelope_r(arm: ArmInput, t: real) -> real {
@@ -39,5 +50,46 @@ fn accumulate_stats(s: ptr<function, array<real, STATS_LEN>>, arm: ArmInput, p: 
         if k > 0u {
             (*s)[S_ENVELOPE_RATIO_MAX] = max((*s)[S_ENVELOPE_RATIO_MAX], r_norm / envelope_r(arm, t));
         }
+        if k >= cfg.tail_start {
+            (*s)[S_V_TAIL_MAX] = max((*s)[S_V_TAIL_MAX], obs.lyapunov);
+        }
     }
+}
+
+// The hypothesis window's state (model.md §11), carried in ArmState.
+struct Window {
+    // V and ‖x‖² at the window's start.
+    v_start: real,
+    x2_start: real,
+    // k_h, the steps at which (47) held, and 1 while no window is open.
+    start: u32,
+    held: u32,
+    pending: u32,
+}
+
+// Step k of the window; twin: HypothesisWindow::step. arm.theory holds
+// A, B, λ, ε/λ, λ2/λ1.
+fn hypothesis_step(s: ptr<function, array<real, STATS_LEN>>, w: ptr<function, Window>, arm: ArmInput, k: u32, obs: Observation) {
+    let held = obs.w_l_norm / obs.rho_l <= 1.0 && obs.w_e_norm / obs.rho_e <= 1.0;
+    if !held {
+        (*w).pending = 1u;
+        return;
+    }
+    (*w).held += 1u;
+    if (*w).pending == 1u {
+        (*w).pending = 0u;
+        (*w).start = k;
+        (*w).v_start = obs.lyapunov;
+        (*w).x2_start = obs.x_norm_squared;
+        (*s)[S_LYAP_RATIO_MAX] = EMPTY;
+        (*s)[S_ENVELOPE_HYP_RATIO_MAX] = EMPTY;
+        return;
+    }
+    let tau = real(k - (*w).start) * cfg.dt;
+    let decay = r_exp(-arm.theory[2] * tau);
+    let v_bound = (*w).v_start * decay + arm.theory[3] * (1.0 - decay);
+    let a = arm.theory[0];
+    let envelope = sqrt(max(a + (arm.theory[4] * (*w).x2_start - a) * decay, 0.0));
+    (*s)[S_LYAP_RATIO_MAX] = max((*s)[S_LYAP_RATIO_MAX], obs.lyapunov / v_bound);
+    (*s)[S_ENVELOPE_HYP_RATIO_MAX] = max((*s)[S_ENVELOPE_HYP_RATIO_MAX], length_2(obs.r) / envelope);
 }

@@ -285,7 +285,7 @@ impl Lanes for Counted {
 }
 
 /// Floating-point operations of one arm-step (RK4 with 4 control
-/// evaluations, the SPEC §6 monitoring and the statistics), counted by
+/// evaluations, the model.md §6 monitoring and the statistics), counted by
 /// running `steps` steps of the scenario's first arm on [`Counted`].
 pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> f64 {
     let s = scenario.clone().with_overrides(None, Some(scenario.dt * steps as f64)).expect("valid");

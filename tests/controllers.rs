@@ -1,4 +1,4 @@
-//! The controllers and the theorems (SPEC §4–8): exact u̇_L, Theorem 2.1,
+//! The controllers and the theorems (model.md §4–8): exact u̇_L, Theorem 2.1,
 //! Theorem 3.1, RK4 convergence order, and the paper's comparison.
 
 mod common;

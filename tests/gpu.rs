@@ -10,7 +10,7 @@ use common::{edited, parse};
 use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
 use rled::montecarlo::sampling::{ArmSample, Sampler};
 use rled::montecarlo::sweep::{BatchRunner, CpuRunner};
-use rled::montecarlo::validation::compare;
+use rled::montecarlo::validation::{compare, CHECKS};
 use rled::scenario::Scenario;
 use rled::sim::Precision;
 use std::sync::atomic::AtomicU64;
@@ -62,7 +62,11 @@ fn corrective(knows: bool) -> Scenario {
     parse(&text).with_overrides(None, Some(0.5)).unwrap()
 }
 
-fn parity(test: &str, s: &Scenario, precision: Precision, tolerance: f64) {
+/// The GPU against the CPU in the same precision, within the tolerances
+/// `rled validate` holds that pair to (per class of statistic).
+fn parity(test: &str, s: &Scenario, precision: Precision) -> rled::montecarlo::validation::Comparison {
+    let check =
+        CHECKS.iter().find(|c| c.against == format!("cpu-{}", precision.name()) && c.run == format!("gpu-{}", precision.name())).unwrap();
     let gpu = open(precision);
     let arms = samples(s, 24);
     let progress = AtomicU64::new(0);
@@ -71,42 +75,44 @@ fn parity(test: &str, s: &Scenario, precision: Precision, tolerance: f64) {
     let gpu = runner.run_batch(s, 0, &arms, &progress).unwrap();
     let cmp = compare(&cpu, &gpu);
     assert!(cmp.status_mismatches.is_empty(), "{test}: diverged status differs on {:?}", cmp.status_mismatches);
-    for c in &cmp.columns {
-        assert!(c.max <= tolerance, "{test}: {} differs by {:e} (arm {}) > {tolerance:e}", c.column, c.max, c.worst_arm);
-    }
+    let exceeded = check.exceeded(&cmp);
+    assert!(exceeded.is_empty(), "{test}: (statistic, difference, tolerance) beyond tolerance: {exceeded:?}");
     // Same arms, same indices, same theory.
     for (a, b) in cpu.iter().zip(&gpu) {
         assert_eq!(a.sample, b.sample);
         assert_eq!(a.theory, b.theory);
     }
+    cmp
 }
 
 fn robust_f64_kernel_matches_the_cpu_reference() -> Result<(), String> {
-    parity("robust_f64", &robust(), Precision::F64, 1e-9);
+    let _ = parity("robust_f64", &robust(), Precision::F64);
     Ok(())
 }
 
 fn robust_f64_kernel_with_the_polynomial_rho_l_matches_the_cpu_reference() -> Result<(), String> {
-    // The other ρ_L form of SPEC §5: a different pipeline constant, so a
+    // The other ρ_L form of model.md §5: a different pipeline constant, so a
     // different compiled kernel.
     let text = edited("mc_robust_box50", &[(r#"rho_l = { form = "box" }"#, r#"rho_l = { form = "poly", zeta = [5.0, 20.0, 10.0] }"#)]);
-    parity("robust_f64_rho_l_poly", &parse(&text).with_overrides(None, Some(0.3)).unwrap(), Precision::F64, 1e-9);
+    let _ = parity("robust_f64_rho_l_poly", &parse(&text).with_overrides(None, Some(0.3)).unwrap(), Precision::F64);
     Ok(())
 }
 
 fn robust_f32_kernel_matches_the_cpu_f32_twin() -> Result<(), String> {
-    parity("robust_f32", &robust(), Precision::F32, 1e-2);
+    let _ = parity("robust_f32", &robust(), Precision::F32);
     Ok(())
 }
 
 fn corrective_f64_kernel_matches_the_cpu_reference() -> Result<(), String> {
-    parity("corrective_f64", &corrective(false), Precision::F64, 1e-9);
-    parity("corrective_f64_knows_disturbance", &corrective(true), Precision::F64, 1e-9);
+    let _ = parity("corrective_f64", &corrective(false), Precision::F64);
+    let _ = parity("corrective_f64_knows_disturbance", &corrective(true), Precision::F64);
     Ok(())
 }
 
 fn corrective_f32_kernel_matches_the_cpu_f32_twin() -> Result<(), String> {
-    parity("corrective_f32", &corrective(false), Precision::F32, 1e-3);
+    // The corrective law has no boundary layer to amplify rounding: closer still.
+    let cmp = parity("corrective_f32", &corrective(false), Precision::F32);
+    assert!(cmp.max() <= 1e-3, "corrective f32: {:e}", cmp.max());
     Ok(())
 }
 

@@ -1,4 +1,4 @@
-//! Properties of the plant model (SPEC §1): inertia, Coriolis, gravity
+//! Properties of the plant model (model.md §1): inertia, Coriolis, gravity
 //! against independent computations, and energy conservation under RK4.
 
 mod common;

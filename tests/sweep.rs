@@ -188,6 +188,11 @@ fn results_file_has_the_spec_columns_types_and_metadata() {
         "ratio_L_max",
         "ratio_E_max",
         "envelope_ratio_max",
+        "V_tail_max",
+        "t_hyp",
+        "hyp_fraction",
+        "lyap_ratio_max",
+        "envelope_hyp_ratio_max",
         "m1",
         "m2",
         "lambda1",
@@ -199,8 +204,10 @@ fn results_file_has_the_spec_columns_types_and_metadata() {
         "r_ult_pred",
         "e_ult_pred",
         "r_ult_tight",
+        "V_ult_pred",
         "r_ratio",
         "e_ratio",
+        "V_ratio",
     ] {
         f64_cols.push(c.to_string());
     }
@@ -283,19 +290,29 @@ fn no_theorem_violations_where_the_bounding_condition_held() {
     let f = ResultsFile::read(&out).unwrap();
     let held = f.bool_column("bounding_held").unwrap();
     let env = f.f64_column("envelope_ratio_max").unwrap();
+    let t_hyp = f.f64_column("t_hyp").unwrap();
+    let (lyap, env_hyp) = (f.f64_column("lyap_ratio_max").unwrap(), f.f64_column("envelope_hyp_ratio_max").unwrap());
     let n_held = held.iter().filter(|h| **h == Some(true)).count();
     assert!(n_held >= 8, "only {n_held} of 16 arms kept the bounding condition: the test would test little");
-    for (h, e) in held.iter().zip(&env) {
+    for (i, h) in held.iter().enumerate() {
         if *h == Some(true) {
-            assert!(*e <= 1.0, "envelope ratio {e} with the bounding condition held");
+            assert!(env[i] <= 1.0, "envelope ratio {} with the bounding condition held", env[i]);
+            // Held throughout: the window is the whole run, and its envelope the theorem's.
+            assert_eq!(t_hyp[i], 0.0);
+            assert_eq!(env_hyp[i].to_bits(), env[i].to_bits(), "arm {i}: the window's envelope is (48) itself");
+        }
+        if t_hyp[i].is_finite() {
+            assert!(lyap[i] <= 1.0 + 1e-6 && env_hyp[i] <= 1.0 + 1e-6, "arm {i}: {} {}", lyap[i], env_hyp[i]);
         }
     }
     let report = rled(&["report", s(&out)]);
     ok(&report);
     let text = String::from_utf8_lossy(&report.stdout);
-    assert!(text.contains("## Theorem violations") && text.contains("None:"), "{text}");
+    assert!(text.contains("## Theorem 3.1, checked over the window") && text.contains("no violation"), "{text}");
     let report_dir = d.join("b_report");
-    for f in ["report.md", "e_ratio_histogram.png", "e_tail_vs_prediction.png", "ratio_E_vs_e_tail.png", "spearman.png"] {
+    for f in
+        ["report.md", "e_ratio_histogram.png", "e_tail_vs_prediction.png", "theorem_check.png", "ratio_E_vs_e_tail.png", "spearman.png"]
+    {
         assert!(report_dir.join(f).exists(), "report did not write {f}");
     }
     let _ = std::fs::remove_dir_all(&d);
@@ -304,13 +321,23 @@ fn no_theorem_violations_where_the_bounding_condition_held() {
 #[test]
 fn report_fails_loudly_on_a_theorem_violation() {
     use rled::sim::{ArmStats, Outcome};
-    // A doctored record: bounding condition held, envelope exceeded.
+    // A doctored record: (47) held from t_hyp on, the restarted envelope exceeded.
     let sc = parse(&scenario_text("mc_robust_box50"));
     let sampling = sc.sampling.clone().unwrap();
     let sample = Sampler::new(&sc, &sampling, 1, 1).sample(0);
-    let stats = ArmStats { ratio_l_max: 0.5, ratio_e_max: 0.5, envelope_ratio_max: 1.5, e_tail_max: 1e-3, ..Default::default() };
+    let stats = ArmStats {
+        ratio_l_max: 0.5,
+        ratio_e_max: 5.0,
+        envelope_ratio_max: 0.5,
+        e_tail_max: 1e-3,
+        t_hyp: 0.01,
+        hyp_fraction: 0.99,
+        lyap_ratio_max: 0.9,
+        envelope_hyp_ratio_max: 1.01,
+        ..Default::default()
+    };
     let theory = sc.arm_theory(&sample.arm).unwrap();
-    let record = ArmRecord { sample, outcome: Outcome::Ok(stats), theory: Some(theory) };
+    let record = ArmRecord { design: 0, sample, outcome: Outcome::Ok(stats), theory: Some(theory) };
     let layout = ResultsLayout::new(1, 1);
     let run = sweep_run(&sc, 1, 1).to_json();
     let schema = layout.schema([(RUN_KEY.to_string(), run.clone())].into());
@@ -421,15 +448,24 @@ where
     scenario.t_end = 0.3;
     scenario.t_tail = 0.1;
     let sampling = scenario.sampling.clone().unwrap();
-    let settings = SweepSettings { arms: 10, seed: 7, shard: Shard::WHOLE, precision: Precision::F64, batch_size: 4, done: 0 };
+    let settings = SweepSettings { arms: 10, seed: 7, shard: Shard::WHOLE, precision: Precision::F64, batch_size: 4, done: 0, designs: 1 };
     let layout = ResultsLayout::new(1, 1);
     let metadata = vec![(RUN_KEY.to_string(), sweep_run(&scenario, 10, 7).to_json())];
     let schema = layout.schema(metadata.iter().cloned().collect());
     let checkpoint = Checkpoint::create(path, &schema).unwrap();
     let mut seen = 0;
-    let written = write_sweep(&scenario, &sampling, &settings, runner, &AtomicU64::new(0), &layout, &schema, checkpoint, &metadata, |r| {
-        seen += r.len()
-    })?;
+    let written = write_sweep(
+        std::slice::from_ref(&scenario),
+        &sampling,
+        &settings,
+        runner,
+        &AtomicU64::new(0),
+        &layout,
+        &schema,
+        checkpoint,
+        &metadata,
+        |r| seen += r.len(),
+    )?;
     assert_eq!(seen, 10);
     Ok(written.finish(&metadata, false).unwrap())
 }

@@ -165,6 +165,13 @@ pub struct SweepArgs {
     pub backend: BackendArg,
     #[command(flatten)]
     pub gpu: GpuOptions,
+    /// A design sweep: run the arms under every design of these values, e.g.
+    /// `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]).
+    #[arg(long, value_name = "NAME=V1,V2,…")]
+    pub design: Vec<String>,
+    /// Combine the --design lists as a zip of equal-length lists instead of a full factorial.
+    #[arg(long)]
+    pub design_zip: bool,
     /// Rerun K arms (spread over the sweep) at dt/2 and report the change; 0 turns it off.
     #[arg(long, value_name = "K", default_value_t = 8)]
     pub check_dt: u64,

@@ -6,7 +6,7 @@ use super::UsageError;
 use anyhow::Result;
 use rled::montecarlo::results::ResultsFile;
 use rled::output::io::write_atomic;
-use rled::output::report::SweepReport;
+use rled::output::sweep_report::{SweepReport, THEOREM_SLACK};
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -27,10 +27,10 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
         wrote += &format!("\nwrote {}", p.display());
     }
     line(&wrote)?;
-    if report.violations > 0 {
+    if report.violations() > 0 {
         error(&format!(
-            "rled: THEOREM 3.1 VIOLATED on {} arms: the bounding condition held but ‖r(t)‖ left the envelope. This is a defect of the implementation or an integration error, never a result.",
-            report.violations
+            "rled: THEOREM 3.1 VIOLATED on {} arms: the bounding condition (47) held from t_hyp to the end, yet V or ‖r(t)‖ left its bound by more than {THEOREM_SLACK:e}. This is a defect of the implementation or an integration error, never a result.",
+            report.violations()
         ));
         return Ok(ExitCode::from(1));
     }

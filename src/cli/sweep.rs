@@ -9,10 +9,10 @@ use anyhow::{Context, Result};
 use arrow_array::{Array, BooleanArray, RecordBatch, StringArray, UInt64Array};
 use rled::backend::Runner;
 use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
-use rled::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
+use rled::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
 use rled::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, Shard, SweepSettings};
 use rled::output::io::{self, Checkpoint, IoError};
-use rled::scenario::{Scenario, MAX_ARMS};
+use rled::scenario::{GridKind, Scenario, MAX_ARMS};
 use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -28,6 +28,14 @@ const REFERENCE_RATE: f64 = 1e10;
 
 /// Largest `--batch-size`.
 const MAX_BATCH: usize = 1 << 22;
+
+/// `NAME=V1,V2,…` of `--design`.
+fn parse_design(text: &str) -> Result<(String, Vec<f64>)> {
+    let bad = || UsageError(format!("--design must be NAME=V1,V2,… (e.g. eps_l=0.1,1,10), got {text}"));
+    let (name, values) = text.split_once('=').ok_or_else(bad)?;
+    let values = values.split(',').map(|v| v.trim().parse::<f64>().map_err(|_| bad())).collect::<Result<Vec<_>, _>>()?;
+    Ok((name.trim().to_string(), values))
+}
 
 fn parse_shard(text: &str) -> Result<Shard> {
     let bad = || UsageError(format!("--shard must be K/N with 0 ≤ K < N, got {text}"));
@@ -63,6 +71,13 @@ fn default_output(scenario: &Scenario, a: &SweepArgs, runner: &Runner, shard: Op
     let default_precision = rled::backend::BackendChoice::Cpu.default_precision(runner.backend() == "gpu");
     if runner.precision() != default_precision {
         name.push_str(&format!("-{}", runner.precision().name()));
+    }
+    if !a.design.is_empty() {
+        // The lists' names, and a hash of the whole grid: another grid gets another name.
+        let grid = format!("{:?}{}", a.design, a.design_zip);
+        let h = grid.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
+        let names: Vec<&str> = a.design.iter().filter_map(|d| d.split_once('=').map(|(n, _)| n)).collect();
+        name.push_str(&format!("-design-{}-{:08x}", names.join("+"), h as u32));
     }
     if let Some(s) = shard {
         name.push_str(&format!(".shard-{:04}-of-{:04}", s.index, s.count));
@@ -130,7 +145,14 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     }
     let gpu = a.gpu.clone().checked()?;
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
-    let scenario = a.horizon.load_sweep(&a.scenario)?;
+    let mut scenario = a.horizon.load_sweep(&a.scenario)?;
+    if !a.design.is_empty() {
+        let values = a.design.iter().map(|d| parse_design(d)).collect::<Result<Vec<_>>>()?;
+        scenario = scenario.with_design_grid(&values, a.design_zip).map_err(|e| UsageError(e.to_string()))?;
+    } else if a.design_zip {
+        return usage("--design-zip needs --design lists");
+    }
+    let designs = scenario.designs();
     let sampling = scenario.sampling.clone().expect("load_sweep checks it");
     let seed = a.seed.unwrap_or(sampling.seed);
     let arms = a.arms.unwrap_or(sampling.default_arms());
@@ -139,7 +161,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     }
     let integ = scenario.integration();
     let shard_ = shard.unwrap_or(Shard::WHOLE);
-    let range = shard_.range(arms);
+    let range = shard_.range(arms * designs.len() as u64);
     let work = (range.end - range.start) as f64 * integ.steps as f64;
     if work > MAX_ARM_STEPS {
         let years = work / REFERENCE_RATE / 3.15e7;
@@ -173,14 +195,29 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     }
 
     let precision = runner.precision();
-    let settings =
-        SweepSettings { arms, seed, shard: shard_, precision, batch_size: a.batch_size.unwrap_or_else(|| runner.default_batch()), done: 0 };
+    let settings = SweepSettings {
+        arms,
+        seed,
+        shard: shard_,
+        precision,
+        batch_size: a.batch_size.unwrap_or_else(|| runner.default_batch()),
+        done: 0,
+        designs: designs.len(),
+    };
     let (backend, adapter) = (runner.backend(), runner.adapter());
     let mut run = RunInfo::new(Command::Sweep, &scenario, precision, backend, &adapter);
     run.arms = Some(arms);
     run.seed = Some(seed);
     run.method = Some(sampling.method.name().to_string());
     run.arm_range = Some(ArmRange { first: range.start, end: range.end });
+    run.design = scenario.design.as_ref().map(|g| DesignInfo {
+        params: g.params.iter().map(|p| p.name().to_string()).collect(),
+        grid: match g.kind {
+            GridKind::Factorial => "factorial".into(),
+            GridKind::Zip => "zip".into(),
+        },
+        designs: g.designs.clone(),
+    });
     let box_theory = scenario.box_theory();
     // Known up front, so in the schema, where every reader sees it (Arrow
     // repeats the schema in the footer). The scenario text is stored once,
@@ -251,7 +288,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     let t0 = Instant::now();
     let result = pool.install(|| {
         write_sweep::<_, anyhow::Error>(
-            &scenario,
+            &designs,
             &sampling,
             &settings,
             &mut runner,
@@ -281,7 +318,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
 
     let checks = if a.check_dt > 0 {
         let arms_to_check = dt_check_arms(range.clone(), a.check_dt);
-        pool.install(|| check_dt::<_, anyhow::Error>(&scenario, &sampling, &settings, &arms_to_check, &mut runner))?
+        pool.install(|| check_dt::<_, anyhow::Error>(&designs, &sampling, &settings, &arms_to_check, &mut runner))?
     } else {
         Vec::new()
     };
@@ -289,7 +326,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     let tol = dt_check_tolerance(precision);
     let check_json: Vec<_> = checks
         .iter()
-        .map(|c| serde_json::json!({"arm": c.arm, "e_tail_max": c.e_tail_max, "r_tail_max": c.r_tail_max, "uE_abs_max": c.u_e_abs_max, "divergence_differs": c.divergence_differs}))
+        .map(|c| serde_json::json!({"design": c.design, "arm": c.arm, "e_tail_max": c.e_tail_max, "r_tail_max": c.r_tail_max, "uE_abs_max": c.u_e_abs_max, "divergence_differs": c.divergence_differs}))
         .collect();
     // Known at the end: in the footer only.
     let mut footer = Vec::new();
@@ -378,11 +415,14 @@ fn resume_from(path: &Path, old: &Path, schema: &arrow_schema::SchemaRef, run: &
     }
     drop(batches);
     let mut next = run.arm_range.expect("a sweep has its arms").first;
+    let per_design = run.arms.expect("a sweep has its arms");
     let checkpoint = io::recover(path, old, schema, |b| {
-        let arms = b.column_by_name("arm").and_then(|c| c.as_any().downcast_ref::<UInt64Array>().cloned());
+        let col = |n: &str| b.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<UInt64Array>().cloned());
+        let (arms, designs) = (col("arm"), col("design"));
         let ok = arms.is_some_and(|a| {
-            a.values().iter().all(|&v| {
-                let expected = v == next;
+            a.values().iter().enumerate().all(|(i, &arm)| {
+                let row = designs.as_ref().map_or(0, |d| d.value(i)) * per_design + arm;
+                let expected = row == next;
                 next += 1;
                 expected
             })

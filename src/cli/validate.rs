@@ -9,7 +9,7 @@ use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
 use rled::montecarlo::sampling::{ArmSample, Sampler};
 use rled::montecarlo::sweep::{ArmRecord, BatchRunner, CpuRunner};
 use rled::montecarlo::validation::{compare, marginal_arms, CHECKS};
-use rled::sim::Precision;
+use rled::sim::{Precision, STATISTICS};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicU64;
 use std::time::Instant;
@@ -69,17 +69,14 @@ pub fn run(a: ValidateArgs) -> Result<ExitCode> {
     for check in CHECKS {
         let (Some(run), Some(reference)) = (get(check.run), get(check.against)) else { continue };
         let cmp = compare(reference, run);
-        let verdict = cmp.max() <= check.tolerance;
-        out += &format!(
-            "\n{} against {} (tolerance {:e} relative): {}\n",
-            check.run,
-            check.against,
-            check.tolerance,
-            if verdict { "ok" } else { "EXCEEDED" }
-        );
-        out += &format!("  {:<24} {:>12} {:>12} {:>10}\n", "statistic", "max", "median", "worst arm");
-        for c in &cmp.columns {
-            out += &format!("  {:<24} {:>12.3e} {:>12.3e} {:>10}\n", c.column, c.max, c.median, c.worst_arm);
+        let exceeded = check.exceeded(&cmp);
+        let verdict = exceeded.is_empty();
+        out += &format!("\n{} against {}: {}\n", check.run, check.against, if verdict { "ok" } else { "EXCEEDED" });
+        out += &format!("  {:<24} {:>12} {:>12} {:>10} {:>10}\n", "statistic", "max", "median", "worst arm", "tolerance");
+        for (c, s) in cmp.columns.iter().zip(&STATISTICS) {
+            let tol = check.tolerance_of(s.class).map_or("(reported)".to_string(), |t| format!("{t:e}"));
+            let mark = if exceeded.iter().any(|e| e.0 == c.column) { "  EXCEEDED" } else { "" };
+            out += &format!("  {:<24} {:>12.3e} {:>12.3e} {:>10} {:>10}{mark}\n", c.column, c.max, c.median, c.worst_arm, tol);
         }
         failed |= !verdict;
         if !cmp.status_mismatches.is_empty() {

@@ -1,7 +1,7 @@
 //! The two controllers of the paper: the corrective tracking controller with
-//! exact model knowledge (§2, eq. 23, 38–41; SPEC §4) and the corrective
-//! robust tracking controller (§3, eq. 45–47; SPEC §5), and the monitoring of
-//! the bounding condition along a trajectory (SPEC §6).
+//! exact model knowledge (§2, eq. 23, 38–41; model.md §4) and the corrective
+//! robust tracking controller (§3, eq. 45–47; model.md §5), and the monitoring of
+//! the bounding condition along a trajectory (model.md §6).
 //!
 //! Twins in `shaders/control.wgsl`: `tracking`, `rho_l`, `rho_e`,
 //! `fictitious_current_robust`, `fictitious_current_corrective`,
@@ -35,7 +35,7 @@ pub struct RobustLaw<T> {
 /// The bounding function ρ_L ≥ ‖w_L‖ (eq. 47).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RhoL<T> {
-    /// Measurement-based bound from box constants (SPEC §5 form `box`).
+    /// Measurement-based bound from box constants (model.md §5 form `box`).
     Box(RhoLBox<T>),
     /// ζ0 + ζ1‖(e,ė)‖ + ζ2‖(e,ė)‖² (eq. 60).
     Poly([T; 3]),
@@ -147,7 +147,7 @@ pub fn tracking<T: Real, S: Real>(
     Tracking { q_des, qd_des, qdd_des, e, edot, r: edot + e.scale(alpha) }
 }
 
-/// ρ_L (SPEC §5).
+/// ρ_L (model.md §5).
 #[inline(always)]
 pub fn rho_l<S: Real>(rho: &RhoL<S>, alpha: S, tr: &Tracking<S>, qd: V2<S>) -> S {
     match rho {
@@ -167,7 +167,7 @@ pub fn rho_l<S: Real>(rho: &RhoL<S>, alpha: S, tr: &Tracking<S>, qd: V2<S>) -> S
     }
 }
 
-/// ρ_E = ζE0 + ζE1‖z‖ + ζE2‖z‖², z = (e, ė, η) (SPEC §5).
+/// ρ_E = ζE0 + ζE1‖z‖ + ζE2‖z‖², z = (e, ė, η) (model.md §5).
 #[inline(always)]
 pub fn rho_e<S: Real>(zeta: &[S; 3], tr: &Tracking<S>, eta: V2<S>) -> S {
     let s = (tr.e.norm_squared() + tr.edot.norm_squared() + eta.norm_squared()).norm_sqrt();
@@ -188,7 +188,7 @@ pub fn fictitious_current_robust<S: Real>(law: &RobustLaw<S>, alpha: S, k_l: S, 
     ((tr.r.scale(k_l) + v_l).scale(S::one() / law.k_lower), rho)
 }
 
-/// ŵ_L of SPEC §4 with the model parameters.
+/// ŵ_L of model.md §4 with the model parameters.
 #[inline(always)]
 pub fn model_w_l<S: Real>(model: &ArmParams<S>, inv_vs: S, alpha: S, tr: &Tracking<S>, q: V2<S>, qd: V2<S>, t_l: V2<S>) -> V2<S> {
     mass_matrix(model, q).mul_vec(tr.qdd_des + tr.edot.scale(alpha))
@@ -320,7 +320,7 @@ pub fn control<T: Real>(c: &Controller<T>, t: T, x: &State<T>) -> V2<T> {
     }
 }
 
-/// What is observed at one instant (SPEC §6); the bounding quantities are
+/// What is observed at one instant (model.md §6); the bounding quantities are
 /// NaN for the corrective controller, which has no ρ.
 #[derive(Clone, Copy, Debug)]
 pub struct Observation<T> {
@@ -332,9 +332,14 @@ pub struct Observation<T> {
     pub rho_e: T,
     pub w_l_norm: T,
     pub w_e_norm: T,
+    /// The Lyapunov function V = ½ rᵀ M(q) r + ½ ηᵀ L η with the true M and
+    /// L (eq. 25); NaN for the corrective controller.
+    pub lyapunov: T,
+    /// ‖x‖² = ‖r‖² + ‖η‖² (x of eq. 26).
+    pub x_norm_squared: T,
 }
 
-/// Observation at (t, x) with the true parameters `p` (SPEC §6): w_L of
+/// Observation at (t, x) with the true parameters `p` (model.md §6): w_L of
 /// eq. (17), w_E of eq. (22) with u̇_L along the true q̈.
 #[inline(always)]
 pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, dist: &Disturbance<T>, t: T, x: &State<T>, u_e: V2<T>) -> Observation<T> {
@@ -344,7 +349,9 @@ pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, dist: &Disturbance<
             // No ρ to hold w_L, w_E against, so no rate of u_L is needed.
             let (tr, u_l, _) = fictitious_current(c, t, x);
             let nan = T::from_f64(f64::NAN);
-            Observation { tracking: tr, u_l, eta: u_l - x.i, u_e, rho_l: nan, rho_e: nan, w_l_norm: nan, w_e_norm: nan }
+            let eta = u_l - x.i;
+            let x_norm_squared = tr.r.norm_squared() + eta.norm_squared();
+            Observation { tracking: tr, u_l, eta, u_e, rho_l: nan, rho_e: nan, w_l_norm: nan, w_e_norm: nan, lyapunov: nan, x_norm_squared }
         }
         Law::Robust(law) => {
             let t_l = dist.torque.value(t, id);
@@ -358,7 +365,10 @@ pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, dist: &Disturbance<
                 + p.torque_constant().mul_elem(x.qd)
                 + dist.voltage.value(t, id)
                 + p.torque_constant().mul_elem(tr.r);
-            Observation { tracking: tr, u_l, eta, u_e, rho_l, rho_e, w_l_norm: w_l.norm(), w_e_norm: w_e.norm() }
+            let half = T::from_f64(0.5);
+            let lyapunov = half * tr.r.dot(mass_matrix(p, x.q).mul_vec(tr.r)) + half * eta.dot(p.inductance().mul_elem(eta));
+            let x_norm_squared = tr.r.norm_squared() + eta.norm_squared();
+            Observation { tracking: tr, u_l, eta, u_e, rho_l, rho_e, w_l_norm: w_l.norm(), w_e_norm: w_e.norm(), lyapunov, x_norm_squared }
         }
     }
 }

@@ -1,6 +1,6 @@
-//! The paper's two controllers (SPEC §4, §5), the monitoring of the
-//! bounding condition along a trajectory (SPEC §6), and the theory that
-//! predicts the ultimate bound (SPEC §7).
+//! The paper's two controllers (model.md §4, §5), the monitoring of the
+//! bounding condition along a trajectory (model.md §6), and the theory that
+//! predicts the ultimate bound (model.md §7).
 
 pub mod laws;
 pub mod theory;

@@ -1,6 +1,6 @@
 //! Theorem 3.1 and Remark 3.1 (and Theorem 2.1 as the ε = 0 case), per arm,
 //! from the arm's true parameters; and the designer's `A_box` from the design
-//! box alone (SPEC §7).
+//! box alone (model.md §7).
 
 use crate::plant::{mass_matrix_at_cos, ArmParams, N_JOINTS};
 
@@ -45,6 +45,8 @@ pub struct Theory {
     pub e_ult_pred: f64,
     /// √(2ε/(λ m1)): the same Lyapunov argument with ½ m1 ‖r‖² ≤ V.
     pub r_ult_tight: f64,
+    /// ε/λ: the ultimate bound on V that V̇ ≤ −λV + ε gives (model.md §11).
+    pub v_ult_pred: f64,
 }
 
 impl Theory {
@@ -90,10 +92,11 @@ pub fn theory_from_bounds(m1: f64, m2: f64, l_min: f64, l_max: f64, lambda3: f64
         r_ult_pred,
         e_ult_pred: N_JOINTS as f64 * r_ult_pred / inp.alpha,
         r_ult_tight: (2.0 * inp.eps / (lambda * m1)).sqrt(),
+        v_ult_pred: inp.eps / lambda,
     }
 }
 
-/// Theorem 3.1 for one arm with its true parameters (SPEC §7).
+/// Theorem 3.1 for one arm with its true parameters (model.md §7).
 pub fn arm_theory(p: &ArmParams<f64>, inp: &TheoryInputs) -> Theory {
     let (m1, m2) = inertia_bounds(p);
     let l_min = p.L1.min(p.L2);
@@ -119,12 +122,12 @@ fn inertia_corners(b: &ParamBox) -> impl Iterator<Item = ArmParams<f64>> + '_ {
 
 /// λ_max of M over the box: at every parameter's upper bound and c2 = 1
 /// (M's entries are then all at their maxima and nonnegative, so by
-/// Perron–Frobenius its largest eigenvalue is too). SPEC §5 m̄.
+/// Perron–Frobenius its largest eigenvalue is too). model.md §5 m̄.
 pub fn box_inertia_max(b: &ParamBox) -> f64 {
     mass_matrix_at_cos(&b.hi, 1.0).sym_eigenvalues().1
 }
 
-/// The designer's prediction: Theorem 3.1 with box values (SPEC §7).
+/// The designer's prediction: Theorem 3.1 with box values (model.md §7).
 pub fn box_theory(b: &ParamBox, inp: &TheoryInputs) -> Theory {
     let m1 = inertia_corners(b).map(|p| inertia_bounds(&p).0).fold(f64::INFINITY, f64::min);
     let m2 = box_inertia_max(b);

@@ -39,7 +39,7 @@ macro_rules! gpu_structs {
             pub unit: $real,
             pub rho_l: [$real; 6],
             pub rho_e: [$real; 3],
-            /// p̂ in SPEC §1 order, then one pad.
+            /// p̂ in model.md §1 order, then one pad.
             pub model: [$real; 16],
             pub trajectory: [$real; SIGNAL_LEN],
         }
@@ -48,14 +48,14 @@ macro_rules! gpu_structs {
         #[repr(C)]
         #[derive(Clone, Copy, Debug, Pod, Zeroable)]
         pub struct $arm {
-            /// True parameters in SPEC §1 order, then one pad.
+            /// True parameters in model.md §1 order, then one pad.
             pub params: [$real; 16],
             pub torque: [$real; SIGNAL_LEN],
             pub voltage: [$real; SIGNAL_LEN],
             /// e0_1, e0_2, edot0_1, edot0_2.
             pub init: [$real; 4],
-            /// A, B, λ, has_envelope.
-            pub theory: [$real; 4],
+            /// A, B, λ of the envelope, ε/λ, λ2/λ1, one pad.
+            pub theory: [$real; 6],
         }
 
         /// Twin of WGSL `ArmState`: carried between dispatches.
@@ -66,10 +66,18 @@ macro_rules! gpu_structs {
             /// Kahan compensation of x.
             pub comp: [$real; 6],
             pub stats: [$real; STATS_LEN],
+            /// The hypothesis window: V and ‖x‖² at its start.
+            pub window: [$real; 2],
             /// 0 running, 1 diverged.
             pub status: u32,
             /// The step after which the state diverged, or the last step done.
             pub diverged_step: u32,
+            /// The window's start k_h, the steps at which (47) held, and 1
+            /// while no window is open.
+            pub hyp_start: u32,
+            pub held_count: u32,
+            pub pending: u32,
+            pub _pad1: u32,
         }
     };
 }
@@ -124,8 +132,13 @@ macro_rules! offsets {
                     ("x", offset_of!($state, x)),
                     ("comp", offset_of!($state, comp)),
                     ("stats", offset_of!($state, stats)),
+                    ("window", offset_of!($state, window)),
                     ("status", offset_of!($state, status)),
                     ("diverged_step", offset_of!($state, diverged_step)),
+                    ("hyp_start", offset_of!($state, hyp_start)),
+                    ("held_count", offset_of!($state, held_count)),
+                    ("pending", offset_of!($state, pending)),
+                    ("pad1", offset_of!($state, _pad1)),
                 ],
                 size_of::<$state>(),
             ),

@@ -274,7 +274,7 @@ impl Gpu {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Specialization {
     pub robust: bool,
-    /// ρ_L in the polynomial form of SPEC §5 (else the box form).
+    /// ρ_L in the polynomial form of model.md §5 (else the box form).
     pub rho_l_poly: bool,
     /// The corrective law models the disturbances.
     pub knows_disturbance: bool,
@@ -387,7 +387,7 @@ pub fn kernel_arm(sample: &ArmSample, theory: Option<&Theory>) -> GpuArmF64 {
         torque: signal_array(&a.disturbance.torque),
         voltage: signal_array(&a.disturbance.voltage),
         init: [a.e0.x, a.e0.y, a.edot0.x, a.edot0.y],
-        theory: theory.map_or([0.0; 4], |t| [t.a, t.b, t.lambda, 1.0]),
+        theory: theory.map_or([0.0; 6], |t| [t.a, t.b, t.lambda, t.v_ult_pred, t.lambda2 / t.lambda1, 0.0]),
     }
 }
 
@@ -429,6 +429,8 @@ struct StateOut {
     stats: [f64; STATS_LEN],
     status: u32,
     step: u32,
+    /// The hypothesis window: its start, the steps held, whether none is open.
+    window: (u64, u64, bool),
 }
 
 /// Upper bound of `steps_per_dispatch`: lavapipe's loop limiter ends a
@@ -574,11 +576,21 @@ impl Gpu {
         let states: Vec<StateOut> = match self.precision {
             Precision::F64 => bytemuck::cast_slice::<u8, GpuStateF64>(&view)
                 .iter()
-                .map(|s| StateOut { stats: s.stats, status: s.status, step: s.diverged_step })
+                .map(|s| StateOut {
+                    stats: s.stats,
+                    status: s.status,
+                    step: s.diverged_step,
+                    window: (s.hyp_start as u64, s.held_count as u64, s.pending != 0),
+                })
                 .collect(),
             Precision::F32 => bytemuck::cast_slice::<u8, GpuStateF32>(&view)
                 .iter()
-                .map(|s| StateOut { stats: s.stats.map(f64::from), status: s.status, step: s.diverged_step })
+                .map(|s| StateOut {
+                    stats: s.stats.map(f64::from),
+                    status: s.status,
+                    step: s.diverged_step,
+                    window: (s.hyp_start as u64, s.held_count as u64, s.pending != 0),
+                })
                 .collect(),
         };
         drop(view);
@@ -599,9 +611,15 @@ impl Gpu {
             .zip(theories)
             .zip(states)
             .map(|((sample, theory), st)| ArmRecord {
+                design: 0,
                 sample: *sample,
                 outcome: if st.status == 0 {
-                    Outcome::Ok(ArmStats::from_accumulated(st.stats, tail_samples, robust))
+                    let mut stats = ArmStats::from_accumulated(st.stats, tail_samples, robust);
+                    if robust {
+                        let (start, held, pending) = st.window;
+                        crate::sim::hypothesis::window_results(start, held, pending, integ.steps, integ.dt, &mut stats);
+                    }
+                    Outcome::Ok(stats)
                 } else {
                     Outcome::Diverged { step: st.step as u64 }
                 },

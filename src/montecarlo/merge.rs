@@ -65,14 +65,14 @@ fn gaps(range: ArmRange, present: &[ArmRange]) -> Vec<ArmRange> {
 /// Checks that the rows of `file` are exactly the arms of `range` without
 /// `missing`, in order.
 fn check_rows(path: &Path, file: &ResultsFile, range: ArmRange, missing: &[ArmRange]) -> Result<(), MergeError> {
-    let arms = file.u64_column("arm").unwrap_or_default();
+    let arms = file.row_ids();
     let mut expected = (range.first..range.end).filter(|a| !missing.iter().any(|m| m.contains(*a)));
     for (row, &arm) in arms.iter().enumerate() {
         match expected.next() {
             Some(want) if want == arm => {}
             Some(want) => {
                 return Err(refused(format!(
-                    "{}: row {row} holds arm {arm} where arm {want} belongs: the file does not hold exactly its {range}; it is damaged",
+                    "{}: row {row} holds arm {arm} where arm {want} belongs (counting rows design by design): the file does not hold exactly its {range}; it is damaged",
                     path.display()
                 )))
             }
@@ -153,7 +153,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
             )));
         }
     }
-    let total = ArmRange { first: 0, end: parts[0].file.run.arms.expect("ResultsFile::read checks it") };
+    let total = ArmRange { first: 0, end: parts[0].file.run.rows().expect("ResultsFile::read checks it") };
     let mut present: Vec<ArmRange> = Vec::new();
     for p in &parts {
         present.extend(gaps(p.range, &p.missing));

@@ -1,4 +1,4 @@
-//! The per-arm results table of a sweep (SPEC §9 columns plus `in_box`):
+//! The per-arm results table of a sweep (model.md §9 columns plus `in_box`):
 //! its schema, the conversion of [`ArmRecord`]s to Arrow batches, and reading
 //! a results file back for `merge` and `report`.
 
@@ -7,7 +7,7 @@ use super::sweep::{run_sweep, ArmRecord, BatchRunner, SweepSettings};
 use crate::control::theory::Theory;
 use crate::output::io::{read_arrow_file, Checkpoint, IoError};
 use crate::plant::PARAM_NAMES;
-use crate::scenario::{Sampling, Scenario};
+use crate::scenario::{DesignGrid, Sampling, Scenario};
 use crate::sim::STATISTICS;
 use arrow_array::{Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
@@ -18,10 +18,14 @@ use std::sync::Arc;
 
 type Getter = Box<dyn Fn(&ArmRecord) -> Option<f64> + Send + Sync>;
 
-/// The layout of a results table: which disturbance harmonics it records.
+/// The layout of a results table: which disturbance harmonics it records,
+/// and, for a design sweep, its designs.
 pub struct ResultsLayout {
     pub torque_harmonics: usize,
     pub voltage_harmonics: usize,
+    /// The designs of a design sweep: a `design` column and a `d_<name>`
+    /// column per varied parameter.
+    design: Option<DesignGrid>,
     /// The sampled inputs, then the statistics.
     f64_columns: Vec<(String, Getter)>,
 }
@@ -31,13 +35,15 @@ fn theory(f: fn(&Theory) -> f64) -> Getter {
 }
 
 impl ResultsLayout {
-    /// The layout of a sweep of `scenario`.
+    /// The layout of a sweep of `scenario` (with its design grid, if any).
     pub fn for_scenario(scenario: &Scenario) -> Self {
         let sampling = scenario.sampling.as_ref();
-        Self::new(
+        let mut layout = Self::new(
             sampling.and_then(|s| s.torque).map_or(scenario.disturbance.torque.harmonics, |r| r.harmonics),
             sampling.and_then(|s| s.voltage).map_or(scenario.disturbance.voltage.harmonics, |r| r.harmonics),
-        )
+        );
+        layout.design = scenario.design.clone();
+        layout
     }
 
     pub fn new(torque_harmonics: usize, voltage_harmonics: usize) -> Self {
@@ -71,10 +77,10 @@ impl ResultsLayout {
         for (i, stat) in STATISTICS.iter().enumerate() {
             cols.push((stat.column.to_string(), Box::new(move |r| r.stats().map(|s| s.to_array()[i]).filter(|v| !v.is_nan()))));
         }
-        Self { torque_harmonics, voltage_harmonics, f64_columns: cols }
+        Self { torque_harmonics, voltage_harmonics, design: None, f64_columns: cols }
     }
 
-    /// The theory columns (SPEC §7) and the empirical-to-predicted ratios.
+    /// The theory columns (model.md §7) and the empirical-to-predicted ratios.
     fn theory_columns() -> Vec<(String, Getter)> {
         vec![
             ("m1".into(), theory(|t| t.m1)),
@@ -88,8 +94,10 @@ impl ResultsLayout {
             ("r_ult_pred".into(), theory(|t| t.r_ult_pred)),
             ("e_ult_pred".into(), theory(|t| t.e_ult_pred)),
             ("r_ult_tight".into(), theory(|t| t.r_ult_tight)),
+            ("V_ult_pred".into(), theory(|t| t.v_ult_pred)),
             ("r_ratio".into(), Box::new(|r| Some(r.stats()?.r_tail_max / r.theory?.r_ult_pred))),
             ("e_ratio".into(), Box::new(|r| Some(r.stats()?.e_tail_max / r.theory?.e_ult_pred))),
+            ("V_ratio".into(), Box::new(|r| Some(r.stats()?.v_tail_max / r.theory?.v_ult_pred))),
         ]
     }
 
@@ -97,6 +105,10 @@ impl ResultsLayout {
     /// `bounding_held`, the theory, `in_box`.
     pub fn schema(&self, metadata: HashMap<String, String>) -> SchemaRef {
         let mut fields = vec![Field::new("arm", DataType::UInt64, false), Field::new("status", DataType::Utf8, false)];
+        if let Some(grid) = &self.design {
+            fields.push(Field::new("design", DataType::UInt64, false));
+            fields.extend(grid.params.iter().map(|p| Field::new(format!("d_{}", p.name()), DataType::Float64, false)));
+        }
         fields.extend(self.f64_columns.iter().map(|(n, _)| Field::new(n, DataType::Float64, true)));
         fields.push(Field::new("bounding_held", DataType::Boolean, true));
         fields.extend(Self::theory_columns().iter().map(|(n, _)| Field::new(n, DataType::Float64, true)));
@@ -110,6 +122,12 @@ impl ResultsLayout {
             Arc::new(UInt64Array::from_iter_values(records.iter().map(|r| r.sample.index))),
             Arc::new(StringArray::from_iter_values(records.iter().map(|r| if r.stats().is_some() { "ok" } else { "diverged" }))),
         ];
+        if let Some(grid) = &self.design {
+            cols.push(Arc::new(UInt64Array::from_iter_values(records.iter().map(|r| r.design as u64))));
+            for j in 0..grid.params.len() {
+                cols.push(Arc::new(Float64Array::from_iter_values(records.iter().map(|r| grid.designs[r.design as usize][j]))));
+            }
+        }
         let f64_col = |g: &Getter| Arc::new(Float64Array::from_iter(records.iter().map(g))) as ArrayRef;
         cols.extend(self.f64_columns.iter().map(|(_, g)| f64_col(g)));
         cols.push(Arc::new(BooleanArray::from_iter(records.iter().map(|r| r.bounding_held()))));
@@ -140,7 +158,7 @@ pub struct SweepFailure<E> {
 /// `metadata` and `rled.incomplete` (which arms are missing, and why).
 #[allow(clippy::too_many_arguments)]
 pub fn write_sweep<R, E>(
-    scenario: &Scenario,
+    scenarios: &[Scenario],
     sampling: &Sampling,
     settings: &SweepSettings,
     runner: &mut R,
@@ -156,14 +174,14 @@ where
     E: From<R::Error> + From<IoError> + std::fmt::Display,
 {
     let path = checkpoint.path().to_path_buf();
-    let result = run_sweep(scenario, sampling, settings, runner, progress, |records| -> Result<(), E> {
+    let result = run_sweep(scenarios, sampling, settings, runner, progress, |records| -> Result<(), E> {
         let batch = layout.batch(schema, records).map_err(|e| IoError::arrow(&path, e))?;
         checkpoint.write(&batch)?;
         observe(records);
         Ok(())
     });
     let Err(error) = result else { return Ok(checkpoint) };
-    let range = settings.shard.range(settings.arms);
+    let range = settings.row_range();
     let rows = checkpoint.rows();
     let missing = ArmRange { first: range.start + rows, end: range.end };
     let mut footer = metadata.to_vec();
@@ -254,6 +272,17 @@ impl ResultsFile {
     /// What the file is missing, if it is incomplete.
     pub fn incomplete(&self) -> Option<&Incomplete> {
         self.incomplete.as_ref()
+    }
+
+    /// The row index of each row: design·arms + arm (the arm, in a plain
+    /// sweep). Shards, merges and checkpoints count these.
+    pub fn row_ids(&self) -> Vec<u64> {
+        let arms = self.u64_column("arm").unwrap_or_default();
+        let per_design = self.run.arms.unwrap_or(0);
+        match self.u64_column("design") {
+            Some(d) => arms.iter().zip(d).map(|(a, d)| d * per_design + a).collect(),
+            None => arms,
+        }
     }
 
     pub fn rows(&self) -> usize {

@@ -61,8 +61,9 @@ pub struct RunInfo {
     /// The scenario file's full text: it parses to the scenario that ran.
     pub scenario_text: String,
     pub controller: String,
-    /// Sweeps: the arm count of the whole sweep (all shards), its seed and
-    /// sampling method, and the arms this file covers.
+    /// Sweeps: the arm count of the whole sweep (all shards; per design in a
+    /// design sweep), its seed and sampling method, and the rows this file
+    /// covers (its arms, in a plain sweep).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arms: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -123,6 +124,11 @@ impl RunInfo {
     pub fn scenario(&self) -> Result<Scenario, crate::scenario::ScenarioError> {
         let s = Scenario::parse(&self.scenario_text, &format!("{RUN_KEY} scenario {}", self.scenario))?;
         s.with_overrides(Some(self.dt), Some(self.t_end))
+    }
+
+    /// Rows of the whole sweep: arms × designs.
+    pub fn rows(&self) -> Option<u64> {
+        Some(self.arms? * self.design.as_ref().map_or(1, |d| d.designs.len() as u64))
     }
 
     /// The fields in which two files' runs differ, apart from the arms each

@@ -26,22 +26,44 @@ impl Shard {
 }
 
 /// Resolved settings of a sweep (after defaults and overrides).
+///
+/// A design sweep runs the same `arms` sampled arms under each of `designs`
+/// designs (model.md §12): its rows are numbered design by design, row
+/// `d·arms + i` being arm i under design d, and shards and checkpoints count
+/// rows. A plain sweep has one design, and its rows are its arms.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SweepSettings {
+    /// Arms per design.
     pub arms: u64,
     pub seed: u64,
     pub shard: Shard,
     pub precision: Precision,
     /// Arms per batch held in memory at once (and written at once).
     pub batch_size: usize,
-    /// Arms of the shard already in the results (a resumed sweep): the run
+    /// Rows of the shard already in the results (a resumed sweep): the run
     /// starts after them.
     pub done: u64,
+    /// Designs (1 for a plain sweep).
+    pub designs: usize,
+}
+
+impl SweepSettings {
+    /// Rows of the whole sweep: arms × designs.
+    pub fn rows(&self) -> u64 {
+        self.arms * self.designs.max(1) as u64
+    }
+
+    /// The rows this shard computes.
+    pub fn row_range(&self) -> std::ops::Range<u64> {
+        self.shard.range(self.rows())
+    }
 }
 
 /// The result of one arm: its sample, outcome and (robust only) theory.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArmRecord {
+    /// The design it ran under (0 in a plain sweep).
+    pub design: u32,
     pub sample: ArmSample,
     pub outcome: Outcome<ArmStats>,
     pub theory: Option<Theory>,
@@ -117,14 +139,16 @@ pub fn run_arms(scenario: &Scenario, integ: &Integration, precision: Precision, 
     run_group(precision, lanes, &controllers, &arms, integ, &theories)
         .into_iter()
         .zip(samples.iter().zip(theories))
-        .map(|(outcome, (sample, theory))| ArmRecord { sample: *sample, outcome, theory })
+        .map(|(outcome, (sample, theory))| ArmRecord { design: 0, sample: *sample, outcome, theory })
         .collect()
 }
 
-/// Runs the sweep: the shard's arms in batches of `batch_size`, sampled in
-/// parallel, run by `runner`, handed in index order to `sink`.
+/// Runs the sweep: the shard's rows in batches of `batch_size` (a batch
+/// never spans two designs), sampled in parallel, run by `runner` under
+/// their design's scenario (`scenarios[d]`, one per design), handed in row
+/// order to `sink`.
 pub fn run_sweep<R: BatchRunner, E: From<R::Error>>(
-    scenario: &Scenario,
+    scenarios: &[Scenario],
     sampling: &Sampling,
     settings: &SweepSettings,
     runner: &mut R,
@@ -132,15 +156,21 @@ pub fn run_sweep<R: BatchRunner, E: From<R::Error>>(
     mut sink: impl FnMut(&[ArmRecord]) -> Result<(), E>,
 ) -> Result<(), E> {
     use rayon::prelude::*;
-    let sampler = Sampler::new(scenario, sampling, settings.seed, settings.arms);
-    let range = settings.shard.range(settings.arms);
+    assert_eq!(scenarios.len(), settings.designs.max(1), "one scenario per design");
+    let sampler = Sampler::new(&scenarios[0], sampling, settings.seed, settings.arms);
+    let range = settings.row_range();
     let batch = settings.batch_size.max(1) as u64;
     let mut start = (range.start + settings.done).min(range.end);
     let mut index = 0;
     while start < range.end {
-        let end = (start + batch).min(range.end);
-        let samples: Vec<ArmSample> = (start..end).into_par_iter().map(|i| sampler.sample(i)).collect();
-        let records = runner.run_batch(scenario, index, &samples, progress)?;
+        let design = start / settings.arms;
+        let end = (start + batch).min(range.end).min((design + 1) * settings.arms);
+        let first_arm = start - design * settings.arms;
+        let samples: Vec<ArmSample> = (first_arm..first_arm + (end - start)).into_par_iter().map(|i| sampler.sample(i)).collect();
+        let mut records = runner.run_batch(&scenarios[design as usize], index, &samples, progress)?;
+        for r in &mut records {
+            r.design = design as u32;
+        }
         sink(&records)?;
         start = end;
         index += 1;
@@ -151,6 +181,8 @@ pub fn run_sweep<R: BatchRunner, E: From<R::Error>>(
 /// Relative change of the step-size-sensitive statistics under dt → dt/2.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DtCheck {
+    /// The design (0 in a plain sweep) and the arm.
+    pub design: u32,
     pub arm: u64,
     pub e_tail_max: f64,
     pub r_tail_max: f64,
@@ -208,38 +240,53 @@ pub fn dt_check_arms(range: std::ops::Range<u64>, k: u64) -> Vec<u64> {
     (0..k).map(|j| range.start + ((j as u128 * n as u128) / k as u128) as u64).collect()
 }
 
-/// Reruns the given arms at dt and dt/2 with `runner` and compares.
+/// Reruns the given rows at dt and dt/2 with `runner` and compares, each
+/// under its design's scenario (`scenarios[d]`).
 pub fn check_dt<R: BatchRunner, E: From<R::Error> + From<crate::scenario::ScenarioError>>(
-    scenario: &Scenario,
+    scenarios: &[Scenario],
     sampling: &Sampling,
     settings: &SweepSettings,
-    arms: &[u64],
+    rows: &[u64],
     runner: &mut R,
 ) -> Result<Vec<DtCheck>, E> {
-    // dt/2 doubles the steps, which may pass the step limit: an error, not a panic.
-    let half = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None)?;
-    let sampler = Sampler::new(scenario, sampling, settings.seed, settings.arms);
-    let samples: Vec<ArmSample> = arms.iter().map(|&i| sampler.sample(i)).collect();
-    let progress = AtomicU64::new(0);
-    let coarse = runner.run_batch(scenario, 0, &samples, &progress)?;
-    let fine = runner.run_batch(&half, 0, &samples, &progress)?;
+    let sampler = Sampler::new(&scenarios[0], sampling, settings.seed, settings.arms);
     let rel = |a: f64, b: f64| if a == b { 0.0 } else { (a - b).abs() / a.abs().max(b.abs()) };
-    Ok(coarse
-        .iter()
-        .zip(&fine)
-        .map(|(c, f)| {
+    let progress = AtomicU64::new(0);
+    let mut out = Vec::new();
+    for (d, scenario) in scenarios.iter().enumerate() {
+        let arms: Vec<u64> = rows.iter().filter(|r| **r / settings.arms == d as u64).map(|r| r % settings.arms).collect();
+        if arms.is_empty() {
+            continue;
+        }
+        // dt/2 doubles the steps, which may pass the step limit: an error, not a panic.
+        let half = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None)?;
+        let samples: Vec<ArmSample> = arms.iter().map(|&i| sampler.sample(i)).collect();
+        let coarse = runner.run_batch(scenario, 0, &samples, &progress)?;
+        let fine = runner.run_batch(&half, 0, &samples, &progress)?;
+        out.extend(coarse.iter().zip(&fine).map(|(c, f)| {
             let i = c.sample.index;
             match (c.stats(), f.stats()) {
                 (Some(a), Some(b)) => DtCheck {
+                    design: d as u32,
                     arm: i,
                     e_tail_max: rel(a.e_tail_max, b.e_tail_max),
                     r_tail_max: rel(a.r_tail_max, b.r_tail_max),
                     u_e_abs_max: rel(a.u_e_abs_max, b.u_e_abs_max),
                     divergence_differs: false,
                 },
-                (None, None) => DtCheck { arm: i, e_tail_max: 0.0, r_tail_max: 0.0, u_e_abs_max: 0.0, divergence_differs: false },
-                _ => DtCheck { arm: i, e_tail_max: f64::NAN, r_tail_max: f64::NAN, u_e_abs_max: f64::NAN, divergence_differs: true },
+                (None, None) => {
+                    DtCheck { design: d as u32, arm: i, e_tail_max: 0.0, r_tail_max: 0.0, u_e_abs_max: 0.0, divergence_differs: false }
+                }
+                _ => DtCheck {
+                    design: d as u32,
+                    arm: i,
+                    e_tail_max: f64::NAN,
+                    r_tail_max: f64::NAN,
+                    u_e_abs_max: f64::NAN,
+                    divergence_differs: true,
+                },
             }
-        })
-        .collect())
+        }));
+    }
+    Ok(out)
 }

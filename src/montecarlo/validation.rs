@@ -3,6 +3,7 @@
 //! statistic by statistic. Tolerances and their reasoning: docs/validation.md.
 
 use super::sweep::ArmRecord;
+use crate::sim::stats::Class;
 use crate::sim::STATISTICS;
 
 /// |a − b| / |b|, 0 when equal (both NaN included), ∞ when only one is NaN.
@@ -69,20 +70,38 @@ pub fn compare(reference: &[ArmRecord], other: &[ArmRecord]) -> Comparison {
 }
 
 /// A backend/precision pair checked by `rled validate`, and the largest
-/// relative difference of any statistic it tolerates.
+/// relative difference it tolerates on the statistics of each class of the
+/// table (None: reported, not held to a bound).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Check {
     pub run: &'static str,
     pub against: &'static str,
-    pub tolerance: f64,
+    /// Per [`Class`], in [`Class::ALL`] order: Tail, Peak, Ratio, Lyapunov, Window.
+    pub tolerance: [Option<f64>; 5],
+}
+
+impl Check {
+    pub fn tolerance_of(&self, class: Class) -> Option<f64> {
+        self.tolerance[Class::ALL.iter().position(|c| *c == class).expect("every class is in ALL")]
+    }
+
+    /// The statistics whose largest difference exceeds their class's
+    /// tolerance: (column, difference, tolerance).
+    pub fn exceeded(&self, cmp: &Comparison) -> Vec<(&'static str, f64, f64)> {
+        cmp.columns
+            .iter()
+            .zip(&STATISTICS)
+            .filter_map(|(c, s)| self.tolerance_of(s.class).filter(|t| c.max > *t).map(|t| (c.column, c.max, t)))
+            .collect()
+    }
 }
 
 /// The checks and their tolerances (measured and argued in docs/validation.md).
 pub const CHECKS: [Check; 4] = [
-    Check { run: "gpu-f64", against: "cpu-f64", tolerance: 1e-9 },
-    Check { run: "cpu-f32", against: "cpu-f64", tolerance: 5e-2 },
-    Check { run: "gpu-f32", against: "cpu-f64", tolerance: 5e-2 },
-    Check { run: "gpu-f32", against: "cpu-f32", tolerance: 1e-2 },
+    Check { run: "gpu-f64", against: "cpu-f64", tolerance: [Some(1e-9); 5] },
+    Check { run: "cpu-f32", against: "cpu-f64", tolerance: [Some(5e-2), Some(5e-2), Some(5e-2), Some(2e-1), None] },
+    Check { run: "gpu-f32", against: "cpu-f64", tolerance: [Some(5e-2), Some(5e-2), Some(5e-2), Some(2e-1), None] },
+    Check { run: "gpu-f32", against: "cpu-f32", tolerance: [Some(1e-2), Some(1e-2), Some(1e-2), Some(5e-2), None] },
 ];
 
 /// Arms whose diverged status the CPU f64 reference itself cannot decide:

@@ -2,7 +2,7 @@
 //!
 //! Evaluating the fictitious current control u_L(t, q, q̇) on duals seeded
 //! with the tangent (1, q̇, q̈) gives its exact time derivative u̇_L
-//! (SPEC §4 eq. 38–40, §6) with no finite differences and no hand-derived
+//! (model.md §4 eq. 38–40, §6) with no finite differences and no hand-derived
 //! formula. The WGSL kernel carries the same arithmetic in its `Dual` struct.
 
 use super::real::Real;
@@ -102,7 +102,7 @@ impl<T: Real> Real for Dual<T> {
     #[inline(always)]
     fn norm_sqrt(self) -> Self {
         let s = self.re.sqrt();
-        // d/dt sqrt(‖v‖²) = v·v̇/‖v‖, and 0 at the origin (SPEC §3).
+        // d/dt sqrt(‖v‖²) = v·v̇/‖v‖, and 0 at the origin (model.md §3).
         let safe = s.select_pos(s, T::one());
         Self::new(s, s.select_pos(self.eps / (safe + safe), T::zero()))
     }

@@ -2,7 +2,7 @@
 //!
 //! One generic body serves the `f64` reference, the `f32` path and forward-mode
 //! dual numbers ([`super::Dual`]) that give the exact time derivative
-//! u̇_L of SPEC §4. Branches are written as [`Real::select_pos`] so that the same
+//! u̇_L of model.md §4. Branches are written as [`Real::select_pos`] so that the same
 //! body can run on SIMD lanes and reads like the WGSL kernel, where they are
 //! `select`s too.
 
@@ -45,7 +45,7 @@ pub trait Real:
     /// `if self > 0 { a } else { b }`, judged on the primal value.
     fn select_pos(self, a: Self, b: Self) -> Self;
     /// Square root whose derivative at 0 is taken as 0 (the subgradient
-    /// convention of SPEC §3 for differentiated norms).
+    /// convention of model.md §3 for differentiated norms).
     fn norm_sqrt(self) -> Self {
         self.sqrt()
     }
@@ -167,7 +167,7 @@ impl<T: Real> V2<T> {
     pub fn norm_squared(self) -> T {
         self.dot(self)
     }
-    /// Euclidean norm, with derivative 0 at the origin (SPEC §3).
+    /// Euclidean norm, with derivative 0 at the origin (model.md §3).
     #[inline(always)]
     pub fn norm(self) -> T {
         self.norm_squared().norm_sqrt()

@@ -13,6 +13,8 @@ pub enum Mark {
     Line,
     Dashed,
     Points,
+    /// A line through the points, with each point marked.
+    LinePoints,
     /// Vertical bars of the given width (in x units), from 0 to y.
     Bars(f64),
 }
@@ -74,6 +76,21 @@ fn register_embedded_font() {
 pub struct PlotError {
     pub path: String,
     pub reason: String,
+}
+
+/// The label of a tick on a log axis at log10 value `v`: the value it
+/// stands at, 10^v, exactly as far as two significant digits go ("1e-4" at
+/// a decade, "3.2e-5" between decades), never a rounding of it that sits
+/// elsewhere on the axis.
+pub fn log_tick_label(v: f64) -> String {
+    let decade = v.round();
+    if (v - decade).abs() < 1e-9 {
+        return format!("1e{}", decade as i64);
+    }
+    let x = 10f64.powf(v);
+    let s = format!("{x:.1e}");
+    // "3.0e-5" → "3e-5": a trailing zero digit says nothing.
+    s.replace(".0e", "e")
 }
 
 fn transform(v: f64, log: bool) -> Option<f64> {
@@ -169,7 +186,7 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
         let tiny = 1e-9 * lo.abs().max(hi.abs());
         move |v: &f64| {
             if log {
-                format!("{:.0e}", 10f64.powf(*v))
+                log_tick_label(*v)
             } else if v.abs() <= tiny {
                 "0".to_string()
             } else if v.abs() >= 1e4 || (v.abs() < 1e-2 && *v != 0.0) {
@@ -197,6 +214,10 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
             Mark::Line => chart.draw_series(LineSeries::new(p, color.stroke_width(2))),
             Mark::Dashed => chart.draw_series(DashedLineSeries::new(p, 8, 5, color.stroke_width(2))),
             Mark::Points => chart.draw_series(p.into_iter().map(move |q| Circle::new(q, 2, color.filled()))),
+            Mark::LinePoints => {
+                chart.draw_series(p.iter().map(move |q| Circle::new(*q, 4, color.filled()))).map_err(|e| e.to_string())?;
+                chart.draw_series(LineSeries::new(p, color.stroke_width(2)))
+            }
             Mark::Bars(w) => chart.draw_series(p.into_iter().map(move |q| {
                 let (a, b) = if q.1 >= 0.0 { (0.0, q.1) } else { (q.1, 0.0) };
                 Rectangle::new([(q.0 - w / 2.0, a), (q.0 + w / 2.0, b)], color.mix(0.8).filled())

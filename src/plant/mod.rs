@@ -1,5 +1,5 @@
-//! The plant: a planar two-link arm driven by DC motors (SPEC §1), its
-//! desired trajectory and its disturbances (SPEC §2).
+//! The plant: a planar two-link arm driven by DC motors (model.md §1), its
+//! desired trajectory and its disturbances (model.md §2).
 
 pub mod model;
 pub mod signal;

@@ -1,6 +1,6 @@
 //! The plant: a planar two-link revolute arm in a vertical plane with point
 //! masses at the link tips (Craig 1986), driven by permanent-magnet DC motors
-//! (SPEC §1, paper eq. 8, 9, 62).
+//! (model.md §1, paper eq. 8, 9, 62).
 //!
 //! Every function here has a twin of the same name in `shaders/model.wgsl`.
 
@@ -9,12 +9,12 @@ use crate::numeric::{Real, M2, V2};
 /// Number of joints (the paper's two-link arm).
 pub const N_JOINTS: usize = 2;
 
-/// Names of the physical parameters in SPEC §1 order; the Arrow columns are
+/// Names of the physical parameters in model.md §1 order; the Arrow columns are
 /// `p_<name>` and the scenario keys are these names.
 pub const PARAM_NAMES: [&str; 15] = ["l1", "l2", "m1", "m2", "fd1", "fd2", "fs1", "fs2", "g", "L1", "L2", "R1", "R2", "K1", "K2"];
 pub const N_PARAMS: usize = PARAM_NAMES.len();
 
-/// Physical parameters of one arm (SI units, SPEC §1).
+/// Physical parameters of one arm (SI units, model.md §1).
 #[allow(non_snake_case)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArmParams<T> {
@@ -114,7 +114,7 @@ impl ArmParams<f64> {
     }
 }
 
-/// Arm state x = (q1, q2, q̇1, q̇2, I1, I2) (SPEC §1).
+/// Arm state x = (q1, q2, q̇1, q̇2, I1, I2) (model.md §1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State<T> {
     /// Link positions [rad].
@@ -135,7 +135,7 @@ impl<T: Real> State<T> {
     }
 }
 
-/// Inertia matrix M(q) (SPEC §1).
+/// Inertia matrix M(q) (model.md §1).
 #[inline(always)]
 pub fn mass_matrix<T: Real>(p: &ArmParams<T>, q: V2<T>) -> M2<T> {
     let c2 = q.y.cos();

@@ -1,4 +1,4 @@
-//! Sums of sinusoids: the desired trajectory and the disturbances (SPEC §2).
+//! Sums of sinusoids: the desired trajectory and the disturbances (model.md §2).
 
 use crate::numeric::{Real, V2};
 
@@ -93,7 +93,7 @@ impl<T: Real> JointSines<T> {
 }
 
 /// The true disturbances acting on an arm: T_L on the links, T_E on the
-/// motor circuits (SPEC §2).
+/// motor circuits (model.md §2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Disturbance<T> {
     pub torque: JointSines<T>,

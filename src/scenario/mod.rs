@@ -30,7 +30,7 @@ impl ControllerKind {
     }
 }
 
-/// The form of ρ_L (SPEC §5).
+/// The form of ρ_L (model.md §5).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RhoLForm {
     /// The measurement-based bound from the design box.
@@ -129,7 +129,7 @@ impl Sampling {
     }
 }
 
-/// A design parameter a design sweep may vary (SPEC §12).
+/// A design parameter a design sweep may vary (model.md §12).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum DesignParam {
     Alpha,
@@ -308,6 +308,22 @@ impl Scenario {
         Ok(self)
     }
 
+    /// The scenario of each design of its grid, in order (the scenario
+    /// itself when it has no grid).
+    pub fn designs(&self) -> Vec<Scenario> {
+        match &self.design {
+            Some(grid) => (0..grid.len()).map(|d| self.with_design(grid, d)).collect(),
+            None => vec![self.clone()],
+        }
+    }
+
+    /// Replaces the scenario's design grid by `values` (names and values as
+    /// `--design` gives them), checked as the `[design]` table is.
+    pub fn with_design_grid(mut self, values: &[(String, Vec<f64>)], zip: bool) -> Result<Scenario, ScenarioError> {
+        self.design = Some(validate::design_grid_from(&self, values, zip)?);
+        Ok(self)
+    }
+
     /// This scenario under design `d` of its grid: the design's values in
     /// place of the controller's.
     pub fn with_design(&self, grid: &DesignGrid, d: usize) -> Scenario {
@@ -351,7 +367,7 @@ impl Scenario {
         }
     }
 
-    /// The constants of ρ_L's `box` form (SPEC §5).
+    /// The constants of ρ_L's `box` form (model.md §5).
     pub fn rho_l_box(&self) -> RhoLBox<f64> {
         let hi = &self.design_box.hi;
         let tl = self.torque_amplitude_bound();

@@ -570,6 +570,24 @@ pub(super) fn design_grid(
     }
 }
 
+/// A design grid given on the command line (`--design NAME=V1,V2,…`).
+pub(super) fn design_grid_from(s: &Scenario, values: &[(String, Vec<f64>)], zip: bool) -> Result<DesignGrid, ScenarioError> {
+    let ck = Checker { file: "--design" };
+    let mut checked = Vec::new();
+    for p in DesignParam::ALL {
+        let lists: Vec<&Vec<f64>> = values.iter().filter(|(n, _)| n == p.name()).map(|(_, v)| v).collect();
+        match lists.as_slice() {
+            [] => {}
+            [v] => checked.push((p, design_values(&ck, p.name(), p, v)?)),
+            _ => return Err(ck.err(p.name(), "is given twice")),
+        }
+    }
+    if let Some((unknown, _)) = values.iter().find(|(n, _)| DesignParam::from_name(n).is_none()) {
+        return Err(ck.err(unknown, format!("unknown design parameter; expected one of {}", design_names())));
+    }
+    design_grid(&ck, "--design", checked, if zip { GridKind::Zip } else { GridKind::Factorial }, &s.law)
+}
+
 fn design_names() -> String {
     DesignParam::ALL.iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
 }

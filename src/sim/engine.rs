@@ -1,5 +1,5 @@
-//! The simulation loop (SPEC §8): fixed-step RK4 of the closed loop, the
-//! monitoring of SPEC §6 at every step end, divergence per lane, and an
+//! The simulation loop (model.md §8): fixed-step RK4 of the closed loop, the
+//! monitoring of model.md §6 at every step end, divergence per lane, and an
 //! [`Observer`] that sees every step end k = 0 … N. One body for one arm
 //! (`f64`, `f32`: lanes of width 1) and for a group of eight or sixteen
 //! arms on AVX-512 lanes; the kernel's `main` in `shaders/main.wgsl` is its

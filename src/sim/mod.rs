@@ -1,8 +1,9 @@
 //! Simulation of one arm or a group of arms: fixed-step RK4 of the closed
-//! loop (SPEC §8), the step loop with its monitoring and divergence checks,
-//! the per-arm statistics (SPEC §9) and the recording of a trajectory.
+//! loop (model.md §8), the step loop with its monitoring and divergence checks,
+//! the per-arm statistics (model.md §9) and the recording of a trajectory.
 
 pub mod engine;
+pub mod hypothesis;
 pub mod rk4;
 pub mod stats;
 pub mod trajectory;
@@ -13,7 +14,7 @@ pub use stats::{ArmStats, StatsAccumulator, STATISTICS};
 use crate::numeric::{Real, V2};
 use crate::plant::{ArmParams, Disturbance};
 
-/// Settings of the fixed-step integration (SPEC §8).
+/// Settings of the fixed-step integration (model.md §8).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Integration {
     /// Step size dt [s].

@@ -1,4 +1,4 @@
-//! Fixed-step classical RK4 over the closed loop (SPEC §8): the initial
+//! Fixed-step classical RK4 over the closed loop (model.md §8): the initial
 //! state, the closed-loop vector field, the RK4 increment and the
 //! compensated state update.
 //!
@@ -36,7 +36,7 @@ impl<T: Real> VectorField<T> for ClosedLoop<'_, T> {
     }
 }
 
-/// q(0) = q_d(0) − e0, q̇(0) = q̇_d(0) − ė0, I(0) = u_L(0) so that η(0) = 0 (SPEC §8).
+/// q(0) = q_d(0) − e0, q̇(0) = q̇_d(0) − ė0, I(0) = u_L(0) so that η(0) = 0 (model.md §8).
 #[inline(always)]
 pub fn initial_state<T: Real>(c: &Controller<T>, arm: &Arm<T>) -> State<T> {
     let [q_des, qd_des, _] = c.trajectory.eval(T::zero(), |v| v);
@@ -54,7 +54,7 @@ pub fn closed_loop_derivative<T: Real>(c: &Controller<T>, arm: &Arm<T>, t: T, x:
 
 /// The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4) from (t, x)
 /// for any vector field `f`; `k1` is f(t, x), which the caller may already
-/// have (SPEC §8).
+/// have (model.md §8).
 #[inline(always)]
 pub fn rk4_increment<T: Real>(x: &State<T>, t: T, dt: T, k1: State<T>, f: &impl VectorField<T>) -> State<T> {
     let half = dt * T::from_f64(0.5);

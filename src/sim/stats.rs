@@ -11,6 +11,7 @@
 //! [`StepContext`] if it needs a new quantity) and its twin in
 //! `shaders/stats.wgsl`.
 
+use super::hypothesis::HypothesisWindow;
 use crate::control::theory::Theory;
 use crate::control::Observation;
 use crate::numeric::{Lanes, Real, V2};
@@ -28,6 +29,9 @@ pub enum Fold {
     RunMax,
     /// max of v_k over t > 0.
     AfterStartMax,
+    /// Set by the hypothesis window (`super::hypothesis`), not folded step
+    /// by step from a value of its own.
+    Window,
 }
 
 /// Which controllers a statistic exists for (null in the results otherwise).
@@ -49,6 +53,17 @@ pub enum Class {
     Peak,
     /// A ratio to a bounding function or an envelope.
     Ratio,
+    /// Built from V = ½ rᵀM r + ½ ηᵀL η: quadratic in η, which the robust
+    /// boundary layer amplifies the rounding of, so f32 carries fewer digits.
+    Lyapunov,
+    /// Where the hypothesis window starts, and how often (47) held: step
+    /// counts, which rounding can move by whole stretches where (47) is
+    /// marginal; compared only between implementations of one precision.
+    Window,
+}
+
+impl Class {
+    pub const ALL: [Class; 5] = [Class::Tail, Class::Peak, Class::Ratio, Class::Lyapunov, Class::Window];
 }
 
 /// One row of the table, without its per-step value.
@@ -70,7 +85,7 @@ pub struct StepContext<'a, L: Lanes> {
     pub t: L::Wide,
     /// The arms' true torque constants (f64), for τ = K I.
     pub torque_constant: &'a V2<L::Wide>,
-    pub envelope: &'a LaneEnvelope<L::Wide>,
+    pub theory: &'a LaneTheory<L::Wide>,
 }
 
 impl<L: Lanes> StepContext<'_, L> {
@@ -119,24 +134,44 @@ impl<L: Lanes> StepContext<'_, L> {
     /// ‖r(t)‖ / (A + B e^{−λt})^{1/2} (eq. 48).
     #[inline(always)]
     pub fn envelope_ratio(&self) -> L::Wide {
-        self.r_norm() / self.envelope.at(self.t)
+        self.r_norm() / self.theory.at(self.t)
+    }
+    /// V = ½ rᵀ M r + ½ ηᵀ L η (eq. 25).
+    #[inline(always)]
+    pub fn lyapunov(&self) -> L::Wide {
+        self.obs.lyapunov.widen()
+    }
+    /// ‖x‖², x = (r, η).
+    #[inline(always)]
+    pub fn x_norm_squared(&self) -> L::Wide {
+        self.obs.x_norm_squared.widen()
     }
 }
 
-/// The Theorem 3.1 envelope of each lane's arm, `Theory::envelope_r` on lanes.
+/// The Theorem 3.1 constants of each lane's arm that the step loop needs.
 #[derive(Clone, Copy, Debug)]
-pub struct LaneEnvelope<W> {
-    a: W,
-    b: W,
-    neg_lambda: W,
+pub struct LaneTheory<W> {
+    pub a: W,
+    pub b: W,
+    pub neg_lambda: W,
+    /// ε/λ.
+    pub v_ult: W,
+    /// λ2/λ1.
+    pub lambda2_over_lambda1: W,
 }
 
-impl<W: Lanes> LaneEnvelope<W> {
+impl<W: Lanes> LaneTheory<W> {
     /// From each lane's theory (zeros where there is none: the corrective
     /// controller, which has no envelope).
     pub fn new(theories: &[Option<Theory>]) -> Self {
         let gather = |f: fn(&Theory) -> f64| W::from_lanes(|i| theories[i].as_ref().map_or(0.0, f));
-        LaneEnvelope { a: gather(|t| t.a), b: gather(|t| t.b), neg_lambda: -gather(|t| t.lambda) }
+        LaneTheory {
+            a: gather(|t| t.a),
+            b: gather(|t| t.b),
+            neg_lambda: -gather(|t| t.lambda),
+            v_ult: gather(|t| t.v_ult_pred),
+            lambda2_over_lambda1: gather(|t| t.lambda2 / t.lambda1),
+        }
     }
 
     /// (A + B e^{−λt})^{1/2}, as `Theory::envelope_r` computes it.
@@ -147,9 +182,10 @@ impl<W: Lanes> LaneEnvelope<W> {
 }
 
 /// The statistics table. Each row:
-/// `field = "column", Fold, Scope, Class, |s| per-step value from s: &StepContext`.
+/// `field = "column", Fold, Scope, Class, |s| per-step value from s: &StepContext`
+/// (the rows of the hypothesis window have no per-step value of their own).
 macro_rules! statistics {
-    ($($(#[$doc:meta])* $field:ident = $column:literal, $fold:ident, $scope:ident, $class:ident, |$s:ident| $value:expr;)*) => {
+    ($($(#[$doc:meta])* $field:ident = $column:literal, $fold:ident, $scope:ident, $class:ident $(, |$s:ident| $value:expr)?;)*) => {
         /// Per-arm statistics of SPEC §9 (one value per lane while they are
         /// accumulated; [`ArmStats`] once finished). NaN where a statistic
         /// does not exist for the controller.
@@ -180,20 +216,21 @@ macro_rules! statistics {
             #[inline(always)]
             fn fold(&mut self, k: u64, context: &StepContext<'_, L>, alive: L::Wide) {
                 let tail = k >= self.tail_start;
-                $(
+                $($(
                     let active = match Fold::$fold {
                         Fold::TailMax | Fold::TailRms => tail,
                         Fold::RunMax => true,
                         Fold::AfterStartMax => k > 0,
+                        Fold::Window => false,
                     };
                     if active && (Scope::$scope == Scope::All || self.robust) {
                         let $s = context;
                         let value = $value;
                         let old = self.stats.$field;
                         let new = if Fold::$fold == Fold::TailRms { old + value * value } else { old.max(value) };
-                        self.stats.$field = keep::<L>(alive, new, old);
+                        self.stats.$field = keep(alive, new, old);
                     }
-                )*
+                )?)*
             }
         }
     };
@@ -220,6 +257,17 @@ statistics! {
     ratio_e_max = "ratio_E_max", RunMax, Robust, Ratio, |s| s.ratio_e();
     /// max over t > 0 of ‖r(t)‖/envelope_r(t).
     envelope_ratio_max = "envelope_ratio_max", AfterStartMax, Robust, Ratio, |s| s.envelope_ratio();
+    /// max of V over the tail window (model.md §11).
+    v_tail_max = "V_tail_max", TailMax, Robust, Lyapunov, |s| s.lyapunov();
+    /// t_hyp: where the last window in which (47) held at every step to the
+    /// end starts [s]; NaN when (47) failed at the last step.
+    t_hyp = "t_hyp", Window, Robust, Window;
+    /// The fraction of step ends at which (47) held.
+    hyp_fraction = "hyp_fraction", Window, Robust, Window;
+    /// max over k > k_h of V_k / V_bound_k.
+    lyap_ratio_max = "lyap_ratio_max", Window, Robust, Lyapunov;
+    /// max over k > k_h of ‖r_k‖ / envelope_hyp(t_k).
+    envelope_hyp_ratio_max = "envelope_hyp_ratio_max", Window, Robust, Lyapunov;
 }
 
 /// The finished statistics of one arm.
@@ -251,8 +299,8 @@ impl ArmStats {
 /// `new` where the lane is alive, `old` where it has diverged (at width 1
 /// the engine stops at divergence, so there is nothing to mask).
 #[inline(always)]
-fn keep<L: Lanes>(alive: L::Wide, new: L::Wide, old: L::Wide) -> L::Wide {
-    if L::WIDTH == 1 {
+pub(crate) fn keep<W: Lanes>(alive: W, new: W, old: W) -> W {
+    if W::WIDTH == 1 {
         new
     } else {
         alive.select_pos(new, old)
@@ -263,10 +311,13 @@ fn keep<L: Lanes>(alive: L::Wide, new: L::Wide, old: L::Wide) -> L::Wide {
 pub struct StatsAccumulator<L: Lanes> {
     tail_start: u64,
     tail_samples: u64,
+    steps: u64,
+    dt: f64,
     robust: bool,
     torque_constant: V2<L::Wide>,
-    envelope: LaneEnvelope<L::Wide>,
+    theory: LaneTheory<L::Wide>,
     stats: Stats<L::Wide>,
+    window: HypothesisWindow<L::Wide>,
 }
 
 impl<L: Lanes> StatsAccumulator<L> {
@@ -276,29 +327,56 @@ impl<L: Lanes> StatsAccumulator<L> {
         let robust = theories[0].is_some();
         let zero = L::Wide::zero();
         let nan = L::Wide::from_f64(f64::NAN);
-        let init = Stats::from_array(STATISTICS.map(|s| if s.scope == Scope::Robust && !robust { nan } else { zero }));
+        let empty = L::Wide::from_f64(super::hypothesis::EMPTY);
+        let init = Stats::from_array(STATISTICS.map(|s| match (s.scope, s.fold) {
+            (Scope::Robust, _) if !robust => nan,
+            (_, Fold::Window) => empty,
+            _ => zero,
+        }));
         StatsAccumulator {
             tail_start: integ.tail_start,
             tail_samples: integ.steps + 1 - integ.tail_start,
+            steps: integ.steps,
+            dt: integ.dt,
             robust,
             torque_constant,
-            envelope: LaneEnvelope::new(theories),
+            theory: LaneTheory::new(theories),
             stats: init,
+            window: HypothesisWindow::new(),
         }
     }
 
     /// Lane i's statistics (meaningful only where the lane did not diverge).
     pub fn finish(&self, lane: usize) -> ArmStats {
-        ArmStats::from_accumulated(self.stats.to_array().map(|v| v.lane(lane)), self.tail_samples, self.robust)
+        let mut stats = ArmStats::from_accumulated(self.stats.to_array().map(|v| v.lane(lane)), self.tail_samples, self.robust);
+        if self.robust {
+            self.window.finish(lane, self.steps, self.dt, &mut stats);
+        }
+        stats
     }
 }
 
 impl<L: Lanes> crate::sim::Observer<L> for StatsAccumulator<L> {
     #[inline(always)]
     fn observe(&mut self, step: &Step<'_, L>) {
-        let (torque_constant, envelope) = (self.torque_constant, self.envelope);
+        let (torque_constant, theory) = (self.torque_constant, self.theory);
         let context =
-            StepContext { x: step.x, obs: step.obs, t: L::Wide::from_f64(step.t), torque_constant: &torque_constant, envelope: &envelope };
+            StepContext { x: step.x, obs: step.obs, t: L::Wide::from_f64(step.t), torque_constant: &torque_constant, theory: &theory };
         self.fold(step.k, &context, step.alive);
+        if self.robust {
+            let c = &context;
+            self.window.step(
+                step.k,
+                self.dt,
+                c.ratio_l(),
+                c.ratio_e(),
+                c.lyapunov(),
+                c.x_norm_squared(),
+                c.r_norm(),
+                &theory,
+                &mut self.stats,
+                step.alive,
+            );
+        }
     }
 }
