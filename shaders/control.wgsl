@@ -81,11 +81,12 @@ fn model_w_l_dual(p: Params, tr: Tracking, q: DV2, qd: DV2, t_l: DV2) -> DV2 {
     return dv_add(w, t_l);
 }
 
-// eq. (17) with the true parameters, plain (the monitoring of model.md §6)
-fn model_w_l(p: Params, tr: Tracking, q: vec2<real>, qd: vec2<real>, t_l: vec2<real>) -> vec2<real> {
-    return m2_mul_vec(mass_matrix(p, q), dv_re(tr.qdd_des) + dv_re(tr.edot) * cfg.alpha)
-        + m2_mul_vec(coriolis_matrix(p, q, qd), dv_re(tr.qd_des) + dv_re(tr.e) * cfg.alpha)
-        + gravity(p, q)
+// eq. (17) with the true parameters, plain (the monitoring of model.md §6),
+// with q's trigonometry and M given; twin: model_w_l_trig.
+fn model_w_l_trig(p: Params, tr: Tracking, trig: Trig, m: M2, qd: vec2<real>, t_l: vec2<real>) -> vec2<real> {
+    return m2_mul_vec(m, dv_re(tr.qdd_des) + dv_re(tr.edot) * cfg.alpha)
+        + m2_mul_vec(coriolis_matrix_trig(p, trig, qd), dv_re(tr.qd_des) + dv_re(tr.e) * cfg.alpha)
+        + gravity_trig(p, trig)
         + friction(p, qd, cfg.inv_vs)
         + t_l;
 }
@@ -168,17 +169,20 @@ fn monitor(arm: ArmInput, p: Params, t: real, x: State) -> Observation {
         return Observation(dv_re(tr.e), dv_re(tr.edot), dv_re(tr.r), control_corrective(arm, t, x), 0.0, 0.0, 1.0, 1.0, 0.0, 0.0);
     }
     let t_l = sines_value(arm.torque, N_TORQUE, t);
-    let qdd = link_acceleration(p, cfg.inv_vs, x.q, x.qd, x.i, t_l);
+    // One evaluation of q's trigonometry and of M for q̈, w_L and V.
+    let trig = trig_of(x.q);
+    let m = mass_matrix_at_cos(p, trig.c2);
+    let qdd = link_acceleration_trig(p, cfg.inv_vs, trig, m, x.qd, x.i, t_l);
     let c = fictitious_current_with_rate(arm, t, x, qdd);
     let eta = dv_sub(c.u_l, dv_const(x.i));
     let rho = rho_e(c.tr, eta);
     let u_e = dv_re(dv_add(dv_scalec(eta, cfg.k_e), robust_term(eta, rho, cfg.eps_e)));
-    let w_l = model_w_l(p, c.tr, x.q, x.qd, t_l);
+    let w_l = model_w_l_trig(p, c.tr, trig, m, x.qd, t_l);
     let w_e = inductance(p) * dv_eps(c.u_l) + resistance(p) * x.i + torque_constant(p) * x.qd + sines_value(arm.voltage, N_VOLTAGE, t)
         + torque_constant(p) * dv_re(c.tr.r);
     let r = dv_re(c.tr.r);
     let eta_v = dv_re(eta);
-    let m_r = m2_mul_vec(mass_matrix(p, x.q), r);
+    let m_r = m2_mul_vec(m, r);
     let l_eta = inductance(p) * eta_v;
     let lyapunov = 0.5 * (r.x * m_r.x + r.y * m_r.y) + 0.5 * (eta_v.x * l_eta.x + eta_v.y * l_eta.y);
     let x_norm_squared = (r.x * r.x + r.y * r.y) + (eta_v.x * eta_v.x + eta_v.y * eta_v.y);

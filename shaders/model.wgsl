@@ -34,20 +34,26 @@ fn mass_matrix_at_cos(p: Params, c2: real) -> M2 {
     return M2(m11, m12, m12, m22);
 }
 
-fn mass_matrix(p: Params, q: vec2<real>) -> M2 {
-    return mass_matrix_at_cos(p, r_cos(q.y));
+// The trigonometry of q that M, Vm and G need, each evaluated once.
+struct Trig { c1: real, c2: real, s2: real, c12: real }
+
+fn trig_of(q: vec2<real>) -> Trig {
+    let sc2 = r_sin_cos(q.y);
+    return Trig(r_cos(q.x), sc2.y, sc2.x, r_cos(q.x + q.y));
 }
 
-fn coriolis_matrix(p: Params, q: vec2<real>, qd: vec2<real>) -> M2 {
-    let h = p.m2 * p.l1 * p.l2 * r_sin(q.y);
+fn mass_matrix(p: Params, q: vec2<real>) -> M2 {
+    return mass_matrix_at_cos(p, trig_of(q).c2);
+}
+
+fn coriolis_matrix_trig(p: Params, trig: Trig, qd: vec2<real>) -> M2 {
+    let h = p.m2 * p.l1 * p.l2 * trig.s2;
     return M2(-h * qd.y, -h * (qd.x + qd.y), h * qd.x, 0.0);
 }
 
-fn gravity(p: Params, q: vec2<real>) -> vec2<real> {
-    let c1 = r_cos(q.x);
-    let c12 = r_cos(q.x + q.y);
-    let g2 = p.m2 * p.l2 * p.g * c12;
-    return vec2<real>(g2 + (p.m1 + p.m2) * p.l1 * p.g * c1, g2);
+fn gravity_trig(p: Params, trig: Trig) -> vec2<real> {
+    let g2 = p.m2 * p.l2 * p.g * trig.c12;
+    return vec2<real>(g2 + (p.m1 + p.m2) * p.l1 * p.g * trig.c1, g2);
 }
 
 fn friction(p: Params, qd: vec2<real>, inv_vs: real) -> vec2<real> {
@@ -56,9 +62,13 @@ fn friction(p: Params, qd: vec2<real>, inv_vs: real) -> vec2<real> {
 
 // eq. (8): q̈ = M⁻¹ (K I − Vm q̇ − G − F − T_L)
 fn link_acceleration(p: Params, inv_vs: real, q: vec2<real>, qd: vec2<real>, current: vec2<real>, t_l: vec2<real>) -> vec2<real> {
-    let m = mass_matrix(p, q);
-    let vm = coriolis_matrix(p, q, qd);
-    let rhs = torque_constant(p) * current - m2_mul_vec(vm, qd) - gravity(p, q) - friction(p, qd, inv_vs) - t_l;
+    let trig = trig_of(q);
+    return link_acceleration_trig(p, inv_vs, trig, mass_matrix_at_cos(p, trig.c2), qd, current, t_l);
+}
+
+fn link_acceleration_trig(p: Params, inv_vs: real, trig: Trig, m: M2, qd: vec2<real>, current: vec2<real>, t_l: vec2<real>) -> vec2<real> {
+    let vm = coriolis_matrix_trig(p, trig, qd);
+    let rhs = torque_constant(p) * current - m2_mul_vec(vm, qd) - gravity_trig(p, trig) - friction(p, qd, inv_vs) - t_l;
     return m2_solve(m, rhs);
 }
 

@@ -7,8 +7,10 @@
 //! `fictitious_current_robust`, `fictitious_current_corrective`,
 //! `control_robust`, `control_corrective`, `monitor`.
 
+use crate::numeric::M2;
 use crate::numeric::{Dual, Real, V2};
-use crate::plant::{coriolis_matrix, friction, gravity, link_acceleration, mass_matrix, ArmParams, Disturbance, JointSines, State};
+use crate::plant::model::{coriolis_matrix_trig, gravity_trig, link_acceleration_trig, Trig};
+use crate::plant::{friction, link_acceleration, mass_matrix_at_cos, ArmParams, Disturbance, JointSines, State};
 
 /// Which control law, with its law-specific constants.
 #[derive(Clone, Debug, PartialEq)]
@@ -191,9 +193,26 @@ pub fn fictitious_current_robust<S: Real>(law: &RobustLaw<S>, alpha: S, k_l: S, 
 /// ŵ_L of model.md §4 with the model parameters.
 #[inline(always)]
 pub fn model_w_l<S: Real>(model: &ArmParams<S>, inv_vs: S, alpha: S, tr: &Tracking<S>, q: V2<S>, qd: V2<S>, t_l: V2<S>) -> V2<S> {
-    mass_matrix(model, q).mul_vec(tr.qdd_des + tr.edot.scale(alpha))
-        + coriolis_matrix(model, q, qd).mul_vec(tr.qd_des + tr.e.scale(alpha))
-        + gravity(model, q)
+    let trig = Trig::of(q);
+    model_w_l_trig(model, inv_vs, alpha, tr, &trig, &mass_matrix_at_cos(model, trig.c2), qd, t_l)
+}
+
+/// [`model_w_l`] with the configuration's [`Trig`] and M given.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn model_w_l_trig<S: Real>(
+    model: &ArmParams<S>,
+    inv_vs: S,
+    alpha: S,
+    tr: &Tracking<S>,
+    trig: &Trig<S>,
+    m: &M2<S>,
+    qd: V2<S>,
+    t_l: V2<S>,
+) -> V2<S> {
+    m.mul_vec(tr.qdd_des + tr.edot.scale(alpha))
+        + coriolis_matrix_trig(model, trig, qd).mul_vec(tr.qd_des + tr.e.scale(alpha))
+        + gravity_trig(model, trig)
         + friction(model, qd, inv_vs)
         + t_l
 }
@@ -355,18 +374,21 @@ pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, dist: &Disturbance<
         }
         Law::Robust(law) => {
             let t_l = dist.torque.value(t, id);
-            let qdd = link_acceleration(p, c.inv_vs, x.q, x.qd, x.i, t_l);
+            // One evaluation of q's trigonometry and of M for q̈, w_L and V.
+            let trig = Trig::of(x.q);
+            let m = mass_matrix_at_cos(p, trig.c2);
+            let qdd = link_acceleration_trig(p, c.inv_vs, &trig, &m, x.qd, x.i, t_l);
             let (tr, u_l, u_l_rate, rho_l) = fictitious_current_with_rate(c, t, x, qdd);
             let eta = u_l - x.i;
             let rho_e = rho_e(&law.rho_e, &tr, eta);
-            let w_l = model_w_l(p, c.inv_vs, c.alpha, &tr, x.q, x.qd, t_l);
+            let w_l = model_w_l_trig(p, c.inv_vs, c.alpha, &tr, &trig, &m, x.qd, t_l);
             let w_e = p.inductance().mul_elem(u_l_rate)
                 + p.resistance().mul_elem(x.i)
                 + p.torque_constant().mul_elem(x.qd)
                 + dist.voltage.value(t, id)
                 + p.torque_constant().mul_elem(tr.r);
             let half = T::from_f64(0.5);
-            let lyapunov = half * tr.r.dot(mass_matrix(p, x.q).mul_vec(tr.r)) + half * eta.dot(p.inductance().mul_elem(eta));
+            let lyapunov = half * tr.r.dot(m.mul_vec(tr.r)) + half * eta.dot(p.inductance().mul_elem(eta));
             let x_norm_squared = tr.r.norm_squared() + eta.norm_squared();
             Observation { tracking: tr, u_l, eta, u_e, rho_l, rho_e, w_l_norm: w_l.norm(), w_e_norm: w_e.norm(), lyapunov, x_norm_squared }
         }

@@ -138,8 +138,40 @@ impl<T: Real> State<T> {
 /// Inertia matrix M(q) (model.md §1).
 #[inline(always)]
 pub fn mass_matrix<T: Real>(p: &ArmParams<T>, q: V2<T>) -> M2<T> {
-    let c2 = q.y.cos();
-    mass_matrix_at_cos(p, c2)
+    mass_matrix_at_cos(p, Trig::of(q).c2)
+}
+
+/// The trigonometry of a configuration q that M, Vm and G need, each
+/// function evaluated once (cos q2 and sin q2 from one reduction): the same
+/// bits as evaluating them where they are used, computed once for all.
+#[derive(Clone, Copy, Debug)]
+pub struct Trig<T> {
+    pub c1: T,
+    pub c2: T,
+    pub s2: T,
+    pub c12: T,
+}
+
+impl<T: Real> Trig<T> {
+    #[inline(always)]
+    pub fn of(q: V2<T>) -> Self {
+        let (s2, c2) = q.y.sin_cos();
+        Trig { c1: q.x.cos(), c2, s2, c12: (q.x + q.y).cos() }
+    }
+}
+
+/// M, Vm and G at one configuration, from its [`Trig`].
+#[inline(always)]
+pub fn coriolis_matrix_trig<T: Real>(p: &ArmParams<T>, trig: &Trig<T>, qd: V2<T>) -> M2<T> {
+    let h = p.m2 * p.l1 * p.l2 * trig.s2;
+    M2::new(-h * qd.y, -h * (qd.x + qd.y), h * qd.x, T::zero())
+}
+
+/// G(q) from its [`Trig`].
+#[inline(always)]
+pub fn gravity_trig<T: Real>(p: &ArmParams<T>, trig: &Trig<T>) -> V2<T> {
+    let g2 = p.m2 * p.l2 * p.g * trig.c12;
+    V2::new(g2 + (p.m1 + p.m2) * p.l1 * p.g * trig.c1, g2)
 }
 
 /// M as a function of cos q2 alone (it depends on q only through it).
@@ -156,17 +188,13 @@ pub fn mass_matrix_at_cos<T: Real>(p: &ArmParams<T>, c2: T) -> M2<T> {
 /// skew-symmetric (eq. 13).
 #[inline(always)]
 pub fn coriolis_matrix<T: Real>(p: &ArmParams<T>, q: V2<T>, qd: V2<T>) -> M2<T> {
-    let h = p.m2 * p.l1 * p.l2 * q.y.sin();
-    M2::new(-h * qd.y, -h * (qd.x + qd.y), h * qd.x, T::zero())
+    coriolis_matrix_trig(p, &Trig::of(q), qd)
 }
 
 /// Gravity vector G(q).
 #[inline(always)]
 pub fn gravity<T: Real>(p: &ArmParams<T>, q: V2<T>) -> V2<T> {
-    let c1 = q.x.cos();
-    let c12 = (q.x + q.y).cos();
-    let g2 = p.m2 * p.l2 * p.g * c12;
-    V2::new(g2 + (p.m1 + p.m2) * p.l1 * p.g * c1, g2)
+    gravity_trig(p, &Trig::of(q))
 }
 
 /// Friction F(q̇): viscous plus smooth Coulomb, `v_s` the smoothing velocity.
@@ -178,9 +206,23 @@ pub fn friction<T: Real>(p: &ArmParams<T>, qd: V2<T>, inv_vs: T) -> V2<T> {
 /// Link acceleration from eq. (8): q̈ = M⁻¹ (K I − Vm q̇ − G − F − T_L).
 #[inline(always)]
 pub fn link_acceleration<T: Real>(p: &ArmParams<T>, inv_vs: T, q: V2<T>, qd: V2<T>, current: V2<T>, torque_disturbance: V2<T>) -> V2<T> {
-    let m = mass_matrix(p, q);
-    let vm = coriolis_matrix(p, q, qd);
-    let rhs = p.torque_constant().mul_elem(current) - vm.mul_vec(qd) - gravity(p, q) - friction(p, qd, inv_vs) - torque_disturbance;
+    let trig = Trig::of(q);
+    link_acceleration_trig(p, inv_vs, &trig, &mass_matrix_at_cos(p, trig.c2), qd, current, torque_disturbance)
+}
+
+/// [`link_acceleration`] with the configuration's [`Trig`] and M given.
+#[inline(always)]
+pub fn link_acceleration_trig<T: Real>(
+    p: &ArmParams<T>,
+    inv_vs: T,
+    trig: &Trig<T>,
+    m: &M2<T>,
+    qd: V2<T>,
+    current: V2<T>,
+    torque_disturbance: V2<T>,
+) -> V2<T> {
+    let vm = coriolis_matrix_trig(p, trig, qd);
+    let rhs = p.torque_constant().mul_elem(current) - vm.mul_vec(qd) - gravity_trig(p, trig) - friction(p, qd, inv_vs) - torque_disturbance;
     m.solve(rhs)
 }
 
