@@ -21,7 +21,9 @@ const S_T_HYP: u32 = 11u;
 const S_HYP_FRACTION: u32 = 12u;
 const S_LYAP_RATIO_MAX: u32 = 13u;
 const S_ENVELOPE_HYP_RATIO_MAX: u32 = 14u;
-const STATS_LEN: u32 = 15u;
+const S_RATIO_L_TAIL_MAX: u32 = 15u;
+const S_RATIO_E_TAIL_MAX: u32 = 16u;
+const STATS_LEN: u32 = 17u;
 
 // What a running maximum of the window holds before its first value.
 const EMPTY: real = -1.0;
@@ -52,6 +54,8 @@ fn accumulate_stats(s: ptr<function, array<real, STATS_LEN>>, arm: ArmInput, p: 
         }
         if k >= cfg.tail_start {
             (*s)[S_V_TAIL_MAX] = max((*s)[S_V_TAIL_MAX], obs.lyapunov);
+            (*s)[S_RATIO_L_TAIL_MAX] = max((*s)[S_RATIO_L_TAIL_MAX], obs.w_l_norm / obs.rho_l);
+            (*s)[S_RATIO_E_TAIL_MAX] = max((*s)[S_RATIO_E_TAIL_MAX], obs.w_e_norm / obs.rho_e);
         }
     }
 }

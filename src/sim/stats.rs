@@ -268,6 +268,10 @@ statistics! {
     lyap_ratio_max = "lyap_ratio_max", Window, Robust, Lyapunov;
     /// max over k > k_h of ‖r_k‖ / envelope_hyp(t_k).
     envelope_hyp_ratio_max = "envelope_hyp_ratio_max", Window, Robust, Lyapunov;
+    /// max of ‖w_L‖/ρ_L over the tail window: whether ρ_L bounds in steady state.
+    ratio_l_tail_max = "ratio_L_tail_max", TailMax, Robust, Ratio, |s| s.ratio_l();
+    /// max of ‖w_E‖/ρ_E over the tail window: whether ρ_E bounds in steady state.
+    ratio_e_tail_max = "ratio_E_tail_max", TailMax, Robust, Ratio, |s| s.ratio_e();
 }
 
 /// The finished statistics of one arm.
