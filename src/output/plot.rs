@@ -50,6 +50,8 @@ pub struct Panel {
     pub hlines: Vec<(f64, String)>,
     /// Vertical reference lines (value, label).
     pub vlines: Vec<(f64, String)>,
+    /// The y range to show [default: the data's, with a margin].
+    pub y_range: Option<(f64, f64)>,
 }
 
 /// Colors for series, in order.
@@ -145,8 +147,36 @@ fn draw_png(
     Ok(())
 }
 
+/// The characters of `text` that the embedded font has no glyph for (they
+/// would be drawn as empty boxes).
+pub fn missing_glyphs(text: &str) -> Vec<char> {
+    use ab_glyph::Font;
+    let font = ab_glyph::FontRef::try_from_slice(epaint_default_fonts::UBUNTU_LIGHT).expect("the embedded font parses");
+    text.chars().filter(|c| !c.is_whitespace() && font.glyph_id(*c).0 == 0).collect()
+}
+
+/// Every text a panel draws.
+fn panel_texts(p: &Panel) -> Vec<&str> {
+    let mut v = vec![p.title.as_str(), p.x_label.as_str(), p.y_label.as_str()];
+    v.extend(p.series.iter().map(|s| s.label.as_str()));
+    v.extend(p.hlines.iter().chain(&p.vlines).map(|l| l.1.as_str()));
+    v
+}
+
+/// Refuses a figure with a character the embedded font cannot draw.
+fn check_glyphs<'a>(path: &Path, texts: impl IntoIterator<Item = &'a str>) -> Result<(), PlotError> {
+    for t in texts {
+        let missing = missing_glyphs(t);
+        if !missing.is_empty() {
+            return Err(PlotError { path: path.display().to_string(), reason: format!("the font has no glyph for {missing:?} in {t:?}") });
+        }
+    }
+    Ok(())
+}
+
 /// Draws panels stacked vertically into a PNG of `width` × `height` pixels.
 pub fn render(path: &Path, width: u32, height: u32, panels: &[Panel]) -> Result<(), PlotError> {
+    check_glyphs(path, panels.iter().flat_map(panel_texts))?;
     draw_png(path, width, height, |root| {
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let areas = root.split_evenly((panels.len().max(1), 1));
@@ -174,7 +204,13 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
     ys.extend(panel.hlines.iter().filter_map(|h| transform(h.0, panel.log_y)));
     xs.extend(panel.vlines.iter().filter_map(|v| transform(v.0, panel.log_x)));
     let (x0, x1) = span(xs.into_iter());
-    let (y0, y1) = span(ys.into_iter());
+    let (y0, y1) = match panel.y_range {
+        Some((lo, hi)) => (transform(lo, panel.log_y).unwrap_or(lo), transform(hi, panel.log_y).unwrap_or(hi)),
+        None => span(ys.into_iter()),
+    };
+    // Room above the curves for the legend, so that it covers none of them.
+    let labelled = panel.series.iter().any(|s| !s.label.is_empty()) || !panel.hlines.is_empty() || !panel.vlines.is_empty();
+    let y1 = if labelled { y1 + 0.25 * (y1 - y0) } else { y1 };
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 20))
         .margin(12)
@@ -246,7 +282,6 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
                 .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
         }
     }
-    let labelled = panel.series.iter().any(|s| !s.label.is_empty()) || !panel.hlines.is_empty() || !panel.vlines.is_empty();
     if labelled {
         chart
             .configure_series_labels()
@@ -263,6 +298,7 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
 /// Grouped horizontal bars, one row per named category (names on the y
 /// axis, so long lists stay readable).
 pub fn render_categories(path: &Path, width: u32, title: &str, names: &[String], groups: &[(&str, Vec<f64>)]) -> Result<(), PlotError> {
+    check_glyphs(path, std::iter::once(title).chain(names.iter().map(String::as_str)).chain(groups.iter().map(|g| g.0)))?;
     let n = names.len().max(1);
     let height = (26 * n as u32 + 140).max(400);
     draw_png(path, width, height, |root| draw_categories(root, title, names, groups))
@@ -334,4 +370,35 @@ fn draw_categories(
         .draw()
         .map_err(|e| err(e.to_string()))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_tick_labels_name_the_value_they_stand_at() {
+        assert_eq!(log_tick_label(-4.0), "1e-4");
+        assert_eq!(log_tick_label(2.0), "1e2");
+        // Between decades: the value there to two digits, never a rounding
+        // that belongs elsewhere on the axis (10^-3.8 is 1.58e-4, not "2e-4").
+        assert_eq!(log_tick_label(-3.8), "1.6e-4");
+        assert_eq!(log_tick_label(-3.5), "3.2e-4");
+        assert_eq!(log_tick_label(1.4), "2.5e1");
+        for k in 0..200 {
+            let v = -6.0 + k as f64 * 0.05;
+            let label: f64 = log_tick_label(v).parse().unwrap();
+            let at = 10f64.powf(v);
+            assert!((label - at).abs() <= 0.051 * at, "tick at {at:e} labelled {label:e}");
+        }
+    }
+
+    #[test]
+    fn the_embedded_font_draws_the_figures_characters_and_the_check_sees_a_missing_one() {
+        for text in ["ė1 ė2 τ1 u_E [V] √A λ ε η ρ_E ≤ |w_E|/ρ_E |r| (log) t_hyp ± × ½ ² ·", "(47) from some t_hyp on"] {
+            assert_eq!(missing_glyphs(text), Vec::<char>::new(), "{text}");
+        }
+        assert_eq!(missing_glyphs("a\u{2016}b"), ['\u{2016}'], "‖ has no glyph in Ubuntu Light");
+        assert!(check_glyphs(Path::new("x.png"), ["‖r‖"]).is_err());
+    }
 }

@@ -3,6 +3,7 @@
 use super::plot::{render, Mark, Panel, PlotError, Series, PALETTE};
 use crate::montecarlo::single::SingleRun;
 use crate::scenario::{ControllerKind, Scenario};
+use crate::sim::trajectory::TRANSIENT;
 use crate::sim::Outcome;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -70,15 +71,73 @@ pub fn single_run_summary(s: &Scenario, run: &SingleRun) -> String {
     out
 }
 
+/// A quantity of the recording as its extrema per saved interval, drawn as
+/// a line through (t, min) and (t, max) of each row: every peak a step
+/// reached is on the figure, however the rows were decimated.
+fn band(rec: &crate::sim::trajectory::Recording, col: &str, label: &str, color: usize) -> Series {
+    let (t, lo, hi) = (rec.column("t"), rec.column(&format!("{col}_min")), rec.column(&format!("{col}_max")));
+    let mut x = Vec::with_capacity(2 * t.len());
+    let mut y = Vec::with_capacity(2 * t.len());
+    for i in 0..t.len() {
+        x.extend([t[i], t[i]]);
+        y.extend([lo[i], hi[i]]);
+    }
+    Series::new(label, x, y, PALETTE[color], Mark::Line)
+}
+
+/// The y range of `series` after the initial transient (t ≥ `after`), so
+/// that the transient's peaks do not squash the rest of the figure; None
+/// when the transient is not what sets the range.
+fn range_after(series: &[&Series], after: f64) -> Option<(f64, f64)> {
+    let (mut lo, mut hi, mut all_lo, mut all_hi) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for s in series {
+        for (x, y) in s.x.iter().zip(&s.y) {
+            if !y.is_finite() {
+                continue;
+            }
+            (all_lo, all_hi) = (all_lo.min(*y), all_hi.max(*y));
+            if *x >= after {
+                (lo, hi) = (lo.min(*y), hi.max(*y));
+            }
+        }
+    }
+    let pad = 0.08 * (hi - lo).max(1e-12);
+    // Only when the transient reaches more than twice as far as the rest.
+    (hi > lo && (all_hi - all_lo) > 2.0 * (hi - lo)).then_some((lo - pad, hi + pad))
+}
+
+
+
+
+
 /// The paper's figure layout: (a) link position and velocity tracking errors,
-/// (b) motor torques and voltages; plus, for the robust controller, ‖r(t)‖
-/// against the Theorem 3.1 envelope on a log axis. Returns the files written.
+/// (b) motor torques and voltages, with the first 50 ms in a figure of their
+/// own; plus, for the robust controller, ‖r(t)‖ against the Theorem 3.1
+/// envelope and the envelope restarted at t_hyp, on a log axis. Returns the
+/// files written.
 pub fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let rec = &run.recording;
     let t = rec.column("t").to_vec();
-    let series = |label: &str, col: &str, i: usize| Series::new(label, t.clone(), rec.column(col).to_vec(), PALETTE[i], Mark::Line);
     let title = |what: &str| format!("{} — {}", s.name, what);
     let mut written = Vec::new();
+    let clipped = |series: &[&Series]| {
+        let range = range_after(series, TRANSIENT);
+        let note = if range.is_some() { format!(" (axis fitted to t ≥ {} ms: the first ones in fig_transient)", TRANSIENT * 1e3) } else { String::new() };
+        (range, note)
+    };
+    let two = |what: &str, unit: &str, cols: [&str; 2], labels: [&str; 2]| {
+        let a = band(rec, cols[0], labels[0], 0);
+        let b = band(rec, cols[1], labels[1], 1);
+        let (y_range, note) = clipped(&[&a, &b]);
+        Panel {
+            title: title(&format!("{what}{note}")),
+            x_label: "t [s]".into(),
+            y_label: unit.into(),
+            series: vec![a, b],
+            y_range,
+            ..Default::default()
+        }
+    };
 
     let errors = dir.join("fig_a_tracking_errors.png");
     render(
@@ -86,20 +145,8 @@ pub fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec
         1000,
         800,
         &[
-            Panel {
-                title: title("(a) link position tracking errors"),
-                x_label: "t [s]".into(),
-                y_label: "e [rad]".into(),
-                series: vec![series("e1", "e1", 0), series("e2", "e2", 1)],
-                ..Default::default()
-            },
-            Panel {
-                title: title("(a) link velocity tracking errors"),
-                x_label: "t [s]".into(),
-                y_label: "ė [rad/s]".into(),
-                series: vec![series("ė1", "edot1", 0), series("ė2", "edot2", 1)],
-                ..Default::default()
-            },
+            two("(a) link position tracking errors", "e [rad]", ["e1", "e2"], ["e1", "e2"]),
+            two("(a) link velocity tracking errors", "ė [rad/s]", ["edot1", "edot2"], ["ė1", "ė2"]),
         ],
     )?;
     written.push(errors);
@@ -110,40 +157,77 @@ pub fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec
         1000,
         800,
         &[
-            Panel {
-                title: title("(b) motor torques K I"),
-                x_label: "t [s]".into(),
-                y_label: "τ [N·m]".into(),
-                series: vec![series("τ1", "tau1", 0), series("τ2", "tau2", 1)],
-                ..Default::default()
-            },
-            Panel {
-                title: title("(b) motor terminal voltages"),
-                x_label: "t [s]".into(),
-                y_label: "u_E [V]".into(),
-                series: vec![series("u_E1", "uE1", 0), series("u_E2", "uE2", 1)],
-                ..Default::default()
-            },
+            two("(b) motor torques K I", "τ [N·m]", ["tau1", "tau2"], ["τ1", "τ2"]),
+            two("(b) motor terminal voltages", "u_E [V]", ["uE1", "uE2"], ["u_E1", "u_E2"]),
         ],
     )?;
     written.push(torques);
 
+    // The first 50 ms, where η(0) = 0 and the voltage's first kick decide
+    // the peaks: every step, from the run's own transient record.
+    let tr = &rec.transient;
+    let col = |i: usize| tr.iter().map(|r| r[i]).collect::<Vec<f64>>();
+    let ms: Vec<f64> = col(0).iter().map(|t| t * 1e3).collect();
+    let line = |label: &str, i: usize, c: usize| Series::new(label, ms.clone(), col(i), PALETTE[c], Mark::Line);
+    let mut panels = vec![
+        Panel {
+            title: title("the first 50 ms: terminal voltages"),
+            x_label: "t [ms]".into(),
+            y_label: "u_E [V]".into(),
+            series: vec![line("u_E1", 1, 0), line("u_E2", 2, 1)],
+            ..Default::default()
+        },
+        Panel {
+            title: title("the first 50 ms: armature currents"),
+            x_label: "t [ms]".into(),
+            y_label: "I [A]".into(),
+            series: vec![line("I1", 3, 0), line("I2", 4, 1)],
+            ..Default::default()
+        },
+    ];
     if s.kind() == ControllerKind::Robust {
+        panels.push(Panel {
+            title: title("the first 50 ms: |w_E|/ρ_E, the bounding condition (47) on the motor side"),
+            x_label: "t [ms]".into(),
+            y_label: "|w_E|/ρ_E (log)".into(),
+            series: vec![line("ratio_E", 5, 3)],
+            log_y: true,
+            hlines: vec![(1.0, "ratio = 1".into())],
+            ..Default::default()
+        });
+    }
+    let transient = dir.join("fig_transient.png");
+    render(&transient, 1000, 300 * panels.len() as u32, &panels)?;
+    written.push(transient);
+
+    if s.kind() == ControllerKind::Robust {
+        let mut series = vec![
+            Series::new("|r(t)|", t.clone(), rec.column("r_norm").to_vec(), PALETTE[0], Mark::Line),
+            Series::new("envelope (48) from t = 0", t.clone(), rec.column("envelope_r").to_vec(), PALETTE[1], Mark::Dashed),
+        ];
+        let mut vlines = Vec::new();
+        let t_hyp = rec.t_hyp();
+        if let Some(t_h) = t_hyp {
+            series.push(Series::new("envelope restarted at t_hyp", t.clone(), rec.column("envelope_hyp").to_vec(), PALETTE[2], Mark::Dashed));
+            vlines.push((t_h, format!("t_hyp = {t_h:.4} s: (47) holds from here to the end")));
+        }
+        let what = match t_hyp {
+            Some(_) => "|r(t)| against the Theorem 3.1 envelopes",
+            None => "|r(t)| against the Theorem 3.1 envelope ((47) fails at the end: no window)",
+        };
         let env = dir.join("envelope_r.png");
         render(
             &env,
             1000,
             500,
             &[Panel {
-                title: title("||r(t)|| against the Theorem 3.1 envelope (A + B exp(-λt))^(1/2)"),
+                title: title(what),
                 x_label: "t [s]".into(),
-                y_label: "||r||".into(),
-                series: vec![
-                    series("‖r(t)‖", "r_norm", 0),
-                    Series::new("envelope", t.clone(), rec.column("envelope_r").to_vec(), PALETTE[1], Mark::Dashed),
-                ],
+                y_label: "|r| [rad/s] (log)".into(),
+                series,
                 log_y: true,
-                hlines: vec![(run.theory.r_ult_pred, "√A".into())],
+                hlines: vec![(run.theory.r_ult_pred, "√A: the ultimate bound".into())],
+                vlines,
                 ..Default::default()
             }],
         )?;

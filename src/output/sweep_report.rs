@@ -773,7 +773,7 @@ impl SweepReport {
                 900,
                 700,
                 &[Panel {
-                    title: title("measured tail max ‖e‖ against n√A/α"),
+                    title: title("measured tail max |e| against n√A/α"),
                     x_label: "e_ult_pred = n√A/α [rad] (log)".into(),
                     y_label: "e_tail_max [rad] (log)".into(),
                     series: vec![
@@ -803,7 +803,7 @@ impl SweepReport {
                     y_label: "max ratio to its bound (log)".into(),
                     series: vec![
                         Series::new("V / V_bound", x.clone(), lyap, PALETTE[0], Mark::Points),
-                        Series::new("‖r‖ / envelope from t_hyp", x, env, PALETTE[3], Mark::Points),
+                        Series::new("|r| / envelope from t_hyp", x, env, PALETTE[3], Mark::Points),
                     ],
                     log_x: true,
                     log_y: true,
@@ -834,9 +834,9 @@ impl SweepReport {
                 900,
                 700,
                 &[Panel {
-                    title: title("the worst ‖w_E‖/ρ_E of the run (t = 0 included) and the tail error"),
+                    title: title("the worst |w_E|/ρ_E of the run (t = 0 included) and the tail error"),
                     x_label: "e_tail_max [rad] (log)".into(),
-                    y_label: "max over the run of ‖w_E‖/ρ_E (log)".into(),
+                    y_label: "max over the run of |w_E|/ρ_E (log)".into(),
                     series: vec![
                         Series::new("(47) holds from some t_hyp to the end", hx, hy, PALETTE[2], Mark::Points),
                         Series::new("(47) fails at the end", nx, ny, PALETTE[1], Mark::Points),
@@ -887,9 +887,9 @@ impl SweepReport {
                 900,
                 &[
                     Panel {
-                        title: format!("{}: tail ‖e‖ against {name}", self.scenario),
+                        title: format!("{}: tail |e| against {name}", self.scenario),
                         x_label: format!("{name} (log)"),
-                        y_label: "‖e‖ [rad] (log)".into(),
+                        y_label: "|e| [rad] (log)".into(),
                         series: vec![
                             s("worst e_tail_max", per(&|d| q(d, "e_tail_max", 4)), 1, Mark::LinePoints),
                             s("p99 e_tail_max", per(&|d| q(d, "e_tail_max", 3)), 0, Mark::LinePoints),
@@ -900,9 +900,9 @@ impl SweepReport {
                         ..Default::default()
                     },
                     Panel {
-                        title: format!("{}: tail ‖r‖ against {name}", self.scenario),
+                        title: format!("{}: tail |r| against {name}", self.scenario),
                         x_label: format!("{name} (log)"),
-                        y_label: "‖r‖ (log)".into(),
+                        y_label: "|r| (log)".into(),
                         series: vec![
                             s("worst r_tail_max", per(&|d| q(d, "r_tail_max", 4)), 1, Mark::LinePoints),
                             s("p99 r_tail_max", per(&|d| q(d, "r_tail_max", 3)), 0, Mark::LinePoints),

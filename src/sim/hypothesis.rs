@@ -82,6 +82,12 @@ impl<W: Lanes<Wide = W>> HypothesisWindow<W> {
         self.pending = keep(alive, one - held, self.pending);
     }
 
+    /// Lane i's open window: its start k_h, and V and ‖x‖² there (None while
+    /// (47) fails at the latest step).
+    pub fn open_since(&self, lane: usize) -> Option<(u64, f64, f64)> {
+        (self.pending.lane(lane) == 0.0).then(|| (self.start.lane(lane) as u64, self.v_start.lane(lane), self.x2_start.lane(lane)))
+    }
+
     /// Lane i's window results into `stats`.
     pub fn finish(&self, lane: usize, steps: u64, dt: f64, stats: &mut Stats<f64>) {
         let (start, held) = (self.start.lane(lane) as u64, self.held.lane(lane) as u64);
