@@ -193,6 +193,8 @@ fn results_file_has_the_spec_columns_types_and_metadata() {
         "hyp_fraction",
         "lyap_ratio_max",
         "envelope_hyp_ratio_max",
+        "ratio_L_tail_max",
+        "ratio_E_tail_max",
         "m1",
         "m2",
         "lambda1",

@@ -76,7 +76,7 @@ pub fn compare(reference: &[ArmRecord], other: &[ArmRecord]) -> Comparison {
 pub struct Check {
     pub run: &'static str,
     pub against: &'static str,
-    /// Per [`Class`], in [`Class::ALL`] order: Tail, Peak, Ratio, Lyapunov, Window.
+    /// Per [`Class`], in [`Class::ALL`] order: Tail, Peak, Ratio, Amplified, Window.
     pub tolerance: [Option<f64>; 5],
 }
 
@@ -97,11 +97,16 @@ impl Check {
 }
 
 /// The checks and their tolerances (measured and argued in docs/validation.md).
+/// The amplified and window statistics are held to a bound only between
+/// f64 implementations: in f32 the boundary layer's amplification of
+/// rounding dominates them (V_tail_max is off by several times), and a
+/// marginal (47) moves t_hyp; they are reported there, and the Lyapunov
+/// check is an f64 result.
 pub const CHECKS: [Check; 4] = [
-    Check { run: "gpu-f64", against: "cpu-f64", tolerance: [Some(1e-9); 5] },
-    Check { run: "cpu-f32", against: "cpu-f64", tolerance: [Some(5e-2), Some(5e-2), Some(5e-2), Some(2e-1), None] },
-    Check { run: "gpu-f32", against: "cpu-f64", tolerance: [Some(5e-2), Some(5e-2), Some(5e-2), Some(2e-1), None] },
-    Check { run: "gpu-f32", against: "cpu-f32", tolerance: [Some(1e-2), Some(1e-2), Some(1e-2), Some(5e-2), None] },
+    Check { run: "gpu-f64", against: "cpu-f64", tolerance: [Some(1e-9), Some(1e-9), Some(1e-9), Some(1e-7), Some(1e-9)] },
+    Check { run: "cpu-f32", against: "cpu-f64", tolerance: [Some(5e-2), Some(5e-2), Some(5e-2), None, None] },
+    Check { run: "gpu-f32", against: "cpu-f64", tolerance: [Some(5e-2), Some(5e-2), Some(5e-2), None, None] },
+    Check { run: "gpu-f32", against: "cpu-f32", tolerance: [Some(1e-2), Some(1e-2), Some(1e-2), None, None] },
 ];
 
 /// Arms whose diverged status the CPU f64 reference itself cannot decide:

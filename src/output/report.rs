@@ -106,10 +106,6 @@ fn range_after(series: &[&Series], after: f64) -> Option<(f64, f64)> {
     (hi > lo && (all_hi - all_lo) > 2.0 * (hi - lo)).then_some((lo - pad, hi + pad))
 }
 
-
-
-
-
 /// The paper's figure layout: (a) link position and velocity tracking errors,
 /// (b) motor torques and voltages, with the first 50 ms in a figure of their
 /// own; plus, for the robust controller, ‖r(t)‖ against the Theorem 3.1
@@ -122,7 +118,11 @@ pub fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec
     let mut written = Vec::new();
     let clipped = |series: &[&Series]| {
         let range = range_after(series, TRANSIENT);
-        let note = if range.is_some() { format!(" (axis fitted to t ≥ {} ms: the first ones in fig_transient)", TRANSIENT * 1e3) } else { String::new() };
+        let note = if range.is_some() {
+            format!(" (axis fitted to t ≥ {} ms: the first ones in fig_transient)", TRANSIENT * 1e3)
+        } else {
+            String::new()
+        };
         (range, note)
     };
     let two = |what: &str, unit: &str, cols: [&str; 2], labels: [&str; 2]| {
@@ -208,7 +208,13 @@ pub fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec
         let mut vlines = Vec::new();
         let t_hyp = rec.t_hyp();
         if let Some(t_h) = t_hyp {
-            series.push(Series::new("envelope restarted at t_hyp", t.clone(), rec.column("envelope_hyp").to_vec(), PALETTE[2], Mark::Dashed));
+            series.push(Series::new(
+                "envelope restarted at t_hyp",
+                t.clone(),
+                rec.column("envelope_hyp").to_vec(),
+                PALETTE[2],
+                Mark::Dashed,
+            ));
             vlines.push((t_h, format!("t_hyp = {t_h:.4} s: (47) holds from here to the end")));
         }
         let what = match t_hyp {

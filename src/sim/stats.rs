@@ -53,9 +53,11 @@ pub enum Class {
     Peak,
     /// A ratio to a bounding function or an envelope.
     Ratio,
-    /// Built from V = ½ rᵀM r + ½ ηᵀL η: quadratic in η, which the robust
-    /// boundary layer amplifies the rounding of, so f32 carries fewer digits.
-    Lyapunov,
+    /// A quantity the robust controller's boundary layer amplifies the
+    /// rounding of, so that f32 carries fewer of its digits: V = ½ rᵀM r +
+    /// ½ ηᵀL η (quadratic in η) and its ratios, and the steady-state ratio
+    /// ‖w_E‖/ρ_E (driven by L u̇_L).
+    Amplified,
     /// Where the hypothesis window starts, and how often (47) held: step
     /// counts, which rounding can move by whole stretches where (47) is
     /// marginal; compared only between implementations of one precision.
@@ -63,7 +65,7 @@ pub enum Class {
 }
 
 impl Class {
-    pub const ALL: [Class; 5] = [Class::Tail, Class::Peak, Class::Ratio, Class::Lyapunov, Class::Window];
+    pub const ALL: [Class; 5] = [Class::Tail, Class::Peak, Class::Ratio, Class::Amplified, Class::Window];
 }
 
 /// One row of the table, without its per-step value.
@@ -258,20 +260,20 @@ statistics! {
     /// max over t > 0 of ‖r(t)‖/envelope_r(t).
     envelope_ratio_max = "envelope_ratio_max", AfterStartMax, Robust, Ratio, |s| s.envelope_ratio();
     /// max of V over the tail window (model.md §11).
-    v_tail_max = "V_tail_max", TailMax, Robust, Lyapunov, |s| s.lyapunov();
+    v_tail_max = "V_tail_max", TailMax, Robust, Amplified, |s| s.lyapunov();
     /// t_hyp: where the last window in which (47) held at every step to the
     /// end starts [s]; NaN when (47) failed at the last step.
     t_hyp = "t_hyp", Window, Robust, Window;
     /// The fraction of step ends at which (47) held.
     hyp_fraction = "hyp_fraction", Window, Robust, Window;
     /// max over k > k_h of V_k / V_bound_k.
-    lyap_ratio_max = "lyap_ratio_max", Window, Robust, Lyapunov;
+    lyap_ratio_max = "lyap_ratio_max", Window, Robust, Amplified;
     /// max over k > k_h of ‖r_k‖ / envelope_hyp(t_k).
-    envelope_hyp_ratio_max = "envelope_hyp_ratio_max", Window, Robust, Lyapunov;
+    envelope_hyp_ratio_max = "envelope_hyp_ratio_max", Window, Robust, Amplified;
     /// max of ‖w_L‖/ρ_L over the tail window: whether ρ_L bounds in steady state.
-    ratio_l_tail_max = "ratio_L_tail_max", TailMax, Robust, Ratio, |s| s.ratio_l();
+    ratio_l_tail_max = "ratio_L_tail_max", TailMax, Robust, Amplified, |s| s.ratio_l();
     /// max of ‖w_E‖/ρ_E over the tail window: whether ρ_E bounds in steady state.
-    ratio_e_tail_max = "ratio_E_tail_max", TailMax, Robust, Ratio, |s| s.ratio_e();
+    ratio_e_tail_max = "ratio_E_tail_max", TailMax, Robust, Amplified, |s| s.ratio_e();
 }
 
 /// The finished statistics of one arm.

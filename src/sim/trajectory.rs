@@ -136,7 +136,18 @@ impl Observer<f64> for Recording {
         if self.theory.is_some() {
             let (ratio_l, ratio_e) = (obs.w_l_norm / obs.rho_l, obs.w_e_norm / obs.rho_e);
             let th = self.lane_theory;
-            self.window.step(step.k, self.dt, ratio_l, ratio_e, obs.lyapunov, obs.x_norm_squared, tr.r.norm(), &th, &mut self.window_stats, 1.0);
+            self.window.step(
+                step.k,
+                self.dt,
+                ratio_l,
+                ratio_e,
+                obs.lyapunov,
+                obs.x_norm_squared,
+                tr.r.norm(),
+                &th,
+                &mut self.window_stats,
+                1.0,
+            );
         }
         if t <= TRANSIENT {
             self.transient.push([t, obs.u_e.x, obs.u_e.y, x.i.x, x.i.y, obs.w_e_norm / obs.rho_e]);
