@@ -120,3 +120,92 @@ impl<W: Lanes<Wide = W>> Default for HypothesisWindow<W> {
         Self::new()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = 1e-3;
+
+    fn theory() -> LaneTheory<f64> {
+        // λ = 2, ε/λ = 0.5, A = 0.25, λ2/λ1 = 3 (B is not used by the window).
+        LaneTheory { a: 0.25, b: 0.0, neg_lambda: -2.0, v_ult: 0.5, lambda2_over_lambda1: 3.0 }
+    }
+
+    fn empty_stats() -> Stats<f64> {
+        Stats { lyap_ratio_max: EMPTY, envelope_hyp_ratio_max: EMPTY, ..Default::default() }
+    }
+
+    /// The comparison bound of V from a window opened at k_h with V(t_hyp) = v0.
+    fn v_bound(v0: f64, k: u64, k_h: u64) -> f64 {
+        let decay = (-2.0 * (k - k_h) as f64 * DT).exp();
+        v0 * decay + 0.5 * (1.0 - decay)
+    }
+
+    /// Runs the window over steps 0..=n with (47) failing at the steps in
+    /// `fails`, V(k) = v(k), ‖x‖² = 1, ‖r‖ = 0.1.
+    fn run(n: u64, fails: &[u64], v: impl Fn(u64) -> f64) -> (Stats<f64>, HypothesisWindow<f64>) {
+        let (theory, mut stats, mut window) = (theory(), empty_stats(), HypothesisWindow::<f64>::new());
+        for k in 0..=n {
+            let ratio_e = if fails.contains(&k) { 1.5 } else { 0.5 };
+            window.step(k, DT, 0.9, ratio_e, v(k), 1.0, 0.1, &theory, &mut stats, 1.0);
+        }
+        window.finish(0, n, DT, &mut stats);
+        (stats, window)
+    }
+
+    #[test]
+    fn a_condition_held_throughout_opens_the_window_at_zero() {
+        let (stats, window) = run(100, &[], |_| 0.2);
+        assert_eq!(stats.t_hyp, 0.0);
+        assert_eq!(stats.hyp_fraction, 1.0);
+        assert_eq!(window.open_since(0), Some((0, 0.2, 1.0)));
+        // V = 0.2 stays below its bound, which rises from 0.2 toward ε/λ = 0.5.
+        let expected = (1..=100).map(|k| 0.2 / v_bound(0.2, k, 0)).fold(f64::MIN, f64::max);
+        assert_eq!(stats.lyap_ratio_max, expected);
+        assert!(stats.lyap_ratio_max < 1.0);
+        // ‖r‖ = 0.1 against (A + (3·1 − A) e^{−λτ})^{1/2}, largest at the end.
+        let envelope_end = (0.25f64 + (3.0 - 0.25) * (-2.0 * 100.0 * DT).exp()).sqrt();
+        assert_eq!(stats.envelope_hyp_ratio_max, 0.1 / envelope_end);
+    }
+
+    #[test]
+    fn the_window_restarts_after_the_last_failure_and_finds_its_violation() {
+        // (47) fails at 0..5 and at 40; the window opens at 41. Inside it,
+        // V exceeds its bound by 10% at step 70 only; the violation at 20 lies
+        // in an earlier window and must not count.
+        let fails: Vec<u64> = (0..5).chain([40]).collect();
+        let bound_41 = |k| v_bound(0.3, k, 41);
+        let v = |k: u64| match k {
+            20 => 100.0,
+            70 => 1.1 * bound_41(70),
+            k if k >= 41 => 0.5 * bound_41(k),
+            _ => 0.3,
+        };
+        let (stats, window) = run(120, &fails, v);
+        assert_eq!(stats.t_hyp, 41.0 * DT);
+        assert_eq!(stats.hyp_fraction, (121 - 6) as f64 / 121.0);
+        assert_eq!(window.open_since(0).map(|w| w.0), Some(41));
+        let v_41 = v(41);
+        assert_eq!(v_41, 0.5 * 0.3, "V at the window's start is the test's own value");
+        // The window's bound starts from V(41) itself, not from the 0.3 used above.
+        let expected = (42..=120).map(|k| v(k) / v_bound(v_41, k, 41)).fold(f64::MIN, f64::max);
+        assert_eq!(stats.lyap_ratio_max, expected);
+        assert!(stats.lyap_ratio_max > 1.0, "the violation at step 70 is seen: {}", stats.lyap_ratio_max);
+    }
+
+    #[test]
+    fn a_failure_at_the_last_step_leaves_no_window() {
+        let (stats, window) = run(50, &[50], |_| 0.2);
+        assert!(stats.t_hyp.is_nan() && stats.lyap_ratio_max.is_nan() && stats.envelope_hyp_ratio_max.is_nan());
+        assert_eq!(stats.hyp_fraction, 50.0 / 51.0);
+        assert_eq!(window.open_since(0), None);
+    }
+
+    #[test]
+    fn a_window_opened_at_the_last_step_has_no_ratios() {
+        let (stats, _) = run(50, &[49], |_| 0.2);
+        assert_eq!(stats.t_hyp, 50.0 * DT);
+        assert!(stats.lyap_ratio_max.is_nan() && stats.envelope_hyp_ratio_max.is_nan());
+    }
+}
