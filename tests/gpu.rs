@@ -32,6 +32,7 @@ fn main() -> std::process::ExitCode {
             ("corrective_f64_kernel_matches_the_cpu_reference", corrective_f64_kernel_matches_the_cpu_reference),
             ("corrective_f32_kernel_matches_the_cpu_f32_twin", corrective_f32_kernel_matches_the_cpu_f32_twin),
             ("diverging_arms_agree_between_gpu_and_cpu", diverging_arms_agree_between_gpu_and_cpu),
+            ("a_design_sweep_on_the_gpu_matches_the_cpu", a_design_sweep_on_the_gpu_matches_the_cpu),
             ("f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan", f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan),
         ],
     )
@@ -83,6 +84,41 @@ fn parity(test: &str, s: &Scenario, precision: Precision) -> rled::montecarlo::v
         assert_eq!(a.theory, b.theory);
     }
     cmp
+}
+
+/// `rled sweep --design … --backend gpu` against the CPU: every design's
+/// batches reach the kernel with that design's constants. (The designs are
+/// converged at this dt: on one that is not, such as ρ_E = 80 V with
+/// ε_L = 0.3, the numerical chatter amplifies rounding to 1e-4 between any
+/// two implementations, and `--check-dt` says so.)
+fn a_design_sweep_on_the_gpu_matches_the_cpu() -> Result<(), String> {
+    use rled::montecarlo::results::ResultsFile;
+    let d = std::env::temp_dir().join(format!("rled-gpu-design-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let mut files = Vec::new();
+    for backend in ["cpu", "gpu"] {
+        let out = d.join(format!("{backend}.arrow"));
+        let args = ["sweep", "mc_robust_box50", "--arms", "4", "--t-end", "0.2", "--check-dt", "0", "-q", "--precision", "f64"];
+        let design = ["--design", "eps_l=0.5,2", "--design", "zeta_e0=30,40", "--backend", backend, "--force", "--out"];
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_rled")).args(args).args(design).arg(&out).output().unwrap();
+        assert!(o.status.success(), "{backend}: {}", String::from_utf8_lossy(&o.stderr));
+        files.push(ResultsFile::read(&out).unwrap());
+    }
+    let (cpu, gpu) = (&files[0], &files[1]);
+    let mut compared = 0;
+    for field in cpu.schema.fields() {
+        let (Some(a), Some(b)) = (cpu.f64_column(field.name()), gpu.f64_column(field.name())) else { continue };
+        assert_eq!(a.len(), 16, "four designs of four arms");
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            // The loosest of the f64 tolerances of docs/validation.md.
+            let close = x.to_bits() == y.to_bits() || (x - y).abs() <= 1e-7 * x.abs().max(y.abs()).max(1e-300);
+            assert!(close, "{} row {i}: cpu {x} gpu {y}", field.name());
+        }
+        compared += 1;
+    }
+    assert!(compared > 40, "only {compared} columns compared");
+    let _ = std::fs::remove_dir_all(&d);
+    Ok(())
 }
 
 fn robust_f64_kernel_matches_the_cpu_reference() -> Result<(), String> {

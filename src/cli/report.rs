@@ -7,8 +7,23 @@ use anyhow::Result;
 use rled::montecarlo::results::ResultsFile;
 use rled::output::io::write_atomic;
 use rled::output::sweep_report::{SweepReport, THEOREM_SLACK};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+/// Plots an earlier report left in `dir` that this one did not draw (a
+/// design sweep with fewer axes, `--no-plots`): they would describe other
+/// data beside this report.
+fn remove_stale_plots(dir: &Path, drawn: &[PathBuf]) -> Result<()> {
+    let entries = std::fs::read_dir(dir).map_err(|e| UsageError(format!("cannot read {}: {e}", dir.display())))?;
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if SweepReport::is_plot_name(&name) && !drawn.contains(&path) {
+            std::fs::remove_file(&path).map_err(|e| UsageError(format!("cannot remove the stale plot {}: {e}", path.display())))?;
+        }
+    }
+    Ok(())
+}
 
 pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let results = ResultsFile::read(&a.file).map_err(|e| UsageError(e.to_string()))?;
@@ -19,6 +34,7 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let dir = parent.join(format!("{stem}_report"));
     std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
     let images = if a.no_plots { Vec::new() } else { report.plots(&dir)? };
+    remove_stale_plots(&dir, &images)?;
     let md = report.markdown(&images);
     let md_path = write_atomic(&dir.join("report.md"), md.as_bytes(), true)?;
     print(&md)?;

@@ -7,11 +7,12 @@ use rled::scenario::Scenario;
 use std::path::Path;
 
 /// Built-in scenarios, compiled into the binary.
-pub const BUILTIN_SCENARIOS: [(&str, &str); 4] = [
+pub const BUILTIN_SCENARIOS: [(&str, &str); 5] = [
     ("paper_fig1", include_str!("../../scenarios/paper_fig1.toml")),
     ("paper_fig2", include_str!("../../scenarios/paper_fig2.toml")),
     ("mc_robust_box50", include_str!("../../scenarios/mc_robust_box50.toml")),
     ("mc_corrective_box50", include_str!("../../scenarios/mc_corrective_box50.toml")),
+    ("mc_design_eps", include_str!("../../scenarios/mc_design_eps.toml")),
 ];
 
 /// A path to a scenario file, or a built-in scenario's name.

@@ -12,7 +12,7 @@ use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
 use rled::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
 use rled::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, Shard, SweepSettings};
 use rled::output::io::{self, Checkpoint, IoError};
-use rled::scenario::{GridKind, Scenario, MAX_ARMS};
+use rled::scenario::{Scenario, MAX_ARMS};
 use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -210,14 +210,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     run.seed = Some(seed);
     run.method = Some(sampling.method.name().to_string());
     run.arm_range = Some(ArmRange { first: range.start, end: range.end });
-    run.design = scenario.design.as_ref().map(|g| DesignInfo {
-        params: g.params.iter().map(|p| p.name().to_string()).collect(),
-        grid: match g.kind {
-            GridKind::Factorial => "factorial".into(),
-            GridKind::Zip => "zip".into(),
-        },
-        designs: g.designs.clone(),
-    });
+    run.design = scenario.design.as_ref().map(DesignInfo::new);
     let box_theory = scenario.box_theory();
     // Known up front, so in the schema, where every reader sees it (Arrow
     // repeats the schema in the footer). The scenario text is stored once,

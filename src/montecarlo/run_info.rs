@@ -1,7 +1,7 @@
 //! `rled.run`: the fully resolved run behind a results file, as one typed
 //! record written and read here only. With it, any row can be recomputed.
 
-use crate::scenario::Scenario;
+use crate::scenario::{DesignGrid, DesignParam, GridKind, Scenario};
 use crate::sim::Precision;
 use serde::{Deserialize, Serialize};
 
@@ -50,6 +50,28 @@ pub struct DesignInfo {
     pub params: Vec<String>,
     pub grid: String,
     pub designs: Vec<Vec<f64>>,
+}
+
+impl DesignInfo {
+    pub fn new(grid: &DesignGrid) -> DesignInfo {
+        DesignInfo {
+            params: grid.params.iter().map(|p| p.name().to_string()).collect(),
+            grid: match grid.kind {
+                GridKind::Factorial => "factorial".into(),
+                GridKind::Zip => "zip".into(),
+            },
+            designs: grid.designs.clone(),
+        }
+    }
+
+    /// The grid that ran (the scenario's `[design]` or `--design`); None
+    /// when the record names a parameter this version does not know.
+    pub fn grid(&self) -> Option<DesignGrid> {
+        let params = self.params.iter().map(|p| DesignParam::from_name(p)).collect::<Option<Vec<_>>>()?;
+        let kind = if self.grid == "zip" { GridKind::Zip } else { GridKind::Factorial };
+        let consistent = self.designs.iter().all(|d| d.len() == params.len());
+        consistent.then(|| DesignGrid { params, kind, designs: self.designs.clone() })
+    }
 }
 
 /// The run behind a file.

@@ -103,23 +103,62 @@ pub fn student_t_quantile(p: f64, dof: f64) -> f64 {
 /// 95% confidence half-width (Student's t, n − 2 degrees of freedom; None
 /// with fewer than three points).
 pub fn power_law(x: &[f64], y: &[f64]) -> Option<(f64, Option<f64>)> {
-    let pts: Vec<(f64, f64)> = x.iter().zip(y).filter(|(a, b)| **a > 0.0 && **b > 0.0).map(|(a, b)| (a.ln(), b.ln())).collect();
-    let n = pts.len() as f64;
-    if pts.len() < 2 {
+    power_law_multi(&[x.to_vec()], y).map(|fit| fit[0])
+}
+
+/// A least-squares power law y ∝ x₁^p₁ ⋯ x_k^p_k, fitted as a linear model
+/// of ln y in the ln x_j: each exponent with its 95% confidence half-width
+/// (Student's t with n − k − 1 degrees of freedom, from the residual
+/// variance and (XᵀX)⁻¹; None when n = k + 1). Points where y or an x is
+/// not positive are left out; None when the rest cannot determine the
+/// exponents (too few points, or regressors that move together).
+pub fn power_law_multi(xs: &[Vec<f64>], y: &[f64]) -> Option<Vec<(f64, Option<f64>)>> {
+    use nalgebra::{DMatrix, DVector};
+    let k = xs.len();
+    let rows: Vec<usize> = (0..y.len()).filter(|&i| y[i] > 0.0 && xs.iter().all(|x| x.get(i).is_some_and(|v| *v > 0.0))).collect();
+    let n = rows.len();
+    if k == 0 || n < k + 1 {
         return None;
     }
-    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    if sxx <= 0.0 {
-        return None;
+    // Centred columns: the intercept drops out, and XᵀX is better conditioned.
+    let mean = |f: &dyn Fn(usize) -> f64| rows.iter().map(|&i| f(i)).sum::<f64>() / n as f64;
+    let x_means: Vec<f64> = xs.iter().map(|x| mean(&|i| x[i].ln())).collect();
+    let y_mean = mean(&|i| y[i].ln());
+    let design = DMatrix::from_fn(n, k, |r, j| xs[j][rows[r]].ln() - x_means[j]);
+    let target = DVector::from_fn(n, |r, _| y[rows[r]].ln() - y_mean);
+    let gram = design.transpose() * &design;
+    // Regressors that move together leave XᵀX singular: no fit, not a wild one.
+    let scale = gram.diagonal().max();
+    let inverse = gram.clone().try_inverse().filter(|_| gram.determinant().abs() > 1e-12 * scale.powi(k as i32))?;
+    let slopes = &inverse * design.transpose() * &target;
+    let dof = n - k - 1;
+    let ci = |j: usize| {
+        (dof > 0).then(|| {
+            let residual = (&target - &design * &slopes).norm_squared();
+            student_t_quantile(0.975, dof as f64) * (residual / dof as f64 * inverse[(j, j)]).sqrt()
+        })
+    };
+    Some((0..k).map(|j| (slopes[j], ci(j))).collect())
+}
+
+/// Which of the designer's bounds predicts a trade-off statistic.
+#[derive(Clone, Copy)]
+enum Prediction {
+    /// n√A_box/α, for ‖e‖.
+    E,
+    /// √A_box, for ‖r‖.
+    R,
+    None,
+}
+
+impl Prediction {
+    fn of(self, d: &DesignReport) -> f64 {
+        match (self, d.box_theory) {
+            (Prediction::E, Some(t)) => t.e_ult_pred,
+            (Prediction::R, Some(t)) => t.r_ult_pred,
+            _ => f64::NAN,
+        }
     }
-    let slope = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx;
-    if pts.len() < 3 {
-        return Some((slope, None));
-    }
-    let residual: f64 = pts.iter().map(|p| (p.1 - my - slope * (p.0 - mx)).powi(2)).sum();
-    let se = (residual / (n - 2.0) / sxx).sqrt();
-    Some((slope, Some(student_t_quantile(0.975, n - 2.0) * se)))
 }
 
 /// Counts of what happened on the arms of one design.
@@ -176,6 +215,8 @@ pub struct SweepReport {
     pub correlations: Vec<(String, Option<f64>, Option<f64>)>,
     /// The worst arms by e_tail_max, over every design.
     pub worst: Vec<WorstArm>,
+    /// The sampled inputs that vary, by column name.
+    sampled: Vec<String>,
     columns: HashMap<String, Vec<f64>>,
     held_at_the_end: Vec<bool>,
 }
@@ -212,7 +253,8 @@ impl SweepReport {
         let robust = f.run.controller == "robust";
         let design_params: Vec<String> = f.run.design.as_ref().map_or_else(Vec::new, |d| d.params.clone());
         let design_count = f.run.design.as_ref().map_or(1, |d| d.designs.len());
-        let grid = scenario.as_ref().and_then(|s| s.design.clone());
+        // The grid that ran: the run record has it, --design overrides included.
+        let grid = f.run.design.as_ref().and_then(|d| d.grid());
         let held_at_the_end: Vec<bool> = t_hyp.iter().map(|t| t.is_finite()).collect();
         let designs = (0..design_count)
             .map(|d| {
@@ -270,6 +312,7 @@ impl SweepReport {
         let pick = |v: &[f64]| first.iter().map(|&i| v[i]).collect::<Vec<f64>>();
         let (e_first, u_first) = (pick(&e_tail), pick(&col("uE_abs_max")));
         let mut correlations = Vec::new();
+        let mut sampled_inputs = Vec::new();
         for field in f.schema.fields() {
             let name = field.name();
             let sampled = name.starts_with("p_")
@@ -281,6 +324,7 @@ impl SweepReport {
                 let v = pick(v);
                 if v.iter().any(|x| *x != v[0]) {
                     correlations.push((name.clone(), spearman(&v, &e_first), spearman(&v, &u_first)));
+                    sampled_inputs.push(name.clone());
                 }
             }
         }
@@ -310,6 +354,7 @@ impl SweepReport {
             design_params,
             correlations,
             worst,
+            sampled: sampled_inputs,
             columns,
             held_at_the_end,
         }
@@ -324,17 +369,15 @@ impl SweepReport {
         self.columns.get(name).map_or(&[], |v| v.as_slice())
     }
 
-    /// A column's values on one design's rows.
+    /// A column's values on one design's rows (NaN where the file has no
+    /// such column: it was written before the column existed).
     fn of(&self, d: &DesignReport, name: &str) -> Vec<f64> {
         let c = self.column(name);
-        if c.is_empty() {
-            return Vec::new();
-        }
-        d.rows.iter().map(|&i| c[i]).collect()
+        d.rows.iter().map(|&i| c.get(i).copied().unwrap_or(f64::NAN)).collect()
     }
 
     fn label(&self, d: &DesignReport) -> String {
-        d.values.iter().map(|(n, v)| format!("{n} = {v}")).collect::<Vec<_>>().join(", ")
+        d.values.iter().map(|(n, v)| format!("{n} = {}", short(*v))).collect::<Vec<_>>().join(", ")
     }
 
     /// The report as Markdown (also what is printed).
@@ -378,6 +421,7 @@ impl SweepReport {
         }
         self.counts(w);
         if self.robust {
+            self.failing_at_the_end(w);
             self.window_section(w);
             self.theorem_section(w);
             self.prediction_section(w);
@@ -423,8 +467,69 @@ impl SweepReport {
         if never > 0 {
             let _ = writeln!(
                 w,
-                "On {never} arms (47) was failing at the end of the run: the theorem's hypothesis does not hold there, and nothing is checked on them.\n"
+                "On {never} arms (47) was failing at the end of the run: the theorem's hypothesis does not hold there, and nothing is checked on them (why: below).\n"
             );
+        }
+    }
+
+    /// Why (47) fails at the end where it does: which bounding function
+    /// fails to bound in the tail window, by how much, and on which arms.
+    fn failing_at_the_end(&self, w: &mut String) {
+        let never: usize = self.designs.iter().map(|d| d.counts.never).sum();
+        if never == 0 {
+            return;
+        }
+        let _ = writeln!(w, "## Where (47) fails at the end of the run\n");
+        let _ = writeln!(
+            w,
+            "(47) asks ‖w_L‖ ≤ ρ_L and ‖w_E‖ ≤ ρ_E at every step; where it fails at the last step, at least one of them fails in the tail window t ≥ {} s, and `ratio_L_tail_max`, `ratio_E_tail_max` say which and by how much. Scaling every coefficient of a bounding function by its largest tail ratio would make it bound in the tail of every arm here (to first order: the loop itself changes with ρ_E).\n",
+            self.t_tail
+        );
+        let multi = self.designs.len() > 1;
+        let _ = writeln!(
+            w,
+            "{}| failing at the end | ρ_E fails there on | its tail ratio, median | max | ρ_L fails there on | its tail ratio, max |",
+            if multi { "| design " } else { "" }
+        );
+        let _ = writeln!(w, "{}|---|---|---|---|---|---|", if multi { "|---" } else { "" });
+        let mut drivers_of = None;
+        for (i, d) in self.designs.iter().enumerate() {
+            let (l_tail, e_tail) = (self.of(d, "ratio_L_tail_max"), self.of(d, "ratio_E_tail_max"));
+            let failing: Vec<usize> = (0..d.rows.len())
+                .filter(|&k| !self.held_at_the_end[d.rows[k]] && (l_tail[k].is_finite() || e_tail[k].is_finite()))
+                .collect();
+            let on = |v: &[f64]| failing.iter().map(|&k| v[k]).collect::<Vec<f64>>();
+            let over = |v: &[f64]| on(v).iter().filter(|r| **r > 1.0).count();
+            let (n_l, n_e) = (over(&l_tail), over(&e_tail));
+            let (lq, eq) = (quantiles(&on(&l_tail)), quantiles(&on(&e_tail)));
+            let f = |q: Option<[f64; 5]>, k: usize| q.map_or("–".to_string(), |q| format!("{:.3}", q[k]));
+            let lead = if multi { format!("| {i} ") } else { String::new() };
+            let _ = writeln!(w, "{lead}| {} | {n_e} | {} | {} | {n_l} | {} |", failing.len(), f(eq, 1), f(eq, 4), f(lq, 4));
+            if drivers_of.is_none() && (n_e > 0 || n_l > 0) {
+                drivers_of = Some((i, if n_e >= n_l { ("ρ_E", e_tail) } else { ("ρ_L", l_tail) }));
+            }
+        }
+        let _ = writeln!(w);
+        // What drives it: rank correlations over every arm of the design.
+        if let Some((i, (name, tail))) = drivers_of {
+            let d = &self.designs[i];
+            let mut drivers: Vec<(String, f64)> =
+                self.sampled.iter().filter_map(|c| spearman(&self.of(d, c), &tail).map(|rho| (c.clone(), rho))).collect();
+            drivers.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+            let top: Vec<String> = drivers.iter().take(3).map(|(c, rho)| format!("`{c}` ({rho:+.2})")).collect();
+            if !top.is_empty() {
+                let _ = writeln!(
+                    w,
+                    "The {name} tail ratio ranks most strongly with {} (Spearman over the arms{}).{}\n",
+                    top.join(", "),
+                    if multi { format!(" of design {i}") } else { String::new() },
+                    if name == "ρ_E" {
+                        " A design sweep over `zeta_e0` shows what a larger ρ_E costs in voltage and in step size (the boundary layer's gain grows as ρ_E²/ε_E)."
+                    } else {
+                        ""
+                    }
+                );
+            }
         }
     }
 
@@ -513,22 +618,27 @@ impl SweepReport {
                 );
             }
         }
-        let v = quantiles(self.column("V_ratio"));
-        if let Some(q) = v {
-            let _ = writeln!(
-                w,
-                "\nHow much of the Lyapunov budget the arms use: the tail's max V is {:.2e} of ε/λ at the median, {:.2e} at p99 and {:.2e} at most (`V_ratio`).\n",
-                q[1], q[3], q[4]
-            );
+        let _ = writeln!(
+            w,
+            "\nHow much of the Lyapunov budget the arms with a window use: `V_ratio`, the tail's max V over the ultimate level ε/λ the comparison bound decays to.\n"
+        );
+        let _ = writeln!(w, "{}| V_ratio p50 | p99 | max |", if multi { "| design " } else { "" });
+        let _ = writeln!(w, "{}|---|---|---|", if multi { "|---" } else { "" });
+        for (i, d) in self.designs.iter().enumerate() {
+            let ratio = self.of(d, "V_ratio");
+            let v: Vec<f64> = d.rows.iter().zip(ratio).filter(|(&r, _)| self.held_at_the_end[r]).map(|(_, v)| v).collect();
+            let lead = if multi { format!("| {i} ") } else { String::new() };
+            let _ = writeln!(w, "{lead}| {} |", fmt_q(quantiles(&v), &[1, 3, 4]));
         }
+        let _ = writeln!(w);
     }
 
     fn prediction_section(&self, w: &mut String) {
         let _ = writeln!(w, "## The predicted bound against the measurement\n");
-        for (i, d) in self.designs.iter().enumerate() {
-            if self.designs.len() > 1 {
-                let _ = writeln!(w, "Design {i} ({}):\n", self.label(d));
-            }
+        if self.designs.len() > 1 {
+            return self.prediction_table(w);
+        }
+        for d in &self.designs {
             let Some(bt) = d.box_theory else { continue };
             let e_box = bt.e_ult_pred;
             let e_worst = quantiles(&self.of(d, "e_tail_max")).map(|q| q[4]);
@@ -583,6 +693,62 @@ impl SweepReport {
         }
     }
 
+    /// The prediction of a design sweep: one row per design, and what the
+    /// rows say together.
+    fn prediction_table(&self, w: &mut String) {
+        let _ = writeln!(w, "The designer's bounds from the box, √A_box for ‖r‖ and n√A_box/α for ‖e‖ [rad], against the worst arm's tail maxima; `e_ratio` is each arm's tail ‖e‖ over its own n√A/α.\n");
+        let _ = writeln!(w, "| design | A_box | √A_box | worst ‖r‖ / √A_box | n√A_box/α | worst ‖e‖ / n√A_box/α | max e_ratio |\n|---|---|---|---|---|---|---|");
+        let (mut vacuous, mut exceeded, mut room) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, d) in self.designs.iter().enumerate() {
+            let worst = |c: &str| quantiles(&self.of(d, c)).map(|q| q[4]);
+            let (e, r, ratio) = (worst("e_tail_max"), worst("r_tail_max"), worst("e_ratio"));
+            let f = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{v:.3e}"));
+            let Some(bt) = d.box_theory else {
+                let _ = writeln!(w, "| {i}: {} | – | – | – | – | – | {} |", self.label(d), f(ratio));
+                continue;
+            };
+            let (re, rr) = (e.map(|e| e / bt.e_ult_pred), r.map(|r| r / bt.r_ult_pred));
+            let _ = writeln!(
+                w,
+                "| {i}: {} | {:.3e} | {:.3e} | {} | {:.3e} | {} | {} |",
+                self.label(d),
+                bt.a,
+                bt.r_ult_pred,
+                f(rr),
+                bt.e_ult_pred,
+                f(re),
+                f(ratio)
+            );
+            if bt.e_ult_pred > std::f64::consts::PI {
+                vacuous.push(i);
+            }
+            match re {
+                Some(x) if x > 1.0 => exceeded.push(i),
+                Some(x) => room.push(x),
+                None => {}
+            }
+        }
+        let _ = writeln!(w);
+        if !vacuous.is_empty() {
+            let _ = writeln!(
+                w,
+                "On design{} {vacuous:?} the position bound n√A_box/α exceeds π rad: it is vacuous for the position error there, and only the ‖r‖ bound says something.",
+                if vacuous.len() > 1 { "s" } else { "" }
+            );
+        }
+        if !exceeded.is_empty() {
+            let _ = writeln!(w, "**On designs {exceeded:?} the measured tail error exceeds the designer's bound n√A_box/α**: where (47) fails at the end the theorem promises nothing, so look at those arms first.");
+        } else if let Some(q) = quantiles(&room) {
+            let _ = writeln!(
+                w,
+                "On every design the worst tail error stays below n√A_box/α, by factors from {:.2e} to {:.2e}.",
+                1.0 / q[4],
+                1.0 / q[0]
+            );
+        }
+        let _ = writeln!(w);
+    }
+
     /// The design table and the fitted exponents of a design sweep.
     fn tradeoffs(&self, w: &mut String) {
         let _ = writeln!(w, "## Designs\n");
@@ -617,10 +783,10 @@ impl SweepReport {
             let _ = writeln!(w, "### Fitted exponents\n");
             let _ = writeln!(
                 w,
-                "A power law fitted by least squares in log-log over the designs (95% confidence interval from Student's t); the theory's exponent is the same fit of its own prediction, n√A_box/α for ‖e‖ and √A_box for ‖r‖.\n"
+                "Each statistic fitted over the designs as a power law of the varied parameters, by least squares in log-log (95% confidence intervals from Student's t; with several parameters, one exponent each, the others held fixed). Parameters that move in proportion are one regressor. The theory's exponent is the same fit of its own prediction, n√A_box/α for ‖e‖ and √A_box for ‖r‖; the peaks are what a tighter bound costs.\n"
             );
             let _ = writeln!(w, "| against | statistic | measured exponent | theory's exponent |\n|---|---|---|---|");
-            for (x, stat, measured, theory) in fits {
+            for (x, stat, measured, theory) in &fits {
                 let m = match measured {
                     (p, Some(ci)) => format!("{p:.3} ± {ci:.3}"),
                     (p, None) => format!("{p:.3}"),
@@ -628,24 +794,63 @@ impl SweepReport {
                 let _ = writeln!(w, "| {x} | {stat} | {m} | {} |", theory.map_or("–".into(), |t| format!("{t:.3}")));
             }
             let _ = writeln!(w);
+            // What the worst tail error's exponent says against the theory's.
+            for (x, _, (p, ci), theory) in fits.iter().filter(|f| f.1 == "e_tail_max worst") {
+                let (Some(t), Some(ci)) = (theory, ci) else { continue };
+                let name = x.split(" (").next().unwrap_or(x);
+                let verdict = if (p - t).abs() <= *ci {
+                    format!(
+                        "agrees with the theory's {t:.2} within its confidence interval: the bound is about equally tight over the range"
+                    )
+                } else if p > t {
+                    format!("is larger than the theory's {t:.2}: the measured error falls faster than the bound as {name} shrinks, so the bound grows more conservative there, and tighter as {name} grows")
+                } else {
+                    format!("is smaller than the theory's {t:.2}: the measured error falls more slowly than the bound as {name} shrinks, so the bound grows tighter there")
+                };
+                let _ = writeln!(w, "Against {x}, the worst tail error's exponent {p:.2} ± {ci:.2} {verdict}.\n");
+            }
         }
     }
 
-    /// The x value of each design for the trade-off plots and fits: the
-    /// varied parameters one by one, and ε = ε_L + ε_E when ε varies.
+    /// The regressors of the trade-off fits and plots: the varied design
+    /// parameters, each with its value per design; a parameter that moves
+    /// in proportion to an earlier one (a zip of scaled lists) joins it, and
+    /// ε = ε_L + ε_E, which A is linear in, joins ε_L when ε_E moves with it.
     fn design_axes(&self) -> Vec<(String, Vec<f64>)> {
-        let mut axes = Vec::new();
-        for (k, name) in self.design_params.iter().enumerate() {
-            let xs: Vec<f64> = self.designs.iter().map(|d| d.values[k].1).collect();
-            if xs.iter().any(|x| *x != xs[0]) {
-                axes.push((name.clone(), xs));
+        let proportional = |a: &[f64], b: &[f64]| {
+            let ratio = b[0] / a[0];
+            a.iter().chain(b).all(|v| *v > 0.0) && a.iter().zip(b).all(|(x, y)| ((y / x) / ratio - 1.0).abs() < 1e-9)
+        };
+        let mut axes: Vec<(String, Vec<f64>)> = Vec::new();
+        let mut names: Vec<Vec<String>> = Vec::new();
+        let mut add = |name: String, xs: Vec<f64>| {
+            if xs.iter().all(|x| *x == xs[0]) {
+                return;
             }
+            match axes.iter().position(|(_, a)| proportional(a, &xs)) {
+                Some(k) => names[k].push(name),
+                None => {
+                    axes.push((name.clone(), xs));
+                    names.push(vec![name]);
+                }
+            }
+        };
+        for (k, name) in self.design_params.iter().enumerate() {
+            add(name.clone(), self.designs.iter().map(|d| d.values[k].1).collect());
         }
-        let eps: Vec<f64> = self.designs.iter().filter_map(|d| d.box_theory.map(|_| self.eps_of(d))).collect();
-        if eps.len() == self.designs.len() && eps.iter().any(|e| *e != eps[0]) && axes.iter().any(|(n, _)| n.starts_with("eps")) {
-            axes.push(("ε = ε_L + ε_E".to_string(), eps));
+        if self.design_params.iter().any(|p| p.starts_with("eps")) {
+            add("ε = ε_L + ε_E".to_string(), self.designs.iter().map(|d| self.eps_of(d)).collect());
         }
-        axes
+        // ε alone (not proportional to any parameter) is a sum, not a regressor of its own.
+        let keep: Vec<bool> = names.iter().map(|n| n[0] != "ε = ε_L + ε_E").collect();
+        axes.into_iter()
+            .zip(names)
+            .zip(keep)
+            .filter(|(_, k)| *k)
+            .map(|(((_, xs), n), _)| {
+                (if n.len() > 1 { format!("{} (with {} in proportion)", n[0], n[1..].join(", ")) } else { n[0].clone() }, xs)
+            })
+            .collect()
     }
 
     /// ε of a design: ε_L + ε_E, from the scenario's and the design's values.
@@ -656,27 +861,30 @@ impl SweepReport {
         v.iter().zip(&l).find(|(a, b)| a.is_finite() && b.is_finite()).map_or(f64::NAN, |(a, b)| a * b)
     }
 
+    /// The statistics the trade-off fits and plots follow: (label, column,
+    /// quantile index, the theory's prediction of it if any).
+    const TRADEOFF_STATISTICS: [(&'static str, &'static str, usize, Prediction); 5] = [
+        ("e_tail_max worst", "e_tail_max", 4, Prediction::E),
+        ("e_tail_max p99", "e_tail_max", 3, Prediction::E),
+        ("r_tail_max worst", "r_tail_max", 4, Prediction::R),
+        ("uE_abs_max worst", "uE_abs_max", 4, Prediction::None),
+        ("I_abs_max worst", "I_abs_max", 4, Prediction::None),
+    ];
+
     #[allow(clippy::type_complexity)]
     fn exponents(&self) -> Vec<(String, &'static str, (f64, Option<f64>), Option<f64>)> {
+        let axes = self.design_axes();
+        let xs: Vec<Vec<f64>> = axes.iter().map(|a| a.1.clone()).collect();
         let mut out = Vec::new();
-        for (x_name, xs) in self.design_axes() {
-            for (stat, theory) in [("e_tail_max worst", true), ("e_tail_max p99", true), ("r_tail_max worst", false)] {
-                let (col, idx) = match stat {
-                    "e_tail_max worst" => ("e_tail_max", 4),
-                    "e_tail_max p99" => ("e_tail_max", 3),
-                    _ => ("r_tail_max", 4),
-                };
-                let ys: Vec<f64> = self.designs.iter().map(|d| quantiles(&self.of(d, col)).map_or(f64::NAN, |q| q[idx])).collect();
-                let pred: Vec<f64> = self
-                    .designs
-                    .iter()
-                    .map(|d| d.box_theory.map_or(f64::NAN, |t| if theory { t.e_ult_pred } else { t.r_ult_pred }))
-                    .collect();
-                if let Some(m) = power_law(&xs, &ys) {
-                    out.push((x_name.clone(), stat, m, power_law(&xs, &pred).map(|p| p.0)));
-                }
+        for (stat, col, idx, prediction) in Self::TRADEOFF_STATISTICS {
+            let ys: Vec<f64> = self.designs.iter().map(|d| quantiles(&self.of(d, col)).map_or(f64::NAN, |q| q[idx])).collect();
+            let pred: Vec<f64> = self.designs.iter().map(|d| prediction.of(d)).collect();
+            let (Some(measured), theory) = (power_law_multi(&xs, &ys), power_law_multi(&xs, &pred)) else { continue };
+            for (k, (name, _)) in axes.iter().enumerate() {
+                out.push((name.clone(), stat, measured[k], theory.as_ref().map(|t| t[k].0)));
             }
         }
+        out.sort_by_key(|(name, ..)| axes.iter().position(|a| &a.0 == name));
         out
     }
 
@@ -723,6 +931,15 @@ impl SweepReport {
             let _ = writeln!(w, "| `{n}` | {} | {} |", f(*a), f(*b));
         }
         let _ = writeln!(w);
+    }
+
+    /// Whether `name` is a file [`SweepReport::plots`] may write: what a
+    /// new report in the same folder replaces or, not drawn this time, removes.
+    pub fn is_plot_name(name: &str) -> bool {
+        const FIXED: [&str; 5] =
+            ["e_ratio_histogram.png", "e_tail_vs_prediction.png", "theorem_check.png", "ratio_E_vs_e_tail.png", "spearman.png"];
+        let tradeoff = name.strip_prefix("tradeoff_").and_then(|r| r.strip_suffix("_bounds.png").or_else(|| r.strip_suffix("_cost.png")));
+        FIXED.contains(&name) || tradeoff.is_some_and(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()))
     }
 
     /// The report's plots, written into `dir`.
@@ -874,82 +1091,103 @@ impl SweepReport {
     /// current.
     fn tradeoff_plots(&self, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         let mut out = Vec::new();
-        let q = |d: &DesignReport, c: &str, i: usize| quantiles(&self.of(d, c)).map_or(f64::NAN, |q| q[i]);
-        for (k, (name, xs)) in self.design_axes().into_iter().enumerate() {
-            let per = |f: &dyn Fn(&DesignReport) -> f64| self.designs.iter().map(f).collect::<Vec<f64>>();
-            let e_box = per(&|d| d.box_theory.map_or(f64::NAN, |t| t.e_ult_pred));
-            let r_box = per(&|d| d.box_theory.map_or(f64::NAN, |t| t.r_ult_pred));
-            let s = |label: &str, y: Vec<f64>, c: usize, m: Mark| Series::new(label, xs.clone(), y, PALETTE[c], m);
+        let axes = self.design_axes();
+        let q = |i: usize, c: &str, k: usize| quantiles(&self.of(&self.designs[i], c)).map_or(f64::NAN, |q| q[k]);
+        for (k, (name, xs)) in axes.iter().enumerate() {
+            // One line per setting of the other parameters (a factorial grid
+            // has several), its designs in the order of this parameter.
+            let mut groups: Vec<(String, Vec<usize>)> = Vec::new();
+            for i in 0..self.designs.len() {
+                let key: Vec<String> =
+                    axes.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, (n, v))| format!("{n} = {}", short(v[i]))).collect();
+                let key = key.join(", ");
+                match groups.iter_mut().find(|g| g.0 == key) {
+                    Some(g) => g.1.push(i),
+                    None => groups.push((key, vec![i])),
+                }
+            }
+            let shown = groups.len().min(PALETTE.len());
+            for g in &mut groups {
+                g.1.sort_by(|a, b| xs[*a].total_cmp(&xs[*b]));
+            }
+            let single = groups.len() == 1;
+            let lines = |col: &str, what: &str, prediction: Prediction, second: (usize, &str)| {
+                let mut series = Vec::new();
+                for (c, (key, ds)) in groups.iter().take(shown).enumerate() {
+                    let x: Vec<f64> = ds.iter().map(|&i| xs[i]).collect();
+                    let at = |k: usize| ds.iter().map(|&i| q(i, col, k)).collect::<Vec<f64>>();
+                    let (suffix, color) = if single { (String::new(), PALETTE[1]) } else { (format!(", {key}"), PALETTE[c]) };
+                    // The worst drawn after the quantile: on top where they coincide.
+                    if single {
+                        series.push(Series::new(format!("{} {what}", second.1), x.clone(), at(second.0), PALETTE[0], Mark::LinePoints));
+                    }
+                    series.push(Series::new(format!("worst {what}{suffix}"), x.clone(), at(4), color, Mark::LinePoints));
+                    if !matches!(prediction, Prediction::None) {
+                        let label = if matches!(prediction, Prediction::E) { "predicted n√A_box/α" } else { "predicted √A_box" };
+                        let y = ds.iter().map(|&i| prediction.of(&self.designs[i])).collect();
+                        series.push(Series::new(format!("{label}{suffix}"), x, y, if single { PALETTE[5] } else { color }, Mark::Dashed));
+                    }
+                }
+                series
+            };
+            let log_x = xs.iter().all(|x| *x > 0.0);
+            let x_label = if log_x { format!("{name} (log)") } else { name.clone() };
+            let more = if shown < groups.len() { format!(" (first {shown} of {} settings)", groups.len()) } else { String::new() };
+            let panel = |title: String, y_label: &str, series: Vec<Series>| Panel {
+                title: format!("{title}{more}"),
+                x_label: x_label.clone(),
+                y_label: y_label.into(),
+                series,
+                log_x,
+                log_y: true,
+                ..Default::default()
+            };
             let path = dir.join(format!("tradeoff_{k}_bounds.png"));
-            render(
-                &path,
-                1000,
-                900,
-                &[
-                    Panel {
-                        title: format!("{}: tail |e| against {name}", self.scenario),
-                        x_label: format!("{name} (log)"),
-                        y_label: "|e| [rad] (log)".into(),
-                        series: vec![
-                            s("worst e_tail_max", per(&|d| q(d, "e_tail_max", 4)), 1, Mark::LinePoints),
-                            s("p99 e_tail_max", per(&|d| q(d, "e_tail_max", 3)), 0, Mark::LinePoints),
-                            s("predicted n√A_box/α", e_box, 5, Mark::Dashed),
-                        ],
-                        log_x: true,
-                        log_y: true,
-                        ..Default::default()
-                    },
-                    Panel {
-                        title: format!("{}: tail |r| against {name}", self.scenario),
-                        x_label: format!("{name} (log)"),
-                        y_label: "|r| (log)".into(),
-                        series: vec![
-                            s("worst r_tail_max", per(&|d| q(d, "r_tail_max", 4)), 1, Mark::LinePoints),
-                            s("p99 r_tail_max", per(&|d| q(d, "r_tail_max", 3)), 0, Mark::LinePoints),
-                            s("predicted √A_box", r_box, 5, Mark::Dashed),
-                        ],
-                        log_x: true,
-                        log_y: true,
-                        ..Default::default()
-                    },
-                ],
-            )?;
+            let bounds = [
+                panel(
+                    format!("{}: tail |e| against {name}", self.scenario),
+                    "|e| [rad] (log)",
+                    lines("e_tail_max", "e_tail_max", Prediction::E, (3, "p99")),
+                ),
+                panel(
+                    format!("{}: tail |r| against {name}", self.scenario),
+                    "|r| (log)",
+                    lines("r_tail_max", "r_tail_max", Prediction::R, (3, "p99")),
+                ),
+            ];
+            render(&path, 1000, 900, &bounds)?;
             out.push(path);
             let path = dir.join(format!("tradeoff_{k}_cost.png"));
-            render(
-                &path,
-                1000,
-                900,
-                &[
-                    Panel {
-                        title: format!("{}: peak voltage against {name}", self.scenario),
-                        x_label: format!("{name} (log)"),
-                        y_label: "max |u_E| [V] (log)".into(),
-                        series: vec![
-                            s("worst arm", per(&|d| q(d, "uE_abs_max", 4)), 1, Mark::LinePoints),
-                            s("median arm", per(&|d| q(d, "uE_abs_max", 1)), 0, Mark::LinePoints),
-                        ],
-                        log_x: true,
-                        log_y: true,
-                        ..Default::default()
-                    },
-                    Panel {
-                        title: format!("{}: peak current against {name}", self.scenario),
-                        x_label: format!("{name} (log)"),
-                        y_label: "max |I| [A] (log)".into(),
-                        series: vec![
-                            s("worst arm", per(&|d| q(d, "I_abs_max", 4)), 1, Mark::LinePoints),
-                            s("median arm", per(&|d| q(d, "I_abs_max", 1)), 0, Mark::LinePoints),
-                        ],
-                        log_x: true,
-                        log_y: true,
-                        ..Default::default()
-                    },
-                ],
-            )?;
+            let cost = [
+                panel(
+                    format!("{}: peak voltage against {name}", self.scenario),
+                    "max |u_E| [V] (log)",
+                    lines("uE_abs_max", "arm", Prediction::None, (1, "median")),
+                ),
+                panel(
+                    format!("{}: peak current against {name}", self.scenario),
+                    "max |I| [A] (log)",
+                    lines("I_abs_max", "arm", Prediction::None, (1, "median")),
+                ),
+            ];
+            render(&path, 1000, 900, &cost)?;
             out.push(path);
         }
         Ok(out)
+    }
+}
+
+/// A design value as a label: four significant digits, no trailing zeros.
+fn short(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return v.to_string();
+    }
+    let decimals = (3 - v.abs().log10().floor() as i32).clamp(0, 12) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
     }
 }
 
@@ -980,6 +1218,39 @@ mod tests {
         let ci = ci.unwrap();
         assert!(ci > 0.0 && (p - 0.5).abs() < ci, "{p} ± {ci}");
         assert_eq!(power_law(&[1.0, 1.0], &[2.0, 3.0]), None, "no spread in x");
+    }
+
+    #[test]
+    fn design_values_are_labelled_with_four_significant_digits() {
+        assert_eq!(short(0.31622776601683794), "0.3162");
+        assert_eq!(short(316.22776601683796), "316.2");
+        assert_eq!(short(10.0), "10");
+        assert_eq!(short(1.5e-5), "0.000015");
+        assert_eq!(short(-2.5), "-2.5");
+        assert_eq!(short(123456.7), "123457");
+    }
+
+    #[test]
+    fn a_factorial_grid_gives_each_parameter_its_own_exponent() {
+        // y = 2 a^0.5 b^−1 on a 3 × 3 grid: a fit against a alone would mix b in.
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for i in 0..3 {
+            for j in 0..3 {
+                a.push(10f64.powi(i));
+                b.push(2f64.powi(j));
+            }
+        }
+        let y: Vec<f64> = a.iter().zip(&b).map(|(a, b)| 2.0 * a.sqrt() / b).collect();
+        let fit = power_law_multi(&[a.clone(), b.clone()], &y).unwrap();
+        assert!((fit[0].0 - 0.5).abs() < 1e-12 && (fit[1].0 + 1.0).abs() < 1e-12, "{fit:?}");
+        assert!(fit.iter().all(|(_, ci)| ci.unwrap() < 1e-9));
+        // One regressor: the same as the one-dimensional fit.
+        let one = power_law_multi(&[a.clone()], &y).unwrap()[0];
+        let (p, ci) = power_law(&a, &y).unwrap();
+        assert!((one.0 - p).abs() < 1e-15 && (one.1.unwrap() - ci.unwrap()).abs() < 1e-15);
+        // Two regressors that move together cannot be told apart.
+        let twice: Vec<f64> = a.iter().map(|v| v * v).collect();
+        assert_eq!(power_law_multi(&[a, twice], &y), None);
     }
 
     #[test]
