@@ -155,7 +155,7 @@ struct Observation {
     w_e_norm: real,
     rho_l: real,
     rho_e: real,
-    // V = ½ rᵀ M r + ½ ηᵀ L η with the true M, L (eq. 25), and ‖x‖² = ‖r‖² + ‖η‖².
+    // V = ½ rᵀ M r + ½ ηᵀ L η with the true M, L (eq. 31), and ‖x‖² = ‖r‖² + ‖η‖².
     lyapunov: real,
     x_norm_squared: real,
 }

@@ -320,6 +320,41 @@ fn no_theorem_violations_where_the_bounding_condition_held() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// The main job's first arms reach all three outcomes of the window: (47)
+/// from early on through the tail, from a t_hyp inside the tail (it failed
+/// now and then in steady state), and failing at the end. The report's
+/// counts are those of the t_hyp column, and a window that opens inside the
+/// tail always comes with a bounding function failing there.
+#[test]
+fn the_report_tells_windows_that_cover_the_tail_from_late_ones() {
+    let d = tmpdir("late-windows");
+    let out = d.join("m.arrow");
+    ok(&rled(&["sweep", "mc_robust_box50", "--arms", "8", "--check-dt", "0", "-q", "--out", s(&out)]));
+    let f = ResultsFile::read(&out).unwrap();
+    let (t_hyp, t_tail) = (f.f64_column("t_hyp").unwrap(), f.run.t_tail);
+    let (l_tail, e_tail) = (f.f64_column("ratio_L_tail_max").unwrap(), f.f64_column("ratio_E_tail_max").unwrap());
+    let early = t_hyp.iter().filter(|t| t.is_finite() && **t <= t_tail).count();
+    let late = t_hyp.iter().filter(|t| t.is_finite() && **t > t_tail).count();
+    let never = t_hyp.iter().filter(|t| !t.is_finite()).count();
+    assert!(early > 0 && late > 0 && never > 0, "the test needs all three: {early} {late} {never}");
+    for i in 0..t_hyp.len() {
+        let fails_in_tail = l_tail[i] > 1.0 || e_tail[i] > 1.0;
+        // No window, or one that opens inside the tail: a failure in the tail.
+        let covers_the_tail = t_hyp[i].is_finite() && t_hyp[i] <= t_tail;
+        assert_eq!(fails_in_tail, !covers_the_tail, "arm {i}: t_hyp {} tail ratios {} {}", t_hyp[i], l_tail[i], e_tail[i]);
+    }
+    let report = rled(&["report", s(&out)]);
+    ok(&report);
+    let text = String::from_utf8_lossy(&report.stdout);
+    assert!(text.contains(&format!("| 8 | 0 | 8 | 0 | {early} | {late} | {never} |")), "{text}");
+    assert!(text.contains(&format!("**Theorem 3.1 was checked on {} of 8 arms**", early + late)), "{text}");
+    assert!(text.contains(&format!("On {early} of them the window covers the whole tail window")), "{text}");
+    assert!(text.contains(&format!("on the other {late}, (47) failed now and then in steady state")), "{text}");
+    assert!(text.contains("## Where (47) fails in steady state"), "{text}");
+    assert!(text.contains(&format!("| {} | {never} |", late + never)), "{text}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn report_fails_loudly_on_a_theorem_violation() {
     use rled::sim::{ArmStats, Outcome};

@@ -3,31 +3,30 @@
 //! group of 8 (f64) or 16 (f32) arms over 100 steps, and the sampler.
 //! Throughputs are in elements: calls, arm-steps or arms per second.
 //!
-//!     cargo bench --bench kernels
+//!     cargo bench -p rled-bench-kernels
 //!
 //! The end-to-end figures (threads, arm counts, GPU, memory, FMA peak) are
 //! `rled bench`'s; both go into docs/benchmarks.md.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rled::control::{control, monitor, Controller};
-use rled::integration::{rk4_step, Arm, Integration};
-use rled::lanes::{lanes_available, simulate_group, F32x16, F64x8, Lanes};
-use rled::model::State;
-use rled::sampling::Sampler;
-use rled::scalar::{Real, V2};
+use rled::montecarlo::sampling::{ArmSample, Sampler};
+use rled::numeric::soft_math::{self, single};
+use rled::numeric::{lanes_available, Real, V2};
+use rled::plant::model::State;
 use rled::scenario::Scenario;
-use rled::soft_math::{self, single};
-use rled::sweep::arm_theory_for;
+use rled::sim::rk4::{initial_state, rk4_step};
+use rled::sim::{group_width, run_group, Arm, Integration, Precision};
 use std::hint::black_box;
 use std::time::Duration;
 
 fn scenario(name: &str) -> Scenario {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(format!("{name}.toml"));
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(format!("{name}.toml"));
     Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Arm `i` of the scenario's sweep (seed 1) with its controller.
-fn sampled(s: &Scenario, n: u64) -> Vec<(Controller<f64>, Arm<f64>, rled::sampling::ArmSample)> {
+fn sampled(s: &Scenario, n: u64) -> Vec<(Controller<f64>, Arm<f64>, ArmSample)> {
     let sampling = s.sampling.clone().expect("a sweep scenario");
     let sampler = Sampler::new(s, &sampling, 1, n);
     (0..n)
@@ -50,7 +49,7 @@ fn math(c: &mut Criterion) {
     g.finish();
 }
 
-/// One arm-step of the scalar path in `T`, as `integration::simulate` does
+/// One arm-step of the scalar path in `T`, as `rled::sim::simulate` does
 /// it: the control and the monitoring at (t, x), then the RK4 step.
 fn step_of<T: Real>(c: &Controller<T>, arm: &Arm<T>, x0: &State<T>, dt: T) -> State<T> {
     let mut x = *x0;
@@ -67,7 +66,7 @@ fn scalar_step(c: &mut Criterion) {
     for name in ["mc_robust_box50", "mc_corrective_box50"] {
         let s = scenario(name);
         let (ctl, arm, _) = sampled(&s, 1).remove(0);
-        let x0 = rled::integration::initial_state(&ctl, &arm);
+        let x0 = initial_state(&ctl, &arm);
         g.bench_function(BenchmarkId::new("f64", name), |b| b.iter(|| step_of(black_box(&ctl), &arm, &x0, s.dt)));
         let (c32, a32) = (ctl.map(f32::from_f64), arm.map(f32::from_f64));
         let x32 = State { q: x0.q.map(|v| v as f32), qd: x0.qd.map(|v| v as f32), i: x0.i.map(|v| v as f32) };
@@ -76,20 +75,21 @@ fn scalar_step(c: &mut Criterion) {
     g.finish();
 }
 
-fn lane_group<L: Lanes>(c: &mut Criterion, label: &str) {
+fn lane_group(c: &mut Criterion, precision: Precision, label: &str) {
     const STEPS: u64 = 100;
+    let width = group_width(precision, true);
     let mut g = c.benchmark_group("lane group, 100 steps");
-    g.throughput(Throughput::Elements(L::WIDTH as u64 * STEPS));
+    g.throughput(Throughput::Elements(width as u64 * STEPS));
     for name in ["mc_robust_box50", "mc_corrective_box50"] {
         let s = scenario(name);
         let s = s.clone().with_overrides(None, Some(STEPS as f64 * s.dt)).expect("a valid horizon");
         let integ: Integration = s.integration();
-        let arms = sampled(&s, L::WIDTH as u64);
+        let arms = sampled(&s, width as u64);
         let controllers: Vec<_> = arms.iter().map(|a| a.0.clone()).collect();
         let params: Vec<_> = arms.iter().map(|a| a.1).collect();
-        let theories: Vec<_> = arms.iter().map(|a| arm_theory_for(&s, &a.2)).collect();
+        let theories: Vec<_> = arms.iter().map(|a| s.arm_theory(&a.1)).collect();
         g.bench_function(BenchmarkId::new(label, name), |b| {
-            b.iter(|| simulate_group::<L>(black_box(&controllers), &params, &integ, &theories))
+            b.iter(|| run_group(precision, true, black_box(&controllers), &params, &integ, &theories))
         });
     }
     g.finish();
@@ -100,8 +100,8 @@ fn lanes(c: &mut Criterion) {
         eprintln!("no AVX-512 on this CPU: the lane-group benchmarks are skipped");
         return;
     }
-    lane_group::<F64x8>(c, "f64x8");
-    lane_group::<F32x16>(c, "f32x16");
+    lane_group(c, Precision::F64, "f64x8");
+    lane_group(c, Precision::F32, "f32x16");
 }
 
 fn sampling(c: &mut Criterion) {

@@ -352,7 +352,7 @@ pub struct Observation<T> {
     pub w_l_norm: T,
     pub w_e_norm: T,
     /// The Lyapunov function V = ½ rᵀ M(q) r + ½ ηᵀ L η with the true M and
-    /// L (eq. 25); NaN for the corrective controller.
+    /// L (eq. 31); NaN for the corrective controller.
     pub lyapunov: T,
     /// ‖x‖² = ‖r‖² + ‖η‖² (x of eq. 26).
     pub x_norm_squared: T,

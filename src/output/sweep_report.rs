@@ -169,10 +169,21 @@ pub struct Counts {
     pub in_box: usize,
     /// (47) held at every step, t = 0 included.
     pub held_throughout: usize,
-    /// (47) held from some t_hyp > 0 to the end.
+    /// (47) held from some t_hyp in (0, t_tail] to the end: the window
+    /// covers the whole tail.
     pub held_from: usize,
+    /// (47) held from some t_hyp > t_tail to the end: it failed now and then
+    /// in steady state, and the window is the run's last stretch only.
+    pub held_late: usize,
     /// (47) failed at the last step: no window, the theorem says nothing.
     pub never: usize,
+}
+
+impl Counts {
+    /// The arms with a window, on which Theorem 3.1 is checked.
+    pub fn checked(&self) -> usize {
+        self.held_throughout + self.held_from + self.held_late
+    }
 }
 
 /// An arm named in the report: its design, index and e_tail_max, and its
@@ -278,6 +289,8 @@ impl SweepReport {
                     }
                     if bounding.get(i).copied().flatten() == Some(true) {
                         c.held_throughout += 1;
+                    } else if t_hyp[i] > f.run.t_tail {
+                        c.held_late += 1;
                     } else if t_hyp[i].is_finite() {
                         c.held_from += 1;
                     } else {
@@ -448,7 +461,8 @@ impl SweepReport {
     /// The answer first: on how many arms the theorem could be checked, and
     /// whether it held.
     fn verdict(&self, w: &mut String) {
-        let checked: usize = self.designs.iter().map(|d| d.counts.held_throughout + d.counts.held_from).sum();
+        let checked: usize = self.designs.iter().map(|d| d.counts.checked()).sum();
+        let late: usize = self.designs.iter().map(|d| d.counts.held_late).sum();
         let finished: usize = self.designs.iter().map(|d| d.counts.arms - d.counts.diverged).sum();
         let violations = self.violations();
         let _ = write!(w, "**Theorem 3.1 was checked on {checked} of {finished} arms** that finished: those on which the bounding condition (47) held from some time t_hyp to the end of the run. ");
@@ -464,6 +478,14 @@ impl SweepReport {
             );
         }
         let never: usize = self.designs.iter().map(|d| d.counts.never).sum();
+        if late > 0 {
+            let _ = writeln!(
+                w,
+                "On {} of them the window covers the whole tail window t ≥ {} s; on the other {late}, (47) failed now and then in steady state, so their window is only the last stretch of the run, after the last failure (why: below).\n",
+                checked - late,
+                self.t_tail
+            );
+        }
         if never > 0 {
             let _ = writeln!(
                 w,
@@ -475,36 +497,35 @@ impl SweepReport {
     /// Why (47) fails at the end where it does: which bounding function
     /// fails to bound in the tail window, by how much, and on which arms.
     fn failing_at_the_end(&self, w: &mut String) {
-        let never: usize = self.designs.iter().map(|d| d.counts.never).sum();
-        if never == 0 {
+        let failing_in_tail: usize = self.designs.iter().map(|d| d.counts.never + d.counts.held_late).sum();
+        if failing_in_tail == 0 {
             return;
         }
-        let _ = writeln!(w, "## Where (47) fails at the end of the run\n");
+        let _ = writeln!(w, "## Where (47) fails in steady state\n");
         let _ = writeln!(
             w,
-            "(47) asks ‖w_L‖ ≤ ρ_L and ‖w_E‖ ≤ ρ_E at every step; where it fails at the last step, at least one of them fails in the tail window t ≥ {} s, and `ratio_L_tail_max`, `ratio_E_tail_max` say which and by how much. Scaling every coefficient of a bounding function by its largest tail ratio would make it bound in the tail of every arm here (to first order: the loop itself changes with ρ_E).\n",
+            "(47) asks ‖w_L‖ ≤ ρ_L and ‖w_E‖ ≤ ρ_E at every step. Where it fails at the last step, or where the window starts only inside the tail window t ≥ {} s, at least one of them fails in that tail window, and `ratio_L_tail_max`, `ratio_E_tail_max` say which and by how much. Scaling every coefficient of a bounding function by its largest tail ratio would make it bound in the tail of every arm here (to first order: the loop itself changes with ρ_E).\n",
             self.t_tail
         );
         let multi = self.designs.len() > 1;
         let _ = writeln!(
             w,
-            "{}| failing at the end | ρ_E fails there on | its tail ratio, median | max | ρ_L fails there on | its tail ratio, max |",
+            "{}| failing in the tail | of them at the end | ρ_E fails there on | its tail ratio, median | max | ρ_L fails there on | its tail ratio, max |",
             if multi { "| design " } else { "" }
         );
-        let _ = writeln!(w, "{}|---|---|---|---|---|---|", if multi { "|---" } else { "" });
+        let _ = writeln!(w, "{}|---|---|---|---|---|---|---|", if multi { "|---" } else { "" });
         let mut drivers_of = None;
         for (i, d) in self.designs.iter().enumerate() {
             let (l_tail, e_tail) = (self.of(d, "ratio_L_tail_max"), self.of(d, "ratio_E_tail_max"));
-            let failing: Vec<usize> = (0..d.rows.len())
-                .filter(|&k| !self.held_at_the_end[d.rows[k]] && (l_tail[k].is_finite() || e_tail[k].is_finite()))
-                .collect();
+            let failing: Vec<usize> = (0..d.rows.len()).filter(|&k| l_tail[k] > 1.0 || e_tail[k] > 1.0).collect();
+            let at_the_end = failing.iter().filter(|&&k| !self.held_at_the_end[d.rows[k]]).count();
             let on = |v: &[f64]| failing.iter().map(|&k| v[k]).collect::<Vec<f64>>();
             let over = |v: &[f64]| on(v).iter().filter(|r| **r > 1.0).count();
             let (n_l, n_e) = (over(&l_tail), over(&e_tail));
             let (lq, eq) = (quantiles(&on(&l_tail)), quantiles(&on(&e_tail)));
             let f = |q: Option<[f64; 5]>, k: usize| q.map_or("–".to_string(), |q| format!("{:.3}", q[k]));
             let lead = if multi { format!("| {i} ") } else { String::new() };
-            let _ = writeln!(w, "{lead}| {} | {n_e} | {} | {} | {n_l} | {} |", failing.len(), f(eq, 1), f(eq, 4), f(lq, 4));
+            let _ = writeln!(w, "{lead}| {} | {at_the_end} | {n_e} | {} | {} | {n_l} | {} |", failing.len(), f(eq, 1), f(eq, 4), f(lq, 4));
             if drivers_of.is_none() && (n_e > 0 || n_l > 0) {
                 drivers_of = Some((i, if n_e >= n_l { ("ρ_E", e_tail) } else { ("ρ_L", l_tail) }));
             }
@@ -539,20 +560,21 @@ impl SweepReport {
         let head = if multi { "| design | " } else { "| " };
         let _ = writeln!(
             w,
-            "{head}arms | diverged | inside the box | (47) at every step | (47) from some t_hyp > 0 on | (47) failing at the end |"
+            "{head}arms | diverged | inside the box | (47) at every step | (47) from t_hyp ≤ {} s on | (47) from t_hyp in the tail on | (47) failing at the end |",
+            self.t_tail
         );
-        let _ = writeln!(w, "{}|---|---|---|---|---|---|", if multi { "|---" } else { "" });
+        let _ = writeln!(w, "{}|---|---|---|---|---|---|---|", if multi { "|---" } else { "" });
         for (i, d) in self.designs.iter().enumerate() {
             let c = &d.counts;
             let lead = if multi { format!("| {i}: {} | ", self.label(d)) } else { "| ".into() };
             if self.robust {
                 let _ = writeln!(
                     w,
-                    "{lead}{} | {} | {} | {} | {} | {} |",
-                    c.arms, c.diverged, c.in_box, c.held_throughout, c.held_from, c.never
+                    "{lead}{} | {} | {} | {} | {} | {} | {} |",
+                    c.arms, c.diverged, c.in_box, c.held_throughout, c.held_from, c.held_late, c.never
                 );
             } else {
-                let _ = writeln!(w, "{lead}{} | {} | {} | – | – | – |", c.arms, c.diverged, c.in_box);
+                let _ = writeln!(w, "{lead}{} | {} | {} | – | – | – | – |", c.arms, c.diverged, c.in_box);
             }
         }
         let _ = writeln!(w);
@@ -658,38 +680,36 @@ impl SweepReport {
                 continue;
             };
             let _ = writeln!(w, "- measured: the worst arm's tail max ‖e‖ = {e_worst:.4e} rad, ‖r‖ = {r_worst:.4e}");
-            if e_box > std::f64::consts::PI {
-                let _ = writeln!(
-                    w,
-                    "\nThe designer's position bound n√A_box/α = {e_box:.3e} rad exceeds π: it is vacuous for the position error, since no joint error needs to be larger than π to be bounded by it. Only the ‖r‖ bound √A_box = {:.3e} says something here (the worst ‖r‖ is {:.2e} of it).\n",
+            let mut paragraph = if e_box > std::f64::consts::PI {
+                format!(
+                    "The designer's position bound n√A_box/α = {e_box:.3e} rad exceeds π: it is vacuous for the position error, since no joint error needs to be larger than π to be bounded by it. Only the ‖r‖ bound √A_box = {:.3e} says something here (the worst ‖r‖ is {:.2e} of it).",
                     bt.r_ult_pred,
                     r_worst / bt.r_ult_pred
-                );
+                )
             } else if e_worst <= e_box {
-                let _ = writeln!(
-                    w,
-                    "\nThe bound holds with room: the worst tail error is {:.2e}× below n√A_box/α (the theory is conservative by that factor on this sample).",
+                format!(
+                    "The bound holds with room: the worst tail error is {:.2e}× below n√A_box/α (the theory is conservative by that factor on this sample).",
                     e_box / e_worst
-                );
+                )
             } else {
-                let _ = writeln!(
-                    w,
-                    "\n**The measured tail error exceeds the designer's bound** n√A_box/α by {:.2}× — where (47) fails at the end of the run the theorem promises nothing, so look at those arms first.",
+                format!(
+                    "**The measured tail error exceeds the designer's bound** n√A_box/α by {:.2}× — where (47) fails at the end of the run the theorem promises nothing, so look at those arms first.",
                     e_worst / e_box
-                );
-            }
+                )
+            };
             if let Some(q) = e_ratio {
                 if q[4] <= 1.0 {
-                    let _ = writeln!(
-                        w,
-                        " Per arm, the tail error stays within its own prediction: at most {:.2e} of it (median {:.2e}).\n",
+                    let _ = write!(
+                        paragraph,
+                        " Per arm, the tail error stays within its own prediction n√A/α: at most {:.2e} of it (median {:.2e}).",
                         q[4], q[1]
                     );
                 } else {
                     let over = self.of(d, "e_ratio").iter().filter(|v| **v > 1.0).count();
-                    let _ = writeln!(w, " Per arm, {over} arms exceed their own prediction n√A/α (at most by {:.2}×).\n", q[4]);
+                    let _ = write!(paragraph, " Per arm, {over} arms exceed their own prediction n√A/α (at most by {:.2}×).", q[4]);
                 }
             }
+            let _ = writeln!(w, "\n{paragraph}\n");
         }
     }
 
@@ -773,7 +793,7 @@ impl SweepReport {
                 p99("r_tail_max"),
                 worst("uE_abs_max"),
                 worst("I_abs_max"),
-                d.counts.held_throughout + d.counts.held_from,
+                d.counts.checked(),
                 d.violations.len()
             );
         }

@@ -138,7 +138,7 @@ impl<L: Lanes> StepContext<'_, L> {
     pub fn envelope_ratio(&self) -> L::Wide {
         self.r_norm() / self.theory.at(self.t)
     }
-    /// V = ½ rᵀ M r + ½ ηᵀ L η (eq. 25).
+    /// V = ½ rᵀ M r + ½ ηᵀ L η (eq. 31).
     #[inline(always)]
     pub fn lyapunov(&self) -> L::Wide {
         self.obs.lyapunov.widen()
