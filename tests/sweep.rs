@@ -376,18 +376,31 @@ fn report_fails_loudly_on_a_theorem_violation() {
     let theory = sc.arm_theory(&sample.arm).unwrap();
     let record = ArmRecord { design: 0, sample, outcome: Outcome::Ok(stats), theory: Some(theory) };
     let layout = ResultsLayout::new(1, 1);
-    let run = sweep_run(&sc, 1, 1).to_json();
-    let schema = layout.schema([(RUN_KEY.to_string(), run.clone())].into());
     let d = tmpdir("violation");
-    let path = d.join("v.arrow");
-    let mut w = ArrowFileWriter::create(&path, schema.clone(), false).unwrap();
-    w.write(&layout.batch(&schema, &[record]).unwrap()).unwrap();
-    w.write_metadata(RUN_KEY, &run);
-    w.finish().unwrap();
-    let out = rled(&["report", s(&path), "--no-plots"]);
+    let write = |precision: Precision, name: &str| {
+        let mut run = sweep_run(&sc, 1, 1);
+        run.precision = precision.name().to_string();
+        let run = run.to_json();
+        let schema = layout.schema([(RUN_KEY.to_string(), run.clone())].into());
+        let path = d.join(name);
+        let mut w = ArrowFileWriter::create(&path, schema.clone(), false).unwrap();
+        w.write(&layout.batch(&schema, &[record]).unwrap()).unwrap();
+        w.write_metadata(RUN_KEY, &run);
+        w.finish().unwrap();
+        path
+    };
+    let out = rled(&["report", s(&write(Precision::F64, "v.arrow")), "--no-plots"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("THEOREM 3.1 VIOLATED on 1 arms"));
     assert!(String::from_utf8_lossy(&out.stdout).contains("ARMS VIOLATE THEOREM 3.1"));
+    // The same record from an f32 run: f32's rounding alone exceeds the
+    // slack, so the report shows the excess and passes no verdict.
+    let out = rled(&["report", s(&write(Precision::F32, "v32.arrow")), "--no-plots"]);
+    ok(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("These arms ran in f32: Theorem 3.1 is not checked") && !text.contains("VIOLATE"), "{text}");
+    assert!(text.contains("and 1 of them exceed a window bound by more than the slack"), "{text}");
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("VIOLATED"));
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -43,7 +43,7 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
         wrote += &format!("\nwrote {}", p.display());
     }
     line(&wrote)?;
-    if report.violations() > 0 {
+    if report.checks_the_theorem() && report.violations() > 0 {
         error(&format!(
             "rled: THEOREM 3.1 VIOLATED on {} arms: the bounding condition (47) held from t_hyp to the end, yet V or ‖r(t)‖ left its bound by more than {THEOREM_SLACK:e}. This is a defect of the implementation or an integration error, never a result.",
             report.violations()

@@ -6,7 +6,7 @@ use super::output::{error, line};
 use super::progress::Progress;
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
-use arrow_array::{Array, BooleanArray, RecordBatch, StringArray, UInt64Array};
+use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
 use rled::backend::Runner;
 use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
 use rled::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
@@ -100,6 +100,8 @@ struct SweepCounts {
     diverged: u64,
     in_box: u64,
     bounding_held: u64,
+    /// Arms with a hypothesis window: (47) held from some t_hyp to the end.
+    with_window: u64,
 }
 
 impl SweepCounts {
@@ -112,6 +114,7 @@ impl SweepCounts {
             }
             self.in_box += r.sample.in_box as u64;
             self.bounding_held += (r.bounding_held() == Some(true)) as u64;
+            self.with_window += r.stats().is_some_and(|s| s.t_hyp.is_finite()) as u64;
         }
     }
 
@@ -128,6 +131,9 @@ impl SweepCounts {
         };
         self.in_box += count_true("in_box").unwrap_or(0);
         self.bounding_held += count_true("bounding_held").unwrap_or(0);
+        if let Some(t_hyp) = col("t_hyp").and_then(|c| c.as_any().downcast_ref::<Float64Array>().cloned()) {
+            self.with_window += t_hyp.iter().filter(|t| t.is_some_and(f64::is_finite)).count() as u64;
+        }
     }
 }
 
@@ -355,10 +361,14 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         scenario.dt,
         scenario.t_end
     );
-    out += &format!(
-        "  {} ok, {} diverged, {} inside the design box, bounding condition held on {}\n",
-        counts.ok, counts.diverged, counts.in_box, counts.bounding_held
-    );
+    out += &format!("  {} ok, {} diverged, {} inside the design box", counts.ok, counts.diverged, counts.in_box);
+    if scenario.kind() == rled::scenario::ControllerKind::Robust {
+        out += &format!(
+            "; (47) held at every step on {}, from some t_hyp to the end on {} (Theorem 3.1 is checked there: rled report)",
+            counts.bounding_held, counts.with_window
+        );
+    }
+    out += "\n";
     let resumed = if settings.done > 0 { format!(" ({computed} arms computed now, {} resumed)", settings.done) } else { String::new() };
     out += &format!("  {elapsed:.1} s, {:.3e} arm-steps/s{resumed}\n", computed as f64 * integ.steps as f64 / elapsed.max(1e-9));
     if !checks.is_empty() {

@@ -2,8 +2,8 @@
 //! invocation per arm, long horizons split into dispatches of a bounded
 //! number of steps with the state kept in GPU buffers between them.
 //!
-//! The CPU reference (`model`, `control`, `integration`) mirrors the kernel
-//! function for function; `rled validate` and `tests/gpu_parity.rs` hold the
+//! The CPU reference (`plant`, `control`, `sim`) mirrors the kernel
+//! function for function; `rled validate` and `tests/gpu.rs` hold the
 //! two against each other.
 
 pub mod layout;

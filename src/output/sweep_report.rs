@@ -211,6 +211,8 @@ pub struct SweepReport {
     pub scenario: String,
     pub controller: String,
     pub robust: bool,
+    /// The precision the arms ran in: the theorem is checked in f64 only.
+    pub precision: String,
     /// What the file is missing, if it is incomplete.
     pub incomplete: Option<Incomplete>,
     /// The rows the file covers, and the rows of the whole sweep.
@@ -357,6 +359,7 @@ impl SweepReport {
             scenario: f.run.scenario.clone(),
             controller: f.run.controller.clone(),
             robust,
+            precision: f.run.precision.clone(),
             incomplete: f.incomplete().cloned(),
             arm_range: f.run.arm_range,
             sweep_rows: f.run.rows().unwrap_or(n as u64),
@@ -373,7 +376,18 @@ impl SweepReport {
         }
     }
 
-    /// Arms that violate Theorem 3.1 (model.md §11), over every design.
+    /// Whether the file's arms can be held to Theorem 3.1: robust, and in
+    /// f64. In f32, V and the steady-state ‖w_E‖/ρ_E are formed from the
+    /// small error state, of which f32 keeps few digits, and rounding moves
+    /// the window and its ratios by far more than [`THEOREM_SLACK`]
+    /// (docs/validation.md).
+    pub fn checks_the_theorem(&self) -> bool {
+        self.robust && self.precision != "f32"
+    }
+
+    /// Arms that violate Theorem 3.1 (model.md §11), over every design; in
+    /// f32 ([`SweepReport::checks_the_theorem`] false) arms whose window
+    /// ratios exceed the slack, which are not a verdict.
     pub fn violations(&self) -> usize {
         self.designs.iter().map(|d| d.violations.len()).sum()
     }
@@ -465,6 +479,14 @@ impl SweepReport {
         let late: usize = self.designs.iter().map(|d| d.counts.held_late).sum();
         let finished: usize = self.designs.iter().map(|d| d.counts.arms - d.counts.diverged).sum();
         let violations = self.violations();
+        if !self.checks_the_theorem() {
+            let _ = writeln!(
+                w,
+                "**These arms ran in {}: Theorem 3.1 is not checked.** V and the steady-state ratio ‖w_E‖/ρ_E are formed from the small error state η, of which {} keeps few digits, so rounding moves t_hyp and the window's ratios by far more than the slack of {THEOREM_SLACK:e} (docs/validation.md measures by how much). Rerun with `--precision f64` for the verdict. The window figures below are {}'s, indicative only: (47) held from some t_hyp to the end on {checked} of {finished} arms, and {violations} of them exceed a window bound by more than the slack, which is not counted as a violation.\n",
+                self.precision, self.precision, self.precision
+            );
+            return;
+        }
         let _ = write!(w, "**Theorem 3.1 was checked on {checked} of {finished} arms** that finished: those on which the bounding condition (47) held from some time t_hyp to the end of the run. ");
         if violations == 0 {
             let _ = writeln!(
@@ -604,7 +626,15 @@ impl SweepReport {
     }
 
     fn theorem_section(&self, w: &mut String) {
-        let _ = writeln!(w, "## Theorem 3.1, checked over the window\n");
+        let checked = self.checks_the_theorem();
+        let _ = writeln!(w, "## Theorem 3.1, {} over the window\n", if checked { "checked" } else { "not checked" });
+        if !checked {
+            let _ = writeln!(
+                w,
+                "In {} these ratios carry rounding far above the slack: they are shown, not judged (see the top).\n",
+                self.precision
+            );
+        }
         let _ = writeln!(
             w,
             "From t_hyp on, V = ½ rᵀM r + ½ ηᵀL η must stay below V(t_hyp) e^(−λτ) + (ε/λ)(1 − e^(−λτ)), and ‖r‖ below the envelope (48) restarted at t_hyp (τ = t − t_hyp). An arm violates the theorem when either ratio exceeds 1 + {THEOREM_SLACK:e}: the slack covers rounding and the error of the converged RK4 steps.\n"
@@ -612,8 +642,9 @@ impl SweepReport {
         let multi = self.designs.len() > 1;
         let _ = writeln!(
             w,
-            "{}| max V/V_bound, p50 | p99 | max | max ‖r‖/envelope, p50 | p99 | max | violations |",
-            if multi { "| design " } else { "" }
+            "{}| max V/V_bound, p50 | p99 | max | max ‖r‖/envelope, p50 | p99 | max | {} |",
+            if multi { "| design " } else { "" },
+            if checked { "violations".to_string() } else { format!("above 1 + slack ({}: not a verdict)", self.precision) }
         );
         let _ = writeln!(w, "{}|---|---|---|---|---|---|---|", if multi { "|---" } else { "" });
         for (i, d) in self.designs.iter().enumerate() {
@@ -628,7 +659,7 @@ impl SweepReport {
         }
         let _ = writeln!(w);
         for (i, d) in self.designs.iter().enumerate() {
-            if !d.violations.is_empty() {
+            if !d.violations.is_empty() && checked {
                 let shown = &d.violations[..d.violations.len().min(50)];
                 let _ = writeln!(w, "- design {i}: **violating arms** {shown:?}");
             }
@@ -774,7 +805,8 @@ impl SweepReport {
         let _ = writeln!(w, "## Designs\n");
         let _ = writeln!(
             w,
-            "| design | A_box | median A | e_tail_max worst | p99 | r_tail_max worst | p99 | peak \\|u_E\\| | peak \\|I\\| | with a window | violations |"
+            "| design | A_box | median A | e_tail_max worst | p99 | r_tail_max worst | p99 | peak \\|u_E\\| | peak \\|I\\| | with a window | {} |",
+            if self.checks_the_theorem() { "violations" } else { "above the slack (not a verdict)" }
         );
         let _ = writeln!(w, "|---|---|---|---|---|---|---|---|---|---|---|");
         for (i, d) in self.designs.iter().enumerate() {

@@ -5,7 +5,7 @@
 //! [`Lanes`], so one body serves one arm and sixteen), the finished
 //! [`ArmStats`], the Arrow columns and their order, the kernel's slot
 //! indices (`S_<COLUMN>` in `shaders/stats.wgsl`, checked against
-//! [`STATISTICS`] by `tests/gpu_layout.rs`) and the validation classes.
+//! [`STATISTICS`] by the unit tests of `src/gpu/layout.rs`) and the validation classes.
 //!
 //! Adding a statistic is one row here (with its per-step value, a method of
 //! [`StepContext`] if it needs a new quantity) and its twin in
