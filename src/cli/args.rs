@@ -29,6 +29,8 @@ pub enum Command {
     Validate(ValidateArgs),
     /// Measure arm-steps per second of every backend, the machine's FMA peak and memory; print Markdown.
     Bench(BenchArgs),
+    /// Search the sampled ranges for the worst arm (CMA-ES), next to Monte Carlo at the same budget.
+    Worst(WorstArgs),
 }
 
 /// Floating-point precision of the arithmetic.
@@ -223,4 +225,49 @@ pub struct SimulateArgs {
     /// Do not draw the PNG plots.
     #[arg(long)]
     pub no_plots: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct WorstArgs {
+    /// Scenario file with a [sampling] table, or a built-in name.
+    #[arg(default_value = "mc_robust_box50")]
+    pub scenario: String,
+    /// Arms the search simulates; plain Monte Carlo simulates as many, for comparison.
+    #[arg(long, default_value_t = 4096)]
+    pub budget: u64,
+    /// The statistic to maximize: a statistics or theory column of the results (e_tail_max, e_ratio, uE_abs_max, ...).
+    #[arg(long, default_value = "e_tail_max")]
+    pub objective: String,
+    /// Seed of the Monte Carlo arms and of the search [default: the scenario's].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// The search's first population [default: 4 + 3 ln(dimensions), rounded up to the CPU's lanes].
+    #[arg(long)]
+    pub population: Option<usize>,
+    #[command(flatten)]
+    pub horizon: Horizon,
+    /// Worker threads [default: all cores; at most 8 per core].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output file [default: results/<scenario name>_worst-<objective>.arrow]; the worst arm's
+    /// scenario goes beside it (.toml), the report into <stem>_report/.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace existing output files.
+    #[arg(long)]
+    pub force: bool,
+    /// Floating-point precision [default: f64 on the CPU, f32 on the GPU].
+    #[arg(long, value_enum)]
+    pub precision: Option<PrecisionArg>,
+    /// Where the arms run.
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: BackendArg,
+    #[command(flatten)]
+    pub gpu: GpuOptions,
+    /// Do not draw the PNG plot.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
 }

@@ -17,6 +17,7 @@ mod signals;
 mod simulate;
 mod sweep;
 mod validate;
+mod worst;
 
 use anyhow::Result;
 use args::{Cli, Command};
@@ -72,5 +73,6 @@ fn run() -> Result<ExitCode> {
         Command::Adapters => adapters::run(),
         Command::Bench(a) => bench::run(a),
         Command::Validate(a) => validate::run(a),
+        Command::Worst(a) => worst::run(a),
     }
 }

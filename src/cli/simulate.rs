@@ -12,6 +12,9 @@ use rled::sim::{Outcome, Precision};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// The trajectory's metadata key holding the run's statistics (JSON).
+pub const STATS_KEY: &str = "rled.stats";
+
 /// Whether `path` may be written: absent, or an earlier `rled simulate`'s
 /// trajectory (which a new run replaces); anything else is not ours.
 fn ours_or_absent(path: &Path) -> bool {
@@ -44,7 +47,19 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
     let run = simulate_single(&scenario, save_every);
     let mut info = RunInfo::new(Command::Simulate, &scenario, Precision::F64, "cpu", "scalar f64");
     info.save_every = Some(save_every);
-    let metadata = vec![(RUN_KEY.to_string(), info.to_json()), ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string())];
+    let mut metadata = vec![(RUN_KEY.to_string(), info.to_json()), ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string())];
+    if let Outcome::Ok(stats) = &run.outcome {
+        // The run's statistics, as a sweep row would hold them (null where
+        // they do not exist), at full precision.
+        let values: serde_json::Map<String, serde_json::Value> = rled::sim::STATISTICS
+            .iter()
+            .zip(stats.to_array())
+            .map(|(s, v)| {
+                (s.column.to_string(), serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number))
+            })
+            .collect();
+        metadata.push((STATS_KEY.to_string(), serde_json::Value::Object(values).to_string()));
+    }
     write_f64_table(&traj, &TRAJECTORY_COLUMNS, &run.recording.columns, &metadata, true).with_context(|| "writing the trajectory")?;
     print(&rled::output::report::single_run_summary(&scenario, &run))?;
     line(&format!("wrote {} ({} rows)", traj.display(), run.recording.rows()))?;

@@ -23,8 +23,8 @@ use std::time::Instant;
 
 /// The most arm-steps a sweep takes: a year at 10^10 arm-steps/s, beyond
 /// the fastest backend measured (docs/benchmarks.md).
-const MAX_ARM_STEPS: f64 = 3.15e17;
-const REFERENCE_RATE: f64 = 1e10;
+pub(super) const MAX_ARM_STEPS: f64 = 3.15e17;
+pub(super) const REFERENCE_RATE: f64 = 1e10;
 
 /// Largest `--batch-size`.
 const MAX_BATCH: usize = 1 << 22;
@@ -86,7 +86,7 @@ fn default_output(scenario: &Scenario, a: &SweepArgs, runner: &Runner, shard: Op
 }
 
 /// Whether two paths name the same file (the second may not exist yet).
-fn same_file(a: &Path, b: &Path) -> bool {
+pub(super) fn same_file(a: &Path, b: &Path) -> bool {
     match (a.canonicalize(), b.canonicalize()) {
         (Ok(x), Ok(y)) => x == y,
         _ => false,
@@ -137,13 +137,19 @@ impl SweepCounts {
     }
 }
 
-pub fn run(a: SweepArgs) -> Result<ExitCode> {
+/// `--threads`: at least 1, at most 8 per core.
+pub(super) fn check_threads(threads: Option<usize>) -> Result<()> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if let Some(t) = a.threads {
-        if t == 0 || t > 8 * cores {
-            return usage(format!("--threads must be between 1 and {} (8 per core of this machine), got {t}", 8 * cores));
+    match threads {
+        Some(t) if t == 0 || t > 8 * cores => {
+            usage(format!("--threads must be between 1 and {} (8 per core of this machine), got {t}", 8 * cores))
         }
+        _ => Ok(()),
     }
+}
+
+pub fn run(a: SweepArgs) -> Result<ExitCode> {
+    check_threads(a.threads)?;
     if let Some(b) = a.batch_size {
         if b == 0 || b > MAX_BATCH {
             return usage(format!("--batch-size must be between 1 and {MAX_BATCH}, got {b}"));

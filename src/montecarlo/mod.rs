@@ -2,8 +2,10 @@
 //! ([`sampling`]), batches of arms run on a backend ([`sweep`]), one row per
 //! arm in an Arrow file ([`results`]) described by its [`run_info`], shard
 //! files merged ([`merge`]), backends held against each other
-//! ([`validation`]); and a scenario's single arm, recorded ([`single`]).
+//! ([`validation`]); a scenario's single arm, recorded ([`single`]); and the
+//! worst-case search over the sampled ranges ([`worst`], by [`cmaes`]).
 
+pub mod cmaes;
 pub mod merge;
 pub mod results;
 pub mod run_info;
@@ -11,3 +13,4 @@ pub mod sampling;
 pub mod single;
 pub mod sweep;
 pub mod validation;
+pub mod worst;

@@ -101,6 +101,22 @@ impl ResultsLayout {
         ]
     }
 
+    /// The f64 statistic and theory columns, by name: what an objective of
+    /// the worst-case search may be (model.md §13).
+    pub fn objective_names() -> Vec<String> {
+        let mut names: Vec<String> = STATISTICS.iter().map(|s| s.column.to_string()).collect();
+        names.extend(Self::theory_columns().into_iter().map(|(n, _)| n));
+        names
+    }
+
+    /// Column `name` of a record (one of [`ResultsLayout::objective_names`]):
+    /// None for an unknown name, Some(None) where the value is null.
+    pub fn value_of(&self, name: &str, record: &ArmRecord) -> Option<Option<f64>> {
+        let theory = Self::theory_columns();
+        let value = self.f64_columns.iter().chain(&theory).find(|(n, _)| n == name).map(|(_, g)| g(record));
+        value
+    }
+
     /// The Arrow schema: `arm`, `status`, the sampled inputs, the statistics,
     /// `bounding_held`, the theory, `in_box`.
     pub fn schema(&self, metadata: HashMap<String, String>) -> SchemaRef {

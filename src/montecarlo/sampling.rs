@@ -163,11 +163,11 @@ impl<'a> Sampler<'a> {
         let params = ArmParams::from_array(p);
         let sc = self.scenario;
         let torque = match &self.sampling.torque {
-            Some(r) => sample_signal(&s, DRAW_TORQUE, r),
+            Some(r) => signal_from(r, |offset, range| lerp(range, s.uniform(DRAW_TORQUE + offset as u32))),
             None => sc.disturbance.torque,
         };
         let voltage = match &self.sampling.voltage {
-            Some(r) => sample_signal(&s, DRAW_VOLTAGE, r),
+            Some(r) => signal_from(r, |offset, range| lerp(range, s.uniform(DRAW_VOLTAGE + offset as u32))),
             None => sc.disturbance.voltage,
         };
         let pick = |range: Option<[f64; 2]>, fixed: V2<f64>, draw: u32| match range {
@@ -184,23 +184,200 @@ impl<'a> Sampler<'a> {
     }
 }
 
-fn sample_signal(s: &ArmStream, base: u32, r: &SignalRanges) -> JointSines<f64> {
+/// A signal of the shape `r` gives, each amplitude, frequency and phase
+/// `value(offset, its range)` with offset (j·MAX_HARMONICS + h)·3 + (0, 1, 2).
+fn signal_from(r: &SignalRanges, mut value: impl FnMut(usize, [f64; 2]) -> f64) -> JointSines<f64> {
     let mut out = JointSines::zero();
     out.harmonics = r.harmonics.min(MAX_HARMONICS);
     for (j, sines) in out.joint.iter_mut().enumerate() {
         for h in 0..r.harmonics.min(MAX_HARMONICS) {
-            let d = base + (j * MAX_HARMONICS + h) as u32 * 3;
-            sines.amp[h] = lerp(r.amp, s.uniform(d));
-            sines.freq[h] = lerp(r.freq, s.uniform(d + 1));
-            sines.phase[h] = lerp(r.phase, s.uniform(d + 2));
+            let d = (j * MAX_HARMONICS + h) * 3;
+            sines.amp[h] = value(d, r.amp);
+            sines.freq[h] = value(d + 1, r.freq);
+            sines.phase[h] = value(d + 2, r.phase);
         }
     }
     out
 }
 
+/// What one coordinate of the search space sets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Target {
+    Param(usize),
+    /// A torque (false) or voltage (true) disturbance coordinate at its
+    /// [`signal_from`] offset.
+    Signal {
+        voltage: bool,
+        offset: usize,
+    },
+    E0(usize),
+    Edot0(usize),
+}
+
+/// One coordinate of the search space: a sampled input whose range is not
+/// a single value, named as its results column.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dimension {
+    pub name: String,
+    pub range: [f64; 2],
+    /// Interpolated on a log scale (the `loguniform` method's parameters).
+    pub log: bool,
+    target: Target,
+}
+
+/// The dimensions a sweep of the scenario samples (model.md §13), as the
+/// unit cube: coordinate u ∈ [0, 1] is its range's lower end at 0, upper
+/// end at 1 (log-interpolated where the sweep samples log-uniformly).
+pub struct SearchSpace<'a> {
+    scenario: &'a Scenario,
+    sampling: &'a Sampling,
+    dims: Vec<Dimension>,
+}
+
+impl<'a> SearchSpace<'a> {
+    pub fn new(scenario: &'a Scenario, sampling: &'a Sampling) -> Self {
+        let mut dims = Vec::new();
+        let log = sampling.method == SamplingMethod::LogUniform;
+        for i in sampling.varied_params() {
+            let name = format!("p_{}", crate::plant::PARAM_NAMES[i]);
+            dims.push(Dimension { name, range: sampling.ranges[i], log, target: Target::Param(i) });
+        }
+        for (prefix, voltage, ranges) in [("tl", false, &sampling.torque), ("te", true, &sampling.voltage)] {
+            let Some(r) = ranges else { continue };
+            for j in 0..2 {
+                for h in 0..r.harmonics.min(MAX_HARMONICS) {
+                    for (k, (what, range)) in [("amp", r.amp), ("freq", r.freq), ("phase", r.phase)].into_iter().enumerate() {
+                        if range[0] < range[1] {
+                            let offset = (j * MAX_HARMONICS + h) * 3 + k;
+                            let name = format!("{prefix}{}_{what}{h}", j + 1);
+                            dims.push(Dimension { name, range, log: false, target: Target::Signal { voltage, offset } });
+                        }
+                    }
+                }
+            }
+        }
+        for (prefix, range, initial) in [("e0", sampling.e0, true), ("ed0", sampling.edot0, false)] {
+            let Some(range) = range.filter(|r| r[0] < r[1]) else { continue };
+            for j in 0..2 {
+                let target = if initial { Target::E0(j) } else { Target::Edot0(j) };
+                dims.push(Dimension { name: format!("{prefix}_{}", j + 1), range, log: false, target });
+            }
+        }
+        SearchSpace { scenario, sampling, dims }
+    }
+
+    pub fn dimensions(&self) -> &[Dimension] {
+        &self.dims
+    }
+
+    fn value(d: &Dimension, u: f64) -> f64 {
+        let u = u.clamp(0.0, 1.0);
+        if d.log {
+            log_lerp(d.range, u)
+        } else {
+            lerp(d.range, u)
+        }
+    }
+
+    /// The arm at point `u` of the cube (one coordinate per dimension),
+    /// numbered `index`; the inputs that are not dimensions keep their
+    /// single value.
+    pub fn arm_at(&self, index: u64, u: &[f64]) -> ArmSample {
+        assert_eq!(u.len(), self.dims.len(), "one coordinate per dimension");
+        let (sc, sampling) = (self.scenario, self.sampling);
+        let mut p = sampling.ranges.map(|r| r[0]);
+        let find = |t: Target| self.dims.iter().position(|d| d.target == t).map(|k| Self::value(&self.dims[k], u[k]));
+        for (d, &x) in self.dims.iter().zip(u) {
+            if let Target::Param(i) = d.target {
+                p[i] = Self::value(d, x);
+            }
+        }
+        let signal = |voltage: bool, ranges: &Option<SignalRanges>, fixed: JointSines<f64>| match ranges {
+            Some(r) => signal_from(r, |offset, range| find(Target::Signal { voltage, offset }).unwrap_or(range[0])),
+            None => fixed,
+        };
+        let torque = signal(false, &sampling.torque, sc.disturbance.torque);
+        let voltage = signal(true, &sampling.voltage, sc.disturbance.voltage);
+        let initial = |range: Option<[f64; 2]>, fixed: V2<f64>, t: fn(usize) -> Target| match range {
+            Some(r) => V2::new(find(t(0)).unwrap_or(r[0]), find(t(1)).unwrap_or(r[0])),
+            None => fixed,
+        };
+        let e0 = initial(sampling.e0, sc.e0, Target::E0);
+        let edot0 = initial(sampling.edot0, sc.edot0, Target::Edot0);
+        let params = ArmParams::from_array(p);
+        ArmSample {
+            index,
+            arm: Arm { params, disturbance: Disturbance { torque, voltage }, e0, edot0 },
+            in_box: sc.design_box.contains(&params),
+        }
+    }
+
+    /// The value of dimension `d` in `arm`.
+    pub fn arm_value(&self, arm: &Arm<f64>, d: &Dimension) -> f64 {
+        match d.target {
+            Target::Param(i) => arm.params.to_array()[i],
+            Target::Signal { voltage, offset } => {
+                let s = if voltage { &arm.disturbance.voltage } else { &arm.disturbance.torque };
+                let (j, h, k) = (offset / 3 / MAX_HARMONICS, offset / 3 % MAX_HARMONICS, offset % 3);
+                [s.joint[j].amp[h], s.joint[j].freq[h], s.joint[j].phase[h]][k]
+            }
+            Target::E0(j) => [arm.e0.x, arm.e0.y][j],
+            Target::Edot0(j) => [arm.edot0.x, arm.edot0.y][j],
+        }
+    }
+
+    /// The point of the cube at which `arm` lies (the inverse of
+    /// [`SearchSpace::arm_at`], to rounding).
+    pub fn coordinates_of(&self, arm: &Arm<f64>) -> Vec<f64> {
+        self.dims
+            .iter()
+            .map(|d| {
+                let v = self.arm_value(arm, d);
+                let [lo, hi] = d.range;
+                let u = if d.log { (v.ln() - lo.ln()) / (hi.ln() - lo.ln()) } else { (v - lo) / (hi - lo) };
+                u.clamp(0.0, 1.0)
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::{permute_index, philox4x32, ArmStream};
+    use super::{permute_index, philox4x32, ArmStream, Sampler, SearchSpace};
+    use crate::scenario::Scenario;
+
+    /// The search space is the sweep's: each sampled arm lies in the cube,
+    /// and the arm at its coordinates is the arm (to rounding), with the
+    /// inputs that do not vary untouched and the results columns' names.
+    #[test]
+    fn the_search_space_holds_exactly_the_sampled_arms() {
+        let s = Scenario::parse(include_str!("../../scenarios/mc_robust_box50.toml"), "test").unwrap();
+        let sampling = s.sampling.clone().unwrap();
+        let space = SearchSpace::new(&s, &sampling);
+        // 12 parameters (g and the zero Coulomb levels do not vary), 2 signals × 2 joints × 3.
+        assert_eq!(space.dimensions().len(), 12 + 12);
+        assert!(space.dimensions().iter().any(|d| d.name == "p_K1") && space.dimensions().iter().any(|d| d.name == "te2_phase0"));
+        let sampler = Sampler::new(&s, &sampling, 1, 100);
+        for i in 0..100 {
+            let a = sampler.sample(i);
+            let u = space.coordinates_of(&a.arm);
+            assert!(u.iter().all(|x| (0.0..=1.0).contains(x)));
+            let b = space.arm_at(i, &u);
+            let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(1.0);
+            for (x, y) in a.arm.params.to_array().iter().zip(b.arm.params.to_array()) {
+                assert!(close(*x, y), "arm {i}: {x} against {y}");
+            }
+            for d in space.dimensions() {
+                assert!(close(space.arm_value(&a.arm, d), space.arm_value(&b.arm, d)), "arm {i}: {}", d.name);
+            }
+            assert_eq!(a.arm.disturbance.torque.harmonics, b.arm.disturbance.torque.harmonics);
+            assert_eq!((a.arm.e0, a.arm.edot0), (b.arm.e0, b.arm.edot0));
+        }
+        // The cube's corners are the ranges' ends.
+        let hi = space.arm_at(0, &vec![1.0; space.dimensions().len()]);
+        assert_eq!(hi.arm.params.K1, sampling.ranges[13][1]);
+        assert_eq!(hi.arm.params.g, 9.81);
+    }
 
     /// Known-answer vectors of Philox4x32-10 from the Random123 distribution.
     #[test]

@@ -32,12 +32,29 @@ pub fn single_run_summary(s: &Scenario, run: &SingleRun) -> String {
             if s.kind() == ControllerKind::Robust {
                 let th = &run.theory;
                 let held = st.ratio_l_max <= 1.0 && st.ratio_e_max <= 1.0;
+                let window = if held {
+                    format!(
+                        "held at every step; Theorem 3.1 over the run: max V/V_bound = {:.4}, max ‖r‖/envelope = {:.3e}",
+                        st.lyap_ratio_max, st.envelope_hyp_ratio_max
+                    )
+                } else if st.t_hyp.is_finite() {
+                    format!(
+                        "held from t_hyp = {:.4e} s to the end ({:.2}% of the steps); Theorem 3.1 from there: max V/V_bound = {:.4}, max ‖r‖/envelope = {:.3e}",
+                        st.t_hyp,
+                        100.0 * st.hyp_fraction,
+                        st.lyap_ratio_max,
+                        st.envelope_hyp_ratio_max
+                    )
+                } else {
+                    format!(
+                        "fails at the end of the run (tail max ‖w_L‖/ρ_L = {:.4}, ‖w_E‖/ρ_E = {:.4}): Theorem 3.1 does not apply",
+                        st.ratio_l_tail_max, st.ratio_e_tail_max
+                    )
+                };
                 let _ = writeln!(
                     out,
-                    "bounding functions: max ‖w_L‖/ρ_L = {:.4}, max ‖w_E‖/ρ_E = {:.4} → condition (47) {}",
-                    st.ratio_l_max,
-                    st.ratio_e_max,
-                    if held { "held" } else { "FAILED (Theorem 3.1 does not apply)" }
+                    "bounding functions: max ‖w_L‖/ρ_L = {:.4}, max ‖w_E‖/ρ_E = {:.4} over the run; condition (47) {window}",
+                    st.ratio_l_max, st.ratio_e_max
                 );
                 let _ = writeln!(
                     out,

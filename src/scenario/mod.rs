@@ -271,6 +271,58 @@ impl Scenario {
         validate::parse(text, file)
     }
 
+    /// The text of a scenario whose single arm is `arm`: this scenario's
+    /// file with `[plant.true]`, `[disturbance]` and `[initial]` set to the
+    /// arm's values, its integration settings as resolved (overrides
+    /// included) and no `[design]`. `[sampling]` stays: the designer's
+    /// disturbance bound t̄_L is taken from it, so the controller is the one
+    /// the sweep ran. Every number is written so that it reads back exactly.
+    pub fn single_arm_text(&self, arm: &Arm<f64>, name: &str, header: &str) -> Result<String, String> {
+        use toml::{Table, Value};
+        let mut doc: Table = self.source_text.parse().map_err(|e| format!("the scenario's own text does not parse: {e}"))?;
+        doc.insert("name".into(), name.into());
+        doc.remove("design");
+        let table = |pairs: Vec<(&str, Value)>| Value::Table(pairs.into_iter().map(|(k, v)| (k.to_string(), v)).collect());
+        let truth: Vec<(&str, Value)> = PARAM_NAMES.iter().zip(arm.params.to_array()).map(|(n, v)| (*n, v.into())).collect();
+        doc.entry("plant")
+            .or_insert_with(|| Value::Table(Table::new()))
+            .as_table_mut()
+            .ok_or("[plant] is not a table")?
+            .insert("true".into(), table(truth));
+        let signal = |s: &JointSines<f64>| {
+            let joint = |j: usize| {
+                Value::Array(
+                    (0..s.harmonics)
+                        .map(|h| {
+                            let sines = &s.joint[j];
+                            table(vec![("amp", sines.amp[h].into()), ("freq", sines.freq[h].into()), ("phase", sines.phase[h].into())])
+                        })
+                        .collect(),
+                )
+            };
+            table(vec![("joint1", joint(0)), ("joint2", joint(1))])
+        };
+        let mut disturbance = Vec::new();
+        for (key, s) in [("torque", &arm.disturbance.torque), ("voltage", &arm.disturbance.voltage)] {
+            if s.harmonics > 0 {
+                disturbance.push((key, signal(s)));
+            }
+        }
+        doc.remove("disturbance");
+        if !disturbance.is_empty() {
+            doc.insert("disturbance".into(), table(disturbance));
+        }
+        let pair = |v: V2<f64>| Value::Array(vec![v.x.into(), v.y.into()]);
+        doc.insert("initial".into(), table(vec![("e0", pair(arm.e0)), ("edot0", pair(arm.edot0))]));
+        let integration =
+            doc.entry("integration").or_insert_with(|| Value::Table(Table::new())).as_table_mut().ok_or("[integration] is not a table")?;
+        integration.insert("dt".into(), self.dt.into());
+        integration.insert("t_end".into(), self.t_end.into());
+        integration.insert("t_tail".into(), self.t_tail.into());
+        let body = toml::to_string(&doc).map_err(|e| format!("cannot write the scenario: {e}"))?;
+        Ok(format!("{header}{body}"))
+    }
+
     pub fn kind(&self) -> ControllerKind {
         match self.law {
             LawSpec::Robust(_) => ControllerKind::Robust,

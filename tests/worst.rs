@@ -1,0 +1,150 @@
+//! `rled worst`: the search beats plain Monte Carlo at the same budget on
+//! the main job's box, its worst arm reproduces through `rled simulate`,
+//! the same seed gives the same file bit for bit on any thread count, and
+//! bad input is refused with exit 2.
+
+mod common;
+
+use arrow_array::RecordBatch;
+use arrow_array::{Array, Float64Array, StringArray};
+use common::edited;
+use rled::montecarlo::run_info::{Command as RunCommand, RunInfo, RUN_KEY};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn tmpdir_in(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rled-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn rled(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rled")).args(args).output().expect("run rled")
+}
+
+fn ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn batches(path: &Path) -> (Vec<RecordBatch>, std::collections::HashMap<String, String>) {
+    let file = std::fs::File::open(path).unwrap();
+    let reader = arrow_ipc::reader::FileReader::try_new(file, None).unwrap();
+    let metadata = reader.schema().metadata().clone();
+    (reader.map(|b| b.unwrap()).collect(), metadata)
+}
+
+fn column<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> &'a T {
+    b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}")).as_any().downcast_ref::<T>().unwrap()
+}
+
+/// (origin, objective) of every row.
+fn objectives(path: &Path) -> Vec<(String, f64)> {
+    let (bs, _) = batches(path);
+    let mut out = Vec::new();
+    for b in &bs {
+        let (origin, objective) = (column::<StringArray>(b, "origin"), column::<Float64Array>(b, "objective"));
+        for i in 0..b.num_rows() {
+            out.push((origin.value(i).to_string(), if objective.is_null(i) { f64::NAN } else { objective.value(i) }));
+        }
+    }
+    out
+}
+
+fn search(dir: &Path, name: &str, budget: &str, extra: &[&str]) -> PathBuf {
+    let out = dir.join(name);
+    let mut args = vec!["worst", "mc_robust_box50", "--budget", budget, "--t-end", "0.5", "-q", "--out", s(&out)];
+    args.extend_from_slice(extra);
+    ok(&rled(&args));
+    out
+}
+
+#[test]
+fn the_search_beats_monte_carlo_and_its_worst_arm_reproduces() {
+    let d = tmpdir_in("worst-reproduce");
+    let out = search(&d, "w.arrow", "256", &[]);
+    let rows = objectives(&out);
+    let max = |origin: &str| rows.iter().filter(|(o, _)| o == origin).map(|(_, v)| *v).fold(f64::NEG_INFINITY, f64::max);
+    let (found, mc) = (max("search"), max("monte_carlo"));
+    assert_eq!(rows.iter().filter(|(o, _)| o == "search").count(), 256);
+    assert_eq!(rows.iter().filter(|(o, _)| o == "monte_carlo").count(), 256);
+    // e_tail_max grows towards weak motors on heavy, long links: a corner
+    // that uniform sampling rarely comes near.
+    assert!(found > 1.3 * mc, "the search found {found}, Monte Carlo {mc}");
+    let report = std::fs::read_to_string(d.join("w_report").join("report.md")).unwrap();
+    assert!(report.contains(&format!("{:.3}× the plain Monte Carlo maximum", found / mc)), "{report}");
+    assert!(d.join("w_report").join("search_vs_monte_carlo.png").exists());
+    // The worst arm's scenario, run by `rled simulate`, gives the same objective.
+    let scenario = d.join("w.toml");
+    let sim = d.join("sim");
+    ok(&rled(&["simulate", s(&scenario), "--out", s(&sim), "--no-plots"]));
+    let (_, metadata) = batches(&sim.join("trajectory.arrow"));
+    let stats: serde_json::Value = serde_json::from_str(&metadata["rled.stats"]).unwrap();
+    let reproduced = stats["e_tail_max"].as_f64().unwrap();
+    assert!(((reproduced - found) / found).abs() < 1e-9, "simulate gives {reproduced}, the search {found}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_file_on_any_thread_count() {
+    let d = tmpdir_in("worst-determinism");
+    let a = search(&d, "a.arrow", "128", &["--threads", "1"]);
+    let b = search(&d, "b.arrow", "128", &["--threads", "2", "--objective", "e_tail_max"]);
+    let c = search(&d, "c.arrow", "128", &["--seed", "2"]);
+    let ((ba, ma), (bb, mb)) = (batches(&a), batches(&b));
+    assert_eq!(ba, bb, "the same seed and budget gave different rows");
+    assert_eq!(ma, mb);
+    assert_ne!(batches(&c).0, ba, "another seed gave the same rows");
+    // The run is recorded as a sweep's is.
+    let run = RunInfo::from_json(&ma[RUN_KEY]).unwrap();
+    assert_eq!((run.command, run.seed, run.method.as_deref()), (RunCommand::Worst, Some(1), Some("cma-es")));
+    assert_eq!(ma["rled.objective"], "e_tail_max");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn other_objectives_and_existing_outputs() {
+    let d = tmpdir_in("worst-objective");
+    let out = search(&d, "u.arrow", "64", &["--objective", "uE_abs_max"]);
+    assert!(objectives(&out).iter().all(|(_, v)| *v > 0.0));
+    // A second run does not overwrite the first without --force.
+    let again =
+        rled(&["worst", "mc_robust_box50", "--budget", "64", "--t-end", "0.5", "-q", "--out", s(&out), "--objective", "uE_abs_max"]);
+    assert_eq!(again.status.code(), Some(2), "{}", String::from_utf8_lossy(&again.stderr));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_input_is_refused_with_exit_2() {
+    let d = tmpdir_in("worst-bad");
+    // Every range a single value: nothing for the search to vary.
+    let nothing = d.join("nothing.toml");
+    let text = edited("mc_robust_box50", &[("scale = [0.5, 1.5]               # every", "scale = [1.0, 1.0]               # every")]);
+    std::fs::write(&nothing, text.split("[sampling.torque]").next().unwrap()).unwrap();
+    let out = s(&d.join("x.arrow")).to_string();
+    for (args, message) in [
+        (vec!["worst", "--objective", "no_such_column", "--out", &out], "unknown objective \"no_such_column\""),
+        (vec!["worst", "--budget", "10", "--out", &out], "less than two generations"),
+        (vec!["worst", "--population", "2", "--out", &out], "--population must be at least 4"),
+        (vec!["worst", "mc_design_eps", "--out", &out], "design sweep"),
+        (vec!["worst", "paper_fig2", "--out", &out], "no [sampling] table"),
+        (vec!["worst", s(&nothing), "--out", &out], "vary nothing"),
+    ] {
+        let r = rled(&args);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&r.stderr));
+        assert!(String::from_utf8_lossy(&r.stderr).contains(message), "{args:?}: {}", String::from_utf8_lossy(&r.stderr));
+        assert!(!d.join("x.arrow").exists());
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
