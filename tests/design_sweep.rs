@@ -2,43 +2,16 @@
 //! random numbers, the design columns, shards, merge and resume as for
 //! plain sweeps, and the report's design table, trade-off plots and fits.
 
+mod common;
+
 use arrow_array::{Array, Float64Array, RecordBatch};
+use common::{describe as text, ok, refused, s, tmpdir};
 use rled::montecarlo::results::ResultsFile;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
 fn run(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rled"));
-    c.args(args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().unwrap()
-}
-
-fn text(o: &Output) -> String {
-    format!("status {:?}\nstdout: {}\nstderr: {}", o.status, String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
-
-fn ok(o: &Output) {
-    assert!(o.status.success(), "{}", text(o));
-}
-
-fn refused(o: &Output, needle: &str) {
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{}", text(o));
-    assert!(err.contains(needle) && !err.contains("panicked"), "stderr lacks {needle:?}:\n{}", text(o));
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-design-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    common::rled_with(args, env)
 }
 
 fn rows(path: &Path) -> RecordBatch {

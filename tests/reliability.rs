@@ -7,9 +7,10 @@
 mod common;
 
 use arrow_array::RecordBatch;
+use common::{describe as text, ok, refused, s, tmpdir};
 use rled::montecarlo::results::ResultsFile;
 use rled::montecarlo::run_info::ArmRange;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -22,42 +23,9 @@ fn run(args: &[&str]) -> Output {
 }
 
 fn run_env(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = rled();
-    c.args(args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().unwrap()
+    common::rled_with(args, env)
 }
 
-fn text(o: &Output) -> String {
-    format!("status {:?}\nstdout: {}\nstderr: {}", o.status, String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
-
-fn ok(o: &Output) {
-    assert!(o.status.success(), "{}", text(o));
-}
-
-/// Exit status 2 with a message containing `needle`, and no panic.
-fn refused(o: &Output, needle: &str) {
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{}", text(o));
-    assert!(err.contains(needle), "stderr lacks {needle:?}:\n{}", text(o));
-    assert!(!err.contains("panicked"), "{}", text(o));
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-reliability-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-/// Every file name in `d`, hidden ones included, sorted.
 fn files(d: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     v.sort();

@@ -6,7 +6,7 @@ mod common;
 
 use arrow_array::RecordBatch;
 use arrow_schema::DataType;
-use common::{edited, parse, scenario_text};
+use common::{edited, ok, parse, s, scenario_text, tmpdir};
 use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout, SweepFailure};
 use rled::montecarlo::run_info::{ArmRange, Command as RunCommand, RunInfo, RUN_KEY};
 use rled::montecarlo::sampling::{ArmSample, Sampler};
@@ -21,31 +21,9 @@ use std::process::{Command, Output};
 use std::sync::atomic::AtomicU64;
 
 fn rled(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rled")).args(args).output().unwrap()
+    common::rled_with(args, &[])
 }
 
-fn ok(out: &Output) {
-    assert!(
-        out.status.success(),
-        "status {:?}\nstdout: {}\nstderr: {}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-sweep-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-/// All rows of a results file, concatenated into one batch (for comparisons).
 fn rows(path: &Path) -> RecordBatch {
     let f = ResultsFile::read(path).unwrap_or_else(|e| panic!("{e}"));
     arrow_select::concat::concat_batches(&f.batches[0].schema(), &f.batches).unwrap()

@@ -7,34 +7,13 @@ mod common;
 
 use arrow_array::RecordBatch;
 use arrow_array::{Array, Float64Array, StringArray};
-use common::edited;
+use common::{edited, ok, s, tmpdir};
 use rled::montecarlo::run_info::{Command as RunCommand, RunInfo, RUN_KEY};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn tmpdir_in(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::process::Output;
 
 fn rled(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rled")).args(args).output().expect("run rled")
-}
-
-fn ok(out: &Output) {
-    assert!(
-        out.status.success(),
-        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    common::rled_with(args, &[])
 }
 
 fn batches(path: &Path) -> (Vec<RecordBatch>, std::collections::HashMap<String, String>) {
@@ -71,7 +50,7 @@ fn search(dir: &Path, name: &str, budget: &str, extra: &[&str]) -> PathBuf {
 
 #[test]
 fn the_search_beats_monte_carlo_and_its_worst_arm_reproduces() {
-    let d = tmpdir_in("worst-reproduce");
+    let d = tmpdir("worst-reproduce");
     let out = search(&d, "w.arrow", "256", &[]);
     let rows = objectives(&out);
     let max = |origin: &str| rows.iter().filter(|(o, _)| o == origin).map(|(_, v)| *v).fold(f64::NEG_INFINITY, f64::max);
@@ -97,7 +76,7 @@ fn the_search_beats_monte_carlo_and_its_worst_arm_reproduces() {
 
 #[test]
 fn the_same_seed_gives_the_same_file_on_any_thread_count() {
-    let d = tmpdir_in("worst-determinism");
+    let d = tmpdir("worst-determinism");
     let a = search(&d, "a.arrow", "128", &["--threads", "1"]);
     let b = search(&d, "b.arrow", "128", &["--threads", "2", "--objective", "e_tail_max"]);
     let c = search(&d, "c.arrow", "128", &["--seed", "2"]);
@@ -114,7 +93,7 @@ fn the_same_seed_gives_the_same_file_on_any_thread_count() {
 
 #[test]
 fn other_objectives_and_existing_outputs() {
-    let d = tmpdir_in("worst-objective");
+    let d = tmpdir("worst-objective");
     let out = search(&d, "u.arrow", "64", &["--objective", "uE_abs_max"]);
     assert!(objectives(&out).iter().all(|(_, v)| *v > 0.0));
     // A second run does not overwrite the first without --force.
@@ -127,7 +106,7 @@ fn other_objectives_and_existing_outputs() {
 
 #[test]
 fn bad_input_is_refused_with_exit_2() {
-    let d = tmpdir_in("worst-bad");
+    let d = tmpdir("worst-bad");
     // Every range a single value: nothing for the search to vary.
     let nothing = d.join("nothing.toml");
     let text = edited("mc_robust_box50", &[("scale = [0.5, 1.5]               # every", "scale = [1.0, 1.0]               # every")]);

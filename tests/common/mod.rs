@@ -94,3 +94,42 @@ pub fn run_requiring(missing: Option<String>, require_var: &'static str, tests: 
         .collect();
     libtest_mimic::run(&args, trials).exit_code()
 }
+
+/// `rled` with `args` and the environment `env`, run to completion.
+pub fn rled_with(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_rled"));
+    c.args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("run rled")
+}
+
+/// Exit status and both streams, for an assertion's message.
+pub fn describe(o: &std::process::Output) -> String {
+    format!("status {:?}\nstdout: {}\nstderr: {}", o.status, String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+pub fn ok(o: &std::process::Output) {
+    assert!(o.status.success(), "{}", describe(o));
+}
+
+/// Exit status 2 with a message containing `needle`, and no panic.
+pub fn refused(o: &std::process::Output, needle: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{}", describe(o));
+    assert!(err.contains(needle), "stderr lacks {needle:?}:\n{}", describe(o));
+    assert!(!err.contains("panicked"), "{}", describe(o));
+}
+
+/// A fresh, empty folder for one test (one per test binary's process).
+pub fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rled-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+pub fn s(p: &std::path::Path) -> &str {
+    p.to_str().expect("a UTF-8 path")
+}
