@@ -114,6 +114,19 @@ pub struct GpuOptions {
     pub steps_per_dispatch: u32,
 }
 
+/// Where and in which precision the arms run, shared by sweep and worst.
+#[derive(Args, Debug, Clone)]
+pub struct BackendOptions {
+    /// Floating-point precision [default: f64 on the CPU, f32 on the GPU].
+    #[arg(long, value_enum)]
+    pub precision: Option<PrecisionArg>,
+    /// Where the arms run.
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: BackendArg,
+    #[command(flatten)]
+    pub gpu: GpuOptions,
+}
+
 #[derive(Args, Debug)]
 pub struct ValidateArgs {
     /// Scenario file with a [sampling] table, or a built-in name.
@@ -159,14 +172,8 @@ pub struct SweepArgs {
     /// Continue an interrupted run of this same sweep from the batches its checkpoint holds.
     #[arg(long, conflicts_with = "force")]
     pub resume: bool,
-    /// Floating-point precision [default: f64 on the CPU, f32 on the GPU].
-    #[arg(long, value_enum)]
-    pub precision: Option<PrecisionArg>,
-    /// Where the arms run.
-    #[arg(long, value_enum, default_value = "cpu")]
-    pub backend: BackendArg,
     #[command(flatten)]
-    pub gpu: GpuOptions,
+    pub run: BackendOptions,
     /// A design sweep: run the arms under every design of these values, e.g.
     /// `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]).
     #[arg(long, value_name = "NAME=V1,V2,…")]
@@ -256,14 +263,8 @@ pub struct WorstArgs {
     /// Replace existing output files.
     #[arg(long)]
     pub force: bool,
-    /// Floating-point precision [default: f64 on the CPU, f32 on the GPU].
-    #[arg(long, value_enum)]
-    pub precision: Option<PrecisionArg>,
-    /// Where the arms run.
-    #[arg(long, value_enum, default_value = "cpu")]
-    pub backend: BackendArg,
     #[command(flatten)]
-    pub gpu: GpuOptions,
+    pub run: BackendOptions,
     /// Do not draw the PNG plot.
     #[arg(long)]
     pub no_plots: bool,

@@ -67,3 +67,13 @@ impl super::args::GpuOptions {
         Ok(self)
     }
 }
+
+impl super::args::BackendOptions {
+    /// Opens the backend, on `pool`'s threads.
+    pub fn open(&self, pool: &rayon::ThreadPool) -> Result<rled::backend::Runner> {
+        let gpu = self.gpu.clone().checked()?;
+        let precision = self.precision.map(Into::into);
+        pool.install(|| rled::backend::Runner::open(self.backend.into(), gpu.adapter.as_deref(), precision, gpu.steps_per_dispatch))
+            .map_err(|e| super::UsageError(e.to_string()).into())
+    }
+}

@@ -155,7 +155,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
             return usage(format!("--batch-size must be between 1 and {MAX_BATCH}, got {b}"));
         }
     }
-    let gpu = a.gpu.clone().checked()?;
+    a.run.gpu.clone().checked()?;
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
     let mut scenario = a.horizon.load_sweep(&a.scenario)?;
     if !a.design.is_empty() {
@@ -190,10 +190,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     }
 
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("starting the worker threads")?;
-    let precision = a.precision.map(Into::into);
-    let mut runner = pool
-        .install(|| Runner::open(a.backend.into(), gpu.adapter.as_deref(), precision, gpu.steps_per_dispatch))
-        .map_err(|e| UsageError(e.to_string()))?;
+    let mut runner = a.run.open(&pool)?;
 
     let path = a.out.clone().unwrap_or_else(|| default_output(&scenario, &a, &runner, shard, arms, seed));
     if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {

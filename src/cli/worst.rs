@@ -9,7 +9,6 @@ use super::{usage, UsageError};
 use anyhow::{Context, Result};
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{DataType, Field, Schema};
-use rled::backend::Runner;
 use rled::montecarlo::cmaes::default_population;
 use rled::montecarlo::results::ResultsLayout;
 use rled::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
@@ -60,7 +59,7 @@ fn write_results(
 
 pub fn run(a: WorstArgs) -> Result<ExitCode> {
     check_threads(a.threads)?;
-    let gpu = a.gpu.clone().checked()?;
+    a.run.gpu.clone().checked()?;
     let scenario = a.horizon.load_sweep(&a.scenario)?;
     if scenario.design.is_some() {
         return usage(format!(
@@ -71,7 +70,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     let sampling = scenario.sampling.clone().expect("load_sweep checks it");
     let seed = a.seed.unwrap_or(sampling.seed);
     let space = SearchSpace::new(&scenario, &sampling);
-    let precision = a.precision.map(Into::into);
+    let precision: Option<rled::sim::Precision> = a.run.precision.map(Into::into);
     let population = match a.population {
         Some(p) if p < 4 => return usage(format!("--population must be at least 4, got {p}")),
         Some(p) => p,
@@ -107,9 +106,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     }
 
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("starting the worker threads")?;
-    let mut runner = pool
-        .install(|| Runner::open(a.backend.into(), gpu.adapter.as_deref(), precision, gpu.steps_per_dispatch))
-        .map_err(|e| UsageError(e.to_string()))?;
+    let mut runner = a.run.open(&pool)?;
     let counter = Arc::new(AtomicU64::new(0));
     let progress = Progress::start(counter.clone(), 2 * a.budget - population as u64, 0, !a.quiet && std::io::stderr().is_terminal());
     let t0 = std::time::Instant::now();
