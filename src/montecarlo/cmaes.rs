@@ -48,6 +48,9 @@ pub fn default_population(n: usize, at_least: usize, multiple: usize) -> usize {
     lambda.div_ceil(multiple.max(1)) * multiple.max(1)
 }
 
+/// The relative improvement of a run's best value that counts as progress.
+pub const IMPROVEMENT: f64 = 1e-3;
+
 /// The strategy's state for one run (one restart).
 struct Run {
     n: usize,
@@ -157,18 +160,22 @@ impl Run {
         let eigen = SymmetricEigen::new(self.c.clone());
         self.b = eigen.eigenvectors;
         self.d = eigen.eigenvalues.map(|v| v.max(1e-300).sqrt());
+        // Progress is an improvement of the run's best by more than
+        // IMPROVEMENT of it: creeping along a face by 1e-6 is a stall, and
+        // the budget is better spent on a restart.
         let best = values.iter().copied().map(rank_key).fold(f64::NEG_INFINITY, f64::max);
-        if best > self.best {
-            self.best = best;
+        if best > self.best + IMPROVEMENT * self.best.abs() || self.best == f64::NEG_INFINITY {
             self.stalled = 0;
         } else {
             self.stalled += 1;
         }
+        self.best = self.best.max(best);
     }
 
     /// Whether this run has converged or stalled (IPOP's restart criteria):
     /// the search distribution is smaller than 1e-7 of the cube, no
-    /// improvement in 10 + 30n/λ generations, or C is ill-conditioned.
+    /// improvement by more than [`IMPROVEMENT`] in 10 + 30n/λ generations,
+    /// or C is ill-conditioned.
     fn finished(&self) -> bool {
         let d_max = self.d.max();
         let d_min = self.d.min();

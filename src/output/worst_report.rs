@@ -90,7 +90,8 @@ pub fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext, image
         c.population,
         match restarts {
             0 => " and no restart".to_string(),
-            n => format!(", doubled at each of {n} restarts (IPOP)"),
+            1 => ", doubled at its one restart (IPOP)".to_string(),
+            n => format!(", doubled at each of its {n} restarts (IPOP)"),
         }
     );
     let r = &found.record;
