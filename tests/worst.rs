@@ -104,6 +104,39 @@ fn other_objectives_and_existing_outputs() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// A design sweep's scenario: one search per design, on the same Monte
+/// Carlo arms, each design's worst arm a scenario that reruns under that
+/// design's controller.
+#[test]
+fn a_design_sweep_gets_one_search_per_design() {
+    let d = tmpdir("worst-designs");
+    let out = d.join("w.arrow");
+    ok(&rled(&["worst", "mc_design_eps", "--budget", "32", "--t-end", "0.1", "-q", "--out", s(&out)]));
+    let (bs, _) = batches(&out);
+    let designs: Vec<u64> = bs.iter().flat_map(|b| column::<arrow_array::UInt64Array>(b, "design").values().to_vec()).collect();
+    assert_eq!(designs.len(), 5 * 64, "five designs of 32 searched and 32 Monte Carlo arms");
+    for k in 0..5u64 {
+        assert_eq!(designs.iter().filter(|x| **x == k).count(), 64);
+    }
+    let rows = objectives(&out);
+    let report = std::fs::read_to_string(d.join("w_report").join("report.md")).unwrap();
+    for k in [0usize, 4] {
+        assert!(report.contains(&format!("design {k}: eps_l = ")), "{report}");
+        // The design's worst searched arm, rerun from its scenario file.
+        let worst = (0..rows.len())
+            .filter(|&i| designs[i] == k as u64 && rows[i].0 == "search")
+            .map(|i| rows[i].1)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let sim = d.join(format!("sim{k}"));
+        ok(&rled(&["simulate", s(&d.join(format!("w-design{k}.toml"))), "--out", s(&sim), "--no-plots"]));
+        let (_, metadata) = batches(&sim.join("trajectory.arrow"));
+        let stats: serde_json::Value = serde_json::from_str(&metadata["rled.stats"]).unwrap();
+        let reproduced = stats["e_tail_max"].as_f64().unwrap();
+        assert!(((reproduced - worst) / worst).abs() < 1e-9, "design {k}: simulate gives {reproduced}, the search {worst}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn bad_input_is_refused_with_exit_2() {
     let d = tmpdir("worst-bad");
@@ -116,7 +149,6 @@ fn bad_input_is_refused_with_exit_2() {
         (vec!["worst", "--objective", "no_such_column", "--out", &out], "unknown objective \"no_such_column\""),
         (vec!["worst", "--budget", "10", "--out", &out], "less than two generations"),
         (vec!["worst", "--population", "2", "--out", &out], "--population must be at least 4"),
-        (vec!["worst", "mc_design_eps", "--out", &out], "design sweep"),
         (vec!["worst", "paper_fig2", "--out", &out], "no [sampling] table"),
         (vec!["worst", s(&nothing), "--out", &out], "vary nothing"),
     ] {

@@ -57,16 +57,40 @@ fn write_results(
     Ok(writer.finish()?)
 }
 
+/// The worst arm the search found under `design`, as a scenario file at
+/// `path`: read back and held to the arm and its controller before it is
+/// kept (else why not).
+fn worst_scenario(
+    design: &rled::scenario::Scenario,
+    rows: &[Evaluated],
+    objective: &str,
+    seed: u64,
+    budget: u64,
+    path: &Path,
+    force: bool,
+) -> Result<PathBuf, String> {
+    let found = worst(rows, Origin::Search).ok_or("the search evaluated no arm")?;
+    let arm = found.record.sample.arm;
+    let header = format!(
+        "# The worst arm `rled worst` found for {} (objective {objective} = {:e}, seed {seed}, budget {budget}):\n# rled simulate {} reruns it.\n",
+        design.name,
+        found.objective,
+        path.display()
+    );
+    let text = design.single_arm_text(&arm, &format!("{}_worst", design.name), &header)?;
+    match rled::scenario::Scenario::parse(&text, "the worst arm's scenario") {
+        Ok(s) if s.single_arm() == arm && s.controller_for(&arm) == design.controller_for(&arm) => {
+            write_atomic(path, text.as_bytes(), force).map_err(|e| e.to_string())
+        }
+        Ok(_) => Err("its scenario does not read back as the same arm and controller".to_string()),
+        Err(e) => Err(format!("the arm cannot be written as a single run ({e})")),
+    }
+}
+
 pub fn run(a: WorstArgs) -> Result<ExitCode> {
     check_threads(a.threads)?;
     a.run.gpu.clone().checked()?;
     let scenario = a.horizon.load_sweep(&a.scenario)?;
-    if scenario.design.is_some() {
-        return usage(format!(
-            "scenario {} is a design sweep: `rled worst` searches one design at a time; remove its [design] table (or copy the design's values into [controller]) and search each design",
-            scenario.name
-        ));
-    }
     let sampling = scenario.sampling.clone().expect("load_sweep checks it");
     let seed = a.seed.unwrap_or(sampling.seed);
     let space = SearchSpace::new(&scenario, &sampling);
@@ -97,8 +121,13 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     if same_file(&path, Path::new(&a.scenario)) {
         return usage(format!("--out {} is the scenario file being run: refusing to write over an input", path.display()));
     }
-    let scenario_path = path.with_extension("toml");
-    for p in [&path, &scenario_path] {
+    let designs = scenario.designs();
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "worst".into());
+    // The worst arm's scenario per design: FILE.toml, or FILE-design<d>.toml.
+    let scenario_paths: Vec<PathBuf> = (0..designs.len())
+        .map(|d| if designs.len() == 1 { path.with_extension("toml") } else { path.with_file_name(format!("{stem}-design{d}.toml")) })
+        .collect();
+    for p in std::iter::once(&path).chain(&scenario_paths) {
         check_new_output(p, a.force).map_err(|e| UsageError(e.to_string()))?;
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -108,12 +137,24 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("starting the worker threads")?;
     let mut runner = a.run.open(&pool)?;
     let counter = Arc::new(AtomicU64::new(0));
-    let progress = Progress::start(counter.clone(), 2 * a.budget - population as u64, 0, !a.quiet && std::io::stderr().is_terminal());
+    let total = designs.len() as u64 * (2 * a.budget - population as u64);
+    let progress = Progress::start(counter.clone(), total, 0, !a.quiet && std::io::stderr().is_terminal());
     let t0 = std::time::Instant::now();
-    let rows = pool.install(|| worst::search(&scenario, &sampling, &settings, &mut runner, &counter)).map_err(|e| match e {
-        WorstError::Backend(e) => anyhow::Error::new(e).context("running the arms"),
-        other => UsageError(other.to_string()).into(),
-    })?;
+    // One search per design, each on the same Monte Carlo arms.
+    let mut rows: Vec<Evaluated> = Vec::new();
+    let mut per_design: Vec<std::ops::Range<usize>> = Vec::new();
+    for (d, design) in designs.iter().enumerate() {
+        let found = pool.install(|| worst::search(design, &sampling, &settings, &mut runner, &counter)).map_err(|e| match e {
+            WorstError::Backend(e) => anyhow::Error::new(e).context("running the arms"),
+            other => UsageError(other.to_string()).into(),
+        })?;
+        let first = rows.len();
+        rows.extend(found.into_iter().map(|mut r| {
+            r.record.design = d as u32;
+            r
+        }));
+        per_design.push(first..rows.len());
+    }
     progress.finish();
     let elapsed = t0.elapsed().as_secs_f64();
 
@@ -124,6 +165,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     info.seed = Some(seed);
     info.method = Some("cma-es".into());
     info.arm_range = Some(ArmRange { first: 0, end: rows.len() as u64 });
+    info.design = scenario.design.as_ref().map(rled::montecarlo::run_info::DesignInfo::new);
     let mut metadata: HashMap<String, String> = HashMap::new();
     metadata.insert(RUN_KEY.into(), info.to_json());
     metadata.insert("rled.objective".into(), a.objective.clone());
@@ -131,56 +173,46 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     metadata.insert("rled.version".into(), env!("CARGO_PKG_VERSION").into());
     let written = write_results(&path, &layout, &rows, metadata, a.force)?;
 
-    // The worst arm as a scenario: read back and held to the arm before it is kept.
-    let found = worst(&rows, Origin::Search).expect("the search evaluated arms");
-    let arm = found.record.sample.arm;
-    let name = format!("{}_worst", scenario.name);
-    let header = format!(
-        "# The worst arm `rled worst` found for {} (objective {} = {:e}, seed {seed}, budget {}):\n# rled simulate {} reruns it.\n",
-        scenario.name,
-        a.objective,
-        found.objective,
-        a.budget,
-        scenario_path.display()
-    );
-    let scenario_file = scenario
-        .single_arm_text(&arm, &name, &header)
-        .and_then(|text| match rled::scenario::Scenario::parse(&text, "the worst arm's scenario") {
-            Ok(s) if s.single_arm() == arm => Ok(text),
-            Ok(_) => Err("its scenario does not read back as the same arm".to_string()),
-            Err(e) => Err(format!("the arm cannot be written as a single run ({e})")),
-        })
-        .and_then(|text| write_atomic(&scenario_path, text.as_bytes(), a.force).map_err(|e| e.to_string()));
-
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "worst".into());
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(format!("{stem}_report"));
     std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
-    let images = if a.no_plots { Vec::new() } else { worst_report::plots(&rows, &a.objective, &dir)? };
-    let context = WorstContext {
-        scenario: &scenario.name,
-        controller: scenario.kind().name(),
-        precision: precision.name(),
-        objective: &a.objective,
-        budget: a.budget,
-        seed,
-        population,
-        dt: scenario.dt,
-        t_end: scenario.t_end,
-        t_tail: scenario.t_tail,
-        box_theory: scenario.box_theory(),
-        scenario_file: scenario_file.clone(),
-    };
-    let md = worst_report::markdown(&rows, &space, &context, &images);
+    let mut md = String::new();
+    let mut wrote = format!("\n{} arms in {elapsed:.1} s\nwrote {}", rows.len(), written.display());
+    for (d, design) in designs.iter().enumerate() {
+        let rows_d = &rows[per_design[d].clone()];
+        let scenario_file = worst_scenario(design, rows_d, &a.objective, seed, a.budget, &scenario_paths[d], a.force);
+        if let Ok(p) = &scenario_file {
+            wrote += &format!("\nwrote {}", p.display());
+        }
+        let plot =
+            if designs.len() == 1 { "search_vs_monte_carlo.png".to_string() } else { format!("search_vs_monte_carlo_design{d}.png") };
+        let images = if a.no_plots { Vec::new() } else { worst_report::plots(rows_d, &a.objective, &dir.join(plot))? };
+        for p in &images {
+            wrote += &format!("\nwrote {}", p.display());
+        }
+        let label = scenario.design.as_ref().map(|g| {
+            let values: Vec<String> = g.params.iter().zip(&g.designs[d]).map(|(p, v)| format!("{} = {v}", p.name())).collect();
+            format!("design {d}: {}", values.join(", "))
+        });
+        let context = WorstContext {
+            scenario: &scenario.name,
+            design: label,
+            controller: scenario.kind().name(),
+            precision: precision.name(),
+            objective: &a.objective,
+            budget: a.budget,
+            seed,
+            population,
+            dt: scenario.dt,
+            t_end: scenario.t_end,
+            t_tail: scenario.t_tail,
+            box_theory: design.box_theory(),
+            scenario_file,
+        };
+        md += &worst_report::markdown(rows_d, &space, &context, &images);
+    }
     let md_path = write_atomic(&dir.join("report.md"), md.as_bytes(), true)?;
     print(&md)?;
-    let mut wrote = format!("\n{} arms in {elapsed:.1} s\nwrote {}", rows.len(), written.display());
-    if let Ok(p) = &scenario_file {
-        wrote += &format!("\nwrote {}", p.display());
-    }
     wrote += &format!("\nwrote {}", md_path.display());
-    for p in &images {
-        wrote += &format!("\nwrote {}", p.display());
-    }
     line(&wrote)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -16,6 +16,8 @@ pub const ACTIVE_BOUND: f64 = 1e-3;
 /// What the report needs besides the evaluated arms.
 pub struct WorstContext<'a> {
     pub scenario: &'a str,
+    /// The design searched, in a design sweep's scenario.
+    pub design: Option<String>,
     pub controller: &'a str,
     pub precision: &'a str,
     pub objective: &'a str,
@@ -43,7 +45,14 @@ fn fmt(v: f64) -> String {
 /// The report as Markdown.
 pub fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext, images: &[PathBuf]) -> String {
     let mut w = String::new();
-    let _ = writeln!(w, "# Worst-case search: {} ({} controller)\n", c.scenario, c.controller);
+    match &c.design {
+        None => {
+            let _ = writeln!(w, "# Worst-case search: {} ({} controller)\n", c.scenario, c.controller);
+        }
+        Some(d) => {
+            let _ = writeln!(w, "# Worst-case search: {}, {d} ({} controller)\n", c.scenario, c.controller);
+        }
+    }
     let _ = writeln!(
         w,
         "Objective `{}`, maximized over the {} dimensions the scenario's sweep samples; {} arms searched by CMA-ES and {} by plain Monte Carlo (seed {}), dt = {} s, T = {} s, tail window t ≥ {} s, {}.\n",
@@ -180,9 +189,9 @@ pub fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext, image
     w
 }
 
-/// `search_vs_monte_carlo.png`: the best-so-far objective of both against
-/// the arms simulated.
-pub fn plots(rows: &[Evaluated], objective: &str, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
+/// The plot at `path` (`search_vs_monte_carlo.png`): the best-so-far
+/// objective of both against the arms simulated.
+pub fn plots(rows: &[Evaluated], objective: &str, path: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let curve = |origin| {
         let points: Vec<(f64, f64)> =
             best_so_far(rows, origin).into_iter().filter(|(_, v)| v.is_finite()).map(|(k, v)| (k as f64, v)).collect();
@@ -191,9 +200,8 @@ pub fn plots(rows: &[Evaluated], objective: &str, dir: &Path) -> Result<Vec<Path
     let (sx, sy) = curve(Origin::Search);
     let (mx, my) = curve(Origin::MonteCarlo);
     let positive = sy.iter().chain(&my).all(|v| *v > 0.0);
-    let path = dir.join("search_vs_monte_carlo.png");
     render(
-        &path,
+        path,
         1000,
         650,
         &[Panel {
@@ -209,5 +217,5 @@ pub fn plots(rows: &[Evaluated], objective: &str, dir: &Path) -> Result<Vec<Path
             ..Default::default()
         }],
     )?;
-    Ok(vec![path])
+    Ok(vec![path.to_path_buf()])
 }

@@ -273,8 +273,8 @@ impl Scenario {
 
     /// The text of a scenario whose single arm is `arm`: this scenario's
     /// file with `[plant.true]`, `[disturbance]` and `[initial]` set to the
-    /// arm's values, its integration settings as resolved (overrides
-    /// included) and no `[design]`. `[sampling]` stays: the designer's
+    /// arm's values, its gains, ε and ρ_E and its integration settings as
+    /// resolved (a design's values and overrides included) and no `[design]`. `[sampling]` stays: the designer's
     /// disturbance bound t̄_L is taken from it, so the controller is the one
     /// the sweep ran. Every number is written so that it reads back exactly.
     pub fn single_arm_text(&self, arm: &Arm<f64>, name: &str, header: &str) -> Result<String, String> {
@@ -314,6 +314,19 @@ impl Scenario {
         }
         let pair = |v: V2<f64>| Value::Array(vec![v.x.into(), v.y.into()]);
         doc.insert("initial".into(), table(vec![("e0", pair(arm.e0)), ("edot0", pair(arm.edot0))]));
+        // The controller as this scenario resolved it (a design's values
+        // included).
+        let controller = doc.get_mut("controller").and_then(Value::as_table_mut).ok_or("[controller] is missing")?;
+        controller.insert("alpha".into(), self.alpha.into());
+        controller.insert("k_l".into(), self.k_l.into());
+        controller.insert("k_e".into(), self.k_e.into());
+        if let (Some(r), Some(robust)) = (self.robust(), controller.get_mut("robust").and_then(Value::as_table_mut)) {
+            robust.insert("eps_l".into(), r.eps_l.into());
+            robust.insert("eps_e".into(), r.eps_e.into());
+            if let Some(rho_e) = robust.get_mut("rho_e").and_then(Value::as_table_mut) {
+                rho_e.insert("zeta".into(), Value::Array(r.rho_e.iter().map(|z| (*z).into()).collect()));
+            }
+        }
         let integration =
             doc.entry("integration").or_insert_with(|| Value::Table(Table::new())).as_table_mut().ok_or("[integration] is not a table")?;
         integration.insert("dt".into(), self.dt.into());
