@@ -190,7 +190,12 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
             wrote += &format!("\nwrote {}", p.display());
         }
         let label = scenario.design.as_ref().map(|g| {
-            let values: Vec<String> = g.params.iter().zip(&g.designs[d]).map(|(p, v)| format!("{} = {v}", p.name())).collect();
+            let values: Vec<String> = g
+                .params
+                .iter()
+                .zip(&g.designs[d])
+                .map(|(p, v)| format!("{} = {}", p.name(), rled::output::sweep_report::short(*v)))
+                .collect();
             format!("design {d}: {}", values.join(", "))
         });
         let context = WorstContext {

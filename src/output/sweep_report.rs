@@ -1230,7 +1230,7 @@ impl SweepReport {
 }
 
 /// A design value as a label: four significant digits, no trailing zeros.
-fn short(v: f64) -> String {
+pub fn short(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return v.to_string();
     }
