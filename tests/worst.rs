@@ -40,6 +40,15 @@ fn objectives(path: &Path) -> Vec<(String, f64)> {
     out
 }
 
+/// `rled simulate` of a scenario file into `out`: the run's e_tail_max, as
+/// its trajectory's `rled.stats` records it.
+fn simulated_e_tail_max(scenario: &Path, out: &Path) -> f64 {
+    ok(&rled(&["simulate", s(scenario), "--out", s(out), "--no-plots"]));
+    let (_, metadata) = batches(&out.join("trajectory.arrow"));
+    let stats: serde_json::Value = serde_json::from_str(&metadata["rled.stats"]).unwrap();
+    stats["e_tail_max"].as_f64().unwrap()
+}
+
 fn search(dir: &Path, name: &str, budget: &str, extra: &[&str]) -> PathBuf {
     let out = dir.join(name);
     let mut args = vec!["worst", "mc_robust_box50", "--budget", budget, "--t-end", "0.5", "-q", "--out", s(&out)];
@@ -64,12 +73,7 @@ fn the_search_beats_monte_carlo_and_its_worst_arm_reproduces() {
     assert!(report.contains(&format!("{:.3}× the plain Monte Carlo maximum", found / mc)), "{report}");
     assert!(d.join("w_report").join("search_vs_monte_carlo.png").exists());
     // The worst arm's scenario, run by `rled simulate`, gives the same objective.
-    let scenario = d.join("w.toml");
-    let sim = d.join("sim");
-    ok(&rled(&["simulate", s(&scenario), "--out", s(&sim), "--no-plots"]));
-    let (_, metadata) = batches(&sim.join("trajectory.arrow"));
-    let stats: serde_json::Value = serde_json::from_str(&metadata["rled.stats"]).unwrap();
-    let reproduced = stats["e_tail_max"].as_f64().unwrap();
+    let reproduced = simulated_e_tail_max(&d.join("w.toml"), &d.join("sim"));
     assert!(((reproduced - found) / found).abs() < 1e-9, "simulate gives {reproduced}, the search {found}");
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -127,11 +131,7 @@ fn a_design_sweep_gets_one_search_per_design() {
             .filter(|&i| designs[i] == k as u64 && rows[i].0 == "search")
             .map(|i| rows[i].1)
             .fold(f64::NEG_INFINITY, f64::max);
-        let sim = d.join(format!("sim{k}"));
-        ok(&rled(&["simulate", s(&d.join(format!("w-design{k}.toml"))), "--out", s(&sim), "--no-plots"]));
-        let (_, metadata) = batches(&sim.join("trajectory.arrow"));
-        let stats: serde_json::Value = serde_json::from_str(&metadata["rled.stats"]).unwrap();
-        let reproduced = stats["e_tail_max"].as_f64().unwrap();
+        let reproduced = simulated_e_tail_max(&d.join(format!("w-design{k}.toml")), &d.join(format!("sim{k}")));
         assert!(((reproduced - worst) / worst).abs() < 1e-9, "design {k}: simulate gives {reproduced}, the search {worst}");
     }
     let _ = std::fs::remove_dir_all(&d);
