@@ -159,3 +159,55 @@ fn bad_input_is_refused_with_exit_2() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// An interrupted search (here its backend fails at a given batch, as a lost
+/// GPU does) keeps what it evaluated; `--resume` replays it and finishes with
+/// the file an uninterrupted run writes, bit for bit. A checkpoint is never
+/// taken for another run's, nor removed without --force.
+#[test]
+fn an_interrupted_search_resumes_to_the_same_file() {
+    let d = tmpdir("worst-resume");
+    for (scenario, budget, t_end, fail_at) in [("mc_robust_box50", "128", "0.5", "batch@5"), ("mc_design_eps", "32", "0.1", "batch@2")] {
+        let whole = d.join(format!("{scenario}-whole.arrow"));
+        let cut = d.join(format!("{scenario}-cut.arrow"));
+        let args = |out: &Path, extra: &[&'static str]| {
+            let mut v: Vec<String> = ["worst", scenario, "--budget", budget, "--t-end", t_end, "-q", "--no-plots", "--out", s(out)]
+                .iter()
+                .map(|a| a.to_string())
+                .collect();
+            v.extend(extra.iter().map(|a| a.to_string()));
+            v
+        };
+        let run = |args: Vec<String>, env: &[(&str, &str)]| {
+            let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+            common::rled_with(&refs, env)
+        };
+        ok(&run(args(&whole, &[]), &[]));
+        let failed = run(args(&cut, &[]), &[("RLED_FAULT", fail_at)]);
+        let stderr = String::from_utf8_lossy(&failed.stderr);
+        assert_eq!(failed.status.code(), Some(1), "{stderr}");
+        assert!(stderr.contains("--resume continues"), "{stderr}");
+        assert!(!cut.exists(), "a failed search left its results under the final name");
+        // Without --resume the checkpoint is kept, and the user told how to go on.
+        let again = run(args(&cut, &[]), &[]);
+        assert_eq!(again.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+        // Another objective is another search: its checkpoint is not this one's.
+        let other = run(args(&cut, &["--resume", "--objective", "uE_abs_max"]), &[]);
+        assert_eq!(other.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&other.stderr).contains("differs in rled.objective"), "{}", String::from_utf8_lossy(&other.stderr));
+        let resumed = run(args(&cut, &["--resume"]), &[]);
+        ok(&resumed);
+        assert!(String::from_utf8_lossy(&resumed.stderr).contains("rows are done already"));
+        assert_eq!(std::fs::read(&whole).unwrap(), std::fs::read(&cut).unwrap(), "{scenario}: the resumed search wrote another file");
+        let toml = |p: &Path| std::fs::read_to_string(p.with_extension("toml")).unwrap_or_default().replace(s(p), "");
+        if scenario == "mc_robust_box50" {
+            let (w, c) = (toml(&whole), toml(&cut));
+            assert_eq!(w.lines().skip(2).collect::<Vec<_>>(), c.lines().skip(2).collect::<Vec<_>>(), "another worst arm");
+        }
+        let done = run(args(&cut, &["--resume"]), &[]);
+        ok(&done);
+        assert!(String::from_utf8_lossy(&done.stdout).contains("complete already"));
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -260,9 +260,13 @@ pub struct WorstArgs {
     /// scenario goes beside it (.toml), the report into <stem>_report/.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Replace existing output files.
+    /// Replace existing output files, and start over where an earlier run left a checkpoint.
     #[arg(long)]
     pub force: bool,
+    /// Continue an interrupted run of this same search from its checkpoint (its batches are
+    /// replayed, so the search comes back to where it stopped).
+    #[arg(long, conflicts_with = "force")]
+    pub resume: bool,
     #[command(flatten)]
     pub run: BackendOptions,
     /// Do not draw the PNG plot.

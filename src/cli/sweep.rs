@@ -6,6 +6,7 @@ use super::output::{error, line};
 use super::progress::Progress;
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
+use arrow_schema::SchemaRef;
 use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
 use rled::backend::Runner;
 use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
@@ -259,26 +260,8 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         io::check_new_output(&path, a.force).map_err(|e| UsageError(e.to_string()))?;
     }
     let mut counts = SweepCounts::default();
-    let leftover = io::leftover(&path);
-    let checkpoint = match (leftover, a.resume) {
-        (Some(old), false) if !a.force => {
-            let rows = io::read_batches(&old).map(|b| b.map(|b| b.num_rows() as u64).sum::<u64>()).unwrap_or(0);
-            return usage(format!(
-                "an earlier run of this sweep left {} ({rows} arms done). Continue it with the same command and --resume, or pass --force to start over (that removes it)",
-                old.display()
-            ));
-        }
-        (Some(old), false) => {
-            std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
-            Checkpoint::create(&path, &schema)?
-        }
-        (Some(old), true) => resume_from(&path, &old, &schema, &run, &mut counts)?,
-        (None, true) => {
-            error(&format!("rled: --resume: no earlier run of this sweep was found beside {}; starting it", path.display()));
-            Checkpoint::create(&path, &schema)?
-        }
-        (None, false) => Checkpoint::create(&path, &schema)?,
-    };
+    let checkpoint =
+        open_checkpoint(&path, &schema, a.resume, a.force, "sweep", |old| resume_from(&path, old, &schema, &run, &mut counts))?;
     let settings = SweepSettings { done: checkpoint.rows(), ..settings };
     if settings.done > 0 {
         error(&format!("rled: resuming: {} of {} arms are done already", settings.done, range.end - range.start));
@@ -397,18 +380,51 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The checkpoint of this sweep continued from `old`: `old` must be a run of
-/// this very sweep, and its batches the sweep's first arms in order.
-fn resume_from(path: &Path, old: &Path, schema: &arrow_schema::SchemaRef, run: &RunInfo, counts: &mut SweepCounts) -> Result<Checkpoint> {
-    let batches = io::read_batches(old).map_err(|e| UsageError(format!("cannot resume from {}: {e}", old.display())))?;
-    let theirs = batches.schema.metadata().get(RUN_KEY).and_then(|t| RunInfo::from_json(t).ok());
-    let Some(theirs) = theirs else {
-        return usage(format!("{} is not a checkpoint of an rled sweep: remove it, or pass --force to start over", old.display()));
+/// The checkpoint of the `what` (a sweep, a search) writing `path`: a new
+/// one, or with `resume` the one an earlier run of it left, continued by
+/// `resume_from`. What an earlier run left is never removed without `force`.
+pub(super) fn open_checkpoint(
+    path: &Path,
+    schema: &SchemaRef,
+    resume: bool,
+    force: bool,
+    what: &str,
+    resume_from: impl FnOnce(&Path) -> Result<Checkpoint>,
+) -> Result<Checkpoint> {
+    match (io::leftover(path), resume) {
+        (Some(old), false) if !force => {
+            let rows = io::read_batches(&old).map(|b| b.map(|b| b.num_rows() as u64).sum::<u64>()).unwrap_or(0);
+            usage(format!(
+                "an earlier run of this {what} left {} ({rows} rows done). Continue it with the same command and --resume, or pass --force to start over (that removes it)",
+                old.display()
+            ))
+        }
+        (Some(old), false) => {
+            std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
+            Ok(Checkpoint::create(path, schema)?)
+        }
+        (Some(old), true) => resume_from(&old),
+        (None, true) => {
+            error(&format!("rled: --resume: no earlier run of this {what} was found beside {}; starting it", path.display()));
+            Ok(Checkpoint::create(path, schema)?)
+        }
+        (None, false) => Ok(Checkpoint::create(path, schema)?),
+    }
+}
+
+/// Holds what an earlier run left (`old`, with the schema `theirs`) to this
+/// run: the same run (scenario, flags, backend, arms), the same `keys` of
+/// the schema's metadata, the same columns.
+pub(super) fn check_resumable(old: &Path, theirs: &SchemaRef, schema: &SchemaRef, run: &RunInfo, keys: &[&str]) -> Result<()> {
+    let their_run = theirs.metadata().get(RUN_KEY).and_then(|t| RunInfo::from_json(t).ok());
+    let Some(their_run) = their_run else {
+        return usage(format!("{} is not a checkpoint of an rled run: remove it, or pass --force to start over", old.display()));
     };
-    let mut differ = theirs.differences(run);
-    if theirs.arm_range != run.arm_range {
+    let mut differ = their_run.differences(run);
+    if their_run.arm_range != run.arm_range {
         differ.push("arm_range");
     }
+    differ.extend(keys.iter().filter(|k| theirs.metadata().get(**k) != schema.metadata().get(**k)));
     if !differ.is_empty() {
         return usage(format!(
             "{} is from a different run (it differs in {}): resume with the same scenario, flags and backend, or pass --force to start over",
@@ -416,9 +432,17 @@ fn resume_from(path: &Path, old: &Path, schema: &arrow_schema::SchemaRef, run: &
             differ.join(", ")
         ));
     }
-    if batches.schema.fields() != schema.fields() {
-        return usage(format!("{} has other columns than this sweep writes: pass --force to start over", old.display()));
+    if theirs.fields() != schema.fields() {
+        return usage(format!("{} has other columns than this run writes: pass --force to start over", old.display()));
     }
+    Ok(())
+}
+
+/// The checkpoint of this sweep continued from `old`: `old` must be a run of
+/// this very sweep, and its batches the sweep's first arms in order.
+fn resume_from(path: &Path, old: &Path, schema: &SchemaRef, run: &RunInfo, counts: &mut SweepCounts) -> Result<Checkpoint> {
+    let batches = io::read_batches(old).map_err(|e| UsageError(format!("cannot resume from {}: {e}", old.display())))?;
+    check_resumable(old, &batches.schema, schema, run, &[])?;
     drop(batches);
     let mut next = run.arm_range.expect("a sweep has its arms").first;
     let per_design = run.arms.expect("a sweep has its arms");

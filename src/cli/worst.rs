@@ -2,22 +2,23 @@
 //! its results file, the worst arm as a scenario and the report.
 
 use super::args::WorstArgs;
-use super::output::{line, print};
+use super::output::{error, line, print};
 use super::progress::Progress;
-use super::sweep::{check_threads, same_file, MAX_ARM_STEPS, REFERENCE_RATE};
+use super::sweep::{check_resumable, check_threads, open_checkpoint, same_file, MAX_ARM_STEPS, REFERENCE_RATE};
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
-use arrow_schema::{DataType, Field, Schema};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use rled::montecarlo::cmaes::default_population;
 use rled::montecarlo::results::ResultsLayout;
 use rled::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
-use rled::montecarlo::sampling::SearchSpace;
+use rled::montecarlo::sampling::{ArmSample, SearchSpace};
 use rled::montecarlo::sweep::ArmRecord;
-use rled::montecarlo::worst::{self, worst, Evaluated, Origin, WorstError, WorstSettings};
-use rled::output::io::{check_new_output, write_atomic, ArrowFileWriter};
+use rled::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstError, WorstSettings};
+use rled::output::io::{self, check_new_output, write_atomic, Checkpoint};
+use rled::scenario::Scenario;
 use rled::output::worst_report::{self, WorstContext};
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -27,34 +28,99 @@ use std::sync::Arc;
 /// Arms per Monte Carlo batch.
 const BATCH: usize = 4096;
 
+/// The metadata a resumed search must share with the run that stored its
+/// batches, besides the run itself.
+const RESUME_KEYS: &[&str] = &["rled.objective", "rled.population"];
+
 /// The results table of every evaluated arm: the sweep's columns, then
 /// `origin`, `generation`, `restart` and `objective`.
-fn write_results(
-    path: &Path,
-    layout: &ResultsLayout,
-    rows: &[Evaluated],
-    metadata: HashMap<String, String>,
-    force: bool,
-) -> Result<PathBuf> {
-    let base = layout.schema(HashMap::new());
-    let mut fields: Vec<Field> = base.fields().iter().map(|f| f.as_ref().clone()).collect();
+fn results_schema(layout: &ResultsLayout, metadata: HashMap<String, String>) -> SchemaRef {
+    let mut fields: Vec<Field> = layout.schema(HashMap::new()).fields().iter().map(|f| f.as_ref().clone()).collect();
     fields.push(Field::new("origin", DataType::Utf8, false));
     fields.push(Field::new("generation", DataType::UInt64, false));
     fields.push(Field::new("restart", DataType::UInt64, false));
     fields.push(Field::new("objective", DataType::Float64, true));
-    let schema = Arc::new(Schema::new_with_metadata(fields, metadata));
-    let mut writer = ArrowFileWriter::create(path, schema.clone(), force)?;
-    for chunk in rows.chunks(BATCH) {
-        let records: Vec<ArmRecord> = chunk.iter().map(|r| r.record).collect();
-        let batch = layout.batch(&base, &records).context("building a results batch")?;
+    Arc::new(Schema::new_with_metadata(fields, metadata))
+}
+
+/// The results file while the search runs (its checkpoint, one batch per
+/// Monte Carlo batch and per generation), and on `--resume` the batches an
+/// earlier run of the search stored, replayed in order.
+struct FileJournal<'a> {
+    layout: &'a ResultsLayout,
+    /// The sweep's columns alone.
+    base: SchemaRef,
+    schema: SchemaRef,
+    checkpoint: Checkpoint,
+    stored: VecDeque<RecordBatch>,
+    /// Batches replayed so far.
+    replayed: usize,
+    /// The design being searched: its rows get it in their `design` column.
+    design: u32,
+}
+
+impl FileJournal<'_> {
+    fn batch(&self, rows: &[Evaluated]) -> Result<RecordBatch, String> {
+        let records: Vec<ArmRecord> = rows.iter().map(|r| ArmRecord { design: self.design, ..r.record }).collect();
+        let batch = self.layout.batch(&self.base, &records).map_err(|e| format!("building a results batch: {e}"))?;
         let mut columns: Vec<ArrayRef> = batch.columns().to_vec();
-        columns.push(Arc::new(StringArray::from_iter_values(chunk.iter().map(|r| r.origin.name()))));
-        columns.push(Arc::new(UInt64Array::from_iter_values(chunk.iter().map(|r| r.generation))));
-        columns.push(Arc::new(UInt64Array::from_iter_values(chunk.iter().map(|r| r.restart as u64))));
-        columns.push(Arc::new(Float64Array::from_iter(chunk.iter().map(|r| Some(r.objective).filter(|v| !v.is_nan())))));
-        writer.write(&RecordBatch::try_new(schema.clone(), columns).context("building a results batch")?)?;
+        columns.push(Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.origin.name()))));
+        columns.push(Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.generation))));
+        columns.push(Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.restart as u64))));
+        columns.push(Arc::new(Float64Array::from_iter(rows.iter().map(|r| Some(r.objective).filter(|v| !v.is_nan())))));
+        RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| format!("building a results batch: {e}"))
     }
-    Ok(writer.finish()?)
+
+    fn damaged(&self, why: &str) -> String {
+        format!(
+            "{}: stored batch {} {why}: it is damaged or from another version of rled; pass --force to start over",
+            self.checkpoint.path().display(),
+            self.replayed
+        )
+    }
+}
+
+impl Journal for FileJournal<'_> {
+    fn replay(&mut self, scenario: &Scenario, samples: &[ArmSample]) -> Result<Option<Vec<ArmRecord>>, String> {
+        match self.stored.front() {
+            None => Ok(None),
+            Some(b) => self.layout.records_from_batch(b, scenario, samples).map(Some).map_err(|e| self.damaged(&format!("does not read back ({e})"))),
+        }
+    }
+
+    fn commit(&mut self, rows: &[Evaluated]) -> Result<(), String> {
+        let batch = self.batch(rows)?;
+        match self.stored.pop_front() {
+            // A replayed batch: the search, shown the stored objectives,
+            // must have put the same arms in it and got the same rows.
+            Some(stored) => {
+                let same = stored.num_columns() == batch.num_columns()
+                    && stored.columns().iter().zip(batch.columns()).all(|(a, b)| a.to_data() == b.to_data());
+                if !same {
+                    return Err(self.damaged("differs from what this run computes"));
+                }
+                self.replayed += 1;
+                Ok(())
+            }
+            None => self.checkpoint.write(&batch).map_err(|e| e.to_string()),
+        }
+    }
+}
+
+/// Rows of stored batches that were simulated (not the search's first
+/// generation, which is Monte Carlo's first arms again).
+fn simulated_rows(batches: &[RecordBatch]) -> u64 {
+    batches
+        .iter()
+        .map(|b| {
+            let origin = b.column_by_name("origin").and_then(|c| c.as_any().downcast_ref::<StringArray>().cloned());
+            let generation = b.column_by_name("generation").and_then(|c| c.as_any().downcast_ref::<UInt64Array>().cloned());
+            match (origin, generation) {
+                (Some(o), Some(g)) => (0..b.num_rows()).filter(|&i| !(o.value(i) == "search" && g.value(i) == 0)).count() as u64,
+                _ => 0,
+            }
+        })
+        .sum()
 }
 
 /// The worst arm the search found under `design`, as a scenario file at
@@ -127,8 +193,11 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     let scenario_paths: Vec<PathBuf> = (0..designs.len())
         .map(|d| if designs.len() == 1 { path.with_extension("toml") } else { path.with_file_name(format!("{stem}-design{d}.toml")) })
         .collect();
-    for p in std::iter::once(&path).chain(&scenario_paths) {
-        check_new_output(p, a.force).map_err(|e| UsageError(e.to_string()))?;
+    // With --resume, an existing results file is looked at once the run is known.
+    if !(a.resume && path.exists()) {
+        for p in std::iter::once(&path).chain(&scenario_paths) {
+            check_new_output(p, a.force).map_err(|e| UsageError(e.to_string()))?;
+        }
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| UsageError(format!("cannot create the folder of {}: {e}", path.display())))?;
@@ -136,18 +205,82 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
 
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("starting the worker threads")?;
     let mut runner = a.run.open(&pool)?;
+    let layout = ResultsLayout::for_scenario(&scenario);
+    let (precision, backend, adapter) = (runner.precision(), runner.backend(), runner.adapter());
+    let mut info = RunInfo::new(Command::Worst, &scenario, precision, backend, &adapter);
+    info.arms = Some(2 * a.budget);
+    info.seed = Some(seed);
+    info.method = Some("cma-es".into());
+    // Every design: Monte Carlo's budget, then the search's (its first
+    // generation Monte Carlo's first arms again).
+    info.arm_range = Some(ArmRange { first: 0, end: designs.len() as u64 * 2 * a.budget });
+    info.design = scenario.design.as_ref().map(rled::montecarlo::run_info::DesignInfo::new);
+    let metadata: Vec<(String, String)> = vec![
+        (RUN_KEY.into(), info.to_json()),
+        ("rled.objective".into(), a.objective.clone()),
+        ("rled.population".into(), population.to_string()),
+        ("rled.version".into(), env!("CARGO_PKG_VERSION").into()),
+    ];
+    let schema = results_schema(&layout, metadata.iter().cloned().collect());
+    if a.resume && path.exists() {
+        if let Ok((theirs, _, _)) = io::read_arrow_file(&path) {
+            if check_resumable(&path, &theirs, &schema, &info, RESUME_KEYS).is_ok() {
+                line(&format!("{} is complete already: nothing to resume", path.display()))?;
+                return Ok(ExitCode::SUCCESS);
+            }
+        }
+        return usage(format!("{} exists and is not a run of this search: choose another --out", path.display()));
+    }
+    let mut stored = Vec::new();
+    let checkpoint = open_checkpoint(&path, &schema, a.resume, a.force, "search", |old| {
+        let batches = io::read_batches(old).map_err(|e| UsageError(format!("cannot resume from {}: {e}", old.display())))?;
+        check_resumable(old, &batches.schema, &schema, &info, RESUME_KEYS)?;
+        stored = batches.collect();
+        Ok(io::recover(&path, old, &schema, |_| Ok(()))?)
+    })?;
+    let already = simulated_rows(&stored);
+    if !stored.is_empty() {
+        error(&format!("rled: resuming: {} rows are done already; replaying them brings the search back to where it stopped", checkpoint.rows()));
+    }
+    let mut journal = FileJournal {
+        layout: &layout,
+        base: layout.schema(HashMap::new()),
+        schema: schema.clone(),
+        checkpoint,
+        stored: stored.into(),
+        replayed: 0,
+        design: 0,
+    };
     let counter = Arc::new(AtomicU64::new(0));
     let total = designs.len() as u64 * (2 * a.budget - population as u64);
-    let progress = Progress::start(counter.clone(), total, 0, !a.quiet && std::io::stderr().is_terminal());
+    let progress = Progress::start(counter.clone(), total, already, !a.quiet && std::io::stderr().is_terminal());
     let t0 = std::time::Instant::now();
     // One search per design, each on the same Monte Carlo arms.
     let mut rows: Vec<Evaluated> = Vec::new();
     let mut per_design: Vec<std::ops::Range<usize>> = Vec::new();
     for (d, design) in designs.iter().enumerate() {
-        let found = pool.install(|| worst::search(design, &sampling, &settings, &mut runner, &counter)).map_err(|e| match e {
-            WorstError::Backend(e) => anyhow::Error::new(e).context("running the arms"),
-            other => UsageError(other.to_string()).into(),
-        })?;
+        journal.design = d as u32;
+        let found = pool.install(|| worst::search(design, &sampling, &settings, &mut runner, &mut journal, &counter));
+        let found = match found {
+            Ok(found) => found,
+            Err(e) => {
+                progress.finish();
+                let kept = journal.checkpoint.rows();
+                let at = journal.checkpoint.path().to_path_buf();
+                drop(journal);
+                if kept > 0 && at.exists() {
+                    error(&format!(
+                        "rled: the {kept} rows evaluated before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
+                        at.display()
+                    ));
+                }
+                return Err(match e {
+                    WorstError::Backend(e) => anyhow::Error::new(e).context("running the arms"),
+                    WorstError::Journal(why) => UsageError(why).into(),
+                    other => UsageError(other.to_string()).into(),
+                });
+            }
+        };
         let first = rows.len();
         rows.extend(found.into_iter().map(|mut r| {
             r.record.design = d as u32;
@@ -157,21 +290,18 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     }
     progress.finish();
     let elapsed = t0.elapsed().as_secs_f64();
-
-    let layout = ResultsLayout::for_scenario(&scenario);
-    let (precision, backend, adapter) = (runner.precision(), runner.backend(), runner.adapter());
-    let mut info = RunInfo::new(Command::Worst, &scenario, precision, backend, &adapter);
-    info.arms = Some(2 * a.budget);
-    info.seed = Some(seed);
-    info.method = Some("cma-es".into());
-    info.arm_range = Some(ArmRange { first: 0, end: rows.len() as u64 });
-    info.design = scenario.design.as_ref().map(rled::montecarlo::run_info::DesignInfo::new);
-    let mut metadata: HashMap<String, String> = HashMap::new();
-    metadata.insert(RUN_KEY.into(), info.to_json());
-    metadata.insert("rled.objective".into(), a.objective.clone());
-    metadata.insert("rled.population".into(), population.to_string());
-    metadata.insert("rled.version".into(), env!("CARGO_PKG_VERSION").into());
-    let written = write_results(&path, &layout, &rows, metadata, a.force)?;
+    if !journal.stored.is_empty() {
+        return usage(journal.damaged("is beyond the end of this run"));
+    }
+    let checkpoint_path = journal.checkpoint.path().to_path_buf();
+    let written = journal.checkpoint.finish(&metadata, a.force).inspect_err(|_| {
+        if checkpoint_path.exists() {
+            error(&format!(
+                "rled: every arm is evaluated, but the results could not be put in place; they are in {}: the same command with --resume finishes",
+                checkpoint_path.display()
+            ));
+        }
+    })?;
 
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(format!("{stem}_report"));
     std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;

@@ -209,12 +209,12 @@ fn search_key(seed: u64) -> u64 {
 }
 
 /// Maximizes over [0, 1]^n, starting from `mean`: `evaluate(generation,
-/// points)` returns one value per point (NaN: no value; +∞: the best
+/// restart, points)` returns one value per point (NaN: no value; +∞: the best
 /// possible, e.g. a diverged arm). Returns every evaluation, in order.
 pub fn maximize<E>(
     mean: &[f64],
     settings: &CmaSettings,
-    mut evaluate: impl FnMut(u64, &[Vec<f64>]) -> Result<Vec<f64>, E>,
+    mut evaluate: impl FnMut(u64, u32, &[Vec<f64>]) -> Result<Vec<f64>, E>,
 ) -> Result<Vec<Evaluation>, E> {
     let n = mean.len();
     let mut out: Vec<Evaluation> = Vec::new();
@@ -231,7 +231,7 @@ pub fn maximize<E>(
                 run.candidate(&normals)
             })
             .collect();
-        let values = evaluate(generation, &points)?;
+        let values = evaluate(generation, restart, &points)?;
         assert_eq!(values.len(), points.len(), "one value per point");
         for (x, value) in points.iter().zip(&values) {
             out.push(Evaluation { generation, restart, x: x.clone(), value: *value });
@@ -276,7 +276,7 @@ mod tests {
     }
 
     fn run(f: impl Fn(&[f64]) -> f64, n: usize, budget: u64) -> Vec<Evaluation> {
-        let evaluate = |_: u64, pts: &[Vec<f64>]| -> Result<Vec<f64>, ()> { Ok(pts.iter().map(|x| f(x)).collect()) };
+        let evaluate = |_: u64, _: u32, pts: &[Vec<f64>]| -> Result<Vec<f64>, ()> { Ok(pts.iter().map(|x| f(x)).collect()) };
         maximize(&vec![0.5; n], &settings(3, budget, n), evaluate).unwrap()
     }
 
@@ -320,7 +320,7 @@ mod tests {
     #[test]
     fn the_same_seed_gives_the_same_points_and_another_seed_others() {
         let f = |x: &[f64]| -(x[0] - 0.3).powi(2) - (x[1] - 0.6).powi(2) - x[2];
-        let evaluate = |_: u64, pts: &[Vec<f64>]| -> Result<Vec<f64>, ()> { Ok(pts.iter().map(|x| f(x)).collect()) };
+        let evaluate = |_: u64, _: u32, pts: &[Vec<f64>]| -> Result<Vec<f64>, ()> { Ok(pts.iter().map(|x| f(x)).collect()) };
         let a = maximize(&[0.5; 3], &settings(7, 300, 3), evaluate).unwrap();
         let b = maximize(&[0.5; 3], &settings(7, 300, 3), evaluate).unwrap();
         let c = maximize(&[0.5; 3], &settings(8, 300, 3), evaluate).unwrap();

@@ -3,12 +3,13 @@
 //! a results file back for `merge` and `report`.
 
 use super::run_info::{ArmRange, RunInfo, RUN_KEY};
+use super::sampling::ArmSample;
 use super::sweep::{run_sweep, ArmRecord, BatchRunner, SweepSettings};
 use crate::control::theory::Theory;
 use crate::output::io::{read_arrow_file, Checkpoint, IoError};
 use crate::plant::PARAM_NAMES;
 use crate::scenario::{DesignGrid, Sampling, Scenario};
-use crate::sim::STATISTICS;
+use crate::sim::{ArmStats, Outcome, STATISTICS};
 use arrow_array::{Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use std::collections::HashMap;
@@ -150,6 +151,50 @@ impl ResultsLayout {
         cols.extend(Self::theory_columns().iter().map(|(_, g)| f64_col(g)));
         cols.push(Arc::new(BooleanArray::from_iter(records.iter().map(|r| Some(r.sample.in_box)))));
         RecordBatch::try_new(schema.clone(), cols)
+    }
+}
+
+impl ResultsLayout {
+    /// The records of a batch this layout wrote for `samples`, read back (a
+    /// resumed worst-case search replays what it stored): the statistics
+    /// from their columns, the theory recomputed from the scenario. Only
+    /// the step at which a diverged arm diverged is not in the file, so it
+    /// reads back as step 0. The caller holds the records to the batch by
+    /// writing them again and comparing ([`ResultsLayout::batch`]).
+    pub fn records_from_batch(&self, batch: &RecordBatch, scenario: &Scenario, samples: &[ArmSample]) -> Result<Vec<ArmRecord>, String> {
+        if batch.num_rows() != samples.len() {
+            return Err(format!("a stored batch has {} rows where the run has {} arms", batch.num_rows(), samples.len()));
+        }
+        let column = |name: &str| batch.column_by_name(name).ok_or_else(|| format!("a stored batch has no column `{name}`"));
+        let arms = column("arm")?.as_any().downcast_ref::<UInt64Array>().ok_or("its `arm` column is not u64")?;
+        let status = column("status")?.as_any().downcast_ref::<StringArray>().ok_or("its `status` column is not text")?;
+        let stats: Vec<&Float64Array> = STATISTICS
+            .iter()
+            .map(|s| column(s.column)?.as_any().downcast_ref::<Float64Array>().ok_or_else(|| format!("its `{}` column is not f64", s.column)))
+            .collect::<Result<_, _>>()?;
+        samples
+            .iter()
+            .enumerate()
+            .map(|(i, sample)| {
+                if arms.value(i) != sample.index {
+                    return Err(format!("a stored row is arm {} where the run has arm {}", arms.value(i), sample.index));
+                }
+                let outcome = match status.value(i) {
+                    "ok" => {
+                        let mut values = [f64::NAN; STATISTICS.len()];
+                        for (v, c) in values.iter_mut().zip(&stats) {
+                            if c.is_valid(i) {
+                                *v = c.value(i);
+                            }
+                        }
+                        Outcome::Ok(ArmStats::from_array(values))
+                    }
+                    "diverged" => Outcome::Diverged { step: 0 },
+                    other => return Err(format!("a stored row has status {other:?}")),
+                };
+                Ok(ArmRecord { design: 0, sample: *sample, outcome, theory: scenario.arm_theory(&sample.arm) })
+            })
+            .collect()
     }
 }
 

@@ -75,6 +75,50 @@ pub enum WorstError<E> {
     BudgetTooSmall { budget: u64, population: usize },
     #[error(transparent)]
     Backend(E),
+    /// The journal failed: a checkpoint could not be written, or a stored
+    /// batch is not what this run computes.
+    #[error("{0}")]
+    Journal(String),
+}
+
+/// Where the evaluated arms go while the search runs, one batch at a time
+/// in the order of the results file, and where a resumed search finds the
+/// batches an earlier run of it stored. The search is a pure function of
+/// the objectives it is shown, so replaying the stored ones brings it back
+/// to where it stopped.
+pub trait Journal {
+    /// The records of the next batch, if an earlier run stored it;
+    /// `samples` are the arms this run puts in it.
+    fn replay(&mut self, scenario: &Scenario, samples: &[ArmSample]) -> Result<Option<Vec<ArmRecord>>, String>;
+    /// The next batch of evaluated arms. A stored batch must equal them.
+    fn commit(&mut self, rows: &[Evaluated]) -> Result<(), String>;
+}
+
+/// A search that keeps nothing on the way.
+pub struct NoJournal;
+
+impl Journal for NoJournal {
+    fn replay(&mut self, _: &Scenario, _: &[ArmSample]) -> Result<Option<Vec<ArmRecord>>, String> {
+        Ok(None)
+    }
+    fn commit(&mut self, _: &[Evaluated]) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// Batch `batch` of arms: from the journal where it has them, else run.
+fn evaluate<R: BatchRunner>(
+    scenario: &Scenario,
+    runner: &mut R,
+    journal: &mut impl Journal,
+    batch: usize,
+    samples: &[ArmSample],
+    progress: &AtomicU64,
+) -> Result<Vec<ArmRecord>, WorstError<R::Error>> {
+    match journal.replay(scenario, samples).map_err(WorstError::Journal)? {
+        Some(records) => Ok(records),
+        None => runner.run_batch(scenario, batch, samples, progress).map_err(WorstError::Backend),
+    }
 }
 
 /// The objective of a record: +∞ where it diverged, NaN where null.
@@ -100,13 +144,15 @@ pub fn check<E>(scenario: &Scenario, sampling: &Sampling, settings: &WorstSettin
 }
 
 /// Runs Monte Carlo and the search, `budget` arms each, on `runner`;
-/// `progress` counts simulated arms. Every evaluated arm, Monte Carlo's
+/// `progress` counts simulated arms, and `journal` is given each batch of
+/// evaluated arms as it completes. Every evaluated arm, Monte Carlo's
 /// first, in order.
 pub fn search<R: BatchRunner>(
     scenario: &Scenario,
     sampling: &Sampling,
     settings: &WorstSettings,
     runner: &mut R,
+    journal: &mut impl Journal,
     progress: &AtomicU64,
 ) -> Result<Vec<Evaluated>, WorstError<R::Error>> {
     check(scenario, sampling, settings)?;
@@ -122,11 +168,16 @@ pub fn search<R: BatchRunner>(
     while first < settings.budget {
         let end = (first + settings.batch.max(1) as u64).min(settings.budget);
         let samples: Vec<ArmSample> = (first..end).map(|i| sampler.sample(i)).collect();
-        let records = runner.run_batch(scenario, batch, &samples, progress).map_err(WorstError::Backend)?;
-        for r in records {
-            let generation = r.sample.index / lambda;
-            out.push(Evaluated { objective: objective(&r), record: r, origin: Origin::MonteCarlo, generation, restart: 0 });
-        }
+        let records = evaluate(scenario, runner, journal, batch, &samples, progress)?;
+        let rows: Vec<Evaluated> = records
+            .into_iter()
+            .map(|r| {
+                let generation = r.sample.index / lambda;
+                Evaluated { objective: objective(&r), record: r, origin: Origin::MonteCarlo, generation, restart: 0 }
+            })
+            .collect();
+        journal.commit(&rows).map_err(WorstError::Journal)?;
+        out.extend(rows);
         batch += 1;
         first = end;
     }
@@ -136,27 +187,24 @@ pub fn search<R: BatchRunner>(
         out.iter().take(settings.population).map(|e| Evaluated { origin: Origin::Search, ..e.clone() }).collect();
     let start = cmaes::best_index(&seed_rows.iter().map(|e| e.objective).collect::<Vec<_>>()).unwrap_or(0);
     let mean = space.coordinates_of(&seed_rows[start].record.sample.arm);
+    journal.commit(&seed_rows).map_err(WorstError::Journal)?;
     out.extend(seed_rows);
     let cma = CmaSettings { seed: settings.seed, budget: settings.budget - lambda, population: settings.population, sigma0: 0.3 };
     let mut next_index = settings.budget;
-    let mut searched: Vec<Evaluated> = Vec::new();
-    cmaes::maximize(&mean, &cma, |generation, points| {
+    cmaes::maximize(&mean, &cma, |generation, restart, points| {
         let samples: Vec<ArmSample> = points.iter().enumerate().map(|(k, u)| space.arm_at(next_index + k as u64, u)).collect();
         next_index += samples.len() as u64;
         batch += 1;
-        let records = runner.run_batch(scenario, batch, &samples, progress).map_err(WorstError::Backend)?;
-        let values: Vec<f64> = records.iter().map(&objective).collect();
-        for (r, v) in records.into_iter().zip(&values) {
-            searched.push(Evaluated { record: r, origin: Origin::Search, generation: generation + 1, restart: 0, objective: *v });
-        }
+        let records = evaluate(scenario, runner, journal, batch, &samples, progress)?;
+        let rows: Vec<Evaluated> = records
+            .into_iter()
+            .map(|r| Evaluated { objective: objective(&r), record: r, origin: Origin::Search, generation: generation + 1, restart })
+            .collect();
+        journal.commit(&rows).map_err(WorstError::Journal)?;
+        let values = rows.iter().map(|r| r.objective).collect();
+        out.extend(rows);
         Ok(values)
-    })
-    .map(|evaluations| {
-        for (e, row) in evaluations.iter().zip(searched.iter_mut()) {
-            row.restart = e.restart;
-        }
     })?;
-    out.extend(searched);
     Ok(out)
 }
 
