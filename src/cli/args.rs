@@ -219,9 +219,19 @@ pub struct ReportArgs {
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
     /// Scenario file, or the name of a built-in scenario (paper_fig1, paper_fig2, ...).
-    #[arg(default_value = "paper_fig2")]
+    #[arg(default_value = "paper_fig2", conflicts_with = "from")]
     pub scenario: String,
-    /// Output directory [default: results/<scenario name>].
+    /// Rerun one arm of a sweep's results file (with --arm): its scenario, seed, arm count, design
+    /// grid, step and horizon are the file's own.
+    #[arg(long, value_name = "RESULTS", requires = "arm")]
+    pub from: Option<PathBuf>,
+    /// The arm of --from to rerun (its `arm` column).
+    #[arg(long, value_name = "I", requires = "from")]
+    pub arm: Option<u64>,
+    /// The design of --from's arm, in a design sweep (its `design` column) [default: 0].
+    #[arg(long, value_name = "D", requires = "from")]
+    pub design: Option<u64>,
+    /// Output directory [default: results/<scenario name>, or results/<scenario>_arm<I> with --from].
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Save every K-th step [default: so that the run has about 4000 rows].

@@ -5,6 +5,7 @@ use super::output::{error, line, print};
 use super::UsageError;
 use anyhow::Result;
 use rled::montecarlo::results::ResultsFile;
+use rled::output::html;
 use rled::output::io::write_atomic;
 use rled::output::sweep_report::{SweepReport, THEOREM_SLACK};
 use std::path::{Path, PathBuf};
@@ -27,7 +28,8 @@ fn remove_stale_plots(dir: &Path, drawn: &[PathBuf]) -> Result<()> {
 
 pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let results = ResultsFile::read(&a.file).map_err(|e| UsageError(e.to_string()))?;
-    let report = SweepReport::from_results(&results);
+    let mut report = SweepReport::from_results(&results);
+    report.source = Some(a.file.display().to_string());
     // Beside the file: <stem>_report/report.md and its PNGs.
     let parent = a.file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let stem = a.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());
@@ -37,8 +39,10 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
     remove_stale_plots(&dir, &images)?;
     let md = report.markdown(&images);
     let md_path = write_atomic(&dir.join("report.md"), md.as_bytes(), true)?;
+    let page = html::page(&format!("rled report: {}", a.file.display()), &md, &dir).map_err(anyhow::Error::msg)?;
+    let html_path = write_atomic(&dir.join("report.html"), page.as_bytes(), true)?;
     print(&md)?;
-    let mut wrote = format!("\nwrote {}", md_path.display());
+    let mut wrote = format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
     for p in &images {
         wrote += &format!("\nwrote {}", p.display());
     }

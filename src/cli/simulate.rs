@@ -4,7 +4,11 @@ use super::args::SimulateArgs;
 use super::output::{error, line, print};
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
+use rled::montecarlo::results::ResultsFile;
 use rled::montecarlo::run_info::{Command, RunInfo, RUN_KEY};
+use rled::montecarlo::sampling::Sampler;
+use rled::plant::PARAM_NAMES;
+use rled::scenario::Scenario;
 use rled::montecarlo::single::simulate_single;
 use rled::output::io::{read_arrow_file, write_f64_table};
 use rled::sim::trajectory::TRAJECTORY_COLUMNS;
@@ -27,8 +31,90 @@ fn ours_or_absent(path: &Path) -> bool {
         .is_some_and(|r| r.command == Command::Simulate)
 }
 
+/// A sweep's row, rerun: the arm and what the sweep recorded for it.
+struct SweepRow {
+    arm: u64,
+    design: Option<u64>,
+    /// The row's e_tail_max (None where the file does not hold the row, or
+    /// the arm diverged), and how it was computed.
+    e_tail_max: Option<f64>,
+    computed_by: String,
+}
+
+/// Arm `arm` (under design `design`) of the sweep that wrote `path`, as a
+/// single-arm scenario: the scenario text, seed, arm count, design grid,
+/// step and horizon are the file's (`rled.run`), so the rerun is the row's
+/// arm under the row's controller. Arms are sampled under the first design
+/// and run under each (common random numbers), as the sweep does.
+fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::args::Horizon) -> Result<(Scenario, SweepRow)> {
+    let command = read_arrow_file(path).ok().and_then(|(_, _, m)| m.get(RUN_KEY).and_then(|r| RunInfo::from_json(r).ok())).map(|r| r.command);
+    if command == Some(Command::Worst) {
+        return usage(format!(
+            "--from {}: a worst-case search's file; its worst arm is the .toml written beside it (rled simulate that file)",
+            path.display()
+        ));
+    }
+    let file = ResultsFile::read(path).map_err(|e| UsageError(format!("--from: {e}")))?;
+    let run = &file.run;
+    let mut scenario = run.scenario().map_err(|e| UsageError(format!("--from {}: {e}", path.display())))?;
+    scenario.design = match &run.design {
+        Some(info) => Some(info.grid().ok_or_else(|| UsageError(format!("--from {}: its design grid names a parameter this rled does not know", path.display())))?),
+        None => None,
+    };
+    let designs = scenario.designs();
+    if design.is_some() && scenario.design.is_none() {
+        return usage(format!("--design: {} is not a design sweep", path.display()));
+    }
+    let d = design.unwrap_or(0);
+    if d >= designs.len() as u64 {
+        return usage(format!("--design {d}: {} has designs 0..{}", path.display(), designs.len()));
+    }
+    let arms = run.arms.expect("ResultsFile::read checks it");
+    if arm >= arms {
+        return usage(format!("--arm {arm}: the sweep of {} has arms 0..{arms}", path.display()));
+    }
+    let sampling = designs[0].sampling.clone().ok_or_else(|| UsageError(format!("--from {}: its scenario has no [sampling]", path.display())))?;
+    let sample = Sampler::new(&designs[0], &sampling, run.seed.unwrap_or(sampling.seed), arms).sample(arm);
+    let chosen = &designs[d as usize];
+    let name = match design {
+        Some(d) => format!("{}_design{d}_arm{arm}", chosen.name),
+        None => format!("{}_arm{arm}", chosen.name),
+    };
+    let header = format!("# Arm {arm}{} of the sweep in {}.
+", design.map_or(String::new(), |d| format!(" under design {d}")), path.display());
+    let text = chosen.single_arm_text(&sample.arm, &name, &header).map_err(|e| UsageError(format!("--arm {arm}: {e}")))?;
+    let single = Scenario::parse(&text, &format!("arm {arm} of {}", path.display()))
+        .map_err(|e| UsageError(format!("--arm {arm} cannot be run alone: {e}")))?;
+    let single = single.with_overrides(horizon.dt, horizon.t_end).map_err(|e| UsageError(e.to_string()))?;
+    // The file's row for the arm, if it holds it: its inputs must be the
+    // resampled arm's, bit for bit.
+    let row = file.row_ids().iter().position(|&r| r == d * arms + arm);
+    let mut e_tail_max = None;
+    if let Some(i) = row {
+        for (k, name) in PARAM_NAMES.iter().enumerate() {
+            let stored = file.f64_column(&format!("p_{name}")).map(|c| c[i]);
+            if stored.map(f64::to_bits) != Some(sample.arm.params.to_array()[k].to_bits()) {
+                return usage(format!("--from {}: row of arm {arm} has p_{name} = {stored:?}, but the arm resamples to {}: the file was not written by this rled", path.display(), sample.arm.params.to_array()[k]));
+            }
+        }
+        e_tail_max = file.f64_column("e_tail_max").map(|c| c[i]).filter(|v| !v.is_nan());
+    }
+    if single.dt != run.dt || single.t_end != run.t_end {
+        // Another step or horizon: another run, nothing to compare with.
+        e_tail_max = None;
+    }
+    let computed_by = format!("{} {} at dt = {} s, T = {} s", run.backend, run.precision, run.dt, run.t_end);
+    Ok((single, SweepRow { arm, design, e_tail_max, computed_by }))
+}
+
 pub fn run(args: SimulateArgs) -> Result<ExitCode> {
-    let scenario = args.horizon.load(&args.scenario)?;
+    let (scenario, sweep_row) = match (&args.from, args.arm) {
+        (Some(from), Some(arm)) => {
+            let (s, row) = arm_of_sweep(from, arm, args.design, &args.horizon)?;
+            (s, Some(row))
+        }
+        _ => (args.horizon.load(&args.scenario)?, None),
+    };
     if args.save_every == Some(0) {
         return usage("--save-every must be at least 1");
     }
@@ -62,6 +148,23 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
     }
     write_f64_table(&traj, &TRAJECTORY_COLUMNS, &run.recording.columns, &metadata, true).with_context(|| "writing the trajectory")?;
     print(&rled::output::report::single_run_summary(&scenario, &run))?;
+    if let Some(row) = &sweep_row {
+        let of = row.design.map_or(String::new(), |d| format!(" under design {d}"));
+        match (row.e_tail_max, run.outcome.ok()) {
+            (Some(then), Some(now)) => line(&format!(
+                "arm {}{of}: the sweep's row has e_tail_max = {then:e} ({}); this rerun (CPU f64) {:e}, relative difference {:.1e}",
+                row.arm,
+                row.computed_by,
+                now.e_tail_max,
+                ((now.e_tail_max - then) / then).abs()
+            ))?,
+            (None, _) => line(&format!(
+                "arm {}{of}: nothing to compare with (the file holds no finished row of it, or --dt/--t-end changed the run)",
+                row.arm
+            ))?,
+            (Some(then), None) => line(&format!("arm {}{of}: the sweep's row has e_tail_max = {then:e}, but this rerun diverged", row.arm))?,
+        }
+    }
     line(&format!("wrote {} ({} rows)", traj.display(), run.recording.rows()))?;
     match run.outcome {
         Outcome::Ok(_) => {

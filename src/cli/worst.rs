@@ -15,6 +15,7 @@ use rled::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
 use rled::montecarlo::sampling::{ArmSample, SearchSpace};
 use rled::montecarlo::sweep::ArmRecord;
 use rled::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstError, WorstSettings};
+use rled::output::html;
 use rled::output::io::{self, check_new_output, write_atomic, Checkpoint};
 use rled::scenario::Scenario;
 use rled::output::worst_report::{self, WorstContext};
@@ -346,8 +347,10 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         md += &worst_report::markdown(rows_d, &space, &context, &images);
     }
     let md_path = write_atomic(&dir.join("report.md"), md.as_bytes(), true)?;
+    let page = html::page(&format!("rled worst: {}", path.display()), &md, &dir).map_err(anyhow::Error::msg)?;
+    let html_path = write_atomic(&dir.join("report.html"), page.as_bytes(), true)?;
     print(&md)?;
-    wrote += &format!("\nwrote {}", md_path.display());
+    wrote += &format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
     line(&wrote)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,8 +1,10 @@
 //! What the user reads: Arrow IPC files written atomically ([`io`]), PNG
 //! plots ([`plot`]), the summary of a single run ([`report`]), the report
 //! of a sweep ([`sweep_report`]) and of a worst-case search
-//! ([`worst_report`]).
+//! ([`worst_report`]), each report also as one self-contained HTML page
+//! ([`html`]).
 
+pub mod html;
 pub mod io;
 pub mod plot;
 pub mod report;

@@ -228,6 +228,9 @@ pub struct SweepReport {
     pub correlations: Vec<(String, Option<f64>, Option<f64>)>,
     /// The worst arms by e_tail_max, over every design.
     pub worst: Vec<WorstArm>,
+    /// The results file as the user named it: the worst arms get the
+    /// command that reruns them (`rled simulate --from FILE --arm I`).
+    pub source: Option<String>,
     /// The sampled inputs that vary, by column name.
     sampled: Vec<String>,
     columns: HashMap<String, Vec<f64>>,
@@ -370,6 +373,7 @@ impl SweepReport {
             design_params,
             correlations,
             worst,
+            source: None,
             sampled: sampled_inputs,
             columns,
             held_at_the_end,
@@ -964,12 +968,24 @@ impl SweepReport {
         let _ = writeln!(w, "## Worst arms by e_tail_max\n");
         if let Some((_, _, _, params)) = self.worst.first() {
             let design = if self.designs.len() > 1 { "design | " } else { "" };
-            let _ = writeln!(w, "| {design}arm | e_tail_max | {} |", params.iter().map(|p| p.0.as_str()).collect::<Vec<_>>().join(" | "));
-            let _ = writeln!(w, "|{}---|---|{}", if design.is_empty() { "" } else { "---|" }, "---|".repeat(params.len()));
+            let rerun = if self.source.is_some() { " rerun it |" } else { "" };
+            let _ = writeln!(w, "| {design}arm | e_tail_max | {} |{rerun}", params.iter().map(|p| p.0.as_str()).collect::<Vec<_>>().join(" | "));
+            let _ = writeln!(
+                w,
+                "|{}---|---|{}{}",
+                if design.is_empty() { "" } else { "---|" },
+                "---|".repeat(params.len()),
+                if rerun.is_empty() { "" } else { "---|" }
+            );
             for (d, arm, e, params) in &self.worst {
                 let lead = if design.is_empty() { String::new() } else { format!("{d} | ") };
                 let vals = params.iter().map(|p| format!("{:.4}", p.1)).collect::<Vec<_>>().join(" | ");
-                let _ = writeln!(w, "| {lead}{arm} | {e:.3e} | {vals} |");
+                let command = match &self.source {
+                    Some(file) if design.is_empty() => format!(" `rled simulate --from {file} --arm {arm}` |"),
+                    Some(file) => format!(" `rled simulate --from {file} --arm {arm} --design {d}` |"),
+                    None => String::new(),
+                };
+                let _ = writeln!(w, "| {lead}{arm} | {e:.3e} | {vals} |{command}");
             }
             let _ = writeln!(w);
         }
