@@ -7,10 +7,10 @@ use anyhow::{Context, Result};
 use rled::montecarlo::results::ResultsFile;
 use rled::montecarlo::run_info::{Command, RunInfo, RUN_KEY};
 use rled::montecarlo::sampling::Sampler;
-use rled::plant::PARAM_NAMES;
-use rled::scenario::Scenario;
 use rled::montecarlo::single::simulate_single;
 use rled::output::io::{read_arrow_file, write_f64_table};
+use rled::plant::PARAM_NAMES;
+use rled::scenario::Scenario;
 use rled::sim::trajectory::TRAJECTORY_COLUMNS;
 use rled::sim::{Outcome, Precision};
 use std::path::{Path, PathBuf};
@@ -47,7 +47,8 @@ struct SweepRow {
 /// arm under the row's controller. Arms are sampled under the first design
 /// and run under each (common random numbers), as the sweep does.
 fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::args::Horizon) -> Result<(Scenario, SweepRow)> {
-    let command = read_arrow_file(path).ok().and_then(|(_, _, m)| m.get(RUN_KEY).and_then(|r| RunInfo::from_json(r).ok())).map(|r| r.command);
+    let command =
+        read_arrow_file(path).ok().and_then(|(_, _, m)| m.get(RUN_KEY).and_then(|r| RunInfo::from_json(r).ok())).map(|r| r.command);
     if command == Some(Command::Worst) {
         return usage(format!(
             "--from {}: a worst-case search's file; its worst arm is the .toml written beside it (rled simulate that file)",
@@ -57,10 +58,13 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
     let file = ResultsFile::read(path).map_err(|e| UsageError(format!("--from: {e}")))?;
     let run = &file.run;
     let mut scenario = run.scenario().map_err(|e| UsageError(format!("--from {}: {e}", path.display())))?;
-    scenario.design = match &run.design {
-        Some(info) => Some(info.grid().ok_or_else(|| UsageError(format!("--from {}: its design grid names a parameter this rled does not know", path.display())))?),
-        None => None,
-    };
+    scenario.design =
+        match &run.design {
+            Some(info) => Some(info.grid().ok_or_else(|| {
+                UsageError(format!("--from {}: its design grid names a parameter this rled does not know", path.display()))
+            })?),
+            None => None,
+        };
     let designs = scenario.designs();
     if design.is_some() && scenario.design.is_none() {
         return usage(format!("--design: {} is not a design sweep", path.display()));
@@ -73,15 +77,20 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
     if arm >= arms {
         return usage(format!("--arm {arm}: the sweep of {} has arms 0..{arms}", path.display()));
     }
-    let sampling = designs[0].sampling.clone().ok_or_else(|| UsageError(format!("--from {}: its scenario has no [sampling]", path.display())))?;
+    let sampling =
+        designs[0].sampling.clone().ok_or_else(|| UsageError(format!("--from {}: its scenario has no [sampling]", path.display())))?;
     let sample = Sampler::new(&designs[0], &sampling, run.seed.unwrap_or(sampling.seed), arms).sample(arm);
     let chosen = &designs[d as usize];
     let name = match design {
         Some(d) => format!("{}_design{d}_arm{arm}", chosen.name),
         None => format!("{}_arm{arm}", chosen.name),
     };
-    let header = format!("# Arm {arm}{} of the sweep in {}.
-", design.map_or(String::new(), |d| format!(" under design {d}")), path.display());
+    let header = format!(
+        "# Arm {arm}{} of the sweep in {}.
+",
+        design.map_or(String::new(), |d| format!(" under design {d}")),
+        path.display()
+    );
     let text = chosen.single_arm_text(&sample.arm, &name, &header).map_err(|e| UsageError(format!("--arm {arm}: {e}")))?;
     let single = Scenario::parse(&text, &format!("arm {arm} of {}", path.display()))
         .map_err(|e| UsageError(format!("--arm {arm} cannot be run alone: {e}")))?;
@@ -162,7 +171,9 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
                 "arm {}{of}: nothing to compare with (the file holds no finished row of it, or --dt/--t-end changed the run)",
                 row.arm
             ))?,
-            (Some(then), None) => line(&format!("arm {}{of}: the sweep's row has e_tail_max = {then:e}, but this rerun diverged", row.arm))?,
+            (Some(then), None) => {
+                line(&format!("arm {}{of}: the sweep's row has e_tail_max = {then:e}, but this rerun diverged", row.arm))?
+            }
         }
     }
     line(&format!("wrote {} ({} rows)", traj.display(), run.recording.rows()))?;

@@ -17,8 +17,8 @@ use rled::montecarlo::sweep::ArmRecord;
 use rled::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstError, WorstSettings};
 use rled::output::html;
 use rled::output::io::{self, check_new_output, write_atomic, Checkpoint};
-use rled::scenario::Scenario;
 use rled::output::worst_report::{self, WorstContext};
+use rled::scenario::Scenario;
 use std::collections::{HashMap, VecDeque};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -85,7 +85,11 @@ impl Journal for FileJournal<'_> {
     fn replay(&mut self, scenario: &Scenario, samples: &[ArmSample]) -> Result<Option<Vec<ArmRecord>>, String> {
         match self.stored.front() {
             None => Ok(None),
-            Some(b) => self.layout.records_from_batch(b, scenario, samples).map(Some).map_err(|e| self.damaged(&format!("does not read back ({e})"))),
+            Some(b) => self
+                .layout
+                .records_from_batch(b, scenario, samples)
+                .map(Some)
+                .map_err(|e| self.damaged(&format!("does not read back ({e})"))),
         }
     }
 
@@ -241,7 +245,10 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     })?;
     let already = simulated_rows(&stored);
     if !stored.is_empty() {
-        error(&format!("rled: resuming: {} rows are done already; replaying them brings the search back to where it stopped", checkpoint.rows()));
+        error(&format!(
+            "rled: resuming: {} rows are done already; replaying them brings the search back to where it stopped",
+            checkpoint.rows()
+        ));
     }
     let mut journal = FileJournal {
         layout: &layout,

@@ -170,7 +170,9 @@ impl ResultsLayout {
         let status = column("status")?.as_any().downcast_ref::<StringArray>().ok_or("its `status` column is not text")?;
         let stats: Vec<&Float64Array> = STATISTICS
             .iter()
-            .map(|s| column(s.column)?.as_any().downcast_ref::<Float64Array>().ok_or_else(|| format!("its `{}` column is not f64", s.column)))
+            .map(|s| {
+                column(s.column)?.as_any().downcast_ref::<Float64Array>().ok_or_else(|| format!("its `{}` column is not f64", s.column))
+            })
             .collect::<Result<_, _>>()?;
         samples
             .iter()

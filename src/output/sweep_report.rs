@@ -969,7 +969,11 @@ impl SweepReport {
         if let Some((_, _, _, params)) = self.worst.first() {
             let design = if self.designs.len() > 1 { "design | " } else { "" };
             let rerun = if self.source.is_some() { " rerun it |" } else { "" };
-            let _ = writeln!(w, "| {design}arm | e_tail_max | {} |{rerun}", params.iter().map(|p| p.0.as_str()).collect::<Vec<_>>().join(" | "));
+            let _ = writeln!(
+                w,
+                "| {design}arm | e_tail_max |{rerun} {} |",
+                params.iter().map(|p| p.0.as_str()).collect::<Vec<_>>().join(" | ")
+            );
             let _ = writeln!(
                 w,
                 "|{}---|---|{}{}",
@@ -985,7 +989,7 @@ impl SweepReport {
                     Some(file) => format!(" `rled simulate --from {file} --arm {arm} --design {d}` |"),
                     None => String::new(),
                 };
-                let _ = writeln!(w, "| {lead}{arm} | {e:.3e} | {vals} |{command}");
+                let _ = writeln!(w, "| {lead}{arm} | {e:.3e} |{command} {vals} |");
             }
             let _ = writeln!(w);
         }

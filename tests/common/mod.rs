@@ -133,3 +133,25 @@ pub fn tmpdir(name: &str) -> PathBuf {
 pub fn s(p: &std::path::Path) -> &str {
     p.to_str().expect("a UTF-8 path")
 }
+
+/// `rled args` in `dir`; an error with both streams if it fails.
+pub fn rled_in(dir: &std::path::Path, args: &[&str]) -> Result<(), String> {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_rled")).args(args).current_dir(dir).output().map_err(|e| e.to_string())?;
+    if o.status.success() {
+        Ok(())
+    } else {
+        Err(format!("rled {args:?}: {}", describe(&o)))
+    }
+}
+
+/// The files the docs' snippets read, under their documented names (short
+/// horizons: the test is about their form, not their numbers).
+pub fn make_documented_files(dir: &std::path::Path) -> Result<(), String> {
+    rled_in(dir, &["simulate", "paper_fig2", "--t-end", "0.5", "--no-plots"])?;
+    rled_in(dir, &["sweep", "mc_robust_box50", "--arms", "16", "--t-end", "0.5", "-q", "--out", "results/mc_robust_box50.arrow"])?;
+    rled_in(dir, &["report", "results/mc_robust_box50.arrow"])?;
+    rled_in(
+        dir,
+        &["worst", "mc_robust_box50", "--budget", "64", "--t-end", "0.3", "-q", "--out", "results/mc_robust_box50_worst-e_tail_max.arrow"],
+    )
+}
