@@ -52,3 +52,42 @@ fn simulate_writes_trajectory_and_figures_for_both_paper_runs() {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+/// `rled simulate --from FILE --arm I` reruns a sweep's row from the file's
+/// own run record: the same arm (its parameters checked against the row),
+/// the same e_tail_max bit for bit on a CPU f64 sweep, plain and design
+/// sweeps alike; a bad arm, design or file is refused with exit 2.
+#[test]
+fn a_sweep_row_reruns_from_its_results_file() {
+    use common::{ok, refused, rled_with, s, tmpdir};
+    let d = tmpdir("simulate-from");
+    let rled = |args: &[&str]| rled_with(args, &[]);
+    let stats = |dir: &std::path::Path| -> serde_json::Value {
+        let (_, _, meta) = read_arrow_file(&dir.join("trajectory.arrow")).unwrap();
+        serde_json::from_str(&meta["rled.stats"]).unwrap()
+    };
+    let row_e_tail = |file: &std::path::Path, row: usize| {
+        let (_, batches, _) = read_arrow_file(file).unwrap();
+        let all = arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap();
+        all.column_by_name("e_tail_max").unwrap().as_any().downcast_ref::<Float64Array>().unwrap().value(row)
+    };
+    for (scenario, design, row) in [("mc_robust_box50", None, 5usize), ("mc_design_eps", Some("3"), 3 * 6 + 5)] {
+        let file = d.join(format!("{scenario}.arrow"));
+        ok(&rled(&["sweep", scenario, "--arms", "6", "--t-end", "0.3", "-q", "--check-dt", "0", "--out", s(&file)]));
+        let out = d.join(format!("{scenario}-arm5"));
+        let mut args = vec!["simulate", "--from", s(&file), "--arm", "5", "--no-plots", "--out", s(&out)];
+        if let Some(k) = design {
+            args.extend(["--design", k]);
+        }
+        let run = rled(&args);
+        ok(&run);
+        assert!(String::from_utf8_lossy(&run.stdout).contains("relative difference 0.0e0"), "{}", String::from_utf8_lossy(&run.stdout));
+        assert_eq!(stats(&out)["e_tail_max"].as_f64().unwrap(), row_e_tail(&file, row), "{scenario}");
+    }
+    let plain = d.join("mc_robust_box50.arrow");
+    refused(&rled(&["simulate", "--from", s(&plain), "--arm", "6"]), "has arms 0..6");
+    refused(&rled(&["simulate", "--from", s(&plain), "--arm", "1", "--design", "1"]), "is not a design sweep");
+    refused(&rled(&["simulate", "--from", s(&d.join("mc_design_eps.arrow")), "--arm", "1", "--design", "9"]), "has designs 0..5");
+    refused(&rled(&["simulate", "--from", s(&d.join("nothing.arrow")), "--arm", "1"]), "nothing.arrow");
+    let _ = std::fs::remove_dir_all(&d);
+}
