@@ -40,5 +40,9 @@ fn documented_python_runs_and_schemas_hold() -> Result<(), String> {
 }
 
 fn main() -> std::process::ExitCode {
-    common::run_requiring(missing(), "RLED_REQUIRE_PYTHON", vec![("documented_python_runs_and_schemas_hold", documented_python_runs_and_schemas_hold)])
+    common::run_requiring(
+        missing(),
+        "RLED_REQUIRE_PYTHON",
+        vec![("documented_python_runs_and_schemas_hold", documented_python_runs_and_schemas_hold)],
+    )
 }

@@ -350,25 +350,13 @@ impl ArrowFileWriter {
         self.writer.write_metadata(key, value);
     }
 
-    /// Writes the footer (the schema's metadata repeated in its custom
-    /// metadata, then what [`Self::write_metadata`] added), flushes, fsyncs
-    /// and renames into place.
-    pub fn finish(mut self) -> Result<PathBuf, IoError> {
+    /// Writes the footer (a second copy of the schema, with its metadata,
+    /// and what [`Self::write_metadata`] added), flushes, fsyncs and renames
+    /// into place.
+    pub fn finish(self) -> Result<PathBuf, IoError> {
         let path = self.path().to_path_buf();
-        repeat_schema_metadata(&mut self.writer);
         let file = self.writer.into_inner().map_err(|e| IoError::arrow(&path, e))?;
         file.commit()
-    }
-}
-
-/// Every file's metadata is in both places readers look: the schema (which
-/// polars and `pa.ipc.open_file(p).schema.metadata` show) and the footer's
-/// custom metadata (`pa.ipc.open_file(p).metadata`). Keys known only at
-/// the end of a run are added to the footer alone, after these.
-fn repeat_schema_metadata<W: Write>(writer: &mut FileWriter<W>) {
-    let metadata: Vec<(String, String)> = writer.schema().metadata().iter().map(|(k, v)| (k.clone(), v.clone())).collect();
-    for (k, v) in metadata {
-        writer.write_metadata(k, v);
     }
 }
 
@@ -587,7 +575,6 @@ impl Checkpoint {
         let path = self.path.clone();
         check_new_output(target, force)?;
         let w = self.writer();
-        repeat_schema_metadata(w);
         for (k, v) in metadata {
             w.write_metadata(k, v);
         }

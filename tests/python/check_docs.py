@@ -136,16 +136,27 @@ def check_table(path, documented, conditional_words):
     return reader
 
 
-def check_metadata(path, keys):
+def check_metadata(path, keys, footer=()):
+    """`keys` in the schema (as pyarrow reads it from the footer, and as a
+    stream reader reads it from the file's start), `footer` in the footer's
+    custom metadata."""
     reader = ipc.open_file(path)
-    schema_keys = set((reader.schema.metadata or {}).keys())
-    footer_keys = set((reader.metadata or {}).keys())
+    with open(path, "rb") as f:
+        data = f.read()
+    # The stream after the magic and the writer's padding (its first message
+    # starts with the continuation marker at a multiple of 8): the schema at
+    # the file's start.
+    start = next(i for i in range(8, 256, 8) if data[i : i + 4] == b"\xff\xff\xff\xff")
+    stream_schema = ipc.open_stream(pa.BufferReader(data[start:])).schema
     for key in keys:
         k = key.encode()
-        if k not in schema_keys:
-            fail(f"{path}: metadata {key} is not in the schema")
-        if k not in footer_keys:
-            fail(f"{path}: metadata {key} is not in the footer")
+        if k not in (reader.schema.metadata or {}):
+            fail(f"{path}: metadata {key} is not in the footer's schema")
+        if k not in (stream_schema.metadata or {}):
+            fail(f"{path}: metadata {key} is not in the schema at the file's start")
+    for key in footer:
+        if key.encode() not in (reader.metadata or {}):
+            fail(f"{path}: metadata {key} is not in the footer's custom metadata")
     frame = pl.read_ipc(path)
     if frame.columns != reader.schema.names:
         fail(f"{path}: polars sees the columns {frame.columns[:5]}…, pyarrow {reader.schema.names[:5]}…")
@@ -168,7 +179,7 @@ def main():
     # The trajectory table has no type column: every column is f64.
     trajectory = [(n, p, "f64", None) for n, p, _, _ in trajectory]
     check_table("results/paper_fig2/trajectory.arrow", trajectory, lambda name: False)
-    check_metadata("results/mc_robust_box50.arrow", ["rled.run", "rled.version", "rled.seed"])
+    check_metadata("results/mc_robust_box50.arrow", ["rled.run", "rled.version", "rled.seed"], ["rled.elapsed_s", "rled.threads"])
     check_metadata("results/mc_robust_box50_worst-e_tail_max.arrow", ["rled.run", "rled.objective"])
     check_metadata("results/paper_fig2/trajectory.arrow", ["rled.run", "rled.stats", "rled.version"])
     if failures:
