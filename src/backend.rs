@@ -1,7 +1,7 @@
 //! Which backend runs a sweep: the CPU reference or the WGSL kernel on a
 //! GPU adapter, chosen once and then driven through one [`BatchRunner`].
 
-use crate::gpu::{DispatchSettings, Gpu, GpuError, GpuRunner};
+use crate::gpu::{AdapterSelection, DispatchSettings, Gpu, GpuError, GpuRunner};
 use crate::montecarlo::sampling::ArmSample;
 use crate::montecarlo::sweep::{ArmRecord, BatchRunner, CpuRunner};
 use crate::scenario::Scenario;
@@ -43,12 +43,12 @@ impl Runner {
     /// and says which on stderr.
     pub fn open(
         choice: BackendChoice,
-        adapter: Option<&str>,
+        adapter: &AdapterSelection,
         precision: Option<Precision>,
         steps_per_dispatch: u32,
     ) -> Result<Runner, GpuError> {
         let gpu = |p: Precision| -> Result<Runner, GpuError> {
-            let gpu = Gpu::open(adapter, p)?;
+            let gpu = Gpu::select(adapter, p)?;
             Ok(Runner::Gpu(Box::new(GpuRunner { gpu, settings: DispatchSettings { steps_per_dispatch, ..Default::default() } })))
         };
         let cpu = || Runner::Cpu(CpuRunner::new(precision.unwrap_or(Precision::F64)));
@@ -56,9 +56,14 @@ impl Runner {
             BackendChoice::Cpu => Ok(cpu()),
             BackendChoice::Gpu => gpu(precision.unwrap_or(Precision::F32)),
             BackendChoice::Auto => {
-                let hardware = crate::gpu::list_adapters()
-                    .into_iter()
-                    .any(|a| a.device_type != "Cpu" && adapter.is_none_or(|f| a.name.to_lowercase().contains(&f.to_lowercase())));
+                let hardware = crate::gpu::list_adapters().into_iter().enumerate().any(|(i, a)| {
+                    a.device_type != "Cpu"
+                        && match adapter {
+                            AdapterSelection::Best => true,
+                            AdapterSelection::Named(f) => a.name.to_lowercase().contains(&f.to_lowercase()),
+                            AdapterSelection::Index(k) => i == *k,
+                        }
+                });
                 match hardware.then(|| gpu(precision.unwrap_or(Precision::F32)).ok()).flatten() {
                     Some(r) => {
                         eprintln!("rled: --backend auto: using the GPU ({})", r.adapter());

@@ -31,6 +31,8 @@ pub enum Command {
     Bench(BenchArgs),
     /// Search the sampled ranges for the worst arm (CMA-ES), next to Monte Carlo at the same budget.
     Worst(WorstArgs),
+    /// Write (and with --submit, submit) a Slurm job array that runs a sweep in shards, and the job that merges and reports it.
+    Slurm(SlurmArgs),
 }
 
 /// Floating-point precision of the arithmetic.
@@ -107,8 +109,12 @@ pub struct Horizon {
 #[derive(Args, Debug, Clone)]
 pub struct GpuOptions {
     /// Pick the GPU adapter whose name contains this (case-insensitive); see `rled adapters`.
-    #[arg(long, value_name = "SUBSTRING")]
+    #[arg(long, value_name = "SUBSTRING", conflicts_with = "adapter_index")]
     pub adapter: Option<String>,
+    /// Pick the GPU adapter by its index in `rled adapters` [default: inside a Slurm job, the
+    /// GPU Slurm gave the task (docs/cluster.md); else the best adapter].
+    #[arg(long, value_name = "I")]
+    pub adapter_index: Option<usize>,
     /// RK4 steps per GPU dispatch (bounds how long one dispatch runs; at most 32768).
     #[arg(long, default_value_t = 2000)]
     pub steps_per_dispatch: u32,
@@ -160,8 +166,11 @@ pub struct SweepArgs {
     /// Worker threads [default: all cores; at most 8 per core].
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Compute only shard K of N (0 ≤ K < N): a contiguous block of arm indices.
-    #[arg(long, value_name = "K/N")]
+    /// Compute only shard K of N (0 ≤ K < N): a contiguous block of arm indices. `slurm` takes
+    /// K/N from the job array (SLURM_ARRAY_TASK_ID, _MIN, _MAX or _COUNT, _STEP); `slurm/N`
+    /// takes K = SLURM_ARRAY_TASK_ID of N shards, so that a task resubmitted alone keeps its
+    /// shard. With either, the output name gets the shard: big.arrow → big.shard-0007-of-0032.arrow.
+    #[arg(long, value_name = "K/N|slurm|slurm/N")]
     pub shard: Option<String>,
     /// Output file [default: results/<scenario name>.arrow, with the overrides in the name].
     #[arg(long)]
@@ -285,4 +294,59 @@ pub struct WorstArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct SlurmArgs {
+    /// Scenario file with a [sampling] table, or a built-in name.
+    #[arg(default_value = "mc_robust_box50")]
+    pub scenario: String,
+    /// Arms of the whole sweep [default: the scenario's].
+    #[arg(long)]
+    pub arms: Option<u64>,
+    /// Array tasks: the sweep runs as this many shards, one per task.
+    #[arg(long)]
+    pub tasks: u64,
+    /// Slurm partition [default: the cluster's default].
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Time limit per task, as Slurm takes it (MINUTES, HH:MM:SS, D-HH:MM:SS) [default: an
+    /// estimate from a short pilot run on this machine, written in the script].
+    #[arg(long)]
+    pub time: Option<String>,
+    /// CPUs per task (the sweep's --threads).
+    #[arg(long, default_value_t = 1)]
+    pub cpus_per_task: u32,
+    /// GPUs per task (use with --backend gpu).
+    #[arg(long)]
+    pub gpus_per_task: Option<u32>,
+    /// Folder for the scripts, the scenario, the shards, the logs and the merged file
+    /// [default: results/<scenario name>-slurm].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Submit both jobs with sbatch and print their ids.
+    #[arg(long)]
+    pub submit: bool,
+    /// Replace the scripts of an earlier `rled slurm` in the folder.
+    #[arg(long)]
+    pub force: bool,
+    /// Seed of the sweep [default: the scenario's].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub horizon: Horizon,
+    #[command(flatten)]
+    pub run: BackendOptions,
+    /// A design sweep: every design of these values (as `rled sweep --design`).
+    #[arg(long, value_name = "NAME=V1,V2,…")]
+    pub design: Vec<String>,
+    /// Pair the --design lists element by element instead of the full factorial grid.
+    #[arg(long)]
+    pub design_zip: bool,
+    /// Rerun K arms per task at dt/2 (as `rled sweep --check-dt`).
+    #[arg(long, value_name = "K", default_value_t = 8)]
+    pub check_dt: u64,
+    /// Arms per backend batch within a task (as `rled sweep --batch-size`).
+    #[arg(long)]
+    pub batch_size: Option<usize>,
 }

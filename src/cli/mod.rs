@@ -15,6 +15,7 @@ mod report;
 mod scenarios;
 mod signals;
 mod simulate;
+mod slurm;
 mod sweep;
 mod validate;
 mod worst;
@@ -74,5 +75,6 @@ fn run() -> Result<ExitCode> {
         Command::Bench(a) => bench::run(a),
         Command::Validate(a) => validate::run(a),
         Command::Worst(a) => worst::run(a),
+        Command::Slurm(a) => slurm::run(a),
     }
 }

@@ -56,6 +56,26 @@ impl Horizon {
 }
 
 impl super::args::GpuOptions {
+    /// The adapter asked for: by name, by index, or inside a Slurm job with
+    /// GPUs the one Slurm gave this task; else the best.
+    pub fn selection(&self) -> rled::gpu::AdapterSelection {
+        use rled::gpu::AdapterSelection;
+        if let Some(name) = &self.adapter {
+            return AdapterSelection::Named(name.clone());
+        }
+        if let Some(i) = self.adapter_index {
+            return AdapterSelection::Index(i);
+        }
+        if std::env::var_os("SLURM_STEP_GPUS").is_some() || std::env::var_os("SLURM_JOB_GPUS").is_some() {
+            let hardware: Vec<usize> =
+                rled::gpu::list_adapters().iter().enumerate().filter(|(_, a)| a.device_type != "Cpu").map(|(i, _)| i).collect();
+            if let Some(i) = rled::gpu::slurm_adapter_index(|k| std::env::var(k).ok(), &hardware) {
+                return AdapterSelection::Index(i);
+            }
+        }
+        AdapterSelection::Best
+    }
+
     pub fn checked(self) -> Result<Self> {
         let max = rled::gpu::MAX_STEPS_PER_DISPATCH;
         if self.steps_per_dispatch == 0 || self.steps_per_dispatch > max {
@@ -73,7 +93,8 @@ impl super::args::BackendOptions {
     pub fn open(&self, pool: &rayon::ThreadPool) -> Result<rled::backend::Runner> {
         let gpu = self.gpu.clone().checked()?;
         let precision = self.precision.map(Into::into);
-        pool.install(|| rled::backend::Runner::open(self.backend.into(), gpu.adapter.as_deref(), precision, gpu.steps_per_dispatch))
+        let adapter = gpu.selection();
+        pool.install(|| rled::backend::Runner::open(self.backend.into(), &adapter, precision, gpu.steps_per_dispatch))
             .map_err(|e| super::UsageError(e.to_string()).into())
     }
 }

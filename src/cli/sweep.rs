@@ -31,7 +31,7 @@ pub(super) const REFERENCE_RATE: f64 = 1e10;
 const MAX_BATCH: usize = 1 << 22;
 
 /// `NAME=V1,V2,…` of `--design`.
-fn parse_design(text: &str) -> Result<(String, Vec<f64>)> {
+pub(super) fn parse_design(text: &str) -> Result<(String, Vec<f64>)> {
     let bad = || UsageError(format!("--design must be NAME=V1,V2,… (e.g. eps_l=0.1,1,10), got {text}"));
     let (name, values) = text.split_once('=').ok_or_else(bad)?;
     let values = values.split(',').map(|v| v.trim().parse::<f64>().map_err(|_| bad())).collect::<Result<Vec<_>, _>>()?;
@@ -39,7 +39,10 @@ fn parse_design(text: &str) -> Result<(String, Vec<f64>)> {
 }
 
 fn parse_shard(text: &str) -> Result<Shard> {
-    let bad = || UsageError(format!("--shard must be K/N with 0 ≤ K < N, got {text}"));
+    if text == "slurm" || text.starts_with("slurm/") {
+        return super::slurm::array_shard(text, |k| std::env::var(k).ok()).map_err(|e| UsageError(e).into());
+    }
+    let bad = || UsageError(format!("--shard must be K/N with 0 ≤ K < N, slurm or slurm/N, got {text}"));
     let (k, n) = text.split_once('/').ok_or_else(bad)?;
     let (index, count): (u64, u64) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
     if count == 0 || index >= count {
@@ -194,6 +197,11 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     let mut runner = a.run.open(&pool)?;
 
     let path = a.out.clone().unwrap_or_else(|| default_output(&scenario, &a, &runner, shard, arms, seed));
+    // A Slurm task's shard goes into the name it was given.
+    let path = match (shard, a.out.is_some() && a.shard.as_deref().is_some_and(|s| s.starts_with("slurm"))) {
+        (Some(s), true) => super::slurm::shard_path(&path, s),
+        _ => path,
+    };
     if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
         return usage(format!("--out {} is a folder; give a file name", path.display()));
     }

@@ -42,7 +42,7 @@ pub fn run(a: ValidateArgs) -> Result<ExitCode> {
     }
     let mut skipped = Vec::new();
     for (name, p) in [("gpu-f32", Precision::F32), ("gpu-f64", Precision::F64)] {
-        match Gpu::open(gpu_options.adapter.as_deref(), p) {
+        match Gpu::select(&gpu_options.selection(), p) {
             Ok(gpu) => {
                 out += &format!(
                     "{name}: {} ({}, {} {})\n",

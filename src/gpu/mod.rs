@@ -96,6 +96,43 @@ pub fn list_adapters() -> Vec<AdapterSummary> {
     pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all())).iter().map(summarize).collect()
 }
 
+/// Which adapter to open.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum AdapterSelection {
+    /// The best there is ([`Gpu::open`]'s order), or `WGPU_ADAPTER_NAME`'s.
+    #[default]
+    Best,
+    /// The first whose name contains this (case-insensitive).
+    Named(String),
+    /// The one at this index of [`list_adapters`] (`rled adapters`).
+    Index(usize),
+}
+
+/// The adapter a task of a Slurm job should use, as an index of
+/// [`list_adapters`]: one of the GPUs Slurm gave the job
+/// (`SLURM_STEP_GPUS`, else `SLURM_JOB_GPUS`: the node's GPU indices), the
+/// one for this task on the node (`SLURM_LOCALID`, modulo their count).
+/// `hardware` are the indices of the hardware adapters the process sees. If
+/// it sees no more of them than Slurm gave (device cgroups hide the
+/// others), the task takes its place among the visible ones; else the GPU
+/// of that node index, on the assumption (true for Vulkan on NVIDIA and AMD
+/// drivers, which enumerate by PCI bus) that adapters come in the node's
+/// GPU order. None outside a job with GPUs.
+pub fn slurm_adapter_index(env: impl Fn(&str) -> Option<String>, hardware: &[usize]) -> Option<usize> {
+    let list = env("SLURM_STEP_GPUS").or_else(|| env("SLURM_JOB_GPUS"))?;
+    let gpus: Vec<usize> = list.split(',').filter_map(|g| g.trim().parse().ok()).collect();
+    if gpus.is_empty() || hardware.is_empty() {
+        return None;
+    }
+    let local: usize = env("SLURM_LOCALID").and_then(|v| v.trim().parse().ok()).unwrap_or(0);
+    let mine = local % gpus.len();
+    if hardware.len() <= gpus.len() {
+        hardware.get(mine % hardware.len()).copied()
+    } else {
+        hardware.get(gpus[mine]).copied()
+    }
+}
+
 fn type_rank(t: wgpu::DeviceType, low_power: bool) -> u32 {
     use wgpu::DeviceType::*;
     match (t, low_power) {
@@ -154,6 +191,24 @@ impl Gpu {
         }
         usable.sort_by_key(|a| type_rank(a.get_info().device_type, low_power));
         Self::open_adapter(usable[0], precision)
+    }
+
+    /// Opens the adapter `selection` names, for `precision`.
+    pub fn select(selection: &AdapterSelection, precision: Precision) -> Result<Gpu, GpuError> {
+        match selection {
+            AdapterSelection::Best => Self::open(None, precision),
+            AdapterSelection::Named(name) => Self::open(Some(name), precision),
+            AdapterSelection::Index(i) => {
+                let adapters = pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()));
+                let Some(adapter) = adapters.get(*i) else {
+                    return Err(GpuError::NoAdapter { detail: format!(" at index {i} (`rled adapters` lists {})", adapters.len()) });
+                };
+                if precision == Precision::F64 && !adapter.features().contains(wgpu::Features::SHADER_F64) {
+                    return Err(GpuError::NoF64 { adapter: adapter.get_info().name });
+                }
+                Self::open_adapter(adapter, precision)
+            }
+        }
     }
 
     fn open_adapter(adapter: &wgpu::Adapter, precision: Precision) -> Result<Gpu, GpuError> {

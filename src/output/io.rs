@@ -60,7 +60,9 @@ impl IoError {
 /// Values: `write@N` (every write fails once N bytes are in a file, as a
 /// full disk does), `fsync` (every fsync fails), `rename` (every rename into
 /// place fails), `create` (creating a file fails), `batch@N` (a sweep's
-/// backend fails at batch N, as a lost GPU does). Unset, it costs one check.
+/// backend fails at batch N, as a lost GPU does), `task@K` (in a Slurm job
+/// array, task K's backend fails at its second batch). Unset, it costs one
+/// check.
 pub mod fault {
     use std::sync::OnceLock;
 
@@ -85,6 +87,8 @@ pub mod fault {
                 _ => match v.split_once('@') {
                     Some(("write", n)) => n.parse().ok().map(Fault::WriteAt),
                     Some(("batch", n)) => n.parse().ok().map(Fault::Batch),
+                    // The Slurm array task K loses its backend at its second batch.
+                    Some(("task", k)) => (std::env::var("SLURM_ARRAY_TASK_ID").ok()? == k).then_some(Fault::Batch(1)),
                     _ => None,
                 },
             }

@@ -1,0 +1,401 @@
+//! `rled slurm`: a sweep as a Slurm job array, one shard per task, and the
+//! job that merges the shards and reports on them (docs/cluster.md); and
+//! the `--shard slurm` of `rled sweep`, which takes its shard from the
+//! array task it runs in.
+
+use super::args::SlurmArgs;
+use super::output::line;
+use super::{usage, UsageError};
+use anyhow::{Context, Result};
+use rled::montecarlo::sweep::{CpuRunner, Shard};
+use rled::output::io::{check_new_output, write_atomic};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// The shard of `--shard slurm` or `--shard slurm/N` from the job array's
+/// environment (`env`): with N given, K = SLURM_ARRAY_TASK_ID (so that a
+/// task resubmitted alone, `sbatch --array=7`, keeps its shard); without,
+/// K and N from the array's id, minimum, step and count or maximum, so that
+/// arrays that start at 1 or step work too.
+pub fn array_shard(spec: &str, env: impl Fn(&str) -> Option<String>) -> Result<Shard, String> {
+    let var = |name: &str| -> Result<Option<u64>, String> {
+        match env(name) {
+            None => Ok(None),
+            Some(v) => v.trim().parse().map(Some).map_err(|_| format!("--shard {spec}: {name} = {v:?} is not a whole number")),
+        }
+    };
+    let Some(id) = var("SLURM_ARRAY_TASK_ID")? else {
+        return Err(format!(
+            "--shard {spec}: SLURM_ARRAY_TASK_ID is not set, so this is not a task of a Slurm job array (submit it with sbatch --array, or give --shard K/N)"
+        ));
+    };
+    if let Some(n) = spec.strip_prefix("slurm/") {
+        let count: u64 = n.trim().parse().map_err(|_| format!("--shard slurm/N needs a whole number N, got {spec}"))?;
+        if id >= count {
+            return Err(format!("--shard {spec}: SLURM_ARRAY_TASK_ID = {id} is not one of the {count} shards 0..{count}"));
+        }
+        return Ok(Shard { index: id, count });
+    }
+    let min = var("SLURM_ARRAY_TASK_MIN")?
+        .ok_or_else(|| format!("--shard {spec}: SLURM_ARRAY_TASK_MIN is not set (give --shard slurm/N or K/N instead)"))?;
+    let step = var("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1);
+    let from_max = var("SLURM_ARRAY_TASK_MAX")?.map(|max| if max >= min && step > 0 { (max - min) / step + 1 } else { 0 });
+    let count = match (var("SLURM_ARRAY_TASK_COUNT")?, from_max) {
+        (Some(c), Some(m)) if c != m => {
+            return Err(format!(
+                "--shard {spec}: the array's count ({c}) and its range {min}..={} step {step} ({m} tasks) disagree: it is not an evenly stepped range; give --shard slurm/N with the array 0..N-1",
+                env("SLURM_ARRAY_TASK_MAX").unwrap_or_default()
+            ))
+        }
+        (Some(c), _) => c,
+        (None, Some(m)) => m,
+        (None, None) => return Err(format!("--shard {spec}: neither SLURM_ARRAY_TASK_COUNT nor SLURM_ARRAY_TASK_MAX is set")),
+    };
+    if step == 0 || id < min || (id - min) % step != 0 || (id - min) / step >= count {
+        return Err(format!(
+            "--shard {spec}: SLURM_ARRAY_TASK_ID = {id} is not in the array {min}, {}, … ({count} tasks, step {step})",
+            min + step
+        ));
+    }
+    Ok(Shard { index: (id - min) / step, count })
+}
+
+/// `big.arrow` → `big.shard-0007-of-0032.arrow`.
+pub fn shard_path(path: &Path, shard: Shard) -> PathBuf {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    path.with_file_name(format!("{stem}.shard-{:04}-of-{:04}{ext}", shard.index, shard.count))
+}
+
+/// A word for bash: single-quoted unless it is plainly safe.
+fn sh(word: &str) -> String {
+    if !word.is_empty() && word.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c)) {
+        word.to_string()
+    } else {
+        format!("'{}'", word.replace('\'', r"'\''"))
+    }
+}
+
+/// Seconds as Slurm's D-HH:MM:SS.
+fn slurm_time(seconds: f64) -> String {
+    let s = seconds.ceil().max(60.0) as u64;
+    let minutes = s.div_ceil(60);
+    format!("{}-{:02}:{:02}:00", minutes / 1440, (minutes / 60) % 24, minutes % 60)
+}
+
+/// A time limit as Slurm takes it: MINUTES, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS.
+fn check_time(t: &str) -> Result<()> {
+    let (days, rest) = match t.split_once('-') {
+        Some((d, r)) => (Some(d), r),
+        None => (None, t),
+    };
+    let parts: Vec<&str> = rest.split(':').collect();
+    let numbers = days.into_iter().chain(parts.iter().copied()).all(|p| !p.is_empty() && p.chars().all(|c| c.is_ascii_digit()));
+    if !numbers || parts.len() > 3 {
+        return usage(format!("--time {t}: give the time limit as Slurm takes it (MINUTES, HH:MM:SS or D-HH:MM:SS)"));
+    }
+    Ok(())
+}
+
+/// Measures this machine on a short piece of the sweep (one thread, one
+/// lane group of arms, at most 4000 steps): arm-steps per second per
+/// thread, and how it was measured.
+fn pilot(scenario: &rled::scenario::Scenario, sampling: &rled::scenario::Sampling, seed: u64) -> Result<(f64, String)> {
+    use rled::montecarlo::sampling::Sampler;
+    use rled::montecarlo::sweep::BatchRunner;
+    let steps = scenario.integration().steps.min(4000);
+    let short = scenario.clone().with_overrides(None, Some(scenario.dt * steps as f64)).map_err(|e| UsageError(e.to_string()))?;
+    let width = rled::sim::group_width(rled::sim::Precision::F64, true);
+    let sampler = Sampler::new(scenario, sampling, seed, width as u64);
+    let samples: Vec<_> = (0..width as u64).map(|i| sampler.sample(i)).collect();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().context("starting the pilot's thread")?;
+    let progress = std::sync::atomic::AtomicU64::new(0);
+    let t0 = Instant::now();
+    let runs = short.integration().steps;
+    pool.install(|| CpuRunner::new(rled::sim::Precision::F64).run_batch(&short, 0, &samples, &progress)).unwrap_or_else(|e| match e {});
+    let elapsed = t0.elapsed().as_secs_f64().max(1e-6);
+    let rate = (width as u64 * runs) as f64 / elapsed;
+    Ok((rate, format!("a pilot of {width} arms × {runs} steps on one CPU thread of this machine ran at {rate:.3e} arm-steps/s")))
+}
+
+pub fn run(a: SlurmArgs) -> Result<ExitCode> {
+    if a.tasks == 0 {
+        return usage("--tasks must be at least 1");
+    }
+    if a.cpus_per_task == 0 {
+        return usage("--cpus-per-task must be at least 1");
+    }
+    if let Some(t) = &a.time {
+        check_time(t)?;
+    }
+    let mut scenario = a.horizon.load_sweep(&a.scenario)?;
+    if !a.design.is_empty() {
+        let values = a.design.iter().map(|d| super::sweep::parse_design(d)).collect::<Result<Vec<_>>>()?;
+        scenario = scenario.with_design_grid(&values, a.design_zip).map_err(|e| UsageError(e.to_string()))?;
+    } else if a.design_zip {
+        return usage("--design-zip needs --design lists");
+    }
+    let sampling = scenario.sampling.clone().expect("load_sweep checks it");
+    let arms = a.arms.unwrap_or(sampling.default_arms());
+    if arms == 0 || arms > rled::scenario::MAX_ARMS {
+        return usage(format!("--arms must be between 1 and 2^40, got {arms}"));
+    }
+    let seed = a.seed.unwrap_or(sampling.seed);
+    let rows = arms * scenario.designs().len() as u64;
+    if a.tasks > rows {
+        return usage(format!("--tasks {} is more than the sweep's {rows} rows: each task needs at least one arm", a.tasks));
+    }
+    let name = scenario.name.clone();
+    let dir = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{name}-slurm")));
+    std::fs::create_dir_all(dir.join("parts")).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
+    std::fs::create_dir_all(dir.join("logs")).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
+    // The tasks run on other nodes, in other folders: every path absolute.
+    let dir = dir.canonicalize().with_context(|| format!("resolving {}", dir.display()))?;
+    let scenario_file = dir.join(format!("{name}.toml"));
+    let array_script = dir.join(format!("{name}.sbatch"));
+    let merge_script = dir.join(format!("{name}-merge.sbatch"));
+    for p in [&scenario_file, &array_script, &merge_script] {
+        check_new_output(p, a.force).map_err(|e| UsageError(e.to_string()))?;
+    }
+    let rled = std::env::current_exe().and_then(|p| p.canonicalize()).context("finding this rled's path")?;
+    let rled = rled.display().to_string();
+
+    // What every task passes to `rled sweep`: the sweep's settings, resolved.
+    let mut sweep_flags: Vec<String> = vec!["--arms".into(), arms.to_string(), "--seed".into(), seed.to_string()];
+    if let Some(dt) = a.horizon.dt {
+        sweep_flags.extend(["--dt".into(), dt.to_string()]);
+    }
+    if let Some(t) = a.horizon.t_end {
+        sweep_flags.extend(["--t-end".into(), t.to_string()]);
+    }
+    let backend = match a.run.backend {
+        super::args::BackendArg::Cpu => "cpu",
+        super::args::BackendArg::Gpu => "gpu",
+        super::args::BackendArg::Auto => "auto",
+    };
+    sweep_flags.extend(["--backend".into(), backend.into()]);
+    if let Some(p) = a.run.precision {
+        sweep_flags.extend(["--precision".into(), rled::sim::Precision::from(p).name().into()]);
+    }
+    if let Some(adapter) = &a.run.gpu.adapter {
+        sweep_flags.extend(["--adapter".into(), adapter.clone()]);
+    }
+    if let Some(i) = a.run.gpu.adapter_index {
+        sweep_flags.extend(["--adapter-index".into(), i.to_string()]);
+    }
+    sweep_flags.extend(["--steps-per-dispatch".into(), a.run.gpu.steps_per_dispatch.to_string()]);
+    for d in &a.design {
+        sweep_flags.extend(["--design".into(), d.clone()]);
+    }
+    if a.design_zip {
+        sweep_flags.push("--design-zip".into());
+    }
+    sweep_flags.extend(["--check-dt".into(), a.check_dt.to_string()]);
+    if let Some(b) = a.batch_size {
+        sweep_flags.extend(["--batch-size".into(), b.to_string()]);
+    }
+    let flags = sweep_flags.iter().map(|f| sh(f)).collect::<Vec<_>>().join(" ");
+
+    // The time limit: given, or 2 × the pilot's estimate + 5 minutes.
+    let per_task = rows.div_ceil(a.tasks);
+    let steps = scenario.integration().steps;
+    let (time, time_note) = match &a.time {
+        Some(t) => (t.clone(), "given with --time".to_string()),
+        None => {
+            let (rate, how) = pilot(&scenario, &sampling, seed)?;
+            let arm_steps = per_task as f64 * steps as f64 + a.check_dt as f64 * 2.0 * steps as f64;
+            let estimate = arm_steps / (rate * a.cpus_per_task as f64);
+            let limit = 2.0 * estimate + 300.0;
+            let gpu = if backend == "cpu" { "" } else { " (on a GPU a task runs faster: the limit is generous)" };
+            (
+                slurm_time(limit),
+                format!(
+                    "estimated: {how}; at {} CPUs per task that is {:.3e} arm-steps/s, so a task's {per_task} rows × {steps} steps (and {} dt/2 rechecks) take about {estimate:.0} s; the limit is twice that plus 5 minutes{gpu}",
+                    a.cpus_per_task,
+                    rate * a.cpus_per_task as f64,
+                    a.check_dt
+                ),
+            )
+        }
+    };
+
+    let count = format!("{:04}", a.tasks);
+    let parts = dir.join("parts").join(format!("{name}.arrow"));
+    let merged = dir.join(format!("{name}.arrow"));
+    let logs = dir.join("logs");
+    let mut common = String::new();
+    if let Some(p) = &a.partition {
+        common += &format!("#SBATCH --partition={}\n", sh(p));
+    }
+    let command_line: Vec<String> = std::env::args().map(|w| sh(&w)).collect();
+    let array = format!(
+        "#!/bin/bash
+# A sweep of {name} as a Slurm job array: {rows} rows ({arms} arms{designs}) in {tasks} shards of at most {per_task} rows, one per task.
+# Written by: {command}
+# Time limit per task {time}: {time_note}.
+# Each task resumes from its checkpoint when it is run again, and does nothing when its shard is complete:
+# resubmit a failed or preempted task alone with  sbatch --array=K {array_script}
+#SBATCH --job-name=rled-{name}
+#SBATCH --array=0-{last}
+#SBATCH --cpus-per-task={cpus}
+#SBATCH --time={time}
+#SBATCH --output={logs}/%x-%A_%a.out
+{common}{gpus}set -euo pipefail
+exec {rled} sweep {scenario_file} --shard slurm/{tasks} --resume --threads \"${{SLURM_CPUS_PER_TASK:-{cpus}}}\" -q --out {parts} {flags}
+",
+        designs = if scenario.designs().len() > 1 { format!(" × {} designs", scenario.designs().len()) } else { String::new() },
+        tasks = a.tasks,
+        command = command_line.join(" "),
+        array_script = sh(&array_script.display().to_string()),
+        last = a.tasks - 1,
+        cpus = a.cpus_per_task,
+        logs = sh(&logs.display().to_string()),
+        gpus = a.gpus_per_task.map_or(String::new(), |g| format!("#SBATCH --gpus-per-task={g}\n")),
+        rled = sh(&rled),
+        scenario_file = sh(&scenario_file.display().to_string()),
+        parts = sh(&parts.display().to_string()),
+    );
+    let part_glob = format!("{}/{name}.shard-*-of-{count}.arrow", sh(&dir.join("parts").display().to_string()));
+    let merge = format!(
+        "#!/bin/bash
+# Merges the {tasks} shards of {array_script} into {merged} and reports on it; runs after the array, however its tasks ended.
+#SBATCH --job-name=rled-{name}-merge
+#SBATCH --cpus-per-task=1
+#SBATCH --time=1:00:00
+#SBATCH --output={logs}/%x-%j.out
+{common}set -euo pipefail
+missing=()
+for k in $(seq 0 {last}); do
+  [ -f \"$(printf '%s/{name}.shard-%04d-of-{count}.arrow' {parts_dir} \"$k\")\" ] || missing+=(\"$k\")
+done
+if [ ${{#missing[@]}} -gt 0 ]; then
+  list=$(IFS=,; echo \"${{missing[*]}}\")
+  echo \"rled: array tasks $list of {tasks} did not finish (see {logs}). Resubmit them, then this job:\" >&2
+  echo \"  jid=\\$(sbatch --parsable --array=$list {array_script}) && sbatch --dependency=afterany:\\$jid {merge_script}\" >&2
+  exit 1
+fi
+{rled} merge {merged} {part_glob}
+exec {rled} report {merged}
+",
+        tasks = a.tasks,
+        array_script = sh(&array_script.display().to_string()),
+        merge_script = sh(&merge_script.display().to_string()),
+        merged = sh(&merged.display().to_string()),
+        logs = sh(&logs.display().to_string()),
+        last = a.tasks - 1,
+        parts_dir = sh(&dir.join("parts").display().to_string()),
+        rled = sh(&rled),
+    );
+    write_atomic(&scenario_file, scenario.source_text.as_bytes(), a.force)?;
+    write_atomic(&array_script, array.as_bytes(), a.force)?;
+    write_atomic(&merge_script, merge.as_bytes(), a.force)?;
+    let mut out = format!(
+        "wrote {}\nwrote {} ({} tasks of at most {per_task} rows, --time {time})\nwrote {}\n",
+        scenario_file.display(),
+        array_script.display(),
+        a.tasks,
+        merge_script.display()
+    );
+    if !a.submit {
+        out += &format!(
+            "submit with:\n  jid=$(sbatch --parsable {}) && sbatch --dependency=afterany:$jid {}\n",
+            sh(&array_script.display().to_string()),
+            sh(&merge_script.display().to_string())
+        );
+        print!("{out}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    print!("{out}");
+    let array_id = sbatch(&[array_script.as_os_str()])?;
+    let dependency = format!("--dependency=afterany:{array_id}");
+    let merge_id = sbatch(&[std::ffi::OsStr::new(&dependency), merge_script.as_os_str()])?;
+    line(&format!("submitted the array as job {array_id} and the merge as job {merge_id}; the merged file will be {}", merged.display()))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `sbatch --parsable ARGS`: the job id.
+fn sbatch(args: &[&std::ffi::OsStr]) -> Result<String> {
+    let o = match std::process::Command::new("sbatch").arg("--parsable").args(args).output() {
+        Ok(o) => o,
+        Err(e) => return usage(format!(
+            "cannot run sbatch ({e}): is this a Slurm login node? The scripts are written; submit them by hand as printed without --submit"
+        )),
+    };
+    if !o.status.success() {
+        return Err(anyhow::anyhow!("sbatch failed: {}", String::from_utf8_lossy(&o.stderr).trim()));
+    }
+    let text = String::from_utf8_lossy(&o.stdout);
+    // --parsable prints "ID" or "ID;CLUSTER".
+    Ok(text.trim().split(';').next().unwrap_or_default().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashMap;
+
+    fn shard(spec: &str, vars: &[(&str, &str)]) -> Result<Shard, String> {
+        let env: HashMap<String, String> = vars.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        array_shard(spec, |k| env.get(k).cloned())
+    }
+
+    #[test]
+    fn the_shard_comes_from_the_array_however_it_is_numbered() {
+        let at = |k, n| Ok(Shard { index: k, count: n });
+        // 0-31
+        let base = [("SLURM_ARRAY_TASK_MIN", "0"), ("SLURM_ARRAY_TASK_MAX", "31"), ("SLURM_ARRAY_TASK_COUNT", "32")];
+        assert_eq!(shard("slurm", &[&base[..], &[("SLURM_ARRAY_TASK_ID", "7")]].concat()), at(7, 32));
+        // 1-32: task 1 is shard 0.
+        let one = [("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_MIN", "1"), ("SLURM_ARRAY_TASK_MAX", "32")];
+        assert_eq!(shard("slurm", &one), at(0, 32));
+        // 10-40:10 (count only from MAX and STEP).
+        let step = [
+            ("SLURM_ARRAY_TASK_ID", "30"),
+            ("SLURM_ARRAY_TASK_MIN", "10"),
+            ("SLURM_ARRAY_TASK_MAX", "40"),
+            ("SLURM_ARRAY_TASK_STEP", "10"),
+        ];
+        assert_eq!(shard("slurm", &step), at(2, 4));
+        // A resubmitted task alone: --array=7 with slurm/32 keeps shard 7.
+        let alone =
+            [("SLURM_ARRAY_TASK_ID", "7"), ("SLURM_ARRAY_TASK_MIN", "7"), ("SLURM_ARRAY_TASK_MAX", "7"), ("SLURM_ARRAY_TASK_COUNT", "1")];
+        assert_eq!(shard("slurm/32", &alone), at(7, 32));
+        assert_eq!(shard("slurm", &alone), at(0, 1), "without N a lone task is a sweep of one shard: why rled slurm writes slurm/N");
+    }
+
+    #[test]
+    fn a_missing_or_inconsistent_array_is_refused() {
+        assert!(shard("slurm", &[]).unwrap_err().contains("SLURM_ARRAY_TASK_ID is not set"));
+        assert!(shard("slurm", &[("SLURM_ARRAY_TASK_ID", "3")]).unwrap_err().contains("SLURM_ARRAY_TASK_MIN"));
+        assert!(shard("slurm", &[("SLURM_ARRAY_TASK_ID", "x")]).unwrap_err().contains("not a whole number"));
+        // A list such as --array=1,3,9: count 3, but 1..=9 is not a stepped range of 3.
+        let list =
+            [("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_MIN", "1"), ("SLURM_ARRAY_TASK_MAX", "9"), ("SLURM_ARRAY_TASK_COUNT", "3")];
+        assert!(shard("slurm", &list).unwrap_err().contains("disagree"));
+        let off =
+            [("SLURM_ARRAY_TASK_ID", "5"), ("SLURM_ARRAY_TASK_MIN", "0"), ("SLURM_ARRAY_TASK_MAX", "8"), ("SLURM_ARRAY_TASK_STEP", "2")];
+        assert!(shard("slurm", &off).unwrap_err().contains("is not in the array"));
+        assert!(shard("slurm/4", &[("SLURM_ARRAY_TASK_ID", "4")]).unwrap_err().contains("not one of the 4 shards"));
+        assert!(shard("slurm/x", &[("SLURM_ARRAY_TASK_ID", "1")]).unwrap_err().contains("whole number N"));
+    }
+
+    #[test]
+    fn names_times_and_words() {
+        assert_eq!(
+            shard_path(Path::new("results/big.arrow"), Shard { index: 7, count: 32 }),
+            PathBuf::from("results/big.shard-0007-of-0032.arrow")
+        );
+        assert_eq!(slurm_time(59.0), "0-00:01:00");
+        assert_eq!(slurm_time(3601.0), "0-01:01:00");
+        assert_eq!(slurm_time(86400.0 * 2.0 + 61.0), "2-00:02:00");
+        assert_eq!(sh("a/b.arrow"), "a/b.arrow");
+        assert_eq!(sh("it's here"), r"'it'\''s here'");
+        for t in ["30", "1:00:00", "2-00:00:00", "12:30"] {
+            assert!(check_time(t).is_ok(), "{t}");
+        }
+        for t in ["1h", "", "1:2:3:4", "-1"] {
+            assert!(check_time(t).is_err(), "{t}");
+        }
+    }
+}
