@@ -120,6 +120,25 @@ pub struct GpuOptions {
     pub steps_per_dispatch: u32,
 }
 
+/// The design grid, the dt/2 check and the batching of a sweep, shared by
+/// sweep and slurm (which passes them to each task's sweep).
+#[derive(Args, Debug, Clone)]
+pub struct RowOptions {
+    /// A design sweep: run the arms under every design of these values, e.g.
+    /// `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]).
+    #[arg(long, value_name = "NAME=V1,V2,…")]
+    pub design: Vec<String>,
+    /// Combine the --design lists as a zip of equal-length lists instead of a full factorial.
+    #[arg(long)]
+    pub design_zip: bool,
+    /// Rerun K arms (spread over the sweep, or over each shard) at dt/2 and report the change; 0 turns it off.
+    #[arg(long, value_name = "K", default_value_t = 8)]
+    pub check_dt: u64,
+    /// Arms held in memory and written per batch [default: 4096 on the CPU, up to 262144 on the GPU].
+    #[arg(long)]
+    pub batch_size: Option<usize>,
+}
+
 /// Where and in which precision the arms run, shared by sweep and worst.
 #[derive(Args, Debug, Clone)]
 pub struct BackendOptions {
@@ -183,19 +202,8 @@ pub struct SweepArgs {
     pub resume: bool,
     #[command(flatten)]
     pub run: BackendOptions,
-    /// A design sweep: run the arms under every design of these values, e.g.
-    /// `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]).
-    #[arg(long, value_name = "NAME=V1,V2,…")]
-    pub design: Vec<String>,
-    /// Combine the --design lists as a zip of equal-length lists instead of a full factorial.
-    #[arg(long)]
-    pub design_zip: bool,
-    /// Rerun K arms (spread over the sweep) at dt/2 and report the change; 0 turns it off.
-    #[arg(long, value_name = "K", default_value_t = 8)]
-    pub check_dt: u64,
-    /// Arms held in memory and written per batch [default: 4096 on the CPU, up to 262144 on the GPU].
-    #[arg(long)]
-    pub batch_size: Option<usize>,
+    #[command(flatten)]
+    pub rows: RowOptions,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -337,16 +345,6 @@ pub struct SlurmArgs {
     pub horizon: Horizon,
     #[command(flatten)]
     pub run: BackendOptions,
-    /// A design sweep: every design of these values (as `rled sweep --design`).
-    #[arg(long, value_name = "NAME=V1,V2,…")]
-    pub design: Vec<String>,
-    /// Pair the --design lists element by element instead of the full factorial grid.
-    #[arg(long)]
-    pub design_zip: bool,
-    /// Rerun K arms per task at dt/2 (as `rled sweep --check-dt`).
-    #[arg(long, value_name = "K", default_value_t = 8)]
-    pub check_dt: u64,
-    /// Arms per backend batch within a task (as `rled sweep --batch-size`).
-    #[arg(long)]
-    pub batch_size: Option<usize>,
+    #[command(flatten)]
+    pub rows: RowOptions,
 }

@@ -129,13 +129,7 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
     if let Some(t) = &a.time {
         check_time(t)?;
     }
-    let mut scenario = a.horizon.load_sweep(&a.scenario)?;
-    if !a.design.is_empty() {
-        let values = a.design.iter().map(|d| super::sweep::parse_design(d)).collect::<Result<Vec<_>>>()?;
-        scenario = scenario.with_design_grid(&values, a.design_zip).map_err(|e| UsageError(e.to_string()))?;
-    } else if a.design_zip {
-        return usage("--design-zip needs --design lists");
-    }
+    let scenario = a.rows.with_design(a.horizon.load_sweep(&a.scenario)?)?;
     let sampling = scenario.sampling.clone().expect("load_sweep checks it");
     let arms = a.arms.unwrap_or(sampling.default_arms());
     if arms == 0 || arms > rled::scenario::MAX_ARMS {
@@ -185,14 +179,14 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
         sweep_flags.extend(["--adapter-index".into(), i.to_string()]);
     }
     sweep_flags.extend(["--steps-per-dispatch".into(), a.run.gpu.steps_per_dispatch.to_string()]);
-    for d in &a.design {
+    for d in &a.rows.design {
         sweep_flags.extend(["--design".into(), d.clone()]);
     }
-    if a.design_zip {
+    if a.rows.design_zip {
         sweep_flags.push("--design-zip".into());
     }
-    sweep_flags.extend(["--check-dt".into(), a.check_dt.to_string()]);
-    if let Some(b) = a.batch_size {
+    sweep_flags.extend(["--check-dt".into(), a.rows.check_dt.to_string()]);
+    if let Some(b) = a.rows.batch_size {
         sweep_flags.extend(["--batch-size".into(), b.to_string()]);
     }
     let flags = sweep_flags.iter().map(|f| sh(f)).collect::<Vec<_>>().join(" ");
@@ -204,17 +198,17 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
         Some(t) => (t.clone(), "given with --time".to_string()),
         None => {
             let (rate, how) = pilot(&scenario, &sampling, seed)?;
-            let arm_steps = per_task as f64 * steps as f64 + a.check_dt as f64 * 2.0 * steps as f64;
+            let arm_steps = per_task as f64 * steps as f64 + a.rows.check_dt as f64 * 2.0 * steps as f64;
             let estimate = arm_steps / (rate * a.cpus_per_task as f64);
             let limit = 2.0 * estimate + 300.0;
             let gpu = if backend == "cpu" { "" } else { " (on a GPU a task runs faster: the limit is generous)" };
             (
                 slurm_time(limit),
                 format!(
-                    "estimated: {how}; at {} CPUs per task that is {:.3e} arm-steps/s, so a task's {per_task} rows × {steps} steps (and {} dt/2 rechecks) take about {estimate:.0} s; the limit is twice that plus 5 minutes{gpu}",
+                    "estimated: {how}; at {} CPUs per task that is {:.3e} arm-steps/s, so a task's {per_task} rows × {steps} steps (and {} dt/2 rechecks) take about {estimate:.1} s; the limit is twice that plus 5 minutes{gpu}",
                     a.cpus_per_task,
                     rate * a.cpus_per_task as f64,
-                    a.check_dt
+                    a.rows.check_dt
                 ),
             )
         }
@@ -318,9 +312,11 @@ exec {rled} report {merged}
 fn sbatch(args: &[&std::ffi::OsStr]) -> Result<String> {
     let o = match std::process::Command::new("sbatch").arg("--parsable").args(args).output() {
         Ok(o) => o,
-        Err(e) => return usage(format!(
+        Err(e) => {
+            return usage(format!(
             "cannot run sbatch ({e}): is this a Slurm login node? The scripts are written; submit them by hand as printed without --submit"
-        )),
+        ))
+        }
     };
     if !o.status.success() {
         return Err(anyhow::anyhow!("sbatch failed: {}", String::from_utf8_lossy(&o.stderr).trim()));

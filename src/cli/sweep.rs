@@ -31,11 +31,25 @@ pub(super) const REFERENCE_RATE: f64 = 1e10;
 const MAX_BATCH: usize = 1 << 22;
 
 /// `NAME=V1,V2,…` of `--design`.
-pub(super) fn parse_design(text: &str) -> Result<(String, Vec<f64>)> {
+fn parse_design(text: &str) -> Result<(String, Vec<f64>)> {
     let bad = || UsageError(format!("--design must be NAME=V1,V2,… (e.g. eps_l=0.1,1,10), got {text}"));
     let (name, values) = text.split_once('=').ok_or_else(bad)?;
     let values = values.split(',').map(|v| v.trim().parse::<f64>().map_err(|_| bad())).collect::<Result<Vec<_>, _>>()?;
     Ok((name.trim().to_string(), values))
+}
+
+impl super::args::RowOptions {
+    /// `scenario` with the `--design` grid, if one is given.
+    pub fn with_design(&self, scenario: Scenario) -> Result<Scenario> {
+        if !self.design.is_empty() {
+            let values = self.design.iter().map(|d| parse_design(d)).collect::<Result<Vec<_>>>()?;
+            return scenario.with_design_grid(&values, self.design_zip).map_err(|e| UsageError(e.to_string()).into());
+        }
+        if self.design_zip {
+            return usage("--design-zip needs --design lists");
+        }
+        Ok(scenario)
+    }
 }
 
 fn parse_shard(text: &str) -> Result<Shard> {
@@ -76,11 +90,11 @@ fn default_output(scenario: &Scenario, a: &SweepArgs, runner: &Runner, shard: Op
     if runner.precision() != default_precision {
         name.push_str(&format!("-{}", runner.precision().name()));
     }
-    if !a.design.is_empty() {
+    if !a.rows.design.is_empty() {
         // The lists' names, and a hash of the whole grid: another grid gets another name.
-        let grid = format!("{:?}{}", a.design, a.design_zip);
+        let grid = format!("{:?}{}", a.rows.design, a.rows.design_zip);
         let h = grid.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
-        let names: Vec<&str> = a.design.iter().filter_map(|d| d.split_once('=').map(|(n, _)| n)).collect();
+        let names: Vec<&str> = a.rows.design.iter().filter_map(|d| d.split_once('=').map(|(n, _)| n)).collect();
         name.push_str(&format!("-design-{}-{:08x}", names.join("+"), h as u32));
     }
     if let Some(s) = shard {
@@ -154,20 +168,14 @@ pub(super) fn check_threads(threads: Option<usize>) -> Result<()> {
 
 pub fn run(a: SweepArgs) -> Result<ExitCode> {
     check_threads(a.threads)?;
-    if let Some(b) = a.batch_size {
+    if let Some(b) = a.rows.batch_size {
         if b == 0 || b > MAX_BATCH {
             return usage(format!("--batch-size must be between 1 and {MAX_BATCH}, got {b}"));
         }
     }
     a.run.gpu.clone().checked()?;
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
-    let mut scenario = a.horizon.load_sweep(&a.scenario)?;
-    if !a.design.is_empty() {
-        let values = a.design.iter().map(|d| parse_design(d)).collect::<Result<Vec<_>>>()?;
-        scenario = scenario.with_design_grid(&values, a.design_zip).map_err(|e| UsageError(e.to_string()))?;
-    } else if a.design_zip {
-        return usage("--design-zip needs --design lists");
-    }
+    let scenario = a.rows.with_design(a.horizon.load_sweep(&a.scenario)?)?;
     let designs = scenario.designs();
     let sampling = scenario.sampling.clone().expect("load_sweep checks it");
     let seed = a.seed.unwrap_or(sampling.seed);
@@ -187,7 +195,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
             integ.steps
         ));
     }
-    if a.check_dt > 0 {
+    if a.rows.check_dt > 0 {
         if let Err(e) = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None) {
             return usage(format!("--check-dt reruns arms at dt/2, which this scenario cannot take ({e}); pass --check-dt 0"));
         }
@@ -218,7 +226,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         seed,
         shard: shard_,
         precision,
-        batch_size: a.batch_size.unwrap_or_else(|| runner.default_batch()),
+        batch_size: a.rows.batch_size.unwrap_or_else(|| runner.default_batch()),
         done: 0,
         designs: designs.len(),
     };
@@ -309,8 +317,8 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     };
     let elapsed = t0.elapsed().as_secs_f64();
 
-    let checks = if a.check_dt > 0 {
-        let arms_to_check = dt_check_arms(range.clone(), a.check_dt);
+    let checks = if a.rows.check_dt > 0 {
+        let arms_to_check = dt_check_arms(range.clone(), a.rows.check_dt);
         pool.install(|| check_dt::<_, anyhow::Error>(&designs, &sampling, &settings, &arms_to_check, &mut runner))?
     } else {
         Vec::new()

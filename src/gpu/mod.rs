@@ -793,3 +793,32 @@ pub fn probe_f64_math(gpu: &Gpu, xs: &[f64]) -> Result<F64MathProbe, GpuError> {
     let builtin_sin = (0..xs.len()).map(|i| v[5 * i + 4]).collect();
     Ok(F64MathProbe { ours, builtin_sin })
 }
+
+#[cfg(test)]
+mod slurm_tests {
+    use super::slurm_adapter_index;
+
+    fn pick(vars: &[(&str, &str)], hardware: &[usize]) -> Option<usize> {
+        slurm_adapter_index(|k| vars.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string()), hardware)
+    }
+
+    #[test]
+    fn each_task_takes_the_gpu_slurm_gave_it() {
+        // All four GPUs of the node visible (adapter 0 is lavapipe, 1..=4 the GPUs):
+        // the task takes the GPU of its node index.
+        let all = [1, 2, 3, 4];
+        assert_eq!(pick(&[("SLURM_STEP_GPUS", "2")], &all), Some(3));
+        assert_eq!(pick(&[("SLURM_JOB_GPUS", "1,3"), ("SLURM_LOCALID", "1")], &all), Some(4));
+        // The step's GPUs win over the job's.
+        assert_eq!(pick(&[("SLURM_JOB_GPUS", "0,1,2,3"), ("SLURM_STEP_GPUS", "3")], &all), Some(4));
+        // Device cgroups show only the allocated GPU: it is the one, whatever its node index.
+        assert_eq!(pick(&[("SLURM_STEP_GPUS", "2")], &[1]), Some(1));
+        assert_eq!(pick(&[("SLURM_STEP_GPUS", "2,3"), ("SLURM_LOCALID", "1")], &[1, 2]), Some(2));
+        // Outside a job with GPUs, or with none visible: no choice.
+        assert_eq!(pick(&[], &all), None);
+        assert_eq!(pick(&[("SLURM_STEP_GPUS", "")], &all), None);
+        assert_eq!(pick(&[("SLURM_STEP_GPUS", "0")], &[]), None);
+        // An index past the visible adapters is no choice either.
+        assert_eq!(pick(&[("SLURM_STEP_GPUS", "7")], &all), None);
+    }
+}
