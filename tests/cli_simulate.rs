@@ -91,3 +91,20 @@ fn a_sweep_row_reruns_from_its_results_file() {
     refused(&rled(&["simulate", "--from", s(&d.join("nothing.arrow")), "--arm", "1"]), "nothing.arrow");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Several scenarios in one `rled simulate`: each into its folder, and
+/// their errors on common axes in compare_errors.png.
+#[test]
+fn several_runs_share_one_comparison_figure() {
+    use common::{ok, refused, rled_with, s, tmpdir};
+    let d = tmpdir("simulate-compare");
+    ok(&rled_with(&["simulate", "paper_fig1", "paper_fig2", "--t-end", "0.3", "--out", s(&d)], &[]));
+    for name in ["paper_fig1", "paper_fig2"] {
+        assert!(d.join(name).join("trajectory.arrow").exists(), "{name}");
+        assert!(d.join(name).join("fig_a_tracking_errors.png").exists(), "{name}");
+    }
+    let png = std::fs::read(d.join("compare_errors.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    refused(&rled_with(&["simulate", "paper_fig2", "paper_fig2", "--t-end", "0.3", "--out", s(&d)], &[]), "same name");
+    let _ = std::fs::remove_dir_all(&d);
+}

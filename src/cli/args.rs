@@ -235,9 +235,11 @@ pub struct ReportArgs {
 
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
-    /// Scenario file, or the name of a built-in scenario (paper_fig1, paper_fig2, ...).
-    #[arg(default_value = "paper_fig2", conflicts_with = "from")]
-    pub scenario: String,
+    /// Scenario files, or names of built-in scenarios (paper_fig1, paper_fig2, ...). With
+    /// several, each runs into <out>/<its name> and their errors are drawn on common axes
+    /// in <out>/compare_errors.png (--out default: results).
+    #[arg(default_value = "paper_fig2", conflicts_with = "from", num_args = 1..)]
+    pub scenario: Vec<String>,
     /// Rerun one arm of a sweep's results file (with --arm): its scenario, seed, arm count, design
     /// grid, step and horizon are the file's own.
     #[arg(long, value_name = "RESULTS", requires = "arm")]

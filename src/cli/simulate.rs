@@ -117,19 +117,57 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
 }
 
 pub fn run(args: SimulateArgs) -> Result<ExitCode> {
-    let (scenario, sweep_row) = match (&args.from, args.arm) {
-        (Some(from), Some(arm)) => {
-            let (s, row) = arm_of_sweep(from, arm, args.design, &args.horizon)?;
-            (s, Some(row))
-        }
-        _ => (args.horizon.load(&args.scenario)?, None),
-    };
     if args.save_every == Some(0) {
         return usage("--save-every must be at least 1");
     }
+    if let (Some(from), Some(arm)) = (&args.from, args.arm) {
+        let (s, row) = arm_of_sweep(from, arm, args.design, &args.horizon)?;
+        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&s.name));
+        return Ok(simulate_one(&s, &dir, &args, Some(&row))?.0);
+    }
+    let scenarios = args.scenario.iter().map(|name| args.horizon.load(name)).collect::<Result<Vec<_>>>()?;
+    if scenarios.len() == 1 {
+        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&scenarios[0].name));
+        return Ok(simulate_one(&scenarios[0], &dir, &args, None)?.0);
+    }
+    // Several: each into its folder under --out (default results/), then
+    // their errors on common axes.
+    let base = args.out.clone().unwrap_or_else(|| PathBuf::from("results"));
+    let mut names: Vec<&str> = scenarios.iter().map(|s| s.name.as_str()).collect();
+    names.sort_unstable();
+    if names.windows(2).any(|w| w[0] == w[1]) {
+        return usage("two of the scenarios have the same name: their folders would collide; run them one by one with --out");
+    }
+    let mut code = ExitCode::SUCCESS;
+    let mut finished = Vec::new();
+    for s in &scenarios {
+        let (c, run) = simulate_one(s, &base.join(&s.name), &args, None)?;
+        if c != ExitCode::SUCCESS {
+            code = c;
+        }
+        finished.extend(run.filter(|r| r.outcome.ok().is_some()).map(|r| (s, r)));
+    }
+    if !args.no_plots && finished.len() > 1 {
+        let path = base.join("compare_errors.png");
+        let runs: Vec<(&Scenario, &rled::montecarlo::single::SingleRun)> = finished.iter().map(|(s, r)| (*s, r)).collect();
+        rled::output::report::compared_error_plot(&runs, &path)?;
+        line(&format!("wrote {}", path.display()))?;
+    }
+    Ok(code)
+}
+
+/// One scenario's run into `dir`: the trajectory, the summary (with the
+/// sweep row's comparison when it reruns one), the figures. The exit code
+/// and the run.
+fn simulate_one(
+    scenario: &Scenario,
+    dir: &Path,
+    args: &SimulateArgs,
+    sweep_row: Option<&SweepRow>,
+) -> Result<(ExitCode, Option<rled::montecarlo::single::SingleRun>)> {
     let integ = scenario.integration();
     let save_every = args.save_every.unwrap_or_else(|| (integ.steps / 4000).max(1));
-    let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&scenario.name));
+    let dir = dir.to_path_buf();
     if dir.is_file() {
         return usage(format!("--out {} is a file; give a folder", dir.display()));
     }
@@ -139,8 +177,8 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
         return usage(format!("{} exists and is not an rled trajectory: refusing to write over it; choose another --out", traj.display()));
     }
 
-    let run = simulate_single(&scenario, save_every);
-    let mut info = RunInfo::new(Command::Simulate, &scenario, Precision::F64, "cpu", "scalar f64");
+    let run = simulate_single(scenario, save_every);
+    let mut info = RunInfo::new(Command::Simulate, scenario, Precision::F64, "cpu", "scalar f64");
     info.save_every = Some(save_every);
     let mut metadata = vec![(RUN_KEY.to_string(), info.to_json()), ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string())];
     if let Outcome::Ok(stats) = &run.outcome {
@@ -156,8 +194,8 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
         metadata.push((STATS_KEY.to_string(), serde_json::Value::Object(values).to_string()));
     }
     write_f64_table(&traj, &TRAJECTORY_COLUMNS, &run.recording.columns, &metadata, true).with_context(|| "writing the trajectory")?;
-    print(&rled::output::report::single_run_summary(&scenario, &run))?;
-    if let Some(row) = &sweep_row {
+    print(&rled::output::report::single_run_summary(scenario, &run))?;
+    if let Some(row) = sweep_row {
         let of = row.design.map_or(String::new(), |d| format!(" under design {d}"));
         match (row.e_tail_max, run.outcome.ok()) {
             (Some(then), Some(now)) => line(&format!(
@@ -180,15 +218,18 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
     match run.outcome {
         Outcome::Ok(_) => {
             if !args.no_plots {
-                for p in rled::output::report::single_run_plots(&scenario, &run, &dir)? {
+                for p in rled::output::report::single_run_plots(scenario, &run, &dir)? {
                     line(&format!("wrote {}", p.display()))?;
                 }
             }
-            Ok(ExitCode::SUCCESS)
+            Ok((ExitCode::SUCCESS, Some(run)))
         }
         Outcome::Diverged { .. } => {
-            error("rled: the arm diverged: no figures are drawn (the trajectory up to the divergence is in trajectory.arrow)");
-            Ok(ExitCode::from(1))
+            error(&format!(
+                "rled: {}: the arm diverged: no figures are drawn (the trajectory up to the divergence is in trajectory.arrow)",
+                scenario.name
+            ));
+            Ok((ExitCode::from(1), Some(run)))
         }
     }
 }

@@ -258,3 +258,43 @@ pub fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec
     }
     Ok(written)
 }
+
+/// The tracking errors of several runs on common axes (the paper's Fig. 1
+/// and Fig. 2 side by side, say): ‖e‖ and ‖ė‖ against t, one line per run,
+/// on log axes shared by all, so that the controllers compare at a glance.
+pub fn compared_error_plot(runs: &[(&Scenario, &SingleRun)], path: &Path) -> Result<(), PlotError> {
+    let panel = |column: &str, what: &str, unit: &str| {
+        let series = runs
+            .iter()
+            .enumerate()
+            .map(|(k, (s, run))| {
+                let (t, v): (Vec<f64>, Vec<f64>) = run
+                    .recording
+                    .column("t")
+                    .iter()
+                    .zip(run.recording.column(column))
+                    .filter(|(_, v)| v.is_finite() && **v > 0.0)
+                    .map(|(t, v)| (*t, *v))
+                    .unzip();
+                Series::new(format!("{} ({})", s.name, s.kind().name()), t, v, PALETTE[k % PALETTE.len()], Mark::Line)
+            })
+            .collect();
+        Panel {
+            title: format!("{what}, every run on the same axes"),
+            x_label: "t [s]".into(),
+            y_label: format!("{unit} (log)"),
+            series,
+            log_y: true,
+            ..Default::default()
+        }
+    };
+    render(
+        path,
+        1000,
+        800,
+        &[
+            panel("e_norm", "|e|, link position tracking error", "|e| [rad]"),
+            panel("edot_norm", "|ė|, link velocity tracking error", "|ė| [rad/s]"),
+        ],
+    )
+}

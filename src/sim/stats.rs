@@ -71,7 +71,7 @@ impl Class {
 /// One row of the table, without its per-step value.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Statistic {
-    /// The Arrow column (SPEC §9 names).
+    /// The Arrow column (model.md §9 names).
     pub column: &'static str,
     pub fold: Fold,
     pub scope: Scope,
@@ -123,12 +123,12 @@ impl<L: Lanes> StepContext<'_, L> {
     pub fn tau_abs(&self) -> L::Wide {
         self.torque_constant.mul_elem(self.current()).abs_max()
     }
-    /// ‖w_L‖/ρ_L (SPEC §6).
+    /// ‖w_L‖/ρ_L (model.md §6).
     #[inline(always)]
     pub fn ratio_l(&self) -> L::Wide {
         (self.obs.w_l_norm / self.obs.rho_l).widen()
     }
-    /// ‖w_E‖/ρ_E (SPEC §6).
+    /// ‖w_E‖/ρ_E (model.md §6).
     #[inline(always)]
     pub fn ratio_e(&self) -> L::Wide {
         (self.obs.w_e_norm / self.obs.rho_e).widen()
@@ -188,7 +188,7 @@ impl<W: Lanes> LaneTheory<W> {
 /// (the rows of the hypothesis window have no per-step value of their own).
 macro_rules! statistics {
     ($($(#[$doc:meta])* $field:ident = $column:literal, $fold:ident, $scope:ident, $class:ident $(, |$s:ident| $value:expr)?;)*) => {
-        /// Per-arm statistics of SPEC §9 (one value per lane while they are
+        /// Per-arm statistics of model.md §9 (one value per lane while they are
         /// accumulated; [`ArmStats`] once finished). NaN where a statistic
         /// does not exist for the controller.
         #[derive(Clone, Copy, Debug, PartialEq, Default)]
