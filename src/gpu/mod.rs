@@ -27,7 +27,7 @@ use std::time::Duration;
 pub enum GpuError {
     #[error("no usable GPU adapter{detail}. Install a GPU driver, or Mesa's software Vulkan driver lavapipe (Debian/Ubuntu: `apt-get install mesa-vulkan-drivers`), or run with --backend cpu")]
     NoAdapter { detail: String },
-    #[error("adapter \"{adapter}\" has no SHADER_F64 support: use --precision f32, or a Vulkan adapter with f64 (lavapipe has it; its GL adapter does not)")]
+    #[error("adapter \"{adapter}\" has no SHADER_F64 support: use --precision f32, or an adapter with f64. Vulkan on NVIDIA, AMD and lavapipe has it, DX12 where the device reports double-precision shader ops; Metal (Apple) and GL never do (docs/validation.md)")]
     NoF64 { adapter: String },
     #[error("could not open adapter \"{adapter}\": {reason}")]
     Device { adapter: String, reason: String },

@@ -1,0 +1,1 @@
+//! Nothing but a home for `tests/translate.rs` (see Cargo.toml).

@@ -1,0 +1,132 @@
+//! Portability without the hardware: the kernel, in every specialization
+//! rled compiles (controller, ρ_L form, disturbance model, harmonic counts
+//! at their extremes) and both precisions, goes through naga's back ends as
+//! a driver stack would take it:
+//!
+//! - SPIR-V (Vulkan: NVIDIA, AMD, Intel, lavapipe): f32 and f64, each
+//!   binary checked by Khronos' validator `spirv-val` (Debian's
+//!   spirv-tools) for Vulkan 1.1 — where it is missing the check is
+//!   skipped, visibly, unless `RLED_REQUIRE_SPIRV_VAL=1` (set by `.ci/run`);
+//! - MSL (Metal, Apple): f32; the f64 kernel does not validate for a device
+//!   without FLOAT64, which is what wgpu reports for every Metal device, so
+//!   rled refuses `--precision f64` there before any translation;
+//! - HLSL (DX12, shader model 6.0): f32 and f64.
+//!
+//! What cannot be checked without the platforms' own compilers (metal,
+//! dxc) is that they accept the text; naga's writers and validator are the
+//! same code wgpu runs on those platforms.
+
+use naga::back::PipelineConstants;
+use naga::valid::{Capabilities, ValidationFlags, Validator};
+use rled::gpu::shader::kernel_source;
+use rled::gpu::Specialization;
+use rled::plant::MAX_HARMONICS;
+use rled::sim::Precision;
+
+fn specializations() -> Vec<Specialization> {
+    let mut out = Vec::new();
+    for robust in [false, true] {
+        for rho_l_poly in [false, true].into_iter().filter(|p| robust || !p) {
+            for knows_disturbance in [false, true].into_iter().filter(|k| !robust || !k) {
+                for n in [0, 1, MAX_HARMONICS as u32] {
+                    out.push(Specialization { robust, rho_l_poly, knows_disturbance, n_trajectory: n.max(1), n_torque: n, n_voltage: n });
+                }
+            }
+        }
+    }
+    out
+}
+
+fn capabilities(precision: Precision) -> Capabilities {
+    match precision {
+        Precision::F64 => Capabilities::FLOAT64,
+        Precision::F32 => Capabilities::empty(),
+    }
+}
+
+/// The kernel of `spec` with its overrides applied, validated.
+fn specialized(precision: Precision, spec: &Specialization) -> (naga::Module, naga::valid::ModuleInfo) {
+    let src = kernel_source(precision);
+    let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+    let info = Validator::new(ValidationFlags::all(), capabilities(precision)).validate(&module).expect("the WGSL validates");
+    let constants: PipelineConstants = spec.constants().iter().map(|(k, v)| (k.to_string(), *v)).collect();
+    let (module, info) =
+        naga::back::pipeline_constants::process_overrides(&module, &info, Some((naga::ShaderStage::Compute, "main")), &constants)
+            .unwrap_or_else(|e| panic!("{spec:?}: {e}"));
+    (module.into_owned(), info.into_owned())
+}
+
+#[test]
+fn every_specialization_translates_to_spirv_and_reads_back() {
+    for precision in [Precision::F32, Precision::F64] {
+        for spec in specializations() {
+            let (module, info) = specialized(precision, &spec);
+            let options = naga::back::spv::Options { lang_version: (1, 3), ..Default::default() };
+            let pipeline = naga::back::spv::PipelineOptions { shader_stage: naga::ShaderStage::Compute, entry_point: "main".into() };
+            let words = naga::back::spv::write_vec(&module, &info, &options, Some(&pipeline))
+                .unwrap_or_else(|e| panic!("{precision:?} {spec:?}: {e}"));
+            assert_eq!(words[0], 0x0723_0203, "the SPIR-V magic number");
+            let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+            // naga's own SPIR-V reader takes it back (its IR cannot hold
+            // every SPIR-V form, so the module is not validated again).
+            let back =
+                naga::front::spv::parse_u8_slice(&bytes, &Default::default()).unwrap_or_else(|e| panic!("{precision:?} {spec:?}: {e}"));
+            assert!(back.entry_points.iter().any(|e| e.stage == naga::ShaderStage::Compute), "{precision:?} {spec:?}");
+            spirv_val(&bytes, &format!("{precision:?} {spec:?}"));
+        }
+    }
+}
+
+/// `spirv-val --target-env vulkan1.1` on a module, if the validator is here.
+fn spirv_val(bytes: &[u8], what: &str) {
+    let required = std::env::var("RLED_REQUIRE_SPIRV_VAL").is_ok_and(|v| v == "1");
+    let dir = std::env::temp_dir().join(format!("rled-spirv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("kernel.spv");
+    std::fs::write(&file, bytes).unwrap();
+    match std::process::Command::new("spirv-val").arg("--target-env").arg("vulkan1.1").arg(&file).output() {
+        Ok(o) => assert!(o.status.success(), "{what}: spirv-val rejects the SPIR-V: {}", String::from_utf8_lossy(&o.stderr)),
+        Err(e) if required => panic!("RLED_REQUIRE_SPIRV_VAL=1 but spirv-val cannot run ({e}): apt-get install spirv-tools"),
+        Err(e) => eprintln!("SKIPPED: spirv-val cannot run ({e}); install spirv-tools to validate the SPIR-V"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn every_f32_specialization_translates_to_msl_and_f64_is_refused() {
+    let options = naga::back::msl::Options { lang_version: (2, 4), fake_missing_bindings: true, ..Default::default() };
+    let pipeline =
+        naga::back::msl::PipelineOptions { entry_point: Some((naga::ShaderStage::Compute, "main".into())), ..Default::default() };
+    for spec in specializations() {
+        let (module, info) = specialized(Precision::F32, &spec);
+        let (text, _) = naga::back::msl::write_string(&module, &info, &options, &pipeline).unwrap_or_else(|e| panic!("{spec:?}: {e}"));
+        assert!(text.contains("kernel void main_"), "{spec:?}: no compute entry point in the MSL");
+        assert!(!text.contains("double"), "{spec:?}: f64 in the f32 kernel");
+    }
+    // Metal has no f64: wgpu gives no Metal device FLOAT64, and the f64
+    // kernel does not validate without it.
+    let src = kernel_source(Precision::F64);
+    let module = naga::front::wgsl::parse_str(&src).unwrap();
+    assert!(
+        Validator::new(ValidationFlags::all(), Capabilities::empty()).validate(&module).is_err(),
+        "the f64 kernel validated without FLOAT64"
+    );
+}
+
+#[test]
+fn every_specialization_translates_to_hlsl() {
+    let options =
+        naga::back::hlsl::Options { shader_model: naga::back::hlsl::ShaderModel::V6_0, fake_missing_bindings: true, ..Default::default() };
+    let pipeline = naga::back::hlsl::PipelineOptions { entry_point: Some((naga::ShaderStage::Compute, "main".into())) };
+    for precision in [Precision::F32, Precision::F64] {
+        for spec in specializations() {
+            let (module, info) = specialized(precision, &spec);
+            let mut text = String::new();
+            naga::back::hlsl::Writer::new(&mut text, &options, &pipeline)
+                .write(&module, &info, None)
+                .unwrap_or_else(|e| panic!("{precision:?} {spec:?}: {e}"));
+            assert!(text.contains("[numthreads(64, 1, 1)]"), "{precision:?} {spec:?}: no compute entry point in the HLSL");
+            assert_eq!(text.contains("double"), precision == Precision::F64, "{precision:?} {spec:?}");
+        }
+    }
+}
