@@ -74,7 +74,7 @@ impl From<BackendArg> for rled::backend::BackendChoice {
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
-    /// Largest arm count measured (of 10^2, 10^3, 10^4, 10^5).
+    /// Largest arm count measured (of 10^2, 10^3, …: 10^6 and 10^7 fill a large GPU).
     #[arg(long, default_value_t = 100_000)]
     pub max_arms: u64,
     /// RK4 steps per measured run.
@@ -84,8 +84,11 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 3)]
     pub repeats: usize,
     /// Skip the GPU backends.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "gpu_only")]
     pub no_gpu: bool,
+    /// Measure the GPU backends only (no memory, CPU, thread-scaling or peak sections).
+    #[arg(long)]
+    pub gpu_only: bool,
     /// Skip the peak-memory measurement of a 10^6-arm sweep.
     #[arg(long)]
     pub no_memory: bool,

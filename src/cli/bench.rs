@@ -22,8 +22,8 @@ macro_rules! say {
 }
 
 pub fn run(a: BenchArgs) -> Result<ExitCode> {
-    if a.steps == 0 || a.repeats == 0 || a.max_arms < 100 || a.steps > 1_000_000 || a.repeats > 100 {
-        return usage("--steps must be between 1 and 10^6, --repeats between 1 and 100, --max-arms at least 100");
+    if a.steps == 0 || a.repeats == 0 || a.max_arms < 100 || a.steps > 1_000_000 || a.repeats > 100 || a.max_arms > 100_000_000 {
+        return usage("--steps must be between 1 and 10^6, --repeats between 1 and 100, --max-arms between 100 and 10^8");
     }
     let scenarios = [super::scenarios::load("mc_robust_box50")?, super::scenarios::load("mc_corrective_box50")?];
     bench(&a, &scenarios)
@@ -77,7 +77,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
 
     // First, while this process is small: a forked child's peak memory
     // counts the parent's pages until it execs.
-    if !a.no_memory {
+    if !a.no_memory && !a.gpu_only {
         let (rss, size) = sweep_peak_rss(&scenarios[0])?;
         say!("## Memory\n");
         say!(
@@ -86,6 +86,9 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         );
     }
 
+    if a.gpu_only {
+        return gpu_only(a, scenarios, &progress);
+    }
     // The machine's limit.
     let (p64, p32, width) = fma_peak_one_thread();
     let both = pool(cores)?.install(|| {
@@ -107,18 +110,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     }
     say!();
 
-    let mut gpus: Vec<(Precision, GpuRunner)> = Vec::new();
-    if !a.no_gpu {
-        for p in [Precision::F32, Precision::F64] {
-            match Gpu::open(a.adapter.as_deref(), p) {
-                Ok(g) => gpus.push((p, GpuRunner { gpu: g, settings: DispatchSettings::default() })),
-                Err(e) => say!("GPU {}: not measured — {e}\n", p.name()),
-            }
-        }
-    }
-    if let Some((_, g)) = gpus.first() {
-        say!("GPU adapter: {} ({}, {} {}).\n", g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info);
-    }
+    let mut gpus: Vec<(Precision, GpuRunner)> = if a.no_gpu { Vec::new() } else { open_gpus(a)? };
 
     say!("## Arm-steps per second\n");
     say!("| controller | arms | CPU f64 | CPU f32 | GPU f32 | GPU f64 |\n|---|---|---|---|---|---|");
@@ -204,5 +196,62 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     }
     say!();
 
+    Ok(ExitCode::SUCCESS)
+}
+
+fn open_gpus(a: &BenchArgs) -> Result<Vec<(Precision, GpuRunner)>> {
+    let mut gpus = Vec::new();
+    for p in [Precision::F32, Precision::F64] {
+        match Gpu::open(a.adapter.as_deref(), p) {
+            Ok(g) => gpus.push((p, GpuRunner { gpu: g, settings: DispatchSettings::default() })),
+            Err(e) => say!("GPU {}: not measured — {e}\n", p.name()),
+        }
+    }
+    if let Some((_, g)) = gpus.first() {
+        say!("GPU adapter: {} ({}, {} {}).\n", g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info);
+    }
+    Ok(gpus)
+}
+
+/// `--gpu-only`: arm-steps per second of the GPU backends alone, up to
+/// `--max-arms` (a large GPU needs 10^6 and more arms to fill).
+fn gpu_only(a: &BenchArgs, scenarios: &[Scenario; 2], progress: &AtomicU64) -> Result<ExitCode> {
+    let mut gpus = open_gpus(a)?;
+    if gpus.is_empty() {
+        return usage("--gpu-only: no GPU adapter opened (see above and `rled adapters`)");
+    }
+    say!("## Arm-steps per second (GPU)\n");
+    say!("| controller | arms | GPU f32 | GPU f64 |\n|---|---|---|---|");
+    for s in scenarios {
+        let s = s.clone().with_overrides(None, Some(s.dt * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
+        for (_, g) in gpus.iter_mut() {
+            g.run_batch(&s, 0, &bench_arms(&s, 64), progress)?;
+        }
+        let mut n = 100u64;
+        while n <= a.max_arms {
+            let arms = bench_arms(&s, n);
+            let mut cells = Vec::new();
+            for want in [Precision::F32, Precision::F64] {
+                match gpus.iter_mut().find(|(p, _)| *p == want) {
+                    Some((_, g)) => {
+                        let mut err = None;
+                        let m = arm_steps_per_second((n * a.steps) as f64, a.repeats, || {
+                            if let Err(e) = g.run_batch(&s, 0, &arms, progress) {
+                                err = Some(e);
+                            }
+                        });
+                        if let Some(e) = err {
+                            return Err(e.into());
+                        }
+                        cells.push(fmt(&m));
+                    }
+                    None => cells.push("–".into()),
+                }
+            }
+            say!("| {} | {n} | {} |", s.kind().name(), cells.join(" | "));
+            n *= 10;
+        }
+    }
+    say!();
     Ok(ExitCode::SUCCESS)
 }
