@@ -547,3 +547,36 @@ fn a_backend_lost_mid_sweep_keeps_the_completed_batches_under_an_incomplete_name
     assert_eq!(file_names(&d), ["lost.incomplete.arrow", "whole.arrow"]);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `--shard slurm/N` as a Slurm array task runs it (the task's id in the
+/// environment): the shard goes into the output name, a merge with a task
+/// missing names it, and the full set merges into the rows of one process.
+#[test]
+fn slurm_array_tasks_shard_name_and_merge() {
+    let d = tmpdir("slurm-shards");
+    let out = d.join("big.arrow");
+    let task = |k: &str| {
+        let args =
+            ["sweep", "mc_robust_box50", "--arms", "10", "--t-end", "0.1", "--check-dt", "0", "-q", "--shard", "slurm/4", "--out", s(&out)];
+        ok(&common::rled_with(&args, &[("SLURM_ARRAY_TASK_ID", k)]));
+    };
+    for k in ["0", "1", "3"] {
+        task(k);
+    }
+    let part = |k: u64| d.join(format!("big.shard-{k:04}-of-0004.arrow"));
+    assert!(part(3).exists() && !out.exists(), "the shard is not in the output name");
+    let merged = d.join("merged.arrow");
+    let parts = |ks: &[u64]| ks.iter().map(|k| part(*k).display().to_string()).collect::<Vec<_>>();
+    let mut args = vec!["merge".to_string(), merged.display().to_string()];
+    args.extend(parts(&[0, 1, 3]));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    common::refused(&rled(&refs), "the Slurm array tasks to resubmit: --array=2");
+    task("2");
+    args.push(part(2).display().to_string());
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    ok(&rled(&refs));
+    let single = d.join("single.arrow");
+    ok(&rled(&["sweep", "mc_robust_box50", "--arms", "10", "--t-end", "0.1", "--check-dt", "0", "-q", "--out", s(&single)]));
+    assert_eq!(rows(&merged).columns(), rows(&single).columns());
+    let _ = std::fs::remove_dir_all(&d);
+}

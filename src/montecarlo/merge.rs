@@ -89,6 +89,33 @@ fn check_rows(path: &Path, file: &ResultsFile, range: ArmRange, missing: &[ArmRa
     Ok(())
 }
 
+/// The shard count in a name `--shard slurm` gave (`NAME.shard-0007-of-0032.arrow`).
+fn shard_count_in_name(path: &Path) -> Option<u64> {
+    let name = path.file_name()?.to_str()?;
+    let (_, rest) = name.rsplit_once(".shard-")?;
+    let (index, rest) = rest.split_once("-of-")?;
+    index.parse::<u64>().ok()?;
+    rest.split('.').next()?.parse().ok()
+}
+
+/// When every input is named as a shard of one count N: the shards of N
+/// that hold a missing row (the array tasks to resubmit), as a sentence.
+fn missing_shards(inputs: &[PathBuf], total: u64, missing: &[ArmRange]) -> Option<String> {
+    let counts: Vec<u64> = inputs.iter().map(|p| shard_count_in_name(p)).collect::<Option<_>>()?;
+    let n = *counts.first()?;
+    if counts.iter().any(|c| *c != n) {
+        return None;
+    }
+    let shards: Vec<String> = (0..n)
+        .filter(|&k| {
+            let r = super::sweep::Shard { index: k, count: n }.range(total);
+            missing.iter().any(|m| m.first < r.end && r.start < m.end)
+        })
+        .map(|k| k.to_string())
+        .collect();
+    Some(format!(" — shards {} of {n} (the Slurm array tasks to resubmit: --array={})", shards.join(", "), shards.join(",")))
+}
+
 fn describe(ranges: &[ArmRange]) -> String {
     let shown: Vec<String> = ranges.iter().take(8).map(|r| format!("{}..{}", r.first, r.end)).collect();
     let more = if ranges.len() > 8 { format!(" and {} more ranges", ranges.len() - 8) } else { String::new() };
@@ -163,8 +190,9 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
         let incomplete_inputs: Vec<String> = parts.iter().filter(|p| !p.missing.is_empty()).map(|p| p.path.display().to_string()).collect();
         let note =
             if incomplete_inputs.is_empty() { String::new() } else { format!("; incomplete inputs: {}", incomplete_inputs.join(", ")) };
+        let shards = missing_shards(inputs, total.end, &missing).unwrap_or_default();
         return Err(refused(format!(
-            "the inputs do not cover the sweep: arms {} of 0..{} are missing{note}. Run the missing shards (or resume them with --resume), or merge anyway with --allow-incomplete",
+            "the inputs do not cover the sweep: arms {} of 0..{} are missing{shards}{note}. Run the missing shards (or resume them with --resume), or merge anyway with --allow-incomplete",
             describe(&missing),
             total.end
         )));
