@@ -140,23 +140,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
                 best_cpu[ci][pi] = best_cpu[ci][pi].max(m.median);
                 cells.push(fmt(&m));
             }
-            for want in [Precision::F32, Precision::F64] {
-                match gpus.iter_mut().find(|(p, _)| *p == want) {
-                    Some((_, g)) => {
-                        let mut err = None;
-                        let m = arm_steps_per_second(work, a.repeats, || {
-                            if let Err(e) = g.run_batch(&s, 0, &arms, &progress) {
-                                err = Some(e);
-                            }
-                        });
-                        if let Some(e) = err {
-                            return Err(e.into());
-                        }
-                        cells.push(fmt(&m));
-                    }
-                    None => cells.push("–".into()),
-                }
-            }
+            cells.extend(gpu_cells(&mut gpus, &s, &arms, work, a.repeats, &progress)?);
             say!("| {} | {n} | {} |", s.kind().name(), cells.join(" | "));
             n *= 10;
         }
@@ -229,29 +213,42 @@ fn gpu_only(a: &BenchArgs, scenarios: &[Scenario; 2], progress: &AtomicU64) -> R
         }
         let mut n = 100u64;
         while n <= a.max_arms {
-            let arms = bench_arms(&s, n);
-            let mut cells = Vec::new();
-            for want in [Precision::F32, Precision::F64] {
-                match gpus.iter_mut().find(|(p, _)| *p == want) {
-                    Some((_, g)) => {
-                        let mut err = None;
-                        let m = arm_steps_per_second((n * a.steps) as f64, a.repeats, || {
-                            if let Err(e) = g.run_batch(&s, 0, &arms, progress) {
-                                err = Some(e);
-                            }
-                        });
-                        if let Some(e) = err {
-                            return Err(e.into());
-                        }
-                        cells.push(fmt(&m));
-                    }
-                    None => cells.push("–".into()),
-                }
-            }
+            let cells = gpu_cells(&mut gpus, &s, &bench_arms(&s, n), (n * a.steps) as f64, a.repeats, progress)?;
             say!("| {} | {n} | {} |", s.kind().name(), cells.join(" | "));
             n *= 10;
         }
     }
     say!();
     Ok(ExitCode::SUCCESS)
+}
+
+/// The GPU f32 and f64 cells of a row of the table: arm-steps per second
+/// of `arms` on each opened GPU backend ("–" where it did not open).
+fn gpu_cells(
+    gpus: &mut [(Precision, GpuRunner)],
+    s: &Scenario,
+    arms: &[rled::montecarlo::sampling::ArmSample],
+    work: f64,
+    repeats: usize,
+    progress: &AtomicU64,
+) -> Result<Vec<String>> {
+    let mut cells = Vec::new();
+    for want in [Precision::F32, Precision::F64] {
+        match gpus.iter_mut().find(|(p, _)| *p == want) {
+            Some((_, g)) => {
+                let mut err = None;
+                let m = arm_steps_per_second(work, repeats, || {
+                    if let Err(e) = g.run_batch(s, 0, arms, progress) {
+                        err = Some(e);
+                    }
+                });
+                if let Some(e) = err {
+                    return Err(e.into());
+                }
+                cells.push(fmt(&m));
+            }
+            None => cells.push("–".into()),
+        }
+    }
+    Ok(cells)
 }
