@@ -142,6 +142,19 @@ pub struct RowOptions {
     pub batch_size: Option<usize>,
 }
 
+/// What to do with the outputs and checkpoint of an earlier run of the same
+/// command, shared by sweep and worst.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct Rerun {
+    /// Replace existing output files, and start over where an earlier run left a checkpoint.
+    #[arg(long)]
+    pub force: bool,
+    /// Continue an interrupted run of this same command from the batches its checkpoint holds
+    /// (a worst-case search replays them, and comes back to where it stopped).
+    #[arg(long, conflicts_with = "force")]
+    pub resume: bool,
+}
+
 /// Where and in which precision the arms run, shared by sweep and worst.
 #[derive(Args, Debug, Clone)]
 pub struct BackendOptions {
@@ -197,12 +210,8 @@ pub struct SweepArgs {
     /// Output file [default: results/<scenario name>.arrow, with the overrides in the name].
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Replace an existing output file, and start over where an earlier run left a checkpoint.
-    #[arg(long)]
-    pub force: bool,
-    /// Continue an interrupted run of this same sweep from the batches its checkpoint holds.
-    #[arg(long, conflicts_with = "force")]
-    pub resume: bool,
+    #[command(flatten)]
+    pub rerun: Rerun,
     #[command(flatten)]
     pub run: BackendOptions,
     #[command(flatten)]
@@ -292,13 +301,8 @@ pub struct WorstArgs {
     /// scenario goes beside it (.toml), the report into <stem>_report/.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Replace existing output files, and start over where an earlier run left a checkpoint.
-    #[arg(long)]
-    pub force: bool,
-    /// Continue an interrupted run of this same search from its checkpoint (its batches are
-    /// replayed, so the search comes back to where it stopped).
-    #[arg(long, conflicts_with = "force")]
-    pub resume: bool,
+    #[command(flatten)]
+    pub rerun: Rerun,
     #[command(flatten)]
     pub run: BackendOptions,
     /// Do not draw the PNG plot.

@@ -264,7 +264,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
 
     // What an earlier run left under this name.
     if path.exists() {
-        if a.resume {
+        if a.rerun.resume {
             if let Ok(done) = ResultsFile::read(&path) {
                 if done.run.differences(&run).is_empty() && done.run.arm_range == run.arm_range && done.incomplete().is_none() {
                     line(&format!("{} is complete already: nothing to resume", path.display()))?;
@@ -273,11 +273,11 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
             }
             return usage(format!("{} exists and is not a run of this sweep: choose another --out", path.display()));
         }
-        io::check_new_output(&path, a.force).map_err(|e| UsageError(e.to_string()))?;
+        io::check_new_output(&path, a.rerun.force).map_err(|e| UsageError(e.to_string()))?;
     }
     let mut counts = SweepCounts::default();
     let checkpoint =
-        open_checkpoint(&path, &schema, a.resume, a.force, "sweep", |old| resume_from(&path, old, &schema, &run, &mut counts))?;
+        open_checkpoint(&path, &schema, a.rerun.resume, a.rerun.force, "sweep", |old| resume_from(&path, old, &schema, &run, &mut counts))?;
     let settings = SweepSettings { done: checkpoint.rows(), ..settings };
     if settings.done > 0 {
         error(&format!("rled: resuming: {} of {} arms are done already", settings.done, range.end - range.start));
@@ -338,7 +338,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     ));
     footer.push(("rled.elapsed_s".to_string(), format!("{elapsed:.3}")));
     let checkpoint_path = checkpoint.path().to_path_buf();
-    let written = checkpoint.finish(&footer, a.force).inspect_err(|_| {
+    let written = checkpoint.finish(&footer, a.rerun.force).inspect_err(|_| {
         if checkpoint_path.exists() {
             error(&format!(
                 "rled: every arm is computed, but the results could not be put in place; they are in {}: the same command with --resume finishes",

@@ -199,9 +199,9 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         .map(|d| if designs.len() == 1 { path.with_extension("toml") } else { path.with_file_name(format!("{stem}-design{d}.toml")) })
         .collect();
     // With --resume, an existing results file is looked at once the run is known.
-    if !(a.resume && path.exists()) {
+    if !(a.rerun.resume && path.exists()) {
         for p in std::iter::once(&path).chain(&scenario_paths) {
-            check_new_output(p, a.force).map_err(|e| UsageError(e.to_string()))?;
+            check_new_output(p, a.rerun.force).map_err(|e| UsageError(e.to_string()))?;
         }
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -227,7 +227,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         ("rled.version".into(), env!("CARGO_PKG_VERSION").into()),
     ];
     let schema = results_schema(&layout, metadata.iter().cloned().collect());
-    if a.resume && path.exists() {
+    if a.rerun.resume && path.exists() {
         if let Ok((theirs, _, _)) = io::read_arrow_file(&path) {
             if check_resumable(&path, &theirs, &schema, &info, RESUME_KEYS).is_ok() {
                 line(&format!("{} is complete already: nothing to resume", path.display()))?;
@@ -237,7 +237,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         return usage(format!("{} exists and is not a run of this search: choose another --out", path.display()));
     }
     let mut stored = Vec::new();
-    let checkpoint = open_checkpoint(&path, &schema, a.resume, a.force, "search", |old| {
+    let checkpoint = open_checkpoint(&path, &schema, a.rerun.resume, a.rerun.force, "search", |old| {
         let batches = io::read_batches(old).map_err(|e| UsageError(format!("cannot resume from {}: {e}", old.display())))?;
         check_resumable(old, &batches.schema, &schema, &info, RESUME_KEYS)?;
         stored = batches.collect();
@@ -302,7 +302,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         return usage(journal.damaged("is beyond the end of this run"));
     }
     let checkpoint_path = journal.checkpoint.path().to_path_buf();
-    let written = journal.checkpoint.finish(&metadata, a.force).inspect_err(|_| {
+    let written = journal.checkpoint.finish(&metadata, a.rerun.force).inspect_err(|_| {
         if checkpoint_path.exists() {
             error(&format!(
                 "rled: every arm is evaluated, but the results could not be put in place; they are in {}: the same command with --resume finishes",
@@ -317,7 +317,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     let mut wrote = format!("\n{} arms in {elapsed:.1} s\nwrote {}", rows.len(), written.display());
     for (d, design) in designs.iter().enumerate() {
         let rows_d = &rows[per_design[d].clone()];
-        let scenario_file = worst_scenario(design, rows_d, &a.objective, seed, a.budget, &scenario_paths[d], a.force);
+        let scenario_file = worst_scenario(design, rows_d, &a.objective, seed, a.budget, &scenario_paths[d], a.rerun.force);
         if let Ok(p) = &scenario_file {
             wrote += &format!("\nwrote {}", p.display());
         }
