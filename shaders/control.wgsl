@@ -15,24 +15,40 @@ const RHO_L_POLY: u32 = 1u;
 override KIND: u32;
 override RHO_L_FORM: u32;
 override KNOWS_DISTURBANCE: bool;
-// Active harmonics of the trajectory and of the disturbances (the rest are
-// zero and not evaluated); the same for every arm of a batch.
-override N_TRAJECTORY: u32;
+// Whether an arm of the batch, or the corrective law's model, has a Coulomb
+// friction level: without one the friction's tanh terms are not compiled.
+override HAS_COULOMB: bool;
+// Active harmonics of the disturbances (the rest are zero and not
+// evaluated); the same for every arm of a batch. The trajectory is the
+// host's, in the step table (engine.wgsl).
 override N_TORQUE: u32;
 override N_VOLTAGE: u32;
 
 
+// The desired trajectory at one instant and three derivatives (twin:
+// plant::Reference), the signals at one instant (twin: control::Signals),
+// and the closed loop's state in error coordinates, e = q_d − q, ė = q̇_d − q̇
+// (twin: control::ErrorState).
+struct Reference { q: vec2<real>, qd: vec2<real>, qdd: vec2<real>, qddd: vec2<real> }
+struct Signals { t: real, r: Reference, torque: vec2<real>, voltage: vec2<real> }
+struct ErrorState { e: vec2<real>, edot: vec2<real>, i: vec2<real> }
+
+// q = q_d − e, q̇ = q̇_d − ė
+fn physical(s: Signals, x: ErrorState) -> State {
+    return State(s.r.q - x.e, s.r.qd - x.edot, x.i);
+}
+
 struct Tracking { q_des: DV2, qd_des: DV2, qdd_des: DV2, e: DV2, edot: DV2, r: DV2 }
 
-// eq. (14), (15)
-fn tracking(t: Dual, q: DV2, qd: DV2) -> Tracking {
-    let a = sines_eval(cfg.trajectory, 0u, t);
-    let b = sines_eval(cfg.trajectory, 1u, t);
-    let q_des = DV2(a.v, b.v);
-    let qd_des = DV2(a.d1, b.d1);
-    let qdd_des = DV2(a.d2, b.d2);
-    let e = dv_sub(q_des, q);
-    let edot = dv_sub(qd_des, qd);
+// eq. (14), (15) on duals along the motion with link acceleration qdd: e
+// carries ė, ė carries q̈_d − q̈, the trajectory its next derivative.
+fn tracking_dual(s: Signals, x: ErrorState, qdd: vec2<real>) -> Tracking {
+    let q_des = DV2(Dual(s.r.q.x, s.r.qd.x), Dual(s.r.q.y, s.r.qd.y));
+    let qd_des = DV2(Dual(s.r.qd.x, s.r.qdd.x), Dual(s.r.qd.y, s.r.qdd.y));
+    let qdd_des = DV2(Dual(s.r.qdd.x, s.r.qddd.x), Dual(s.r.qdd.y, s.r.qddd.y));
+    let e = DV2(Dual(x.e.x, x.edot.x), Dual(x.e.y, x.edot.y));
+    let rate = s.r.qdd - qdd;
+    let edot = DV2(Dual(x.edot.x, rate.x), Dual(x.edot.y, rate.y));
     return Tracking(q_des, qd_des, qdd_des, e, edot, dv_add(edot, dv_scalec(e, cfg.alpha)));
 }
 
@@ -74,9 +90,10 @@ fn fictitious_current_robust(tr: Tracking, qd: DV2) -> CurrentRate {
 
 // ŵ_L of model.md §4 on duals
 fn model_w_l_dual(p: Params, tr: Tracking, q: DV2, qd: DV2, t_l: DV2) -> DV2 {
-    var w = dm2_mul_vec(mass_matrix_dual(p, q), dv_add(tr.qdd_des, dv_scalec(tr.edot, cfg.alpha)));
-    w = dv_add(w, dm2_mul_vec(coriolis_matrix_dual(p, q, qd), dv_add(tr.qd_des, dv_scalec(tr.e, cfg.alpha))));
-    w = dv_add(w, gravity_dual(p, q));
+    let trig = trig_dual(q);
+    var w = dm2_mul_vec(mass_matrix_dual(p, trig), dv_add(tr.qdd_des, dv_scalec(tr.edot, cfg.alpha)));
+    w = dv_add(w, dm2_mul_vec(coriolis_matrix_dual(p, trig, qd), dv_add(tr.qd_des, dv_scalec(tr.e, cfg.alpha))));
+    w = dv_add(w, gravity_dual(p, trig));
     w = dv_add(w, friction_dual(p, qd, cfg.inv_vs));
     return dv_add(w, t_l);
 }
@@ -96,54 +113,75 @@ fn fictitious_current_corrective(model: Params, tr: Tracking, q: DV2, qd: DV2, t
     return dv_divc(dv_add(dv_scalec(tr.r, cfg.k_l), model_w_l_dual(model, tr, q, qd, t_l)), torque_constant(model));
 }
 
-// u_L(t, q, q̇) and its exact derivative along (1, q̇, qdd), by duals.
-fn fictitious_current_with_rate(arm: ArmInput, t: real, x: State, qdd: vec2<real>) -> CurrentRate {
-    let td = Dual(t, 1.0);
-    let q = DV2(Dual(x.q.x, x.qd.x), Dual(x.q.y, x.qd.y));
-    let qd = DV2(Dual(x.qd.x, qdd.x), Dual(x.qd.y, qdd.y));
-    let tr = tracking(td, q, qd);
+// u_L and its exact derivative along the motion with link acceleration qdd, by duals.
+fn fictitious_current_with_rate(arm: ArmInput, s: Signals, x: ErrorState, qdd: vec2<real>) -> CurrentRate {
+    let tr = tracking_dual(s, x, qdd);
+    let qd = dv_sub(tr.qd_des, tr.edot);
     if KIND == KIND_ROBUST {
         return fictitious_current_robust(tr, qd);
     }
     let model = params_from(cfg.model);
     var t_l = dv_const(vec2<real>(0.0, 0.0));
     if KNOWS_DISTURBANCE {
-        t_l = sines_value_dual(arm.torque, N_TORQUE, td);
+        t_l = sines_value_dual(arm.torque, N_TORQUE, Dual(s.t, 1.0));
     }
-    return CurrentRate(tr, fictitious_current_corrective(model, tr, q, qd, t_l), d_const(0.0));
+    return CurrentRate(tr, fictitious_current_corrective(model, tr, dv_sub(tr.q_des, tr.e), qd, t_l), d_const(0.0));
+}
+
+// The robust law plainly, for the RK4 stages (no rate is needed there): the
+// primal part of the dual evaluation above, operation for operation, at half
+// its cost. Twin: control_robust.
+fn plain_robust_term(x: vec2<real>, rho: real, eps: real) -> vec2<real> {
+    return x * (rho * rho / (length_2(x) * rho + eps));
 }
 
 // eq. (45)–(46): u_E = k_E η + v_E
-fn control_robust(arm: ArmInput, t: real, x: State) -> vec2<real> {
-    let c = fictitious_current_with_rate(arm, t, x, vec2<real>(0.0, 0.0));
-    let eta = dv_sub(c.u_l, dv_const(x.i));
-    let rho = rho_e(c.tr, eta);
-    return dv_re(dv_add(dv_scalec(eta, cfg.k_e), robust_term(eta, rho, cfg.eps_e)));
+fn control_robust(s: Signals, x: ErrorState) -> vec2<real> {
+    let r = x.edot + x.e * cfg.alpha;
+    let qd = s.r.qd - x.edot;
+    var rho: real;
+    if RHO_L_FORM == RHO_L_BOX {
+        let qd_norm = length_2(qd);
+        rho = cfg.rho_l[0] * (length_2(s.r.qdd) + cfg.alpha * length_2(x.edot)) + cfg.rho_l[1] * qd_norm * length_2(s.r.qd + x.e * cfg.alpha)
+            + cfg.rho_l[2] + cfg.rho_l[3] * qd_norm + cfg.rho_l[4] + cfg.rho_l[5];
+    } else {
+        let n = sqrt(norm_squared_2(x.e) + norm_squared_2(x.edot));
+        rho = cfg.rho_l[0] + cfg.rho_l[1] * n + cfg.rho_l[2] * n * n;
+    }
+    let u_l = (r * cfg.k_l + plain_robust_term(r, rho, cfg.eps_l)) * (1.0 / cfg.k_lower);
+    let eta = u_l - x.i;
+    let n = sqrt(norm_squared_2(x.e) + norm_squared_2(x.edot) + norm_squared_2(eta));
+    let rho_e = cfg.rho_e[0] + cfg.rho_e[1] * n + cfg.rho_e[2] * n * n;
+    return eta * cfg.k_e + plain_robust_term(eta, rho_e, cfg.eps_e);
 }
 
-// eq. (23), (38)–(40): u_E = k_E η + L̂ u̇_L + R̂ I + K̂ q̇ + T̂_E + K̂ r
-fn control_corrective(arm: ArmInput, t: real, x: State) -> vec2<real> {
+// The exact-model law's (u_L, u_E) (eq. 23, 38–40): u_E = k_E η + L̂ u̇_L +
+// R̂ I + K̂ q̇ + T̂_E + K̂ r, u̇_L along the model's q̈̂. Twin: corrective_terms.
+struct CorrectiveTerms { c: CurrentRate, u_e: vec2<real> }
+
+fn corrective_terms(arm: ArmInput, s: Signals, x: ErrorState) -> CorrectiveTerms {
     let model = params_from(cfg.model);
     var t_l = vec2<real>(0.0, 0.0);
     var t_e = vec2<real>(0.0, 0.0);
     if KNOWS_DISTURBANCE {
-        t_l = sines_value(arm.torque, N_TORQUE, t);
-        t_e = sines_value(arm.voltage, N_VOLTAGE, t);
+        t_l = sines_value(arm.torque, N_TORQUE, s.t);
+        t_e = sines_value(arm.voltage, N_VOLTAGE, s.t);
     }
-    let qdd_model = link_acceleration(model, cfg.inv_vs, x.q, x.qd, x.i, t_l);
-    let c = fictitious_current_with_rate(arm, t, x, qdd_model);
+    let phys = physical(s, x);
+    let qdd_model = link_acceleration(model, cfg.inv_vs, phys.q, phys.qd, x.i, t_l);
+    let c = fictitious_current_with_rate(arm, s, x, qdd_model);
     let u_l = dv_re(c.u_l);
     let eta = u_l - x.i;
-    let w_e = inductance(model) * dv_eps(c.u_l) + resistance(model) * x.i + torque_constant(model) * x.qd + t_e
+    let w_e = inductance(model) * dv_eps(c.u_l) + resistance(model) * x.i + torque_constant(model) * phys.qd + t_e
         + torque_constant(model) * dv_re(c.tr.r);
-    return eta * cfg.k_e + w_e;
+    return CorrectiveTerms(c, eta * cfg.k_e + w_e);
 }
 
-fn control(arm: ArmInput, t: real, x: State) -> vec2<real> {
+fn control(arm: ArmInput, s: Signals, x: ErrorState) -> vec2<real> {
     if KIND == KIND_ROBUST {
-        return control_robust(arm, t, x);
+        return control_robust(s, x);
     }
-    return control_corrective(arm, t, x);
+    return corrective_terms(arm, s, x).u_e;
 }
 
 struct Observation {
@@ -160,25 +198,25 @@ struct Observation {
     x_norm_squared: real,
 }
 
-// model.md §6 at (t, x) with the true parameters, and the control u_E there: for
-// the robust law eq. (45)–(46) on the monitoring's own η and ρ_E (bit for bit
-// control_robust), so the step loop evaluates the law once less.
-fn monitor(arm: ArmInput, p: Params, t: real, x: State) -> Observation {
+// model.md §6 at a step end with the true parameters, and the control u_E
+// there: for the robust law eq. (45)–(46) on the monitoring's own η and ρ_E
+// (bit for bit control_robust), so the step loop evaluates the law once less.
+fn monitor(arm: ArmInput, p: Params, s: Signals, x: ErrorState) -> Observation {
     if KIND != KIND_ROBUST {
-        let tr = tracking(d_const(t), dv_const(x.q), dv_const(x.qd));
-        return Observation(dv_re(tr.e), dv_re(tr.edot), dv_re(tr.r), control_corrective(arm, t, x), 0.0, 0.0, 1.0, 1.0, 0.0, 0.0);
+        let ct = corrective_terms(arm, s, x);
+        return Observation(x.e, x.edot, dv_re(ct.c.tr.r), ct.u_e, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0);
     }
-    let t_l = sines_value(arm.torque, N_TORQUE, t);
+    let phys = physical(s, x);
     // One evaluation of q's trigonometry and of M for q̈, w_L and V.
-    let trig = trig_of(x.q);
+    let trig = trig_of(phys.q);
     let m = mass_matrix_at_cos(p, trig.c2);
-    let qdd = link_acceleration_trig(p, cfg.inv_vs, trig, m, x.qd, x.i, t_l);
-    let c = fictitious_current_with_rate(arm, t, x, qdd);
+    let qdd = link_acceleration_trig(p, cfg.inv_vs, trig, m, phys.qd, x.i, s.torque);
+    let c = fictitious_current_with_rate(arm, s, x, qdd);
     let eta = dv_sub(c.u_l, dv_const(x.i));
     let rho = rho_e(c.tr, eta);
     let u_e = dv_re(dv_add(dv_scalec(eta, cfg.k_e), robust_term(eta, rho, cfg.eps_e)));
-    let w_l = model_w_l_trig(p, c.tr, trig, m, x.qd, t_l);
-    let w_e = inductance(p) * dv_eps(c.u_l) + resistance(p) * x.i + torque_constant(p) * x.qd + sines_value(arm.voltage, N_VOLTAGE, t)
+    let w_l = model_w_l_trig(p, c.tr, trig, m, phys.qd, s.torque);
+    let w_e = inductance(p) * dv_eps(c.u_l) + resistance(p) * x.i + torque_constant(p) * phys.qd + s.voltage
         + torque_constant(p) * dv_re(c.tr.r);
     let r = dv_re(c.tr.r);
     let eta_v = dv_re(eta);
@@ -186,12 +224,15 @@ fn monitor(arm: ArmInput, p: Params, t: real, x: State) -> Observation {
     let l_eta = inductance(p) * eta_v;
     let lyapunov = 0.5 * (r.x * m_r.x + r.y * m_r.y) + 0.5 * (eta_v.x * l_eta.x + eta_v.y * l_eta.y);
     let x_norm_squared = (r.x * r.x + r.y * r.y) + (eta_v.x * eta_v.x + eta_v.y * eta_v.y);
-    return Observation(
-        dv_re(c.tr.e), dv_re(c.tr.edot), r, u_e, length_2(w_l), length_2(w_e), c.rho_l.re, rho.re, lyapunov, x_norm_squared,
-    );
+    return Observation(x.e, x.edot, r, u_e, length_2(w_l), length_2(w_e), c.rho_l.re, rho.re, lyapunov, x_norm_squared);
 }
 
-// ‖v‖ as V2::norm computes it (not the builtin length, whose rounding differs).
+// ‖v‖² and ‖v‖ as V2::norm_squared and V2::norm compute them (not the
+// builtins dot and length, whose rounding may differ).
+fn norm_squared_2(v: vec2<real>) -> real {
+    return v.x * v.x + v.y * v.y;
+}
+
 fn length_2(v: vec2<real>) -> real {
-    return sqrt(v.x * v.x + v.y * v.y);
+    return sqrt(norm_squared_2(v));
 }

@@ -46,7 +46,6 @@ struct Config {
     rho_e: array<real, 3>,
     // The corrective controller's model p̂ (model.md §1 order, one pad).
     model: array<real, 16>,
-    trajectory: array<real, SIGNAL_LEN>,
 }
 
 // Twin: gpu::layout::GpuArm. What the sampler drew for one arm.
@@ -60,9 +59,18 @@ struct ArmInput {
     theory: array<real, 6>,
 }
 
+// Twin: gpu::layout::StepEntry. The host's step table, one entry per step
+// of the dispatch and one more: t_k and t_k + dt/2 (t_k the previous step's
+// end, t_0 = 0), the desired trajectory there (q, q̇, q̈, q⃛ per joint,
+// evaluated in f64 and rounded), and the step's stage shifts (Δe, Δė at
+// k2, k3, k4; sim::rk4::StageShifts). Step k's end is entry k + 1's start.
+const STEP_ENTRY_LEN: u32 = 30u;
+const ENTRY_REFERENCE: u32 = 2u;
+const ENTRY_SHIFTS: u32 = 18u;
+
 // Twin: gpu::layout::GpuState. Carried between dispatches.
 struct ArmState {
-    // q1, q2, q̇1, q̇2, I1, I2
+    // e1, e2, ė1, ė2, I1, I2 (error coordinates)
     x: array<real, 6>,
     // the compensation of the Kahan-summed state, same order
     comp: array<real, 6>,
@@ -71,6 +79,8 @@ struct ArmState {
     stats: array<real, STATS_LEN>,
     // The hypothesis window (stats.wgsl): V and ‖x‖² at its start
     window: array<real, 2>,
+    // The Kahan compensation of the e_tail_rms sum (stats.wgsl)
+    rms_comp: real,
     status: u32,
     diverged_step: u32,
     // k_h, steps held, 1 while no window is open, (pad)
@@ -83,11 +93,37 @@ struct ArmState {
 @group(0) @binding(0) var<storage, read> cfg: Config;
 @group(0) @binding(1) var<storage, read> arms: array<ArmInput>;
 @group(0) @binding(2) var<storage, read_write> states: array<ArmState>;
+@group(0) @binding(3) var<storage, read> steps: array<array<real, STEP_ENTRY_LEN>>;
 
-fn is_diverged(x: State) -> bool {
+fn is_diverged(x: ErrorState) -> bool {
     let lim = cfg.divergence_limit;
-    let ok = abs(x.q) < vec2<real>(lim) & abs(x.qd) < vec2<real>(lim) & abs(x.i) < vec2<real>(lim);
+    let ok = abs(x.e) < vec2<real>(lim) & abs(x.edot) < vec2<real>(lim) & abs(x.i) < vec2<real>(lim);
     return !all(ok);
+}
+
+// The signals at entry j's start (which = 0) or middle (which = 1): the
+// trajectory from the table, the arm's disturbances at the table's time.
+// Twin: sim::rk4::signals_at.
+fn signals_at(arm: ArmInput, j: u32, which: u32) -> Signals {
+    let t = steps[j][which];
+    let b = ENTRY_REFERENCE + which * 8u;
+    let e = steps[j];
+    let r = Reference(
+        vec2<real>(e[b], e[b + 1u]), vec2<real>(e[b + 2u], e[b + 3u]), vec2<real>(e[b + 4u], e[b + 5u]), vec2<real>(e[b + 6u], e[b + 7u]),
+    );
+    return Signals(t, r, sines_value(arm.torque, N_TORQUE, t), sines_value(arm.voltage, N_VOLTAGE, t));
+}
+
+fn step_signals(arm: ArmInput, j: u32, start: Signals) -> StepSignals {
+    let e = steps[j];
+    let b = ENTRY_SHIFTS;
+    return StepSignals(
+        start,
+        signals_at(arm, j, 1u),
+        signals_at(arm, j + 1u, 0u),
+        array<vec2<real>, 3>(vec2<real>(e[b], e[b + 1u]), vec2<real>(e[b + 2u], e[b + 3u]), vec2<real>(e[b + 4u], e[b + 5u])),
+        array<vec2<real>, 3>(vec2<real>(e[b + 6u], e[b + 7u]), vec2<real>(e[b + 8u], e[b + 9u]), vec2<real>(e[b + 10u], e[b + 11u])),
+    );
 }
 
 @compute @workgroup_size(64)
@@ -103,50 +139,57 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let arm = arms[a];
     let p = params_from(arm.params);
     var stats = st.stats;
+    var rms_comp = st.rms_comp;
     var k = cfg.step_begin;
-    var x = State(vec2<real>(st.x[0], st.x[1]), vec2<real>(st.x[2], st.x[3]), vec2<real>(st.x[4], st.x[5]));
-    var comp = State(vec2<real>(st.comp[0], st.comp[1]), vec2<real>(st.comp[2], st.comp[3]), vec2<real>(st.comp[4], st.comp[5]));
+    var x = ErrorState(vec2<real>(st.x[0], st.x[1]), vec2<real>(st.x[2], st.x[3]), vec2<real>(st.x[4], st.x[5]));
+    var comp = ErrorState(vec2<real>(st.comp[0], st.comp[1]), vec2<real>(st.comp[2], st.comp[3]), vec2<real>(st.comp[4], st.comp[5]));
     var window = Window(st.window[0], st.window[1], st.hyp_start, st.held_count, st.pending);
+    // t_k's signals: entry 0's start (the last dispatch's end).
+    var start = signals_at(arm, 0u, 0u);
     if k == 0u {
-        x = initial_state(arm);
+        x = initial_state(arm, start);
         if is_diverged(x) {
             states[a].status = STATUS_DIVERGED;
             states[a].diverged_step = 0u;
             return;
         }
         window = Window(0.0, 0.0, 0u, 0u, 1u);
-        let obs = monitor(arm, p, 0.0, x);
-        accumulate_stats(&stats, arm, p, 0u, 0.0, x, obs);
+        let obs = monitor(arm, p, start, x);
+        accumulate_stats(&stats, &rms_comp, arm, p, 0u, 0.0, x, obs);
         if KIND == KIND_ROBUST {
             hypothesis_step(&stats, &window, arm, 0u, obs);
         }
     }
     let k_end = min(k + cfg.step_count, cfg.steps_total);
     let dt = cfg.dt;
-    var t = real(k) * dt;
-    // u_E at (t, x): the first stage's control (after that, the monitoring's).
-    var u_e = control(arm, t, x);
+    // u_E at the step's start: the first stage's control (after that, the monitoring's).
+    var u_e = control(arm, start, x);
     var status = STATUS_RUNNING;
+    var j = 0u;
     while k < k_end {
-        let stepped = rk4_step(arm, p, t, dt, x, comp, u_e);
+        let sig = step_signals(arm, j, start);
+        let stepped = rk4_step(arm, p, sig, dt, x, comp, u_e);
         x = stepped.x;
         comp = stepped.comp;
         k += 1u;
+        j += 1u;
         if is_diverged(x) {
             status = STATUS_DIVERGED;
             break;
         }
-        t = real(k) * dt;
-        let obs = monitor(arm, p, t, x);
+        start = sig.end;
+        let t = real(k) * dt;
+        let obs = monitor(arm, p, start, x);
         u_e = obs.u_e;
-        accumulate_stats(&stats, arm, p, k, t, x, obs);
+        accumulate_stats(&stats, &rms_comp, arm, p, k, t, x, obs);
         if KIND == KIND_ROBUST {
             hypothesis_step(&stats, &window, arm, k, obs);
         }
     }
-    st.x = array<real, 6>(x.q.x, x.q.y, x.qd.x, x.qd.y, x.i.x, x.i.y);
-    st.comp = array<real, 6>(comp.q.x, comp.q.y, comp.qd.x, comp.qd.y, comp.i.x, comp.i.y);
+    st.x = array<real, 6>(x.e.x, x.e.y, x.edot.x, x.edot.y, x.i.x, x.i.y);
+    st.comp = array<real, 6>(comp.e.x, comp.e.y, comp.edot.x, comp.edot.y, comp.i.x, comp.i.y);
     st.stats = stats;
+    st.rms_comp = rms_comp;
     st.window = array<real, 2>(window.v_start, window.x2_start);
     st.hyp_start = window.start;
     st.held_count = window.held;

@@ -34,12 +34,14 @@ fn mass_matrix_at_cos(p: Params, c2: real) -> M2 {
     return M2(m11, m12, m12, m22);
 }
 
-// The trigonometry of q that M, Vm and G need, each evaluated once.
+// The trigonometry of q that M, Vm and G need: one sin/cos pair per joint,
+// cos(q1 + q2) by angle addition.
 struct Trig { c1: real, c2: real, s2: real, c12: real }
 
 fn trig_of(q: vec2<real>) -> Trig {
+    let sc1 = r_sin_cos(q.x);
     let sc2 = r_sin_cos(q.y);
-    return Trig(r_cos(q.x), sc2.y, sc2.x, r_cos(q.x + q.y));
+    return Trig(sc1.y, sc2.y, sc2.x, sc1.y * sc2.y - sc1.x * sc2.x);
 }
 
 fn mass_matrix(p: Params, q: vec2<real>) -> M2 {
@@ -56,8 +58,14 @@ fn gravity_trig(p: Params, trig: Trig) -> vec2<real> {
     return vec2<real>(g2 + (p.m1 + p.m2) * p.l1 * p.g * trig.c1, g2);
 }
 
+// Viscous plus smooth Coulomb friction; without Coulomb levels in the batch
+// (HAS_COULOMB false) the tanh terms, which would add 0, are not compiled.
 fn friction(p: Params, qd: vec2<real>, inv_vs: real) -> vec2<real> {
-    return vec2<real>(p.fd1 * qd.x + p.fs1 * r_tanh(qd.x * inv_vs), p.fd2 * qd.y + p.fs2 * r_tanh(qd.y * inv_vs));
+    let viscous = vec2<real>(p.fd1 * qd.x, p.fd2 * qd.y);
+    if HAS_COULOMB {
+        return viscous + vec2<real>(p.fs1 * r_tanh(qd.x * inv_vs), p.fs2 * r_tanh(qd.y * inv_vs));
+    }
+    return viscous;
 }
 
 // eq. (8): q̈ = M⁻¹ (K I − Vm q̇ − G − F − T_L)
@@ -92,8 +100,17 @@ fn dm2_mul_vec(m: DM2, v: DV2) -> DV2 {
     return DV2(d_add(d_mul(m.a11, v.x), d_mul(m.a12, v.y)), d_add(d_mul(m.a21, v.x), d_mul(m.a22, v.y)));
 }
 
-fn mass_matrix_dual(p: Params, q: DV2) -> DM2 {
-    let c2 = d_cos(q.y);
+// Trig on duals: one sin/cos pair per joint, cos(q1 + q2) by angle addition.
+struct DTrig { c1: Dual, c2: Dual, s2: Dual, c12: Dual }
+
+fn trig_dual(q: DV2) -> DTrig {
+    let sc1 = d_sin_cos(q.x);
+    let sc2 = d_sin_cos(q.y);
+    return DTrig(sc1.c, sc2.c, sc2.s, d_sub(d_mul(sc1.c, sc2.c), d_mul(sc1.s, sc2.s)));
+}
+
+fn mass_matrix_dual(p: Params, trig: DTrig) -> DM2 {
+    let c2 = trig.c2;
     let m22 = p.l2 * p.l2 * p.m2;
     let l1l2m2c2 = d_mulc(c2, p.l1 * p.l2 * p.m2);
     let m12 = d_add(d_const(m22), l1l2m2c2);
@@ -101,19 +118,22 @@ fn mass_matrix_dual(p: Params, q: DV2) -> DM2 {
     return DM2(m11, m12, m12, d_const(m22));
 }
 
-fn coriolis_matrix_dual(p: Params, q: DV2, qd: DV2) -> DM2 {
-    let h = d_mulc(d_sin(q.y), p.m2 * p.l1 * p.l2);
+fn coriolis_matrix_dual(p: Params, trig: DTrig, qd: DV2) -> DM2 {
+    let h = d_mulc(trig.s2, p.m2 * p.l1 * p.l2);
     return DM2(d_mul(d_neg(h), qd.y), d_mul(d_neg(h), d_add(qd.x, qd.y)), d_mul(h, qd.x), d_const(0.0));
 }
 
-fn gravity_dual(p: Params, q: DV2) -> DV2 {
-    let c1 = d_cos(q.x);
-    let c12 = d_cos(d_add(q.x, q.y));
+fn gravity_dual(p: Params, trig: DTrig) -> DV2 {
+    let c1 = trig.c1;
+    let c12 = trig.c12;
     let g2 = d_mulc(c12, p.m2 * p.l2 * p.g);
     return DV2(d_add(g2, d_mulc(c1, (p.m1 + p.m2) * p.l1 * p.g)), g2);
 }
 
 fn friction_dual(p: Params, qd: DV2, inv_vs: real) -> DV2 {
+    if !HAS_COULOMB {
+        return DV2(d_mulc(qd.x, p.fd1), d_mulc(qd.y, p.fd2));
+    }
     return DV2(
         d_add(d_mulc(qd.x, p.fd1), d_mulc(d_tanh(d_mulc(qd.x, inv_vs)), p.fs1)),
         d_add(d_mulc(qd.y, p.fd2), d_mulc(d_tanh(d_mulc(qd.y, inv_vs)), p.fs2)),

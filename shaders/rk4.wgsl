@@ -1,46 +1,56 @@
-// rk4.wgsl — fixed-step classical RK4 of the closed loop with the
-// compensated state update, twin of src/sim/rk4.rs (model.md §8).
+// rk4.wgsl — fixed-step classical RK4 of the closed loop in error
+// coordinates with the compensated state update, twin of src/sim/rk4.rs
+// (model.md §8).
 
-fn initial_state(arm: ArmInput) -> State {
-    let a = sines_eval(cfg.trajectory, 0u, d_const(0.0));
-    let b = sines_eval(cfg.trajectory, 1u, d_const(0.0));
-    var x = State(
-        vec2<real>(a.v.re, b.v.re) - vec2<real>(arm.init[0], arm.init[1]),
-        vec2<real>(a.d1.re, b.d1.re) - vec2<real>(arm.init[2], arm.init[3]),
-        vec2<real>(0.0, 0.0),
-    );
-    x.i = dv_re(fictitious_current_with_rate(arm, 0.0, x, vec2<real>(0.0, 0.0)).u_l);
+// e(0) = e0, ė(0) = ė0, I(0) = u_L(0) so that η(0) = 0.
+fn initial_state(arm: ArmInput, s0: Signals) -> ErrorState {
+    var x = ErrorState(vec2<real>(arm.init[0], arm.init[1]), vec2<real>(arm.init[2], arm.init[3]), vec2<real>(0.0, 0.0));
+    x.i = dv_re(fictitious_current_with_rate(arm, s0, x, vec2<real>(0.0, 0.0)).u_l);
     return x;
 }
 
-fn closed_loop_derivative(arm: ArmInput, p: Params, t: real, x: State, u_e: vec2<real>) -> State {
-    return plant_derivative(p, cfg.inv_vs, x, u_e, sines_value(arm.torque, N_TORQUE, t), sines_value(arm.voltage, N_VOLTAGE, t));
+// d/dt e = ė, d/dt ė = q̈_d − q̈ at q = q_d − e, q̇ = q̇_d − ė; İ of eq. (62).
+fn closed_loop_derivative(p: Params, s: Signals, x: ErrorState, u_e: vec2<real>) -> ErrorState {
+    let d = plant_derivative(p, cfg.inv_vs, physical(s, x), u_e, s.torque, s.voltage);
+    return ErrorState(x.edot, s.r.qdd - d.qd, d.i);
 }
 
-// The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4) from (t, x);
-// u_e0 is the control at (t, x).
-fn rk4_increment(arm: ArmInput, p: Params, t: real, dt: real, x: State, u_e0: vec2<real>) -> State {
+fn error_axpy(x: ErrorState, h: real, d: ErrorState) -> ErrorState {
+    return ErrorState(x.e + d.e * h, x.edot + d.edot * h, x.i + d.i * h);
+}
+
+// A step's signals at its start, middle and end, and the stage shifts that
+// make RK4 in error coordinates the physical scheme (twin: StepSignals).
+struct StepSignals { start: Signals, mid: Signals, end: Signals, shift_e: array<vec2<real>, 3>, shift_edot: array<vec2<real>, 3> }
+
+// The stage state of the physical scheme at stage j (0: k2, 1: k3, 2: k4).
+fn shifted(sig: StepSignals, j: u32, x: ErrorState) -> ErrorState {
+    return ErrorState(x.e + sig.shift_e[j], x.edot + sig.shift_edot[j], x.i);
+}
+
+fn stage(arm: ArmInput, p: Params, s: Signals, x: ErrorState) -> ErrorState {
+    return closed_loop_derivative(p, s, x, control(arm, s, x));
+}
+
+// The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4); u_e0 is the
+// control at the step's start.
+fn rk4_increment(arm: ArmInput, p: Params, sig: StepSignals, dt: real, x: ErrorState, u_e0: vec2<real>) -> ErrorState {
     let half = dt * 0.5;
-    let t_mid = t + half;
-    let k1 = closed_loop_derivative(arm, p, t, x, u_e0);
-    let x2 = axpy(x, half, k1);
-    let k2 = closed_loop_derivative(arm, p, t_mid, x2, control(arm, t_mid, x2));
-    let x3 = axpy(x, half, k2);
-    let k3 = closed_loop_derivative(arm, p, t_mid, x3, control(arm, t_mid, x3));
-    let x4 = axpy(x, dt, k3);
-    let t_end = t + dt;
-    let k4 = closed_loop_derivative(arm, p, t_end, x4, control(arm, t_end, x4));
+    let k1 = closed_loop_derivative(p, sig.start, x, u_e0);
+    let k2 = stage(arm, p, sig.mid, shifted(sig, 0u, error_axpy(x, half, k1)));
+    let k3 = stage(arm, p, sig.mid, shifted(sig, 1u, error_axpy(x, half, k2)));
+    let k4 = stage(arm, p, sig.end, shifted(sig, 2u, error_axpy(x, dt, k3)));
     let sixth = dt / 6.0;
     let two = real(2.0);
-    return State(
-        (k1.q + k2.q * two + k3.q * two + k4.q) * sixth,
-        (k1.qd + k2.qd * two + k3.qd * two + k4.qd) * sixth,
+    return ErrorState(
+        (k1.e + k2.e * two + k3.e * two + k4.e) * sixth,
+        (k1.edot + k2.edot * two + k3.edot * two + k4.edot) * sixth,
         (k1.i + k2.i * two + k3.i * two + k4.i) * sixth,
     );
 }
 
 // Kahan-compensated x ← x + Δ (twin: compensated_add).
-struct Stepped { x: State, comp: State }
+struct Stepped { x: ErrorState, comp: ErrorState }
 
 fn kahan(x: vec2<real>, c: vec2<real>, d: vec2<real>) -> array<vec2<real>, 2> {
     let y = d - c;
@@ -52,13 +62,13 @@ fn kahan(x: vec2<real>, c: vec2<real>, d: vec2<real>) -> array<vec2<real>, 2> {
     return array<vec2<real>, 2>(t, (t - x) - y);
 }
 
-fn compensated_add(x: State, comp: State, d: State) -> Stepped {
-    let q = kahan(x.q, comp.q, d.q);
-    let qd = kahan(x.qd, comp.qd, d.qd);
+fn compensated_add(x: ErrorState, comp: ErrorState, d: ErrorState) -> Stepped {
+    let e = kahan(x.e, comp.e, d.e);
+    let edot = kahan(x.edot, comp.edot, d.edot);
     let i = kahan(x.i, comp.i, d.i);
-    return Stepped(State(q[0], qd[0], i[0]), State(q[1], qd[1], i[1]));
+    return Stepped(ErrorState(e[0], edot[0], i[0]), ErrorState(e[1], edot[1], i[1]));
 }
 
-fn rk4_step(arm: ArmInput, p: Params, t: real, dt: real, x: State, comp: State, u_e0: vec2<real>) -> Stepped {
-    return compensated_add(x, comp, rk4_increment(arm, p, t, dt, x, u_e0));
+fn rk4_step(arm: ArmInput, p: Params, sig: StepSignals, dt: real, x: ErrorState, comp: ErrorState, u_e0: vec2<real>) -> Stepped {
+    return compensated_add(x, comp, rk4_increment(arm, p, sig, dt, x, u_e0));
 }

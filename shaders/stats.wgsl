@@ -1,7 +1,9 @@
 // stats.wgsl — the per-arm statistics, twin of the table in
 // src/sim/stats.rs: one slot S_<COLUMN> per row, in the table's order
 // (checked by a test against STATISTICS), each folded as its row says.
-// TailRms slots hold Σ v² over the tail; the host divides by the count.
+// TailRms slots hold Σ v² over the tail, Kahan-summed (the CPU sums in
+// f64; 2·10⁵ plain f32 additions lost 4·10⁻⁴ of e_tail_rms, measured); the
+// host divides by the count.
 
 const S_R_TAIL_MAX: u32 = 0u;
 const S_E_TAIL_MAX: u32 = 1u;
@@ -34,14 +36,26 @@ fn envelope_r(arm: ArmInput, t: real) -> real {
 }
 
 // Twin: StatsAccumulator::fold (the rows of the table, in order).
-fn accumulate_stats(s: ptr<function, array<real, STATS_LEN>>, arm: ArmInput, p: Params, k: u32, t: real, x: State, obs: Observation) {
+fn accumulate_stats(
+    s: ptr<function, array<real, STATS_LEN>>,
+    rms_comp: ptr<function, real>,
+    arm: ArmInput,
+    p: Params,
+    k: u32,
+    t: real,
+    x: ErrorState,
+    obs: Observation,
+) {
     let r_norm = length_2(obs.r);
     if k >= cfg.tail_start {
         let e_norm = length_2(obs.e);
         (*s)[S_R_TAIL_MAX] = max((*s)[S_R_TAIL_MAX], r_norm);
         (*s)[S_E_TAIL_MAX] = max((*s)[S_E_TAIL_MAX], e_norm);
         (*s)[S_EDOT_TAIL_MAX] = max((*s)[S_EDOT_TAIL_MAX], length_2(obs.edot));
-        (*s)[S_E_TAIL_RMS] += e_norm * e_norm;
+        let y = e_norm * e_norm - *rms_comp;
+        let sum = ((*s)[S_E_TAIL_RMS] + y) * cfg.unit;
+        *rms_comp = (sum - (*s)[S_E_TAIL_RMS]) - y;
+        (*s)[S_E_TAIL_RMS] = sum;
     }
     (*s)[S_UE_ABS_MAX] = max((*s)[S_UE_ABS_MAX], abs_max(obs.u_e));
     (*s)[S_I_ABS_MAX] = max((*s)[S_I_ABS_MAX], abs_max(x.i));

@@ -5,14 +5,20 @@ mod common;
 
 use common::{edited, parse, scenario_text};
 use rled::control::theory::arm_theory;
-use rled::control::{fictitious_current_with_rate, Controller, Law};
+use rled::control::{fictitious_current_with_rate, Controller, ErrorState, Law, Signals};
 use rled::montecarlo::single::simulate_single;
 use rled::numeric::V2;
 use rled::plant::{link_acceleration, State};
 use rled::scenario::Scenario;
+use rled::sim::rk4::signals_at;
 use rled::sim::{simulate, Arm, Observer, Outcome, Step};
 
-/// Keeps every state, with ‖r‖ and the observation's bounding ratios.
+/// The signals at t of an arm's run.
+fn signals(c: &Controller<f64>, arm: &Arm<f64>, t: f64) -> Signals<f64> {
+    signals_at(arm, t, &c.trajectory.reference(t, |v| v))
+}
+
+/// Keeps every (physical) state, with ‖r‖ and the observation's bounding ratios.
 #[derive(Default)]
 struct Keep {
     t: Vec<f64>,
@@ -26,7 +32,8 @@ impl Observer<f64> for Keep {
     fn observe(&mut self, step: &Step<'_, f64>) {
         let (t, x, obs) = (step.t, step.x, step.obs);
         self.t.push(t);
-        self.x.push(*x);
+        let tr = &obs.tracking;
+        self.x.push(State { q: tr.q_des - x.e, qd: tr.qd_des - x.edot, i: x.i });
         self.r_norm.push(obs.tracking.r.norm());
         self.ratio_l.push(obs.w_l_norm / obs.rho_l);
         self.ratio_e.push(obs.w_e_norm / obs.rho_e);
@@ -42,8 +49,14 @@ fn run(s: &Scenario) -> (Controller<f64>, Arm<f64>, Keep) {
     (c, arm, keep)
 }
 
-fn u_l(c: &Controller<f64>, t: f64, x: &State<f64>) -> V2<f64> {
-    fictitious_current_with_rate(c, t, x, V2::zero()).1
+/// u_L, its rate along `qdd`, and ρ_L at a physical state x at t.
+fn with_rate(c: &Controller<f64>, arm: &Arm<f64>, t: f64, x: &State<f64>, qdd: V2<f64>) -> (rled::control::Tracking<f64>, V2<f64>, V2<f64>, f64) {
+    let s = signals(c, arm, t);
+    fictitious_current_with_rate(c, &s, &ErrorState::of(x, &s.reference), qdd)
+}
+
+fn u_l(c: &Controller<f64>, arm: &Arm<f64>, t: f64, x: &State<f64>) -> V2<f64> {
+    with_rate(c, arm, t, x, V2::zero()).1
 }
 
 /// u̇_L by dual numbers against a central difference of u_L along the
@@ -55,12 +68,12 @@ fn check_rate_against_central_difference(s: &Scenario) {
     for k in (0..keep.x.len()).step_by(997) {
         let (t, x) = (keep.t[k], keep.x[k]);
         let t_l = arm.disturbance.torque.value(t, |v| v);
-        let qdd = link_acceleration(&arm.params, c.inv_vs, x.q, x.qd, x.i, t_l);
-        let (_, _, rate, _) = fictitious_current_with_rate(&c, t, &x, qdd);
+        let qdd = link_acceleration(&arm.params, c.friction_smoothing(), x.q, x.qd, x.i, t_l);
+        let (_, _, rate, _) = with_rate(&c, &arm, t, &x, qdd);
         let shifted = |s: f64| State { q: x.q + x.qd.scale(s), qd: x.qd + qdd.scale(s), i: x.i };
         // A central difference straddling the kink of ‖r‖ at r = 0 is wrong by
         // O(h‖ṙ‖/‖r‖); skip states that close to it (t = 0 is one: r(0) = 0).
-        let r = (keep.r_norm[k], fictitious_current_with_rate(&c, t, &x, qdd).0);
+        let r = (keep.r_norm[k], with_rate(&c, &arm, t, &x, qdd).0);
         let r_rate = (qdd_des(&c, t) - qdd) + (r.1.edot).scale(c.alpha);
         if r.0 < 1e4 * h * r_rate.norm() {
             skipped += 1;
@@ -68,7 +81,7 @@ fn check_rate_against_central_difference(s: &Scenario) {
         }
         // Central differences at h and h/2, Richardson-extrapolated; their
         // disagreement is the difference's own error estimate.
-        let central = |h: f64| (u_l(&c, t + h, &shifted(h)) - u_l(&c, t - h, &shifted(-h))).scale(1.0 / (2.0 * h));
+        let central = |h: f64| (u_l(&c, &arm, t + h, &shifted(h)) - u_l(&c, &arm, t - h, &shifted(-h))).scale(1.0 / (2.0 * h));
         let (d1, d2) = (central(h), central(h / 2.0));
         let fd = (d2.scale(4.0) - d1).scale(1.0 / 3.0);
         let estimate = (d1 - d2).norm();
@@ -77,7 +90,7 @@ fn check_rate_against_central_difference(s: &Scenario) {
         // In the boundary layer of v_L, u_L amplifies the rounding of
         // e = q_d − q and ė = q̇_d − q̇ by its gain (k_L + ρ_L²/ε_L)/k̲: the
         // difference carries that rounding divided by h.
-        let (_, _, _, rho) = fictitious_current_with_rate(&c, t, &x, qdd);
+        let (_, _, _, rho) = with_rate(&c, &arm, t, &x, qdd);
         let gain = match &c.law {
             Law::Robust(law) => (c.k_l + rho * rho / law.eps_l) / law.k_lower,
             Law::Corrective { model, .. } => (c.k_l + 10.0 * (model.m1 + model.m2)) / model.K1.min(model.K2),
@@ -119,9 +132,9 @@ fn corrective_u_l_rate_matches_the_simulated_trajectory() {
     let dt = s.dt;
     for k in (1..keep.x.len() - 1).step_by(1009) {
         let (t, x) = (keep.t[k], keep.x[k]);
-        let qdd = link_acceleration(&arm.params, c.inv_vs, x.q, x.qd, x.i, V2::zero());
-        let rate = fictitious_current_with_rate(&c, t, &x, qdd).2;
-        let fd = (u_l(&c, keep.t[k + 1], &keep.x[k + 1]) - u_l(&c, keep.t[k - 1], &keep.x[k - 1])).scale(1.0 / (2.0 * dt));
+        let qdd = link_acceleration(&arm.params, c.friction_smoothing(), x.q, x.qd, x.i, V2::zero());
+        let rate = with_rate(&c, &arm, t, &x, qdd).2;
+        let fd = (u_l(&c, &arm, keep.t[k + 1], &keep.x[k + 1]) - u_l(&c, &arm, keep.t[k - 1], &keep.x[k - 1])).scale(1.0 / (2.0 * dt));
         assert!((rate - fd).norm() < 1e-5 * (1.0 + rate.norm()), "t = {t}: u̇_L = {rate:?}, trajectory difference {fd:?}");
     }
 }
@@ -220,22 +233,21 @@ fn robust_controller_tracks_better_than_corrective_on_the_paper_runs() {
     assert!(robust < corrective, "robust tail max ‖e‖ {robust} vs corrective {corrective}");
 }
 
-/// The WGSL kernel takes the next step's u_E from its monitoring: eq.
-/// (45)–(46) on the η and ρ_E of the dual evaluation along the true q̈. That
-/// must be bit for bit the robust law evaluated plain, `control`, and the
-/// observed tracking that of plain `tracking`, at every state of a
-/// trajectory, f64 and f32. (The CPU evaluates the law again, which
-/// measured faster on its SIMD lanes: docs/benchmarks.md.)
+/// The step loop (CPU and kernel) takes the next step's u_E from its
+/// monitoring: eq. (45)–(46) on the η and ρ_E of the dual evaluation along
+/// the true q̈. That must be bit for bit the robust law evaluated plain,
+/// `control`, and the observed tracking that of plain `tracking`, at every
+/// state of a trajectory, f64 and f32.
 #[test]
 fn monitoring_gives_the_robust_control_and_the_tracking_bit_for_bit() {
-    use rled::control::laws::{control, monitor, robust_term, tracking};
-    fn check<T: rled::numeric::Real>(c: &Controller<T>, arm: &Arm<T>, t: T, x: &State<T>) {
-        let Law::Robust(law) = &c.law else { panic!("a robust scenario") };
-        let u = control(c, t, x);
-        let obs = monitor(c, &arm.params, &arm.disturbance, t, x, u);
-        let from_monitoring = obs.eta.scale(c.k_e) + robust_term(obs.eta, obs.rho_e, law.eps_e);
-        assert_eq!(format!("{from_monitoring:?}"), format!("{u:?}"), "t = {t:?}");
-        let tr = tracking(&c.trajectory, c.alpha, t, x.q, x.qd, |v| v);
+    use rled::control::laws::{control, monitor, tracking};
+    fn check<T: rled::numeric::Real>(c: &Controller<T>, arm: &Arm<T>, t: f64, x: &State<T>) {
+        let s = signals_at(arm, t, &c.trajectory.reference(t, |v| v));
+        let x = ErrorState::of(x, &s.reference);
+        let u = control(c, &s, &x);
+        let obs = monitor(c, &arm.params, &s, &x);
+        assert_eq!(format!("{:?}", obs.u_e), format!("{u:?}"), "t = {t:?}");
+        let tr = tracking(&s.reference, c.alpha, x.e, x.edot);
         assert_eq!(format!("{:?}", obs.tracking), format!("{tr:?}"), "t = {t:?}");
     }
     let s = parse(&scenario_text("paper_fig2"));
@@ -246,7 +258,7 @@ fn monitoring_gives_the_robust_control_and_the_tracking_bit_for_bit() {
         let (t, x) = (keep.t[k], keep.x[k]);
         check(&c, &arm, t, &x);
         let x32 = State { q: x.q.map(|v| v as f32), qd: x.qd.map(|v| v as f32), i: x.i.map(|v| v as f32) };
-        check(&c32, &arm32, t as f32, &x32);
+        check(&c32, &arm32, t, &x32);
         checked += 1;
     }
     assert!(checked > 10, "{checked} states");

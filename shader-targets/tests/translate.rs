@@ -29,7 +29,15 @@ fn specializations() -> Vec<Specialization> {
         for rho_l_poly in [false, true].into_iter().filter(|p| robust || !p) {
             for knows_disturbance in [false, true].into_iter().filter(|k| !robust || !k) {
                 for n in [0, 1, MAX_HARMONICS as u32] {
-                    out.push(Specialization { robust, rho_l_poly, knows_disturbance, n_trajectory: n.max(1), n_torque: n, n_voltage: n });
+                    out.push(Specialization {
+                        robust,
+                        rho_l_poly,
+                        knows_disturbance,
+                        // Both sides of the friction's specialization, across the harmonics.
+                        has_coulomb: n == MAX_HARMONICS as u32,
+                        n_torque: n,
+                        n_voltage: n,
+                    });
                 }
             }
         }

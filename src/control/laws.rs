@@ -10,7 +10,7 @@
 use crate::numeric::M2;
 use crate::numeric::{Dual, Real, V2};
 use crate::plant::model::{coriolis_matrix_trig, gravity_trig, link_acceleration_trig, Trig};
-use crate::plant::{friction, link_acceleration, mass_matrix_at_cos, ArmParams, Disturbance, JointSines, State};
+use crate::plant::{friction, link_acceleration, mass_matrix_at_cos, ArmParams, JointSines, Reference, State};
 
 /// Which control law, with its law-specific constants.
 #[derive(Clone, Debug, PartialEq)]
@@ -84,10 +84,16 @@ pub struct Controller<T> {
     pub k_l: T,
     pub k_e: T,
     pub law: Law<T>,
-    /// q_d(t) (eq. 65 in the paper: sin t on both joints).
-    pub trajectory: JointSines<T>,
+    /// q_d(t) (eq. 65 in the paper: sin t on both joints). The sweep's, not
+    /// an arm's: kept in f64 in every precision, evaluated once per stage
+    /// time for a whole lane group or dispatch ([`Signals`]).
+    pub trajectory: JointSines<f64>,
     /// 1/v_s of the smooth Coulomb friction, shared by plant and model.
     pub inv_vs: T,
+    /// Whether a Coulomb level of the true arm or of the model is non-zero
+    /// (for a lane group: of any of its arms). Without one, the friction's
+    /// tanh terms are skipped: a specialization that changes no result.
+    pub coulomb: bool,
 }
 
 impl<T: Real> Controller<T> {
@@ -110,14 +116,70 @@ impl<T: Real> Controller<T> {
                     rho_e: r.rho_e.map(f),
                 }),
             },
-            trajectory: self.trajectory.map(f),
+            trajectory: self.trajectory,
             inv_vs: f(self.inv_vs),
+            coulomb: self.coulomb,
         }
     }
 
     pub fn is_robust(&self) -> bool {
         matches!(self.law, Law::Robust(_))
     }
+
+    /// 1/v_s where the run has Coulomb friction, None where it has none
+    /// (see [`crate::plant::friction`]).
+    #[inline(always)]
+    pub fn friction_smoothing(&self) -> Option<T> {
+        self.coulomb.then_some(self.inv_vs)
+    }
+}
+
+/// The state the closed loop integrates, in tracking-error coordinates:
+/// x = (e, ė, I) with e = q_d − q, ė = q̇_d − q̇ (model.md §8). The small
+/// quantities that every statistic is made of are the state itself, not
+/// differences of nearly equal angles, so f32 keeps their digits; q and q̇
+/// are formed as q_d − e where the plant and the model need them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ErrorState<T> {
+    /// e [rad]
+    pub e: V2<T>,
+    /// ė [rad/s]
+    pub edot: V2<T>,
+    /// Armature currents I [A].
+    pub i: V2<T>,
+}
+
+impl<T: Real> ErrorState<T> {
+    #[inline(always)]
+    pub fn axpy(&self, h: T, d: &ErrorState<T>) -> ErrorState<T> {
+        ErrorState { e: self.e + d.e.scale(h), edot: self.edot + d.edot.scale(h), i: self.i + d.i.scale(h) }
+    }
+    pub fn to_array(&self) -> [T; 6] {
+        [self.e.x, self.e.y, self.edot.x, self.edot.y, self.i.x, self.i.y]
+    }
+    /// The arm's physical state q = q_d − e, q̇ = q̇_d − ė.
+    #[inline(always)]
+    pub fn physical(&self, reference: &Reference<T>) -> State<T> {
+        State { q: reference.q - self.e, qd: reference.qd - self.edot, i: self.i }
+    }
+    /// The error state of a physical state.
+    pub fn of(x: &State<T>, reference: &Reference<T>) -> ErrorState<T> {
+        ErrorState { e: reference.q - x.q, edot: reference.qd - x.qd, i: x.i }
+    }
+}
+
+/// What the closed loop needs of time at one instant: t, the desired
+/// trajectory there and the arm's true disturbances there. The engine
+/// evaluates them once per distinct stage time (t_k + dt/2 and t_k + dt;
+/// t_k's are the previous step's end), not once per stage.
+#[derive(Clone, Copy, Debug)]
+pub struct Signals<T> {
+    pub t: T,
+    pub reference: Reference<T>,
+    /// T_L(t)
+    pub torque: V2<T>,
+    /// T_E(t)
+    pub voltage: V2<T>,
 }
 
 /// Desired trajectory and tracking errors at one instant (eq. 14, 15).
@@ -134,22 +196,13 @@ pub struct Tracking<S> {
     pub r: V2<S>,
 }
 
+/// The tracking errors (eq. 14, 15) of a state in error coordinates.
 #[inline(always)]
-pub fn tracking<T: Real, S: Real>(
-    trajectory: &JointSines<T>,
-    alpha: S,
-    t: S,
-    q: V2<S>,
-    qd: V2<S>,
-    lift: impl Fn(T) -> S + Copy,
-) -> Tracking<S> {
-    let [q_des, qd_des, qdd_des] = trajectory.eval(t, lift);
-    let e = q_des - q;
-    let edot = qd_des - qd;
-    Tracking { q_des, qd_des, qdd_des, e, edot, r: edot + e.scale(alpha) }
+pub fn tracking<S: Real>(reference: &Reference<S>, alpha: S, e: V2<S>, edot: V2<S>) -> Tracking<S> {
+    Tracking { q_des: reference.q, qd_des: reference.qd, qdd_des: reference.qdd, e, edot, r: edot + e.scale(alpha) }
 }
 
-/// ρ_L (model.md §5).
+/// ρ_L (model.md §5); `qd` the link velocities q̇.
 #[inline(always)]
 pub fn rho_l<S: Real>(rho: &RhoL<S>, alpha: S, tr: &Tracking<S>, qd: V2<S>) -> S {
     match rho {
@@ -190,9 +243,26 @@ pub fn fictitious_current_robust<S: Real>(law: &RobustLaw<S>, alpha: S, k_l: S, 
     ((tr.r.scale(k_l) + v_l).scale(S::one() / law.k_lower), rho)
 }
 
-/// ŵ_L of model.md §4 with the model parameters.
+/// u_E = k_E η + v_E (eq. 45–46) from the tracking errors and η; returns
+/// (u_E, ρ_E).
 #[inline(always)]
-pub fn model_w_l<S: Real>(model: &ArmParams<S>, inv_vs: S, alpha: S, tr: &Tracking<S>, q: V2<S>, qd: V2<S>, t_l: V2<S>) -> V2<S> {
+pub fn robust_voltage<S: Real>(law: &RobustLaw<S>, k_e: S, tr: &Tracking<S>, eta: V2<S>) -> (V2<S>, S) {
+    let rho = rho_e(&law.rho_e, tr, eta);
+    (eta.scale(k_e) + robust_term(eta, rho, law.eps_e), rho)
+}
+
+/// ŵ_L of model.md §4 with the model parameters.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn model_w_l<S: Real>(
+    model: &ArmParams<S>,
+    inv_vs: Option<S>,
+    alpha: S,
+    tr: &Tracking<S>,
+    q: V2<S>,
+    qd: V2<S>,
+    t_l: V2<S>,
+) -> V2<S> {
     let trig = Trig::of(q);
     model_w_l_trig(model, inv_vs, alpha, tr, &trig, &mass_matrix_at_cos(model, trig.c2), qd, t_l)
 }
@@ -202,7 +272,7 @@ pub fn model_w_l<S: Real>(model: &ArmParams<S>, inv_vs: S, alpha: S, tr: &Tracki
 #[inline(always)]
 pub fn model_w_l_trig<S: Real>(
     model: &ArmParams<S>,
-    inv_vs: S,
+    inv_vs: Option<S>,
     alpha: S,
     tr: &Tracking<S>,
     trig: &Trig<S>,
@@ -223,7 +293,7 @@ pub fn model_w_l_trig<S: Real>(
 #[inline(always)]
 pub fn fictitious_current_corrective<S: Real>(
     model: &ArmParams<S>,
-    inv_vs: S,
+    inv_vs: Option<S>,
     alpha: S,
     k_l: S,
     tr: &Tracking<S>,
@@ -234,22 +304,29 @@ pub fn fictitious_current_corrective<S: Real>(
     (tr.r.scale(k_l) + model_w_l(model, inv_vs, alpha, tr, q, qd, t_l)).div_elem(model.torque_constant())
 }
 
-/// u_L(t, q, q̇) of either law and its exact time derivative along
-/// (1, q̇, `qdd`), by evaluating u_L on dual numbers. Returns
-/// (tracking, u_L, u̇_L, ρ_L); ρ_L is 0 for the corrective law.
+/// u_L of either law and its exact time derivative along the motion with
+/// link acceleration `qdd`, by evaluating u_L on dual numbers: e carries ė,
+/// ė carries q̈_d − q̈, and q_d, q̇_d, q̈_d carry their next derivative.
+/// Returns (tracking, u_L, u̇_L, ρ_L); ρ_L is 0 for the corrective law.
 #[inline(always)]
-pub fn fictitious_current_with_rate<T: Real>(c: &Controller<T>, t: T, x: &State<T>, qdd: V2<T>) -> (Tracking<T>, V2<T>, V2<T>, T) {
+pub fn fictitious_current_with_rate<T: Real>(c: &Controller<T>, s: &Signals<T>, x: &ErrorState<T>, qdd: V2<T>) -> (Tracking<T>, V2<T>, V2<T>, T) {
     let lift = Dual::constant;
-    let td = Dual::new(t, T::one());
-    let q = V2::new(Dual::new(x.q.x, x.qd.x), Dual::new(x.q.y, x.qd.y));
-    let qd = V2::new(Dual::new(x.qd.x, qdd.x), Dual::new(x.qd.y, qdd.y));
+    let dual = |a: V2<T>, b: V2<T>| V2::new(Dual::new(a.x, b.x), Dual::new(a.y, b.y));
+    let r = &s.reference;
+    let reference = Reference { q: dual(r.q, r.qd), qd: dual(r.qd, r.qdd), qdd: dual(r.qdd, r.qddd), qddd: V2::zero() };
+    let e = dual(x.e, x.edot);
+    let edot = dual(x.edot, r.qdd - qdd);
     let alpha = lift(c.alpha);
-    let tr = tracking(&c.trajectory, alpha, td, q, qd, lift);
+    let tr = tracking(&reference, alpha, e, edot);
+    let qd = reference.qd - edot;
     let (u, rho) = match &c.law {
         Law::Corrective { model, model_torque_disturbance, .. } => {
             let model = model.map(lift);
+            let td = Dual::new(s.t, T::one());
             let t_l = model_torque_disturbance.value(td, lift);
-            (fictitious_current_corrective(&model, lift(c.inv_vs), alpha, lift(c.k_l), &tr, q, qd, t_l), Dual::constant(T::zero()))
+            let q = reference.q - e;
+            let inv_vs = c.friction_smoothing().map(lift);
+            (fictitious_current_corrective(&model, inv_vs, alpha, lift(c.k_l), &tr, q, qd, t_l), Dual::constant(T::zero()))
         }
         Law::Robust(law) => {
             let law = RobustLaw {
@@ -273,21 +350,22 @@ pub fn fictitious_current_with_rate<T: Real>(c: &Controller<T>, t: T, x: &State<
     (primal, u.map(|d| d.re), u.map(|d| d.eps), rho.re)
 }
 
-/// u_L(t, q, q̇) of either law, plainly: the primal part of
+/// u_L of either law, plainly: the primal part of
 /// [`fictitious_current_with_rate`], bit for bit (a dual number's value is
 /// computed by the plain operations). Returns (tracking, u_L, ρ_L); ρ_L is
 /// 0 for the corrective law.
 #[inline(always)]
-pub fn fictitious_current<T: Real>(c: &Controller<T>, t: T, x: &State<T>) -> (Tracking<T>, V2<T>, T) {
-    let id = |v: T| v;
-    let tr = tracking(&c.trajectory, c.alpha, t, x.q, x.qd, id);
+pub fn fictitious_current<T: Real>(c: &Controller<T>, s: &Signals<T>, x: &ErrorState<T>) -> (Tracking<T>, V2<T>, T) {
+    let tr = tracking(&s.reference, c.alpha, x.e, x.edot);
+    let qd = s.reference.qd - x.edot;
     match &c.law {
         Law::Corrective { model, model_torque_disturbance, .. } => {
-            let t_l = model_torque_disturbance.value(t, id);
-            (tr, fictitious_current_corrective(model, c.inv_vs, c.alpha, c.k_l, &tr, x.q, x.qd, t_l), T::zero())
+            let t_l = model_torque_disturbance.value(s.t, |v| v);
+            let q = s.reference.q - x.e;
+            (tr, fictitious_current_corrective(model, c.friction_smoothing(), c.alpha, c.k_l, &tr, q, qd, t_l), T::zero())
         }
         Law::Robust(law) => {
-            let (u_l, rho) = fictitious_current_robust(law, c.alpha, c.k_l, &tr, x.qd);
+            let (u_l, rho) = fictitious_current_robust(law, c.alpha, c.k_l, &tr, qd);
             (tr, u_l, rho)
         }
     }
@@ -295,46 +373,58 @@ pub fn fictitious_current<T: Real>(c: &Controller<T>, t: T, x: &State<T>) -> (Tr
 
 /// Robust terminal voltages u_E = k_E η + v_E (eq. 45–46).
 #[inline(always)]
-pub fn control_robust<T: Real>(c: &Controller<T>, law: &RobustLaw<T>, t: T, x: &State<T>) -> V2<T> {
-    let id = |v: T| v;
-    let tr = tracking(&c.trajectory, c.alpha, t, x.q, x.qd, id);
-    let (u_l, _) = fictitious_current_robust(law, c.alpha, c.k_l, &tr, x.qd);
-    let eta = u_l - x.i;
-    let rho = rho_e(&law.rho_e, &tr, eta);
-    eta.scale(c.k_e) + robust_term(eta, rho, law.eps_e)
+pub fn control_robust<T: Real>(c: &Controller<T>, law: &RobustLaw<T>, s: &Signals<T>, x: &ErrorState<T>) -> V2<T> {
+    let tr = tracking(&s.reference, c.alpha, x.e, x.edot);
+    let (u_l, _) = fictitious_current_robust(law, c.alpha, c.k_l, &tr, s.reference.qd - x.edot);
+    robust_voltage(law, c.k_e, &tr, u_l - x.i).0
 }
 
-/// Exact-model terminal voltages u_E = k_E η + ŵ_E (eq. 23, 38–40):
-/// ŵ_E = L̂ u̇_L + R̂ I + K̂ q̇ + T̂_E + K̂ r, with u̇_L along the model's q̈̂.
+/// The exact-model law's (tracking, u_L, u_E) (eq. 23, 38–40): u_E = k_E η
+/// + ŵ_E, ŵ_E = L̂ u̇_L + R̂ I + K̂ q̇ + T̂_E + K̂ r, with u̇_L along the
+/// model's q̈̂.
+#[inline(always)]
+fn corrective_terms<T: Real>(
+    c: &Controller<T>,
+    model: &ArmParams<T>,
+    model_torque_disturbance: &JointSines<T>,
+    model_voltage_disturbance: &JointSines<T>,
+    s: &Signals<T>,
+    x: &ErrorState<T>,
+) -> (Tracking<T>, V2<T>, V2<T>) {
+    let id = |v: T| v;
+    let t_l = model_torque_disturbance.value(s.t, id);
+    let phys = x.physical(&s.reference);
+    let qdd_model = link_acceleration(model, c.friction_smoothing(), phys.q, phys.qd, x.i, t_l);
+    let (tr, u_l, u_l_rate, _) = fictitious_current_with_rate(c, s, x, qdd_model);
+    let eta = u_l - x.i;
+    let w_e = model.inductance().mul_elem(u_l_rate)
+        + model.resistance().mul_elem(x.i)
+        + model.torque_constant().mul_elem(phys.qd)
+        + model_voltage_disturbance.value(s.t, id)
+        + model.torque_constant().mul_elem(tr.r);
+    (tr, u_l, eta.scale(c.k_e) + w_e)
+}
+
+/// Exact-model terminal voltages u_E = k_E η + ŵ_E (eq. 23, 38–40).
 #[inline(always)]
 pub fn control_corrective<T: Real>(
     c: &Controller<T>,
     model: &ArmParams<T>,
     model_torque_disturbance: &JointSines<T>,
     model_voltage_disturbance: &JointSines<T>,
-    t: T,
-    x: &State<T>,
+    s: &Signals<T>,
+    x: &ErrorState<T>,
 ) -> V2<T> {
-    let id = |v: T| v;
-    let t_l = model_torque_disturbance.value(t, id);
-    let qdd_model = link_acceleration(model, c.inv_vs, x.q, x.qd, x.i, t_l);
-    let (tr, u_l, u_l_rate, _) = fictitious_current_with_rate(c, t, x, qdd_model);
-    let eta = u_l - x.i;
-    let w_e = model.inductance().mul_elem(u_l_rate)
-        + model.resistance().mul_elem(x.i)
-        + model.torque_constant().mul_elem(x.qd)
-        + model_voltage_disturbance.value(t, id)
-        + model.torque_constant().mul_elem(tr.r);
-    eta.scale(c.k_e) + w_e
+    corrective_terms(c, model, model_torque_disturbance, model_voltage_disturbance, s, x).2
 }
 
 /// Terminal voltages of either law.
 #[inline(always)]
-pub fn control<T: Real>(c: &Controller<T>, t: T, x: &State<T>) -> V2<T> {
+pub fn control<T: Real>(c: &Controller<T>, s: &Signals<T>, x: &ErrorState<T>) -> V2<T> {
     match &c.law {
-        Law::Robust(law) => control_robust(c, law, t, x),
+        Law::Robust(law) => control_robust(c, law, s, x),
         Law::Corrective { model, model_torque_disturbance, model_voltage_disturbance } => {
-            control_corrective(c, model, model_torque_disturbance, model_voltage_disturbance, t, x)
+            control_corrective(c, model, model_torque_disturbance, model_voltage_disturbance, s, x)
         }
     }
 }
@@ -346,6 +436,7 @@ pub struct Observation<T> {
     pub tracking: Tracking<T>,
     pub u_l: V2<T>,
     pub eta: V2<T>,
+    /// The control u_E at this instant (bit for bit [`control`]'s).
     pub u_e: V2<T>,
     pub rho_l: T,
     pub rho_e: T,
@@ -358,34 +449,36 @@ pub struct Observation<T> {
     pub x_norm_squared: T,
 }
 
-/// Observation at (t, x) with the true parameters `p` (model.md §6): w_L of
-/// eq. (17), w_E of eq. (22) with u̇_L along the true q̈.
+/// Observation at one step end with the true parameters `p` (model.md §6):
+/// w_L of eq. (17), w_E of eq. (22) with u̇_L along the true q̈, and the
+/// control u_E there — from the monitoring's own u_L, η and ρ_E, so that the
+/// step loop evaluates the law once less.
 #[inline(always)]
-pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, dist: &Disturbance<T>, t: T, x: &State<T>, u_e: V2<T>) -> Observation<T> {
-    let id = |v: T| v;
+pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, s: &Signals<T>, x: &ErrorState<T>) -> Observation<T> {
     match &c.law {
-        Law::Corrective { .. } => {
-            // No ρ to hold w_L, w_E against, so no rate of u_L is needed.
-            let (tr, u_l, _) = fictitious_current(c, t, x);
+        Law::Corrective { model, model_torque_disturbance, model_voltage_disturbance } => {
+            // No ρ to hold w_L, w_E against, so no rate of u_L along the true motion is needed.
+            let (tr, u_l, u_e) = corrective_terms(c, model, model_torque_disturbance, model_voltage_disturbance, s, x);
             let nan = T::from_f64(f64::NAN);
             let eta = u_l - x.i;
             let x_norm_squared = tr.r.norm_squared() + eta.norm_squared();
             Observation { tracking: tr, u_l, eta, u_e, rho_l: nan, rho_e: nan, w_l_norm: nan, w_e_norm: nan, lyapunov: nan, x_norm_squared }
         }
         Law::Robust(law) => {
-            let t_l = dist.torque.value(t, id);
+            let phys = x.physical(&s.reference);
+            let smoothing = c.friction_smoothing();
             // One evaluation of q's trigonometry and of M for q̈, w_L and V.
-            let trig = Trig::of(x.q);
+            let trig = Trig::of(phys.q);
             let m = mass_matrix_at_cos(p, trig.c2);
-            let qdd = link_acceleration_trig(p, c.inv_vs, &trig, &m, x.qd, x.i, t_l);
-            let (tr, u_l, u_l_rate, rho_l) = fictitious_current_with_rate(c, t, x, qdd);
+            let qdd = link_acceleration_trig(p, smoothing, &trig, &m, phys.qd, x.i, s.torque);
+            let (tr, u_l, u_l_rate, rho_l) = fictitious_current_with_rate(c, s, x, qdd);
             let eta = u_l - x.i;
-            let rho_e = rho_e(&law.rho_e, &tr, eta);
-            let w_l = model_w_l_trig(p, c.inv_vs, c.alpha, &tr, &trig, &m, x.qd, t_l);
+            let (u_e, rho_e) = robust_voltage(law, c.k_e, &tr, eta);
+            let w_l = model_w_l_trig(p, smoothing, c.alpha, &tr, &trig, &m, phys.qd, s.torque);
             let w_e = p.inductance().mul_elem(u_l_rate)
                 + p.resistance().mul_elem(x.i)
-                + p.torque_constant().mul_elem(x.qd)
-                + dist.voltage.value(t, id)
+                + p.torque_constant().mul_elem(phys.qd)
+                + s.voltage
                 + p.torque_constant().mul_elem(tr.r);
             let half = T::from_f64(0.5);
             let lyapunov = half * tr.r.dot(m.mul_vec(tr.r)) + half * eta.dot(p.inductance().mul_elem(eta));

@@ -6,6 +6,6 @@ pub mod laws;
 pub mod theory;
 
 pub use laws::{
-    control, control_corrective, control_robust, fictitious_current, fictitious_current_with_rate, monitor, Controller, Law, Observation,
-    RhoL, RhoLBox, RobustLaw, Tracking,
+    control, control_corrective, control_robust, fictitious_current, fictitious_current_with_rate, monitor, robust_voltage, Controller,
+    ErrorState, Law, Observation, RhoL, RhoLBox, RobustLaw, Signals, Tracking,
 };

@@ -12,6 +12,14 @@ pub const SIGNAL_LEN: usize = 26;
 /// Entries of the per-arm statistics array: one slot per row of the table.
 pub const STATS_LEN: usize = crate::sim::STATISTICS.len();
 
+/// Entries of one step of the kernel's step table (WGSL `steps`): t_k and
+/// t_k + dt/2, the desired trajectory at both (q, q̇, q̈, q⃛ per joint, from
+/// [`ENTRY_REFERENCE`]), then the step's stage shifts (Δe, Δė at k2, k3, k4,
+/// from [`ENTRY_SHIFTS`]). Built by [`super::step_table`].
+pub const STEP_ENTRY_LEN: usize = 30;
+pub const ENTRY_REFERENCE: usize = 2;
+pub const ENTRY_SHIFTS: usize = 18;
+
 macro_rules! gpu_structs {
     ($real:ty, $config:ident, $arm:ident, $state:ident) => {
         /// Twin of WGSL `Config`: settings shared by every arm of a dispatch
@@ -41,7 +49,6 @@ macro_rules! gpu_structs {
             pub rho_e: [$real; 3],
             /// p̂ in model.md §1 order, then one pad.
             pub model: [$real; 16],
-            pub trajectory: [$real; SIGNAL_LEN],
         }
 
         /// Twin of WGSL `ArmInput`: one sampled arm.
@@ -68,6 +75,8 @@ macro_rules! gpu_structs {
             pub stats: [$real; STATS_LEN],
             /// The hypothesis window: V and ‖x‖² at its start.
             pub window: [$real; 2],
+            /// Kahan compensation of the e_tail_rms sum.
+            pub rms_comp: $real,
             /// 0 running, 1 diverged.
             pub status: u32,
             /// The step after which the state diverged, or the last step done.
@@ -111,7 +120,6 @@ macro_rules! offsets {
                     ("rho_l", offset_of!($config, rho_l)),
                     ("rho_e", offset_of!($config, rho_e)),
                     ("model", offset_of!($config, model)),
-                    ("trajectory", offset_of!($config, trajectory)),
                 ],
                 size_of::<$config>(),
             ),
@@ -133,6 +141,7 @@ macro_rules! offsets {
                     ("comp", offset_of!($state, comp)),
                     ("stats", offset_of!($state, stats)),
                     ("window", offset_of!($state, window)),
+                    ("rms_comp", offset_of!($state, rms_comp)),
                     ("status", offset_of!($state, status)),
                     ("diverged_step", offset_of!($state, diverged_step)),
                     ("hyp_start", offset_of!($state, hyp_start)),
@@ -304,6 +313,11 @@ mod tests {
         let (m, _) = module(Precision::F64);
         let mut expected: Vec<(String, usize)> =
             vec![("SIGNAL_LEN".into(), SIGNAL_LEN), ("MAX_HARMONICS".into(), crate::plant::MAX_HARMONICS), ("STATS_LEN".into(), STATS_LEN)];
+        expected.extend([
+            ("STEP_ENTRY_LEN".into(), STEP_ENTRY_LEN),
+            ("ENTRY_REFERENCE".into(), ENTRY_REFERENCE),
+            ("ENTRY_SHIFTS".into(), ENTRY_SHIFTS),
+        ]);
         // One slot per row of the statistics table, in its order.
         expected.extend(STATISTICS.iter().enumerate().map(|(i, s)| (format!("S_{}", s.column.to_uppercase()), i)));
         for (name, value) in &expected {

@@ -266,7 +266,7 @@ impl Gpu {
         };
         let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("rled bindings"),
-            entries: &[storage(0, true), storage(1, true), storage(2, false)],
+            entries: &[storage(0, true), storage(1, true), storage(2, false), storage(3, true)],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("rled"),
@@ -333,8 +333,9 @@ pub struct Specialization {
     pub rho_l_poly: bool,
     /// The corrective law models the disturbances.
     pub knows_disturbance: bool,
-    /// Active harmonics of the trajectory and of the disturbances.
-    pub n_trajectory: u32,
+    /// An arm of the batch, or the corrective law's model, has Coulomb friction.
+    pub has_coulomb: bool,
+    /// Active harmonics of the disturbances.
     pub n_torque: u32,
     pub n_voltage: u32,
 }
@@ -352,7 +353,7 @@ impl Specialization {
             robust,
             rho_l_poly,
             knows_disturbance: scenario.corrective().is_some_and(|c| c.knows_disturbance),
-            n_trajectory: c.trajectory.harmonics as u32,
+            has_coulomb: samples.iter().any(|s| scenario.controller_for(&s.arm).coulomb),
             // Every arm of a sweep carries the same number of harmonics.
             n_torque: harmonics(|s| s.arm.disturbance.torque.harmonics),
             n_voltage: harmonics(|s| s.arm.disturbance.voltage.harmonics),
@@ -365,7 +366,7 @@ impl Specialization {
             ("KIND", self.robust as u32 as f64),
             ("RHO_L_FORM", self.rho_l_poly as u32 as f64),
             ("KNOWS_DISTURBANCE", self.knows_disturbance as u32 as f64),
-            ("N_TRAJECTORY", self.n_trajectory as f64),
+            ("HAS_COULOMB", self.has_coulomb as u32 as f64),
             ("N_TORQUE", self.n_torque as f64),
             ("N_VOLTAGE", self.n_voltage as f64),
         ]
@@ -398,7 +399,6 @@ pub fn kernel_config(scenario: &Scenario) -> GpuConfigF64 {
         rho_l: [0.0; 6],
         rho_e: [0.0; 3],
         model: [0.0; 16],
-        trajectory: signal_array(&c.trajectory),
     };
     match &c.law {
         Law::Robust(r) => {
@@ -414,6 +414,32 @@ pub fn kernel_config(scenario: &Scenario) -> GpuConfigF64 {
         Law::Corrective { model, .. } => cfg.model[..15].copy_from_slice(&model.to_array()),
     }
     cfg
+}
+
+/// The kernel's step table for steps `begin` … `begin + count` (one entry per
+/// step and one more, whose start is the last step's end; layout at
+/// [`STEP_ENTRY_LEN`]): what every arm shares, computed once per dispatch in
+/// f64 at the times and with the functions of the CPU's step loop.
+pub fn step_table(trajectory: &JointSines<f64>, integ: &crate::sim::Integration, begin: u64, count: u64) -> Vec<[f64; STEP_ENTRY_LEN]> {
+    let reference = |t: f64| trajectory.reference(t, |v| v);
+    (begin..=begin + count)
+        .map(|k| {
+            let [t0, t_mid, t_end] = integ.stage_times(k);
+            let (start, mid, end) = (reference(t0), reference(t_mid), reference(t_end));
+            let shifts = crate::sim::rk4::StageShifts::new(&start, &mid, &end, integ.dt);
+            let mut entry = [0.0; STEP_ENTRY_LEN];
+            entry[0] = t0;
+            entry[1] = t_mid;
+            let flat = |r: &crate::plant::Reference<f64>| [r.q.x, r.q.y, r.qd.x, r.qd.y, r.qdd.x, r.qdd.y, r.qddd.x, r.qddd.y];
+            entry[ENTRY_REFERENCE..ENTRY_REFERENCE + 8].copy_from_slice(&flat(&start));
+            entry[ENTRY_REFERENCE + 8..ENTRY_SHIFTS].copy_from_slice(&flat(&mid));
+            for (j, v) in shifts.e.iter().chain(&shifts.edot).enumerate() {
+                entry[ENTRY_SHIFTS + 2 * j] = v.x;
+                entry[ENTRY_SHIFTS + 2 * j + 1] = v.y;
+            }
+            entry
+        })
+        .collect()
 }
 
 /// [bias_1, bias_2, then per joint and harmonic: amp, freq, phase].
@@ -471,7 +497,6 @@ fn config_f32(c: &GpuConfigF64) -> GpuConfigF32 {
         rho_l: f32s(c.rho_l),
         rho_e: f32s(c.rho_e),
         model: f32s(c.model),
-        trajectory: f32s(c.trajectory),
     }
 }
 
@@ -571,6 +596,12 @@ impl Gpu {
         let states_len = (state_size * samples.len()) as u64;
         let states_buf = make("states", states_len, su | wgpu::BufferUsages::COPY_SRC);
         let readback = make("readback", states_len, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
+        let real_size = match self.precision {
+            Precision::F64 => 8,
+            Precision::F32 => 4,
+        };
+        let table_buf = make("steps", (cfg.step_count as u64 + 1) * (STEP_ENTRY_LEN * real_size) as u64, su);
+        let trajectory = scenario.controller_for(&scenario.single_arm()).trajectory;
         self.queue.write_buffer(&arms_buf, 0, &arm_bytes);
         self.queue.write_buffer(&states_buf, 0, &vec![0u8; states_len as usize]);
         let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -580,6 +611,7 @@ impl Gpu {
                 wgpu::BindGroupEntry { binding: 0, resource: config_buf.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 1, resource: arms_buf.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 2, resource: states_buf.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 3, resource: table_buf.as_entire_binding() },
             ],
         });
         let groups = (samples.len() as u32).div_ceil(shader::WORKGROUP_SIZE);
@@ -587,6 +619,12 @@ impl Gpu {
         loop {
             cfg.step_begin = step;
             self.queue.write_buffer(&config_buf, 0, &config_bytes(&cfg));
+            let table = step_table(&trajectory, &integ, step as u64, cfg.step_count as u64);
+            let table_bytes: Vec<u8> = match self.precision {
+                Precision::F64 => bytemuck::cast_slice(&table).to_vec(),
+                Precision::F32 => bytemuck::cast_slice(&table.iter().map(|e| f32s(*e)).collect::<Vec<_>>()).to_vec(),
+            };
+            self.queue.write_buffer(&table_buf, 0, &table_bytes);
             let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("rled steps") });
             {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("rled steps"), timestamp_writes: None });

@@ -97,16 +97,16 @@ impl Check {
 }
 
 /// The checks and their tolerances (measured and argued in docs/validation.md).
-/// The amplified and window statistics are held to a bound only between
-/// f64 implementations: in f32 the boundary layer's amplification of
-/// rounding dominates them (V_tail_max is off by several times), and a
-/// marginal (47) moves t_hyp; they are reported there, and the Lyapunov
-/// check is an f64 result.
+/// f32 is integrated in error coordinates, so it keeps the digits of the
+/// small quantities: its tail statistics agree with f64 to 10⁻⁶ on the full
+/// horizon of the default sweep (measured), held here to 10⁻⁴. The window
+/// statistics are held to a bound only between f64 implementations: a
+/// marginal (47) moves t_hyp by whole stretches; they are reported in f32.
 pub const CHECKS: [Check; 4] = [
     Check { run: "gpu-f64", against: "cpu-f64", tolerance: [Some(1e-9), Some(1e-9), Some(1e-9), Some(1e-7), Some(1e-9)] },
-    Check { run: "cpu-f32", against: "cpu-f64", tolerance: [Some(5e-2), Some(5e-2), Some(5e-2), None, None] },
-    Check { run: "gpu-f32", against: "cpu-f64", tolerance: [Some(5e-2), Some(5e-2), Some(5e-2), None, None] },
-    Check { run: "gpu-f32", against: "cpu-f32", tolerance: [Some(1e-2), Some(1e-2), Some(1e-2), None, None] },
+    Check { run: "cpu-f32", against: "cpu-f64", tolerance: [Some(1e-4), Some(1e-4), Some(1e-3), Some(1e-3), None] },
+    Check { run: "gpu-f32", against: "cpu-f64", tolerance: [Some(1e-4), Some(1e-4), Some(1e-3), Some(1e-3), None] },
+    Check { run: "gpu-f32", against: "cpu-f32", tolerance: [Some(1e-4), Some(1e-4), Some(1e-3), Some(1e-3), None] },
 ];
 
 /// Arms whose diverged status the CPU f64 reference itself cannot decide:

@@ -8,4 +8,4 @@ pub use model::{
     coriolis_matrix, friction, gravity, link_acceleration, mass_matrix, mass_matrix_at_cos, mechanical_energy, plant_derivative,
     potential_energy, ArmParams, State, N_JOINTS, N_PARAMS, PARAM_NAMES,
 };
-pub use signal::{Disturbance, JointSines, Sines, MAX_HARMONICS};
+pub use signal::{Disturbance, JointSines, Reference, Sines, MAX_HARMONICS};

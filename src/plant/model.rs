@@ -141,9 +141,9 @@ pub fn mass_matrix<T: Real>(p: &ArmParams<T>, q: V2<T>) -> M2<T> {
     mass_matrix_at_cos(p, Trig::of(q).c2)
 }
 
-/// The trigonometry of a configuration q that M, Vm and G need, each
-/// function evaluated once (cos q2 and sin q2 from one reduction): the same
-/// bits as evaluating them where they are used, computed once for all.
+/// The trigonometry of a configuration q that M, Vm and G need: one sin/cos
+/// pair per joint angle, and cos(q1 + q2) = cos q1 cos q2 − sin q1 sin q2 by
+/// angle addition (no third reduction), computed once for all three.
 #[derive(Clone, Copy, Debug)]
 pub struct Trig<T> {
     pub c1: T,
@@ -155,8 +155,9 @@ pub struct Trig<T> {
 impl<T: Real> Trig<T> {
     #[inline(always)]
     pub fn of(q: V2<T>) -> Self {
+        let (s1, c1) = q.x.sin_cos();
         let (s2, c2) = q.y.sin_cos();
-        Trig { c1: q.x.cos(), c2, s2, c12: (q.x + q.y).cos() }
+        Trig { c1, c2, s2, c12: c1 * c2 - s1 * s2 }
     }
 }
 
@@ -197,15 +198,22 @@ pub fn gravity<T: Real>(p: &ArmParams<T>, q: V2<T>) -> V2<T> {
     gravity_trig(p, &Trig::of(q))
 }
 
-/// Friction F(q̇): viscous plus smooth Coulomb, `v_s` the smoothing velocity.
+/// Friction F(q̇): viscous plus smooth Coulomb. `inv_vs` is 1/v_s, v_s the
+/// smoothing velocity, or None where every Coulomb level of the run is zero:
+/// the tanh terms are then skipped, which changes nothing (they would add
+/// fs·tanh = 0) but their cost.
 #[inline(always)]
-pub fn friction<T: Real>(p: &ArmParams<T>, qd: V2<T>, inv_vs: T) -> V2<T> {
-    V2::new(p.fd1 * qd.x + p.fs1 * (qd.x * inv_vs).tanh(), p.fd2 * qd.y + p.fs2 * (qd.y * inv_vs).tanh())
+pub fn friction<T: Real>(p: &ArmParams<T>, qd: V2<T>, inv_vs: Option<T>) -> V2<T> {
+    let viscous = V2::new(p.fd1 * qd.x, p.fd2 * qd.y);
+    match inv_vs {
+        Some(k) => viscous + V2::new(p.fs1 * (qd.x * k).tanh(), p.fs2 * (qd.y * k).tanh()),
+        None => viscous,
+    }
 }
 
 /// Link acceleration from eq. (8): q̈ = M⁻¹ (K I − Vm q̇ − G − F − T_L).
 #[inline(always)]
-pub fn link_acceleration<T: Real>(p: &ArmParams<T>, inv_vs: T, q: V2<T>, qd: V2<T>, current: V2<T>, torque_disturbance: V2<T>) -> V2<T> {
+pub fn link_acceleration<T: Real>(p: &ArmParams<T>, inv_vs: Option<T>, q: V2<T>, qd: V2<T>, current: V2<T>, torque_disturbance: V2<T>) -> V2<T> {
     let trig = Trig::of(q);
     link_acceleration_trig(p, inv_vs, &trig, &mass_matrix_at_cos(p, trig.c2), qd, current, torque_disturbance)
 }
@@ -214,7 +222,7 @@ pub fn link_acceleration<T: Real>(p: &ArmParams<T>, inv_vs: T, q: V2<T>, qd: V2<
 #[inline(always)]
 pub fn link_acceleration_trig<T: Real>(
     p: &ArmParams<T>,
-    inv_vs: T,
+    inv_vs: Option<T>,
     trig: &Trig<T>,
     m: &M2<T>,
     qd: V2<T>,
@@ -230,7 +238,7 @@ pub fn link_acceleration_trig<T: Real>(
 #[inline(always)]
 pub fn plant_derivative<T: Real>(
     p: &ArmParams<T>,
-    inv_vs: T,
+    inv_vs: Option<T>,
     x: &State<T>,
     u_e: V2<T>,
     torque_disturbance: V2<T>,

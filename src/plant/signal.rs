@@ -105,3 +105,35 @@ impl<T: Real> Disturbance<T> {
         Disturbance { torque: self.torque.map(f), voltage: self.voltage.map(f) }
     }
 }
+
+/// The desired trajectory at one instant: q_d and its first three time
+/// derivatives (the third for u̇_L, model.md §6).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reference<T> {
+    pub q: V2<T>,
+    pub qd: V2<T>,
+    pub qdd: V2<T>,
+    pub qddd: V2<T>,
+}
+
+impl<T: Real> Reference<T> {
+    pub fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> Reference<U> {
+        Reference { q: self.q.map(f), qd: self.qd.map(f), qdd: self.qdd.map(f), qddd: self.qddd.map(f) }
+    }
+}
+
+impl JointSines<f64> {
+    /// q_d(t) and three derivatives, in f64: evaluated once per stage time
+    /// for every arm of a lane group or a GPU dispatch (the trajectory is the
+    /// sweep's, not an arm's), then rounded to the working precision.
+    pub fn reference<S: Real>(&self, t: f64, lift: impl Fn(f64) -> S + Copy) -> Reference<S> {
+        let tangent = crate::numeric::Dual::new(t, 1.0);
+        let [v, d1, d2] = self.eval(tangent, crate::numeric::Dual::constant);
+        Reference {
+            q: v.map(|d| lift(d.re)),
+            qd: d1.map(|d| lift(d.re)),
+            qdd: d2.map(|d| lift(d.re)),
+            qddd: d2.map(|d| lift(d.eps)),
+        }
+    }
+}

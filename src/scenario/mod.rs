@@ -470,7 +470,9 @@ impl Scenario {
                 }
             }
         };
-        Controller { alpha: self.alpha, k_l: self.k_l, k_e: self.k_e, law, trajectory: self.trajectory, inv_vs: 1.0 / self.v_s }
+        let has_coulomb = |p: &crate::plant::ArmParams<f64>| p.fs1 != 0.0 || p.fs2 != 0.0;
+        let coulomb = has_coulomb(&arm.params) || matches!(&law, Law::Corrective { model, .. } if has_coulomb(model));
+        Controller { alpha: self.alpha, k_l: self.k_l, k_e: self.k_e, law, trajectory: self.trajectory, inv_vs: 1.0 / self.v_s, coulomb }
     }
 
     /// The scenario's single arm (true parameters, its disturbances, initial errors).

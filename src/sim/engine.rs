@@ -10,13 +10,12 @@
 //! compiled inside a `#[target_feature]` function with the wide
 //! instructions, and as plain code in [`simulate`].
 
-use super::rk4::{initial_state, rk4_step};
+use super::rk4::{initial_state, rk4_step, signals_at, StageShifts, StepSignals};
 use super::stats::{ArmStats, StatsAccumulator};
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
-use crate::control::{control, monitor, Controller, Observation};
+use crate::control::{monitor, Controller, ErrorState, Observation};
 use crate::numeric::{Lanes, Real, V2};
-use crate::plant::State;
 
 /// One step end as an [`Observer`] sees it.
 pub struct Step<'a, L: Lanes> {
@@ -24,7 +23,8 @@ pub struct Step<'a, L: Lanes> {
     pub k: u64,
     /// t_k [s], from the integer index in f64.
     pub t: f64,
-    pub x: &'a State<L>,
+    /// The state in error coordinates (e, ė, I).
+    pub x: &'a ErrorState<L>,
     pub obs: &'a Observation<L>,
     /// Per lane: 1 while the arm runs, 0 once it has diverged (its values
     /// are then meaningless and must not be folded in).
@@ -40,7 +40,7 @@ pub trait Observer<L: Lanes> {
 /// (|v| < limit in f64 for every entry, false for NaN); returns whether any
 /// lane is still alive.
 #[inline(always)]
-fn check_divergence<L: Lanes>(x: &State<L>, step: u64, limit: f64, alive: &mut L::Wide, diverged_at: &mut [Option<u64>]) -> bool {
+fn check_divergence<L: Lanes>(x: &ErrorState<L>, step: u64, limit: f64, alive: &mut L::Wide, diverged_at: &mut [Option<u64>]) -> bool {
     let one = L::Wide::one();
     let zero = L::Wide::zero();
     let bound = L::Wide::from_f64(limit);
@@ -69,26 +69,33 @@ fn run<L: Lanes, O: Observer<L>>(c: &Controller<L>, arm: &Arm<L>, integ: &Integr
     let mut alive = L::Wide::one();
     let limit = integ.divergence_limit;
     let dt = L::from_f64(integ.dt);
-    let mut x = initial_state(c, arm);
+    let mut reference = c.trajectory.reference(0.0, |v| v);
+    let mut start = signals_at(arm, 0.0, &reference);
+    let mut x = initial_state(c, arm, &start);
     if !check_divergence(&x, 0, limit, &mut alive, &mut diverged_at) {
         return diverged_at;
     }
-    let mut comp = State { q: V2::zero(), qd: V2::zero(), i: V2::zero() };
-    let mut t = L::zero();
-    let mut u_e = control(c, t, &x);
-    let obs = monitor(c, &arm.params, &arm.disturbance, t, &x, u_e);
+    let mut comp = ErrorState { e: V2::zero(), edot: V2::zero(), i: V2::zero() };
+    let obs = monitor(c, &arm.params, &start, &x);
+    // u_E at the step's start: the monitoring's (for the first stage).
+    let mut u_e = obs.u_e;
     observer.observe(&Step { k: 0, t: 0.0, x: &x, obs: &obs, alive });
     for k in 0..integ.steps {
-        rk4_step(c, arm, t, dt, &mut x, &mut comp, u_e);
+        // The step's two new times (t_k's signals are the last step's end).
+        let [_, t_mid, t_end] = integ.stage_times(k);
+        let (reference_mid, reference_end) = (c.trajectory.reference(t_mid, |v| v), c.trajectory.reference(t_end, |v| v));
+        let shifts = StageShifts::new(&reference, &reference_mid, &reference_end, integ.dt).map(L::from_f64);
+        let mid = signals_at(arm, t_mid, &reference_mid);
+        let end = signals_at(arm, t_end, &reference_end);
+        rk4_step(c, arm, &StepSignals { start, mid, end, shifts }, dt, &mut x, &mut comp, u_e);
         if !check_divergence(&x, k + 1, limit, &mut alive, &mut diverged_at) {
             break;
         }
-        // t_k = k·dt from the integer index, in the working precision (the
-        // kernel computes real(k) * dt the same way).
-        t = L::from_f64((k + 1) as f64) * dt;
-        u_e = control(c, t, &x);
-        let obs = monitor(c, &arm.params, &arm.disturbance, t, &x, u_e);
+        let obs = monitor(c, &arm.params, &end, &x);
+        u_e = obs.u_e;
         observer.observe(&Step { k: k + 1, t: integ.time(k + 1), x: &x, obs: &obs, alive });
+        start = end;
+        reference = reference_end;
     }
     diverged_at
 }
@@ -143,7 +150,12 @@ fn run_group_body<L: Lanes>(
     let arm_refs: Vec<&Arm<f64>> = (0..L::WIDTH).map(|i| &arms[pick(i)]).collect();
     let ctl_refs: Vec<&Controller<f64>> = (0..L::WIDTH).map(|i| &controllers[pick(i)]).collect();
     let arm: Arm<L> = gather(&arm_refs, |a, f| a.map(f));
-    let c: Controller<L> = gather(&ctl_refs, |c, f| c.map(f));
+    let mut c: Controller<L> = gather(&ctl_refs, |c, f| c.map(f));
+    // What every lane shares: the sweep's trajectory (evaluated once per
+    // stage time for the group), and the friction's specialization, which
+    // must hold for every lane.
+    assert!(controllers.iter().all(|k| k.trajectory == controllers[0].trajectory), "the arms of a lane group share one trajectory");
+    c.coulomb = controllers.iter().any(|k| k.coulomb);
     let torque_constant: V2<L::Wide> = gather(&arm_refs, |a, f| a.params.torque_constant().map(f));
     let padded: Vec<Option<Theory>> = (0..L::WIDTH).map(|i| theories[pick(i)]).collect();
     let mut stats = StatsAccumulator::<L>::new(integ, torque_constant, &padded);

@@ -23,7 +23,7 @@ pub struct Integration {
     pub steps: u64,
     /// First step index of the tail window: the smallest k with k·dt ≥ t_tail.
     pub tail_start: u64,
-    /// An arm whose |q_i|, |q̇_i| or |I_i| exceeds this (or is not finite) has
+    /// An arm whose |e_i|, |ė_i| or |I_i| exceeds this (or is not finite) has
     /// diverged.
     pub divergence_limit: f64,
 }
@@ -46,6 +46,18 @@ impl Integration {
     #[inline(always)]
     pub fn time(&self, k: u64) -> f64 {
         k as f64 * self.dt
+    }
+
+    /// The times of step k's stages, [t_k, t_k + dt/2, t_k + dt] (model.md §8),
+    /// as every backend computes them: t_k + dt/2 and t_k + dt from
+    /// t_k = k·dt, and step k's start the previous step's end (t_0 = 0).
+    /// (V_tail_max moves by 1.5·10⁻⁹ relative if the middle is rounded as
+    /// (k + ½)·dt instead, measured: its one-ulp sensitivity to the stage
+    /// times.)
+    #[inline(always)]
+    pub fn stage_times(&self, k: u64) -> [f64; 3] {
+        let start = if k == 0 { 0.0 } else { self.time(k - 1) + self.dt };
+        [start, self.time(k) + self.dt * 0.5, self.time(k) + self.dt]
     }
 
     pub fn t_end(&self) -> f64 {

@@ -1,80 +1,221 @@
 //! Fixed-step classical RK4 over the closed loop (model.md §8): the initial
-//! state, the closed-loop vector field, the RK4 increment and the
-//! compensated state update.
+//! state, the closed-loop vector field in error coordinates, the RK4
+//! increment and the compensated state update.
 //!
-//! Twins in `shaders/integration.wgsl`: `initial_state`,
-//! `closed_loop_derivative`, `rk4_increment`, `compensated_add`, `rk4_step`.
+//! Twins in `shaders/rk4.wgsl`: `initial_state`, `closed_loop_derivative`,
+//! `rk4_increment`, `compensated_add`, `rk4_step`.
 
 use super::Arm;
-use crate::control::{control, fictitious_current, Controller};
+use crate::control::{control, fictitious_current, Controller, ErrorState, Signals};
 use crate::numeric::{Real, V2};
-use crate::plant::{plant_derivative, State};
+use crate::plant::{plant_derivative, Reference, State};
 
-/// A vector field f(t, x) to integrate; a closure is one.
-pub trait VectorField<T> {
-    fn eval(&self, t: T, x: &State<T>) -> State<T>;
+/// The four stages of an RK4 step from t, evaluated at t (k1), t + dt/2
+/// (k2, k3) and t + dt (k4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    K1,
+    K2,
+    K3,
+    K4,
 }
 
-impl<T, F: Fn(T, &State<T>) -> State<T>> VectorField<T> for F {
+/// A vector field to integrate, evaluated at a stage of the current step.
+pub trait VectorField<X> {
+    fn eval(&self, stage: Stage, x: &X) -> X;
+}
+
+/// A state RK4 can combine.
+pub trait OdeState<T>: Copy {
+    /// self + h·d
+    fn axpy(&self, h: T, d: &Self) -> Self;
+    /// (k1 + 2 k2 + 2 k3 + k4)·sixth
+    fn rk4_combine(k: [&Self; 4], sixth: T) -> Self;
+}
+
+#[inline(always)]
+fn combine<T: Real>(a: V2<T>, b: V2<T>, c: V2<T>, d: V2<T>, sixth: T) -> V2<T> {
+    let two = T::from_f64(2.0);
+    (a + b.scale(two) + c.scale(two) + d).scale(sixth)
+}
+
+impl<T: Real> OdeState<T> for State<T> {
     #[inline(always)]
-    fn eval(&self, t: T, x: &State<T>) -> State<T> {
-        self(t, x)
+    fn axpy(&self, h: T, d: &Self) -> Self {
+        State::axpy(self, h, d)
+    }
+    #[inline(always)]
+    fn rk4_combine([a, b, c, d]: [&Self; 4], sixth: T) -> Self {
+        State { q: combine(a.q, b.q, c.q, d.q, sixth), qd: combine(a.qd, b.qd, c.qd, d.qd, sixth), i: combine(a.i, b.i, c.i, d.i, sixth) }
     }
 }
 
-/// The closed loop as a vector field: at every RK4 stage the control at
-/// (t, x), then the plant.
+impl<T: Real> OdeState<T> for ErrorState<T> {
+    #[inline(always)]
+    fn axpy(&self, h: T, d: &Self) -> Self {
+        ErrorState::axpy(self, h, d)
+    }
+    #[inline(always)]
+    fn rk4_combine([a, b, c, d]: [&Self; 4], sixth: T) -> Self {
+        ErrorState {
+            e: combine(a.e, b.e, c.e, d.e, sixth),
+            edot: combine(a.edot, b.edot, c.edot, d.edot, sixth),
+            i: combine(a.i, b.i, c.i, d.i, sixth),
+        }
+    }
+}
+
+/// A function f(t, x) as a [`VectorField`] over the step from `t`.
+pub struct Timed<'a, T, F> {
+    pub t: T,
+    pub dt: T,
+    pub f: &'a F,
+}
+
+impl<T: Real, F: Fn(T, &State<T>) -> State<T>> VectorField<State<T>> for Timed<'_, T, F> {
+    #[inline(always)]
+    fn eval(&self, stage: Stage, x: &State<T>) -> State<T> {
+        let t = match stage {
+            Stage::K1 => self.t,
+            Stage::K2 | Stage::K3 => self.t + self.dt * T::from_f64(0.5),
+            Stage::K4 => self.t + self.dt,
+        };
+        (self.f)(t, x)
+    }
+}
+
+/// RK4 in error coordinates is the physical RK4 scheme, exactly. A stage
+/// state of the physical scheme, q_s = q + c·dt·q̇_prev (q̇_prev the previous
+/// stage's velocity), is in error coordinates e_s = e + c·dt·ė_prev + Δ_s
+/// with Δ_s = q_d(t_s) − q_d(t) − c·dt·q̇_d(t_prev), and likewise for ė with
+/// q̇_d and q̈_d. Without the shifts Δ_s (of order dt²·q̈_d, 10⁻¹⁰ here) the
+/// error-coordinate RK4 would be another fourth-order scheme, whose results
+/// differ from the physical one's by its discretization error (10⁻⁸
+/// relative on the default sweep, measured); with them, by rounding only.
+/// (The step's update needs no shift: it differs by the error of Simpson's
+/// rule on q̇_d, O(dt⁵), 10⁻²⁷.) The shifts depend on the trajectory only:
+/// computed once per step in f64 for every arm, from the f64 trajectory.
+#[derive(Clone, Copy, Debug)]
+pub struct StageShifts<T> {
+    /// Δ of e and of ė at k2, k3, k4.
+    pub e: [V2<T>; 3],
+    pub edot: [V2<T>; 3],
+}
+
+impl StageShifts<f64> {
+    /// From the trajectory at t, t + dt/2 and t + dt.
+    pub fn new(start: &Reference<f64>, mid: &Reference<f64>, end: &Reference<f64>, dt: f64) -> Self {
+        let half = 0.5 * dt;
+        StageShifts {
+            e: [mid.q - start.q - start.qd.scale(half), mid.q - start.q - mid.qd.scale(half), end.q - start.q - mid.qd.scale(dt)],
+            edot: [mid.qd - start.qd - start.qdd.scale(half), mid.qd - start.qd - mid.qdd.scale(half), end.qd - start.qd - mid.qdd.scale(dt)],
+        }
+    }
+
+    pub fn map<U: Real>(&self, f: impl Fn(f64) -> U + Copy) -> StageShifts<U> {
+        StageShifts { e: self.e.map(|v| v.map(f)), edot: self.edot.map(|v| v.map(f)) }
+    }
+}
+
+/// The signals at a step's three distinct times, and its stage shifts.
+#[derive(Clone, Copy, Debug)]
+pub struct StepSignals<T> {
+    pub start: Signals<T>,
+    pub mid: Signals<T>,
+    pub end: Signals<T>,
+    pub shifts: StageShifts<T>,
+}
+
+impl<T: Real> StepSignals<T> {
+    #[inline(always)]
+    pub fn at(&self, stage: Stage) -> &Signals<T> {
+        match stage {
+            Stage::K1 => &self.start,
+            Stage::K2 | Stage::K3 => &self.mid,
+            Stage::K4 => &self.end,
+        }
+    }
+
+    /// The stage state of the physical scheme from the plain stage state.
+    #[inline(always)]
+    pub fn shifted(&self, stage: Stage, x: &ErrorState<T>) -> ErrorState<T> {
+        let j = match stage {
+            Stage::K1 => return *x,
+            Stage::K2 => 0,
+            Stage::K3 => 1,
+            Stage::K4 => 2,
+        };
+        ErrorState { e: x.e + self.shifts.e[j], edot: x.edot + self.shifts.edot[j], i: x.i }
+    }
+}
+
+/// The signals at time `t` [s] with the trajectory there (f64, the same for
+/// every arm): t rounded to the working precision, the trajectory rounded,
+/// the arm's disturbances evaluated at the rounded t.
+#[inline(always)]
+pub fn signals_at<T: Real>(arm: &Arm<T>, t: f64, reference: &Reference<f64>) -> Signals<T> {
+    let id = |v: T| v;
+    let tt = T::from_f64(t);
+    Signals {
+        t: tt,
+        reference: reference.map(T::from_f64),
+        torque: arm.disturbance.torque.value(tt, id),
+        voltage: arm.disturbance.voltage.value(tt, id),
+    }
+}
+
+/// The closed loop as a vector field over one step: at every RK4 stage the
+/// control at (t, x), then the plant.
 pub struct ClosedLoop<'a, T> {
     pub controller: &'a Controller<T>,
     pub arm: &'a Arm<T>,
+    pub signals: &'a StepSignals<T>,
 }
 
-impl<T: Real> VectorField<T> for ClosedLoop<'_, T> {
+impl<T: Real> VectorField<ErrorState<T>> for ClosedLoop<'_, T> {
     #[inline(always)]
-    fn eval(&self, t: T, x: &State<T>) -> State<T> {
-        closed_loop_derivative(self.controller, self.arm, t, x, control(self.controller, t, x))
+    fn eval(&self, stage: Stage, x: &ErrorState<T>) -> ErrorState<T> {
+        let s = self.signals.at(stage);
+        let x = self.signals.shifted(stage, x);
+        closed_loop_derivative(self.controller, self.arm, s, &x, control(self.controller, s, &x))
     }
 }
 
-/// q(0) = q_d(0) − e0, q̇(0) = q̇_d(0) − ė0, I(0) = u_L(0) so that η(0) = 0 (model.md §8).
+/// e(0) = e0, ė(0) = ė0, I(0) = u_L(0) so that η(0) = 0 (model.md §8);
+/// `s0` the signals at t = 0.
 #[inline(always)]
-pub fn initial_state<T: Real>(c: &Controller<T>, arm: &Arm<T>) -> State<T> {
-    let [q_des, qd_des, _] = c.trajectory.eval(T::zero(), |v| v);
-    let mut x = State { q: q_des - arm.e0, qd: qd_des - arm.edot0, i: V2::zero() };
-    x.i = fictitious_current(c, T::zero(), &x).1;
+pub fn initial_state<T: Real>(c: &Controller<T>, arm: &Arm<T>, s0: &Signals<T>) -> ErrorState<T> {
+    let mut x = ErrorState { e: arm.e0, edot: arm.edot0, i: V2::zero() };
+    x.i = fictitious_current(c, s0, &x).1;
     x
 }
 
-/// ẋ of the closed loop, given the terminal voltages at (t, x).
+/// ẋ of the closed loop in error coordinates, given the terminal voltages:
+/// d/dt e = ė, d/dt ė = q̈_d − q̈ with q̈ of eq. (8) at q = q_d − e,
+/// q̇ = q̇_d − ė, and İ of eq. (62).
 #[inline(always)]
-pub fn closed_loop_derivative<T: Real>(c: &Controller<T>, arm: &Arm<T>, t: T, x: &State<T>, u_e: V2<T>) -> State<T> {
-    let id = |v: T| v;
-    plant_derivative(&arm.params, c.inv_vs, x, u_e, arm.disturbance.torque.value(t, id), arm.disturbance.voltage.value(t, id))
+pub fn closed_loop_derivative<T: Real>(c: &Controller<T>, arm: &Arm<T>, s: &Signals<T>, x: &ErrorState<T>, u_e: V2<T>) -> ErrorState<T> {
+    let phys = x.physical(&s.reference);
+    let d = plant_derivative(&arm.params, c.friction_smoothing(), &phys, u_e, s.torque, s.voltage);
+    ErrorState { e: x.edot, edot: s.reference.qdd - d.qd, i: d.i }
 }
 
-/// The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4) from (t, x)
-/// for any vector field `f`; `k1` is f(t, x), which the caller may already
-/// have (model.md §8).
+/// The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4) for any vector
+/// field `f`; `k1` is f at the start, which the caller may already have
+/// (model.md §8).
 #[inline(always)]
-pub fn rk4_increment<T: Real>(x: &State<T>, t: T, dt: T, k1: State<T>, f: &impl VectorField<T>) -> State<T> {
+pub fn rk4_increment<T: Real, X: OdeState<T>>(x: &X, dt: T, k1: X, f: &impl VectorField<X>) -> X {
     let half = dt * T::from_f64(0.5);
-    let t_mid = t + half;
-    let k2 = f.eval(t_mid, &x.axpy(half, &k1));
-    let k3 = f.eval(t_mid, &x.axpy(half, &k2));
-    let k4 = f.eval(t + dt, &x.axpy(dt, &k3));
-    let sixth = dt / T::from_f64(6.0);
-    let two = T::from_f64(2.0);
-    State {
-        q: (k1.q + k2.q.scale(two) + k3.q.scale(two) + k4.q).scale(sixth),
-        qd: (k1.qd + k2.qd.scale(two) + k3.qd.scale(two) + k4.qd).scale(sixth),
-        i: (k1.i + k2.i.scale(two) + k3.i.scale(two) + k4.i).scale(sixth),
-    }
+    let k2 = f.eval(Stage::K2, &x.axpy(half, &k1));
+    let k3 = f.eval(Stage::K3, &x.axpy(half, &k2));
+    let k4 = f.eval(Stage::K4, &x.axpy(dt, &k3));
+    X::rk4_combine([&k1, &k2, &k3, &k4], dt / T::from_f64(6.0))
 }
 
-/// One plain RK4 step: x + Δ.
+/// One plain RK4 step of ẋ = f(t, x) from (t, x): x + Δ.
 #[inline(always)]
-pub fn rk4<T: Real>(x: &State<T>, t: T, dt: T, k1: State<T>, f: &impl VectorField<T>) -> State<T> {
-    x.axpy(T::one(), &rk4_increment(x, t, dt, k1, f))
+pub fn rk4<T: Real, F: Fn(T, &State<T>) -> State<T>>(x: &State<T>, t: T, dt: T, k1: State<T>, f: &F) -> State<T> {
+    x.axpy(T::one(), &rk4_increment(x, dt, k1, &Timed { t, dt, f }))
 }
 
 /// x ← x + Δ with Kahan's compensated summation: `comp` carries the rounding
@@ -82,7 +223,7 @@ pub fn rk4<T: Real>(x: &State<T>, t: T, dt: T, k1: State<T>, f: &impl VectorFiel
 /// summation loses them to rounding over 10⁵ steps (f32 above all); with
 /// compensation the state is as accurate as its precision allows.
 #[inline(always)]
-pub fn compensated_add<T: Real>(x: &mut State<T>, comp: &mut State<T>, delta: &State<T>) {
+pub fn compensated_add<T: Real>(x: &mut ErrorState<T>, comp: &mut ErrorState<T>, delta: &ErrorState<T>) {
     #[inline(always)]
     fn kahan<T: Real>(x: &mut V2<T>, c: &mut V2<T>, d: V2<T>) {
         let y = d - *c;
@@ -90,16 +231,25 @@ pub fn compensated_add<T: Real>(x: &mut State<T>, comp: &mut State<T>, delta: &S
         *c = (t - *x) - y;
         *x = t;
     }
-    kahan(&mut x.q, &mut comp.q, delta.q);
-    kahan(&mut x.qd, &mut comp.qd, delta.qd);
+    kahan(&mut x.e, &mut comp.e, delta.e);
+    kahan(&mut x.edot, &mut comp.edot, delta.edot);
     kahan(&mut x.i, &mut comp.i, delta.i);
 }
 
-/// One RK4 step of the closed loop from (t, x), compensated; `u_e0` is the
-/// control at (t, x), which the caller has already computed for the monitoring.
+/// One RK4 step of the closed loop, compensated; `u_e0` is the control at
+/// the step's start, which the caller has already computed for the
+/// monitoring.
 #[inline(always)]
-pub fn rk4_step<T: Real>(c: &Controller<T>, arm: &Arm<T>, t: T, dt: T, x: &mut State<T>, comp: &mut State<T>, u_e0: V2<T>) {
-    let k1 = closed_loop_derivative(c, arm, t, x, u_e0);
-    let delta = rk4_increment(x, t, dt, k1, &ClosedLoop { controller: c, arm });
+pub fn rk4_step<T: Real>(
+    c: &Controller<T>,
+    arm: &Arm<T>,
+    signals: &StepSignals<T>,
+    dt: T,
+    x: &mut ErrorState<T>,
+    comp: &mut ErrorState<T>,
+    u_e0: V2<T>,
+) {
+    let k1 = closed_loop_derivative(c, arm, &signals.start, x, u_e0);
+    let delta = rk4_increment(x, dt, k1, &ClosedLoop { controller: c, arm, signals });
     compensated_add(x, comp, &delta);
 }

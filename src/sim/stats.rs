@@ -15,7 +15,7 @@ use super::hypothesis::HypothesisWindow;
 use crate::control::theory::Theory;
 use crate::control::Observation;
 use crate::numeric::{Lanes, Real, V2};
-use crate::plant::State;
+use crate::control::ErrorState;
 use crate::sim::{Integration, Step};
 
 /// How a statistic folds its per-step value v_k over the step ends k = 0 … N.
@@ -82,7 +82,7 @@ pub struct Statistic {
 /// statistics' f64 lanes `L::Wide`; each is computed where a row asks for
 /// it (the compiler shares repeated ones).
 pub struct StepContext<'a, L: Lanes> {
-    pub x: &'a State<L>,
+    pub x: &'a ErrorState<L>,
     pub obs: &'a Observation<L>,
     pub t: L::Wide,
     /// The arms' true torque constants (f64), for τ = K I.

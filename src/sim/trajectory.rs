@@ -158,8 +158,9 @@ impl Observer<f64> for Recording {
         let envelope = self.theory.map(|th| th.envelope_r(t)).unwrap_or(f64::NAN);
         let row = [
             t,
-            x.q.x,
-            x.q.y,
+            // q = q_d − e, formed as the plant forms it.
+            tr.q_des.x - tr.e.x,
+            tr.q_des.y - tr.e.y,
             tr.q_des.x,
             tr.q_des.y,
             tr.e.x,
