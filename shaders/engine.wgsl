@@ -138,6 +138,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let arm = arms[a];
     let p = params_from(arm.params);
+    inv_inductance = vec2<real>(1.0) / inductance(p);
     var stats = st.stats;
     var rms_comp = st.rms_comp;
     var k = cfg.step_begin;

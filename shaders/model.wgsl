@@ -86,10 +86,14 @@ fn axpy(x: State, h: real, d: State) -> State {
     return State(x.q + d.q * h, x.qd + d.qd * h, x.i + d.i * h);
 }
 
+// 1/L of the invocation's arm, set once by main (twin: Arm::inv_inductance):
+// eq. (62) multiplies by it instead of dividing at every stage.
+var<private> inv_inductance: vec2<real>;
+
 // eq. (8), (62)
 fn plant_derivative(p: Params, inv_vs: real, x: State, u_e: vec2<real>, t_l: vec2<real>, t_e: vec2<real>) -> State {
     let qdd = link_acceleration(p, inv_vs, x.q, x.qd, x.i, t_l);
-    let di = (u_e - resistance(p) * x.i - torque_constant(p) * x.qd - t_e) / inductance(p);
+    let di = (u_e - resistance(p) * x.i - torque_constant(p) * x.qd - t_e) * inv_inductance;
     return State(x.qd, qdd, di);
 }
 

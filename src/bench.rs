@@ -157,6 +157,10 @@ fn peak_scalar<T: MulAdd>() -> f64 {
 
 thread_local! {
     static FLOPS: Cell<u64> = const { Cell::new(0) };
+    /// Divisions and square roots among the FLOPS: each is one operation
+    /// but costs a vector unit 10–20 times an FMA.
+    static DIVISIONS: Cell<u64> = const { Cell::new(0) };
+    static SQUARE_ROOTS: Cell<u64> = const { Cell::new(0) };
 }
 
 #[inline(always)]
@@ -206,6 +210,7 @@ impl Div for Counted {
     type Output = Counted;
     fn div(self, o: Counted) -> Counted {
         count(1);
+        DIVISIONS.with(|c| c.set(c.get() + 1));
         Counted(self.0 / o.0)
     }
 }
@@ -225,6 +230,7 @@ impl Real for Counted {
     }
     fn sqrt(self) -> Self {
         count(1);
+        SQUARE_ROOTS.with(|c| c.set(c.get() + 1));
         Counted(self.0.sqrt())
     }
     fn sin(self) -> Self {
@@ -284,10 +290,32 @@ impl Lanes for Counted {
     }
 }
 
-/// Floating-point operations of one arm-step (RK4 with 4 control
-/// evaluations, the model.md §6 monitoring and the statistics), counted by
-/// running `steps` steps of the scenario's first arm on [`Counted`].
-pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> f64 {
+/// The floating-point operations of one arm-step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OperationCount {
+    /// Each arm's own work (RK4 with 4 control evaluations, the model.md §6
+    /// monitoring and the statistics), per arm-step.
+    pub per_arm: f64,
+    /// Of which divisions and square roots.
+    pub divisions: f64,
+    pub square_roots: f64,
+    /// What every arm shares, per step: the trajectory at the step's two new
+    /// times and the stage shifts, computed once per step for a whole lane
+    /// group (CPU) or dispatch (GPU).
+    pub shared_per_step: f64,
+}
+
+impl OperationCount {
+    /// Operations per arm-step when `width` arms share the per-step work.
+    pub fn per_arm_step(&self, width: usize) -> f64 {
+        self.per_arm + self.shared_per_step / width as f64
+    }
+}
+
+/// The operations of one arm-step, counted by running `steps` steps of the
+/// scenario's first arm on [`Counted`] (the shared trajectory, which the
+/// step loop evaluates in f64, is counted separately on [`Counted`] too).
+pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> OperationCount {
     let s = scenario.clone().with_overrides(None, Some(scenario.dt * steps as f64)).expect("valid");
     let sample = bench_arms(&s, 1)[0];
     let arm = sample.arm.map(Counted::from_f64);
@@ -295,7 +323,27 @@ pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> f64 {
     let integ = s.integration();
     let theory = s.arm_theory(&sample.arm);
     let mut stats = StatsAccumulator::<Counted>::new(&integ, arm.params.torque_constant(), &[theory]);
-    FLOPS.with(|c| c.set(0));
+    let reset = |c: &'static std::thread::LocalKey<Cell<u64>>| c.with(|c| c.set(0));
+    let read = |c: &'static std::thread::LocalKey<Cell<u64>>| c.with(|c| c.get()) as f64 / steps as f64;
+    for c in [&FLOPS, &DIVISIONS, &SQUARE_ROOTS] {
+        reset(c);
+    }
     simulate(&c, &arm, &integ, &mut stats);
-    FLOPS.with(|c| c.get()) as f64 / steps as f64
+    let (per_arm, divisions, square_roots) = (read(&FLOPS), read(&DIVISIONS), read(&SQUARE_ROOTS));
+    // The shared work of one step: the trajectory (value and three
+    // derivatives, on duals) at t_k + dt/2 and t_k + dt, then the shifts.
+    reset(&FLOPS);
+    let trajectory = c.trajectory.map(Counted::from_f64);
+    let dt = Counted(integ.dt);
+    let reference = |t: f64| {
+        let [v, d1, d2] = trajectory.eval(crate::numeric::Dual::new(Counted(t), Counted(1.0)), crate::numeric::Dual::constant);
+        crate::plant::Reference { q: v.map(|d| d.re), qd: d1.map(|d| d.re), qdd: d2.map(|d| d.re), qddd: d2.map(|d| d.eps) }
+    };
+    let (start, mid, end) = (reference(0.0), reference(0.5 * integ.dt), reference(integ.dt));
+    // Two of the three are new each step (the start is the last step's end).
+    let references = FLOPS.with(|c| c.get()) as f64 * 2.0 / 3.0;
+    reset(&FLOPS);
+    std::hint::black_box(crate::sim::rk4::StageShifts::new(&start, &mid, &end, dt));
+    let shared_per_step = references + FLOPS.with(|c| c.get()) as f64;
+    OperationCount { per_arm, divisions, square_roots, shared_per_step }
 }

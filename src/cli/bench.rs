@@ -3,11 +3,11 @@
 use super::args::BenchArgs;
 use super::usage;
 use anyhow::{Context, Result};
-use rled::bench::{arm_steps_per_second, bench_arms, flops_per_arm_step, fma_peak_one_thread, Measured};
+use rled::bench::{arm_steps_per_second, bench_arms, flops_per_arm_step, fma_peak_one_thread, Measured, OperationCount};
 use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
 use rled::montecarlo::sweep::{BatchRunner, CpuRunner};
 use rled::scenario::Scenario;
-use rled::sim::Precision;
+use rled::sim::{group_width, Precision};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicU64;
 
@@ -102,13 +102,28 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     say!("Vector width: {width}.\n");
 
     // Work per arm-step.
-    let flops: Vec<f64> = scenarios.iter().map(|s| flops_per_arm_step(s, 200)).collect();
+    let counts: Vec<OperationCount> = scenarios.iter().map(|s| flops_per_arm_step(s, 200)).collect();
     say!("## Floating-point operations per arm-step\n");
-    say!("Counted by running 200 steps of each scenario's first arm on a counting f64 type (`rled::bench::Counted`).\n");
-    for (s, f) in scenarios.iter().zip(&flops) {
-        say!("- {} ({}): {:.0} flops per arm-step", s.name, s.kind().name(), f);
+    say!(
+        "Counted by running 200 steps of each scenario's first arm on a counting f64 type (`rled::bench::Counted`); \
+         the trajectory and stage shifts, shared by every arm, are counted once per step and divided among a lane group's arms.\n"
+    );
+    let (w64, w32) = (group_width(Precision::F64, true), group_width(Precision::F32, true));
+    for (s, c) in scenarios.iter().zip(&counts) {
+        say!(
+            "- {} ({}): {:.0} per arm ({:.0} divisions, {:.0} square roots) + {:.0} shared per step: {:.0} per arm-step at {w64} f64 lanes, {:.0} at {w32} f32 lanes",
+            s.name,
+            s.kind().name(),
+            c.per_arm,
+            c.divisions,
+            c.square_roots,
+            c.shared_per_step,
+            c.per_arm_step(w64),
+            c.per_arm_step(w32)
+        );
     }
     say!();
+    let flops: Vec<[f64; 2]> = counts.iter().map(|c| [c.per_arm_step(w64), c.per_arm_step(w32)]).collect();
 
     let mut gpus: Vec<(Precision, GpuRunner)> = if a.no_gpu { Vec::new() } else { open_gpus(a)? };
 
@@ -174,7 +189,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     say!("## Fraction of peak (CPU, {cores} threads, best median above)\n");
     for (ci, s) in scenarios.iter().enumerate() {
         for (pi, (name, peak)) in [("f64", p64_all), ("f32", p32_all)].into_iter().enumerate() {
-            let gflops = flops[ci] * best_cpu[ci][pi] / 1e9;
+            let gflops = flops[ci][pi] * best_cpu[ci][pi] / 1e9;
             say!("- {} {name}: {gflops:.2} GFLOP/s = {:.1}% of the {name} FMA peak ({peak:.1} GFLOP/s)", s.name, 100.0 * gflops / peak);
         }
     }

@@ -178,7 +178,7 @@ impl<'a> Sampler<'a> {
         let edot0 = pick(self.sampling.edot0, sc.edot0, DRAW_INITIAL + 2);
         ArmSample {
             index,
-            arm: Arm { params, disturbance: Disturbance { torque, voltage }, e0, edot0 },
+            arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0),
             in_box: sc.design_box.contains(&params),
         }
     }
@@ -307,7 +307,7 @@ impl<'a> SearchSpace<'a> {
         let params = ArmParams::from_array(p);
         ArmSample {
             index,
-            arm: Arm { params, disturbance: Disturbance { torque, voltage }, e0, edot0 },
+            arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0),
             in_box: sc.design_box.contains(&params),
         }
     }

@@ -234,11 +234,13 @@ pub fn link_acceleration_trig<T: Real>(
     m.solve(rhs)
 }
 
-/// Time derivative of the state under terminal voltages `u_e` (eq. 8, 62).
+/// Time derivative of the state under terminal voltages `u_e` (eq. 8, 62);
+/// `inv_inductance` is 1/L per joint (the step loop computes it once per arm).
 #[inline(always)]
 pub fn plant_derivative<T: Real>(
     p: &ArmParams<T>,
     inv_vs: Option<T>,
+    inv_inductance: V2<T>,
     x: &State<T>,
     u_e: V2<T>,
     torque_disturbance: V2<T>,
@@ -246,7 +248,7 @@ pub fn plant_derivative<T: Real>(
 ) -> State<T> {
     let qdd = link_acceleration(p, inv_vs, x.q, x.qd, x.i, torque_disturbance);
     // L İ = u_E − R I − K q̇ − T_E
-    let di = (u_e - p.resistance().mul_elem(x.i) - p.torque_constant().mul_elem(x.qd) - voltage_disturbance).div_elem(p.inductance());
+    let di = (u_e - p.resistance().mul_elem(x.i) - p.torque_constant().mul_elem(x.qd) - voltage_disturbance).mul_elem(inv_inductance);
     State { q: x.qd, qd: qdd, i: di }
 }
 

@@ -477,7 +477,7 @@ impl Scenario {
 
     /// The scenario's single arm (true parameters, its disturbances, initial errors).
     pub fn single_arm(&self) -> Arm<f64> {
-        Arm { params: self.true_params, disturbance: self.disturbance, e0: self.e0, edot0: self.edot0 }
+        Arm::new(self.true_params, self.disturbance, self.e0, self.edot0)
     }
 
     /// ‖x(0)‖ = ‖(r(0), η(0))‖ = ‖ė0 + αe0‖, since η(0) = 0 by construction.

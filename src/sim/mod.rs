@@ -75,11 +75,27 @@ pub struct Arm<T> {
     pub e0: V2<T>,
     /// ė(0)
     pub edot0: V2<T>,
+    /// 1/L per joint, from the parameters (derived once, so that the step
+    /// loop multiplies where eq. 62 divides: a division costs a vector unit
+    /// ~30 FMAs, measured in docs/benchmarks.md).
+    pub inv_inductance: V2<T>,
+}
+
+impl Arm<f64> {
+    pub fn new(params: ArmParams<f64>, disturbance: Disturbance<f64>, e0: V2<f64>, edot0: V2<f64>) -> Self {
+        Arm { params, disturbance, e0, edot0, inv_inductance: V2::new(1.0 / params.L1, 1.0 / params.L2) }
+    }
 }
 
 impl<T: Real> Arm<T> {
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> Arm<U> {
-        Arm { params: self.params.map(f), disturbance: self.disturbance.map(f), e0: self.e0.map(f), edot0: self.edot0.map(f) }
+        Arm {
+            params: self.params.map(f),
+            disturbance: self.disturbance.map(f),
+            e0: self.e0.map(f),
+            edot0: self.edot0.map(f),
+            inv_inductance: self.inv_inductance.map(f),
+        }
     }
 }
 

@@ -102,17 +102,18 @@ pub struct StageShifts<T> {
     pub edot: [V2<T>; 3],
 }
 
-impl StageShifts<f64> {
-    /// From the trajectory at t, t + dt/2 and t + dt.
-    pub fn new(start: &Reference<f64>, mid: &Reference<f64>, end: &Reference<f64>, dt: f64) -> Self {
-        let half = 0.5 * dt;
+impl<T: Real> StageShifts<T> {
+    /// From the trajectory at t, t + dt/2 and t + dt (in f64 in the step
+    /// loop; generic to be counted).
+    pub fn new(start: &Reference<T>, mid: &Reference<T>, end: &Reference<T>, dt: T) -> Self {
+        let half = T::from_f64(0.5) * dt;
         StageShifts {
             e: [mid.q - start.q - start.qd.scale(half), mid.q - start.q - mid.qd.scale(half), end.q - start.q - mid.qd.scale(dt)],
             edot: [mid.qd - start.qd - start.qdd.scale(half), mid.qd - start.qd - mid.qdd.scale(half), end.qd - start.qd - mid.qdd.scale(dt)],
         }
     }
 
-    pub fn map<U: Real>(&self, f: impl Fn(f64) -> U + Copy) -> StageShifts<U> {
+    pub fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> StageShifts<U> {
         StageShifts { e: self.e.map(|v| v.map(f)), edot: self.edot.map(|v| v.map(f)) }
     }
 }
@@ -196,7 +197,7 @@ pub fn initial_state<T: Real>(c: &Controller<T>, arm: &Arm<T>, s0: &Signals<T>) 
 #[inline(always)]
 pub fn closed_loop_derivative<T: Real>(c: &Controller<T>, arm: &Arm<T>, s: &Signals<T>, x: &ErrorState<T>, u_e: V2<T>) -> ErrorState<T> {
     let phys = x.physical(&s.reference);
-    let d = plant_derivative(&arm.params, c.friction_smoothing(), &phys, u_e, s.torque, s.voltage);
+    let d = plant_derivative(&arm.params, c.friction_smoothing(), arm.inv_inductance, &phys, u_e, s.torque, s.voltage);
     ErrorState { e: x.edot, edot: s.reference.qdd - d.qd, i: d.i }
 }
 
