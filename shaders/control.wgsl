@@ -18,6 +18,8 @@ override KNOWS_DISTURBANCE: bool;
 // Whether an arm of the batch, or the corrective law's model, has a Coulomb
 // friction level: without one the friction's tanh terms are not compiled.
 override HAS_COULOMB: bool;
+// ζE1 = ζE2 = 0: ρ_E is the constant ζE0 (twin: RobustLaw::rho_e_constant).
+override RHO_E_CONSTANT: bool;
 // Active harmonics of the disturbances (the rest are zero and not
 // evaluated); the same for every arm of a batch. The trajectory is the
 // host's, in the step table (engine.wgsl).
@@ -29,7 +31,7 @@ override N_VOLTAGE: u32;
 // plant::Reference), the signals at one instant (twin: control::Signals),
 // and the closed loop's state in error coordinates, e = q_d − q, ė = q̇_d − q̇
 // (twin: control::ErrorState).
-struct Reference { q: vec2<real>, qd: vec2<real>, qdd: vec2<real>, qddd: vec2<real> }
+struct Reference { q: vec2<real>, qd: vec2<real>, qdd: vec2<real>, qddd: vec2<real>, qdd_norm: real, qdd_norm_rate: real }
 struct Signals { t: real, r: Reference, torque: vec2<real>, voltage: vec2<real> }
 struct ErrorState { e: vec2<real>, edot: vec2<real>, i: vec2<real> }
 
@@ -38,7 +40,8 @@ fn physical(s: Signals, x: ErrorState) -> State {
     return State(s.r.q - x.e, s.r.qd - x.edot, x.i);
 }
 
-struct Tracking { q_des: DV2, qd_des: DV2, qdd_des: DV2, e: DV2, edot: DV2, r: DV2 }
+// qdd_norm: ‖q̈_d‖ and its rate, from the step table.
+struct Tracking { q_des: DV2, qd_des: DV2, qdd_des: DV2, qdd_norm: Dual, e: DV2, edot: DV2, r: DV2 }
 
 // eq. (14), (15) on duals along the motion with link acceleration qdd: e
 // carries ė, ė carries q̈_d − q̈, the trajectory its next derivative.
@@ -49,14 +52,15 @@ fn tracking_dual(s: Signals, x: ErrorState, qdd: vec2<real>) -> Tracking {
     let e = DV2(Dual(x.e.x, x.edot.x), Dual(x.e.y, x.edot.y));
     let rate = s.r.qdd - qdd;
     let edot = DV2(Dual(x.edot.x, rate.x), Dual(x.edot.y, rate.y));
-    return Tracking(q_des, qd_des, qdd_des, e, edot, dv_add(edot, dv_scalec(e, cfg.alpha)));
+    let qdd_norm = Dual(s.r.qdd_norm, s.r.qdd_norm_rate);
+    return Tracking(q_des, qd_des, qdd_des, qdd_norm, e, edot, dv_add(edot, dv_scalec(e, cfg.alpha)));
 }
 
 // model.md §5
 fn rho_l(tr: Tracking, qd: DV2) -> Dual {
     if RHO_L_FORM == RHO_L_BOX {
         let qd_norm = dv_norm(qd);
-        var rho = d_mulc(d_add(dv_norm(tr.qdd_des), d_mulc(dv_norm(tr.edot), cfg.alpha)), cfg.rho_l[0]);
+        var rho = d_mulc(d_add(tr.qdd_norm, d_mulc(dv_norm(tr.edot), cfg.alpha)), cfg.rho_l[0]);
         rho = d_add(rho, d_mul(d_mulc(qd_norm, cfg.rho_l[1]), dv_norm(dv_add(tr.qd_des, dv_scalec(tr.e, cfg.alpha)))));
         rho = d_add(rho, d_const(cfg.rho_l[2]));
         rho = d_add(rho, d_mulc(qd_norm, cfg.rho_l[3]));
@@ -69,6 +73,9 @@ fn rho_l(tr: Tracking, qd: DV2) -> Dual {
 
 // ρ_E = ζE0 + ζE1‖z‖ + ζE2‖z‖², z = (e, ė, η)
 fn rho_e(tr: Tracking, eta: DV2) -> Dual {
+    if RHO_E_CONSTANT {
+        return d_const(cfg.rho_e[0]);
+    }
     let s = d_norm_sqrt(d_add(d_add(dv_norm_squared(tr.e), dv_norm_squared(tr.edot)), dv_norm_squared(eta)));
     return d_add(d_add(d_const(cfg.rho_e[0]), d_mulc(s, cfg.rho_e[1])), d_mul(d_mulc(s, cfg.rho_e[2]), s));
 }
@@ -84,7 +91,7 @@ struct CurrentRate { tr: Tracking, u_l: DV2, rho_l: Dual }
 fn fictitious_current_robust(tr: Tracking, qd: DV2) -> CurrentRate {
     let rho = rho_l(tr, qd);
     let v_l = robust_term(tr.r, rho, cfg.eps_l);
-    let u = dv_scale(dv_add(dv_scalec(tr.r, cfg.k_l), v_l), d_div(d_const(1.0), d_const(cfg.k_lower)));
+    let u = dv_scale(dv_add(dv_scalec(tr.r, cfg.k_l), v_l), d_const(cfg.inv_k_lower));
     return CurrentRate(tr, u, rho);
 }
 
@@ -142,16 +149,19 @@ fn control_robust(s: Signals, x: ErrorState) -> vec2<real> {
     var rho: real;
     if RHO_L_FORM == RHO_L_BOX {
         let qd_norm = length_2(qd);
-        rho = cfg.rho_l[0] * (length_2(s.r.qdd) + cfg.alpha * length_2(x.edot)) + cfg.rho_l[1] * qd_norm * length_2(s.r.qd + x.e * cfg.alpha)
+        rho = cfg.rho_l[0] * (s.r.qdd_norm + cfg.alpha * length_2(x.edot)) + cfg.rho_l[1] * qd_norm * length_2(s.r.qd + x.e * cfg.alpha)
             + cfg.rho_l[2] + cfg.rho_l[3] * qd_norm + cfg.rho_l[4] + cfg.rho_l[5];
     } else {
         let n = sqrt(norm_squared_2(x.e) + norm_squared_2(x.edot));
         rho = cfg.rho_l[0] + cfg.rho_l[1] * n + cfg.rho_l[2] * n * n;
     }
-    let u_l = (r * cfg.k_l + plain_robust_term(r, rho, cfg.eps_l)) * (1.0 / cfg.k_lower);
+    let u_l = (r * cfg.k_l + plain_robust_term(r, rho, cfg.eps_l)) * cfg.inv_k_lower;
     let eta = u_l - x.i;
-    let n = sqrt(norm_squared_2(x.e) + norm_squared_2(x.edot) + norm_squared_2(eta));
-    let rho_e = cfg.rho_e[0] + cfg.rho_e[1] * n + cfg.rho_e[2] * n * n;
+    var rho_e = cfg.rho_e[0];
+    if !RHO_E_CONSTANT {
+        let n = sqrt(norm_squared_2(x.e) + norm_squared_2(x.edot) + norm_squared_2(eta));
+        rho_e = cfg.rho_e[0] + cfg.rho_e[1] * n + cfg.rho_e[2] * n * n;
+    }
     return eta * cfg.k_e + plain_robust_term(eta, rho_e, cfg.eps_e);
 }
 

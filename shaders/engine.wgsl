@@ -36,7 +36,7 @@ struct Config {
     k_l: real,
     k_e: real,
     inv_vs: real,
-    k_lower: real,
+    inv_k_lower: real,
     eps_l: real,
     eps_e: real,
     // 1.0, read at run time: an optimization barrier for compensated_add.
@@ -61,12 +61,14 @@ struct ArmInput {
 
 // Twin: gpu::layout::StepEntry. The host's step table, one entry per step
 // of the dispatch and one more: t_k and t_k + dt/2 (t_k the previous step's
-// end, t_0 = 0), the desired trajectory there (q, q̇, q̈, q⃛ per joint,
-// evaluated in f64 and rounded), and the step's stage shifts (Δe, Δė at
-// k2, k3, k4; sim::rk4::StageShifts). Step k's end is entry k + 1's start.
-const STEP_ENTRY_LEN: u32 = 30u;
+// end, t_0 = 0), the desired trajectory there (q, q̇, q̈, q⃛ per joint, ‖q̈_d‖
+// and its rate, evaluated in f64 and rounded), and the step's stage shifts
+// (Δe, Δė at k2, k3, k4; sim::rk4::StageShifts). Step k's end is entry
+// k + 1's start.
+const STEP_ENTRY_LEN: u32 = 34u;
 const ENTRY_REFERENCE: u32 = 2u;
-const ENTRY_SHIFTS: u32 = 18u;
+const REFERENCE_LEN: u32 = 10u;
+const ENTRY_SHIFTS: u32 = 22u;
 
 // Twin: gpu::layout::GpuState. Carried between dispatches.
 struct ArmState {
@@ -106,10 +108,15 @@ fn is_diverged(x: ErrorState) -> bool {
 // Twin: sim::rk4::signals_at.
 fn signals_at(arm: ArmInput, j: u32, which: u32) -> Signals {
     let t = steps[j][which];
-    let b = ENTRY_REFERENCE + which * 8u;
+    let b = ENTRY_REFERENCE + which * REFERENCE_LEN;
     let e = steps[j];
     let r = Reference(
-        vec2<real>(e[b], e[b + 1u]), vec2<real>(e[b + 2u], e[b + 3u]), vec2<real>(e[b + 4u], e[b + 5u]), vec2<real>(e[b + 6u], e[b + 7u]),
+        vec2<real>(e[b], e[b + 1u]),
+        vec2<real>(e[b + 2u], e[b + 3u]),
+        vec2<real>(e[b + 4u], e[b + 5u]),
+        vec2<real>(e[b + 6u], e[b + 7u]),
+        e[b + 8u],
+        e[b + 9u],
     );
     return Signals(t, r, sines_value(arm.torque, N_TORQUE, t), sines_value(arm.voltage, N_VOLTAGE, t));
 }

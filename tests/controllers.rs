@@ -92,7 +92,7 @@ fn check_rate_against_central_difference(s: &Scenario) {
         // difference carries that rounding divided by h.
         let (_, _, _, rho) = with_rate(&c, &arm, t, &x, qdd);
         let gain = match &c.law {
-            Law::Robust(law) => (c.k_l + rho * rho / law.eps_l) / law.k_lower,
+            Law::Robust(law) => (c.k_l + rho * rho / law.eps_l) * law.inv_k_lower,
             Law::Corrective { model, .. } => (c.k_l + 10.0 * (model.m1 + model.m2)) / model.K1.min(model.K2),
         };
         let noise = f64::EPSILON * gain * (c.alpha * (1.0 + x.q.norm()) + 1.0 + x.qd.norm()) / h;

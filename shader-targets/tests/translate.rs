@@ -35,6 +35,7 @@ fn specializations() -> Vec<Specialization> {
                         knows_disturbance,
                         // Both sides of the friction's specialization, across the harmonics.
                         has_coulomb: n == MAX_HARMONICS as u32,
+                        rho_e_constant: robust && n == 1,
                         n_torque: n,
                         n_voltage: n,
                     });

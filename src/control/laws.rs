@@ -25,13 +25,17 @@ pub enum Law<T> {
 /// Constants of the robust controller (eq. 45–47).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RobustLaw<T> {
-    /// k̲: designer's lower bound on the torque constants (k₁ of eq. 10).
-    pub k_lower: T,
+    /// 1/k̲, k̲ the designer's lower bound on the torque constants (k₁ of
+    /// eq. 10): stored inverted, so that eq. (45) multiplies.
+    pub inv_k_lower: T,
     pub eps_l: T,
     pub eps_e: T,
     pub rho_l: RhoL<T>,
     /// ρ_E = ζE0 + ζE1‖z‖ + ζE2‖z‖², z = (e, ė, η).
     pub rho_e: [T; 3],
+    /// ζE1 = ζE2 = 0 (for a lane group: on every lane): ρ_E is the constant
+    /// ζE0, and ‖z‖ is not computed (a specialization that changes no bit).
+    pub rho_e_constant: bool,
 }
 
 /// The bounding function ρ_L ≥ ‖w_L‖ (eq. 47).
@@ -61,6 +65,8 @@ pub struct RhoLBox<T> {
 }
 
 impl<T: Real> RhoL<T> {
+    // Inlined: the monitoring lifts the law to dual numbers at every step.
+    #[inline(always)]
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U) -> RhoL<U> {
         match self {
             RhoL::Box(b) => RhoL::Box(RhoLBox {
@@ -71,7 +77,7 @@ impl<T: Real> RhoL<T> {
                 fs_bar: f(b.fs_bar),
                 tl_bar: f(b.tl_bar),
             }),
-            RhoL::Poly(z) => RhoL::Poly(z.map(f)),
+            RhoL::Poly(z) => RhoL::Poly([f(z[0]), f(z[1]), f(z[2])]),
         }
     }
 }
@@ -109,11 +115,12 @@ impl<T: Real> Controller<T> {
                     model_voltage_disturbance: model_voltage_disturbance.map(f),
                 },
                 Law::Robust(r) => Law::Robust(RobustLaw {
-                    k_lower: f(r.k_lower),
+                    inv_k_lower: f(r.inv_k_lower),
                     eps_l: f(r.eps_l),
                     eps_e: f(r.eps_e),
                     rho_l: r.rho_l.map(f),
                     rho_e: r.rho_e.map(f),
+                    rho_e_constant: r.rho_e_constant,
                 }),
             },
             trajectory: self.trajectory,
@@ -188,6 +195,8 @@ pub struct Tracking<S> {
     pub q_des: V2<S>,
     pub qd_des: V2<S>,
     pub qdd_des: V2<S>,
+    /// ‖q̈_d‖, shared by every arm (computed with the trajectory).
+    pub qdd_des_norm: S,
     /// e = q_d − q
     pub e: V2<S>,
     /// ė = q̇_d − q̇
@@ -199,7 +208,15 @@ pub struct Tracking<S> {
 /// The tracking errors (eq. 14, 15) of a state in error coordinates.
 #[inline(always)]
 pub fn tracking<S: Real>(reference: &Reference<S>, alpha: S, e: V2<S>, edot: V2<S>) -> Tracking<S> {
-    Tracking { q_des: reference.q, qd_des: reference.qd, qdd_des: reference.qdd, e, edot, r: edot + e.scale(alpha) }
+    Tracking {
+        q_des: reference.q,
+        qd_des: reference.qd,
+        qdd_des: reference.qdd,
+        qdd_des_norm: reference.qdd_norm,
+        e,
+        edot,
+        r: edot + e.scale(alpha),
+    }
 }
 
 /// ρ_L (model.md §5); `qd` the link velocities q̇.
@@ -208,7 +225,7 @@ pub fn rho_l<S: Real>(rho: &RhoL<S>, alpha: S, tr: &Tracking<S>, qd: V2<S>) -> S
     match rho {
         RhoL::Box(b) => {
             let qd_norm = qd.norm();
-            b.m_bar * (tr.qdd_des.norm() + alpha * tr.edot.norm())
+            b.m_bar * (tr.qdd_des_norm + alpha * tr.edot.norm())
                 + b.c_bar * qd_norm * (tr.qd_des + tr.e.scale(alpha)).norm()
                 + b.g_bar
                 + b.f_bar * qd_norm
@@ -222,9 +239,13 @@ pub fn rho_l<S: Real>(rho: &RhoL<S>, alpha: S, tr: &Tracking<S>, qd: V2<S>) -> S
     }
 }
 
-/// ρ_E = ζE0 + ζE1‖z‖ + ζE2‖z‖², z = (e, ė, η) (model.md §5).
+/// ρ_E = ζE0 + ζE1‖z‖ + ζE2‖z‖², z = (e, ė, η) (model.md §5); `constant`
+/// when ζE1 = ζE2 = 0, where the sum is ζE0 exactly.
 #[inline(always)]
-pub fn rho_e<S: Real>(zeta: &[S; 3], tr: &Tracking<S>, eta: V2<S>) -> S {
+pub fn rho_e<S: Real>(zeta: &[S; 3], constant: bool, tr: &Tracking<S>, eta: V2<S>) -> S {
+    if constant {
+        return zeta[0];
+    }
     let s = (tr.e.norm_squared() + tr.edot.norm_squared() + eta.norm_squared()).norm_sqrt();
     zeta[0] + zeta[1] * s + zeta[2] * s * s
 }
@@ -240,14 +261,14 @@ pub fn robust_term<S: Real>(x: V2<S>, rho: S, eps: S) -> V2<S> {
 pub fn fictitious_current_robust<S: Real>(law: &RobustLaw<S>, alpha: S, k_l: S, tr: &Tracking<S>, qd: V2<S>) -> (V2<S>, S) {
     let rho = rho_l(&law.rho_l, alpha, tr, qd);
     let v_l = robust_term(tr.r, rho, law.eps_l);
-    ((tr.r.scale(k_l) + v_l).scale(S::one() / law.k_lower), rho)
+    ((tr.r.scale(k_l) + v_l).scale(law.inv_k_lower), rho)
 }
 
 /// u_E = k_E η + v_E (eq. 45–46) from the tracking errors and η; returns
 /// (u_E, ρ_E).
 #[inline(always)]
 pub fn robust_voltage<S: Real>(law: &RobustLaw<S>, k_e: S, tr: &Tracking<S>, eta: V2<S>) -> (V2<S>, S) {
-    let rho = rho_e(&law.rho_e, tr, eta);
+    let rho = rho_e(&law.rho_e, law.rho_e_constant, tr, eta);
     (eta.scale(k_e) + robust_term(eta, rho, law.eps_e), rho)
 }
 
@@ -313,7 +334,14 @@ pub fn fictitious_current_with_rate<T: Real>(c: &Controller<T>, s: &Signals<T>, 
     let lift = Dual::constant;
     let dual = |a: V2<T>, b: V2<T>| V2::new(Dual::new(a.x, b.x), Dual::new(a.y, b.y));
     let r = &s.reference;
-    let reference = Reference { q: dual(r.q, r.qd), qd: dual(r.qd, r.qdd), qdd: dual(r.qdd, r.qddd), qddd: V2::zero() };
+    let reference = Reference {
+        q: dual(r.q, r.qd),
+        qd: dual(r.qd, r.qdd),
+        qdd: dual(r.qdd, r.qddd),
+        qddd: V2::zero(),
+        qdd_norm: Dual::new(r.qdd_norm, r.qdd_norm_rate),
+        qdd_norm_rate: Dual::constant(T::zero()),
+    };
     let e = dual(x.e, x.edot);
     let edot = dual(x.edot, r.qdd - qdd);
     let alpha = lift(c.alpha);
@@ -330,11 +358,12 @@ pub fn fictitious_current_with_rate<T: Real>(c: &Controller<T>, s: &Signals<T>, 
         }
         Law::Robust(law) => {
             let law = RobustLaw {
-                k_lower: lift(law.k_lower),
+                inv_k_lower: lift(law.inv_k_lower),
                 eps_l: lift(law.eps_l),
                 eps_e: lift(law.eps_e),
                 rho_l: law.rho_l.map(lift),
-                rho_e: law.rho_e.map(lift),
+                rho_e: [lift(law.rho_e[0]), lift(law.rho_e[1]), lift(law.rho_e[2])],
+                rho_e_constant: law.rho_e_constant,
             };
             fictitious_current_robust(&law, alpha, lift(c.k_l), &tr, qd)
         }
@@ -343,6 +372,7 @@ pub fn fictitious_current_with_rate<T: Real>(c: &Controller<T>, s: &Signals<T>, 
         q_des: tr.q_des.map(|d| d.re),
         qd_des: tr.qd_des.map(|d| d.re),
         qdd_des: tr.qdd_des.map(|d| d.re),
+        qdd_des_norm: tr.qdd_des_norm.re,
         e: tr.e.map(|d| d.re),
         edot: tr.edot.map(|d| d.re),
         r: tr.r.map(|d| d.re),

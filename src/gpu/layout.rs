@@ -13,12 +13,14 @@ pub const SIGNAL_LEN: usize = 26;
 pub const STATS_LEN: usize = crate::sim::STATISTICS.len();
 
 /// Entries of one step of the kernel's step table (WGSL `steps`): t_k and
-/// t_k + dt/2, the desired trajectory at both (q, q̇, q̈, q⃛ per joint, from
-/// [`ENTRY_REFERENCE`]), then the step's stage shifts (Δe, Δė at k2, k3, k4,
-/// from [`ENTRY_SHIFTS`]). Built by [`super::step_table`].
-pub const STEP_ENTRY_LEN: usize = 30;
+/// t_k + dt/2, the desired trajectory at both ([`REFERENCE_LEN`] each from
+/// [`ENTRY_REFERENCE`]: q, q̇, q̈, q⃛ per joint, ‖q̈_d‖ and its rate), then
+/// the step's stage shifts (Δe, Δė at k2, k3, k4, from [`ENTRY_SHIFTS`]).
+/// Built by [`super::step_table`].
+pub const STEP_ENTRY_LEN: usize = 34;
 pub const ENTRY_REFERENCE: usize = 2;
-pub const ENTRY_SHIFTS: usize = 18;
+pub const REFERENCE_LEN: usize = 10;
+pub const ENTRY_SHIFTS: usize = 22;
 
 macro_rules! gpu_structs {
     ($real:ty, $config:ident, $arm:ident, $state:ident) => {
@@ -40,7 +42,7 @@ macro_rules! gpu_structs {
             pub k_l: $real,
             pub k_e: $real,
             pub inv_vs: $real,
-            pub k_lower: $real,
+            pub inv_k_lower: $real,
             pub eps_l: $real,
             pub eps_e: $real,
             /// 1.0: an optimization barrier for the kernel's compensated sum.
@@ -113,7 +115,7 @@ macro_rules! offsets {
                     ("k_l", offset_of!($config, k_l)),
                     ("k_e", offset_of!($config, k_e)),
                     ("inv_vs", offset_of!($config, inv_vs)),
-                    ("k_lower", offset_of!($config, k_lower)),
+                    ("inv_k_lower", offset_of!($config, inv_k_lower)),
                     ("eps_l", offset_of!($config, eps_l)),
                     ("eps_e", offset_of!($config, eps_e)),
                     ("unit", offset_of!($config, unit)),
@@ -316,6 +318,7 @@ mod tests {
         expected.extend([
             ("STEP_ENTRY_LEN".into(), STEP_ENTRY_LEN),
             ("ENTRY_REFERENCE".into(), ENTRY_REFERENCE),
+            ("REFERENCE_LEN".into(), REFERENCE_LEN),
             ("ENTRY_SHIFTS".into(), ENTRY_SHIFTS),
         ]);
         // One slot per row of the statistics table, in its order.

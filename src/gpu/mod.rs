@@ -335,6 +335,8 @@ pub struct Specialization {
     pub knows_disturbance: bool,
     /// An arm of the batch, or the corrective law's model, has Coulomb friction.
     pub has_coulomb: bool,
+    /// ρ_E is the constant ζE0 (ζE1 = ζE2 = 0).
+    pub rho_e_constant: bool,
     /// Active harmonics of the disturbances.
     pub n_torque: u32,
     pub n_voltage: u32,
@@ -344,9 +346,9 @@ impl Specialization {
     /// The kernel a batch of a scenario's arms needs.
     pub fn for_batch(scenario: &Scenario, samples: &[ArmSample]) -> Specialization {
         let c = scenario.controller_for(&scenario.single_arm());
-        let (robust, rho_l_poly) = match &c.law {
-            Law::Robust(r) => (true, matches!(r.rho_l, RhoL::Poly(_))),
-            Law::Corrective { .. } => (false, false),
+        let (robust, rho_l_poly, rho_e_constant) = match &c.law {
+            Law::Robust(r) => (true, matches!(r.rho_l, RhoL::Poly(_)), r.rho_e_constant),
+            Law::Corrective { .. } => (false, false, false),
         };
         let harmonics = |f: fn(&ArmSample) -> usize| samples.iter().map(f).max().unwrap_or(0) as u32;
         Specialization {
@@ -354,6 +356,7 @@ impl Specialization {
             rho_l_poly,
             knows_disturbance: scenario.corrective().is_some_and(|c| c.knows_disturbance),
             has_coulomb: samples.iter().any(|s| scenario.controller_for(&s.arm).coulomb),
+            rho_e_constant,
             // Every arm of a sweep carries the same number of harmonics.
             n_torque: harmonics(|s| s.arm.disturbance.torque.harmonics),
             n_voltage: harmonics(|s| s.arm.disturbance.voltage.harmonics),
@@ -361,12 +364,13 @@ impl Specialization {
     }
 
     /// The values of the kernel's `override`s, by name.
-    pub fn constants(&self) -> [(&'static str, f64); 6] {
+    pub fn constants(&self) -> [(&'static str, f64); 7] {
         [
             ("KIND", self.robust as u32 as f64),
             ("RHO_L_FORM", self.rho_l_poly as u32 as f64),
             ("KNOWS_DISTURBANCE", self.knows_disturbance as u32 as f64),
             ("HAS_COULOMB", self.has_coulomb as u32 as f64),
+            ("RHO_E_CONSTANT", self.rho_e_constant as u32 as f64),
             ("N_TORQUE", self.n_torque as f64),
             ("N_VOLTAGE", self.n_voltage as f64),
         ]
@@ -392,7 +396,7 @@ pub fn kernel_config(scenario: &Scenario) -> GpuConfigF64 {
         k_l: c.k_l,
         k_e: c.k_e,
         inv_vs: c.inv_vs,
-        k_lower: 1.0,
+        inv_k_lower: 1.0,
         eps_l: 1.0,
         eps_e: 1.0,
         unit: 1.0,
@@ -402,7 +406,7 @@ pub fn kernel_config(scenario: &Scenario) -> GpuConfigF64 {
     };
     match &c.law {
         Law::Robust(r) => {
-            cfg.k_lower = r.k_lower;
+            cfg.inv_k_lower = r.inv_k_lower;
             cfg.eps_l = r.eps_l;
             cfg.eps_e = r.eps_e;
             match r.rho_l {
@@ -430,9 +434,11 @@ pub fn step_table(trajectory: &JointSines<f64>, integ: &crate::sim::Integration,
             let mut entry = [0.0; STEP_ENTRY_LEN];
             entry[0] = t0;
             entry[1] = t_mid;
-            let flat = |r: &crate::plant::Reference<f64>| [r.q.x, r.q.y, r.qd.x, r.qd.y, r.qdd.x, r.qdd.y, r.qddd.x, r.qddd.y];
-            entry[ENTRY_REFERENCE..ENTRY_REFERENCE + 8].copy_from_slice(&flat(&start));
-            entry[ENTRY_REFERENCE + 8..ENTRY_SHIFTS].copy_from_slice(&flat(&mid));
+            let flat = |r: &crate::plant::Reference<f64>| {
+                [r.q.x, r.q.y, r.qd.x, r.qd.y, r.qdd.x, r.qdd.y, r.qddd.x, r.qddd.y, r.qdd_norm, r.qdd_norm_rate]
+            };
+            entry[ENTRY_REFERENCE..ENTRY_REFERENCE + REFERENCE_LEN].copy_from_slice(&flat(&start));
+            entry[ENTRY_REFERENCE + REFERENCE_LEN..ENTRY_SHIFTS].copy_from_slice(&flat(&mid));
             for (j, v) in shifts.e.iter().chain(&shifts.edot).enumerate() {
                 entry[ENTRY_SHIFTS + 2 * j] = v.x;
                 entry[ENTRY_SHIFTS + 2 * j + 1] = v.y;
@@ -490,7 +496,7 @@ fn config_f32(c: &GpuConfigF64) -> GpuConfigF32 {
         k_l: c.k_l as f32,
         k_e: c.k_e as f32,
         inv_vs: c.inv_vs as f32,
-        k_lower: c.k_lower as f32,
+        inv_k_lower: c.inv_k_lower as f32,
         eps_l: c.eps_l as f32,
         eps_e: c.eps_e as f32,
         unit: c.unit as f32,

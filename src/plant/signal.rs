@@ -114,11 +114,36 @@ pub struct Reference<T> {
     pub qd: V2<T>,
     pub qdd: V2<T>,
     pub qddd: V2<T>,
+    /// ‖q̈_d‖ and its time derivative (the box form of ρ_L reads them; as the
+    /// dual number ‖·‖ of (q̈_d, q⃛_d) computes them).
+    pub qdd_norm: T,
+    pub qdd_norm_rate: T,
 }
 
 impl<T: Real> Reference<T> {
+    #[inline(always)]
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> Reference<U> {
-        Reference { q: self.q.map(f), qd: self.qd.map(f), qdd: self.qdd.map(f), qddd: self.qddd.map(f) }
+        Reference {
+            q: self.q.map(f),
+            qd: self.qd.map(f),
+            qdd: self.qdd.map(f),
+            qddd: self.qddd.map(f),
+            qdd_norm: f(self.qdd_norm),
+            qdd_norm_rate: f(self.qdd_norm_rate),
+        }
+    }
+
+    /// From the trajectory's value and derivatives, as duals along t.
+    pub fn from_duals(v: V2<crate::numeric::Dual<T>>, d1: V2<crate::numeric::Dual<T>>, d2: V2<crate::numeric::Dual<T>>) -> Self {
+        let norm = d2.norm();
+        Reference {
+            q: v.map(|d| d.re),
+            qd: d1.map(|d| d.re),
+            qdd: d2.map(|d| d.re),
+            qddd: d2.map(|d| d.eps),
+            qdd_norm: norm.re,
+            qdd_norm_rate: norm.eps,
+        }
     }
 }
 
@@ -129,11 +154,68 @@ impl JointSines<f64> {
     pub fn reference<S: Real>(&self, t: f64, lift: impl Fn(f64) -> S + Copy) -> Reference<S> {
         let tangent = crate::numeric::Dual::new(t, 1.0);
         let [v, d1, d2] = self.eval(tangent, crate::numeric::Dual::constant);
-        Reference {
-            q: v.map(|d| lift(d.re)),
-            qd: d1.map(|d| lift(d.re)),
-            qdd: d2.map(|d| lift(d.re)),
-            qddd: d2.map(|d| lift(d.eps)),
+        Reference::from_duals(v, d1, d2).map(lift)
+    }
+
+    /// The trajectory on the f64 lanes `W`, for [`ReferencePair`].
+    pub fn on_lanes<W: crate::numeric::Lanes>(&self) -> ReferencePair<W> {
+        ReferencePair::new(self)
+    }
+}
+
+/// [`JointSines::reference`] at two times at once, bit for bit, on the f64
+/// lanes `W`: lane 2·time + joint (the lanes past 4 repeat time 1), so that
+/// one vector sin/cos per harmonic serves the four scalar evaluations of a
+/// step's two new times. Lanes narrower than 4 evaluate one by one. Built
+/// once per run; no closures in [`Self::at`] (the step loop's rule: the
+/// wide instructions would not reach into them).
+pub struct ReferencePair<W> {
+    scalar: JointSines<f64>,
+    lanes: Sines<W>,
+    /// 1 on the lanes of the first time, 0 on the others.
+    first: W,
+}
+
+impl<W: crate::numeric::Lanes> ReferencePair<W> {
+    pub fn new(trajectory: &JointSines<f64>) -> Self {
+        let joint = |i: usize| &trajectory.joint[i % 2];
+        ReferencePair {
+            scalar: *trajectory,
+            lanes: Sines {
+                bias: W::from_lanes(|i| joint(i).bias),
+                amp: std::array::from_fn(|h| W::from_lanes(|i| joint(i).amp[h])),
+                freq: std::array::from_fn(|h| W::from_lanes(|i| joint(i).freq[h])),
+                phase: std::array::from_fn(|h| W::from_lanes(|i| joint(i).phase[h])),
+            },
+            first: W::from_lanes(|i| if i < 2 { 1.0 } else { 0.0 }),
         }
     }
+
+    /// The trajectory at `t0` and `t1`.
+    #[inline(always)]
+    pub fn at(&self, t0: f64, t1: f64) -> [Reference<f64>; 2] {
+        use crate::numeric::Dual;
+        if W::WIDTH < 4 {
+            return [self.scalar.reference(t0, id), self.scalar.reference(t1, id)];
+        }
+        let t = Dual::new(self.first.select_pos(W::from_f64(t0), W::from_f64(t1)), W::one());
+        let [v, d1, d2] = self.lanes.eval(self.scalar.harmonics, t, Dual::constant);
+        let mut out = [[[0.0; 2]; 6]; 2];
+        for (j, d) in [v, d1, d2].into_iter().enumerate() {
+            for lane in 0..4 {
+                out[lane / 2][2 * j][lane % 2] = d.re.lane(lane);
+                out[lane / 2][2 * j + 1][lane % 2] = d.eps.lane(lane);
+            }
+        }
+        let reference = |o: &[[f64; 2]; 6]| {
+            let dual = |k: usize| V2::new(Dual::new(o[2 * k][0], o[2 * k + 1][0]), Dual::new(o[2 * k][1], o[2 * k + 1][1]));
+            Reference::from_duals(dual(0), dual(1), dual(2))
+        };
+        [reference(&out[0]), reference(&out[1])]
+    }
+}
+
+#[inline(always)]
+fn id(v: f64) -> f64 {
+    v
 }

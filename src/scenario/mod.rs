@@ -452,7 +452,7 @@ impl Scenario {
     pub fn controller_for(&self, arm: &Arm<f64>) -> Controller<f64> {
         let law = match &self.law {
             LawSpec::Robust(r) => Law::Robust(RobustLaw {
-                k_lower: self.k_lower(),
+                inv_k_lower: 1.0 / self.k_lower(),
                 eps_l: r.eps_l,
                 eps_e: r.eps_e,
                 rho_l: match r.rho_l {
@@ -460,6 +460,7 @@ impl Scenario {
                     RhoLForm::Poly(z) => RhoL::Poly(z),
                 },
                 rho_e: r.rho_e,
+                rho_e_constant: r.rho_e[1] == 0.0 && r.rho_e[2] == 0.0,
             }),
             LawSpec::Corrective(cr) => {
                 let zero = JointSines::zero();

@@ -69,6 +69,7 @@ fn run<L: Lanes, O: Observer<L>>(c: &Controller<L>, arm: &Arm<L>, integ: &Integr
     let mut alive = L::Wide::one();
     let limit = integ.divergence_limit;
     let dt = L::from_f64(integ.dt);
+    let trajectory = c.trajectory.on_lanes::<L::Wide>();
     let mut reference = c.trajectory.reference(0.0, |v| v);
     let mut start = signals_at(arm, 0.0, &reference);
     let mut x = initial_state(c, arm, &start);
@@ -83,7 +84,7 @@ fn run<L: Lanes, O: Observer<L>>(c: &Controller<L>, arm: &Arm<L>, integ: &Integr
     for k in 0..integ.steps {
         // The step's two new times (t_k's signals are the last step's end).
         let [_, t_mid, t_end] = integ.stage_times(k);
-        let (reference_mid, reference_end) = (c.trajectory.reference(t_mid, |v| v), c.trajectory.reference(t_end, |v| v));
+        let [reference_mid, reference_end] = trajectory.at(t_mid, t_end);
         let shifts = StageShifts::new(&reference, &reference_mid, &reference_end, integ.dt).map(L::from_f64);
         let mid = signals_at(arm, t_mid, &reference_mid);
         let end = signals_at(arm, t_end, &reference_end);
@@ -156,6 +157,9 @@ fn run_group_body<L: Lanes>(
     // must hold for every lane.
     assert!(controllers.iter().all(|k| k.trajectory == controllers[0].trajectory), "the arms of a lane group share one trajectory");
     c.coulomb = controllers.iter().any(|k| k.coulomb);
+    if let crate::control::Law::Robust(law) = &mut c.law {
+        law.rho_e_constant = controllers.iter().all(|k| matches!(&k.law, crate::control::Law::Robust(r) if r.rho_e_constant));
+    }
     let torque_constant: V2<L::Wide> = gather(&arm_refs, |a, f| a.params.torque_constant().map(f));
     let padded: Vec<Option<Theory>> = (0..L::WIDTH).map(|i| theories[pick(i)]).collect();
     let mut stats = StatsAccumulator::<L>::new(integ, torque_constant, &padded);

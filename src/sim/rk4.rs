@@ -113,8 +113,11 @@ impl<T: Real> StageShifts<T> {
         }
     }
 
+    #[inline(always)]
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> StageShifts<U> {
-        StageShifts { e: self.e.map(|v| v.map(f)), edot: self.edot.map(|v| v.map(f)) }
+        let [a, b, c] = self.e;
+        let [d, e, g] = self.edot;
+        StageShifts { e: [a.map(f), b.map(f), c.map(f)], edot: [d.map(f), e.map(f), g.map(f)] }
     }
 }
 
