@@ -31,7 +31,16 @@ override N_VOLTAGE: u32;
 // plant::Reference), the signals at one instant (twin: control::Signals),
 // and the closed loop's state in error coordinates, e = q_d − q, ė = q̇_d − q̇
 // (twin: control::ErrorState).
-struct Reference { q: vec2<real>, qd: vec2<real>, qdd: vec2<real>, qddd: vec2<real>, qdd_norm: real, qdd_norm_rate: real }
+struct Reference {
+    q: vec2<real>,
+    qd: vec2<real>,
+    qdd: vec2<real>,
+    qddd: vec2<real>,
+    sin_q: vec2<real>,
+    cos_q: vec2<real>,
+    qdd_norm: real,
+    qdd_norm_rate: real,
+}
 struct Signals { t: real, r: Reference, torque: vec2<real>, voltage: vec2<real> }
 struct ErrorState { e: vec2<real>, edot: vec2<real>, i: vec2<real> }
 
@@ -218,7 +227,7 @@ fn monitor(arm: ArmInput, p: Params, s: Signals, x: ErrorState) -> Observation {
     }
     let phys = physical(s, x);
     // One evaluation of q's trigonometry and of M for q̈, w_L and V.
-    let trig = trig_of(phys.q);
+    let trig = trig_near(s.r.sin_q, s.r.cos_q, phys.q, x.e);
     let m = mass_matrix_at_cos(p, trig.c2);
     let qdd = link_acceleration_trig(p, cfg.inv_vs, trig, m, phys.qd, x.i, s.torque);
     let c = fictitious_current_with_rate(arm, s, x, qdd);

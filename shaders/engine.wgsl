@@ -61,14 +61,14 @@ struct ArmInput {
 
 // Twin: gpu::layout::StepEntry. The host's step table, one entry per step
 // of the dispatch and one more: t_k and t_k + dt/2 (t_k the previous step's
-// end, t_0 = 0), the desired trajectory there (q, q̇, q̈, q⃛ per joint, ‖q̈_d‖
-// and its rate, evaluated in f64 and rounded), and the step's stage shifts
+// end, t_0 = 0), the desired trajectory there (q, q̇, q̈, q⃛, sin q, cos q per
+// joint, ‖q̈_d‖ and its rate, evaluated in f64 and rounded), and the step's stage shifts
 // (Δe, Δė at k2, k3, k4; sim::rk4::StageShifts). Step k's end is entry
 // k + 1's start.
-const STEP_ENTRY_LEN: u32 = 34u;
+const STEP_ENTRY_LEN: u32 = 42u;
 const ENTRY_REFERENCE: u32 = 2u;
-const REFERENCE_LEN: u32 = 10u;
-const ENTRY_SHIFTS: u32 = 22u;
+const REFERENCE_LEN: u32 = 14u;
+const ENTRY_SHIFTS: u32 = 30u;
 
 // Twin: gpu::layout::GpuState. Carried between dispatches.
 struct ArmState {
@@ -115,8 +115,10 @@ fn signals_at(arm: ArmInput, j: u32, which: u32) -> Signals {
         vec2<real>(e[b + 2u], e[b + 3u]),
         vec2<real>(e[b + 4u], e[b + 5u]),
         vec2<real>(e[b + 6u], e[b + 7u]),
-        e[b + 8u],
-        e[b + 9u],
+        vec2<real>(e[b + 8u], e[b + 9u]),
+        vec2<real>(e[b + 10u], e[b + 11u]),
+        e[b + 12u],
+        e[b + 13u],
     );
     return Signals(t, r, sines_value(arm.torque, N_TORQUE, t), sines_value(arm.voltage, N_VOLTAGE, t));
 }

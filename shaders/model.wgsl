@@ -44,6 +44,32 @@ fn trig_of(q: vec2<real>) -> Trig {
     return Trig(sc1.y, sc2.y, sc2.x, sc1.y * sc2.y - sc1.x * sc2.x);
 }
 
+// The trigonometry of q = q_d − e from that of q_d (the step table) and short
+// polynomials in the small e (twin: Trig::near); |e| > 1/16 takes the direct
+// sin/cos.
+fn sin_cos_near(sin_d: real, cos_d: real, q: real, e: real) -> vec2<real> {
+    let z = e * e;
+    let sin_e = e * (1.0 + z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362880.0)))));
+    let cos_e = 1.0 + z * (-0.5 + z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40320.0))));
+    if abs(e) < 1.0 / 16.0 {
+        return vec2<real>(sin_d * cos_e - cos_d * sin_e, cos_d * cos_e + sin_d * sin_e);
+    }
+    return r_sin_cos(q);
+}
+
+fn trig_near(sin_d: vec2<real>, cos_d: vec2<real>, q: vec2<real>, e: vec2<real>) -> Trig {
+    let sc1 = sin_cos_near(sin_d.x, cos_d.x, q.x, e.x);
+    let sc2 = sin_cos_near(sin_d.y, cos_d.y, q.y, e.y);
+    return Trig(sc1.y, sc2.y, sc2.x, sc1.y * sc2.y - sc1.x * sc2.x);
+}
+
+// eq. (8), (62), with q's trigonometry given
+fn plant_derivative_trig(p: Params, inv_vs: real, trig: Trig, x: State, u_e: vec2<real>, t_l: vec2<real>, t_e: vec2<real>) -> State {
+    let qdd = link_acceleration_trig(p, inv_vs, trig, mass_matrix_at_cos(p, trig.c2), x.qd, x.i, t_l);
+    let di = (u_e - resistance(p) * x.i - torque_constant(p) * x.qd - t_e) * inv_inductance;
+    return State(x.qd, qdd, di);
+}
+
 fn mass_matrix(p: Params, q: vec2<real>) -> M2 {
     return mass_matrix_at_cos(p, trig_of(q).c2);
 }
@@ -90,12 +116,6 @@ fn axpy(x: State, h: real, d: State) -> State {
 // eq. (62) multiplies by it instead of dividing at every stage.
 var<private> inv_inductance: vec2<real>;
 
-// eq. (8), (62)
-fn plant_derivative(p: Params, inv_vs: real, x: State, u_e: vec2<real>, t_l: vec2<real>, t_e: vec2<real>) -> State {
-    let qdd = link_acceleration(p, inv_vs, x.q, x.qd, x.i, t_l);
-    let di = (u_e - resistance(p) * x.i - torque_constant(p) * x.qd - t_e) * inv_inductance;
-    return State(x.qd, qdd, di);
-}
 
 // The model's parts on dual numbers (the corrective controller's ŵ_L).
 struct DM2 { a11: Dual, a12: Dual, a21: Dual, a22: Dual }

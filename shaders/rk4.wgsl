@@ -11,7 +11,8 @@ fn initial_state(arm: ArmInput, s0: Signals) -> ErrorState {
 
 // d/dt e = ė, d/dt ė = q̈_d − q̈ at q = q_d − e, q̇ = q̇_d − ė; İ of eq. (62).
 fn closed_loop_derivative(p: Params, s: Signals, x: ErrorState, u_e: vec2<real>) -> ErrorState {
-    let d = plant_derivative(p, cfg.inv_vs, physical(s, x), u_e, s.torque, s.voltage);
+    let phys = physical(s, x);
+    let d = plant_derivative_trig(p, cfg.inv_vs, trig_near(s.r.sin_q, s.r.cos_q, phys.q, x.e), phys, u_e, s.torque, s.voltage);
     return ErrorState(x.edot, s.r.qdd - d.qd, d.i);
 }
 

@@ -264,6 +264,10 @@ impl Real for Counted {
         count(1);
         Counted(self.0.min(o.0))
     }
+    fn all_pos(self) -> bool {
+        count(1);
+        self.0 > 0.0
+    }
     fn select_pos(self, a: Self, b: Self) -> Self {
         count(1);
         if self.0 > 0.0 {
@@ -299,6 +303,9 @@ pub struct OperationCount {
     /// Of which divisions and square roots.
     pub divisions: f64,
     pub square_roots: f64,
+    /// Of which the statistics and the hypothesis window (the rest is the
+    /// integration, the control and the monitoring).
+    pub statistics: f64,
     /// What every arm shares, per step: the trajectory at the step's two new
     /// times and the stage shifts, computed once per step for a whole lane
     /// group (CPU) or dispatch (GPU).
@@ -330,6 +337,13 @@ pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> OperationCount {
     }
     simulate(&c, &arm, &integ, &mut stats);
     let (per_arm, divisions, square_roots) = (read(&FLOPS), read(&DIVISIONS), read(&SQUARE_ROOTS));
+    struct Nothing;
+    impl crate::sim::Observer<Counted> for Nothing {
+        fn observe(&mut self, _: &crate::sim::Step<'_, Counted>) {}
+    }
+    reset(&FLOPS);
+    simulate(&c, &arm, &integ, &mut Nothing);
+    let statistics = per_arm - read(&FLOPS);
     // The shared work of one step: the trajectory (value and three
     // derivatives, on duals) at t_k + dt/2 and t_k + dt, then the shifts.
     reset(&FLOPS);
@@ -337,7 +351,7 @@ pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> OperationCount {
     let dt = Counted(integ.dt);
     let reference = |t: f64| {
         let [v, d1, d2] = trajectory.eval(crate::numeric::Dual::new(Counted(t), Counted(1.0)), crate::numeric::Dual::constant);
-        crate::plant::Reference::from_duals(v, d1, d2)
+        crate::plant::Reference::of_duals(v, d1, d2)
     };
     let (start, mid, end) = (reference(0.0), reference(0.5 * integ.dt), reference(integ.dt));
     // Two of the three are new each step (the start is the last step's end).
@@ -345,5 +359,5 @@ pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> OperationCount {
     reset(&FLOPS);
     std::hint::black_box(crate::sim::rk4::StageShifts::new(&start, &mid, &end, dt));
     let shared_per_step = references + FLOPS.with(|c| c.get()) as f64;
-    OperationCount { per_arm, divisions, square_roots, shared_per_step }
+    OperationCount { per_arm, divisions, square_roots, statistics, shared_per_step }
 }

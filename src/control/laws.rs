@@ -341,6 +341,9 @@ pub fn fictitious_current_with_rate<T: Real>(c: &Controller<T>, s: &Signals<T>, 
         qddd: V2::zero(),
         qdd_norm: Dual::new(r.qdd_norm, r.qdd_norm_rate),
         qdd_norm_rate: Dual::constant(T::zero()),
+        // (The dual evaluation forms no trigonometry from the reference.)
+        sin_q: r.sin_q.map(Dual::constant),
+        cos_q: r.cos_q.map(Dual::constant),
     };
     let e = dual(x.e, x.edot);
     let edot = dual(x.edot, r.qdd - qdd);
@@ -498,7 +501,7 @@ pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, s: &Signals<T>, x: 
             let phys = x.physical(&s.reference);
             let smoothing = c.friction_smoothing();
             // One evaluation of q's trigonometry and of M for q̈, w_L and V.
-            let trig = Trig::of(phys.q);
+            let trig = Trig::near(s.reference.sin_q, s.reference.cos_q, phys.q, x.e);
             let m = mass_matrix_at_cos(p, trig.c2);
             let qdd = link_acceleration_trig(p, smoothing, &trig, &m, phys.qd, x.i, s.torque);
             let (tr, u_l, u_l_rate, rho_l) = fictitious_current_with_rate(c, s, x, qdd);

@@ -14,13 +14,14 @@ pub const STATS_LEN: usize = crate::sim::STATISTICS.len();
 
 /// Entries of one step of the kernel's step table (WGSL `steps`): t_k and
 /// t_k + dt/2, the desired trajectory at both ([`REFERENCE_LEN`] each from
-/// [`ENTRY_REFERENCE`]: q, q̇, q̈, q⃛ per joint, ‖q̈_d‖ and its rate), then
+/// [`ENTRY_REFERENCE`]: q, q̇, q̈, q⃛, sin q, cos q per joint, ‖q̈_d‖ and
+/// its rate), then
 /// the step's stage shifts (Δe, Δė at k2, k3, k4, from [`ENTRY_SHIFTS`]).
 /// Built by [`super::step_table`].
-pub const STEP_ENTRY_LEN: usize = 34;
+pub const STEP_ENTRY_LEN: usize = 42;
 pub const ENTRY_REFERENCE: usize = 2;
-pub const REFERENCE_LEN: usize = 10;
-pub const ENTRY_SHIFTS: usize = 22;
+pub const REFERENCE_LEN: usize = 14;
+pub const ENTRY_SHIFTS: usize = 30;
 
 macro_rules! gpu_structs {
     ($real:ty, $config:ident, $arm:ident, $state:ident) => {

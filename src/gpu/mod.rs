@@ -435,7 +435,22 @@ pub fn step_table(trajectory: &JointSines<f64>, integ: &crate::sim::Integration,
             entry[0] = t0;
             entry[1] = t_mid;
             let flat = |r: &crate::plant::Reference<f64>| {
-                [r.q.x, r.q.y, r.qd.x, r.qd.y, r.qdd.x, r.qdd.y, r.qddd.x, r.qddd.y, r.qdd_norm, r.qdd_norm_rate]
+                [
+                    r.q.x,
+                    r.q.y,
+                    r.qd.x,
+                    r.qd.y,
+                    r.qdd.x,
+                    r.qdd.y,
+                    r.qddd.x,
+                    r.qddd.y,
+                    r.sin_q.x,
+                    r.sin_q.y,
+                    r.cos_q.x,
+                    r.cos_q.y,
+                    r.qdd_norm,
+                    r.qdd_norm_rate,
+                ]
             };
             entry[ENTRY_REFERENCE..ENTRY_REFERENCE + REFERENCE_LEN].copy_from_slice(&flat(&start));
             entry[ENTRY_REFERENCE + REFERENCE_LEN..ENTRY_SHIFTS].copy_from_slice(&flat(&mid));

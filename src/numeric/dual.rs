@@ -146,4 +146,8 @@ impl<T: Real> Real for Dual<T> {
     fn select_pos(self, a: Self, b: Self) -> Self {
         Self::new(self.re.select_pos(a.re, b.re), self.re.select_pos(a.eps, b.eps))
     }
+    #[inline(always)]
+    fn all_pos(self) -> bool {
+        self.re.all_pos()
+    }
 }

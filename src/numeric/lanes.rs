@@ -145,7 +145,7 @@ mod x86 {
 
     /// [`Real`] of a lane type from its [`SimdFloat`] and a few more operations.
     macro_rules! real_lanes {
-        ($name:ident, $elem:ty, $soft:path, $sqrt:expr, $max:expr, $min:expr, $select_pos:expr) => {
+        ($name:ident, $elem:ty, $soft:path, $sqrt:expr, $max:expr, $min:expr, $select_pos:expr, $all_pos:expr) => {
             impl Real for $name {
                 #[inline(always)]
                 fn from_f64(x: f64) -> Self {
@@ -198,6 +198,10 @@ mod x86 {
                 #[inline(always)]
                 fn select_pos(self, a: Self, b: Self) -> Self {
                     $select_pos(self, a, b)
+                }
+                #[inline(always)]
+                fn all_pos(self) -> bool {
+                    $all_pos(self)
                 }
             }
         };
@@ -304,7 +308,8 @@ mod x86 {
         // f64::max: the other argument where one is NaN.
         |a: F64x8, b: F64x8| F64x8::blend(b.mask_nan(), F64x8(unsafe { _mm512_max_pd(a.0, b.0) }), a),
         |a: F64x8, b: F64x8| F64x8::blend(b.mask_nan(), F64x8(unsafe { _mm512_min_pd(a.0, b.0) }), a),
-        |c: F64x8, a: F64x8, b: F64x8| F64x8::blend(c.mask_gt(F64x8::splat(0.0)), b, a)
+        |c: F64x8, a: F64x8, b: F64x8| F64x8::blend(c.mask_gt(F64x8::splat(0.0)), b, a),
+        |c: F64x8| c.mask_gt(F64x8::splat(0.0)) == 0xff
     );
 
     impl Lanes for F64x8 {
@@ -417,7 +422,8 @@ mod x86 {
         |a: F32x16| F32x16(unsafe { _mm512_sqrt_ps(a.0) }),
         |a: F32x16, b: F32x16| F32x16::blend(b.mask_nan(), F32x16(unsafe { _mm512_max_ps(a.0, b.0) }), a),
         |a: F32x16, b: F32x16| F32x16::blend(b.mask_nan(), F32x16(unsafe { _mm512_min_ps(a.0, b.0) }), a),
-        |c: F32x16, a: F32x16, b: F32x16| F32x16::blend(c.mask_gt(F32x16::splat(0.0)), b, a)
+        |c: F32x16, a: F32x16, b: F32x16| F32x16::blend(c.mask_gt(F32x16::splat(0.0)), b, a),
+        |c: F32x16| c.mask_gt(F32x16::splat(0.0)) == 0xffff
     );
 
     impl Lanes for F32x16 {
@@ -507,7 +513,8 @@ mod x86 {
         |a: F64x16| F64x16(a.0.sqrt(), a.1.sqrt()),
         halves!(|a, b| Real::max(a, b)),
         halves!(|a, b| Real::min(a, b)),
-        halves!(|c, a, b| c.select_pos(a, b))
+        halves!(|c, a, b| c.select_pos(a, b)),
+        |c: F64x16| c.0.all_pos() && c.1.all_pos()
     );
 
     impl Lanes for F64x16 {

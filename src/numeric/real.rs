@@ -44,6 +44,9 @@ pub trait Real:
     fn min(self, other: Self) -> Self;
     /// `if self > 0 { a } else { b }`, judged on the primal value.
     fn select_pos(self, a: Self, b: Self) -> Self;
+    /// Whether every lane (the primal value) is > 0: a uniform branch for a
+    /// lane group, taken only when no lane needs the other side.
+    fn all_pos(self) -> bool;
     /// Square root whose derivative at 0 is taken as 0 (the subgradient
     /// convention of model.md §3 for differentiated norms).
     fn norm_sqrt(self) -> Self {
@@ -114,6 +117,10 @@ macro_rules! impl_real_for_float {
                 } else {
                     b
                 }
+            }
+            #[inline(always)]
+            fn all_pos(self) -> bool {
+                self > 0.0
             }
         }
     };

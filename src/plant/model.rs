@@ -159,6 +159,39 @@ impl<T: Real> Trig<T> {
         let (s2, c2) = q.y.sin_cos();
         Trig { c1, c2, s2, c12: c1 * c2 - s1 * s2 }
     }
+
+    /// The trigonometry of q = q_d − e from that of q_d (shared by every arm,
+    /// in the trajectory's [`crate::plant::Reference`]) and short
+    /// polynomials in the small e: sin q = sin q_d cos e − cos q_d sin e,
+    /// cos q = cos q_d cos e + sin q_d sin e. For |e| ≤ 1/16 the Taylor
+    /// remainders are below 10⁻¹⁹ relative, so this is a few ulp from the
+    /// direct evaluation at a quarter of its cost. A lane with a larger |e|
+    /// takes the direct sin/cos of q — per lane, so that its bits do not
+    /// depend on the other arms of its group — and the group pays for both
+    /// only while some lane needs it.
+    #[inline(always)]
+    pub fn near(sin_d: V2<T>, cos_d: V2<T>, q: V2<T>, e: V2<T>) -> Self {
+        let (s1, c1) = sin_cos_near(sin_d.x, cos_d.x, q.x, e.x);
+        let (s2, c2) = sin_cos_near(sin_d.y, cos_d.y, q.y, e.y);
+        Trig { c1, c2, s2, c12: c1 * c2 - s1 * s2 }
+    }
+}
+
+/// sin and cos of q = q_d − e (see [`Trig::near`]).
+#[inline(always)]
+fn sin_cos_near<T: Real>(sin_d: T, cos_d: T, q: T, e: T) -> (T, T) {
+    let c = T::from_f64;
+    let z = e * e;
+    let sin_e = e * (T::one() + z * (c(-1.0 / 6.0) + z * (c(1.0 / 120.0) + z * (c(-1.0 / 5040.0) + z * c(1.0 / 362_880.0)))));
+    let cos_e = T::one() + z * (c(-0.5) + z * (c(1.0 / 24.0) + z * (c(-1.0 / 720.0) + z * c(1.0 / 40_320.0))));
+    let s = sin_d * cos_e - cos_d * sin_e;
+    let co = cos_d * cos_e + sin_d * sin_e;
+    let small = c(1.0 / 16.0) - e.abs();
+    if small.all_pos() {
+        return (s, co);
+    }
+    let (s_direct, c_direct) = q.sin_cos();
+    (small.select_pos(s, s_direct), small.select_pos(co, c_direct))
 }
 
 /// M, Vm and G at one configuration, from its [`Trig`].
@@ -246,7 +279,23 @@ pub fn plant_derivative<T: Real>(
     torque_disturbance: V2<T>,
     voltage_disturbance: V2<T>,
 ) -> State<T> {
-    let qdd = link_acceleration(p, inv_vs, x.q, x.qd, x.i, torque_disturbance);
+    plant_derivative_trig(p, inv_vs, inv_inductance, &Trig::of(x.q), x, u_e, torque_disturbance, voltage_disturbance)
+}
+
+/// [`plant_derivative`] with the [`Trig`] of x.q given.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn plant_derivative_trig<T: Real>(
+    p: &ArmParams<T>,
+    inv_vs: Option<T>,
+    inv_inductance: V2<T>,
+    trig: &Trig<T>,
+    x: &State<T>,
+    u_e: V2<T>,
+    torque_disturbance: V2<T>,
+    voltage_disturbance: V2<T>,
+) -> State<T> {
+    let qdd = link_acceleration_trig(p, inv_vs, trig, &mass_matrix_at_cos(p, trig.c2), x.qd, x.i, torque_disturbance);
     // L İ = u_E − R I − K q̇ − T_E
     let di = (u_e - p.resistance().mul_elem(x.i) - p.torque_constant().mul_elem(x.qd) - voltage_disturbance).mul_elem(inv_inductance);
     State { q: x.qd, qd: qdd, i: di }
@@ -264,4 +313,77 @@ pub fn potential_energy<T: Real>(p: &ArmParams<T>, q: V2<T>) -> T {
     let y1 = p.l1 * q.x.sin();
     let y2 = y1 + p.l2 * (q.x + q.y).sin();
     p.g * (p.m1 * y1 + p.m2 * y2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cases() -> Vec<(f64, f64)> {
+        // (q_d, e): q_d over several turns, e across ±1/16 and beyond.
+        (0..4000).map(|i| (-7.0 + 14.0 * ((i * 7919) % 4000) as f64 / 4000.0, -0.2 + 0.4 * i as f64 / 3999.0)).collect()
+    }
+
+    /// Trig::near is the direct trigonometry of q = q_d − e to a few ulp
+    /// where |e| < 1/16, and exactly the direct one beyond.
+    #[test]
+    fn trigonometry_near_the_trajectory_is_the_direct_one() {
+        let (mut near_cases, mut far_cases) = (0, 0);
+        for (qd, e) in cases() {
+            let q = V2::new(qd - e, 0.5 * qd - e);
+            let d = V2::new(qd, 0.5 * qd);
+            let ((s1, c1), (s2, c2)) = (Real::sin_cos(d.x), Real::sin_cos(d.y));
+            let near = Trig::near(V2::new(s1, s2), V2::new(c1, c2), q, V2::splat(e));
+            let direct = Trig::of(q);
+            let pairs = [(near.c1, direct.c1), (near.c2, direct.c2), (near.s2, direct.s2), (near.c12, direct.c12)];
+            if e.abs() < 1.0 / 16.0 {
+                near_cases += 1;
+                for (a, b) in pairs {
+                    assert!((a - b).abs() <= 6.0 * f64::EPSILON, "q_d = {qd}, e = {e}: {a} against {b}");
+                }
+            } else {
+                far_cases += 1;
+                for (a, b) in pairs {
+                    assert_eq!(a.to_bits(), b.to_bits(), "q_d = {qd}, e = {e}");
+                }
+            }
+        }
+        assert!(near_cases > 1000 && far_cases > 1000);
+    }
+
+    /// On AVX-512 lanes, a group whose lanes straddle |e| = 1/16 gives each
+    /// lane the bits of its own scalar evaluation.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn trigonometry_near_the_trajectory_is_per_lane() {
+        use crate::numeric::lanes::F64x8;
+        use crate::numeric::Lanes;
+        if !crate::numeric::lanes_available() {
+            return;
+        }
+        #[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
+        fn on_lanes(qd: [f64; 8], e: [f64; 8]) -> [[f64; 8]; 4] {
+            let w = |a: [f64; 8]| F64x8::from_lanes(|i| a[i]);
+            let (d, ev) = (w(qd), w(e));
+            let (s, c) = d.sin_cos();
+            let t = Trig::near(V2::splat(s), V2::splat(c), V2::splat(d - ev), V2::splat(ev));
+            let lanes = |v: F64x8| std::array::from_fn(|i| v.lane(i));
+            [lanes(t.c1), lanes(t.c2), lanes(t.s2), lanes(t.c12)]
+        }
+        let all = cases();
+        for chunk in all.chunks(8).filter(|c| c.len() == 8) {
+            let qd: [f64; 8] = std::array::from_fn(|i| chunk[i].0);
+            // Every other lane far from the trajectory.
+            let e: [f64; 8] = std::array::from_fn(|i| if i % 2 == 0 { chunk[i].1 * 0.1 } else { chunk[i].1 });
+            // SAFETY: the CPU has AVX-512F/DQ, checked above.
+            let got = unsafe { on_lanes(qd, e) };
+            for i in 0..8 {
+                let (s, c) = Real::sin_cos(qd[i]);
+                let t = Trig::near(V2::splat(s), V2::splat(c), V2::splat(qd[i] - e[i]), V2::splat(e[i]));
+                for (k, v) in [t.c1, t.c2, t.s2, t.c12].into_iter().enumerate() {
+                    assert_eq!(got[k][i].to_bits(), v.to_bits(), "lane {i}: q_d = {}, e = {}", qd[i], e[i]);
+                }
+            }
+        }
+    }
 }

@@ -118,6 +118,10 @@ pub struct Reference<T> {
     /// dual number ‖·‖ of (q̈_d, q⃛_d) computes them).
     pub qdd_norm: T,
     pub qdd_norm_rate: T,
+    /// sin q_d and cos q_d per joint (the plant's trigonometry of
+    /// q = q_d − e is formed from them: [`crate::plant::Trig::near`]).
+    pub sin_q: V2<T>,
+    pub cos_q: V2<T>,
 }
 
 impl<T: Real> Reference<T> {
@@ -130,11 +134,21 @@ impl<T: Real> Reference<T> {
             qddd: self.qddd.map(f),
             qdd_norm: f(self.qdd_norm),
             qdd_norm_rate: f(self.qdd_norm_rate),
+            sin_q: self.sin_q.map(f),
+            cos_q: self.cos_q.map(f),
         }
     }
 
-    /// From the trajectory's value and derivatives, as duals along t.
-    pub fn from_duals(v: V2<crate::numeric::Dual<T>>, d1: V2<crate::numeric::Dual<T>>, d2: V2<crate::numeric::Dual<T>>) -> Self {
+    /// From the trajectory's value and derivatives, as duals along t, and
+    /// the sines and cosines of its value.
+    #[inline(always)]
+    pub fn from_duals(
+        v: V2<crate::numeric::Dual<T>>,
+        d1: V2<crate::numeric::Dual<T>>,
+        d2: V2<crate::numeric::Dual<T>>,
+        sin_q: V2<T>,
+        cos_q: V2<T>,
+    ) -> Self {
         let norm = d2.norm();
         Reference {
             q: v.map(|d| d.re),
@@ -143,7 +157,17 @@ impl<T: Real> Reference<T> {
             qddd: d2.map(|d| d.eps),
             qdd_norm: norm.re,
             qdd_norm_rate: norm.eps,
+            sin_q,
+            cos_q,
         }
+    }
+
+    /// From the trajectory's value and derivatives, as duals along t.
+    #[inline(always)]
+    pub fn of_duals(v: V2<crate::numeric::Dual<T>>, d1: V2<crate::numeric::Dual<T>>, d2: V2<crate::numeric::Dual<T>>) -> Self {
+        let (s1, c1) = v.x.re.sin_cos();
+        let (s2, c2) = v.y.re.sin_cos();
+        Self::from_duals(v, d1, d2, V2::new(s1, s2), V2::new(c1, c2))
     }
 }
 
@@ -154,7 +178,7 @@ impl JointSines<f64> {
     pub fn reference<S: Real>(&self, t: f64, lift: impl Fn(f64) -> S + Copy) -> Reference<S> {
         let tangent = crate::numeric::Dual::new(t, 1.0);
         let [v, d1, d2] = self.eval(tangent, crate::numeric::Dual::constant);
-        Reference::from_duals(v, d1, d2).map(lift)
+        Reference::of_duals(v, d1, d2).map(lift)
     }
 
     /// The trajectory on the f64 lanes `W`, for [`ReferencePair`].
@@ -200,16 +224,17 @@ impl<W: crate::numeric::Lanes> ReferencePair<W> {
         }
         let t = Dual::new(self.first.select_pos(W::from_f64(t0), W::from_f64(t1)), W::one());
         let [v, d1, d2] = self.lanes.eval(self.scalar.harmonics, t, Dual::constant);
-        let mut out = [[[0.0; 2]; 6]; 2];
-        for (j, d) in [v, d1, d2].into_iter().enumerate() {
+        // sin q_d, cos q_d of both joints at both times: one more vector sin/cos.
+        let (s, c) = v.re.sin_cos();
+        let mut out = [[[0.0; 2]; 8]; 2];
+        for (j, w) in [v.re, v.eps, d1.re, d1.eps, d2.re, d2.eps, s, c].into_iter().enumerate() {
             for lane in 0..4 {
-                out[lane / 2][2 * j][lane % 2] = d.re.lane(lane);
-                out[lane / 2][2 * j + 1][lane % 2] = d.eps.lane(lane);
+                out[lane / 2][j][lane % 2] = w.lane(lane);
             }
         }
-        let reference = |o: &[[f64; 2]; 6]| {
+        let reference = |o: &[[f64; 2]; 8]| {
             let dual = |k: usize| V2::new(Dual::new(o[2 * k][0], o[2 * k + 1][0]), Dual::new(o[2 * k][1], o[2 * k + 1][1]));
-            Reference::from_duals(dual(0), dual(1), dual(2))
+            Reference::from_duals(dual(0), dual(1), dual(2), V2::new(o[6][0], o[6][1]), V2::new(o[7][0], o[7][1]))
         };
         [reference(&out[0]), reference(&out[1])]
     }

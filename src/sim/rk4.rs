@@ -8,7 +8,8 @@
 use super::Arm;
 use crate::control::{control, fictitious_current, Controller, ErrorState, Signals};
 use crate::numeric::{Real, V2};
-use crate::plant::{plant_derivative, Reference, State};
+use crate::plant::model::{plant_derivative_trig, Trig};
+use crate::plant::{Reference, State};
 
 /// The four stages of an RK4 step from t, evaluated at t (k1), t + dt/2
 /// (k2, k3) and t + dt (k4).
@@ -200,7 +201,8 @@ pub fn initial_state<T: Real>(c: &Controller<T>, arm: &Arm<T>, s0: &Signals<T>) 
 #[inline(always)]
 pub fn closed_loop_derivative<T: Real>(c: &Controller<T>, arm: &Arm<T>, s: &Signals<T>, x: &ErrorState<T>, u_e: V2<T>) -> ErrorState<T> {
     let phys = x.physical(&s.reference);
-    let d = plant_derivative(&arm.params, c.friction_smoothing(), arm.inv_inductance, &phys, u_e, s.torque, s.voltage);
+    let trig = Trig::near(s.reference.sin_q, s.reference.cos_q, phys.q, x.e);
+    let d = plant_derivative_trig(&arm.params, c.friction_smoothing(), arm.inv_inductance, &trig, &phys, u_e, s.torque, s.voltage);
     ErrorState { e: x.edot, edot: s.reference.qdd - d.qd, i: d.i }
 }
 
