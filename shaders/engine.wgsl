@@ -106,32 +106,36 @@ fn is_diverged(x: ErrorState) -> bool {
 // The signals at entry j's start (which = 0) or middle (which = 1): the
 // trajectory from the table, the arm's disturbances at the table's time.
 // Twin: sim::rk4::signals_at.
+// Two entries of the table's row j from offset b, read from the buffer (not
+// through a copy of the row: a private array with computed indices spills).
+fn table_pair(j: u32, b: u32) -> vec2<real> {
+    return vec2<real>(steps[j][b], steps[j][b + 1u]);
+}
+
 fn signals_at(arm: ArmInput, j: u32, which: u32) -> Signals {
     let t = steps[j][which];
     let b = ENTRY_REFERENCE + which * REFERENCE_LEN;
-    let e = steps[j];
     let r = Reference(
-        vec2<real>(e[b], e[b + 1u]),
-        vec2<real>(e[b + 2u], e[b + 3u]),
-        vec2<real>(e[b + 4u], e[b + 5u]),
-        vec2<real>(e[b + 6u], e[b + 7u]),
-        vec2<real>(e[b + 8u], e[b + 9u]),
-        vec2<real>(e[b + 10u], e[b + 11u]),
-        e[b + 12u],
-        e[b + 13u],
+        table_pair(j, b),
+        table_pair(j, b + 2u),
+        table_pair(j, b + 4u),
+        table_pair(j, b + 6u),
+        table_pair(j, b + 8u),
+        table_pair(j, b + 10u),
+        steps[j][b + 12u],
+        steps[j][b + 13u],
     );
     return Signals(t, r, sines_value(arm.torque, N_TORQUE, t), sines_value(arm.voltage, N_VOLTAGE, t));
 }
 
 fn step_signals(arm: ArmInput, j: u32, start: Signals) -> StepSignals {
-    let e = steps[j];
     let b = ENTRY_SHIFTS;
     return StepSignals(
         start,
         signals_at(arm, j, 1u),
         signals_at(arm, j + 1u, 0u),
-        array<vec2<real>, 3>(vec2<real>(e[b], e[b + 1u]), vec2<real>(e[b + 2u], e[b + 3u]), vec2<real>(e[b + 4u], e[b + 5u])),
-        array<vec2<real>, 3>(vec2<real>(e[b + 6u], e[b + 7u]), vec2<real>(e[b + 8u], e[b + 9u]), vec2<real>(e[b + 10u], e[b + 11u])),
+        array<vec2<real>, 3>(table_pair(j, b), table_pair(j, b + 2u), table_pair(j, b + 4u)),
+        array<vec2<real>, 3>(table_pair(j, b + 6u), table_pair(j, b + 8u), table_pair(j, b + 10u)),
     );
 }
 
@@ -175,25 +179,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // u_E at the step's start: the first stage's control (after that, the monitoring's).
     var u_e = control(arm, start, x);
     var status = STATUS_RUNNING;
-    var j = 0u;
-    while k < k_end {
-        let sig = step_signals(arm, j, start);
-        let stepped = rk4_step(arm, p, sig, dt, x, comp, u_e);
-        x = stepped.x;
-        comp = stepped.comp;
-        k += 1u;
-        j += 1u;
-        if is_diverged(x) {
-            status = STATUS_DIVERGED;
-            break;
-        }
-        start = sig.end;
-        let t = real(k) * dt;
-        let obs = monitor(arm, p, start, x);
-        u_e = obs.u_e;
-        accumulate_stats(&stats, &rms_comp, arm, p, k, t, x, obs);
-        if KIND == KIND_ROBUST {
-            hypothesis_step(&stats, &window, arm, k, obs);
+    var last = k;
+    // The loop runs to k_end on every invocation, a diverged arm idle (not
+    // `break`): a uniform loop keeps k and j uniform, so that drivers read
+    // the step table once per step for all invocations (lavapipe gathered
+    // it per invocation behind a divergent break: 1.5× slower, measured).
+    for (var j = 0u; k + j < k_end; j++) {
+        if status == STATUS_RUNNING {
+            let sig = step_signals(arm, j, start);
+            let stepped = rk4_step(arm, p, sig, dt, x, comp, u_e);
+            x = stepped.x;
+            comp = stepped.comp;
+            last = k + j + 1u;
+            if is_diverged(x) {
+                status = STATUS_DIVERGED;
+            } else {
+                start = sig.end;
+                let t = real(last) * dt;
+                let obs = monitor(arm, p, start, x);
+                u_e = obs.u_e;
+                accumulate_stats(&stats, &rms_comp, arm, p, last, t, x, obs);
+                if KIND == KIND_ROBUST {
+                    hypothesis_step(&stats, &window, arm, last, obs);
+                }
+            }
         }
     }
     st.x = array<real, 6>(x.e.x, x.e.y, x.edot.x, x.edot.y, x.i.x, x.i.y);
@@ -205,6 +214,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     st.held_count = window.held;
     st.pending = window.pending;
     st.status = status;
-    st.diverged_step = k;
+    st.diverged_step = last;
     states[a] = st;
 }
