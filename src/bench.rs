@@ -210,7 +210,7 @@ impl Div for Counted {
     type Output = Counted;
     fn div(self, o: Counted) -> Counted {
         count(1);
-        DIVISIONS.with(|c| c.set(c.get() + 1));
+        DIVISIONS.with(|c| c.set(c.get().wrapping_add(1)));
         Counted(self.0 / o.0)
     }
 }

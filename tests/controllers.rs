@@ -50,7 +50,13 @@ fn run(s: &Scenario) -> (Controller<f64>, Arm<f64>, Keep) {
 }
 
 /// u_L, its rate along `qdd`, and ρ_L at a physical state x at t.
-fn with_rate(c: &Controller<f64>, arm: &Arm<f64>, t: f64, x: &State<f64>, qdd: V2<f64>) -> (rled::control::Tracking<f64>, V2<f64>, V2<f64>, f64) {
+fn with_rate(
+    c: &Controller<f64>,
+    arm: &Arm<f64>,
+    t: f64,
+    x: &State<f64>,
+    qdd: V2<f64>,
+) -> (rled::control::Tracking<f64>, V2<f64>, V2<f64>, f64) {
     let s = signals(c, arm, t);
     fictitious_current_with_rate(c, &s, &ErrorState::of(x, &s.reference), qdd)
 }

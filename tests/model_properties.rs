@@ -149,7 +149,8 @@ fn free_arm() -> ArmParams<f64> {
 
 fn free_energy_drift(dt: f64) -> f64 {
     let p = free_arm();
-    let f = |_t: f64, x: &State<f64>| plant_derivative(&p, Some(20.0), V2::new(1.0 / p.L1, 1.0 / p.L2), x, V2::zero(), V2::zero(), V2::zero());
+    let f =
+        |_t: f64, x: &State<f64>| plant_derivative(&p, Some(20.0), V2::new(1.0 / p.L1, 1.0 / p.L2), x, V2::zero(), V2::zero(), V2::zero());
     let mut x = State { q: V2::new(0.3, -0.5), qd: V2::new(1.0, -0.5), i: V2::zero() };
     let e0 = mechanical_energy(&p, &x);
     let steps = (10.0 / dt).round() as u64;

@@ -30,7 +30,8 @@ fn statistics(batches: &[RecordBatch]) -> Vec<(String, Vec<f64>)> {
     let mut out = Vec::new();
     for (i, field) in schema.fields().iter().enumerate() {
         let name = field.name();
-        if name.starts_with("p_") || name.starts_with("tl") || name.starts_with("te") || name.starts_with("e0") || name.starts_with("edot0") {
+        if name.starts_with("p_") || name.starts_with("tl") || name.starts_with("te") || name.starts_with("e0") || name.starts_with("edot0")
+        {
             continue;
         }
         let mut values = Vec::new();
@@ -103,7 +104,12 @@ fn run_and_compare(name: &str, scenario: &str, arms: &str) {
         }
     }
     assert!(compared > 0, "{} compares nothing", path.display());
-    assert!(failures.is_empty(), "{name}: {} of {compared} values moved by more than {RELATIVE:e} relative:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{name}: {} of {compared} values moved by more than {RELATIVE:e} relative:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }
 
 #[test]

@@ -275,15 +275,7 @@ pub fn robust_voltage<S: Real>(law: &RobustLaw<S>, k_e: S, tr: &Tracking<S>, eta
 /// ŵ_L of model.md §4 with the model parameters.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn model_w_l<S: Real>(
-    model: &ArmParams<S>,
-    inv_vs: Option<S>,
-    alpha: S,
-    tr: &Tracking<S>,
-    q: V2<S>,
-    qd: V2<S>,
-    t_l: V2<S>,
-) -> V2<S> {
+pub fn model_w_l<S: Real>(model: &ArmParams<S>, inv_vs: Option<S>, alpha: S, tr: &Tracking<S>, q: V2<S>, qd: V2<S>, t_l: V2<S>) -> V2<S> {
     let trig = Trig::of(q);
     model_w_l_trig(model, inv_vs, alpha, tr, &trig, &mass_matrix_at_cos(model, trig.c2), qd, t_l)
 }
@@ -330,7 +322,12 @@ pub fn fictitious_current_corrective<S: Real>(
 /// ė carries q̈_d − q̈, and q_d, q̇_d, q̈_d carry their next derivative.
 /// Returns (tracking, u_L, u̇_L, ρ_L); ρ_L is 0 for the corrective law.
 #[inline(always)]
-pub fn fictitious_current_with_rate<T: Real>(c: &Controller<T>, s: &Signals<T>, x: &ErrorState<T>, qdd: V2<T>) -> (Tracking<T>, V2<T>, V2<T>, T) {
+pub fn fictitious_current_with_rate<T: Real>(
+    c: &Controller<T>,
+    s: &Signals<T>,
+    x: &ErrorState<T>,
+    qdd: V2<T>,
+) -> (Tracking<T>, V2<T>, V2<T>, T) {
     let lift = Dual::constant;
     let dual = |a: V2<T>, b: V2<T>| V2::new(Dual::new(a.x, b.x), Dual::new(a.y, b.y));
     let r = &s.reference;
@@ -412,9 +409,9 @@ pub fn control_robust<T: Real>(c: &Controller<T>, law: &RobustLaw<T>, s: &Signal
     robust_voltage(law, c.k_e, &tr, u_l - x.i).0
 }
 
-/// The exact-model law's (tracking, u_L, u_E) (eq. 23, 38–40): u_E = k_E η
-/// + ŵ_E, ŵ_E = L̂ u̇_L + R̂ I + K̂ q̇ + T̂_E + K̂ r, with u̇_L along the
-/// model's q̈̂.
+/// The exact-model law's (tracking, u_L, u_E) (eq. 23, 38–40):
+/// u_E = k_E η + ŵ_E, ŵ_E = L̂ u̇_L + R̂ I + K̂ q̇ + T̂_E + K̂ r, with u̇_L
+/// along the model's q̈̂.
 #[inline(always)]
 fn corrective_terms<T: Real>(
     c: &Controller<T>,

@@ -176,11 +176,7 @@ impl<'a> Sampler<'a> {
         };
         let e0 = pick(self.sampling.e0, sc.e0, DRAW_INITIAL);
         let edot0 = pick(self.sampling.edot0, sc.edot0, DRAW_INITIAL + 2);
-        ArmSample {
-            index,
-            arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0),
-            in_box: sc.design_box.contains(&params),
-        }
+        ArmSample { index, arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0), in_box: sc.design_box.contains(&params) }
     }
 }
 
@@ -305,11 +301,7 @@ impl<'a> SearchSpace<'a> {
         let e0 = initial(sampling.e0, sc.e0, Target::E0);
         let edot0 = initial(sampling.edot0, sc.edot0, Target::Edot0);
         let params = ArmParams::from_array(p);
-        ArmSample {
-            index,
-            arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0),
-            in_box: sc.design_box.contains(&params),
-        }
+        ArmSample { index, arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0), in_box: sc.design_box.contains(&params) }
     }
 
     /// The value of dimension `d` in `arm`.

@@ -246,7 +246,14 @@ pub fn friction<T: Real>(p: &ArmParams<T>, qd: V2<T>, inv_vs: Option<T>) -> V2<T
 
 /// Link acceleration from eq. (8): q̈ = M⁻¹ (K I − Vm q̇ − G − F − T_L).
 #[inline(always)]
-pub fn link_acceleration<T: Real>(p: &ArmParams<T>, inv_vs: Option<T>, q: V2<T>, qd: V2<T>, current: V2<T>, torque_disturbance: V2<T>) -> V2<T> {
+pub fn link_acceleration<T: Real>(
+    p: &ArmParams<T>,
+    inv_vs: Option<T>,
+    q: V2<T>,
+    qd: V2<T>,
+    current: V2<T>,
+    torque_disturbance: V2<T>,
+) -> V2<T> {
     let trig = Trig::of(q);
     link_acceleration_trig(p, inv_vs, &trig, &mass_matrix_at_cos(p, trig.c2), qd, current, torque_disturbance)
 }

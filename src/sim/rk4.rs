@@ -110,7 +110,11 @@ impl<T: Real> StageShifts<T> {
         let half = T::from_f64(0.5) * dt;
         StageShifts {
             e: [mid.q - start.q - start.qd.scale(half), mid.q - start.q - mid.qd.scale(half), end.q - start.q - mid.qd.scale(dt)],
-            edot: [mid.qd - start.qd - start.qdd.scale(half), mid.qd - start.qd - mid.qdd.scale(half), end.qd - start.qd - mid.qdd.scale(dt)],
+            edot: [
+                mid.qd - start.qd - start.qdd.scale(half),
+                mid.qd - start.qd - mid.qdd.scale(half),
+                end.qd - start.qd - mid.qdd.scale(dt),
+            ],
         }
     }
 

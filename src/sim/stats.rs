@@ -13,9 +13,9 @@
 
 use super::hypothesis::HypothesisWindow;
 use crate::control::theory::Theory;
+use crate::control::ErrorState;
 use crate::control::Observation;
 use crate::numeric::{Lanes, Real, V2};
-use crate::control::ErrorState;
 use crate::sim::{Integration, Step};
 
 /// How a statistic folds its per-step value v_k over the step ends k = 0 … N.
