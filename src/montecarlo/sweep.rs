@@ -210,13 +210,12 @@ pub struct DtTolerance {
     pub peak: f64,
 }
 
-/// In f64; in f32 the tail statistics carry rounding noise of ~1e-2 (the
-/// boundary layer of v_L amplifies the rounding of e = q_d − q), so a change
-/// below that says nothing about dt.
+/// In f64; in f32 (error coordinates: the tail statistics keep ~6 digits,
+/// docs/validation.md) the tail tolerance is `rled validate`'s f32 one, 1e-4.
 pub fn dt_check_tolerance(precision: Precision) -> DtTolerance {
     match precision {
         Precision::F64 => DtTolerance { tail: 1e-5, peak: 5e-2 },
-        Precision::F32 => DtTolerance { tail: 5e-2, peak: 5e-2 },
+        Precision::F32 => DtTolerance { tail: 1e-4, peak: 5e-2 },
     }
 }
 
