@@ -269,3 +269,32 @@ fn monitoring_gives_the_robust_control_and_the_tracking_bit_for_bit() {
     }
     assert!(checked > 10, "{checked} states");
 }
+
+/// f32, integrated in error coordinates, keeps the digits of the tail
+/// statistics: over the full 10 s of `mc_robust_box50`, 16 arms in CPU f32
+/// agree with CPU f64 within `rled validate`'s f32 tolerances, and the tail
+/// errors to 1e-5 (measured 1.5e-6; with q in the state, f32 was 6.6e-3 off
+/// on `e_tail_max` and 5.2e-2 on `edot_tail_max`).
+#[test]
+fn f32_keeps_the_tail_statistics_of_f64_over_the_full_horizon() {
+    use rled::montecarlo::sampling::Sampler;
+    use rled::montecarlo::sweep::{BatchRunner, CpuRunner};
+    use rled::montecarlo::validation::{compare, CHECKS};
+    use rled::sim::stats::Class;
+    use rled::sim::{Precision, STATISTICS};
+    let s = parse(&scenario_text("mc_robust_box50"));
+    let sampling = s.sampling.clone().unwrap();
+    let sampler = Sampler::new(&s, &sampling, sampling.seed, 16);
+    let arms: Vec<_> = (0..16).map(|i| sampler.sample(i)).collect();
+    let progress = std::sync::atomic::AtomicU64::new(0);
+    let run = |p: Precision| CpuRunner::new(p).run_batch(&s, 0, &arms, &progress).unwrap();
+    let cmp = compare(&run(Precision::F64), &run(Precision::F32));
+    assert!(cmp.status_mismatches.is_empty());
+    let check = CHECKS.iter().find(|c| c.run == "cpu-f32" && c.against == "cpu-f64").unwrap();
+    assert!(check.exceeded(&cmp).is_empty(), "beyond rled validate's tolerances: {:?}", check.exceeded(&cmp));
+    for (c, stat) in cmp.columns.iter().zip(&STATISTICS) {
+        if stat.class == Class::Tail {
+            assert!(c.max < 1e-5, "{}: f32 against f64 {:e}", c.column, c.max);
+        }
+    }
+}
