@@ -9,13 +9,12 @@
 //! `rled bench`'s; both go into docs/benchmarks.md.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use rled::control::{control, monitor, Controller};
+use rled::control::{monitor, Controller, ErrorState};
 use rled::montecarlo::sampling::{ArmSample, Sampler};
 use rled::numeric::soft_math::{self, single};
 use rled::numeric::{lanes_available, Real, V2};
-use rled::plant::model::State;
 use rled::scenario::Scenario;
-use rled::sim::rk4::{initial_state, rk4_step};
+use rled::sim::rk4::{initial_state, rk4_step, signals_at, StageShifts, StepSignals};
 use rled::sim::{group_width, run_group, Arm, Integration, Precision};
 use std::hint::black_box;
 use std::time::Duration;
@@ -50,13 +49,22 @@ fn math(c: &mut Criterion) {
 }
 
 /// One arm-step of the scalar path in `T`, as `rled::sim::simulate` does
-/// it: the control and the monitoring at (t, x), then the RK4 step.
-fn step_of<T: Real>(c: &Controller<T>, arm: &Arm<T>, x0: &State<T>, dt: T) -> State<T> {
+/// it: the signals of the step (the trajectory at its three times, where
+/// the step loop evaluates two, the last step's end being its start), the
+/// monitoring at (t, x), whose u_E starts the RK4 step, then the step.
+fn step_of<T: Real>(c: &Controller<T>, arm: &Arm<T>, x0: &ErrorState<T>, dt: f64) -> ErrorState<T> {
     let mut x = *x0;
-    let mut comp = State { q: V2::zero(), qd: V2::zero(), i: V2::zero() };
-    let u_e = control(c, T::zero(), &x);
-    black_box(monitor(c, &arm.params, &arm.disturbance, T::zero(), &x, u_e));
-    rk4_step(c, arm, T::zero(), dt, &mut x, &mut comp, u_e);
+    let mut comp = ErrorState { e: V2::zero(), edot: V2::zero(), i: V2::zero() };
+    let reference = |t: f64| c.trajectory.reference(t, |v| v);
+    let (start, mid, end) = (reference(0.0), reference(0.5 * dt), reference(dt));
+    let signals = StepSignals {
+        start: signals_at(arm, 0.0, &start),
+        mid: signals_at(arm, 0.5 * dt, &mid),
+        end: signals_at(arm, dt, &end),
+        shifts: StageShifts::new(&start, &mid, &end, dt).map(T::from_f64),
+    };
+    let obs = black_box(monitor(c, &arm.params, &signals.start, &x));
+    rk4_step(c, arm, &signals, T::from_f64(dt), &mut x, &mut comp, obs.u_e);
     x
 }
 
@@ -66,11 +74,11 @@ fn scalar_step(c: &mut Criterion) {
     for name in ["mc_robust_box50", "mc_corrective_box50"] {
         let s = scenario(name);
         let (ctl, arm, _) = sampled(&s, 1).remove(0);
-        let x0 = initial_state(&ctl, &arm);
+        let x0 = initial_state(&ctl, &arm, &signals_at(&arm, 0.0, &ctl.trajectory.reference(0.0, |v| v)));
         g.bench_function(BenchmarkId::new("f64", name), |b| b.iter(|| step_of(black_box(&ctl), &arm, &x0, s.dt)));
         let (c32, a32) = (ctl.map(f32::from_f64), arm.map(f32::from_f64));
-        let x32 = State { q: x0.q.map(|v| v as f32), qd: x0.qd.map(|v| v as f32), i: x0.i.map(|v| v as f32) };
-        g.bench_function(BenchmarkId::new("f32", name), |b| b.iter(|| step_of(black_box(&c32), &a32, &x32, s.dt as f32)));
+        let x32 = ErrorState { e: x0.e.map(|v| v as f32), edot: x0.edot.map(|v| v as f32), i: x0.i.map(|v| v as f32) };
+        g.bench_function(BenchmarkId::new("f32", name), |b| b.iter(|| step_of(black_box(&c32), &a32, &x32, s.dt)));
     }
     g.finish();
 }

@@ -3,9 +3,14 @@
 //! robust tracking controller (§3, eq. 45–47; model.md §5), and the monitoring of
 //! the bounding condition along a trajectory (model.md §6).
 //!
-//! Twins in `shaders/control.wgsl`: `tracking`, `rho_l`, `rho_e`,
+//! The closed loop's state is in error coordinates ([`ErrorState`]), and
+//! what it needs of time comes in [`Signals`], evaluated once per stage time.
+//!
+//! Twins in `shaders/control.wgsl`: `ErrorState`, `Signals`, `Reference`,
+//! `tracking_dual` (of [`tracking`] on duals), `rho_l`, `rho_e`,
 //! `fictitious_current_robust`, `fictitious_current_corrective`,
-//! `control_robust`, `control_corrective`, `monitor`.
+//! `control_robust` (plain, for the RK4 stages), `corrective_terms`,
+//! `monitor`.
 
 use crate::numeric::M2;
 use crate::numeric::{Dual, Real, V2};
