@@ -432,12 +432,19 @@ fn corrective_terms<T: Real>(
     let qdd_model = link_acceleration(model, c.friction_smoothing(), phys.q, phys.qd, x.i, t_l);
     let (tr, u_l, u_l_rate, _) = fictitious_current_with_rate(c, s, x, qdd_model);
     let eta = u_l - x.i;
-    let w_e = model.inductance().mul_elem(u_l_rate)
-        + model.resistance().mul_elem(x.i)
-        + model.torque_constant().mul_elem(phys.qd)
-        + model_voltage_disturbance.value(s.t, id)
-        + model.torque_constant().mul_elem(tr.r);
+    let w_e = electrical_term(model, u_l_rate, x.i, phys.qd, model_voltage_disturbance.value(s.t, id), tr.r);
     (tr, u_l, eta.scale(c.k_e) + w_e)
+}
+
+/// L u̇_L + R I + K q̇ + T_E + K r with the parameters `p`: w_E of eq. (22)
+/// with the true ones, ŵ_E of eq. (38–40) with the model's.
+#[inline(always)]
+fn electrical_term<T: Real>(p: &ArmParams<T>, u_l_rate: V2<T>, current: V2<T>, qd: V2<T>, t_e: V2<T>, r: V2<T>) -> V2<T> {
+    p.inductance().mul_elem(u_l_rate)
+        + p.resistance().mul_elem(current)
+        + p.torque_constant().mul_elem(qd)
+        + t_e
+        + p.torque_constant().mul_elem(r)
 }
 
 /// Exact-model terminal voltages u_E = k_E η + ŵ_E (eq. 23, 38–40).
@@ -510,11 +517,7 @@ pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, s: &Signals<T>, x: 
             let eta = u_l - x.i;
             let (u_e, rho_e) = robust_voltage(law, c.k_e, &tr, eta);
             let w_l = model_w_l_trig(p, smoothing, c.alpha, &tr, &trig, &m, phys.qd, s.torque);
-            let w_e = p.inductance().mul_elem(u_l_rate)
-                + p.resistance().mul_elem(x.i)
-                + p.torque_constant().mul_elem(phys.qd)
-                + s.voltage
-                + p.torque_constant().mul_elem(tr.r);
+            let w_e = electrical_term(p, u_l_rate, x.i, phys.qd, s.voltage, tr.r);
             let half = T::from_f64(0.5);
             let lyapunov = half * tr.r.dot(m.mul_vec(tr.r)) + half * eta.dot(p.inductance().mul_elem(eta));
             let x_norm_squared = tr.r.norm_squared() + eta.norm_squared();
