@@ -18,7 +18,6 @@ fn d_div(a: Dual, b: Dual) -> Dual {
 }
 fn d_sin(a: Dual) -> Dual { return Dual(r_sin(a.re), r_cos(a.re) * a.eps); }
 // twin: Dual::sin_cos
-fn d_cos(a: Dual) -> Dual { return Dual(r_cos(a.re), -r_sin(a.re) * a.eps); }
 struct DSinCos { s: Dual, c: Dual }
 fn d_sin_cos(a: Dual) -> DSinCos {
     let sc = r_sin_cos(a.re);

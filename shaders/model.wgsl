@@ -70,10 +70,6 @@ fn plant_derivative_trig(p: Params, inv_vs: real, trig: Trig, x: State, u_e: vec
     return State(x.qd, qdd, di);
 }
 
-fn mass_matrix(p: Params, q: vec2<real>) -> M2 {
-    return mass_matrix_at_cos(p, trig_of(q).c2);
-}
-
 fn coriolis_matrix_trig(p: Params, trig: Trig, qd: vec2<real>) -> M2 {
     let h = p.m2 * p.l1 * p.l2 * trig.s2;
     return M2(-h * qd.y, -h * (qd.x + qd.y), h * qd.x, 0.0);
@@ -107,10 +103,6 @@ fn link_acceleration_trig(p: Params, inv_vs: real, trig: Trig, m: M2, qd: vec2<r
 }
 
 struct State { q: vec2<real>, qd: vec2<real>, i: vec2<real> }
-
-fn axpy(x: State, h: real, d: State) -> State {
-    return State(x.q + d.q * h, x.qd + d.qd * h, x.i + d.i * h);
-}
 
 // 1/L of the invocation's arm, set once by main (twin: Arm::inv_inductance):
 // eq. (62) multiplies by it instead of dividing at every stage.
