@@ -304,12 +304,21 @@ pub struct OperationCount {
     pub divisions: f64,
     pub square_roots: f64,
     /// Of which the statistics and the hypothesis window (the rest is the
-    /// integration, the control and the monitoring).
+    /// integration, the control and the monitoring), and their divisions
+    /// and square roots.
     pub statistics: f64,
+    pub statistics_divisions: f64,
+    pub statistics_square_roots: f64,
     /// What every arm shares, per step: the trajectory at the step's two new
     /// times and the stage shifts, computed once per step for a whole lane
     /// group (CPU) or dispatch (GPU).
     pub shared_per_step: f64,
+    /// One evaluation of the parts, at the arm's initial state: the control
+    /// law u_E (three per step: the first stage's is the monitoring's), the
+    /// plant's vector field (four per step) and the monitoring (one).
+    pub control: f64,
+    pub plant: f64,
+    pub monitoring: f64,
 }
 
 impl OperationCount {
@@ -341,9 +350,12 @@ pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> OperationCount {
     impl crate::sim::Observer<Counted> for Nothing {
         fn observe(&mut self, _: &crate::sim::Step<'_, Counted>) {}
     }
-    reset(&FLOPS);
+    for c in [&FLOPS, &DIVISIONS, &SQUARE_ROOTS] {
+        reset(c);
+    }
     simulate(&c, &arm, &integ, &mut Nothing);
     let statistics = per_arm - read(&FLOPS);
+    let (statistics_divisions, statistics_square_roots) = (divisions - read(&DIVISIONS), square_roots - read(&SQUARE_ROOTS));
     // The shared work of one step: the trajectory (value and three
     // derivatives, on duals) at t_k + dt/2 and t_k + dt, then the shifts.
     reset(&FLOPS);
@@ -359,5 +371,34 @@ pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> OperationCount {
     reset(&FLOPS);
     std::hint::black_box(crate::sim::rk4::StageShifts::new(&start, &mid, &end, dt));
     let shared_per_step = references + FLOPS.with(|c| c.get()) as f64;
-    OperationCount { per_arm, divisions, square_roots, statistics, shared_per_step }
+    // The parts, once each.
+    let once = |f: &dyn Fn()| {
+        reset(&FLOPS);
+        f();
+        FLOPS.with(|c| c.get()) as f64
+    };
+    let signals = crate::sim::rk4::signals_at(&arm, 0.0, &c.trajectory.reference(0.0, |v| v));
+    let x = crate::sim::rk4::initial_state(&c, &arm, &signals);
+    let u_e = crate::control::control(&c, &signals, &x);
+    let control = once(&|| {
+        std::hint::black_box(crate::control::control(&c, &signals, &x));
+    });
+    let plant = once(&|| {
+        std::hint::black_box(crate::sim::rk4::closed_loop_derivative(&c, &arm, &signals, &x, u_e));
+    });
+    let monitoring = once(&|| {
+        std::hint::black_box(crate::control::monitor(&c, &arm.params, &signals, &x));
+    });
+    OperationCount {
+        control,
+        plant,
+        monitoring,
+        per_arm,
+        divisions,
+        square_roots,
+        statistics,
+        statistics_divisions,
+        statistics_square_roots,
+        shared_per_step,
+    }
 }

@@ -111,17 +111,20 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     let (w64, w32) = (group_width(Precision::F64, true), group_width(Precision::F32, true));
     for (s, c) in scenarios.iter().zip(&counts) {
         say!(
-            "- {} ({}): {:.0} per arm ({:.0} divisions, {:.0} square roots; {:.0} in the statistics) + {:.0} shared per step: {:.0} per arm-step at {w64} f64 lanes, {:.0} at {w32} f32 lanes",
+            "- {} ({}): {:.0} per arm ({:.0} divisions, {:.0} square roots; {:.0} in the statistics, with {:.0} ÷ and {:.0} √) + {:.0} shared per step: {:.0} per arm-step at {w64} f64 lanes, {:.0} at {w32} f32 lanes",
             s.name,
             s.kind().name(),
             c.per_arm,
             c.divisions,
             c.square_roots,
             c.statistics,
+            c.statistics_divisions,
+            c.statistics_square_roots,
             c.shared_per_step,
             c.per_arm_step(w64),
             c.per_arm_step(w32)
         );
+        say!("  - of one arm's own work: the control law {:.0} (3 per step), the plant {:.0} (4 per step), the monitoring {:.0} (1 per step)", c.control, c.plant, c.monitoring);
     }
     say!();
     let flops: Vec<[f64; 2]> = counts.iter().map(|c| [c.per_arm_step(w64), c.per_arm_step(w32)]).collect();

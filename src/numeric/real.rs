@@ -49,6 +49,7 @@ pub trait Real:
     fn all_pos(self) -> bool;
     /// Square root whose derivative at 0 is taken as 0 (the subgradient
     /// convention of model.md §3 for differentiated norms).
+    #[inline(always)]
     fn norm_sqrt(self) -> Self {
         self.sqrt()
     }
