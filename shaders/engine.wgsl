@@ -30,6 +30,9 @@ struct Config {
     steps_total: u32,
     tail_start: u32,
     pad0: u32,
+    // t of the last anchor step of the disturbance clock at or before
+    // step_begin (the f64 stage time, rounded): see `main`.
+    anchor_time: real,
     dt: real,
     divergence_limit: real,
     alpha: real,
@@ -104,15 +107,15 @@ fn is_diverged(x: ErrorState) -> bool {
 }
 
 // The signals at entry j's start (which = 0) or middle (which = 1): the
-// trajectory from the table, the arm's disturbances at the table's time.
-// Twin: sim::rk4::signals_at.
+// trajectory from the table, the arm's disturbances from their phases there.
+// Twin: sim::rk4::signals_with.
 // Two entries of the table's row j from offset b, read from the buffer (not
 // through a copy of the row: a private array with computed indices spills).
 fn table_pair(j: u32, b: u32) -> vec2<real> {
     return vec2<real>(steps[j][b], steps[j][b + 1u]);
 }
 
-fn signals_at(arm: ArmInput, j: u32, which: u32) -> Signals {
+fn signals_at(arm: ArmInput, j: u32, which: u32, d: DisturbancePhases) -> Signals {
     let t = steps[j][which];
     let b = ENTRY_REFERENCE + which * REFERENCE_LEN;
     let r = Reference(
@@ -125,15 +128,15 @@ fn signals_at(arm: ArmInput, j: u32, which: u32) -> Signals {
         steps[j][b + 12u],
         steps[j][b + 13u],
     );
-    return Signals(t, r, sines_value(arm.torque, N_TORQUE, t), sines_value(arm.voltage, N_VOLTAGE, t));
+    return Signals(t, r, sines_value_at(arm.torque, N_TORQUE, d.torque), sines_value_at(arm.voltage, N_VOLTAGE, d.voltage));
 }
 
-fn step_signals(arm: ArmInput, j: u32, start: Signals) -> StepSignals {
+fn step_signals(arm: ArmInput, j: u32, start: Signals, mid: DisturbancePhases, end: DisturbancePhases) -> StepSignals {
     let b = ENTRY_SHIFTS;
     return StepSignals(
         start,
-        signals_at(arm, j, 1u),
-        signals_at(arm, j + 1u, 0u),
+        signals_at(arm, j, 1u, mid),
+        signals_at(arm, j + 1u, 0u, end),
         array<vec2<real>, 3>(table_pair(j, b), table_pair(j, b + 2u), table_pair(j, b + 4u)),
         array<vec2<real>, 3>(table_pair(j, b + 6u), table_pair(j, b + 8u), table_pair(j, b + 10u)),
     );
@@ -158,8 +161,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var x = ErrorState(vec2<real>(st.x[0], st.x[1]), vec2<real>(st.x[2], st.x[3]), vec2<real>(st.x[4], st.x[5]));
     var comp = ErrorState(vec2<real>(st.comp[0], st.comp[1]), vec2<real>(st.comp[2], st.comp[3]), vec2<real>(st.comp[4], st.comp[5]));
     var window = Window(st.window[0], st.window[1], st.hyp_start, st.held_count, st.pending);
+    // The disturbances' phases at t_k as the CPU's DisturbanceClock reaches
+    // them (at_step): a true sin/cos at the last anchor step, then one
+    // rotation by ω dt per step since (fewer than ANCHOR_PERIOD).
+    let clock = disturbance_clock(arm, cfg.dt);
+    var phases = disturbance_phases(arm, cfg.anchor_time);
+    for (var j = k - k % ANCHOR_PERIOD; j < k; j++) {
+        phases = clock_full_step(clock, phases);
+    }
     // t_k's signals: entry 0's start (the last dispatch's end).
-    var start = signals_at(arm, 0u, 0u);
+    var start = signals_at(arm, 0u, 0u, phases);
     if k == 0u {
         x = initial_state(arm, start);
         if is_diverged(x) {
@@ -186,7 +197,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // it per invocation behind a divergent break: 1.5× slower, measured).
     for (var j = 0u; k + j < k_end; j++) {
         if status == STATUS_RUNNING {
-            let sig = step_signals(arm, j, start);
+            let mid = clock_midpoint(clock, phases);
+            var end = clock_full_step(clock, phases);
+            if (k + j + 1u) % ANCHOR_PERIOD == 0u {
+                end = disturbance_phases(arm, steps[j + 1u][0]);
+            }
+            let sig = step_signals(arm, j, start, mid, end);
             let stepped = rk4_step(arm, p, sig, dt, x, comp, u_e);
             x = stepped.x;
             comp = stepped.comp;
@@ -195,6 +211,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 status = STATUS_DIVERGED;
             } else {
                 start = sig.end;
+                phases = end;
                 let t = real(last) * dt;
                 let obs = monitor(arm, p, start, x);
                 u_e = obs.u_e;

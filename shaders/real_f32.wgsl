@@ -7,6 +7,9 @@
 
 alias real = f32;
 
+// Twin: sim::harmonics::anchor_period(f32::EPSILON).
+const ANCHOR_PERIOD: u32 = 8u;
+
 const TWO_OVER_PI: f32 = 6.3661977e-1;
 const PIO2_1: f32 = 1.5703125;
 const PIO2_2: f32 = 4.837512969970703125e-4;

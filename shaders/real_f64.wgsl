@@ -6,6 +6,9 @@
 
 alias real = f64;
 
+// Twin: sim::harmonics::anchor_period(f64::EPSILON).
+const ANCHOR_PERIOD: u32 = 64u;
+
 const PIO2_1: f64 = 1.57079632673412561417e+00;
 const PIO2_2: f64 = 6.07710050630396597660e-11;
 const PIO2_3: f64 = 2.02226624871116645580e-21;

@@ -222,6 +222,7 @@ impl Neg for Counted {
 }
 
 impl Real for Counted {
+    const EPSILON: f64 = f64::EPSILON;
     fn from_f64(x: f64) -> Self {
         Counted(x)
     }

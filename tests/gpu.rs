@@ -32,6 +32,7 @@ fn main() -> std::process::ExitCode {
             ("corrective_f64_kernel_matches_the_cpu_reference", corrective_f64_kernel_matches_the_cpu_reference),
             ("corrective_f32_kernel_matches_the_cpu_f32_twin", corrective_f32_kernel_matches_the_cpu_f32_twin),
             ("diverging_arms_agree_between_gpu_and_cpu", diverging_arms_agree_between_gpu_and_cpu),
+            ("dispatch_boundaries_change_no_bit", dispatch_boundaries_change_no_bit),
             ("a_design_sweep_on_the_gpu_matches_the_cpu", a_design_sweep_on_the_gpu_matches_the_cpu),
             ("f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan", f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan),
         ],
@@ -166,6 +167,32 @@ fn diverging_arms_agree_between_gpu_and_cpu() -> Result<(), String> {
     assert!(diverged > 0 && diverged < arms.len(), "{diverged} diverged");
     for (a, b) in cpu.iter().zip(&gpu) {
         assert_eq!(a.outcome.clone_status(), b.outcome.clone_status(), "arm {}", a.sample.index);
+    }
+    Ok(())
+}
+
+/// A run cut into dispatches of 1500, 77 or all 12000 steps gives the same
+/// bits: the state, the statistics and the disturbances' phases continue
+/// across a boundary exactly (1500 and 77 are no multiple of either
+/// precision's anchor period, so the kernel resumes its harmonics between
+/// two anchors, as `HarmonicClock::at_step` does).
+fn dispatch_boundaries_change_no_bit() -> Result<(), String> {
+    let s = robust();
+    let arms = samples(&s, 8);
+    let progress = AtomicU64::new(0);
+    for precision in [Precision::F64, Precision::F32] {
+        let mut runs = Vec::new();
+        for steps_per_dispatch in [12000, 1500, 77] {
+            let mut runner = GpuRunner { gpu: open(precision), settings: DispatchSettings { steps_per_dispatch, ..Default::default() } };
+            runs.push(runner.run_batch(&s, 0, &arms, &progress).unwrap());
+        }
+        for run in &runs[1..] {
+            for (a, b) in runs[0].iter().zip(run) {
+                let (x, y) = (a.stats().expect("converges").to_array(), b.stats().expect("converges").to_array());
+                let same = x.iter().zip(&y).all(|(p, q)| p.to_bits() == q.to_bits() || (p.is_nan() && q.is_nan()));
+                assert!(same, "{precision:?} arm {}: {x:?} against {y:?}", a.sample.index);
+            }
+        }
     }
     Ok(())
 }

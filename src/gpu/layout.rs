@@ -37,6 +37,10 @@ macro_rules! gpu_structs {
             pub steps_total: u32,
             pub tail_start: u32,
             pub _pad0: u32,
+            /// t of the disturbance clock's last anchor step at or before
+            /// `step_begin` (`crate::sim::harmonics`), where the kernel starts
+            /// its phases.
+            pub anchor_time: $real,
             pub dt: $real,
             pub divergence_limit: $real,
             pub alpha: $real,
@@ -110,6 +114,7 @@ macro_rules! offsets {
                     ("steps_total", offset_of!($config, steps_total)),
                     ("tail_start", offset_of!($config, tail_start)),
                     ("pad0", offset_of!($config, _pad0)),
+                    ("anchor_time", offset_of!($config, anchor_time)),
                     ("dt", offset_of!($config, dt)),
                     ("divergence_limit", offset_of!($config, divergence_limit)),
                     ("alpha", offset_of!($config, alpha)),
@@ -322,6 +327,10 @@ mod tests {
             ("REFERENCE_LEN".into(), REFERENCE_LEN),
             ("ENTRY_SHIFTS".into(), ENTRY_SHIFTS),
         ]);
+        for (precision, epsilon) in [(Precision::F64, f64::EPSILON), (Precision::F32, f32::EPSILON as f64)] {
+            let period = crate::sim::harmonics::anchor_period(epsilon) as u32;
+            assert_eq!(wgsl_constant(&module(precision).0, "ANCHOR_PERIOD"), Some(period), "{precision:?} ANCHOR_PERIOD");
+        }
         // One slot per row of the statistics table, in its order.
         expected.extend(STATISTICS.iter().enumerate().map(|(i, s)| (format!("S_{}", s.column.to_uppercase()), i)));
         for (name, value) in &expected {

@@ -390,6 +390,7 @@ pub fn kernel_config(scenario: &Scenario) -> GpuConfigF64 {
         steps_total: integ.steps as u32,
         tail_start: integ.tail_start as u32,
         _pad0: 0,
+        anchor_time: 0.0,
         dt: integ.dt,
         divergence_limit: integ.divergence_limit,
         alpha: c.alpha,
@@ -505,6 +506,7 @@ fn config_f32(c: &GpuConfigF64) -> GpuConfigF32 {
         steps_total: c.steps_total,
         tail_start: c.tail_start,
         _pad0: 0,
+        anchor_time: c.anchor_time as f32,
         dt: c.dt as f32,
         divergence_limit: c.divergence_limit as f32,
         alpha: c.alpha as f32,
@@ -637,8 +639,14 @@ impl Gpu {
         });
         let groups = (samples.len() as u32).div_ceil(shader::WORKGROUP_SIZE);
         let mut step = 0u32;
+        let epsilon = match self.precision {
+            Precision::F64 => f64::EPSILON,
+            Precision::F32 => f32::EPSILON as f64,
+        };
+        let anchor_period = crate::sim::harmonics::anchor_period(epsilon);
         loop {
             cfg.step_begin = step;
+            cfg.anchor_time = integ.stage_times(step as u64 - step as u64 % anchor_period)[0];
             self.queue.write_buffer(&config_buf, 0, &config_bytes(&cfg));
             let table = step_table(&trajectory, &integ, step as u64, cfg.step_count as u64);
             let table_bytes: Vec<u8> = match self.precision {

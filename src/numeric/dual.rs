@@ -86,6 +86,7 @@ impl<T: Real> MulAssign for Dual<T> {
 }
 
 impl<T: Real> Real for Dual<T> {
+    const EPSILON: f64 = T::EPSILON;
     #[inline(always)]
     fn from_f64(x: f64) -> Self {
         Self::constant(T::from_f64(x))

@@ -147,6 +147,7 @@ mod x86 {
     macro_rules! real_lanes {
         ($name:ident, $elem:ty, $soft:path, $sqrt:expr, $max:expr, $min:expr, $select_pos:expr, $all_pos:expr) => {
             impl Real for $name {
+                const EPSILON: f64 = <$elem>::EPSILON as f64;
                 #[inline(always)]
                 fn from_f64(x: f64) -> Self {
                     <$name as SimdFloat>::splat(x as $elem)

@@ -25,6 +25,8 @@ pub trait Real:
     + SubAssign
     + MulAssign
 {
+    /// Machine epsilon of the primal type (2^-52 or 2^-23), as an f64.
+    const EPSILON: f64;
     /// Converts an `f64` constant (rounding to the nearest value of `Self`).
     fn from_f64(x: f64) -> Self;
     /// The primal value as `f64` (for statistics and output).
@@ -67,6 +69,7 @@ pub trait Real:
 macro_rules! impl_real_for_float {
     ($t:ty, $sin:path, $cos:path, $sincos:path, $tanh:path, $exp:path) => {
         impl Real for $t {
+            const EPSILON: f64 = <$t>::EPSILON as f64;
             #[inline(always)]
             fn from_f64(x: f64) -> Self {
                 x as $t

@@ -53,6 +53,35 @@ impl<T: Real> Sines<T> {
         v
     }
 
+    /// sin and cos of each of the first `n` harmonics' phases ω_h t + φ_h
+    /// (the rest are 0), with the same arguments as [`Self::value`].
+    #[inline(always)]
+    pub fn phases(&self, n: usize, t: T) -> Phases<T> {
+        let mut out = Phases { sin: [T::zero(); MAX_HARMONICS], cos: [T::zero(); MAX_HARMONICS] };
+        for h in 0..n {
+            (out.sin[h], out.cos[h]) = (self.freq[h] * t + self.phase[h]).sin_cos();
+        }
+        out
+    }
+
+    /// The rotation of each harmonic's phase over a time `step`: ω_h·step.
+    #[inline(always)]
+    pub fn rotations(&self, n: usize, step: T) -> [Rotation<T>; MAX_HARMONICS] {
+        std::array::from_fn(|h| if h < n { Rotation::by(self.freq[h] * step) } else { Rotation::by(T::zero()) })
+    }
+
+    /// b + Σ_h a_h sin(ω_h t + φ_h) from the phases at t: bit for bit
+    /// [`Self::value`] where they are [`Self::phases`] (sin is the sin of
+    /// sin_cos).
+    #[inline(always)]
+    pub fn value_at(&self, n: usize, phases: &Phases<T>) -> T {
+        let mut v = self.bias;
+        for h in 0..n {
+            v += self.amp[h] * phases.sin[h];
+        }
+        v
+    }
+
     /// Sum of |amplitudes|: a bound on |signal − bias|.
     pub fn amplitude_sum(&self) -> T {
         let mut s = T::zero();
@@ -60,6 +89,43 @@ impl<T: Real> Sines<T> {
             s += a.abs();
         }
         s
+    }
+}
+
+/// A rotation of the plane by θ, as (cos θ, sin θ).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rotation<T> {
+    pub cos: T,
+    pub sin: T,
+}
+
+impl<T: Real> Rotation<T> {
+    #[inline(always)]
+    pub fn by(theta: T) -> Self {
+        let (sin, cos) = theta.sin_cos();
+        Rotation { cos, sin }
+    }
+}
+
+/// sin and cos of a signal's harmonic phases ω_h t + φ_h at one time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Phases<T> {
+    pub sin: [T; MAX_HARMONICS],
+    pub cos: [T; MAX_HARMONICS],
+}
+
+impl<T: Real> Phases<T> {
+    /// The phases a time later, by angle addition: sin(a + θ) = sin a cos θ
+    /// + cos a sin θ, cos(a + θ) = cos a cos θ − sin a sin θ (first `n`).
+    #[inline(always)]
+    pub fn rotated(&self, n: usize, by: &[Rotation<T>; MAX_HARMONICS]) -> Self {
+        let mut out = *self;
+        for h in 0..n {
+            let (s, c, r) = (self.sin[h], self.cos[h], by[h]);
+            out.sin[h] = s * r.cos + c * r.sin;
+            out.cos[h] = c * r.cos - s * r.sin;
+        }
+        out
     }
 }
 
@@ -89,6 +155,16 @@ impl<T: Real> JointSines<T> {
     #[inline(always)]
     pub fn value<S: Real>(&self, t: S, lift: impl Fn(T) -> S + Copy) -> V2<S> {
         V2::new(self.joint[0].value(self.harmonics, t, lift), self.joint[1].value(self.harmonics, t, lift))
+    }
+    /// Both joints' [`Sines::phases`].
+    #[inline(always)]
+    pub fn phases(&self, t: T) -> [Phases<T>; 2] {
+        [self.joint[0].phases(self.harmonics, t), self.joint[1].phases(self.harmonics, t)]
+    }
+    /// Both joints' [`Sines::value_at`].
+    #[inline(always)]
+    pub fn value_at(&self, phases: &[Phases<T>; 2]) -> V2<T> {
+        V2::new(self.joint[0].value_at(self.harmonics, &phases[0]), self.joint[1].value_at(self.harmonics, &phases[1]))
     }
 }
 

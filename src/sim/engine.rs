@@ -12,7 +12,8 @@
 //! compiled inside a `#[target_feature]` function with the wide
 //! instructions, and as plain code in [`simulate`].
 
-use super::rk4::{initial_state, rk4_step, signals_at, StageShifts, StepSignals};
+use super::harmonics::DisturbanceClock;
+use super::rk4::{initial_state, rk4_step, signals_with, StageShifts, StepSignals};
 use super::stats::{ArmStats, StatsAccumulator};
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
@@ -73,7 +74,9 @@ fn run<L: Lanes, O: Observer<L>>(c: &Controller<L>, arm: &Arm<L>, integ: &Integr
     let dt = L::from_f64(integ.dt);
     let trajectory = c.trajectory.on_lanes::<L::Wide>();
     let mut reference = c.trajectory.reference(0.0, |v| v);
-    let mut start = signals_at(arm, 0.0, &reference);
+    let clock = DisturbanceClock::new(&arm.disturbance, integ);
+    let mut phases = clock.at_step(&arm.disturbance, 0, integ);
+    let mut start = signals_with(arm, 0.0, &reference, &phases);
     let mut x = initial_state(c, arm, &start);
     if !check_divergence(&x, 0, limit, &mut alive, &mut diverged_at) {
         return diverged_at;
@@ -88,8 +91,9 @@ fn run<L: Lanes, O: Observer<L>>(c: &Controller<L>, arm: &Arm<L>, integ: &Integr
         let [_, t_mid, t_end] = integ.stage_times(k);
         let [reference_mid, reference_end] = trajectory.at(t_mid, t_end);
         let shifts = StageShifts::new(&reference, &reference_mid, &reference_end, integ.dt).map(L::from_f64);
-        let mid = signals_at(arm, t_mid, &reference_mid);
-        let end = signals_at(arm, t_end, &reference_end);
+        let [phases_mid, phases_end] = clock.step(&arm.disturbance, k, &phases, t_end);
+        let mid = signals_with(arm, t_mid, &reference_mid, &phases_mid);
+        let end = signals_with(arm, t_end, &reference_end, &phases_end);
         rk4_step(c, arm, &StepSignals { start, mid, end, shifts }, dt, &mut x, &mut comp, u_e);
         if !check_divergence(&x, k + 1, limit, &mut alive, &mut diverged_at) {
             break;
@@ -99,6 +103,7 @@ fn run<L: Lanes, O: Observer<L>>(c: &Controller<L>, arm: &Arm<L>, integ: &Integr
         observer.observe(&Step { k: k + 1, t: integ.time(k + 1), x: &x, obs: &obs, alive });
         start = end;
         reference = reference_end;
+        phases = phases_end;
     }
     diverged_at
 }

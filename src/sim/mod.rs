@@ -3,6 +3,7 @@
 //! the per-arm statistics (model.md §9) and the recording of a trajectory.
 
 pub mod engine;
+pub mod harmonics;
 pub mod hypothesis;
 pub mod rk4;
 pub mod stats;

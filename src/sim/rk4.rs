@@ -5,6 +5,7 @@
 //! Twins in `shaders/rk4.wgsl`: `initial_state`, `closed_loop_derivative`,
 //! `rk4_increment`, `compensated_add`, `rk4_step`.
 
+use super::harmonics::DisturbancePhases;
 use super::Arm;
 use crate::control::{control, fictitious_current, Controller, ErrorState, Signals};
 use crate::numeric::{Real, V2};
@@ -160,7 +161,7 @@ impl<T: Real> StepSignals<T> {
 
 /// The signals at time `t` [s] with the trajectory there (f64, the same for
 /// every arm): t rounded to the working precision, the trajectory rounded,
-/// the arm's disturbances evaluated at the rounded t.
+/// the arm's disturbances evaluated directly at the rounded t.
 #[inline(always)]
 pub fn signals_at<T: Real>(arm: &Arm<T>, t: f64, reference: &Reference<f64>) -> Signals<T> {
     let id = |v: T| v;
@@ -171,6 +172,15 @@ pub fn signals_at<T: Real>(arm: &Arm<T>, t: f64, reference: &Reference<f64>) -> 
         torque: arm.disturbance.torque.value(tt, id),
         voltage: arm.disturbance.voltage.value(tt, id),
     }
+}
+
+/// [`signals_at`] with the disturbances from their phases at `t` (the step
+/// loop's [`super::harmonics::DisturbanceClock`]): bit for bit
+/// [`signals_at`] where the phases are a direct evaluation.
+#[inline(always)]
+pub fn signals_with<T: Real>(arm: &Arm<T>, t: f64, reference: &Reference<f64>, phases: &DisturbancePhases<T>) -> Signals<T> {
+    let (torque, voltage) = phases.values(&arm.disturbance);
+    Signals { t: T::from_f64(t), reference: reference.map(T::from_f64), torque, voltage }
 }
 
 /// The closed loop as a vector field over one step: at every RK4 stage the
