@@ -120,8 +120,8 @@ impl<T: Real> Phases<T> {
     #[inline(always)]
     pub fn rotated(&self, n: usize, by: &[Rotation<T>; MAX_HARMONICS]) -> Self {
         let mut out = *self;
-        for h in 0..n {
-            let (s, c, r) = (self.sin[h], self.cos[h], by[h]);
+        for (h, r) in by.iter().enumerate().take(n) {
+            let (s, c) = (self.sin[h], self.cos[h]);
             out.sin[h] = s * r.cos + c * r.sin;
             out.cos[h] = c * r.cos - s * r.sin;
         }

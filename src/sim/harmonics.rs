@@ -59,7 +59,7 @@ impl<T: Real> HarmonicClock<T> {
     /// its start.
     #[inline(always)]
     pub fn end(&self, signal: &JointSines<T>, k: u64, start: &[Phases<T>; 2], t_end: f64) -> [Phases<T>; 2] {
-        if (k + 1) % self.period == 0 {
+        if (k + 1).is_multiple_of(self.period) {
             return signal.phases(T::from_f64(t_end));
         }
         let n = signal.harmonics;
@@ -207,7 +207,7 @@ mod tests {
         for k in 0..300u64 {
             let t_end = integ.stage_times(k)[2];
             phases = clock.end(&d, k, &phases, t_end);
-            if (k + 1) % clock.period == 0 {
+            if (k + 1).is_multiple_of(clock.period) {
                 assert_eq!(d.value_at(&phases), d.value(t_end, |v| v), "the anchor at step {}", k + 1);
             }
             // A run resumed at step k + 1 (a GPU dispatch) reaches the same bits.
