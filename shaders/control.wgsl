@@ -215,6 +215,9 @@ struct Observation {
     // V = ½ rᵀ M r + ½ ηᵀ L η with the true M, L (eq. 31), and ‖x‖² = ‖r‖² + ‖η‖².
     lyapunov: real,
     x_norm_squared: real,
+    // The true q̈ (the robust law's monitoring computes it; 0 for the
+    // corrective law's), for the next step's k1.
+    qdd: vec2<real>,
 }
 
 // model.md §6 at a step end with the true parameters, and the control u_E
@@ -223,7 +226,7 @@ struct Observation {
 fn monitor(arm: ArmInput, p: Params, s: Signals, x: ErrorState) -> Observation {
     if KIND != KIND_ROBUST {
         let ct = corrective_terms(arm, s, x);
-        return Observation(x.e, x.edot, dv_re(ct.c.tr.r), ct.u_e, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0);
+        return Observation(x.e, x.edot, dv_re(ct.c.tr.r), ct.u_e, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, vec2<real>(0.0, 0.0));
     }
     let phys = physical(s, x);
     // One evaluation of q's trigonometry and of M for q̈, w_L and V.
@@ -243,7 +246,7 @@ fn monitor(arm: ArmInput, p: Params, s: Signals, x: ErrorState) -> Observation {
     let l_eta = inductance(p) * eta_v;
     let lyapunov = 0.5 * (r.x * m_r.x + r.y * m_r.y) + 0.5 * (eta_v.x * l_eta.x + eta_v.y * l_eta.y);
     let x_norm_squared = (r.x * r.x + r.y * r.y) + (eta_v.x * eta_v.x + eta_v.y * eta_v.y);
-    return Observation(x.e, x.edot, r, u_e, length_2(w_l), length_2(w_e), c.rho_l.re, rho.re, lyapunov, x_norm_squared);
+    return Observation(x.e, x.edot, r, u_e, length_2(w_l), length_2(w_e), c.rho_l.re, rho.re, lyapunov, x_norm_squared, qdd);
 }
 
 // ‖v‖² and ‖v‖ as V2::norm_squared and V2::norm compute them (not the

@@ -187,8 +187,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let k_end = min(k + cfg.step_count, cfg.steps_total);
     let dt = cfg.dt;
-    // u_E at the step's start: the first stage's control (after that, the monitoring's).
-    var u_e = control(arm, start, x);
+    // ẋ at the step's start: from the control there (after that, from the monitoring).
+    var k1 = closed_loop_derivative(p, start, x, control(arm, start, x));
     var status = STATUS_RUNNING;
     var last = k;
     // The loop runs to k_end on every invocation, a diverged arm idle (not
@@ -203,7 +203,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 end = disturbance_phases(arm, steps[j + 1u][0]);
             }
             let sig = step_signals(arm, j, start, mid, end);
-            let stepped = rk4_step(arm, p, sig, dt, x, comp, u_e);
+            let stepped = rk4_step(arm, p, sig, dt, x, comp, k1);
             x = stepped.x;
             comp = stepped.comp;
             last = k + j + 1u;
@@ -214,7 +214,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 phases = end;
                 let t = real(last) * dt;
                 let obs = monitor(arm, p, start, x);
-                u_e = obs.u_e;
+                k1 = step_start_derivative(p, start, x, obs);
                 accumulate_stats(&stats, &rms_comp, arm, p, last, t, x, obs);
                 if KIND == KIND_ROBUST {
                     hypothesis_step(&stats, &window, arm, last, obs);

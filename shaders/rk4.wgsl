@@ -16,6 +16,22 @@ fn closed_loop_derivative(p: Params, s: Signals, x: ErrorState, u_e: vec2<real>)
     return ErrorState(x.edot, s.r.qdd - d.qd, d.i);
 }
 
+// closed_loop_derivative where the true q̈ at (s, x) is known: the
+// monitoring's, at a step's start (twin: closed_loop_derivative_from).
+fn closed_loop_derivative_from(p: Params, s: Signals, x: ErrorState, u_e: vec2<real>, qdd: vec2<real>) -> ErrorState {
+    let qd = s.r.qd - x.edot;
+    return ErrorState(x.edot, s.r.qdd - qdd, (u_e - resistance(p) * x.i - torque_constant(p) * qd - s.voltage) * inv_inductance);
+}
+
+// The next step's k1 from the monitoring at its start: its u_E, and for the
+// robust law its q̈ (twin: step_start_derivative).
+fn step_start_derivative(p: Params, s: Signals, x: ErrorState, obs: Observation) -> ErrorState {
+    if KIND == KIND_ROBUST {
+        return closed_loop_derivative_from(p, s, x, obs.u_e, obs.qdd);
+    }
+    return closed_loop_derivative(p, s, x, obs.u_e);
+}
+
 fn error_axpy(x: ErrorState, h: real, d: ErrorState) -> ErrorState {
     return ErrorState(x.e + d.e * h, x.edot + d.edot * h, x.i + d.i * h);
 }
@@ -33,11 +49,10 @@ fn stage(arm: ArmInput, p: Params, s: Signals, x: ErrorState) -> ErrorState {
     return closed_loop_derivative(p, s, x, control(arm, s, x));
 }
 
-// The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4); u_e0 is the
-// control at the step's start.
-fn rk4_increment(arm: ArmInput, p: Params, sig: StepSignals, dt: real, x: ErrorState, u_e0: vec2<real>) -> ErrorState {
+// The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4); k1 is ẋ at
+// the step's start.
+fn rk4_increment(arm: ArmInput, p: Params, sig: StepSignals, dt: real, x: ErrorState, k1: ErrorState) -> ErrorState {
     let half = dt * 0.5;
-    let k1 = closed_loop_derivative(p, sig.start, x, u_e0);
     let k2 = stage(arm, p, sig.mid, shifted(sig, 0u, error_axpy(x, half, k1)));
     let k3 = stage(arm, p, sig.mid, shifted(sig, 1u, error_axpy(x, half, k2)));
     let k4 = stage(arm, p, sig.end, shifted(sig, 2u, error_axpy(x, dt, k3)));
@@ -70,6 +85,6 @@ fn compensated_add(x: ErrorState, comp: ErrorState, d: ErrorState) -> Stepped {
     return Stepped(ErrorState(e[0], edot[0], i[0]), ErrorState(e[1], edot[1], i[1]));
 }
 
-fn rk4_step(arm: ArmInput, p: Params, sig: StepSignals, dt: real, x: ErrorState, comp: ErrorState, u_e0: vec2<real>) -> Stepped {
-    return compensated_add(x, comp, rk4_increment(arm, p, sig, dt, x, u_e0));
+fn rk4_step(arm: ArmInput, p: Params, sig: StepSignals, dt: real, x: ErrorState, comp: ErrorState, k1: ErrorState) -> Stepped {
+    return compensated_add(x, comp, rk4_increment(arm, p, sig, dt, x, k1));
 }

@@ -14,7 +14,7 @@ use rled::montecarlo::sampling::{ArmSample, Sampler};
 use rled::numeric::soft_math::{self, single};
 use rled::numeric::{lanes_available, Real, V2};
 use rled::scenario::Scenario;
-use rled::sim::rk4::{initial_state, rk4_step, signals_at, StageShifts, StepSignals};
+use rled::sim::rk4::{initial_state, rk4_step, signals_at, step_start_derivative, StageShifts, StepSignals};
 use rled::sim::{group_width, run_group, Arm, Integration, Precision};
 use std::hint::black_box;
 use std::time::Duration;
@@ -51,7 +51,8 @@ fn math(c: &mut Criterion) {
 /// One arm-step of the scalar path in `T`, as `rled::sim::simulate` does
 /// it: the signals of the step (the trajectory at its three times, where
 /// the step loop evaluates two, the last step's end being its start), the
-/// monitoring at (t, x), whose u_E starts the RK4 step, then the step.
+/// monitoring at (t, x), whose u_E and q̈ give the step's first stage, then
+/// the step.
 fn step_of<T: Real>(c: &Controller<T>, arm: &Arm<T>, x0: &ErrorState<T>, dt: f64) -> ErrorState<T> {
     let mut x = *x0;
     let mut comp = ErrorState { e: V2::zero(), edot: V2::zero(), i: V2::zero() };
@@ -64,7 +65,8 @@ fn step_of<T: Real>(c: &Controller<T>, arm: &Arm<T>, x0: &ErrorState<T>, dt: f64
         shifts: StageShifts::new(&start, &mid, &end, dt).map(T::from_f64),
     };
     let obs = black_box(monitor(c, &arm.params, &signals.start, &x));
-    rk4_step(c, arm, &signals, T::from_f64(dt), &mut x, &mut comp, obs.u_e);
+    let k1 = step_start_derivative(c, arm, &signals.start, &x, obs.u_e, obs.link_acceleration);
+    rk4_step(c, arm, &signals, T::from_f64(dt), &mut x, &mut comp, k1);
     x
 }
 

@@ -489,6 +489,10 @@ pub struct Observation<T> {
     pub lyapunov: T,
     /// ‖x‖² = ‖r‖² + ‖η‖² (x of eq. 26).
     pub x_norm_squared: T,
+    /// The true link acceleration q̈ here (eq. 8), where the monitoring
+    /// computes it (the robust law: for u̇_L along the true motion): the
+    /// next RK4 step's first stage needs exactly this q̈.
+    pub link_acceleration: Option<V2<T>>,
 }
 
 /// Observation at one step end with the true parameters `p` (model.md §6):
@@ -504,7 +508,19 @@ pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, s: &Signals<T>, x: 
             let nan = T::from_f64(f64::NAN);
             let eta = u_l - x.i;
             let x_norm_squared = tr.r.norm_squared() + eta.norm_squared();
-            Observation { tracking: tr, u_l, eta, u_e, rho_l: nan, rho_e: nan, w_l_norm: nan, w_e_norm: nan, lyapunov: nan, x_norm_squared }
+            Observation {
+                tracking: tr,
+                u_l,
+                eta,
+                u_e,
+                rho_l: nan,
+                rho_e: nan,
+                w_l_norm: nan,
+                w_e_norm: nan,
+                lyapunov: nan,
+                x_norm_squared,
+                link_acceleration: None,
+            }
         }
         Law::Robust(law) => {
             let phys = x.physical(&s.reference);
@@ -521,7 +537,19 @@ pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, s: &Signals<T>, x: 
             let half = T::from_f64(0.5);
             let lyapunov = half * tr.r.dot(m.mul_vec(tr.r)) + half * eta.dot(p.inductance().mul_elem(eta));
             let x_norm_squared = tr.r.norm_squared() + eta.norm_squared();
-            Observation { tracking: tr, u_l, eta, u_e, rho_l, rho_e, w_l_norm: w_l.norm(), w_e_norm: w_e.norm(), lyapunov, x_norm_squared }
+            Observation {
+                tracking: tr,
+                u_l,
+                eta,
+                u_e,
+                rho_l,
+                rho_e,
+                w_l_norm: w_l.norm(),
+                w_e_norm: w_e.norm(),
+                lyapunov,
+                x_norm_squared,
+                link_acceleration: Some(qdd),
+            }
         }
     }
 }

@@ -303,9 +303,20 @@ pub fn plant_derivative_trig<T: Real>(
     voltage_disturbance: V2<T>,
 ) -> State<T> {
     let qdd = link_acceleration_trig(p, inv_vs, trig, &mass_matrix_at_cos(p, trig.c2), x.qd, x.i, torque_disturbance);
-    // L İ = u_E − R I − K q̇ − T_E
-    let di = (u_e - p.resistance().mul_elem(x.i) - p.torque_constant().mul_elem(x.qd) - voltage_disturbance).mul_elem(inv_inductance);
-    State { q: x.qd, qd: qdd, i: di }
+    State { q: x.qd, qd: qdd, i: current_rate(p, inv_inductance, x.i, x.qd, u_e, voltage_disturbance) }
+}
+
+/// İ from eq. (62), L İ = u_E − R I − K q̇ − T_E, with 1/L given.
+#[inline(always)]
+pub fn current_rate<T: Real>(
+    p: &ArmParams<T>,
+    inv_inductance: V2<T>,
+    current: V2<T>,
+    qd: V2<T>,
+    u_e: V2<T>,
+    voltage_disturbance: V2<T>,
+) -> V2<T> {
+    (u_e - p.resistance().mul_elem(current) - p.torque_constant().mul_elem(qd) - voltage_disturbance).mul_elem(inv_inductance)
 }
 
 /// Mechanical energy ½ q̇ᵀ M q̇ + potential (zero at q1 = q2 = 0 heights).

@@ -13,7 +13,7 @@
 //! instructions, and as plain code in [`simulate`].
 
 use super::harmonics::DisturbanceClock;
-use super::rk4::{initial_state, rk4_step, signals_with, StageShifts, StepSignals};
+use super::rk4::{initial_state, rk4_step, signals_with, step_start_derivative, StageShifts, StepSignals};
 use super::stats::{ArmStats, StatsAccumulator};
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
@@ -83,8 +83,8 @@ fn run<L: Lanes, O: Observer<L>>(c: &Controller<L>, arm: &Arm<L>, integ: &Integr
     }
     let mut comp = ErrorState { e: V2::zero(), edot: V2::zero(), i: V2::zero() };
     let obs = monitor(c, &arm.params, &start, &x);
-    // u_E at the step's start: the monitoring's (for the first stage).
-    let mut u_e = obs.u_e;
+    // ẋ at the step's start: from the monitoring's u_E (and q̈, where it has one).
+    let mut k1 = step_start_derivative(c, arm, &start, &x, obs.u_e, obs.link_acceleration);
     observer.observe(&Step { k: 0, t: 0.0, x: &x, obs: &obs, alive });
     for k in 0..integ.steps {
         // The step's two new times (t_k's signals are the last step's end).
@@ -94,12 +94,12 @@ fn run<L: Lanes, O: Observer<L>>(c: &Controller<L>, arm: &Arm<L>, integ: &Integr
         let [phases_mid, phases_end] = clock.step(&arm.disturbance, k, &phases, t_end);
         let mid = signals_with(arm, t_mid, &reference_mid, &phases_mid);
         let end = signals_with(arm, t_end, &reference_end, &phases_end);
-        rk4_step(c, arm, &StepSignals { start, mid, end, shifts }, dt, &mut x, &mut comp, u_e);
+        rk4_step(c, arm, &StepSignals { start, mid, end, shifts }, dt, &mut x, &mut comp, k1);
         if !check_divergence(&x, k + 1, limit, &mut alive, &mut diverged_at) {
             break;
         }
         let obs = monitor(c, &arm.params, &end, &x);
-        u_e = obs.u_e;
+        k1 = step_start_derivative(c, arm, &end, &x, obs.u_e, obs.link_acceleration);
         observer.observe(&Step { k: k + 1, t: integ.time(k + 1), x: &x, obs: &obs, alive });
         start = end;
         reference = reference_end;

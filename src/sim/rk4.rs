@@ -9,7 +9,7 @@ use super::harmonics::DisturbancePhases;
 use super::Arm;
 use crate::control::{control, fictitious_current, Controller, ErrorState, Signals};
 use crate::numeric::{Real, V2};
-use crate::plant::model::{plant_derivative_trig, Trig};
+use crate::plant::model::{current_rate, plant_derivative_trig, Trig};
 use crate::plant::{Reference, State};
 
 /// The four stages of an RK4 step from t, evaluated at t (k1), t + dt/2
@@ -220,6 +220,31 @@ pub fn closed_loop_derivative<T: Real>(c: &Controller<T>, arm: &Arm<T>, s: &Sign
     ErrorState { e: x.edot, edot: s.reference.qdd - d.qd, i: d.i }
 }
 
+/// [`closed_loop_derivative`] where the true link acceleration q̈ at (s, x)
+/// is known — the monitoring's at a step's start — bit for bit.
+#[inline(always)]
+pub fn closed_loop_derivative_from<T: Real>(arm: &Arm<T>, s: &Signals<T>, x: &ErrorState<T>, u_e: V2<T>, qdd: V2<T>) -> ErrorState<T> {
+    let qd = s.reference.qd - x.edot;
+    ErrorState { e: x.edot, edot: s.reference.qdd - qdd, i: current_rate(&arm.params, arm.inv_inductance, x.i, qd, u_e, s.voltage) }
+}
+
+/// The first stage k1 of the step from (s, x) with the control `u_e` there,
+/// from the monitoring's q̈ where it has one.
+#[inline(always)]
+pub fn step_start_derivative<T: Real>(
+    c: &Controller<T>,
+    arm: &Arm<T>,
+    s: &Signals<T>,
+    x: &ErrorState<T>,
+    u_e: V2<T>,
+    qdd: Option<V2<T>>,
+) -> ErrorState<T> {
+    match qdd {
+        Some(qdd) => closed_loop_derivative_from(arm, s, x, u_e, qdd),
+        None => closed_loop_derivative(c, arm, s, x, u_e),
+    }
+}
+
 /// The classical RK4 increment Δ = dt/6 (k1 + 2k2 + 2k3 + k4) for any vector
 /// field `f`; `k1` is f at the start, which the caller may already have
 /// (model.md §8).
@@ -256,8 +281,8 @@ pub fn compensated_add<T: Real>(x: &mut ErrorState<T>, comp: &mut ErrorState<T>,
     kahan(&mut x.i, &mut comp.i, delta.i);
 }
 
-/// One RK4 step of the closed loop, compensated; `u_e0` is the control at
-/// the step's start, which the caller has already computed for the
+/// One RK4 step of the closed loop, compensated; `k1` is ẋ at the step's
+/// start ([`step_start_derivative`]), which the caller has from the
 /// monitoring.
 #[inline(always)]
 pub fn rk4_step<T: Real>(
@@ -267,9 +292,8 @@ pub fn rk4_step<T: Real>(
     dt: T,
     x: &mut ErrorState<T>,
     comp: &mut ErrorState<T>,
-    u_e0: V2<T>,
+    k1: ErrorState<T>,
 ) {
-    let k1 = closed_loop_derivative(c, arm, &signals.start, x, u_e0);
     let delta = rk4_increment(x, dt, k1, &ClosedLoop { controller: c, arm, signals });
     compensated_add(x, comp, &delta);
 }
