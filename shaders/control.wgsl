@@ -208,8 +208,9 @@ struct Observation {
     edot: vec2<real>,
     r: vec2<real>,
     u_e: vec2<real>,
-    w_l_norm: real,
-    w_e_norm: real,
+    // ‖w_L‖², ‖w_E‖²
+    w_l_norm_squared: real,
+    w_e_norm_squared: real,
     rho_l: real,
     rho_e: real,
     // V = ½ rᵀ M r + ½ ηᵀ L η with the true M, L (eq. 31), and ‖x‖² = ‖r‖² + ‖η‖².
@@ -246,7 +247,7 @@ fn monitor(arm: ArmInput, p: Params, s: Signals, x: ErrorState) -> Observation {
     let l_eta = inductance(p) * eta_v;
     let lyapunov = 0.5 * (r.x * m_r.x + r.y * m_r.y) + 0.5 * (eta_v.x * l_eta.x + eta_v.y * l_eta.y);
     let x_norm_squared = (r.x * r.x + r.y * r.y) + (eta_v.x * eta_v.x + eta_v.y * eta_v.y);
-    return Observation(x.e, x.edot, r, u_e, length_2(w_l), length_2(w_e), c.rho_l.re, rho.re, lyapunov, x_norm_squared, qdd);
+    return Observation(x.e, x.edot, r, u_e, norm_squared_2(w_l), norm_squared_2(w_e), c.rho_l.re, rho.re, lyapunov, x_norm_squared, qdd);
 }
 
 // ‖v‖² and ‖v‖ as V2::norm_squared and V2::norm compute them (not the

@@ -35,8 +35,8 @@ impl Observer<f64> for Keep {
         let tr = &obs.tracking;
         self.x.push(State { q: tr.q_des - x.e, qd: tr.qd_des - x.edot, i: x.i });
         self.r_norm.push(obs.tracking.r.norm());
-        self.ratio_l.push(obs.w_l_norm / obs.rho_l);
-        self.ratio_e.push(obs.w_e_norm / obs.rho_e);
+        self.ratio_l.push(obs.ratio_l());
+        self.ratio_e.push(obs.ratio_e());
     }
 }
 

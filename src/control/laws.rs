@@ -482,8 +482,9 @@ pub struct Observation<T> {
     pub u_e: V2<T>,
     pub rho_l: T,
     pub rho_e: T,
-    pub w_l_norm: T,
-    pub w_e_norm: T,
+    /// ‖w_L‖² and ‖w_E‖² (their ratios to ρ² need no square root).
+    pub w_l_norm_squared: T,
+    pub w_e_norm_squared: T,
     /// The Lyapunov function V = ½ rᵀ M(q) r + ½ ηᵀ L η with the true M and
     /// L (eq. 31); NaN for the corrective controller.
     pub lyapunov: T,
@@ -493,6 +494,25 @@ pub struct Observation<T> {
     /// computes it (the robust law: for u̇_L along the true motion): the
     /// next RK4 step's first stage needs exactly this q̈.
     pub link_acceleration: Option<V2<T>>,
+}
+
+impl<T: Real> Observation<T> {
+    /// (‖w_L‖/ρ_L)², (‖w_E‖/ρ_E)² (model.md §6).
+    #[inline(always)]
+    pub fn ratio_l_squared(&self) -> T {
+        self.w_l_norm_squared / (self.rho_l * self.rho_l)
+    }
+    #[inline(always)]
+    pub fn ratio_e_squared(&self) -> T {
+        self.w_e_norm_squared / (self.rho_e * self.rho_e)
+    }
+    /// ‖w_L‖/ρ_L, ‖w_E‖/ρ_E.
+    pub fn ratio_l(&self) -> T {
+        self.w_l_norm_squared.sqrt() / self.rho_l
+    }
+    pub fn ratio_e(&self) -> T {
+        self.w_e_norm_squared.sqrt() / self.rho_e
+    }
 }
 
 /// Observation at one step end with the true parameters `p` (model.md §6):
@@ -515,8 +535,8 @@ pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, s: &Signals<T>, x: 
                 u_e,
                 rho_l: nan,
                 rho_e: nan,
-                w_l_norm: nan,
-                w_e_norm: nan,
+                w_l_norm_squared: nan,
+                w_e_norm_squared: nan,
                 lyapunov: nan,
                 x_norm_squared,
                 link_acceleration: None,
@@ -544,8 +564,8 @@ pub fn monitor<T: Real>(c: &Controller<T>, p: &ArmParams<T>, s: &Signals<T>, x: 
                 u_e,
                 rho_l,
                 rho_e,
-                w_l_norm: w_l.norm(),
-                w_e_norm: w_e.norm(),
+                w_l_norm_squared: w_l.norm_squared(),
+                w_e_norm_squared: w_e.norm_squared(),
                 lyapunov,
                 x_norm_squared,
                 link_acceleration: Some(qdd),

@@ -8,9 +8,12 @@
 //!     ‖r_k‖ ≤ envelope_hyp_k = (A + ((λ2/λ1)‖x(t_hyp)‖² − A) e^{−λτ})^{1/2}
 //!
 //! with τ = t_k − t_hyp. Whenever (47) fails at a step, the candidate window
-//! restarts at the next step. Twin: `hypothesis_step` in `shaders/stats.wgsl`.
+//! restarts at the next step. The ratios are folded as squares (no square
+//! root per step, as the table's `Stored::Square` rows), and e^{−λτ}
+//! advances by one multiplication per step (`super::stats::Decay`). Twin:
+//! `hypothesis_step` in `shaders/stats.wgsl`.
 
-use super::stats::{keep, LaneTheory, Stats};
+use super::stats::{keep, Decay, LaneTheory, Stats, DECAY_ANCHOR_PERIOD};
 use crate::numeric::Lanes;
 
 /// What a running maximum holds before its first value: no step has
@@ -31,48 +34,61 @@ pub struct HypothesisWindow<W> {
     /// V and ‖x‖² at the window's start.
     v_start: W,
     x2_start: W,
+    /// e^{−λτ}, τ = t_k − t_hyp, at the latest step.
+    decay: W,
 }
 
 impl<W: Lanes<Wide = W>> HypothesisWindow<W> {
     pub fn new() -> Self {
         let zero = W::zero();
-        HypothesisWindow { pending: W::one(), start: zero, held: zero, v_start: zero, x2_start: zero }
+        HypothesisWindow { pending: W::one(), start: zero, held: zero, v_start: zero, x2_start: zero, decay: W::one() }
     }
 
-    /// Step k (t_k − t_hyp = (k − k_h)·dt): `ratio_l`, `ratio_e` the bounding
-    /// ratios, `v` and `x2` the Lyapunov function and ‖x‖², `r_norm` ‖r‖;
-    /// updates the window and the two running maxima of `stats`, in the
-    /// lanes `alive` (1) only.
+    /// Step k (t_k − t_hyp = (k − k_h)·dt): `ratio_l_squared`,
+    /// `ratio_e_squared` the squared bounding ratios, `v` and `x2` the
+    /// Lyapunov function and ‖x‖², `r_norm_squared` ‖r‖², `envelope` the
+    /// run's e^{−λ t} (for its e^{−λ dt}); updates the window and the two
+    /// running maxima of `stats` (the second as a square), in the lanes
+    /// `alive` (1) only.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn step(
         &mut self,
         k: u64,
         dt: f64,
-        ratio_l: W,
-        ratio_e: W,
+        ratio_l_squared: W,
+        ratio_e_squared: W,
         v: W,
         x2: W,
-        r_norm: W,
+        r_norm_squared: W,
         theory: &LaneTheory<W>,
+        envelope: &Decay<W>,
         stats: &mut Stats<W>,
         alive: W,
     ) {
         let (one, zero) = (W::one(), W::zero());
-        // held_k = ratio_L ≤ 1 and ratio_E ≤ 1, as 1 or 0.
-        let held = (ratio_l - one).select_pos(zero, one) * (ratio_e - one).select_pos(zero, one);
+        // held_k = ratio_L ≤ 1 and ratio_E ≤ 1 (so their squares), as 1 or 0.
+        let held = (ratio_l_squared - one).select_pos(zero, one) * (ratio_e_squared - one).select_pos(zero, one);
         let opens = held * self.pending;
         let inside = held - opens;
         let k_w = W::from_f64(k as f64);
-        // The comparison bounds at τ = (k − k_h)·dt, for lanes inside a window.
-        let tau = (k_w - self.start) * W::from_f64(dt);
-        let decay = (theory.neg_lambda * tau).exp();
+        // e^{−λτ} at τ = (k − k_h)·dt for lanes inside a window: the last
+        // step's times e^{−λ dt}, or a true exp every DECAY_ANCHOR_PERIOD steps.
+        let decay = if k.is_multiple_of(DECAY_ANCHOR_PERIOD) {
+            (theory.neg_lambda * ((k_w - self.start) * W::from_f64(dt))).exp()
+        } else {
+            self.decay * envelope.per_step
+        };
         let v_bound = self.v_start * decay + theory.v_ult * (one - decay);
-        let envelope = (theory.a + (theory.lambda2_over_lambda1 * self.x2_start - theory.a) * decay).max(zero).sqrt();
+        let envelope_squared = (theory.a + (theory.lambda2_over_lambda1 * self.x2_start - theory.a) * decay).max(zero);
         let empty = W::from_f64(EMPTY);
         let lyap = inside.select_pos(stats.lyap_ratio_max.max(v / v_bound), opens.select_pos(empty, stats.lyap_ratio_max));
-        let env =
-            inside.select_pos(stats.envelope_hyp_ratio_max.max(r_norm / envelope), opens.select_pos(empty, stats.envelope_hyp_ratio_max));
+        let env = inside.select_pos(
+            stats.envelope_hyp_ratio_max.max(r_norm_squared / envelope_squared),
+            opens.select_pos(empty, stats.envelope_hyp_ratio_max),
+        );
+        // (A window that opens here has τ = 0.)
+        self.decay = keep(alive, opens.select_pos(one, decay), self.decay);
         stats.lyap_ratio_max = keep(alive, lyap, stats.lyap_ratio_max);
         stats.envelope_hyp_ratio_max = keep(alive, env, stats.envelope_hyp_ratio_max);
         self.start = keep(alive, opens.select_pos(k_w, self.start), self.start);
@@ -143,30 +159,43 @@ mod tests {
     }
 
     /// Runs the window over steps 0..=n with (47) failing at the steps in
-    /// `fails`, V(k) = v(k), ‖x‖² = 1, ‖r‖ = 0.1.
+    /// `fails`, V(k) = v(k), ‖x‖² = 1, ‖r‖ = 0.1 (the squared ratios and
+    /// ‖r‖² go in; the envelope ratio comes out squared, and is rooted here
+    /// as `ArmStats::from_accumulated` does).
     fn run(n: u64, fails: &[u64], v: impl Fn(u64) -> f64) -> (Stats<f64>, HypothesisWindow<f64>) {
         let (theory, mut stats, mut window) = (theory(), empty_stats(), HypothesisWindow::<f64>::new());
+        let envelope = Decay::new(&theory, DT);
         for k in 0..=n {
-            let ratio_e = if fails.contains(&k) { 1.5 } else { 0.5 };
-            window.step(k, DT, 0.9, ratio_e, v(k), 1.0, 0.1, &theory, &mut stats, 1.0);
+            let ratio_e = if fails.contains(&k) { 1.5f64 } else { 0.5 };
+            window.step(k, DT, 0.9 * 0.9, ratio_e * ratio_e, v(k), 1.0, 0.1 * 0.1, &theory, &envelope, &mut stats, 1.0);
+        }
+        if stats.envelope_hyp_ratio_max != EMPTY {
+            stats.envelope_hyp_ratio_max = stats.envelope_hyp_ratio_max.sqrt();
         }
         window.finish(0, n, DT, &mut stats);
         (stats, window)
     }
 
+    /// Relative agreement to the bound of e^{−λτ} by multiplication
+    /// (3mu, m < DECAY_ANCHOR_PERIOD) and a few roundings of the ratio.
+    fn close(got: f64, want: f64) -> bool {
+        (got - want).abs() <= 4e-13 * want.abs()
+    }
+
     #[test]
     fn a_condition_held_throughout_opens_the_window_at_zero() {
-        let (stats, window) = run(100, &[], |_| 0.2);
+        // 2500 steps: across two true-exp anchors of the decay.
+        let (stats, window) = run(2500, &[], |_| 0.2);
         assert_eq!(stats.t_hyp, 0.0);
         assert_eq!(stats.hyp_fraction, 1.0);
         assert_eq!(window.open_since(0), Some((0, 0.2, 1.0)));
         // V = 0.2 stays below its bound, which rises from 0.2 toward ε/λ = 0.5.
-        let expected = (1..=100).map(|k| 0.2 / v_bound(0.2, k, 0)).fold(f64::MIN, f64::max);
-        assert_eq!(stats.lyap_ratio_max, expected);
+        let expected = (1..=2500).map(|k| 0.2 / v_bound(0.2, k, 0)).fold(f64::MIN, f64::max);
+        assert!(close(stats.lyap_ratio_max, expected), "{} against {expected}", stats.lyap_ratio_max);
         assert!(stats.lyap_ratio_max < 1.0);
         // ‖r‖ = 0.1 against (A + (3·1 − A) e^{−λτ})^{1/2}, largest at the end.
-        let envelope_end = (0.25f64 + (3.0 - 0.25) * (-2.0 * 100.0 * DT).exp()).sqrt();
-        assert_eq!(stats.envelope_hyp_ratio_max, 0.1 / envelope_end);
+        let envelope_end = (0.25f64 + (3.0 - 0.25) * (-2.0 * 2500.0 * DT).exp()).sqrt();
+        assert!(close(stats.envelope_hyp_ratio_max, 0.1 / envelope_end), "{}", stats.envelope_hyp_ratio_max);
     }
 
     #[test]
@@ -190,7 +219,7 @@ mod tests {
         assert_eq!(v_41, 0.5 * 0.3, "V at the window's start is the test's own value");
         // The window's bound starts from V(41) itself, not from the 0.3 used above.
         let expected = (42..=120).map(|k| v(k) / v_bound(v_41, k, 41)).fold(f64::MIN, f64::max);
-        assert_eq!(stats.lyap_ratio_max, expected);
+        assert!(close(stats.lyap_ratio_max, expected), "{} against {expected}", stats.lyap_ratio_max);
         assert!(stats.lyap_ratio_max > 1.0, "the violation at step 70 is seen: {}", stats.lyap_ratio_max);
     }
 

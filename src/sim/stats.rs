@@ -68,6 +68,17 @@ impl Class {
     pub const ALL: [Class; 5] = [Class::Tail, Class::Peak, Class::Ratio, Class::Amplified, Class::Window];
 }
 
+/// What the accumulator folds for a statistic: its per-step value, or the
+/// square of it, where the statistic is a norm or a ratio of norms — the
+/// square needs no square root or division by a root per step, and since
+/// √ is monotonic (and correctly rounded) the root of the largest square
+/// is the largest root. The root is taken once, when the run is finished.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stored {
+    Value,
+    Square,
+}
+
 /// One row of the table, without its per-step value.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Statistic {
@@ -76,6 +87,7 @@ pub struct Statistic {
     pub fold: Fold,
     pub scope: Scope,
     pub class: Class,
+    pub stored: Stored,
 }
 
 /// The quantities of one step end that the statistics are made of, in the
@@ -84,25 +96,26 @@ pub struct Statistic {
 pub struct StepContext<'a, L: Lanes> {
     pub x: &'a ErrorState<L>,
     pub obs: &'a Observation<L>,
-    pub t: L::Wide,
+    /// e^{−λ t} at this step.
+    pub decay: L::Wide,
     /// The arms' true torque constants (f64), for τ = K I.
     pub torque_constant: &'a V2<L::Wide>,
     pub theory: &'a LaneTheory<L::Wide>,
 }
 
 impl<L: Lanes> StepContext<'_, L> {
-    /// ‖r‖ (eq. 15).
+    /// ‖r‖² (eq. 15).
     #[inline(always)]
-    pub fn r_norm(&self) -> L::Wide {
-        self.obs.tracking.r.norm().widen()
+    pub fn r_norm_squared(&self) -> L::Wide {
+        self.obs.tracking.r.norm_squared().widen()
     }
     #[inline(always)]
-    pub fn e_norm(&self) -> L::Wide {
-        self.obs.tracking.e.norm().widen()
+    pub fn e_norm_squared(&self) -> L::Wide {
+        self.obs.tracking.e.norm_squared().widen()
     }
     #[inline(always)]
-    pub fn edot_norm(&self) -> L::Wide {
-        self.obs.tracking.edot.norm().widen()
+    pub fn edot_norm_squared(&self) -> L::Wide {
+        self.obs.tracking.edot.norm_squared().widen()
     }
     /// max_i |u_E,i|.
     #[inline(always)]
@@ -123,20 +136,21 @@ impl<L: Lanes> StepContext<'_, L> {
     pub fn tau_abs(&self) -> L::Wide {
         self.torque_constant.mul_elem(self.current()).abs_max()
     }
-    /// ‖w_L‖/ρ_L (model.md §6).
+    /// (‖w_L‖/ρ_L)² (model.md §6).
     #[inline(always)]
-    pub fn ratio_l(&self) -> L::Wide {
-        (self.obs.w_l_norm / self.obs.rho_l).widen()
+    pub fn ratio_l_squared(&self) -> L::Wide {
+        self.obs.ratio_l_squared().widen()
     }
-    /// ‖w_E‖/ρ_E (model.md §6).
+    /// (‖w_E‖/ρ_E)² (model.md §6).
     #[inline(always)]
-    pub fn ratio_e(&self) -> L::Wide {
-        (self.obs.w_e_norm / self.obs.rho_e).widen()
+    pub fn ratio_e_squared(&self) -> L::Wide {
+        self.obs.ratio_e_squared().widen()
     }
-    /// ‖r(t)‖ / (A + B e^{−λt})^{1/2} (eq. 48).
+    /// (‖r(t)‖ / (A + B e^{−λt})^{1/2})² (eq. 48), with e^{−λt} the
+    /// accumulator's ([`Decay`]).
     #[inline(always)]
-    pub fn envelope_ratio(&self) -> L::Wide {
-        self.r_norm() / self.theory.at(self.t)
+    pub fn envelope_ratio_squared(&self) -> L::Wide {
+        self.r_norm_squared() / self.theory.envelope_squared(self.decay)
     }
     /// V = ½ rᵀ M r + ½ ηᵀ L η (eq. 31).
     #[inline(always)]
@@ -147,6 +161,36 @@ impl<L: Lanes> StepContext<'_, L> {
     #[inline(always)]
     pub fn x_norm_squared(&self) -> L::Wide {
         self.obs.x_norm_squared.widen()
+    }
+}
+
+/// Steps between true evaluations of the exponentials e^{−λt} of the
+/// envelope (eq. 48) and e^{−λτ} of the hypothesis window's bounds: in
+/// between, each advances by one multiplication by e^{−λ dt} per step.
+/// After m multiplications since a true exp the relative error is at most
+/// 3mu (u = 2⁻⁵³: the rounding of each product and the error of e^{−λ dt}
+/// itself), so below 3.4·10⁻¹³ here, beside the 2|λt|u that the rounding of
+/// the argument λ·t_k gives any evaluation; the exp costs 1/1024 of one per
+/// step. Tested over a 10 s run.
+pub const DECAY_ANCHOR_PERIOD: u64 = 1024;
+
+/// e^{−λ t_k} along the run's steps, per lane (see [`DECAY_ANCHOR_PERIOD`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Decay<W> {
+    /// e^{−λ dt}
+    pub per_step: W,
+    pub value: W,
+}
+
+impl<W: Lanes<Wide = W>> Decay<W> {
+    pub fn new(theory: &LaneTheory<W>, dt: f64) -> Self {
+        Decay { per_step: (theory.neg_lambda * W::from_f64(dt)).exp(), value: W::one() }
+    }
+
+    /// The value at step k (t_k = `t`), from that at step k − 1.
+    #[inline(always)]
+    pub fn advance(&mut self, k: u64, t: W, theory: &LaneTheory<W>) {
+        self.value = if k.is_multiple_of(DECAY_ANCHOR_PERIOD) { (theory.neg_lambda * t).exp() } else { self.value * self.per_step };
     }
 }
 
@@ -176,18 +220,20 @@ impl<W: Lanes> LaneTheory<W> {
         }
     }
 
-    /// (A + B e^{−λt})^{1/2}, as `Theory::envelope_r` computes it.
+    /// A + B e^{−λt} (floored at 0), the square of `Theory::envelope_r`,
+    /// from `decay` = e^{−λt}.
     #[inline(always)]
-    pub fn at(&self, t: W) -> W {
-        (self.a + self.b * (self.neg_lambda * t).exp()).max(W::zero()).sqrt()
+    pub fn envelope_squared(&self, decay: W) -> W {
+        (self.a + self.b * decay).max(W::zero())
     }
 }
 
 /// The statistics table. Each row:
-/// `field = "column", Fold, Scope, Class, |s| per-step value from s: &StepContext`
-/// (the rows of the hypothesis window have no per-step value of their own).
+/// `field = "column", Fold, Scope, Class, Stored, |s| per-step value from s: &StepContext`
+/// (the value's square where it is `Square`; the rows of the hypothesis
+/// window have no per-step value of their own).
 macro_rules! statistics {
-    ($($(#[$doc:meta])* $field:ident = $column:literal, $fold:ident, $scope:ident, $class:ident $(, |$s:ident| $value:expr)?;)*) => {
+    ($($(#[$doc:meta])* $field:ident = $column:literal, $fold:ident, $scope:ident, $class:ident, $stored:ident $(, |$s:ident| $value:expr)?;)*) => {
         /// Per-arm statistics of model.md §9 (one value per lane while they are
         /// accumulated; [`ArmStats`] once finished). NaN where a statistic
         /// does not exist for the controller.
@@ -198,7 +244,7 @@ macro_rules! statistics {
 
         /// The rows of the table, in column order.
         pub const STATISTICS: [Statistic; [$($column),*].len()] = [
-            $(Statistic { column: $column, fold: Fold::$fold, scope: Scope::$scope, class: Class::$class }),*
+            $(Statistic { column: $column, fold: Fold::$fold, scope: Scope::$scope, class: Class::$class, stored: Stored::$stored }),*
         ];
 
         impl<W: Copy> Stats<W> {
@@ -229,7 +275,8 @@ macro_rules! statistics {
                         let $s = context;
                         let value = $value;
                         let old = self.stats.$field;
-                        let new = if Fold::$fold == Fold::TailRms { old + value * value } else { old.max(value) };
+                        // (A TailRms row's value is already the square.)
+                        let new = if Fold::$fold == Fold::TailRms { old + value } else { old.max(value) };
                         self.stats.$field = keep(alive, new, old);
                     }
                 )?)*
@@ -240,40 +287,40 @@ macro_rules! statistics {
 
 statistics! {
     /// max ‖r‖ over the tail window.
-    r_tail_max = "r_tail_max", TailMax, All, Tail, |s| s.r_norm();
+    r_tail_max = "r_tail_max", TailMax, All, Tail, Square, |s| s.r_norm_squared();
     /// max ‖e‖ over the tail window [rad].
-    e_tail_max = "e_tail_max", TailMax, All, Tail, |s| s.e_norm();
+    e_tail_max = "e_tail_max", TailMax, All, Tail, Square, |s| s.e_norm_squared();
     /// max ‖ė‖ over the tail window [rad/s].
-    edot_tail_max = "edot_tail_max", TailMax, All, Tail, |s| s.edot_norm();
+    edot_tail_max = "edot_tail_max", TailMax, All, Tail, Square, |s| s.edot_norm_squared();
     /// RMS of ‖e‖ over the tail samples [rad].
-    e_tail_rms = "e_tail_rms", TailRms, All, Tail, |s| s.e_norm();
+    e_tail_rms = "e_tail_rms", TailRms, All, Tail, Square, |s| s.e_norm_squared();
     /// max over the run and joints of |u_E,i| [V].
-    u_e_abs_max = "uE_abs_max", RunMax, All, Peak, |s| s.u_e_abs();
+    u_e_abs_max = "uE_abs_max", RunMax, All, Peak, Value, |s| s.u_e_abs();
     /// max over the run and joints of |I_i| [A].
-    i_abs_max = "I_abs_max", RunMax, All, Peak, |s| s.i_abs();
+    i_abs_max = "I_abs_max", RunMax, All, Peak, Value, |s| s.i_abs();
     /// max over the run and joints of |K_i I_i| [N·m].
-    tau_abs_max = "tau_abs_max", RunMax, All, Peak, |s| s.tau_abs();
+    tau_abs_max = "tau_abs_max", RunMax, All, Peak, Value, |s| s.tau_abs();
     /// max over the run (t = 0 included) of ‖w_L‖/ρ_L.
-    ratio_l_max = "ratio_L_max", RunMax, Robust, Ratio, |s| s.ratio_l();
+    ratio_l_max = "ratio_L_max", RunMax, Robust, Ratio, Square, |s| s.ratio_l_squared();
     /// max over the run (t = 0 included) of ‖w_E‖/ρ_E.
-    ratio_e_max = "ratio_E_max", RunMax, Robust, Ratio, |s| s.ratio_e();
+    ratio_e_max = "ratio_E_max", RunMax, Robust, Ratio, Square, |s| s.ratio_e_squared();
     /// max over t > 0 of ‖r(t)‖/envelope_r(t).
-    envelope_ratio_max = "envelope_ratio_max", AfterStartMax, Robust, Ratio, |s| s.envelope_ratio();
+    envelope_ratio_max = "envelope_ratio_max", AfterStartMax, Robust, Ratio, Square, |s| s.envelope_ratio_squared();
     /// max of V over the tail window (model.md §11).
-    v_tail_max = "V_tail_max", TailMax, Robust, Amplified, |s| s.lyapunov();
+    v_tail_max = "V_tail_max", TailMax, Robust, Amplified, Value, |s| s.lyapunov();
     /// t_hyp: where the last window in which (47) held at every step to the
     /// end starts [s]; NaN when (47) failed at the last step.
-    t_hyp = "t_hyp", Window, Robust, Window;
+    t_hyp = "t_hyp", Window, Robust, Window, Value;
     /// The fraction of step ends at which (47) held.
-    hyp_fraction = "hyp_fraction", Window, Robust, Window;
+    hyp_fraction = "hyp_fraction", Window, Robust, Window, Value;
     /// max over k > k_h of V_k / V_bound_k.
-    lyap_ratio_max = "lyap_ratio_max", Window, Robust, Amplified;
+    lyap_ratio_max = "lyap_ratio_max", Window, Robust, Amplified, Value;
     /// max over k > k_h of ‖r_k‖ / envelope_hyp(t_k).
-    envelope_hyp_ratio_max = "envelope_hyp_ratio_max", Window, Robust, Amplified;
+    envelope_hyp_ratio_max = "envelope_hyp_ratio_max", Window, Robust, Amplified, Square;
     /// max of ‖w_L‖/ρ_L over the tail window: whether ρ_L bounds in steady state.
-    ratio_l_tail_max = "ratio_L_tail_max", TailMax, Robust, Amplified, |s| s.ratio_l();
+    ratio_l_tail_max = "ratio_L_tail_max", TailMax, Robust, Amplified, Square, |s| s.ratio_l_squared();
     /// max of ‖w_E‖/ρ_E over the tail window: whether ρ_E bounds in steady state.
-    ratio_e_tail_max = "ratio_E_tail_max", TailMax, Robust, Amplified, |s| s.ratio_e();
+    ratio_e_tail_max = "ratio_E_tail_max", TailMax, Robust, Amplified, Square, |s| s.ratio_e_squared();
 }
 
 /// The finished statistics of one arm.
@@ -286,13 +333,18 @@ impl ArmStats {
     }
 
     /// The finished statistics from the accumulated values (the kernel's
-    /// slots): RMS folds hold Σ v², divided here by the tail's sample count;
-    /// statistics the controller does not have are NaN.
+    /// slots): RMS folds hold Σ v², divided here by the tail's sample count,
+    /// and [`Stored::Square`] rows v², rooted here (all but the hypothesis
+    /// window's [`super::hypothesis::EMPTY`]); statistics the controller
+    /// does not have are NaN.
     pub fn from_accumulated(values: [f64; STATISTICS.len()], tail_samples: u64, robust: bool) -> ArmStats {
         let mut out = values;
         for (v, s) in out.iter_mut().zip(&STATISTICS) {
             if s.fold == Fold::TailRms {
-                *v = (*v / tail_samples.max(1) as f64).sqrt();
+                *v /= tail_samples.max(1) as f64;
+            }
+            if s.stored == Stored::Square && *v != super::hypothesis::EMPTY {
+                *v = v.sqrt();
             }
             if s.scope == Scope::Robust && !robust {
                 *v = f64::NAN;
@@ -322,6 +374,8 @@ pub struct StatsAccumulator<L: Lanes> {
     robust: bool,
     torque_constant: V2<L::Wide>,
     theory: LaneTheory<L::Wide>,
+    /// e^{−λ t_k} of the envelope.
+    decay: Decay<L::Wide>,
     stats: Stats<L::Wide>,
     window: HypothesisWindow<L::Wide>,
 }
@@ -339,6 +393,7 @@ impl<L: Lanes> StatsAccumulator<L> {
             (_, Fold::Window) => empty,
             _ => zero,
         }));
+        let theory = LaneTheory::new(theories);
         StatsAccumulator {
             tail_start: integ.tail_start,
             tail_samples: integ.steps + 1 - integ.tail_start,
@@ -346,7 +401,8 @@ impl<L: Lanes> StatsAccumulator<L> {
             dt: integ.dt,
             robust,
             torque_constant,
-            theory: LaneTheory::new(theories),
+            theory,
+            decay: Decay::new(&theory, integ.dt),
             stats: init,
             window: HypothesisWindow::new(),
         }
@@ -366,23 +422,64 @@ impl<L: Lanes> crate::sim::Observer<L> for StatsAccumulator<L> {
     #[inline(always)]
     fn observe(&mut self, step: &Step<'_, L>) {
         let (torque_constant, theory) = (self.torque_constant, self.theory);
-        let context =
-            StepContext { x: step.x, obs: step.obs, t: L::Wide::from_f64(step.t), torque_constant: &torque_constant, theory: &theory };
+        if self.robust {
+            self.decay.advance(step.k, L::Wide::from_f64(step.t), &theory);
+        }
+        let context = StepContext { x: step.x, obs: step.obs, decay: self.decay.value, torque_constant: &torque_constant, theory: &theory };
         self.fold(step.k, &context, step.alive);
         if self.robust {
             let c = &context;
             self.window.step(
                 step.k,
                 self.dt,
-                c.ratio_l(),
-                c.ratio_e(),
+                c.ratio_l_squared(),
+                c.ratio_e_squared(),
                 c.lyapunov(),
                 c.x_norm_squared(),
-                c.r_norm(),
+                c.r_norm_squared(),
                 &theory,
+                &self.decay,
                 &mut self.stats,
                 step.alive,
             );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// e^{−λ t_k} by multiplication stays within the stated 3mu of the true
+    /// exp over 10 s of the default step, for a slow and a fast decay, and
+    /// is the true exp at the anchors.
+    #[test]
+    fn the_decay_by_multiplication_stays_within_its_bound() {
+        let dt = 2.5e-5;
+        for lambda in [0.7, 35.0] {
+            let theory = LaneTheory::<f64> { a: 0.0, b: 0.0, neg_lambda: -lambda, v_ult: 0.0, lambda2_over_lambda1: 0.0 };
+            let mut decay = Decay::new(&theory, dt);
+            let u = f64::EPSILON / 2.0;
+            let mut worst = 0.0f64;
+            for k in 0..400_000u64 {
+                let t = k as f64 * dt;
+                decay.advance(k, t, &theory);
+                let want = crate::numeric::soft_math::soft_exp(-lambda * t);
+                if k.is_multiple_of(DECAY_ANCHOR_PERIOD) {
+                    assert_eq!(decay.value, want, "the anchor at step {k}");
+                }
+                if want > 1e-290 {
+                    let m = (k % DECAY_ANCHOR_PERIOD) as f64;
+                    // 3mu, plus at both ends the exp's own ulp and its
+                    // argument's rounding (of t_k = k·dt and of λ·t_k),
+                    // 2|λt|u: any evaluation of e^{−λt} carries that.
+                    let allowed = (3.0 * m + 4.0 + 4.0 * lambda * t) * u;
+                    let err = (decay.value - want).abs() / want;
+                    assert!(err <= allowed, "λ = {lambda}, step {k}: {err:e} above {allowed:e}");
+                    worst = worst.max(err);
+                }
+            }
+            assert!(worst > 0.0, "λ = {lambda}: the multiplication differs from exp somewhere");
         }
     }
 }

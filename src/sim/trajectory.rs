@@ -7,7 +7,7 @@
 
 use super::engine::{simulate, Observer, Step};
 use super::hypothesis::HypothesisWindow;
-use super::stats::{ArmStats, LaneTheory, Stats, StatsAccumulator};
+use super::stats::{ArmStats, Decay, LaneTheory, Stats, StatsAccumulator};
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
 use crate::control::Controller;
@@ -81,6 +81,8 @@ pub struct Recording {
     window: HypothesisWindow<f64>,
     window_stats: Stats<f64>,
     lane_theory: LaneTheory<f64>,
+    /// e^{−λ dt}, for the window's e^{−λτ}.
+    decay: Decay<f64>,
     /// Every step of the first [`TRANSIENT`] seconds: t, u_E1, u_E2, I1, I2,
     /// ratio_E (for the figure of the initial transient; not in the file).
     pub transient: Vec<[f64; 6]>,
@@ -134,23 +136,23 @@ impl Observer<f64> for Recording {
             *m = [m[0].min(v), m[1].max(v)];
         }
         if self.theory.is_some() {
-            let (ratio_l, ratio_e) = (obs.w_l_norm / obs.rho_l, obs.w_e_norm / obs.rho_e);
             let th = self.lane_theory;
             self.window.step(
                 step.k,
                 self.dt,
-                ratio_l,
-                ratio_e,
+                obs.ratio_l_squared(),
+                obs.ratio_e_squared(),
                 obs.lyapunov,
                 obs.x_norm_squared,
-                tr.r.norm(),
+                tr.r.norm_squared(),
                 &th,
+                &self.decay,
                 &mut self.window_stats,
                 1.0,
             );
         }
         if t <= TRANSIENT {
-            self.transient.push([t, obs.u_e.x, obs.u_e.y, x.i.x, x.i.y, obs.w_e_norm / obs.rho_e]);
+            self.transient.push([t, obs.u_e.x, obs.u_e.y, x.i.x, x.i.y, obs.ratio_e()]);
         }
         if !step.k.is_multiple_of(self.save_every) && step.k != self.last {
             return;
@@ -177,8 +179,8 @@ impl Observer<f64> for Recording {
             obs.eta.norm(),
             obs.rho_l,
             obs.rho_e,
-            obs.w_l_norm / obs.rho_l,
-            obs.w_e_norm / obs.rho_e,
+            obs.ratio_l(),
+            obs.ratio_e(),
             envelope,
             tr.e.norm(),
             tr.edot.norm(),
@@ -219,6 +221,7 @@ pub fn record(c: &Controller<f64>, arm: &Arm<f64>, integ: &Integration, theory: 
         window: HypothesisWindow::new(),
         window_stats: Stats::default(),
         lane_theory: LaneTheory::new(&[theory]),
+        decay: Decay::new(&LaneTheory::new(&[theory]), integ.dt),
         transient: Vec::new(),
     };
     let stats = StatsAccumulator::<f64>::new(integ, p.torque_constant(), &[theory]);
