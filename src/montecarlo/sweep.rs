@@ -5,7 +5,7 @@
 use super::sampling::{ArmSample, Sampler};
 use crate::control::theory::Theory;
 use crate::scenario::{Sampling, Scenario};
-use crate::sim::{group_width, run_group, ArmStats, Integration, Outcome, Precision};
+use crate::sim::{chunk_width, run_group, ArmStats, Integration, Outcome, Precision};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Which part of a sweep this run computes: shard `index` of `count`
@@ -121,7 +121,7 @@ impl BatchRunner for CpuRunner {
         use rayon::prelude::*;
         let integ = scenario.integration();
         Ok(samples
-            .par_chunks(group_width(self.precision, self.lanes))
+            .par_chunks(chunk_width(self.precision, self.lanes))
             .flat_map_iter(|group| {
                 let records = run_arms(scenario, &integ, self.precision, self.lanes, group);
                 progress.fetch_add(group.len() as u64, Ordering::Relaxed);
@@ -131,7 +131,7 @@ impl BatchRunner for CpuRunner {
     }
 }
 
-/// Up to [`group_width`] sampled arms of a scenario, run together.
+/// Up to [`chunk_width`] sampled arms of a scenario, run together.
 pub fn run_arms(scenario: &Scenario, integ: &Integration, precision: Precision, lanes: bool, samples: &[ArmSample]) -> Vec<ArmRecord> {
     let controllers: Vec<_> = samples.iter().map(|s| scenario.controller_for(&s.arm)).collect();
     let arms: Vec<_> = samples.iter().map(|s| s.arm).collect();

@@ -12,13 +12,14 @@
 //! compiled inside a `#[target_feature]` function with the wide
 //! instructions, and as plain code in [`simulate`].
 
-use super::harmonics::DisturbanceClock;
+use super::harmonics::{DisturbanceClock, DisturbancePhases};
 use super::rk4::{initial_state, rk4_step, signals_with, step_start_derivative, StageShifts, StepSignals};
 use super::stats::{ArmStats, StatsAccumulator};
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
-use crate::control::{monitor, Controller, ErrorState, Observation};
+use crate::control::{monitor, Controller, ErrorState, Observation, Signals};
 use crate::numeric::{Lanes, Real, V2};
+use crate::plant::Reference;
 
 /// One step end as an [`Observer`] sees it.
 pub struct Step<'a, L: Lanes> {
@@ -37,6 +38,13 @@ pub struct Step<'a, L: Lanes> {
 /// Receives every step end k = 0 … N of a run.
 pub trait Observer<L: Lanes> {
     fn observe(&mut self, step: &Step<'_, L>);
+}
+
+impl<L: Lanes, O: Observer<L>> Observer<L> for &mut O {
+    #[inline(always)]
+    fn observe(&mut self, step: &Step<'_, L>) {
+        (**self).observe(step)
+    }
 }
 
 /// Marks lanes whose state is not finite or beyond the divergence limit
@@ -64,48 +72,138 @@ fn check_divergence<L: Lanes>(x: &ErrorState<L>, step: u64, limit: f64, alive: &
     diverged_at.iter().any(Option::is_none)
 }
 
+/// What a step needs of the desired trajectory, the same for every arm of
+/// a sweep: q_d and its derivatives at the step's middle and end (f64), and
+/// the stage shifts. Computed once per step for all the lane groups that
+/// advance together ([`run_lockstep`]).
+#[derive(Clone, Copy, Debug)]
+pub struct SharedStep {
+    pub mid: Reference<f64>,
+    pub end: Reference<f64>,
+    pub shifts: StageShifts<f64>,
+}
+
+/// Steps per block of [`run_lockstep`]: the block's table of shared steps
+/// (1024 × 40 f64, 320 KiB) stays in the core's L2 cache while every group
+/// of the chunk reads it.
+pub const BLOCK_STEPS: u64 = 1024;
+
+/// Lane groups a CPU thread advances in lockstep, block by block, sharing
+/// each block's trajectory ([`run_groups`]).
+pub const GROUPS_PER_CHUNK: usize = 4;
+
+/// One lane group's run, resumable block by block: the state of the step
+/// loop between two steps.
+struct GroupRun<'a, L: Lanes, O> {
+    c: &'a Controller<L>,
+    arm: &'a Arm<L>,
+    observer: O,
+    clock: DisturbanceClock<L>,
+    /// The disturbances' phases and the signals at the next step's start.
+    phases: DisturbancePhases<L>,
+    start: Signals<L>,
+    x: ErrorState<L>,
+    comp: ErrorState<L>,
+    /// ẋ at the next step's start.
+    k1: ErrorState<L>,
+    alive: L::Wide,
+    diverged_at: Vec<Option<u64>>,
+    /// false once every lane has diverged.
+    running: bool,
+}
+
+impl<'a, L: Lanes, O: Observer<L>> GroupRun<'a, L, O> {
+    /// The initial state at t = 0, its check and its observation (k = 0).
+    #[inline(always)]
+    fn new(c: &'a Controller<L>, arm: &'a Arm<L>, integ: &Integration, start_reference: &Reference<f64>, mut observer: O) -> Self {
+        let mut diverged_at = vec![None; L::WIDTH];
+        let mut alive = L::Wide::one();
+        let clock = DisturbanceClock::new(&arm.disturbance, integ);
+        let phases = clock.at_step(&arm.disturbance, 0, integ);
+        let start = signals_with(arm, 0.0, start_reference, &phases);
+        let x = initial_state(c, arm, &start);
+        let comp = ErrorState { e: V2::zero(), edot: V2::zero(), i: V2::zero() };
+        let running = check_divergence(&x, 0, integ.divergence_limit, &mut alive, &mut diverged_at);
+        let mut k1 = comp;
+        if running {
+            let obs = monitor(c, &arm.params, &start, &x);
+            // ẋ at the step's start: from the monitoring's u_E (and q̈, where it has one).
+            k1 = step_start_derivative(c, arm, &start, &x, obs.u_e, obs.link_acceleration);
+            observer.observe(&Step { k: 0, t: 0.0, x: &x, obs: &obs, alive });
+        }
+        GroupRun { c, arm, observer, clock, phases, start, x, comp, k1, alive, diverged_at, running }
+    }
+
+    /// Steps `first` … `first + table.len() − 1`, step `first + j` with the
+    /// shared `table[j]`.
+    #[inline(always)]
+    fn advance(&mut self, integ: &Integration, first: u64, table: &[SharedStep]) {
+        let (c, arm) = (self.c, self.arm);
+        let dt = L::from_f64(integ.dt);
+        for (k, shared) in (first..).zip(table) {
+            if !self.running {
+                return;
+            }
+            // The step's two new times (t_k's signals are the last step's end).
+            let [_, t_mid, t_end] = integ.stage_times(k);
+            let [phases_mid, phases_end] = self.clock.step(&arm.disturbance, k, &self.phases, t_end);
+            let mid = signals_with(arm, t_mid, &shared.mid, &phases_mid);
+            let end = signals_with(arm, t_end, &shared.end, &phases_end);
+            let shifts = shared.shifts.map(L::from_f64);
+            rk4_step(c, arm, &StepSignals { start: self.start, mid, end, shifts }, dt, &mut self.x, &mut self.comp, self.k1);
+            if !check_divergence(&self.x, k + 1, integ.divergence_limit, &mut self.alive, &mut self.diverged_at) {
+                self.running = false;
+                return;
+            }
+            let obs = monitor(c, &arm.params, &end, &self.x);
+            self.k1 = step_start_derivative(c, arm, &end, &self.x, obs.u_e, obs.link_acceleration);
+            self.observer.observe(&Step { k: k + 1, t: integ.time(k + 1), x: &self.x, obs: &obs, alive: self.alive });
+            self.start = end;
+            self.phases = phases_end;
+        }
+    }
+}
+
+/// Integrates lane groups over the horizon, all of them with the same
+/// trajectory, in lockstep: block by block of [`BLOCK_STEPS`] steps, each
+/// block's [`SharedStep`]s computed once and read by every group. Each
+/// group's observer sees every step end; returns, per group and lane, the
+/// step after which the arm diverged. Bit for bit one group run alone.
+#[inline(always)]
+fn run_lockstep<L: Lanes, O: Observer<L>>(
+    trajectory: &crate::plant::JointSines<f64>,
+    groups: &[(&Controller<L>, &Arm<L>)],
+    integ: &Integration,
+    observers: Vec<O>,
+) -> Vec<(Vec<Option<u64>>, O)> {
+    let pair = trajectory.on_lanes::<L::Wide>();
+    let mut reference = trajectory.reference(0.0, |v| v);
+    let mut runs: Vec<GroupRun<'_, L, O>> =
+        groups.iter().zip(observers).map(|(&(c, arm), o)| GroupRun::new(c, arm, integ, &reference, o)).collect();
+    let mut table = Vec::with_capacity(BLOCK_STEPS as usize);
+    let mut first = 0;
+    while first < integ.steps && runs.iter().any(|r| r.running) {
+        let last = (first + BLOCK_STEPS).min(integ.steps);
+        table.clear();
+        for k in first..last {
+            let [_, t_mid, t_end] = integ.stage_times(k);
+            let [mid, end] = pair.at(t_mid, t_end);
+            table.push(SharedStep { mid, end, shifts: StageShifts::new(&reference, &mid, &end, integ.dt) });
+            reference = end;
+        }
+        for run in runs.iter_mut() {
+            run.advance(integ, first, &table);
+        }
+        first = last;
+    }
+    runs.into_iter().map(|r| (r.diverged_at, r.observer)).collect()
+}
+
 /// Integrates `L::WIDTH` arms over the horizon and shows every step end to
 /// `observer`; returns, per lane, the step after which the arm diverged.
 #[inline(always)]
 fn run<L: Lanes, O: Observer<L>>(c: &Controller<L>, arm: &Arm<L>, integ: &Integration, observer: &mut O) -> Vec<Option<u64>> {
-    let mut diverged_at = vec![None; L::WIDTH];
-    let mut alive = L::Wide::one();
-    let limit = integ.divergence_limit;
-    let dt = L::from_f64(integ.dt);
-    let trajectory = c.trajectory.on_lanes::<L::Wide>();
-    let mut reference = c.trajectory.reference(0.0, |v| v);
-    let clock = DisturbanceClock::new(&arm.disturbance, integ);
-    let mut phases = clock.at_step(&arm.disturbance, 0, integ);
-    let mut start = signals_with(arm, 0.0, &reference, &phases);
-    let mut x = initial_state(c, arm, &start);
-    if !check_divergence(&x, 0, limit, &mut alive, &mut diverged_at) {
-        return diverged_at;
-    }
-    let mut comp = ErrorState { e: V2::zero(), edot: V2::zero(), i: V2::zero() };
-    let obs = monitor(c, &arm.params, &start, &x);
-    // ẋ at the step's start: from the monitoring's u_E (and q̈, where it has one).
-    let mut k1 = step_start_derivative(c, arm, &start, &x, obs.u_e, obs.link_acceleration);
-    observer.observe(&Step { k: 0, t: 0.0, x: &x, obs: &obs, alive });
-    for k in 0..integ.steps {
-        // The step's two new times (t_k's signals are the last step's end).
-        let [_, t_mid, t_end] = integ.stage_times(k);
-        let [reference_mid, reference_end] = trajectory.at(t_mid, t_end);
-        let shifts = StageShifts::new(&reference, &reference_mid, &reference_end, integ.dt).map(L::from_f64);
-        let [phases_mid, phases_end] = clock.step(&arm.disturbance, k, &phases, t_end);
-        let mid = signals_with(arm, t_mid, &reference_mid, &phases_mid);
-        let end = signals_with(arm, t_end, &reference_end, &phases_end);
-        rk4_step(c, arm, &StepSignals { start, mid, end, shifts }, dt, &mut x, &mut comp, k1);
-        if !check_divergence(&x, k + 1, limit, &mut alive, &mut diverged_at) {
-            break;
-        }
-        let obs = monitor(c, &arm.params, &end, &x);
-        k1 = step_start_derivative(c, arm, &end, &x, obs.u_e, obs.link_acceleration);
-        observer.observe(&Step { k: k + 1, t: integ.time(k + 1), x: &x, obs: &obs, alive });
-        start = end;
-        reference = reference_end;
-        phases = phases_end;
-    }
-    diverged_at
+    run_lockstep(&c.trajectory, &[(c, arm)], integ, vec![observer]).remove(0).0
 }
 
 /// Integrates one arm (`T` of width 1: f64, f32, or a counting type),
@@ -143,15 +241,15 @@ fn gather<S, L: Lanes, O>(items: &[&S], map: impl Fn(&S, &dyn Fn(f64) -> L) -> O
     })
 }
 
-/// Runs up to `L::WIDTH` arms on lanes of `L` (fewer are padded with copies
-/// of the last) with the statistics of `super::stats`; one outcome per arm.
+/// One lane group of up to `L::WIDTH` arms (fewer are padded with copies of
+/// the last): its controller and arm on lanes, and its statistics.
 #[inline(always)]
-fn run_group_body<L: Lanes>(
+fn lane_group<L: Lanes>(
     controllers: &[Controller<f64>],
     arms: &[Arm<f64>],
     integ: &Integration,
     theories: &[Option<Theory>],
-) -> Vec<Outcome<ArmStats>> {
+) -> (Controller<L>, Arm<L>, StatsAccumulator<L>) {
     let n = arms.len();
     assert!(n > 0 && n <= L::WIDTH && controllers.len() == n && theories.len() == n);
     let pick = |i: usize| i.min(n - 1);
@@ -159,22 +257,49 @@ fn run_group_body<L: Lanes>(
     let ctl_refs: Vec<&Controller<f64>> = (0..L::WIDTH).map(|i| &controllers[pick(i)]).collect();
     let arm: Arm<L> = gather(&arm_refs, |a, f| a.map(f));
     let mut c: Controller<L> = gather(&ctl_refs, |c, f| c.map(f));
-    // What every lane shares: the sweep's trajectory (evaluated once per
-    // stage time for the group), and the friction's specialization, which
-    // must hold for every lane.
-    assert!(controllers.iter().all(|k| k.trajectory == controllers[0].trajectory), "the arms of a lane group share one trajectory");
+    // The friction's and ρ_E's specializations must hold for every lane
+    // (they change no bit where they hold for one arm only).
     c.coulomb = controllers.iter().any(|k| k.coulomb);
     if let crate::control::Law::Robust(law) = &mut c.law {
         law.rho_e_constant = controllers.iter().all(|k| matches!(&k.law, crate::control::Law::Robust(r) if r.rho_e_constant));
     }
     let torque_constant: V2<L::Wide> = gather(&arm_refs, |a, f| a.params.torque_constant().map(f));
     let padded: Vec<Option<Theory>> = (0..L::WIDTH).map(|i| theories[pick(i)]).collect();
-    let mut stats = StatsAccumulator::<L>::new(integ, torque_constant, &padded);
-    let diverged_at = run(&c, &arm, integ, &mut stats);
-    (0..n)
-        .map(|i| match diverged_at[i] {
-            Some(step) => Outcome::Diverged { step },
-            None => Outcome::Ok(stats.finish(i)),
+    (c, arm, StatsAccumulator::<L>::new(integ, torque_constant, &padded))
+}
+
+/// Runs any number of arms with the statistics of `super::stats`, in lane
+/// groups of `L::WIDTH` that advance in lockstep ([`run_lockstep`]): one
+/// outcome per arm, bit for bit each arm's run alone.
+#[inline(always)]
+fn run_groups_body<L: Lanes>(
+    controllers: &[Controller<f64>],
+    arms: &[Arm<f64>],
+    integ: &Integration,
+    theories: &[Option<Theory>],
+) -> Vec<Outcome<ArmStats>> {
+    assert!(!arms.is_empty() && controllers.len() == arms.len() && theories.len() == arms.len());
+    // What every arm shares: the sweep's trajectory, evaluated once per
+    // step for all the groups.
+    assert!(controllers.iter().all(|k| k.trajectory == controllers[0].trajectory), "the arms of a run share one trajectory");
+    let w = L::WIDTH;
+    let mut groups = Vec::new();
+    let mut observers = Vec::new();
+    for start in (0..arms.len()).step_by(w) {
+        let end = (start + w).min(arms.len());
+        let (c, arm, stats) = lane_group::<L>(&controllers[start..end], &arms[start..end], integ, &theories[start..end]);
+        groups.push((c, arm));
+        observers.push(stats);
+    }
+    let refs: Vec<(&Controller<L>, &Arm<L>)> = groups.iter().map(|(c, a)| (c, a)).collect();
+    let runs = run_lockstep(&controllers[0].trajectory, &refs, integ, observers);
+    (0..arms.len())
+        .map(|i| {
+            let (diverged_at, stats) = &runs[i / w];
+            match diverged_at[i % w] {
+                Some(step) => Outcome::Diverged { step },
+                None => Outcome::Ok(stats.finish(i % w)),
+            }
         })
         .collect()
 }
@@ -211,9 +336,16 @@ pub fn group_width(precision: Precision, wide: bool) -> usize {
     1
 }
 
-/// Runs up to [`group_width`] arms with their statistics: on AVX-512 lanes
-/// when `wide` and the CPU has them (bit for bit the width-1 run of each
-/// arm), else one by one.
+/// Arms per call of [`run_group`] that share one trajectory table: the
+/// [`GROUPS_PER_CHUNK`] lane groups a thread advances in lockstep.
+pub fn chunk_width(precision: Precision, wide: bool) -> usize {
+    GROUPS_PER_CHUNK * group_width(precision, wide)
+}
+
+/// Runs up to [`chunk_width`] arms with their statistics, in lane groups
+/// of [`group_width`] advancing in lockstep: on AVX-512 lanes when `wide`
+/// and the CPU has them (bit for bit the width-1 run of each arm), else one
+/// by one.
 pub fn run_group(
     precision: Precision,
     wide: bool,
@@ -222,14 +354,14 @@ pub fn run_group(
     integ: &Integration,
     theories: &[Option<Theory>],
 ) -> Vec<Outcome<ArmStats>> {
-    assert!(arms.len() <= group_width(precision, wide));
+    assert!(arms.len() <= chunk_width(precision, wide));
     #[cfg(target_arch = "x86_64")]
     if wide && crate::numeric::lanes_available() {
         use crate::numeric::lanes::{F32x16, F64x8};
         /// The group body compiled with the wide instructions.
         #[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
         fn wide<L: Lanes>(c: &[Controller<f64>], a: &[Arm<f64>], integ: &Integration, th: &[Option<Theory>]) -> Vec<Outcome<ArmStats>> {
-            run_group_body::<L>(c, a, integ, th)
+            run_groups_body::<L>(c, a, integ, th)
         }
         // SAFETY: the CPU has AVX-512F/DQ (and with them AVX2 and FMA), checked above.
         return unsafe {
@@ -241,8 +373,8 @@ pub fn run_group(
     }
     let (c, a, th) = (controllers, arms, theories);
     match precision {
-        Precision::F64 => run_group_body::<f64>(c, a, integ, th),
+        Precision::F64 => run_groups_body::<f64>(c, a, integ, th),
         // The model and controller rounded to f32, the statistics in f64.
-        Precision::F32 => run_group_body::<f32>(c, a, integ, th),
+        Precision::F32 => run_groups_body::<f32>(c, a, integ, th),
     }
 }

@@ -44,7 +44,10 @@ pub struct HarmonicClock<T> {
 }
 
 impl<T: Real> HarmonicClock<T> {
-    /// For `signal` on the grid of `integ`, in the working precision `T`.
+    /// For `signal` on the grid of `integ`, in the working precision `T`
+    /// (inlined, like everything the lane loop calls once per group: out of
+    /// line, the lanes' sin/cos would run without the wide instructions).
+    #[inline(always)]
     pub fn new(signal: &JointSines<T>, integ: &Integration) -> Self {
         let n = signal.harmonics;
         let (half, full) = (T::from_f64(0.5 * integ.dt), T::from_f64(integ.dt));
@@ -75,6 +78,7 @@ impl<T: Real> HarmonicClock<T> {
 
     /// The phases at step k's start as [`Self::end`] reaches them from
     /// t_0 = 0: for a run that resumes at step k, as a GPU dispatch does.
+    #[inline(always)]
     pub fn at_step(&self, signal: &JointSines<T>, k: u64, integ: &Integration) -> [Phases<T>; 2] {
         let anchor = k - k % self.period;
         let mut phases = signal.phases(T::from_f64(integ.stage_times(anchor)[0]));
@@ -100,11 +104,13 @@ pub struct DisturbanceClock<T> {
 }
 
 impl<T: Real> DisturbanceClock<T> {
+    #[inline(always)]
     pub fn new(d: &Disturbance<T>, integ: &Integration) -> Self {
         DisturbanceClock { torque: HarmonicClock::new(&d.torque, integ), voltage: HarmonicClock::new(&d.voltage, integ) }
     }
 
     /// [`HarmonicClock::at_step`] of both.
+    #[inline(always)]
     pub fn at_step(&self, d: &Disturbance<T>, k: u64, integ: &Integration) -> DisturbancePhases<T> {
         DisturbancePhases { torque: self.torque.at_step(&d.torque, k, integ), voltage: self.voltage.at_step(&d.voltage, k, integ) }
     }

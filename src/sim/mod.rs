@@ -9,7 +9,7 @@ pub mod rk4;
 pub mod stats;
 pub mod trajectory;
 
-pub use engine::{group_width, run_group, simulate, Observer, Precision, Step};
+pub use engine::{chunk_width, group_width, run_group, simulate, Observer, Precision, Step};
 pub use stats::{ArmStats, StatsAccumulator, STATISTICS};
 
 use crate::numeric::{Real, V2};

@@ -183,6 +183,7 @@ pub struct Decay<W> {
 }
 
 impl<W: Lanes<Wide = W>> Decay<W> {
+    #[inline(always)]
     pub fn new(theory: &LaneTheory<W>, dt: f64) -> Self {
         Decay { per_step: (theory.neg_lambda * W::from_f64(dt)).exp(), value: W::one() }
     }
