@@ -298,8 +298,8 @@ impl Lanes for Counted {
 /// The floating-point operations of one arm-step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OperationCount {
-    /// Each arm's own work (RK4 with 4 control evaluations, the model.md §6
-    /// monitoring and the statistics), per arm-step.
+    /// Each arm's own work (RK4 with 3 control and 3 plant evaluations, k1
+    /// from the model.md §6 monitoring, and the statistics), per arm-step.
     pub per_arm: f64,
     /// Of which divisions and square roots.
     pub divisions: f64,
@@ -311,12 +311,13 @@ pub struct OperationCount {
     pub statistics_divisions: f64,
     pub statistics_square_roots: f64,
     /// What every arm shares, per step: the trajectory at the step's two new
-    /// times and the stage shifts, computed once per step for a whole lane
-    /// group (CPU) or dispatch (GPU).
+    /// times and the stage shifts, computed once per step for a thread's
+    /// lockstep chunk of lane groups (CPU) or a dispatch (GPU).
     pub shared_per_step: f64,
     /// One evaluation of the parts, at the arm's initial state: the control
-    /// law u_E (three per step: the first stage's is the monitoring's), the
-    /// plant's vector field (four per step) and the monitoring (one).
+    /// law u_E and the plant's vector field (three per step: the first
+    /// stage's come from the monitoring, for the robust law), and the
+    /// monitoring (one).
     pub control: f64,
     pub plant: f64,
     pub monitoring: f64,

@@ -77,8 +77,10 @@ pub struct BenchArgs {
     /// Largest arm count measured (of 10^2, 10^3, …: 10^6 and 10^7 fill a large GPU).
     #[arg(long, default_value_t = 100_000)]
     pub max_arms: u64,
-    /// RK4 steps per measured run.
-    #[arg(long, default_value_t = 200)]
+    /// RK4 steps per measured run (the per-arm setup, about 6 µs per arm
+    /// and thread, is then 4% of a run, as it is under 0.1% of a real 10 s
+    /// sweep; at 200 steps it would be a third).
+    #[arg(long, default_value_t = 2000)]
     pub steps: u64,
     /// Runs per measurement (the median is reported, with min and max).
     #[arg(long, default_value_t = 3)]

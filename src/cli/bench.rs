@@ -7,7 +7,7 @@ use rled::bench::{arm_steps_per_second, bench_arms, flops_per_arm_step, fma_peak
 use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
 use rled::montecarlo::sweep::{BatchRunner, CpuRunner};
 use rled::scenario::Scenario;
-use rled::sim::{group_width, Precision};
+use rled::sim::{chunk_width, Precision};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicU64;
 
@@ -106,12 +106,13 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     say!("## Floating-point operations per arm-step\n");
     say!(
         "Counted by running 200 steps of each scenario's first arm on a counting f64 type (`rled::bench::Counted`); \
-         the trajectory and stage shifts, shared by every arm, are counted once per step and divided among a lane group's arms.\n"
+         the trajectory and stage shifts, shared by every arm, are counted once per step and divided among the arms of a thread's lockstep chunk of lane groups.\n"
     );
-    let (w64, w32) = (group_width(Precision::F64, true), group_width(Precision::F32, true));
+    // The shared work is done once per step for a thread's lockstep chunk of lane groups.
+    let (w64, w32) = (chunk_width(Precision::F64, true), chunk_width(Precision::F32, true));
     for (s, c) in scenarios.iter().zip(&counts) {
         say!(
-            "- {} ({}): {:.0} per arm ({:.0} divisions, {:.0} square roots; {:.0} in the statistics, with {:.0} ÷ and {:.0} √) + {:.0} shared per step: {:.0} per arm-step at {w64} f64 lanes, {:.0} at {w32} f32 lanes",
+            "- {} ({}): {:.0} per arm ({:.0} divisions, {:.0} square roots; {:.0} in the statistics, with {:.0} ÷ and {:.0} √) + {:.0} shared per step: {:.0} per arm-step in chunks of {w64} f64 arms, {:.0} of {w32} f32 arms",
             s.name,
             s.kind().name(),
             c.per_arm,
@@ -124,7 +125,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
             c.per_arm_step(w64),
             c.per_arm_step(w32)
         );
-        say!("  - of one arm's own work: the control law {:.0} (3 per step), the plant {:.0} (4 per step), the monitoring {:.0} (1 per step)", c.control, c.plant, c.monitoring);
+        say!("  - of one arm's own work: the control law {:.0} and the plant {:.0} (3 per step each; 4 plants for the corrective law), the monitoring {:.0} (1 per step)", c.control, c.plant, c.monitoring);
     }
     say!();
     let flops: Vec<[f64; 2]> = counts.iter().map(|c| [c.per_arm_step(w64), c.per_arm_step(w32)]).collect();

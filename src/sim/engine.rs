@@ -3,9 +3,11 @@
 //! [`Observer`] that sees every step end k = 0 … N. One body for one arm
 //! (`f64`, `f32`: lanes of width 1) and for a group of eight or sixteen
 //! arms on AVX-512 lanes; the kernel's `main` in `shaders/engine.wgsl` is its
-//! twin. The state is in error coordinates, and the signals of time (the
-//! trajectory, shared by the group, and each arm's disturbances) are
-//! evaluated once per distinct stage time: t_k's are the last step's end.
+//! twin. The state is in error coordinates, and the signals of time are
+//! evaluated once per distinct stage time (t_k's are the last step's end):
+//! the trajectory once per step for the [`GROUPS_PER_CHUNK`] lane groups a
+//! thread advances in lockstep ([`run_lockstep`], a table per block of
+//! steps), each arm's disturbances by rotation (`super::harmonics`).
 //!
 //! The body is `#[inline(always)]` and calls only `#[inline(always)]`
 //! functions (no closures in the step loop), so that in [`run_group`] it is
