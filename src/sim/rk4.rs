@@ -3,7 +3,8 @@
 //! increment and the compensated state update.
 //!
 //! Twins in `shaders/rk4.wgsl`: `initial_state`, `closed_loop_derivative`,
-//! `rk4_increment`, `compensated_add`, `rk4_step`.
+//! `closed_loop_derivative_from`, `step_start_derivative`, `rk4_increment`,
+//! `compensated_add`, `rk4_step`.
 
 use super::harmonics::DisturbancePhases;
 use super::Arm;
