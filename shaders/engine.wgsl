@@ -66,9 +66,9 @@ struct ArmInput {
 // of the dispatch and one more: t_k and t_k + dt/2 (t_k the previous step's
 // end, t_0 = 0), the desired trajectory there (q, q̇, q̈, q⃛, sin q, cos q per
 // joint, ‖q̈_d‖ and its rate, evaluated in f64 and rounded), and the step's stage shifts
-// (Δe, Δė at k2, k3, k4; sim::rk4::StageShifts). Step k's end is entry
-// k + 1's start.
-const STEP_ENTRY_LEN: u32 = 42u;
+// (Δe, Δė at k2, k3, k4; sim::rk4::StageShifts), padded to whole vec4s. Step
+// k's end is entry k + 1's start.
+const STEP_ENTRY_LEN: u32 = 44u;
 const ENTRY_REFERENCE: u32 = 2u;
 const REFERENCE_LEN: u32 = 14u;
 const ENTRY_SHIFTS: u32 = 30u;
@@ -98,7 +98,22 @@ struct ArmState {
 @group(0) @binding(0) var<storage, read> cfg: Config;
 @group(0) @binding(1) var<storage, read> arms: array<ArmInput>;
 @group(0) @binding(2) var<storage, read_write> states: array<ArmState>;
-@group(0) @binding(3) var<storage, read> steps: array<array<real, STEP_ENTRY_LEN>>;
+// The step table of this dispatch, in a uniform buffer's window of
+// TABLE_BYTES (WebGPU's guaranteed uniform binding size): at most
+// TABLE_BYTES / (STEP_ENTRY_LEN·REAL_BYTES) entries, so a dispatch runs at
+// most one step fewer (371 in f32, 185 in f64; the host slices its
+// submissions so). Uniform, not storage: every invocation reads the same
+// entry, which a GPU serves from its constant cache, and lavapipe loads a
+// uniform buffer with vector gathers where it loads a storage buffer in a
+// loop over the lanes with a branch per lane (1.4× the whole kernel,
+// measured: docs/benchmarks.md).
+const TABLE_BYTES: u32 = 65536u;
+@group(0) @binding(3) var<uniform> steps: array<vec4<real>, TABLE_BYTES / (4u * REAL_BYTES)>;
+
+// Entry b of the table's row j.
+fn table_entry(j: u32, b: u32) -> real {
+    return steps[j * (STEP_ENTRY_LEN / 4u) + b / 4u][b % 4u];
+}
 
 fn is_diverged(x: ErrorState) -> bool {
     let lim = cfg.divergence_limit;
@@ -112,11 +127,11 @@ fn is_diverged(x: ErrorState) -> bool {
 // Two entries of the table's row j from offset b, read from the buffer (not
 // through a copy of the row: a private array with computed indices spills).
 fn table_pair(j: u32, b: u32) -> vec2<real> {
-    return vec2<real>(steps[j][b], steps[j][b + 1u]);
+    return vec2<real>(table_entry(j, b), table_entry(j, b + 1u));
 }
 
 fn signals_at(arm: ArmInput, j: u32, which: u32, d: DisturbancePhases) -> Signals {
-    let t = steps[j][which];
+    let t = table_entry(j, which);
     let b = ENTRY_REFERENCE + which * REFERENCE_LEN;
     let r = Reference(
         table_pair(j, b),
@@ -125,8 +140,8 @@ fn signals_at(arm: ArmInput, j: u32, which: u32, d: DisturbancePhases) -> Signal
         table_pair(j, b + 6u),
         table_pair(j, b + 8u),
         table_pair(j, b + 10u),
-        steps[j][b + 12u],
-        steps[j][b + 13u],
+        table_entry(j, b + 12u),
+        table_entry(j, b + 13u),
     );
     return Signals(t, r, sines_value_at(arm.torque, N_TORQUE, d.torque), sines_value_at(arm.voltage, N_VOLTAGE, d.voltage));
 }
@@ -200,7 +215,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let mid = clock_midpoint(clock, phases);
             var end = clock_full_step(clock, phases);
             if (k + j + 1u) % ANCHOR_PERIOD == 0u {
-                end = disturbance_phases(arm, steps[j + 1u][0]);
+                end = disturbance_phases(arm, table_entry(j + 1u, 0u));
             }
             let sig = step_signals(arm, j, start, mid, end);
             let stepped = rk4_step(arm, p, sig, dt, x, comp, k1);

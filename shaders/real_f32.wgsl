@@ -6,6 +6,8 @@
 // Prepended to rled.wgsl by src/gpu/shader.rs.
 
 alias real = f32;
+// Bytes of one real (the step table's uniform window holds TABLE_BYTES of them).
+const REAL_BYTES: u32 = 4u;
 
 // Twin: sim::harmonics::anchor_period(f32::EPSILON).
 const ANCHOR_PERIOD: u32 = 8u;

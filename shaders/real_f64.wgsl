@@ -5,6 +5,8 @@
 // Only arithmetic, sqrt, floor, abs, select and ldexp are used on f64.
 
 alias real = f64;
+// Bytes of one real (the step table's uniform window holds TABLE_BYTES of them).
+const REAL_BYTES: u32 = 8u;
 
 // Twin: sim::harmonics::anchor_period(f64::EPSILON).
 const ANCHOR_PERIOD: u32 = 64u;

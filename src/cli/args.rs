@@ -120,7 +120,9 @@ pub struct GpuOptions {
     /// GPU Slurm gave the task (docs/cluster.md); else the best adapter].
     #[arg(long, value_name = "I")]
     pub adapter_index: Option<usize>,
-    /// RK4 steps per GPU dispatch (bounds how long one dispatch runs; at most 32768).
+    /// RK4 steps per GPU submission, which the host waits for (bounds how long the GPU runs
+    /// unchecked; at most 32768). Each is split into dispatches of at most 371 steps in f32 and
+    /// 185 in f64, the step table's 64 KiB uniform window.
     #[arg(long, default_value_t = 2000)]
     pub steps_per_dispatch: u32,
 }

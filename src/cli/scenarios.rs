@@ -80,7 +80,7 @@ impl super::args::GpuOptions {
         let max = rled::gpu::MAX_STEPS_PER_DISPATCH;
         if self.steps_per_dispatch == 0 || self.steps_per_dispatch > max {
             return usage(format!(
-                "--steps-per-dispatch must be between 1 and {max} (software drivers end a shader after 65535 loop iterations), got {}",
+                "--steps-per-dispatch must be between 1 and {max} (the step tables of one submission take 64 KiB per 185 steps in f64), got {}",
                 self.steps_per_dispatch
             ));
         }

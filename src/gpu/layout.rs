@@ -16,12 +16,27 @@ pub const STATS_LEN: usize = crate::sim::STATISTICS.len();
 /// t_k + dt/2, the desired trajectory at both ([`REFERENCE_LEN`] each from
 /// [`ENTRY_REFERENCE`]: q, q̇, q̈, q⃛, sin q, cos q per joint, ‖q̈_d‖ and
 /// its rate), then
-/// the step's stage shifts (Δe, Δė at k2, k3, k4, from [`ENTRY_SHIFTS`]).
-/// Built by [`super::step_table`].
-pub const STEP_ENTRY_LEN: usize = 42;
+/// the step's stage shifts (Δe, Δė at k2, k3, k4, from [`ENTRY_SHIFTS`]),
+/// 42 entries padded to 44: the kernel reads the table as a uniform array of
+/// vec4. Built by [`super::step_table`].
+pub const STEP_ENTRY_LEN: usize = 44;
 pub const ENTRY_REFERENCE: usize = 2;
 pub const REFERENCE_LEN: usize = 14;
 pub const ENTRY_SHIFTS: usize = 30;
+
+// Whole vec4s per entry, as the kernel reads them, and room for the shifts.
+const _: () = assert!(STEP_ENTRY_LEN.is_multiple_of(4) && ENTRY_SHIFTS + 12 <= STEP_ENTRY_LEN);
+
+/// Bytes of the step table's window that one dispatch reads (WGSL
+/// `TABLE_BYTES`): WebGPU's guaranteed uniform binding size.
+pub const TABLE_BYTES: usize = 65536;
+
+/// The most steps one dispatch runs: its table holds one entry per step and
+/// one more, in [`TABLE_BYTES`] of reals of `real_bytes` (371 in f32, 185 in
+/// f64).
+pub const fn steps_per_table(real_bytes: usize) -> u32 {
+    (TABLE_BYTES / (STEP_ENTRY_LEN * real_bytes) - 1) as u32
+}
 
 macro_rules! gpu_structs {
     ($real:ty, $config:ident, $arm:ident, $state:ident) => {
@@ -316,6 +331,15 @@ mod tests {
     }
 
     #[test]
+    fn a_dispatch_table_fills_its_window_and_no_more() {
+        for real_bytes in [4, 8] {
+            let entries = steps_per_table(real_bytes) as usize + 1;
+            assert!(entries * STEP_ENTRY_LEN * real_bytes <= TABLE_BYTES, "{real_bytes}-byte reals overflow");
+            assert!((entries + 1) * STEP_ENTRY_LEN * real_bytes > TABLE_BYTES, "{real_bytes}-byte reals leave an entry unused");
+        }
+    }
+
+    #[test]
     fn shared_constants_and_statistics_slots_are_their_rust_twins() {
         use crate::sim::STATISTICS;
         let (m, _) = module(Precision::F64);
@@ -326,10 +350,13 @@ mod tests {
             ("ENTRY_REFERENCE".into(), ENTRY_REFERENCE),
             ("REFERENCE_LEN".into(), REFERENCE_LEN),
             ("ENTRY_SHIFTS".into(), ENTRY_SHIFTS),
+            ("TABLE_BYTES".into(), TABLE_BYTES),
         ]);
         for (precision, epsilon) in [(Precision::F64, f64::EPSILON), (Precision::F32, f32::EPSILON as f64)] {
             let period = crate::sim::harmonics::anchor_period(epsilon) as u32;
             assert_eq!(wgsl_constant(&module(precision).0, "ANCHOR_PERIOD"), Some(period), "{precision:?} ANCHOR_PERIOD");
+            let real_bytes = if precision == Precision::F64 { 8 } else { 4 };
+            assert_eq!(wgsl_constant(&module(precision).0, "REAL_BYTES"), Some(real_bytes), "{precision:?} REAL_BYTES");
         }
         // One slot per row of the statistics table, in its order.
         expected.extend(STATISTICS.iter().enumerate().map(|(i, s)| (format!("S_{}", s.column.to_uppercase()), i)));

@@ -159,6 +159,9 @@ pub struct Gpu {
     errors: Arc<Mutex<Vec<String>>>,
     /// Arms per batch that fit the adapter's buffer and dispatch limits.
     pub max_batch: usize,
+    /// Bytes between the per-dispatch configs of a submission (the config's
+    /// size rounded up to the adapter's storage offset alignment).
+    config_stride: u64,
 }
 
 impl Gpu {
@@ -254,19 +257,33 @@ impl Gpu {
             label: Some("rled.wgsl"),
             source: wgpu::ShaderSource::Wgsl(shader::kernel_source(precision).into()),
         });
-        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+        if limits.max_uniform_buffer_binding_size < layout::TABLE_BYTES as u64 {
+            return Err(GpuError::Device {
+                adapter: summary.name.clone(),
+                reason: format!(
+                    "its uniform bindings hold {} bytes, and the kernel's step table needs {} (WebGPU guarantees that many)",
+                    limits.max_uniform_buffer_binding_size,
+                    layout::TABLE_BYTES
+                ),
+            });
+        }
+        // The config (0) and the step table (3) are bound at a dynamic offset:
+        // one window of each per dispatch of a submission.
+        let buffer = |binding: u32, ty: wgpu::BufferBindingType, has_dynamic_offset: bool| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
+            ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset, min_binding_size: None },
             count: None,
         };
+        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
         let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("rled bindings"),
-            entries: &[storage(0, true), storage(1, true), storage(2, false), storage(3, true)],
+            entries: &[
+                buffer(0, storage(true), true),
+                buffer(1, storage(true), false),
+                buffer(2, storage(false), false),
+                buffer(3, wgpu::BufferBindingType::Uniform, true),
+            ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("rled"),
@@ -276,16 +293,30 @@ impl Gpu {
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(GpuError::Shader { adapter: summary.name.clone(), precision: precision.name(), reason: e.to_string() });
         }
-        let (arm_size, state_size) = match precision {
-            Precision::F32 => (std::mem::size_of::<GpuArmF32>(), std::mem::size_of::<GpuStateF32>()),
-            Precision::F64 => (std::mem::size_of::<GpuArmF64>(), std::mem::size_of::<GpuStateF64>()),
+        let (arm_size, state_size, config_size) = match precision {
+            Precision::F32 => (std::mem::size_of::<GpuArmF32>(), std::mem::size_of::<GpuStateF32>(), std::mem::size_of::<GpuConfigF32>()),
+            Precision::F64 => (std::mem::size_of::<GpuArmF64>(), std::mem::size_of::<GpuStateF64>(), std::mem::size_of::<GpuConfigF64>()),
         };
+        let config_stride = (config_size as u64).next_multiple_of(limits.min_storage_buffer_offset_alignment.max(1) as u64);
         let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         let by_buffer = binding / arm_size.max(state_size) as u64;
         let by_dispatch = limits.max_compute_workgroups_per_dimension as u64 * shader::WORKGROUP_SIZE as u64;
         let max_batch = by_buffer.min(by_dispatch).min(1 << 22) as usize;
         let pipelines = Mutex::new(HashMap::new());
-        Ok(Gpu { adapter: summary, precision, device, queue, module, pipeline_layout, pipelines, bind_layout, lost, errors, max_batch })
+        Ok(Gpu {
+            adapter: summary,
+            precision,
+            device,
+            queue,
+            module,
+            pipeline_layout,
+            pipelines,
+            bind_layout,
+            lost,
+            errors,
+            max_batch,
+            config_stride,
+        })
     }
 
     /// The kernel compiled for `spec` (compiled on first use, then kept).
@@ -536,14 +567,19 @@ struct StateOut {
     window: (u64, u64, bool),
 }
 
-/// Upper bound of `steps_per_dispatch`: lavapipe's loop limiter ends a
-/// shader after 65535 loop iterations, and the step loop is one.
+/// Upper bound of `steps_per_dispatch`, the steps of one submission: its
+/// step tables take 64 KiB per [`steps_per_table`] steps (11 MiB at most in
+/// f64), and it runs unchecked by the host for as long.
 pub const MAX_STEPS_PER_DISPATCH: u32 = 32768;
 
 /// Settings of a GPU batch run.
 #[derive(Clone, Copy, Debug)]
 pub struct DispatchSettings {
-    /// RK4 steps per dispatch (bounds the time of one dispatch).
+    /// RK4 steps per submission (bounds how long the GPU runs between the
+    /// host's checks). A submission is split into dispatches of at most
+    /// [`steps_per_table`] steps (371 in f32, 185 in f64), each with its
+    /// window of the step table, so a dispatch's step loop stays far below
+    /// lavapipe's loop limiter (65535 iterations).
     pub steps_per_dispatch: u32,
     /// Longest wait for one dispatch before the run is declared hung.
     pub timeout: Duration,
@@ -583,7 +619,7 @@ impl Gpu {
         let integ = scenario.integration();
         if settings.steps_per_dispatch > MAX_STEPS_PER_DISPATCH {
             return Err(GpuError::Unsupported(format!(
-                "--steps-per-dispatch {} exceeds {MAX_STEPS_PER_DISPATCH}: software drivers end shaders after 65535 loop iterations",
+                "--steps-per-dispatch {} exceeds {MAX_STEPS_PER_DISPATCH} (the step tables of one submission would pass 11 MiB)",
                 settings.steps_per_dispatch
             )));
         }
@@ -614,16 +650,23 @@ impl Gpu {
             dev.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
         let su = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        let config_buf = make("config", config_bytes(&cfg).len() as u64, su);
-        let arms_buf = make("arms", arm_bytes.len() as u64, su);
-        let states_len = (state_size * samples.len()) as u64;
-        let states_buf = make("states", states_len, su | wgpu::BufferUsages::COPY_SRC);
-        let readback = make("readback", states_len, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
         let real_size = match self.precision {
             Precision::F64 => 8,
             Precision::F32 => 4,
         };
-        let table_buf = make("steps", (cfg.step_count as u64 + 1) * (STEP_ENTRY_LEN * real_size) as u64, su);
+        // A submission of `step_count` steps is split into dispatches of at
+        // most `slice_steps`, each with its own config and step table at a
+        // dynamic offset (the table's uniform window bounds a dispatch).
+        let submission_steps = cfg.step_count;
+        let slice_steps = steps_per_table(real_size);
+        let slices = submission_steps.div_ceil(slice_steps) as u64;
+        let config_size = config_bytes(&cfg).len() as u64;
+        let config_buf = make("config", self.config_stride * slices, su);
+        let table_buf = make("steps", TABLE_BYTES as u64 * slices, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
+        let arms_buf = make("arms", arm_bytes.len() as u64, su);
+        let states_len = (state_size * samples.len()) as u64;
+        let states_buf = make("states", states_len, su | wgpu::BufferUsages::COPY_SRC);
+        let readback = make("readback", states_len, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
         let trajectory = scenario.controller_for(&scenario.single_arm()).trajectory;
         self.queue.write_buffer(&arms_buf, 0, &arm_bytes);
         self.queue.write_buffer(&states_buf, 0, &vec![0u8; states_len as usize]);
@@ -631,10 +674,24 @@ impl Gpu {
             label: Some("rled"),
             layout: &self.bind_layout,
             entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: config_buf.as_entire_binding() },
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &config_buf,
+                        offset: 0,
+                        size: std::num::NonZeroU64::new(config_size),
+                    }),
+                },
                 wgpu::BindGroupEntry { binding: 1, resource: arms_buf.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 2, resource: states_buf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 3, resource: table_buf.as_entire_binding() },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &table_buf,
+                        offset: 0,
+                        size: std::num::NonZeroU64::new(TABLE_BYTES as u64),
+                    }),
+                },
             ],
         });
         let groups = (samples.len() as u32).div_ceil(shader::WORKGROUP_SIZE);
@@ -645,23 +702,33 @@ impl Gpu {
         };
         let anchor_period = crate::sim::harmonics::anchor_period(epsilon);
         loop {
-            cfg.step_begin = step;
-            cfg.anchor_time = integ.stage_times(step as u64 - step as u64 % anchor_period)[0];
-            self.queue.write_buffer(&config_buf, 0, &config_bytes(&cfg));
-            let table = step_table(&trajectory, &integ, step as u64, cfg.step_count as u64);
-            let table_bytes: Vec<u8> = match self.precision {
-                Precision::F64 => bytemuck::cast_slice(&table).to_vec(),
-                Precision::F32 => bytemuck::cast_slice(&table.iter().map(|e| f32s(*e)).collect::<Vec<_>>()).to_vec(),
-            };
-            self.queue.write_buffer(&table_buf, 0, &table_bytes);
+            let submission_end = (step as u64 + submission_steps as u64).min(cfg.steps_total as u64) as u32;
             let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("rled steps") });
             {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("rled steps"), timestamp_writes: None });
                 pass.set_pipeline(&pipeline);
-                pass.set_bind_group(0, &bind, &[]);
-                pass.dispatch_workgroups(groups, 1, 1);
+                let mut begin = step;
+                let mut slice = 0u64;
+                while begin < submission_end || (slice == 0 && begin == submission_end) {
+                    cfg.step_begin = begin;
+                    cfg.step_count = slice_steps.min(submission_end - begin).max(1);
+                    cfg.anchor_time = integ.stage_times(begin as u64 - begin as u64 % anchor_period)[0];
+                    let table = step_table(&trajectory, &integ, begin as u64, cfg.step_count as u64);
+                    let table_bytes: Vec<u8> = match self.precision {
+                        Precision::F64 => bytemuck::cast_slice(&table).to_vec(),
+                        Precision::F32 => bytemuck::cast_slice(&table.iter().map(|e| f32s(*e)).collect::<Vec<_>>()).to_vec(),
+                    };
+                    debug_assert!(table_bytes.len() <= TABLE_BYTES, "a dispatch's step table overflows its window");
+                    let (config_offset, table_offset) = (slice * self.config_stride, slice * TABLE_BYTES as u64);
+                    self.queue.write_buffer(&config_buf, config_offset, &config_bytes(&cfg));
+                    self.queue.write_buffer(&table_buf, table_offset, &table_bytes);
+                    pass.set_bind_group(0, &bind, &[config_offset as u32, table_offset as u32]);
+                    pass.dispatch_workgroups(groups, 1, 1);
+                    begin += cfg.step_count;
+                    slice += 1;
+                }
             }
-            let last = step as u64 + cfg.step_count as u64 >= cfg.steps_total as u64;
+            let last = submission_end >= cfg.steps_total;
             if last {
                 enc.copy_buffer_to_buffer(&states_buf, 0, &readback, 0, states_len);
             }
@@ -671,7 +738,7 @@ impl Gpu {
             if let Some(e) = self.failure() {
                 return Err(fail(e));
             }
-            step = (step as u64 + cfg.step_count as u64).min(cfg.steps_total as u64) as u32;
+            step = submission_end;
             on_dispatch(step);
             if last {
                 break;
