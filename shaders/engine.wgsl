@@ -105,8 +105,8 @@ struct ArmState {
 // submissions so). Uniform, not storage: every invocation reads the same
 // entry, which a GPU serves from its constant cache, and lavapipe loads a
 // uniform buffer with vector gathers where it loads a storage buffer in a
-// loop over the lanes with a branch per lane (1.4× the whole kernel,
-// measured: docs/benchmarks.md).
+// loop over the lanes with a branch per lane (1.3–1.5× the whole kernel in
+// f32, measured: docs/benchmarks.md).
 const TABLE_BYTES: u32 = 65536u;
 @group(0) @binding(3) var<uniform> steps: array<vec4<real>, TABLE_BYTES / (4u * REAL_BYTES)>;
 
