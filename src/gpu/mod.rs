@@ -581,7 +581,7 @@ pub struct DispatchSettings {
     /// window of the step table, so a dispatch's step loop stays far below
     /// lavapipe's loop limiter (65535 iterations).
     pub steps_per_dispatch: u32,
-    /// Longest wait for one dispatch before the run is declared hung.
+    /// Longest wait for one submission before the run is declared hung.
     pub timeout: Duration,
 }
 
@@ -709,6 +709,7 @@ impl Gpu {
                 pass.set_pipeline(&pipeline);
                 let mut begin = step;
                 let mut slice = 0u64;
+                // At least one dispatch: a horizon of no steps still records step 0.
                 while begin < submission_end || (slice == 0 && begin == submission_end) {
                     cfg.step_begin = begin;
                     cfg.step_count = slice_steps.min(submission_end - begin).max(1);
