@@ -35,6 +35,7 @@ fn main() -> std::process::ExitCode {
             ("dispatch_boundaries_change_no_bit", dispatch_boundaries_change_no_bit),
             ("a_design_sweep_on_the_gpu_matches_the_cpu", a_design_sweep_on_the_gpu_matches_the_cpu),
             ("f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan", f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan),
+            ("adapters_list_the_uniform_binding_the_kernel_needs", adapters_list_the_uniform_binding_the_kernel_needs),
         ],
     )
 }
@@ -251,5 +252,33 @@ fn f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan() -> Result<(), St
             "lavapipe's f64 sin was expected to be broken; if it is fixed, docs/validation.md needs updating"
         );
     }
+    Ok(())
+}
+
+/// `rled adapters` gives every adapter's uniform binding size, and flags it
+/// exactly when it is below the step table's 64 KiB: the adapter that opens
+/// is listed without the flag.
+fn adapters_list_the_uniform_binding_the_kernel_needs() -> Result<(), String> {
+    let opened = open(Precision::F64).adapter.name;
+    let o = common::rled_with(&["adapters"], &[]);
+    common::ok(&o);
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    let mut seen = false;
+    for block in text.split("\n[").filter(|b| !b.trim().is_empty()) {
+        let limits = block.lines().find(|l| l.trim_start().starts_with("limits:")).ok_or(format!("no limits line in {block}"))?;
+        let kib: u64 = limits
+            .split("uniform binding ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .ok_or(format!("no uniform binding size in {limits}"))?;
+        let flagged = limits.contains("too small");
+        assert_eq!(flagged, kib < rled::gpu::layout::TABLE_BYTES as u64 >> 10, "{limits}");
+        if block.lines().next().is_some_and(|l| l.ends_with(&opened)) {
+            assert!(!flagged, "the adapter that opened is flagged: {limits}");
+            seen = true;
+        }
+    }
+    assert!(seen, "the adapter that opened ({opened}) is not listed:\n{text}");
     Ok(())
 }

@@ -16,8 +16,10 @@ pub fn run() -> Result<ExitCode> {
         out += &format!("    backend {}, type {}, driver {} ({})\n", a.backend, a.device_type, a.driver, a.driver_info);
         out += &format!("    SHADER_F64: {}\n", if a.shader_f64 { "yes (--precision f64 available)" } else { "no (f32 only)" });
         out += &format!(
-            "    limits: storage binding {} MiB, buffer {} MiB, {} workgroups per dimension, {} storage buffers per stage\n",
+            "    limits: storage binding {} MiB, uniform binding {} KiB{}, buffer {} MiB, {} workgroups per dimension, {} storage buffers per stage\n",
             a.max_storage_buffer_binding_size >> 20,
+            a.max_uniform_buffer_binding_size >> 10,
+            if a.max_uniform_buffer_binding_size < rled::gpu::layout::TABLE_BYTES as u64 { " (too small: the kernel needs 64)" } else { "" },
             a.max_buffer_size >> 20,
             a.max_compute_workgroups_per_dimension,
             a.max_storage_buffers_per_shader_stage

@@ -52,6 +52,8 @@ pub struct AdapterSummary {
     pub max_buffer_size: u64,
     pub max_compute_workgroups_per_dimension: u32,
     pub max_storage_buffers_per_shader_stage: u32,
+    /// The kernel's step table needs 64 KiB ([`layout::TABLE_BYTES`]).
+    pub max_uniform_buffer_binding_size: u64,
 }
 
 /// Points `XDG_RUNTIME_DIR` at the temporary folder when it is unset, as on
@@ -87,6 +89,7 @@ fn summarize(a: &wgpu::Adapter) -> AdapterSummary {
         max_buffer_size: limits.max_buffer_size,
         max_compute_workgroups_per_dimension: limits.max_compute_workgroups_per_dimension,
         max_storage_buffers_per_shader_stage: limits.max_storage_buffers_per_shader_stage,
+        max_uniform_buffer_binding_size: limits.max_uniform_buffer_binding_size,
     }
 }
 
