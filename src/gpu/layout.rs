@@ -352,11 +352,10 @@ mod tests {
             ("ENTRY_SHIFTS".into(), ENTRY_SHIFTS),
             ("TABLE_BYTES".into(), TABLE_BYTES),
         ]);
-        for (precision, epsilon) in [(Precision::F64, f64::EPSILON), (Precision::F32, f32::EPSILON as f64)] {
-            let period = crate::sim::harmonics::anchor_period(epsilon) as u32;
+        for precision in [Precision::F64, Precision::F32] {
+            let period = crate::sim::harmonics::anchor_period(precision.epsilon()) as u32;
             assert_eq!(wgsl_constant(&module(precision).0, "ANCHOR_PERIOD"), Some(period), "{precision:?} ANCHOR_PERIOD");
-            let real_bytes = if precision == Precision::F64 { 8 } else { 4 };
-            assert_eq!(wgsl_constant(&module(precision).0, "REAL_BYTES"), Some(real_bytes), "{precision:?} REAL_BYTES");
+            assert_eq!(wgsl_constant(&module(precision).0, "REAL_BYTES"), Some(precision.bytes() as u32), "{precision:?} REAL_BYTES");
         }
         // One slot per row of the statistics table, in its order.
         expected.extend(STATISTICS.iter().enumerate().map(|(i, s)| (format!("S_{}", s.column.to_uppercase()), i)));

@@ -653,15 +653,11 @@ impl Gpu {
             dev.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
         let su = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        let real_size = match self.precision {
-            Precision::F64 => 8,
-            Precision::F32 => 4,
-        };
         // A submission of `step_count` steps is split into dispatches of at
         // most `slice_steps`, each with its own config and step table at a
         // dynamic offset (the table's uniform window bounds a dispatch).
         let submission_steps = cfg.step_count;
-        let slice_steps = steps_per_table(real_size);
+        let slice_steps = steps_per_table(self.precision.bytes());
         let slices = submission_steps.div_ceil(slice_steps) as u64;
         let config_size = config_bytes(&cfg).len() as u64;
         let config_buf = make("config", self.config_stride * slices, su);
@@ -699,11 +695,7 @@ impl Gpu {
         });
         let groups = (samples.len() as u32).div_ceil(shader::WORKGROUP_SIZE);
         let mut step = 0u32;
-        let epsilon = match self.precision {
-            Precision::F64 => f64::EPSILON,
-            Precision::F32 => f32::EPSILON as f64,
-        };
-        let anchor_period = crate::sim::harmonics::anchor_period(epsilon);
+        let anchor_period = crate::sim::harmonics::anchor_period(self.precision.epsilon());
         loop {
             let submission_end = (step as u64 + submission_steps as u64).min(cfg.steps_total as u64) as u32;
             let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("rled steps") });
@@ -738,7 +730,7 @@ impl Gpu {
             }
             let index = self.queue.submit([enc.finish()]);
             dev.poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: Some(settings.timeout) })
-                .map_err(|e| fail(format!("waiting for the dispatch at step {step}: {e}")))?;
+                .map_err(|e| fail(format!("waiting for the submission at step {step}: {e}")))?;
             if let Some(e) = self.failure() {
                 return Err(fail(e));
             }

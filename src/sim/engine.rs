@@ -320,6 +320,22 @@ impl Precision {
             Precision::F64 => "f64",
         }
     }
+
+    /// Bytes of one real.
+    pub fn bytes(&self) -> usize {
+        match self {
+            Precision::F32 => 4,
+            Precision::F64 => 8,
+        }
+    }
+
+    /// The machine epsilon, in f64.
+    pub fn epsilon(&self) -> f64 {
+        match self {
+            Precision::F32 => f32::EPSILON as f64,
+            Precision::F64 => f64::EPSILON,
+        }
+    }
 }
 
 /// Arms per group of [`run_group`] in this precision: eight f64 or sixteen
