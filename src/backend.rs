@@ -91,8 +91,11 @@ impl Runner {
     pub fn adapter(&self) -> String {
         match self {
             Runner::Cpu(c) => {
-                let lanes = c.lanes && crate::numeric::lanes_available();
-                format!("rayon (CPU reference{})", if lanes { ", on AVX-512 lanes" } else { "" })
+                let path = if c.simd.supported() { c.simd } else { crate::numeric::SimdPath::Scalar };
+                match path {
+                    crate::numeric::SimdPath::Scalar => "rayon (CPU reference)".to_string(),
+                    p => format!("rayon (CPU reference, on {} lanes)", p.label()),
+                }
             }
             Runner::Gpu(g) => {
                 format!("{} ({}, {} {})", g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info)

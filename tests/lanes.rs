@@ -1,38 +1,61 @@
-//! The SIMD lane paths (eight f64 or sixteen f32 arms per instruction)
-//! against the one-arm path in the same precision: every lane operation bit
-//! for bit its scalar twin, and so the same statistics, divergence steps and
-//! theory, bit for bit. Without AVX-512 these tests are reported as
-//! ignored; with `RLED_REQUIRE_AVX512=1` they fail instead.
+//! Every SIMD lane path of the CPU (AVX-512: 8 f64 / 16 f32 arms per
+//! instruction, AVX2: 4 / 8, NEON: 2 / 4) against the one-arm path in the
+//! same precision, in one process: every lane operation bit for bit its
+//! scalar twin, and so the same statistics, divergence steps and theory,
+//! bit for bit. A path this CPU lacks is reported as ignored, with the
+//! reason; with `RLED_REQUIRE_AVX512=1` (`RLED_REQUIRE_AVX2`,
+//! `RLED_REQUIRE_NEON`) its tests fail instead. `RLED_SIMD` (which path a
+//! sweep takes) does not matter here: each test names its path.
 
 mod common;
 
+use libtest_mimic::{Arguments, Failed, Trial};
 use rled::montecarlo::sampling::Sampler;
 use rled::montecarlo::sweep::{ArmRecord, BatchRunner, CpuRunner};
+use rled::numeric::SimdPath;
 use rled::scenario::Scenario;
 use rled::sim::{ArmStats, Outcome, Precision};
 use std::sync::atomic::AtomicU64;
 
+type PathTest = fn(SimdPath) -> Result<(), String>;
+
+const TESTS: [(&str, PathTest); 4] = [
+    ("every_lane_operation_is_its_scalar_twin_bit_for_bit", every_lane_operation_is_its_scalar_twin_bit_for_bit),
+    ("robust_lanes_are_bit_for_bit_the_scalar_reference", robust_lanes_are_bit_for_bit_the_scalar_reference),
+    ("corrective_lanes_are_bit_for_bit_the_scalar_reference", corrective_lanes_are_bit_for_bit_the_scalar_reference),
+    ("lanes_record_divergence_at_the_scalar_step_and_keep_the_others", lanes_record_divergence_at_the_scalar_step_and_keep_the_others),
+];
+
 fn main() -> std::process::ExitCode {
-    let missing = (!rled::numeric::lanes_available()).then(|| "this CPU has no AVX-512, so the lane path is not used".to_string());
-    common::run_requiring(
-        missing,
-        "RLED_REQUIRE_AVX512",
-        vec![
-            ("every_lane_operation_is_its_scalar_twin_bit_for_bit", every_lane_operation_is_its_scalar_twin_bit_for_bit),
-            ("robust_lanes_are_bit_for_bit_the_scalar_reference", robust_lanes_are_bit_for_bit_the_scalar_reference),
-            ("corrective_lanes_are_bit_for_bit_the_scalar_reference", corrective_lanes_are_bit_for_bit_the_scalar_reference),
-            (
-                "lanes_record_divergence_at_the_scalar_step_and_keep_the_others",
-                lanes_record_divergence_at_the_scalar_step_and_keep_the_others,
-            ),
-        ],
-    )
+    let args = Arguments::from_args();
+    let mut trials = Vec::new();
+    for path in SimdPath::ALL.into_iter().filter(|p| *p != SimdPath::Scalar) {
+        let require_var = format!("RLED_REQUIRE_{}", path.name().to_uppercase());
+        let required = std::env::var(&require_var).is_ok_and(|v| v == "1");
+        let missing = (!path.supported()).then(|| format!("this CPU lacks {}, so the {} path is not run", path.needs(), path.name()));
+        if let Some(why) = &missing {
+            eprintln!("{}: {why}{}", path.name(), if required { format!(", but {require_var}=1: its tests fail") } else { String::new() });
+        }
+        for (name, test) in TESTS {
+            let missing = missing.clone();
+            let ignore = missing.is_some() && !required;
+            let var = require_var.clone();
+            trials.push(
+                Trial::test(format!("{}::{name}", path.name()), move || match missing {
+                    Some(why) => Err(Failed::from(format!("{var}=1 but {why}"))),
+                    None => test(path).map_err(Failed::from),
+                })
+                .with_ignored_flag(ignore),
+            );
+        }
+    }
+    libtest_mimic::run(&args, trials).exit_code()
 }
 
-fn every_lane_operation_is_its_scalar_twin_bit_for_bit() -> Result<(), String> {
-    match rled::numeric::lanes::check_lane_operations()? {
+fn every_lane_operation_is_its_scalar_twin_bit_for_bit(path: SimdPath) -> Result<(), String> {
+    match rled::numeric::lanes::check_lane_operations(path)? {
         true => Ok(()),
-        false => Err("no wide lanes on this CPU".into()),
+        false => Err(format!("no {} lanes on this CPU", path.name())),
     }
 }
 
@@ -40,55 +63,64 @@ fn bits(s: &ArmStats) -> Vec<u64> {
     s.to_array().iter().map(|v| v.to_bits()).collect()
 }
 
-fn run(s: &Scenario, n: u64, precision: Precision, lanes: bool) -> Vec<ArmRecord> {
+fn run(s: &Scenario, n: u64, precision: Precision, simd: SimdPath) -> Vec<ArmRecord> {
     let sampling = s.sampling.clone().unwrap();
     let sampler = Sampler::new(s, &sampling, 3, n);
     let arms: Vec<_> = (0..n).map(|i| sampler.sample(i)).collect();
-    CpuRunner { precision, lanes }.run_batch(s, 0, &arms, &AtomicU64::new(0)).unwrap()
+    CpuRunner { precision, simd }.run_batch(s, 0, &arms, &AtomicU64::new(0)).unwrap()
 }
 
-fn same(s: &Scenario, n: u64, precision: Precision) -> usize {
-    let scalar = run(s, n, precision, false);
-    let lanes = run(s, n, precision, true);
+/// The lane path's records against the scalar path's, bit for bit; the
+/// number of diverged arms.
+fn same(s: &Scenario, n: u64, precision: Precision, path: SimdPath) -> Result<usize, String> {
+    let scalar = run(s, n, precision, SimdPath::Scalar);
+    let lanes = run(s, n, precision, path);
     assert_eq!(scalar.len(), lanes.len());
     let mut diverged = 0;
     for (a, b) in scalar.iter().zip(&lanes) {
-        assert_eq!(a.sample, b.sample);
-        assert_eq!(a.theory, b.theory);
+        let arm = a.sample.index;
+        if a.sample != b.sample || a.theory != b.theory {
+            return Err(format!("{} {precision:?} on {path:?}: arm {arm}: the sample or the theory differs", s.name));
+        }
         match (&a.outcome, &b.outcome) {
-            (Outcome::Ok(x), Outcome::Ok(y)) => {
-                assert_eq!(bits(x), bits(y), "{} {precision:?}: arm {}: {x:?} vs {y:?}", s.name, a.sample.index)
-            }
-            (Outcome::Diverged { step: x }, Outcome::Diverged { step: y }) => {
-                assert_eq!(x, y, "arm {}", a.sample.index);
-                diverged += 1;
-            }
-            (x, y) => panic!("{} {precision:?}: arm {}: scalar {x:?}, lanes {y:?}", s.name, a.sample.index),
+            (Outcome::Ok(x), Outcome::Ok(y)) if bits(x) == bits(y) => {}
+            (Outcome::Diverged { step: x }, Outcome::Diverged { step: y }) if x == y => diverged += 1,
+            (x, y) => return Err(format!("{} {precision:?} on {path:?}: arm {arm}: scalar {x:?}, lanes {y:?}", s.name)),
         }
     }
-    diverged
+    Ok(diverged)
 }
 
-fn robust_lanes_are_bit_for_bit_the_scalar_reference() -> Result<(), String> {
-    // 13 arms: one full f64 group and one padded; 21: one full f32 group and one padded.
+/// Arms for one full and one padded lane group of `path` in `precision`.
+fn arms(path: SimdPath, precision: Precision) -> u64 {
+    let (f64s, f32s) = path.widths();
+    let w = if precision == Precision::F64 { f64s } else { f32s };
+    (w + w / 2 + 1) as u64
+}
+
+fn robust_lanes_are_bit_for_bit_the_scalar_reference(path: SimdPath) -> Result<(), String> {
     let s = common::parse(&common::scenario_text("mc_robust_box50")).with_overrides(None, Some(0.2)).unwrap();
-    same(&s, 13, Precision::F64);
-    same(&s, 21, Precision::F32);
+    for precision in [Precision::F64, Precision::F32] {
+        same(&s, arms(path, precision), precision, path)?;
+    }
     Ok(())
 }
 
-fn corrective_lanes_are_bit_for_bit_the_scalar_reference() -> Result<(), String> {
+fn corrective_lanes_are_bit_for_bit_the_scalar_reference(path: SimdPath) -> Result<(), String> {
     let s = common::parse(&common::scenario_text("mc_corrective_box50")).with_overrides(None, Some(0.2)).unwrap();
-    same(&s, 11, Precision::F64);
-    same(&s, 19, Precision::F32);
+    for precision in [Precision::F64, Precision::F32] {
+        same(&s, arms(path, precision), precision, path)?;
+    }
     Ok(())
 }
 
-fn lanes_record_divergence_at_the_scalar_step_and_keep_the_others() -> Result<(), String> {
+fn lanes_record_divergence_at_the_scalar_step_and_keep_the_others(path: SimdPath) -> Result<(), String> {
     let s = common::parse(&common::scenario_text("mc_corrective_box50")).with_overrides(Some(2e-3), Some(3.0)).unwrap();
     for precision in [Precision::F64, Precision::F32] {
-        let diverged = same(&s, 24, precision);
-        assert!(diverged > 0 && diverged < 24, "{precision:?}: {diverged} of 24 diverged");
+        let diverged = same(&s, 24, precision, path)?;
+        if diverged == 0 || diverged == 24 {
+            return Err(format!("{precision:?} on {path:?}: {diverged} of 24 diverged; the test needs some of each"));
+        }
     }
     Ok(())
 }

@@ -12,7 +12,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use rled::control::{monitor, Controller, ErrorState};
 use rled::montecarlo::sampling::{ArmSample, Sampler};
 use rled::numeric::soft_math::{self, single};
-use rled::numeric::{lanes_available, Real, V2};
+use rled::numeric::{Real, SimdPath, V2};
 use rled::scenario::Scenario;
 use rled::sim::rk4::{initial_state, rk4_step, signals_at, step_start_derivative, StageShifts, StepSignals};
 use rled::sim::{group_width, run_group, Arm, Integration, Precision};
@@ -85,9 +85,10 @@ fn scalar_step(c: &mut Criterion) {
     g.finish();
 }
 
-fn lane_group(c: &mut Criterion, precision: Precision, label: &str) {
+fn lane_group(c: &mut Criterion, precision: Precision, path: SimdPath) {
     const STEPS: u64 = 100;
-    let width = group_width(precision, true);
+    let width = group_width(precision, path);
+    let label = format!("{}-{}x{width}", path.name(), precision.name());
     let mut g = c.benchmark_group("lane group, 100 steps");
     g.throughput(Throughput::Elements(width as u64 * STEPS));
     for name in ["mc_robust_box50", "mc_corrective_box50"] {
@@ -98,20 +99,19 @@ fn lane_group(c: &mut Criterion, precision: Precision, label: &str) {
         let controllers: Vec<_> = arms.iter().map(|a| a.0.clone()).collect();
         let params: Vec<_> = arms.iter().map(|a| a.1).collect();
         let theories: Vec<_> = arms.iter().map(|a| s.arm_theory(&a.1)).collect();
-        g.bench_function(BenchmarkId::new(label, name), |b| {
-            b.iter(|| run_group(precision, true, black_box(&controllers), &params, &integ, &theories))
+        g.bench_function(BenchmarkId::new(&label, name), |b| {
+            b.iter(|| run_group(precision, path, black_box(&controllers), &params, &integ, &theories))
         });
     }
     g.finish();
 }
 
+/// Every SIMD path of this CPU, the scalar one included, side by side.
 fn lanes(c: &mut Criterion) {
-    if !lanes_available() {
-        eprintln!("no AVX-512 on this CPU: the lane-group benchmarks are skipped");
-        return;
+    for path in SimdPath::available() {
+        lane_group(c, Precision::F64, path);
+        lane_group(c, Precision::F32, path);
     }
-    lane_group(c, Precision::F64, "f64x8");
-    lane_group(c, Precision::F32, "f32x16");
 }
 
 fn sampling(c: &mut Criterion) {

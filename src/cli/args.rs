@@ -54,7 +54,7 @@ impl From<PrecisionArg> for rled::sim::Precision {
 /// Where the arms run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum BackendArg {
-    /// The CPU reference (rayon threads, AVX-512 lanes where the CPU has them).
+    /// The CPU reference (rayon threads, on the widest SIMD lanes the CPU has: AVX-512, AVX2 or NEON; RLED_SIMD=scalar|avx2|avx512|neon forces one).
     Cpu,
     /// The WGSL kernel on a GPU adapter (see `rled adapters`).
     Gpu,

@@ -66,13 +66,13 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         .unwrap_or_else(|| "unknown CPU".into());
     say!("# rled bench\n");
     say!("CPU: {cpu_name}, {cores} threads. Steps per run: {}, repeats: {} (median, and min–max).\n", a.steps, a.repeats);
+    let simd = rled::numeric::SimdPath::current();
     say!(
-        "The CPU paths run {}.\n",
-        if rled::numeric::lanes_available() {
-            "on AVX-512 lanes (`src/numeric/lanes.rs`): eight f64 or sixteen f32 arms per instruction"
-        } else {
-            "the scalar generic body (no AVX-512 here)"
-        }
+        "The CPU paths run on {} (`src/numeric/lanes/`; path `{}`{}; this CPU has: {}).\n",
+        simd.describe(),
+        simd.name(),
+        if simd == rled::numeric::SimdPath::best() { ", the widest" } else { ", forced by RLED_SIMD" },
+        rled::numeric::SimdPath::available().iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
     );
 
     // First, while this process is small: a forked child's peak memory
@@ -109,7 +109,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
          the trajectory and stage shifts, shared by every arm, are counted once per step and divided among the arms of a thread's lockstep chunk of lane groups.\n"
     );
     // The shared work is done once per step for a thread's lockstep chunk of lane groups.
-    let (w64, w32) = (chunk_width(Precision::F64, true), chunk_width(Precision::F32, true));
+    let (w64, w32) = (chunk_width(Precision::F64, simd), chunk_width(Precision::F32, simd));
     for (s, c) in scenarios.iter().zip(&counts) {
         say!(
             "- {} ({}): {:.0} per arm ({:.0} divisions, {:.0} square roots; {:.0} in the statistics, with {:.0} ÷ and {:.0} √) + {:.0} shared per step: {:.0} per arm-step in chunks of {w64} f64 arms, {:.0} of {w32} f32 arms",

@@ -66,6 +66,8 @@ fn run() -> Result<ExitCode> {
             return Ok(ExitCode::from(if e.use_stderr() { 2 } else { 0 }));
         }
     };
+    // A forced SIMD path the CPU lacks is bad input, refused before any run.
+    rled::numeric::SimdPath::chosen().map_err(|e| UsageError(e.to_string()))?;
     match cli.command {
         Command::Simulate(a) => simulate::run(a),
         Command::Sweep(a) => sweep::run(a),

@@ -106,7 +106,7 @@ fn pilot(scenario: &rled::scenario::Scenario, sampling: &rled::scenario::Samplin
     use rled::montecarlo::sweep::BatchRunner;
     let steps = scenario.integration().steps.min(4000);
     let short = scenario.clone().with_overrides(None, Some(scenario.dt * steps as f64)).map_err(|e| UsageError(e.to_string()))?;
-    let width = rled::sim::group_width(rled::sim::Precision::F64, true);
+    let width = rled::sim::group_width(rled::sim::Precision::F64, rled::numeric::SimdPath::current());
     let sampler = Sampler::new(scenario, sampling, seed, width as u64);
     let samples: Vec<_> = (0..width as u64).map(|i| sampler.sample(i)).collect();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().context("starting the pilot's thread")?;

@@ -158,6 +158,11 @@ fn worst_scenario(
     }
 }
 
+/// The default population is rounded up to a multiple of this: the widest
+/// lane group of any CPU path (`rled::numeric::SimdPath::widths`) and a
+/// multiple of every narrower one, so that no lane is padded anywhere.
+const POPULATION_MULTIPLE: usize = 16;
+
 pub fn run(a: WorstArgs) -> Result<ExitCode> {
     check_threads(a.threads)?;
     a.run.gpu.clone().checked()?;
@@ -165,13 +170,13 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     let sampling = scenario.sampling.clone().expect("load_sweep checks it");
     let seed = a.seed.unwrap_or(sampling.seed);
     let space = SearchSpace::new(&scenario, &sampling);
-    let precision: Option<rled::sim::Precision> = a.run.precision.map(Into::into);
     let population = match a.population {
         Some(p) if p < 4 => return usage(format!("--population must be at least 4, got {p}")),
         Some(p) => p,
-        None => {
-            default_population(space.dimensions().len(), 8, rled::sim::group_width(precision.unwrap_or(rled::sim::Precision::F64), true))
-        }
+        // A multiple of every lane group (16: AVX-512's f32 lanes), not of
+        // this CPU's: the search, and so its results, must not depend on the
+        // machine it runs on.
+        None => default_population(space.dimensions().len(), 8, POPULATION_MULTIPLE),
     };
     let settings = WorstSettings { seed, budget: a.budget, objective: a.objective.clone(), population, batch: BATCH };
     worst::check::<std::convert::Infallible>(&scenario, &sampling, &settings).map_err(|e| UsageError(e.to_string()))?;

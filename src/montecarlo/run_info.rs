@@ -165,7 +165,13 @@ impl RunInfo {
             };
         }
         compare!(command, version, scenario, scenario_text, controller, arms, seed, method, design, dt, t_end, t_tail);
-        compare!(divergence_limit, precision, backend, adapter, save_every);
+        compare!(divergence_limit, precision, backend, save_every);
+        // Every SIMD path of the CPU reference gives the same bits
+        // (tests/lanes.rs), so CPU shards from different CPUs are parts of
+        // one run; GPU adapters round differently.
+        if self.backend != "cpu" {
+            compare!(adapter);
+        }
         out
     }
 }

@@ -4,6 +4,7 @@
 
 use super::sampling::{ArmSample, Sampler};
 use crate::control::theory::Theory;
+use crate::numeric::SimdPath;
 use crate::scenario::{Sampling, Scenario};
 use crate::sim::{chunk_width, run_group, ArmStats, Integration, Outcome, Precision};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -95,17 +96,18 @@ pub trait BatchRunner {
 }
 
 /// The CPU reference: every arm of the batch on the current rayon pool, in
-/// groups of eight f64 or sixteen f32 arms on SIMD lanes when `lanes` is set
-/// and the CPU has AVX-512 (bit for bit the one-arm results), else one by one.
+/// lane groups of the SIMD path `simd` (2 to 16 arms per instruction; bit
+/// for bit the one-arm results on every path), or one by one on
+/// [`SimdPath::Scalar`].
 pub struct CpuRunner {
     pub precision: Precision,
-    pub lanes: bool,
+    pub simd: SimdPath,
 }
 
 impl CpuRunner {
-    /// The default: lanes where the CPU has them.
+    /// The default: the widest path the CPU has, or the one `RLED_SIMD` forces.
     pub fn new(precision: Precision) -> Self {
-        Self { precision, lanes: true }
+        Self { precision, simd: SimdPath::current() }
     }
 }
 
@@ -121,9 +123,9 @@ impl BatchRunner for CpuRunner {
         use rayon::prelude::*;
         let integ = scenario.integration();
         Ok(samples
-            .par_chunks(chunk_width(self.precision, self.lanes))
+            .par_chunks(chunk_width(self.precision, self.simd))
             .flat_map_iter(|group| {
-                let records = run_arms(scenario, &integ, self.precision, self.lanes, group);
+                let records = run_arms(scenario, &integ, self.precision, self.simd, group);
                 progress.fetch_add(group.len() as u64, Ordering::Relaxed);
                 records
             })
@@ -132,11 +134,11 @@ impl BatchRunner for CpuRunner {
 }
 
 /// Up to [`chunk_width`] sampled arms of a scenario, run together.
-pub fn run_arms(scenario: &Scenario, integ: &Integration, precision: Precision, lanes: bool, samples: &[ArmSample]) -> Vec<ArmRecord> {
+pub fn run_arms(scenario: &Scenario, integ: &Integration, precision: Precision, simd: SimdPath, samples: &[ArmSample]) -> Vec<ArmRecord> {
     let controllers: Vec<_> = samples.iter().map(|s| scenario.controller_for(&s.arm)).collect();
     let arms: Vec<_> = samples.iter().map(|s| s.arm).collect();
     let theories: Vec<_> = samples.iter().map(|s| scenario.arm_theory(&s.arm)).collect();
-    run_group(precision, lanes, &controllers, &arms, integ, &theories)
+    run_group(precision, simd, &controllers, &arms, integ, &theories)
         .into_iter()
         .zip(samples.iter().zip(theories))
         .map(|(outcome, (sample, theory))| ArmRecord { design: 0, sample: *sample, outcome, theory })

@@ -369,37 +369,48 @@ mod tests {
         assert!(near_cases > 1000 && far_cases > 1000);
     }
 
-    /// On AVX-512 lanes, a group whose lanes straddle |e| = 1/16 gives each
-    /// lane the bits of its own scalar evaluation.
+    /// On every SIMD path of this CPU, a group whose lanes straddle
+    /// |e| = 1/16 gives each lane the bits of its own scalar evaluation.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn trigonometry_near_the_trajectory_is_per_lane() {
-        use crate::numeric::lanes::F64x8;
-        use crate::numeric::Lanes;
-        if !crate::numeric::lanes_available() {
-            return;
-        }
-        #[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
-        fn on_lanes(qd: [f64; 8], e: [f64; 8]) -> [[f64; 8]; 4] {
-            let w = |a: [f64; 8]| F64x8::from_lanes(|i| a[i]);
-            let (d, ev) = (w(qd), w(e));
+        use crate::numeric::lanes::{F64x4, F64x8};
+        use crate::numeric::{Lanes, SimdPath};
+        /// (c1, c2, s2, c12) of each lane.
+        #[inline(always)]
+        fn on_lanes<L: Lanes>(qd: &[f64], e: &[f64]) -> Vec<[f64; 4]> {
+            let (d, ev) = (L::from_lanes(|i| qd[i]), L::from_lanes(|i| e[i]));
             let (s, c) = d.sin_cos();
             let t = Trig::near(V2::splat(s), V2::splat(c), V2::splat(d - ev), V2::splat(ev));
-            let lanes = |v: F64x8| std::array::from_fn(|i| v.lane(i));
-            [lanes(t.c1), lanes(t.c2), lanes(t.s2), lanes(t.c12)]
+            (0..L::WIDTH).map(|i| [t.c1.lane(i), t.c2.lane(i), t.s2.lane(i), t.c12.lane(i)]).collect()
         }
+        #[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
+        fn avx512(qd: &[f64], e: &[f64]) -> Vec<[f64; 4]> {
+            on_lanes::<F64x8>(qd, e)
+        }
+        #[target_feature(enable = "avx2,fma")]
+        fn avx2(qd: &[f64], e: &[f64]) -> Vec<[f64; 4]> {
+            on_lanes::<F64x4>(qd, e)
+        }
+        type OnLanes = unsafe fn(&[f64], &[f64]) -> Vec<[f64; 4]>;
         let all = cases();
-        for chunk in all.chunks(8).filter(|c| c.len() == 8) {
-            let qd: [f64; 8] = std::array::from_fn(|i| chunk[i].0);
-            // Every other lane far from the trajectory.
-            let e: [f64; 8] = std::array::from_fn(|i| if i % 2 == 0 { chunk[i].1 * 0.1 } else { chunk[i].1 });
-            // SAFETY: the CPU has AVX-512F/DQ, checked above.
-            let got = unsafe { on_lanes(qd, e) };
-            for i in 0..8 {
-                let (s, c) = Real::sin_cos(qd[i]);
-                let t = Trig::near(V2::splat(s), V2::splat(c), V2::splat(qd[i] - e[i]), V2::splat(e[i]));
-                for (k, v) in [t.c1, t.c2, t.s2, t.c12].into_iter().enumerate() {
-                    assert_eq!(got[k][i].to_bits(), v.to_bits(), "lane {i}: q_d = {}, e = {}", qd[i], e[i]);
+        for (path, run) in [(SimdPath::Avx512, avx512 as OnLanes), (SimdPath::Avx2, avx2 as OnLanes)] {
+            if !path.supported() {
+                continue;
+            }
+            let width = path.widths().0;
+            for chunk in all.chunks(width).filter(|c| c.len() == width) {
+                let qd: Vec<f64> = chunk.iter().map(|c| c.0).collect();
+                // Every other lane far from the trajectory.
+                let e: Vec<f64> = chunk.iter().enumerate().map(|(i, c)| if i % 2 == 0 { c.1 * 0.1 } else { c.1 }).collect();
+                // SAFETY: the CPU has the path's instructions, checked above.
+                let got = unsafe { run(&qd, &e) };
+                for i in 0..width {
+                    let (s, c) = Real::sin_cos(qd[i]);
+                    let t = Trig::near(V2::splat(s), V2::splat(c), V2::splat(qd[i] - e[i]), V2::splat(e[i]));
+                    for (k, v) in [t.c1, t.c2, t.s2, t.c12].into_iter().enumerate() {
+                        assert_eq!(got[i][k].to_bits(), v.to_bits(), "{path:?} lane {i}: q_d = {}, e = {}", qd[i], e[i]);
+                    }
                 }
             }
         }

@@ -1,8 +1,8 @@
 //! The simulation loop (model.md §8): fixed-step RK4 of the closed loop, the
 //! monitoring of model.md §6 at every step end, divergence per lane, and an
 //! [`Observer`] that sees every step end k = 0 … N. One body for one arm
-//! (`f64`, `f32`: lanes of width 1) and for a group of eight or sixteen
-//! arms on AVX-512 lanes; the kernel's `main` in `shaders/engine.wgsl` is its
+//! (`f64`, `f32`: lanes of width 1) and for a group of 2 to 16 arms on the
+//! SIMD lanes of the CPU (`crate::numeric::lanes`); the kernel's `main` in `shaders/engine.wgsl` is its
 //! twin. The state is in error coordinates, and the signals of time are
 //! evaluated once per distinct stage time (t_k's are the last step's end):
 //! the trajectory once per step for the [`GROUPS_PER_CHUNK`] lane groups a
@@ -20,7 +20,9 @@ use super::stats::{ArmStats, StatsAccumulator};
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
 use crate::control::{monitor, Controller, ErrorState, Observation, Signals};
-use crate::numeric::{Lanes, Real, V2};
+#[allow(unused_imports)]
+use crate::numeric::lanes;
+use crate::numeric::{Lanes, Real, SimdPath, V2};
 use crate::plant::Reference;
 
 /// One step end as an [`Observer`] sees it.
@@ -338,61 +340,74 @@ impl Precision {
     }
 }
 
-/// Arms per group of [`run_group`] in this precision: eight f64 or sixteen
-/// f32 on AVX-512 lanes when `wide` and the CPU has them
-/// ([`crate::numeric::lanes_available`]), else one.
-pub fn group_width(precision: Precision, wide: bool) -> usize {
-    #[cfg(target_arch = "x86_64")]
-    if wide && crate::numeric::lanes_available() {
-        use crate::numeric::lanes::{F32x16, F64x8};
-        return match precision {
-            Precision::F64 => F64x8::WIDTH,
-            Precision::F32 => F32x16::WIDTH,
-        };
+/// `path` where the CPU runs it, else the scalar path.
+fn runnable(path: SimdPath) -> SimdPath {
+    if path.supported() {
+        path
+    } else {
+        SimdPath::Scalar
     }
-    let _ = (precision, wide);
-    1
+}
+
+/// Arms per group of [`run_group`] in this precision on `path` (one where
+/// the CPU lacks it: the scalar path is taken).
+pub fn group_width(precision: Precision, path: SimdPath) -> usize {
+    let (f64s, f32s) = runnable(path).widths();
+    match precision {
+        Precision::F64 => f64s,
+        Precision::F32 => f32s,
+    }
 }
 
 /// Arms per call of [`run_group`] that share one trajectory table: the
 /// [`GROUPS_PER_CHUNK`] lane groups a thread advances in lockstep.
-pub fn chunk_width(precision: Precision, wide: bool) -> usize {
-    GROUPS_PER_CHUNK * group_width(precision, wide)
+pub fn chunk_width(precision: Precision, path: SimdPath) -> usize {
+    GROUPS_PER_CHUNK * group_width(precision, path)
 }
 
 /// Runs up to [`chunk_width`] arms with their statistics, in lane groups
-/// of [`group_width`] advancing in lockstep: on AVX-512 lanes when `wide`
-/// and the CPU has them (bit for bit the width-1 run of each arm), else one
-/// by one.
+/// of [`group_width`] advancing in lockstep on the SIMD `path` (bit for bit
+/// the width-1 run of each arm on every path; the scalar path where the
+/// CPU lacks `path`).
 pub fn run_group(
     precision: Precision,
-    wide: bool,
+    path: SimdPath,
     controllers: &[Controller<f64>],
     arms: &[Arm<f64>],
     integ: &Integration,
     theories: &[Option<Theory>],
 ) -> Vec<Outcome<ArmStats>> {
-    assert!(arms.len() <= chunk_width(precision, wide));
-    #[cfg(target_arch = "x86_64")]
-    if wide && crate::numeric::lanes_available() {
-        use crate::numeric::lanes::{F32x16, F64x8};
-        /// The group body compiled with the wide instructions.
-        #[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
-        fn wide<L: Lanes>(c: &[Controller<f64>], a: &[Arm<f64>], integ: &Integration, th: &[Option<Theory>]) -> Vec<Outcome<ArmStats>> {
-            run_groups_body::<L>(c, a, integ, th)
-        }
-        // SAFETY: the CPU has AVX-512F/DQ (and with them AVX2 and FMA), checked above.
-        return unsafe {
-            match precision {
-                Precision::F64 => wide::<F64x8>(controllers, arms, integ, theories),
-                Precision::F32 => wide::<F32x16>(controllers, arms, integ, theories),
-            }
-        };
-    }
+    assert!(arms.len() <= chunk_width(precision, path));
     let (c, a, th) = (controllers, arms, theories);
-    match precision {
-        Precision::F64 => run_groups_body::<f64>(c, a, integ, th),
-        // The model and controller rounded to f32, the statistics in f64.
-        Precision::F32 => run_groups_body::<f32>(c, a, integ, th),
+    /// The group body compiled with a path's instructions, on its f64 or
+    /// f32 lane type.
+    #[allow(unused_macros)]
+    macro_rules! on_path {
+        ($features:literal, $f64s:ty, $f32s:ty) => {{
+            #[target_feature(enable = $features)]
+            fn wide<L: Lanes>(c: &[Controller<f64>], a: &[Arm<f64>], integ: &Integration, th: &[Option<Theory>]) -> Vec<Outcome<ArmStats>> {
+                run_groups_body::<L>(c, a, integ, th)
+            }
+            // SAFETY: the CPU has the path's instructions (`runnable`).
+            unsafe {
+                match precision {
+                    Precision::F64 => wide::<$f64s>(c, a, integ, th),
+                    Precision::F32 => wide::<$f32s>(c, a, integ, th),
+                }
+            }
+        }};
+    }
+    match runnable(path) {
+        #[cfg(target_arch = "x86_64")]
+        SimdPath::Avx512 => on_path!("avx512f,avx512dq,avx2,fma", lanes::F64x8, lanes::F32x16),
+        #[cfg(target_arch = "x86_64")]
+        SimdPath::Avx2 => on_path!("avx2,fma", lanes::F64x4, lanes::F32x8),
+        #[cfg(target_arch = "aarch64")]
+        SimdPath::Neon => on_path!("neon", lanes::F64x2, lanes::F32x4),
+        _ => match precision {
+            Precision::F64 => run_groups_body::<f64>(c, a, integ, th),
+            // The model and controller rounded to f32, the statistics in f64.
+            Precision::F32 => run_groups_body::<f32>(c, a, integ, th),
+        },
     }
 }
