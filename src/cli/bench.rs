@@ -191,6 +191,34 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     }
     say!();
 
+    // Every SIMD path of this CPU on the same arms, repeats interleaved so
+    // that a noisy neighbour slows each path alike.
+    let paths = rled::numeric::SimdPath::available();
+    say!("## SIMD paths (robust, CPU, {cores} threads, {n} arms, runs interleaved)\n");
+    say!("| path | f64 arm-steps/s | f32 arm-steps/s |\n|---|---|---|");
+    let mut runs = vec![[Vec::new(), Vec::new()]; paths.len()];
+    for _ in 0..a.repeats {
+        for (k, path) in paths.iter().enumerate() {
+            for (pi, p) in [Precision::F64, Precision::F32].into_iter().enumerate() {
+                let m = all.install(|| {
+                    arm_steps_per_second((n * a.steps) as f64, 1, || {
+                        CpuRunner { precision: p, simd: *path }.run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+                    })
+                });
+                runs[k][pi].push(m.median);
+            }
+        }
+    }
+    let scalar = [Measured::of(runs[0][0].clone()).median, Measured::of(runs[0][1].clone()).median];
+    for (path, r) in paths.iter().zip(&runs) {
+        let cell = |pi: usize| {
+            let m = Measured::of(r[pi].clone());
+            format!("{} (×{:.2} of scalar)", fmt(&m), m.median / scalar[pi])
+        };
+        say!("| {} | {} | {} |", path.name(), cell(0), cell(1));
+    }
+    say!();
+
     say!("## Fraction of peak (CPU, {cores} threads, best median above)\n");
     for (ci, s) in scenarios.iter().enumerate() {
         for (pi, (name, peak)) in [("f64", p64_all), ("f32", p32_all)].into_iter().enumerate() {
