@@ -49,7 +49,36 @@ fn main() -> std::process::ExitCode {
             );
         }
     }
+    trials.push(Trial::test("rled_refuses_an_unknown_or_missing_simd_path", || {
+        rled_refuses_an_unknown_or_missing_simd_path().map_err(Failed::from)
+    }));
     libtest_mimic::run(&args, trials).exit_code()
+}
+
+/// `RLED_SIMD` that names no path, or a path this CPU lacks, is bad input
+/// (exit 2, the variable and the reason named) before anything runs; a
+/// path the CPU has is taken and named by `rled adapters`.
+fn rled_refuses_an_unknown_or_missing_simd_path() -> Result<(), String> {
+    let sweep = ["sweep", "--arms", "2", "--t-end", "0.001", "--check-dt", "0", "--out", "/nonexistent/never-written.arrow"];
+    let mut refused = vec![("sse9".to_string(), "is not a SIMD path".to_string())];
+    for p in SimdPath::ALL.into_iter().filter(|p| !p.supported()) {
+        refused.push((p.name().to_string(), format!("this CPU lacks {}", p.needs())));
+    }
+    for (value, why) in refused {
+        let o = common::rled_with(&sweep, &[("RLED_SIMD", &value)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        if o.status.code() != Some(2) || !err.contains("RLED_SIMD") || !err.contains(&why) {
+            return Err(format!("RLED_SIMD={value}: {:?}, stderr {err}", o.status));
+        }
+    }
+    for p in SimdPath::available() {
+        let o = common::rled_with(&["adapters"], &[("RLED_SIMD", p.name())]);
+        let out = String::from_utf8_lossy(&o.stdout);
+        if !o.status.success() || !out.contains(&p.describe()) {
+            return Err(format!("RLED_SIMD={}: rled adapters: {:?}\n{out}", p.name(), o.status));
+        }
+    }
+    Ok(())
 }
 
 fn every_lane_operation_is_its_scalar_twin_bit_for_bit(path: SimdPath) -> Result<(), String> {

@@ -1,10 +1,20 @@
-//! `rled adapters`: every wgpu adapter, with what it can run.
+//! `rled adapters`: the CPU's SIMD paths and every wgpu adapter, with what
+//! each can run.
 
 use super::output::print;
 use anyhow::Result;
 use std::process::ExitCode;
 
 pub fn run() -> Result<ExitCode> {
+    use rled::numeric::SimdPath;
+    let current = SimdPath::current();
+    let names: Vec<&str> = SimdPath::available().iter().map(|p| p.name()).collect();
+    print(&format!(
+        "CPU (--backend cpu): {}; paths this CPU has: {} (RLED_SIMD forces one{})\n",
+        current.describe(),
+        names.join(", "),
+        if current == SimdPath::best() { "" } else { "; it does now" }
+    ))?;
     let list = rled::gpu::list_adapters();
     if list.is_empty() {
         print("no adapters found. For a software Vulkan adapter install Mesa's lavapipe (apt-get install mesa-vulkan-drivers).\n")?;
