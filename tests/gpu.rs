@@ -264,7 +264,8 @@ fn adapters_list_the_uniform_binding_the_kernel_needs() -> Result<(), String> {
     common::ok(&o);
     let text = String::from_utf8_lossy(&o.stdout).to_string();
     let mut seen = false;
-    for block in text.split("\n[").filter(|b| !b.trim().is_empty()) {
+    // The adapters' blocks, after the CPU's line.
+    for block in text.split("\n[").filter(|b| b.lines().any(|l| l.trim_start().starts_with("backend "))) {
         let limits = block.lines().find(|l| l.trim_start().starts_with("limits:")).ok_or(format!("no limits line in {block}"))?;
         let kib: u64 = limits
             .split("uniform binding ")

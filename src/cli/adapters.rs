@@ -10,7 +10,7 @@ pub fn run() -> Result<ExitCode> {
     let current = SimdPath::current();
     let names: Vec<&str> = SimdPath::available().iter().map(|p| p.name()).collect();
     print(&format!(
-        "CPU (--backend cpu): {}; paths this CPU has: {} (RLED_SIMD forces one{})\n",
+        "CPU (--backend cpu): {}; paths this CPU has: {} (RLED_SIMD forces one{})\n\n",
         current.describe(),
         names.join(", "),
         if current == SimdPath::best() { "" } else { "; it does now" }
