@@ -5,12 +5,19 @@ use super::output::{error, line};
 use super::usage;
 use anyhow::Result;
 use rled::montecarlo::merge::{merge, MergeError};
+use rled::output::io::IoError;
 use std::process::ExitCode;
 
 pub fn run(a: MergeArgs) -> Result<ExitCode> {
     let merged = match merge(&a.inputs, &a.out, a.allow_incomplete, a.force) {
         Ok(m) => m,
         Err(MergeError::Refused(msg)) => return usage(msg),
+        // Writing the output failed (a full disk, a failing fsync or
+        // rename): a runtime failure, exit 1. Its errors name the output;
+        // those of reading name an input, which is bad input.
+        Err(MergeError::Io(e @ IoError::Io { .. })) if matches!(&e, IoError::Io { path, .. } if *path == a.out.display().to_string()) => {
+            return Err(e.into())
+        }
         Err(MergeError::Io(e)) => return usage(e.to_string()),
     };
     line(&format!("merged {} files ({} arms) into {}", merged.files, merged.rows, merged.path.display()))?;

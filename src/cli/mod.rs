@@ -52,10 +52,20 @@ pub fn main() -> ExitCode {
             for cause in err.chain().skip(1) {
                 output::error(&format!("  caused by: {cause}"));
             }
-            ExitCode::from(if err.downcast_ref::<UsageError>().is_some() { 2 } else { 1 })
+            ExitCode::from(if is_bad_input(&err) { 2 } else { 1 })
         }
     };
     code
+}
+
+/// Whether an error is the user's input (exit 2) rather than a failure of
+/// the run (exit 1): a [`UsageError`], or an output refused as it stands (it
+/// exists, or is not a regular file) or an input file that is not what it
+/// must be, wherever it surfaced.
+fn is_bad_input(err: &anyhow::Error) -> bool {
+    use rled::output::io::IoError;
+    err.downcast_ref::<UsageError>().is_some()
+        || err.chain().any(|c| matches!(c.downcast_ref::<IoError>(), Some(IoError::Exists { .. } | IoError::Invalid { .. })))
 }
 
 fn run() -> Result<ExitCode> {

@@ -2,7 +2,7 @@
 //! (temporary files removed, checkpoints kept and announced for
 //! `--resume`), then the process exits with 128 + the signal number.
 
-use rled::output::io::remove_temporary_files;
+use rled::output::io::{remove_temporary_files, stop_for_interrupt};
 use std::sync::atomic::{AtomicI32, Ordering};
 
 /// The write end of the self-pipe the signal handler writes to.
@@ -52,7 +52,8 @@ fn interrupted(sig: i32) -> ! {
         libc::SIGTERM => "terminated (SIGTERM)",
         _ => "hung up (SIGHUP)",
     };
-    let (removed, kept) = remove_temporary_files();
+    // The arms are counted in each checkpoint, and no batch is written after.
+    let (removed, kept) = stop_for_interrupt();
     let mut msg = format!("\nrled: {name}");
     for p in &removed {
         msg.push_str(&format!("; removed the unfinished {}", p.display()));

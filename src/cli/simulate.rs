@@ -171,8 +171,33 @@ fn simulate_one(
     if dir.is_file() {
         return usage(format!("--out {} is a file; give a folder", dir.display()));
     }
+    // The folders this run creates, removed again if it fails before
+    // writing anything into them (a full disk leaves no empty folder).
+    let created = dir.ancestors().take_while(|d| !d.as_os_str().is_empty() && d.symlink_metadata().is_err()).last().map(Path::to_path_buf);
     std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create output directory {}: {e}", dir.display())))?;
+    let result = simulate_into(scenario, &dir, args, sweep_row, save_every);
+    if let (Err(_), Some(top)) = (&result, created) {
+        for d in dir.ancestors() {
+            // remove_dir removes only an empty folder.
+            if std::fs::remove_dir(d).is_err() || d == top {
+                break;
+            }
+        }
+    }
+    result
+}
+
+/// [`simulate_one`] into the folder `dir`, which exists.
+fn simulate_into(
+    scenario: &Scenario,
+    dir: &Path,
+    args: &SimulateArgs,
+    sweep_row: Option<&SweepRow>,
+    save_every: u64,
+) -> Result<(ExitCode, Option<rled::montecarlo::single::SingleRun>)> {
     let traj = dir.join("trajectory.arrow");
+    // Looked at before it is opened: a FIFO there would block the read.
+    rled::output::io::check_new_output(&traj, true)?;
     if !ours_or_absent(&traj) {
         return usage(format!("{} exists and is not an rled trajectory: refusing to write over it; choose another --out", traj.display()));
     }
@@ -218,7 +243,7 @@ fn simulate_one(
     match run.outcome {
         Outcome::Ok(_) => {
             if !args.no_plots {
-                for p in rled::output::report::single_run_plots(scenario, &run, &dir)? {
+                for p in rled::output::report::single_run_plots(scenario, &run, dir)? {
                     line(&format!("wrote {}", p.display()))?;
                 }
             }

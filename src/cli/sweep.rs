@@ -204,6 +204,12 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("starting the worker threads")?;
     let mut runner = a.run.open(&pool)?;
 
+    // Before the shard goes into the name, which would hide a trailing slash.
+    if let Some(out) = &a.out {
+        if let Some(why) = rled::output::paths::unusable_output(out) {
+            return usage(format!("--out {}: {why}", out.display()));
+        }
+    }
     let path = a.out.clone().unwrap_or_else(|| default_output(&scenario, &a, &runner, shard, arms, seed));
     // A Slurm task's shard goes into the name it was given.
     let path = match (shard, a.out.is_some() && a.shard.as_deref().is_some_and(|s| s.starts_with("slurm"))) {
@@ -408,6 +414,10 @@ pub(super) fn open_checkpoint(
     resume_from: impl FnOnce(&Path) -> Result<Checkpoint>,
 ) -> Result<Checkpoint> {
     match (io::leftover(path), resume) {
+        (Some(old), _) if io::is_locked(&old) => usage(format!(
+            "{} is being written now by another rled process running this {what} (it holds the checkpoint's lock): let it finish, or stop it first; not even --force takes a live run's checkpoint",
+            old.display()
+        )),
         (Some(old), false) if !force => {
             let rows = io::read_batches(&old).map(|b| b.map(|b| b.num_rows() as u64).sum::<u64>()).unwrap_or(0);
             usage(format!(
@@ -416,7 +426,7 @@ pub(super) fn open_checkpoint(
             ))
         }
         (Some(old), false) => {
-            std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
+            io::remove_leftover(&old).map_err(|e| UsageError(e.to_string()))?;
             Ok(Checkpoint::create(path, schema)?)
         }
         (Some(old), true) => resume_from(&old),

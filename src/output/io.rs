@@ -23,6 +23,8 @@ use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
+use super::paths::{self, Identity};
+
 /// Errors while writing or reading files.
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
@@ -123,11 +125,18 @@ fn sync(file: &File) -> std::io::Result<()> {
     file.sync_all()
 }
 
-fn rename(from: &Path, to: &Path) -> std::io::Result<()> {
+/// Renames `from` into place as `to`, replacing nothing unless `replace`,
+/// and then only a regular file (see [`paths::rename_into_place`]).
+fn rename(from: &Path, to: &Path, replace: bool) -> Result<(), IoError> {
     if fault::current() == Some(Fault::Rename) {
-        return Err(fault::injected("rename"));
+        return Err(IoError::io(to, fault::injected("rename")));
     }
-    std::fs::rename(from, to)
+    paths::rename_into_place(from, to, replace).map_err(|e| match e.kind() {
+        // Another process put a file there since the output was checked.
+        std::io::ErrorKind::AlreadyExists => IoError::Exists { path: to.display().to_string() },
+        std::io::ErrorKind::InvalidInput => IoError::invalid(to, e.to_string()),
+        _ => IoError::io(to, e),
+    })
 }
 
 /// fsync of the folder holding `path`, so that a rename into it is durable.
@@ -195,6 +204,24 @@ pub fn remove_temporary_files() -> (Vec<PathBuf>, Vec<(PathBuf, u64, PathBuf)>) 
     (removed, r.checkpoints.clone())
 }
 
+/// What an interrupted process leaves, as [`remove_temporary_files`], with
+/// each checkpoint's arms counted in the file itself; the registry stays
+/// held, so that no batch is written after the count (the caller exits).
+pub fn stop_for_interrupt() -> (Vec<PathBuf>, Vec<(PathBuf, u64, PathBuf)>) {
+    let r = registry();
+    let removed = r.temporary.iter().filter(|p| std::fs::remove_file(p).is_ok()).cloned().collect();
+    let kept = r
+        .checkpoints
+        .iter()
+        .map(|(path, arms, target)| {
+            let counted = read_batches(path).map(|b| b.map(|b| b.num_rows() as u64).sum());
+            (path.clone(), counted.unwrap_or(*arms), target.clone())
+        })
+        .collect();
+    std::mem::forget(r);
+    (removed, kept)
+}
+
 // ----------------------------------------------------------- names
 
 /// File names longer than this are shortened in temporary names (most file
@@ -231,12 +258,40 @@ pub fn incomplete_path(path: &Path) -> PathBuf {
     path.with_extension("incomplete.arrow")
 }
 
-/// Refuses an existing `path` unless `force`.
+/// Refuses an existing `path` unless `force`, and whatever `force` says a
+/// path that is not a regular file (a device, a FIFO, a socket, a folder)
+/// or that ends with a slash: `--force` replaces results, nothing else.
 pub fn check_new_output(path: &Path, force: bool) -> Result<(), IoError> {
+    if let Some(why) = paths::unusable_output(path) {
+        return Err(IoError::invalid(path, why));
+    }
     if !force && path.symlink_metadata().is_ok() {
         return Err(IoError::Exists { path: path.display().to_string() });
     }
     Ok(())
+}
+
+/// Removes what an earlier run of a sweep left (its checkpoint or its
+/// incomplete file), as `--force` asks; refused while a live process holds
+/// it, and where another process put a new one in its place meanwhile.
+pub fn remove_leftover(path: &Path) -> Result<(), IoError> {
+    let file = File::open(path).map_err(|e| IoError::io(path, e))?;
+    let _lock = Lock::take(&file, path).map_err(|_| {
+        IoError::invalid(
+            path,
+            "is being written now by a running rled process (it holds the file's lock): --force never takes a live run's checkpoint; let that run finish, or stop it first",
+        )
+    })?;
+    let identity = Identity::of(&file).map_err(|e| IoError::io(path, e))?;
+    if !identity.is_at(path) {
+        return Err(IoError::invalid(path, "was replaced by another rled process just now; run the command again"));
+    }
+    std::fs::remove_file(path).map_err(|e| IoError::io(path, e))
+}
+
+/// Whether a live process holds the lock of `path` (a sweep writing its checkpoint).
+pub fn is_locked(path: &Path) -> bool {
+    paths::is_locked(path)
 }
 
 // ------------------------------------------------------------ AtomicFile
@@ -247,19 +302,40 @@ pub struct AtomicFile {
     final_path: PathBuf,
     tmp_path: PathBuf,
     file: Option<BufWriter<Tracked>>,
+    /// Whether an existing (regular) file may be replaced.
+    replace: bool,
+    /// The temporary file, to check at the rename that it is still ours.
+    identity: Identity,
+    /// Held while the file is written, so that no process (here or on
+    /// another machine of a shared folder) takes it for a dead one's.
+    _lock: Lock,
 }
 
 impl AtomicFile {
     /// Starts `path`; refuses an existing one unless `force`.
     pub fn create(path: &Path, force: bool) -> Result<AtomicFile, IoError> {
         check_new_output(path, force)?;
-        if path.is_dir() {
-            return Err(IoError::invalid(path, "is a folder; give a file name"));
-        }
+        paths::remove_stale_temporaries(path.parent().unwrap_or(Path::new(".")));
         let tmp_path = temporary_path(path);
         let file = create_file(&tmp_path, false).map_err(|e| IoError::io(path, e))?;
         registry().temporary.push(tmp_path.clone());
-        Ok(AtomicFile { final_path: path.to_path_buf(), tmp_path, file: Some(BufWriter::new(Tracked { file, written: 0 })) })
+        let started = Identity::of(&file).map_err(|e| IoError::io(&tmp_path, e)).and_then(|id| Ok((id, Lock::take(&file, &tmp_path)?)));
+        let (identity, lock) = match started {
+            Ok(s) => s,
+            Err(e) => {
+                let _ = std::fs::remove_file(&tmp_path);
+                registry().temporary.retain(|p| p != &tmp_path);
+                return Err(e);
+            }
+        };
+        Ok(AtomicFile {
+            final_path: path.to_path_buf(),
+            tmp_path,
+            file: Some(BufWriter::new(Tracked { file, written: 0 })),
+            replace: force,
+            identity,
+            _lock: lock,
+        })
     }
 
     pub fn path(&self) -> &Path {
@@ -279,10 +355,21 @@ impl AtomicFile {
             let tracked = w.into_inner().map_err(|e| IoError::io(&path, e.into_error()))?;
             sync(&tracked.file).map_err(|e| IoError::io(&path, e))?;
             drop(tracked);
-            rename(&self.tmp_path, &path).map_err(|e| IoError::io(&path, e))
+            if !self.identity.is_at(&self.tmp_path) {
+                return Err(IoError::invalid(
+                    &path,
+                    format!(
+                        "its temporary file {} was replaced or removed by another process; not putting it in place",
+                        self.tmp_path.display()
+                    ),
+                ));
+            }
+            rename(&self.tmp_path, &path, self.replace)
         })();
         if let Err(e) = put_in_place {
-            let _ = std::fs::remove_file(&self.tmp_path);
+            if self.identity.is_at(&self.tmp_path) {
+                let _ = std::fs::remove_file(&self.tmp_path);
+            }
             self.forget();
             return Err(e);
         }
@@ -307,7 +394,7 @@ impl Write for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.file.take().is_some() {
+        if self.file.take().is_some() && self.identity.is_at(&self.tmp_path) {
             let _ = std::fs::remove_file(&self.tmp_path);
             self.forget();
         }
@@ -408,7 +495,7 @@ pub fn read_arrow_file(path: &Path) -> Result<ArrowContents, IoError> {
 
 /// Holds an exclusive advisory lock on a file while it lives (the lock goes
 /// with the descriptor it holds).
-struct Lock(#[allow(dead_code)] File);
+pub(crate) struct Lock(#[allow(dead_code)] File);
 
 impl Lock {
     fn take(file: &File, path: &Path) -> Result<Lock, IoError> {
@@ -433,19 +520,50 @@ pub struct Checkpoint {
     /// Bytes of the file that hold complete, durable batches.
     durable: u64,
     rows: u64,
+    /// The file this process writes, to check at the rename that `path`
+    /// still names it.
+    identity: Identity,
     _lock: Lock,
 }
 
 impl Checkpoint {
     /// Starts the checkpoint of `final_path` (there must be none: see
     /// [`recover`] for one left by an earlier run).
+    ///
+    /// The file is started (locked, its schema durable) under a temporary
+    /// name and only then renamed, without replacing anything, to its
+    /// checkpoint name: a checkpoint is never seen unlocked, so that no
+    /// `--force` of another process takes it for a dead run's.
     pub fn create(final_path: &Path, schema: &SchemaRef) -> Result<Checkpoint, IoError> {
         let path = checkpoint_path(final_path);
-        let file = create_file(&path, true).map_err(|e| match e.kind() {
-            std::io::ErrorKind::AlreadyExists => IoError::invalid(&path, "a checkpoint of this sweep exists already"),
-            _ => IoError::io(&path, e),
-        })?;
-        Self::start(final_path, path, file, schema, std::iter::empty())
+        paths::remove_stale_temporaries(path.parent().unwrap_or(Path::new(".")));
+        let new = temporary_path(&path);
+        let file = create_file(&new, false).map_err(|e| IoError::io(&path, e))?;
+        let mut c = Self::start(final_path, new.clone(), file, schema, std::iter::empty())?;
+        let placed = match rename(&new, &path, false) {
+            Err(IoError::Exists { .. }) => {
+                Err(IoError::invalid(&path, "a checkpoint of this sweep exists already (another rled process started it just now)"))
+            }
+            other => other,
+        };
+        if let Err(e) = placed.and_then(|()| sync_folder(&path).map_err(|e| IoError::io(&path, e))) {
+            c.writer = None;
+            c.unregister();
+            if c.identity.is_at(&new) {
+                let _ = std::fs::remove_file(&new);
+            }
+            return Err(e);
+        }
+        c.moved_to(path);
+        Ok(c)
+    }
+
+    /// The checkpoint's file now has the name `path`.
+    fn moved_to(&mut self, path: PathBuf) {
+        if let Some(entry) = registry().checkpoints.iter_mut().find(|e| e.0 == self.path) {
+            entry.0 = path.clone();
+        }
+        self.path = path;
     }
 
     /// Starts `file` at `path` with `batches` already in it (durable when this returns).
@@ -457,7 +575,16 @@ impl Checkpoint {
         batches: impl Iterator<Item = Result<RecordBatch, IoError>>,
     ) -> Result<Checkpoint, IoError> {
         let lock = Lock::take(&file, &path)?;
-        let mut c = Checkpoint { final_path: final_path.to_path_buf(), path: path.clone(), writer: None, durable: 0, rows: 0, _lock: lock };
+        let identity = Identity::of(&file).map_err(|e| IoError::io(&path, e))?;
+        let mut c = Checkpoint {
+            final_path: final_path.to_path_buf(),
+            path: path.clone(),
+            writer: None,
+            durable: 0,
+            rows: 0,
+            identity,
+            _lock: lock,
+        };
         let started = (|| {
             let writer = FileWriter::try_new(Tracked { file, written: 0 }, schema).map_err(|e| IoError::arrow(&path, e))?;
             c.writer = Some(writer);
@@ -508,14 +635,19 @@ impl Checkpoint {
 
     /// Appends a batch and makes it durable. On failure the file is cut
     /// back to its last durable batch, so that it stays a valid checkpoint.
+    ///
+    /// The registry is held meanwhile: an interrupt, which takes it and
+    /// never gives it back, then counts the arms in the file knowing that
+    /// no batch is half-way and none comes after.
     pub fn write(&mut self, batch: &RecordBatch) -> Result<(), IoError> {
         let path = self.path.clone();
+        let mut registry = registry();
         let result = self.writer().write(batch).map_err(|e| IoError::arrow(&path, e)).and_then(|()| self.make_durable());
         match result {
             Ok(()) => {
                 self.rows += batch.num_rows() as u64;
                 let rows = self.rows;
-                if let Some(entry) = registry().checkpoints.iter_mut().find(|c| c.0 == path) {
+                if let Some(entry) = registry.checkpoints.iter_mut().find(|c| c.0 == path) {
                     entry.1 = rows;
                 }
                 Ok(())
@@ -584,7 +716,14 @@ impl Checkpoint {
         }
         w.finish().map_err(|e| IoError::arrow(&path, e))?;
         sync(&w.get_ref().file).map_err(|e| IoError::io(&path, e))?;
-        rename(&path, target).map_err(|e| IoError::io(target, e))?;
+        // Only the file this process wrote goes in place.
+        if !self.identity.is_at(&path) {
+            return Err(IoError::invalid(
+                &path,
+                "the checkpoint is no longer the file this run wrote (another process replaced or removed it): its results are not put in place",
+            ));
+        }
+        rename(&path, target, force)?;
         self.writer = None;
         self.unregister();
         sync_folder(target).map_err(|e| IoError::io(target, e))?;
@@ -672,16 +811,20 @@ pub fn recover(
     // cannot both go on.
     let old = File::open(from).map_err(|e| IoError::io(from, e))?;
     let _old_lock = Lock::take(&old, from)?;
+    let old_identity = Identity::of(&old).map_err(|e| IoError::io(from, e))?;
+    if !old_identity.is_at(from) {
+        return Err(IoError::invalid(from, "was replaced by another process while this one opened it; run the command again"));
+    }
     let copy = sibling(final_path, ".partial.copy");
     let file = create_file(&copy, false).map_err(|e| IoError::io(&copy, e))?;
     let batches = read_batches(from)?;
     let mut c = Checkpoint::start(final_path, copy.clone(), file, schema, batches.map(|b| check(&b).map(|()| b)))?;
-    rename(&copy, &checkpoint).map_err(|e| IoError::io(&checkpoint, e))?;
+    // The copy replaces the checkpoint it was read from (locked by this
+    // process, so still that file), and nothing else.
+    let replace = from == checkpoint.as_path() && old_identity.is_at(&checkpoint);
+    rename(&copy, &checkpoint, replace)?;
     sync_folder(&checkpoint).map_err(|e| IoError::io(&checkpoint, e))?;
-    if let Some(entry) = registry().checkpoints.iter_mut().find(|e| e.0 == copy) {
-        entry.0 = checkpoint.clone();
-    }
-    c.path = checkpoint;
+    c.moved_to(checkpoint);
     if from != c.path.as_path() {
         // An incomplete file, now copied into the checkpoint.
         let _ = std::fs::remove_file(from);

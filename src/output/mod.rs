@@ -6,6 +6,7 @@
 
 pub mod html;
 pub mod io;
+pub mod paths;
 pub mod plot;
 pub mod report;
 pub mod sweep_report;

@@ -255,14 +255,27 @@ impl Scenario {
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         let file = path.display().to_string();
         let err = |reason: String| ScenarioError { file: file.clone(), key: "(file)".into(), reason };
+        let too_big = |size: String| {
+            err(format!(
+                "{size} bytes; a scenario file may have at most {} (it is stored in every results file)",
+                validate::MAX_SCENARIO_BYTES
+            ))
+        };
         let size = std::fs::metadata(path).map_err(|e| err(format!("cannot read: {e}")))?.len();
         if size > validate::MAX_SCENARIO_BYTES as u64 {
-            return Err(err(format!(
-                "is {size} bytes; a scenario file may have at most {} (it is stored in every results file)",
-                validate::MAX_SCENARIO_BYTES
-            )));
+            return Err(too_big(format!("is {size}")));
         }
-        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
+        // The size a file reports is not what it holds (a device reports 0,
+        // and /dev/zero never ends): the read itself stops one byte past the cap.
+        use std::io::Read;
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .and_then(|f| f.take(validate::MAX_SCENARIO_BYTES as u64 + 1).read_to_end(&mut bytes))
+            .map_err(|e| err(format!("cannot read: {e}")))?;
+        if bytes.len() > validate::MAX_SCENARIO_BYTES {
+            return Err(too_big(format!("holds more than {}", validate::MAX_SCENARIO_BYTES)));
+        }
+        let text = String::from_utf8(bytes).map_err(|e| err(format!("is not UTF-8 text ({e})")))?;
         Self::parse(&text, &file)
     }
 

@@ -31,6 +31,15 @@ pub const MAX_DESIGNS: usize = 10_000;
 /// Largest scenario text: it is stored in every results file.
 pub const MAX_SCENARIO_BYTES: usize = 1 << 20;
 
+/// The largest phase of a signal, fixed or a sampled range's bound [rad].
+/// ω t + φ is evaluated by polynomials accurate to |x| ≈ 1e5 (f64) and
+/// 1e4 (f32) after range reduction (numeric/soft_math.rs): a phase far
+/// beyond would give wrong sines, or, sampled over a range too wide for
+/// its width to be a number, NaN, and so a false divergence. Phases are
+/// refused beyond it rather than reduced modulo 2π, which would change the
+/// bits of every run whose phases lie outside [0, 2π).
+pub const MAX_PHASE: f64 = 1000.0;
+
 /// Longest scenario name (it becomes a file name, with suffixes).
 const MAX_NAME_LEN: usize = 100;
 
@@ -48,6 +57,16 @@ impl Checker<'_> {
             Ok(v)
         } else {
             Err(self.err(key, format!("must be a finite number, got {v}")))
+        }
+    }
+
+    /// A phase: finite and at most [`MAX_PHASE`] in magnitude.
+    fn phase(&self, key: &str, v: f64) -> Result<f64, ScenarioError> {
+        self.finite(key, v)?;
+        if v.abs() <= MAX_PHASE {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("must lie in [-{MAX_PHASE}, {MAX_PHASE}] rad (an angle: give it modulo 2π), got {v}")))
         }
     }
 
@@ -137,7 +156,7 @@ impl Checker<'_> {
                 let hk = format!("{key}[{h}]");
                 sines.amp[h] = self.finite(&format!("{hk}.amp"), raw.amp)?;
                 sines.freq[h] = self.finite(&format!("{hk}.freq"), raw.freq)?;
-                sines.phase[h] = self.finite(&format!("{hk}.phase"), raw.phase.unwrap_or(0.0))?;
+                sines.phase[h] = self.phase(&format!("{hk}.phase"), raw.phase.unwrap_or(0.0))?;
             }
         }
         out.harmonics = s.joint1.len().max(s.joint2.len());
@@ -499,7 +518,12 @@ fn sampling_from_raw(ck: &Checker, rs: &RawSampling, nominal: &ArmParams<f64>) -
         let freq = ck.range(&format!("{key}.freq"), &r.freq)?;
         ck.non_negative(&format!("{key}.freq"), freq[0])?;
         let phase = match &r.phase {
-            Some(p) => ck.range(&format!("{key}.phase"), p)?,
+            Some(p) => {
+                let r = ck.range(&format!("{key}.phase"), p)?;
+                ck.phase(&format!("{key}.phase"), r[0])?;
+                ck.phase(&format!("{key}.phase"), r[1])?;
+                r
+            }
             None => [0.0, std::f64::consts::TAU],
         };
         Ok(Some(SignalRanges { harmonics: r.harmonics as usize, amp, freq, phase }))
