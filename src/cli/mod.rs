@@ -20,7 +20,7 @@ mod sweep;
 mod validate;
 mod worst;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use args::{Cli, Command};
 use clap::Parser;
 use std::process::ExitCode;
@@ -72,7 +72,11 @@ fn run() -> Result<ExitCode> {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
-            let _ = e.print();
+            // --help and --version go to stdout, which may be closed or full.
+            let printed = e.print().and_then(|()| std::io::Write::flush(&mut std::io::stdout()));
+            if !e.use_stderr() {
+                printed.context("writing to standard output")?;
+            }
             return Ok(ExitCode::from(if e.use_stderr() { 2 } else { 0 }));
         }
     };

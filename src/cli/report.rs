@@ -6,8 +6,9 @@ use super::UsageError;
 use anyhow::Result;
 use rled::montecarlo::results::ResultsFile;
 use rled::output::html;
-use rled::output::io::write_atomic;
+use rled::output::io::{move_into_place, temporary_path, AtomicFile, IoError};
 use rled::output::sweep_report::{SweepReport, THEOREM_SLACK};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -26,6 +27,28 @@ fn remove_stale_plots(dir: &Path, drawn: &[PathBuf]) -> Result<()> {
     Ok(())
 }
 
+/// The report (its text, where its text and page went, its plots) into
+/// `dir`, by way of `staging`.
+fn write_report(a: &ReportArgs, report: &SweepReport, dir: &Path, staging: &Path) -> Result<(String, PathBuf, PathBuf, Vec<PathBuf>)> {
+    let staged = if a.no_plots { Vec::new() } else { report.plots(staging)? };
+    let images: Vec<PathBuf> = staged.iter().map(|p| dir.join(p.file_name().unwrap_or_default())).collect();
+    let md = report.markdown(&images);
+    let page = html::page(&format!("rled report: {}", a.file.display()), &md, staging).map_err(anyhow::Error::msg)?;
+    let mut md_file = AtomicFile::create(&dir.join("report.md"), true)?;
+    let mut html_file = AtomicFile::create(&dir.join("report.html"), true)?;
+    for (f, text) in [(&mut md_file, &md), (&mut html_file, &page)] {
+        f.write_all(text.as_bytes()).map_err(|e| IoError::io(f.path(), e))?;
+        f.sync()?;
+    }
+    for (from, to) in staged.iter().zip(&images) {
+        move_into_place(from, to, true)?;
+    }
+    remove_stale_plots(dir, &images)?;
+    let md_path = md_file.commit()?;
+    let html_path = html_file.commit()?;
+    Ok((md, md_path, html_path, images))
+}
+
 pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let results = ResultsFile::read(&a.file).map_err(|e| UsageError(e.to_string()))?;
     let mut report = SweepReport::from_results(&results);
@@ -35,12 +58,14 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let stem = a.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());
     let dir = parent.join(format!("{stem}_report"));
     std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
-    let images = if a.no_plots { Vec::new() } else { report.plots(&dir)? };
-    remove_stale_plots(&dir, &images)?;
-    let md = report.markdown(&images);
-    let md_path = write_atomic(&dir.join("report.md"), md.as_bytes(), true)?;
-    let page = html::page(&format!("rled report: {}", a.file.display()), &md, &dir).map_err(anyhow::Error::msg)?;
-    let html_path = write_atomic(&dir.join("report.html"), page.as_bytes(), true)?;
+    // Everything is written and made durable aside first, the plots in a
+    // folder of their own, and put in place only then: a report that fails
+    // leaves the earlier one as it was, not new plots beside old text.
+    let staging = temporary_path(&dir.join("plots"));
+    std::fs::create_dir_all(&staging).map_err(|e| UsageError(format!("cannot create {}: {e}", staging.display())))?;
+    let written = write_report(&a, &report, &dir, &staging);
+    let _ = std::fs::remove_dir_all(&staging);
+    let (md, md_path, html_path, images) = written?;
     print(&md)?;
     let mut wrote = format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
     for p in &images {

@@ -89,8 +89,21 @@ impl super::args::GpuOptions {
 }
 
 impl super::args::BackendOptions {
+    /// Refuses `--adapter`/`--adapter-index` with `--backend cpu`, where
+    /// they would be ignored silently.
+    pub fn check_adapter(&self) -> Result<()> {
+        if matches!(self.backend, super::args::BackendArg::Cpu) && (self.gpu.adapter.is_some() || self.gpu.adapter_index.is_some()) {
+            let flag = if self.gpu.adapter.is_some() { "--adapter" } else { "--adapter-index" };
+            return super::usage(format!(
+                "{flag} picks a GPU adapter, and --backend cpu uses none: drop {flag}, or use --backend gpu (or auto)"
+            ));
+        }
+        Ok(())
+    }
+
     /// Opens the backend, on `pool`'s threads.
     pub fn open(&self, pool: &rayon::ThreadPool) -> Result<rled::backend::Runner> {
+        self.check_adapter()?;
         let gpu = self.gpu.clone().checked()?;
         let precision = self.precision.map(Into::into);
         let adapter = gpu.selection();

@@ -4,7 +4,7 @@
 //! array task it runs in.
 
 use super::args::SlurmArgs;
-use super::output::line;
+use super::output::{line, print};
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
 use rled::montecarlo::sweep::{CpuRunner, Shard};
@@ -119,7 +119,41 @@ fn pilot(scenario: &rled::scenario::Scenario, sampling: &rled::scenario::Samplin
     Ok((rate, format!("a pilot of {width} arms × {runs} steps on one CPU thread of this machine ran at {rate:.3e} arm-steps/s")))
 }
 
+/// Refuses a value that goes into a job script with a control character
+/// in it: a newline would end the `#SBATCH` line or the command and start
+/// another (`--partition $'x\n#SBATCH --wrap=…'`), which no quoting stops.
+fn check_script_value(what: &str, value: &str) -> Result<()> {
+    match value.chars().find(|c| c.is_control()) {
+        Some(c) => usage(format!(
+            "{what} {value:?} holds the control character {:?} (U+{:04X}): it would break the job script, whose lines Slurm reads; refused",
+            c, c as u32
+        )),
+        None => Ok(()),
+    }
+}
+
 pub fn run(a: SlurmArgs) -> Result<ExitCode> {
+    if let Some(p) = &a.partition {
+        check_script_value("--partition", p)?;
+    }
+    if let Some(t) = &a.time {
+        check_script_value("--time", t)?;
+    }
+    if let Some(adapter) = &a.run.gpu.adapter {
+        check_script_value("--adapter", adapter)?;
+    }
+    for d in &a.rows.design {
+        check_script_value("--design", d)?;
+    }
+    if let Some(out) = &a.out {
+        check_script_value("--out", &out.display().to_string())?;
+    }
+    check_script_value("the scenario", &a.scenario)?;
+    // Every word of the command line goes into the script's comment.
+    for w in std::env::args() {
+        check_script_value("an argument", &w)?;
+    }
+    a.run.check_adapter()?;
     if a.tasks == 0 {
         return usage("--tasks must be at least 1");
     }
@@ -154,6 +188,8 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
     }
     let rled = std::env::current_exe().and_then(|p| p.canonicalize()).context("finding this rled's path")?;
     let rled = rled.display().to_string();
+    check_script_value("this rled's path", &rled)?;
+    check_script_value("the output folder", &dir.display().to_string())?;
 
     // What every task passes to `rled sweep`: the sweep's settings, resolved.
     let mut sweep_flags: Vec<String> = vec!["--arms".into(), arms.to_string(), "--seed".into(), seed.to_string()];
@@ -297,10 +333,10 @@ exec {rled} report {merged}
             sh(&array_script.display().to_string()),
             sh(&merge_script.display().to_string())
         );
-        print!("{out}");
+        print(&out)?;
         return Ok(ExitCode::SUCCESS);
     }
-    print!("{out}");
+    print(&out)?;
     let array_id = sbatch(&[array_script.as_os_str()])?;
     let dependency = format!("--dependency=afterany:{array_id}");
     let merge_id = sbatch(&[std::ffi::OsStr::new(&dependency), merge_script.as_os_str()])?;

@@ -58,6 +58,9 @@ struct FileJournal<'a> {
     replayed: usize,
     /// The design being searched: its rows get it in their `design` column.
     design: u32,
+    /// Whether writing the checkpoint failed (a full disk): a failure of
+    /// the run, not of its input.
+    write_failed: bool,
 }
 
 impl FileJournal<'_> {
@@ -107,7 +110,10 @@ impl Journal for FileJournal<'_> {
                 self.replayed += 1;
                 Ok(())
             }
-            None => self.checkpoint.write(&batch).map_err(|e| e.to_string()),
+            None => self.checkpoint.write(&batch).map_err(|e| {
+                self.write_failed = true;
+                e.to_string()
+            }),
         }
     }
 }
@@ -258,6 +264,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         stored: stored.into(),
         replayed: 0,
         design: 0,
+        write_failed: false,
     };
     let counter = Arc::new(AtomicU64::new(0));
     let total = designs.len() as u64 * (2 * a.budget - population as u64);
@@ -275,15 +282,22 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
                 progress.finish();
                 let kept = journal.checkpoint.rows();
                 let at = journal.checkpoint.path().to_path_buf();
-                drop(journal);
-                if kept > 0 && at.exists() {
-                    error(&format!(
-                        "rled: the {kept} rows evaluated before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
-                        at.display()
-                    ));
+                let write_failed = journal.write_failed;
+                if kept == 0 {
+                    // Nothing done worth resuming: no empty checkpoint is left behind.
+                    let _ = journal.checkpoint.abandon(&[]);
+                } else {
+                    drop(journal);
+                    if at.exists() {
+                        error(&format!(
+                            "rled: the {kept} rows evaluated before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
+                            at.display()
+                        ));
+                    }
                 }
                 return Err(match e {
                     WorstError::Backend(e) => anyhow::Error::new(e).context("running the arms"),
+                    WorstError::Journal(why) if write_failed => anyhow::anyhow!("the search's checkpoint could not be written: {why}"),
                     WorstError::Journal(why) => UsageError(why).into(),
                     other => UsageError(other.to_string()).into(),
                 });

@@ -378,9 +378,25 @@ impl AtomicFile {
         Ok(path)
     }
 
+    /// Flushes and fsyncs what is written so far, so that a later
+    /// [`Self::commit`] has only the rename left to fail.
+    pub fn sync(&mut self) -> Result<(), IoError> {
+        let path = self.final_path.clone();
+        let w = self.writer();
+        w.flush().map_err(|e| IoError::io(&path, e))?;
+        sync(&w.get_ref().file).map_err(|e| IoError::io(&path, e))
+    }
+
     fn forget(&self) {
         registry().temporary.retain(|p| p != &self.tmp_path);
     }
+}
+
+/// Moves the finished file `from` into place as `to` (replacing `to` only
+/// with `replace`, and only a regular file), durably.
+pub fn move_into_place(from: &Path, to: &Path, replace: bool) -> Result<(), IoError> {
+    rename(from, to, replace)?;
+    sync_folder(to).map_err(|e| IoError::io(to, e))
 }
 
 impl Write for AtomicFile {
@@ -539,7 +555,14 @@ impl Checkpoint {
         paths::remove_stale_temporaries(path.parent().unwrap_or(Path::new(".")));
         let new = temporary_path(&path);
         let file = create_file(&new, false).map_err(|e| IoError::io(&path, e))?;
-        let mut c = Self::start(final_path, new.clone(), file, schema, std::iter::empty())?;
+        // Errors name the checkpoint, not its temporary name.
+        let named = |e: IoError| match e {
+            IoError::Io { source, .. } => IoError::io(&path, source),
+            IoError::Arrow { source, .. } => IoError::arrow(&path, source),
+            IoError::Invalid { reason, .. } => IoError::invalid(&path, reason),
+            other => other,
+        };
+        let mut c = Self::start(final_path, new.clone(), file, schema, std::iter::empty()).map_err(named)?;
         let placed = match rename(&new, &path, false) {
             Err(IoError::Exists { .. }) => {
                 Err(IoError::invalid(&path, "a checkpoint of this sweep exists already (another rled process started it just now)"))
