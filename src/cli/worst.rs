@@ -192,8 +192,8 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         ));
     }
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{}_worst-{}.arrow", scenario.name, a.objective)));
-    if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
-        return usage(format!("--out {} is a folder; give a file name", path.display()));
+    if let Some(why) = rled::output::paths::unusable_output(&path) {
+        return usage(format!("--out {}: {why}", path.display()));
     }
     if same_file(&path, Path::new(&a.scenario)) {
         return usage(format!("--out {} is the scenario file being run: refusing to write over an input", path.display()));
