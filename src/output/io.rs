@@ -563,12 +563,14 @@ impl Checkpoint {
             other => other,
         };
         let mut c = Self::start(final_path, new.clone(), file, schema, std::iter::empty()).map_err(named)?;
-        let placed = match rename(&new, &path, false) {
-            Err(IoError::Exists { .. }) => {
-                Err(IoError::invalid(&path, "a checkpoint of this sweep exists already (another rled process started it just now)"))
+        // Not a rename into place (RLED_FAULT=rename is for those): the
+        // checkpoint becomes visible.
+        let placed = paths::rename_noreplace(&new, &path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::AlreadyExists => {
+                IoError::invalid(&path, "a checkpoint of this sweep exists already (another rled process started it just now)")
             }
-            other => other,
-        };
+            _ => IoError::io(&path, e),
+        });
         if let Err(e) = placed.and_then(|()| sync_folder(&path).map_err(|e| IoError::io(&path, e))) {
             c.writer = None;
             c.unregister();
