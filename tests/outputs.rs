@@ -188,7 +188,8 @@ fn endless_scenario_files_end_at_once() {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        let o = wait_at_most(child, Duration::from_secs(30));
+        // Killed after 10 s: an unbounded read grows by gigabytes a second.
+        let o = wait_at_most(child, Duration::from_secs(10));
         refused(&o, "at most 1048576");
         assert!(String::from_utf8_lossy(&o.stderr).contains(dev), "{}", text(&o));
         assert!(t0.elapsed() < Duration::from_secs(10), "{dev} took {:?}", t0.elapsed());

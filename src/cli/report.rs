@@ -3,7 +3,7 @@
 use super::args::ReportArgs;
 use super::output::{error, line, print};
 use super::UsageError;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use rled::montecarlo::results::ResultsFile;
 use rled::output::html;
 use rled::output::io::{move_into_place, temporary_path, AtomicFile, IoError};
@@ -21,7 +21,8 @@ fn remove_stale_plots(dir: &Path, drawn: &[PathBuf]) -> Result<()> {
         let path = entry.path();
         let name = entry.file_name().to_string_lossy().into_owned();
         if SweepReport::is_plot_name(&name) && !drawn.contains(&path) {
-            std::fs::remove_file(&path).map_err(|e| UsageError(format!("cannot remove the stale plot {}: {e}", path.display())))?;
+            // A failure of the run (exit 1), not of its input.
+            std::fs::remove_file(&path).with_context(|| format!("cannot remove the stale plot {}", path.display()))?;
         }
     }
     Ok(())

@@ -209,10 +209,20 @@ pub fn remove_temporary_files() -> (Vec<PathBuf>, Vec<(PathBuf, u64, PathBuf)>) 
 /// held, so that no batch is written after the count (the caller exits).
 pub fn stop_for_interrupt() -> (Vec<PathBuf>, Vec<(PathBuf, u64, PathBuf)>) {
     let r = registry();
-    let removed = r.temporary.iter().filter(|p| std::fs::remove_file(p).is_ok()).cloned().collect();
+    let mut removed: Vec<PathBuf> = r.temporary.iter().filter(|p| std::fs::remove_file(p).is_ok()).cloned().collect();
+    // A checkpoint still under its temporary name (being started) holds
+    // nothing yet: removed, as any temporary file.
+    let suffix = format!(".tmp-{}", std::process::id());
+    let starting = |p: &Path| p.to_string_lossy().ends_with(&suffix);
+    for (path, _, _) in r.checkpoints.iter().filter(|c| starting(&c.0)) {
+        if std::fs::remove_file(path).is_ok() {
+            removed.push(path.clone());
+        }
+    }
     let kept = r
         .checkpoints
         .iter()
+        .filter(|c| !starting(&c.0))
         .map(|(path, arms, target)| {
             let counted = read_batches(path).map(|b| b.map(|b| b.num_rows() as u64).sum());
             (path.clone(), counted.unwrap_or(*arms), target.clone())
