@@ -150,8 +150,8 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
     }
     check_script_value("the scenario", &a.scenario)?;
     // Every word of the command line goes into the script's comment.
-    for w in std::env::args() {
-        check_script_value("an argument", &w)?;
+    for w in std::env::args_os() {
+        check_script_value("an argument", &w.to_string_lossy())?;
     }
     a.run.check_adapter()?;
     if a.tasks == 0 {
@@ -258,7 +258,8 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
     if let Some(p) = &a.partition {
         common += &format!("#SBATCH --partition={}\n", sh(p));
     }
-    let command_line: Vec<String> = std::env::args().map(|w| sh(&w)).collect();
+    // args_os: a word that is not UTF-8 is shown, not a panic.
+    let command_line: Vec<String> = std::env::args_os().map(|w| sh(&w.to_string_lossy())).collect();
     let array = format!(
         "#!/bin/bash
 # A sweep of {name} as a Slurm job array: {rows} rows ({arms} arms{designs}) in {tasks} shards of at most {per_task} rows, one per task.

@@ -420,8 +420,11 @@ impl Write for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.file.take().is_some() && self.identity.is_at(&self.tmp_path) {
-            let _ = std::fs::remove_file(&self.tmp_path);
+        if self.file.take().is_some() {
+            // Only our own temporary file is removed.
+            if self.identity.is_at(&self.tmp_path) {
+                let _ = std::fs::remove_file(&self.tmp_path);
+            }
             self.forget();
         }
     }
@@ -521,7 +524,7 @@ pub fn read_arrow_file(path: &Path) -> Result<ArrowContents, IoError> {
 
 /// Holds an exclusive advisory lock on a file while it lives (the lock goes
 /// with the descriptor it holds).
-pub(crate) struct Lock(#[allow(dead_code)] File);
+struct Lock(#[allow(dead_code)] File);
 
 impl Lock {
     fn take(file: &File, path: &Path) -> Result<Lock, IoError> {
@@ -842,6 +845,7 @@ pub fn recover(
     mut check: impl FnMut(&RecordBatch) -> Result<(), IoError>,
 ) -> Result<Checkpoint, IoError> {
     let checkpoint = checkpoint_path(final_path);
+    paths::remove_stale_temporaries(checkpoint.parent().unwrap_or(Path::new(".")));
     // `from` is locked while it is read, so that two resumes of one sweep
     // cannot both go on.
     let old = File::open(from).map_err(|e| IoError::io(from, e))?;
