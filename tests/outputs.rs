@@ -108,8 +108,13 @@ fn devices_fifos_sockets_and_folders_are_never_outputs_even_with_force() {
         .spawn()
         .unwrap();
     not_a_file(&wait_at_most(child, Duration::from_secs(30)), &trajectory);
+    let plots = d.join("plots");
+    std::fs::create_dir(&plots).unwrap();
+    let figure = plots.join("fig_transient.png");
+    mkfifo(&figure);
+    not_a_file(&run(&["simulate", "paper_fig2", "--t-end", "0.01", "--out", s(&plots)]), &figure);
     // All of them are what they were.
-    for f in [&fifo, &page, &trajectory] {
+    for f in [&fifo, &page, &trajectory, &figure] {
         assert!(f.symlink_metadata().unwrap().file_type().is_fifo(), "{} is no longer a FIFO", f.display());
     }
     assert!(socket.symlink_metadata().unwrap().file_type().is_socket());

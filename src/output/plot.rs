@@ -78,6 +78,10 @@ fn register_embedded_font() {
 pub struct PlotError {
     pub path: String,
     pub reason: String,
+    /// Where writing the PNG failed: the file error, so that the command
+    /// can tell a refused output (exit 2) from a failed write (exit 1).
+    #[source]
+    pub cause: Option<super::io::IoError>,
 }
 
 /// The label of a tick on a log axis at log10 value `v`: the value it
@@ -128,7 +132,7 @@ fn draw_png(
     draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
 ) -> Result<(), PlotError> {
     register_embedded_font();
-    let err = |e: String| PlotError { path: path.display().to_string(), reason: e };
+    let err = |e: String| PlotError { path: path.display().to_string(), reason: e, cause: None };
     let mut pixels = vec![255u8; width as usize * height as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
@@ -143,7 +147,11 @@ fn draw_png(
         let mut w = encoder.write_header().map_err(|e| err(e.to_string()))?;
         w.write_image_data(&pixels).map_err(|e| err(e.to_string()))?;
     }
-    write_atomic(path, &png, true).map_err(|e| err(e.to_string()))?;
+    write_atomic(path, &png, true).map_err(|e| PlotError {
+        path: path.display().to_string(),
+        reason: "it cannot be written".into(),
+        cause: Some(e),
+    })?;
     Ok(())
 }
 
@@ -168,7 +176,11 @@ fn check_glyphs<'a>(path: &Path, texts: impl IntoIterator<Item = &'a str>) -> Re
     for t in texts {
         let missing = missing_glyphs(t);
         if !missing.is_empty() {
-            return Err(PlotError { path: path.display().to_string(), reason: format!("the font has no glyph for {missing:?} in {t:?}") });
+            return Err(PlotError {
+                path: path.display().to_string(),
+                reason: format!("the font has no glyph for {missing:?} in {t:?}"),
+                cause: None,
+            });
         }
     }
     Ok(())
