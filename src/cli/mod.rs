@@ -30,6 +30,24 @@ use std::process::ExitCode;
 #[error("{0}")]
 pub struct UsageError(pub String);
 
+/// A folder that could not be created, as the error it is: the user's
+/// (exit 2) where the path cannot be a folder or is not theirs to write,
+/// the run's (exit 1) where the file system failed (a full disk, a quota,
+/// an I/O error).
+pub fn folder_error(message: String, e: std::io::Error) -> anyhow::Error {
+    use std::io::ErrorKind as K;
+    match e.kind() {
+        K::AlreadyExists
+        | K::NotADirectory
+        | K::PermissionDenied
+        | K::ReadOnlyFilesystem
+        | K::InvalidInput
+        | K::InvalidFilename
+        | K::NotFound => UsageError(format!("{message}: {e}")).into(),
+        _ => anyhow::Error::new(e).context(message),
+    }
+}
+
 /// Shorthand for a [`UsageError`].
 pub fn usage<T>(msg: impl Into<String>) -> Result<T> {
     Err(UsageError(msg.into()).into())

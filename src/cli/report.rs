@@ -58,12 +58,12 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let parent = a.file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let stem = a.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());
     let dir = parent.join(format!("{stem}_report"));
-    std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
+    std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
     // Everything is written and made durable aside first, the plots in a
     // folder of their own, and put in place only then: a report that fails
     // leaves the earlier one as it was, not new plots beside old text.
     let staging = temporary_path(&dir.join("plots"));
-    std::fs::create_dir_all(&staging).map_err(|e| UsageError(format!("cannot create {}: {e}", staging.display())))?;
+    std::fs::create_dir_all(&staging).map_err(|e| super::folder_error(format!("cannot create {}", staging.display()), e))?;
     let written = write_report(&a, &report, &dir, &staging);
     let _ = std::fs::remove_dir_all(&staging);
     let (md, md_path, html_path, images) = written?;

@@ -174,7 +174,7 @@ fn simulate_one(
     // The folders this run creates, removed again if it fails before
     // writing anything into them (a full disk leaves no empty folder).
     let created = dir.ancestors().take_while(|d| !d.as_os_str().is_empty() && d.symlink_metadata().is_err()).last().map(Path::to_path_buf);
-    std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create output directory {}: {e}", dir.display())))?;
+    std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create output directory {}", dir.display()), e))?;
     let result = simulate_into(scenario, &dir, args, sweep_row, save_every);
     if let (Err(_), Some(top)) = (&result, created) {
         for d in dir.ancestors() {

@@ -176,8 +176,8 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
     }
     let name = scenario.name.clone();
     let dir = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{name}-slurm")));
-    std::fs::create_dir_all(dir.join("parts")).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
-    std::fs::create_dir_all(dir.join("logs")).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
+    std::fs::create_dir_all(dir.join("parts")).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
+    std::fs::create_dir_all(dir.join("logs")).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
     // The tasks run on other nodes, in other folders: every path absolute.
     let dir = dir.canonicalize().with_context(|| format!("resolving {}", dir.display()))?;
     let scenario_file = dir.join(format!("{name}.toml"));

@@ -223,7 +223,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         return usage(format!("--out {} is the scenario file being run: refusing to write over an input", path.display()));
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| UsageError(format!("cannot create the folder of {}: {e}", path.display())))?;
+        std::fs::create_dir_all(parent).map_err(|e| super::folder_error(format!("cannot create the folder of {}", path.display()), e))?;
     }
 
     let precision = runner.precision();

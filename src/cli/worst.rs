@@ -211,7 +211,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         }
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| UsageError(format!("cannot create the folder of {}: {e}", path.display())))?;
+        std::fs::create_dir_all(parent).map_err(|e| super::folder_error(format!("cannot create the folder of {}", path.display()), e))?;
     }
 
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("starting the worker threads")?;
@@ -326,7 +326,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     })?;
 
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(format!("{stem}_report"));
-    std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
+    std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
     let mut md = String::new();
     let mut wrote = format!("\n{} arms in {elapsed:.1} s\nwrote {}", rows.len(), written.display());
     for (d, design) in designs.iter().enumerate() {
