@@ -154,6 +154,31 @@ fn force_never_takes_the_checkpoint_of_a_live_sweep() {
 }
 
 #[test]
+fn a_sweep_puts_in_place_only_the_checkpoint_it_wrote() {
+    let d = tmpdir("identity");
+    let out = d.join("o.arrow");
+    let args =
+        ["sweep", "mc_robust_box50", "--arms", "200", "--t-end", "0.2", "--check-dt", "0", "-q", "--batch-size", "4", "--threads", "1"];
+    let first = rled().args(args).args(["--out", s(&out)]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let checkpoint = d.join(".o.arrow.partial");
+    let t0 = Instant::now();
+    while !checkpoint.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint appeared");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // Another file takes the checkpoint's name while the sweep runs.
+    let foreign = d.join("foreign");
+    std::fs::write(&foreign, "not this sweep's").unwrap();
+    std::fs::rename(&foreign, &checkpoint).unwrap();
+    let o = wait_at_most(first, Duration::from_secs(600));
+    refused(&o, "no longer the file this run wrote");
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("--resume finishes"), "{}", text(&o));
+    assert!(!out.exists(), "the sweep put a file it did not write in place");
+    assert_eq!(std::fs::read_to_string(&checkpoint).unwrap(), "not this sweep's");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn two_merges_into_one_name_never_both_win() {
     let d = tmpdir("merge-race");
     let (a, b) = (d.join("a.arrow"), d.join("b.arrow"));

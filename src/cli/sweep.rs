@@ -344,8 +344,9 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     ));
     footer.push(("rled.elapsed_s".to_string(), format!("{elapsed:.3}")));
     let checkpoint_path = checkpoint.path().to_path_buf();
-    let written = checkpoint.finish(&footer, a.rerun.force).inspect_err(|_| {
-        if checkpoint_path.exists() {
+    let written = checkpoint.finish(&footer, a.rerun.force).inspect_err(|e| {
+        // Not where the checkpoint is no longer this run's file.
+        if checkpoint_path.exists() && !matches!(e, io::IoError::Invalid { path, .. } if *path == checkpoint_path.display().to_string()) {
             error(&format!(
                 "rled: every arm is computed, but the results could not be put in place; they are in {}: the same command with --resume finishes",
                 checkpoint_path.display()

@@ -316,8 +316,9 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         return usage(journal.damaged("is beyond the end of this run"));
     }
     let checkpoint_path = journal.checkpoint.path().to_path_buf();
-    let written = journal.checkpoint.finish(&metadata, a.rerun.force).inspect_err(|_| {
-        if checkpoint_path.exists() {
+    let written = journal.checkpoint.finish(&metadata, a.rerun.force).inspect_err(|e| {
+        // Not where the checkpoint is no longer this run's file.
+        if checkpoint_path.exists() && !matches!(e, io::IoError::Invalid { path, .. } if *path == checkpoint_path.display().to_string()) {
             error(&format!(
                 "rled: every arm is evaluated, but the results could not be put in place; they are in {}: the same command with --resume finishes",
                 checkpoint_path.display()
