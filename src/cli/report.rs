@@ -32,22 +32,53 @@ fn remove_stale_plots(dir: &Path, drawn: &[PathBuf]) -> Result<()> {
 /// `dir`, by way of `staging`.
 fn write_report(a: &ReportArgs, report: &SweepReport, dir: &Path, staging: &Path) -> Result<(String, PathBuf, PathBuf, Vec<PathBuf>)> {
     let staged = if a.no_plots { Vec::new() } else { report.plots(staging)? };
-    let images: Vec<PathBuf> = staged.iter().map(|p| dir.join(p.file_name().unwrap_or_default())).collect();
+    let images = final_names(dir, &staged);
     let md = report.markdown(&images);
-    let page = html::page(&format!("rled report: {}", a.file.display()), &md, staging).map_err(anyhow::Error::msg)?;
+    let (md_path, html_path) =
+        put_in_place(&format!("rled report: {}", a.file.display()), &md, dir, staging, &staged, |images| remove_stale_plots(dir, images))?;
+    Ok((md, md_path, html_path, images))
+}
+
+/// Where plots drawn into a staging folder go in `dir`.
+pub(super) fn final_names(dir: &Path, staged: &[PathBuf]) -> Vec<PathBuf> {
+    staged.iter().map(|p| dir.join(p.file_name().unwrap_or_default())).collect()
+}
+
+/// A report's text `md` (`report.md`), its page (`report.html`, which
+/// embeds the plots `staged` in `staging`) and its plots into `dir`: the
+/// text and page are written and made durable aside, and only then is
+/// anything renamed into place (the plots, then `before_commit`, then the
+/// text and page), so that a report that fails leaves the earlier one as
+/// it was rather than new plots beside old text.
+pub(super) fn put_in_place(
+    title: &str,
+    md: &str,
+    dir: &Path,
+    staging: &Path,
+    staged: &[PathBuf],
+    before_commit: impl FnOnce(&[PathBuf]) -> Result<()>,
+) -> Result<(PathBuf, PathBuf)> {
+    let page = html::page(title, md, staging).map_err(anyhow::Error::msg)?;
     let mut md_file = AtomicFile::create(&dir.join("report.md"), true)?;
     let mut html_file = AtomicFile::create(&dir.join("report.html"), true)?;
-    for (f, text) in [(&mut md_file, &md), (&mut html_file, &page)] {
+    for (f, text) in [(&mut md_file, md), (&mut html_file, page.as_str())] {
         f.write_all(text.as_bytes()).map_err(|e| IoError::io(f.path(), e))?;
         f.sync()?;
     }
+    let images = final_names(dir, staged);
     for (from, to) in staged.iter().zip(&images) {
         move_into_place(from, to, true)?;
     }
-    remove_stale_plots(dir, &images)?;
-    let md_path = md_file.commit()?;
-    let html_path = html_file.commit()?;
-    Ok((md, md_path, html_path, images))
+    before_commit(&images)?;
+    Ok((md_file.commit()?, html_file.commit()?))
+}
+
+/// A folder beside the report's files for its plots while they are drawn
+/// (`.plots.tmp-PID`, removed by the next run if this one is killed).
+pub(super) fn staging_folder(dir: &Path) -> Result<PathBuf> {
+    let staging = temporary_path(&dir.join("plots"));
+    std::fs::create_dir_all(&staging).map_err(|e| super::folder_error(format!("cannot create {}", staging.display()), e))?;
+    Ok(staging)
 }
 
 pub fn run(a: ReportArgs) -> Result<ExitCode> {
@@ -62,8 +93,7 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
     // Everything is written and made durable aside first, the plots in a
     // folder of their own, and put in place only then: a report that fails
     // leaves the earlier one as it was, not new plots beside old text.
-    let staging = temporary_path(&dir.join("plots"));
-    std::fs::create_dir_all(&staging).map_err(|e| super::folder_error(format!("cannot create {}", staging.display()), e))?;
+    let staging = staging_folder(&dir)?;
     let written = write_report(&a, &report, &dir, &staging);
     let _ = std::fs::remove_dir_all(&staging);
     let (md, md_path, html_path, images) = written?;

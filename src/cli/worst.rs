@@ -15,7 +15,6 @@ use rled::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
 use rled::montecarlo::sampling::{ArmSample, SearchSpace};
 use rled::montecarlo::sweep::ArmRecord;
 use rled::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstError, WorstSettings};
-use rled::output::html;
 use rled::output::io::{self, check_new_output, write_atomic, Checkpoint};
 use rled::output::worst_report::{self, WorstContext};
 use rled::scenario::Scenario;
@@ -328,49 +327,59 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
 
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(format!("{stem}_report"));
     std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
-    let mut md = String::new();
     let mut wrote = format!("\n{} arms in {elapsed:.1} s\nwrote {}", rows.len(), written.display());
-    for (d, design) in designs.iter().enumerate() {
-        let rows_d = &rows[per_design[d].clone()];
-        let scenario_file = worst_scenario(design, rows_d, &a.objective, seed, a.budget, &scenario_paths[d], a.rerun.force);
-        if let Ok(p) = &scenario_file {
-            wrote += &format!("\nwrote {}", p.display());
+    // The plots are drawn aside and everything is put in place at the end,
+    // as `rled report` does: a failed report leaves the earlier one as it was.
+    let staging = super::report::staging_folder(&dir)?;
+    let built = (|| -> Result<(String, PathBuf, PathBuf)> {
+        let mut md = String::new();
+        let mut staged_all = Vec::new();
+        for (d, design) in designs.iter().enumerate() {
+            let rows_d = &rows[per_design[d].clone()];
+            let scenario_file = worst_scenario(design, rows_d, &a.objective, seed, a.budget, &scenario_paths[d], a.rerun.force);
+            if let Ok(p) = &scenario_file {
+                wrote += &format!("\nwrote {}", p.display());
+            }
+            let plot =
+                if designs.len() == 1 { "search_vs_monte_carlo.png".to_string() } else { format!("search_vs_monte_carlo_design{d}.png") };
+            let staged = if a.no_plots { Vec::new() } else { worst_report::plots(rows_d, &a.objective, &staging.join(plot))? };
+            let images = super::report::final_names(&dir, &staged);
+            staged_all.extend(staged);
+            for p in &images {
+                wrote += &format!("\nwrote {}", p.display());
+            }
+            let label = scenario.design.as_ref().map(|g| {
+                let values: Vec<String> = g
+                    .params
+                    .iter()
+                    .zip(&g.designs[d])
+                    .map(|(p, v)| format!("{} = {}", p.name(), rled::output::sweep_report::short(*v)))
+                    .collect();
+                format!("design {d}: {}", values.join(", "))
+            });
+            let context = WorstContext {
+                scenario: &scenario.name,
+                design: label,
+                controller: scenario.kind().name(),
+                precision: precision.name(),
+                objective: &a.objective,
+                budget: a.budget,
+                seed,
+                population,
+                dt: scenario.dt,
+                t_end: scenario.t_end,
+                t_tail: scenario.t_tail,
+                box_theory: design.box_theory(),
+                scenario_file,
+            };
+            md += &worst_report::markdown(rows_d, &space, &context, &images);
         }
-        let plot =
-            if designs.len() == 1 { "search_vs_monte_carlo.png".to_string() } else { format!("search_vs_monte_carlo_design{d}.png") };
-        let images = if a.no_plots { Vec::new() } else { worst_report::plots(rows_d, &a.objective, &dir.join(plot))? };
-        for p in &images {
-            wrote += &format!("\nwrote {}", p.display());
-        }
-        let label = scenario.design.as_ref().map(|g| {
-            let values: Vec<String> = g
-                .params
-                .iter()
-                .zip(&g.designs[d])
-                .map(|(p, v)| format!("{} = {}", p.name(), rled::output::sweep_report::short(*v)))
-                .collect();
-            format!("design {d}: {}", values.join(", "))
-        });
-        let context = WorstContext {
-            scenario: &scenario.name,
-            design: label,
-            controller: scenario.kind().name(),
-            precision: precision.name(),
-            objective: &a.objective,
-            budget: a.budget,
-            seed,
-            population,
-            dt: scenario.dt,
-            t_end: scenario.t_end,
-            t_tail: scenario.t_tail,
-            box_theory: design.box_theory(),
-            scenario_file,
-        };
-        md += &worst_report::markdown(rows_d, &space, &context, &images);
-    }
-    let md_path = write_atomic(&dir.join("report.md"), md.as_bytes(), true)?;
-    let page = html::page(&format!("rled worst: {}", path.display()), &md, &dir).map_err(anyhow::Error::msg)?;
-    let html_path = write_atomic(&dir.join("report.html"), page.as_bytes(), true)?;
+        let (md_path, html_path) =
+            super::report::put_in_place(&format!("rled worst: {}", path.display()), &md, &dir, &staging, &staged_all, |_| Ok(()))?;
+        Ok((md, md_path, html_path))
+    })();
+    let _ = std::fs::remove_dir_all(&staging);
+    let (md, md_path, html_path) = built?;
     print(&md)?;
     wrote += &format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
     line(&wrote)?;
