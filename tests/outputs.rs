@@ -372,6 +372,21 @@ fn a_failed_report_leaves_the_earlier_one_as_it_was() {
     for ((name, a), (_, b)) in after.iter().zip(&before) {
         assert!(a == b, "{name} changed although the report failed");
     }
+    // The same for the report of a worst-case search.
+    let search = d.join("w.arrow");
+    let worst = |seed: &str, env: &[(&str, &str)]| {
+        let args = ["worst", "mc_robust_box50", "--budget", "64", "--t-end", "0.1", "-q", "--seed", seed, "--force", "--out", s(&search)];
+        run_env(&args, env)
+    };
+    ok(&worst("1", &[]));
+    let dir = d.join("w_report");
+    let before: Vec<(String, Vec<u8>)> = files(&dir).into_iter().map(|f| (f.clone(), std::fs::read(dir.join(&f)).unwrap())).collect();
+    let plot = before.iter().find(|(f, _)| f.ends_with(".png")).map(|(_, b)| b.len()).expect("a plot");
+    let o = worst("2", &[("RLED_FAULT", &format!("write@{}", plot * 6 / 5))]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("report.html"), "{}", text(&o));
+    let after: Vec<(String, Vec<u8>)> = files(&dir).into_iter().map(|f| (f.clone(), std::fs::read(dir.join(&f)).unwrap())).collect();
+    assert!(after == before, "the search's report changed although it failed: {:?}", files(&dir));
     let _ = std::fs::remove_dir_all(&d);
 }
 
