@@ -74,7 +74,8 @@ impl Identity {
 /// `from` renamed to `to`, replacing nothing: fails with `AlreadyExists`
 /// when `to` exists, atomically (renameat2 with RENAME_NOREPLACE on Linux;
 /// elsewhere, or where the file system does not support it, a hard link
-/// then an unlink, which fails the same way).
+/// then an unlink, which fails the same way; only where hard links are
+/// not supported either, a check then a rename).
 pub(crate) fn rename_noreplace(from: &Path, to: &Path) -> std::io::Result<()> {
     #[cfg(target_os = "linux")]
     {
@@ -91,8 +92,19 @@ pub(crate) fn rename_noreplace(from: &Path, to: &Path) -> std::io::Result<()> {
             return Err(e);
         }
     }
-    std::fs::hard_link(from, to)?;
-    std::fs::remove_file(from)
+    match std::fs::hard_link(from, to) {
+        Ok(()) => std::fs::remove_file(from),
+        // A file system with neither (some network and FAT mounts): a
+        // check then a rename, which two writers could still race, rather
+        // than no output at all.
+        Err(e) if matches!(e.raw_os_error(), Some(libc::EPERM) | Some(libc::ENOTSUP) | Some(libc::ENOSYS)) => {
+            if to.symlink_metadata().is_ok() {
+                return Err(std::io::Error::new(std::io::ErrorKind::AlreadyExists, format!("{} exists", to.display())));
+            }
+            std::fs::rename(from, to)
+        }
+        Err(e) => Err(e),
+    }
 }
 
 /// Puts `from` in place as `to`: without `replace`, only where `to` does
