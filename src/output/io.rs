@@ -219,15 +219,22 @@ pub fn stop_for_interrupt() -> (Vec<PathBuf>, Vec<(PathBuf, u64, PathBuf)>) {
             removed.push(path.clone());
         }
     }
-    let kept = r
-        .checkpoints
-        .iter()
-        .filter(|c| !starting(&c.0))
-        .map(|(path, arms, target)| {
-            let counted = read_batches(path).map(|b| b.map(|b| b.num_rows() as u64).sum());
-            (path.clone(), counted.unwrap_or(*arms), target.clone())
-        })
-        .collect();
+    // A resume's copy, not yet in place: the file it copies is still the
+    // checkpoint (see [`recover`]), and is what is announced.
+    let copy = |p: &Path, target: &Path| p == sibling(target, ".partial.copy");
+    let count = |p: &Path| read_batches(p).map(|b| b.map(|b| b.num_rows() as u64).sum::<u64>());
+    let mut kept = Vec::new();
+    for (path, arms, target) in r.checkpoints.iter().filter(|c| !starting(&c.0)) {
+        if copy(path, target) {
+            let _ = std::fs::remove_file(path);
+            if let Some(old) = leftover(target) {
+                let n = count(&old).unwrap_or(0);
+                kept.push((old, n, target.clone()));
+            }
+        } else {
+            kept.push((path.clone(), count(path).unwrap_or(*arms), target.clone()));
+        }
+    }
     std::mem::forget(r);
     (removed, kept)
 }
