@@ -118,6 +118,20 @@ fn create_file(path: &Path, new: bool) -> std::io::Result<File> {
     o.open(path)
 }
 
+/// A new file at the temporary name `path`, which no other process uses:
+/// whatever is there already (a file this process left, or anything
+/// planted under its name: a link, a FIFO) is removed, never opened or
+/// followed.
+fn create_temporary(path: &Path) -> std::io::Result<File> {
+    match create_file(path, true) {
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+            std::fs::remove_file(path)?;
+            create_file(path, true)
+        }
+        other => other,
+    }
+}
+
 fn sync(file: &File) -> std::io::Result<()> {
     if fault::current() == Some(Fault::Fsync) {
         return Err(fault::injected("fsync"));
@@ -324,8 +338,10 @@ pub struct AtomicFile {
     /// The temporary file, to check at the rename that it is still ours.
     identity: Identity,
     /// Held while the file is written, so that no process (here or on
-    /// another machine of a shared folder) takes it for a dead one's.
-    _lock: Lock,
+    /// another machine of a shared folder) takes it for a dead one's; none
+    /// where the file system has no locks (the file is new and ours, so
+    /// that is the only way taking it fails).
+    _lock: Option<Lock>,
 }
 
 impl AtomicFile {
@@ -334,17 +350,17 @@ impl AtomicFile {
         check_new_output(path, force)?;
         paths::remove_stale_temporaries(path.parent().unwrap_or(Path::new(".")));
         let tmp_path = temporary_path(path);
-        let file = create_file(&tmp_path, false).map_err(|e| IoError::io(path, e))?;
+        let file = create_temporary(&tmp_path).map_err(|e| IoError::io(path, e))?;
         registry().temporary.push(tmp_path.clone());
-        let started = Identity::of(&file).map_err(|e| IoError::io(&tmp_path, e)).and_then(|id| Ok((id, Lock::take(&file, &tmp_path)?)));
-        let (identity, lock) = match started {
-            Ok(s) => s,
+        let identity = match Identity::of(&file) {
+            Ok(id) => id,
             Err(e) => {
                 let _ = std::fs::remove_file(&tmp_path);
                 registry().temporary.retain(|p| p != &tmp_path);
-                return Err(e);
+                return Err(IoError::io(&tmp_path, e));
             }
         };
+        let lock = Lock::take(&file, &tmp_path).ok();
         Ok(AtomicFile {
             final_path: path.to_path_buf(),
             tmp_path,
@@ -574,7 +590,7 @@ impl Checkpoint {
         let path = checkpoint_path(final_path);
         paths::remove_stale_temporaries(path.parent().unwrap_or(Path::new(".")));
         let new = temporary_path(&path);
-        let file = create_file(&new, false).map_err(|e| IoError::io(&path, e))?;
+        let file = create_temporary(&new).map_err(|e| IoError::io(&path, e))?;
         // Errors name the checkpoint, not its temporary name.
         let named = |e: IoError| match e {
             IoError::Io { source, .. } => IoError::io(&path, source),
@@ -862,7 +878,7 @@ pub fn recover(
         return Err(IoError::invalid(from, "was replaced by another process while this one opened it; run the command again"));
     }
     let copy = sibling(final_path, ".partial.copy");
-    let file = create_file(&copy, false).map_err(|e| IoError::io(&copy, e))?;
+    let file = create_temporary(&copy).map_err(|e| IoError::io(&copy, e))?;
     let batches = read_batches(from)?;
     let mut c = Checkpoint::start(final_path, copy.clone(), file, schema, batches.map(|b| check(&b).map(|()| b)))?;
     // The copy replaces the checkpoint it was read from (locked by this
