@@ -20,7 +20,7 @@ mod sweep;
 mod validate;
 mod worst;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use args::{Cli, Command};
 use clap::Parser;
 use std::process::ExitCode;
@@ -29,6 +29,24 @@ use std::process::ExitCode;
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct UsageError(pub String);
+
+/// A folder that could not be created, as the error it is: the user's
+/// (exit 2) where the path cannot be a folder or is not theirs to write,
+/// the run's (exit 1) where the file system failed (a full disk, a quota,
+/// an I/O error).
+pub fn folder_error(message: String, e: std::io::Error) -> anyhow::Error {
+    use std::io::ErrorKind as K;
+    match e.kind() {
+        K::AlreadyExists
+        | K::NotADirectory
+        | K::PermissionDenied
+        | K::ReadOnlyFilesystem
+        | K::InvalidInput
+        | K::InvalidFilename
+        | K::NotFound => UsageError(format!("{message}: {e}")).into(),
+        _ => anyhow::Error::new(e).context(message),
+    }
+}
 
 /// Shorthand for a [`UsageError`].
 pub fn usage<T>(msg: impl Into<String>) -> Result<T> {
@@ -52,17 +70,31 @@ pub fn main() -> ExitCode {
             for cause in err.chain().skip(1) {
                 output::error(&format!("  caused by: {cause}"));
             }
-            ExitCode::from(if err.downcast_ref::<UsageError>().is_some() { 2 } else { 1 })
+            ExitCode::from(if is_bad_input(&err) { 2 } else { 1 })
         }
     };
     code
+}
+
+/// Whether an error is the user's input (exit 2) rather than a failure of
+/// the run (exit 1): a [`UsageError`], or an output refused as it stands (it
+/// exists, or is not a regular file) or an input file that is not what it
+/// must be, wherever it surfaced.
+fn is_bad_input(err: &anyhow::Error) -> bool {
+    use rled::output::io::IoError;
+    err.downcast_ref::<UsageError>().is_some()
+        || err.chain().any(|c| matches!(c.downcast_ref::<IoError>(), Some(IoError::Exists { .. } | IoError::Invalid { .. })))
 }
 
 fn run() -> Result<ExitCode> {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
-            let _ = e.print();
+            // --help and --version go to stdout, which may be closed or full.
+            let printed = e.print().and_then(|()| std::io::Write::flush(&mut std::io::stdout()));
+            if !e.use_stderr() {
+                printed.context("writing to standard output")?;
+            }
             return Ok(ExitCode::from(if e.use_stderr() { 2 } else { 0 }));
         }
     };

@@ -3,11 +3,12 @@
 use super::args::ReportArgs;
 use super::output::{error, line, print};
 use super::UsageError;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use rled::montecarlo::results::ResultsFile;
 use rled::output::html;
-use rled::output::io::write_atomic;
+use rled::output::io::{move_into_place, temporary_path, AtomicFile, IoError};
 use rled::output::sweep_report::{SweepReport, THEOREM_SLACK};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -20,10 +21,64 @@ fn remove_stale_plots(dir: &Path, drawn: &[PathBuf]) -> Result<()> {
         let path = entry.path();
         let name = entry.file_name().to_string_lossy().into_owned();
         if SweepReport::is_plot_name(&name) && !drawn.contains(&path) {
-            std::fs::remove_file(&path).map_err(|e| UsageError(format!("cannot remove the stale plot {}: {e}", path.display())))?;
+            // A failure of the run (exit 1), not of its input.
+            std::fs::remove_file(&path).with_context(|| format!("cannot remove the stale plot {}", path.display()))?;
         }
     }
     Ok(())
+}
+
+/// The report (its text, where its text and page went, its plots) into
+/// `dir`, by way of `staging`.
+fn write_report(a: &ReportArgs, report: &SweepReport, dir: &Path, staging: &Path) -> Result<(String, PathBuf, PathBuf, Vec<PathBuf>)> {
+    let staged = if a.no_plots { Vec::new() } else { report.plots(staging)? };
+    let images = final_names(dir, &staged);
+    let md = report.markdown(&images);
+    let (md_path, html_path) =
+        put_in_place(&format!("rled report: {}", a.file.display()), &md, dir, staging, &staged, |images| remove_stale_plots(dir, images))?;
+    Ok((md, md_path, html_path, images))
+}
+
+/// Where plots drawn into a staging folder go in `dir`.
+pub(super) fn final_names(dir: &Path, staged: &[PathBuf]) -> Vec<PathBuf> {
+    staged.iter().map(|p| dir.join(p.file_name().unwrap_or_default())).collect()
+}
+
+/// A report's text `md` (`report.md`), its page (`report.html`, which
+/// embeds the plots `staged` in `staging`) and its plots into `dir`: the
+/// text and page are written and made durable aside, and only then is
+/// anything renamed into place (the plots, then `before_commit`, then the
+/// text and page), so that a report that fails leaves the earlier one as
+/// it was rather than new plots beside old text.
+pub(super) fn put_in_place(
+    title: &str,
+    md: &str,
+    dir: &Path,
+    staging: &Path,
+    staged: &[PathBuf],
+    before_commit: impl FnOnce(&[PathBuf]) -> Result<()>,
+) -> Result<(PathBuf, PathBuf)> {
+    let page = html::page(title, md, staging).map_err(anyhow::Error::msg)?;
+    let mut md_file = AtomicFile::create(&dir.join("report.md"), true)?;
+    let mut html_file = AtomicFile::create(&dir.join("report.html"), true)?;
+    for (f, text) in [(&mut md_file, md), (&mut html_file, page.as_str())] {
+        f.write_all(text.as_bytes()).map_err(|e| IoError::io(f.path(), e))?;
+        f.sync()?;
+    }
+    let images = final_names(dir, staged);
+    for (from, to) in staged.iter().zip(&images) {
+        move_into_place(from, to, true)?;
+    }
+    before_commit(&images)?;
+    Ok((md_file.commit()?, html_file.commit()?))
+}
+
+/// A folder beside the report's files for its plots while they are drawn
+/// (`.plots.tmp-PID`, removed by the next run if this one is killed).
+pub(super) fn staging_folder(dir: &Path) -> Result<PathBuf> {
+    let staging = temporary_path(&dir.join("plots"));
+    std::fs::create_dir_all(&staging).map_err(|e| super::folder_error(format!("cannot create {}", staging.display()), e))?;
+    Ok(staging)
 }
 
 pub fn run(a: ReportArgs) -> Result<ExitCode> {
@@ -34,13 +89,14 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let parent = a.file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let stem = a.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());
     let dir = parent.join(format!("{stem}_report"));
-    std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
-    let images = if a.no_plots { Vec::new() } else { report.plots(&dir)? };
-    remove_stale_plots(&dir, &images)?;
-    let md = report.markdown(&images);
-    let md_path = write_atomic(&dir.join("report.md"), md.as_bytes(), true)?;
-    let page = html::page(&format!("rled report: {}", a.file.display()), &md, &dir).map_err(anyhow::Error::msg)?;
-    let html_path = write_atomic(&dir.join("report.html"), page.as_bytes(), true)?;
+    std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
+    // Everything is written and made durable aside first, the plots in a
+    // folder of their own, and put in place only then: a report that fails
+    // leaves the earlier one as it was, not new plots beside old text.
+    let staging = staging_folder(&dir)?;
+    let written = write_report(&a, &report, &dir, &staging);
+    let _ = std::fs::remove_dir_all(&staging);
+    let (md, md_path, html_path, images) = written?;
     print(&md)?;
     let mut wrote = format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
     for p in &images {

@@ -15,7 +15,6 @@ use rled::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
 use rled::montecarlo::sampling::{ArmSample, SearchSpace};
 use rled::montecarlo::sweep::ArmRecord;
 use rled::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstError, WorstSettings};
-use rled::output::html;
 use rled::output::io::{self, check_new_output, write_atomic, Checkpoint};
 use rled::output::worst_report::{self, WorstContext};
 use rled::scenario::Scenario;
@@ -58,6 +57,9 @@ struct FileJournal<'a> {
     replayed: usize,
     /// The design being searched: its rows get it in their `design` column.
     design: u32,
+    /// Whether writing the checkpoint failed (a full disk): a failure of
+    /// the run, not of its input.
+    write_failed: bool,
 }
 
 impl FileJournal<'_> {
@@ -107,7 +109,10 @@ impl Journal for FileJournal<'_> {
                 self.replayed += 1;
                 Ok(())
             }
-            None => self.checkpoint.write(&batch).map_err(|e| e.to_string()),
+            None => self.checkpoint.write(&batch).map_err(|e| {
+                self.write_failed = true;
+                e.to_string()
+            }),
         }
     }
 }
@@ -191,8 +196,8 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         ));
     }
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{}_worst-{}.arrow", scenario.name, a.objective)));
-    if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
-        return usage(format!("--out {} is a folder; give a file name", path.display()));
+    if let Some(why) = rled::output::paths::unusable_output(&path) {
+        return usage(format!("--out {}: {why}", path.display()));
     }
     if same_file(&path, Path::new(&a.scenario)) {
         return usage(format!("--out {} is the scenario file being run: refusing to write over an input", path.display()));
@@ -210,7 +215,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         }
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| UsageError(format!("cannot create the folder of {}: {e}", path.display())))?;
+        std::fs::create_dir_all(parent).map_err(|e| super::folder_error(format!("cannot create the folder of {}", path.display()), e))?;
     }
 
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("starting the worker threads")?;
@@ -263,6 +268,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         stored: stored.into(),
         replayed: 0,
         design: 0,
+        write_failed: false,
     };
     let counter = Arc::new(AtomicU64::new(0));
     let total = designs.len() as u64 * (2 * a.budget - population as u64);
@@ -280,15 +286,22 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
                 progress.finish();
                 let kept = journal.checkpoint.rows();
                 let at = journal.checkpoint.path().to_path_buf();
-                drop(journal);
-                if kept > 0 && at.exists() {
-                    error(&format!(
-                        "rled: the {kept} rows evaluated before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
-                        at.display()
-                    ));
+                let write_failed = journal.write_failed;
+                if kept == 0 {
+                    // Nothing done worth resuming: no empty checkpoint is left behind.
+                    let _ = journal.checkpoint.abandon(&[]);
+                } else {
+                    drop(journal);
+                    if at.exists() {
+                        error(&format!(
+                            "rled: the {kept} rows evaluated before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
+                            at.display()
+                        ));
+                    }
                 }
                 return Err(match e {
                     WorstError::Backend(e) => anyhow::Error::new(e).context("running the arms"),
+                    WorstError::Journal(why) if write_failed => anyhow::anyhow!("the search's checkpoint could not be written: {why}"),
                     WorstError::Journal(why) => UsageError(why).into(),
                     other => UsageError(other.to_string()).into(),
                 });
@@ -307,8 +320,9 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         return usage(journal.damaged("is beyond the end of this run"));
     }
     let checkpoint_path = journal.checkpoint.path().to_path_buf();
-    let written = journal.checkpoint.finish(&metadata, a.rerun.force).inspect_err(|_| {
-        if checkpoint_path.exists() {
+    let written = journal.checkpoint.finish(&metadata, a.rerun.force).inspect_err(|e| {
+        // Not where the checkpoint is no longer this run's file.
+        if checkpoint_path.exists() && !matches!(e, io::IoError::Invalid { path, .. } if *path == checkpoint_path.display().to_string()) {
             error(&format!(
                 "rled: every arm is evaluated, but the results could not be put in place; they are in {}: the same command with --resume finishes",
                 checkpoint_path.display()
@@ -317,50 +331,60 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     })?;
 
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(format!("{stem}_report"));
-    std::fs::create_dir_all(&dir).map_err(|e| UsageError(format!("cannot create {}: {e}", dir.display())))?;
-    let mut md = String::new();
+    std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
     let mut wrote = format!("\n{} arms in {elapsed:.1} s\nwrote {}", rows.len(), written.display());
-    for (d, design) in designs.iter().enumerate() {
-        let rows_d = &rows[per_design[d].clone()];
-        let scenario_file = worst_scenario(design, rows_d, &a.objective, seed, a.budget, &scenario_paths[d], a.rerun.force);
-        if let Ok(p) = &scenario_file {
-            wrote += &format!("\nwrote {}", p.display());
+    // The plots are drawn aside and everything is put in place at the end,
+    // as `rled report` does: a failed report leaves the earlier one as it was.
+    let staging = super::report::staging_folder(&dir)?;
+    let built = (|| -> Result<(String, PathBuf, PathBuf)> {
+        let mut md = String::new();
+        let mut staged_all = Vec::new();
+        for (d, design) in designs.iter().enumerate() {
+            let rows_d = &rows[per_design[d].clone()];
+            let scenario_file = worst_scenario(design, rows_d, &a.objective, seed, a.budget, &scenario_paths[d], a.rerun.force);
+            if let Ok(p) = &scenario_file {
+                wrote += &format!("\nwrote {}", p.display());
+            }
+            let plot =
+                if designs.len() == 1 { "search_vs_monte_carlo.png".to_string() } else { format!("search_vs_monte_carlo_design{d}.png") };
+            let staged = if a.no_plots { Vec::new() } else { worst_report::plots(rows_d, &a.objective, &staging.join(plot))? };
+            let images = super::report::final_names(&dir, &staged);
+            staged_all.extend(staged);
+            for p in &images {
+                wrote += &format!("\nwrote {}", p.display());
+            }
+            let label = scenario.design.as_ref().map(|g| {
+                let values: Vec<String> = g
+                    .params
+                    .iter()
+                    .zip(&g.designs[d])
+                    .map(|(p, v)| format!("{} = {}", p.name(), rled::output::sweep_report::short(*v)))
+                    .collect();
+                format!("design {d}: {}", values.join(", "))
+            });
+            let context = WorstContext {
+                scenario: &scenario.name,
+                design: label,
+                controller: scenario.kind().name(),
+                precision: precision.name(),
+                objective: &a.objective,
+                budget: a.budget,
+                seed,
+                population,
+                dt: scenario.dt,
+                t_end: scenario.t_end,
+                t_tail: scenario.t_tail,
+                box_theory: design.box_theory(),
+                scenario_file,
+            };
+            md += &worst_report::markdown(rows_d, &space, &context, &images);
         }
-        let plot =
-            if designs.len() == 1 { "search_vs_monte_carlo.png".to_string() } else { format!("search_vs_monte_carlo_design{d}.png") };
-        let images = if a.no_plots { Vec::new() } else { worst_report::plots(rows_d, &a.objective, &dir.join(plot))? };
-        for p in &images {
-            wrote += &format!("\nwrote {}", p.display());
-        }
-        let label = scenario.design.as_ref().map(|g| {
-            let values: Vec<String> = g
-                .params
-                .iter()
-                .zip(&g.designs[d])
-                .map(|(p, v)| format!("{} = {}", p.name(), rled::output::sweep_report::short(*v)))
-                .collect();
-            format!("design {d}: {}", values.join(", "))
-        });
-        let context = WorstContext {
-            scenario: &scenario.name,
-            design: label,
-            controller: scenario.kind().name(),
-            precision: precision.name(),
-            objective: &a.objective,
-            budget: a.budget,
-            seed,
-            population,
-            dt: scenario.dt,
-            t_end: scenario.t_end,
-            t_tail: scenario.t_tail,
-            box_theory: design.box_theory(),
-            scenario_file,
-        };
-        md += &worst_report::markdown(rows_d, &space, &context, &images);
-    }
-    let md_path = write_atomic(&dir.join("report.md"), md.as_bytes(), true)?;
-    let page = html::page(&format!("rled worst: {}", path.display()), &md, &dir).map_err(anyhow::Error::msg)?;
-    let html_path = write_atomic(&dir.join("report.html"), page.as_bytes(), true)?;
+        let (md_path, html_path) =
+            super::report::put_in_place(&format!("rled worst: {}", path.display()), &md, &dir, &staging, &staged_all, |_| Ok(()))?;
+        Ok((md, md_path, html_path))
+    })();
+    let _ = std::fs::remove_dir_all(&staging);
+    let (md, md_path, html_path) = built?;
     print(&md)?;
     wrote += &format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
     line(&wrote)?;
