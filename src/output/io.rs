@@ -14,12 +14,12 @@
 //! The guarantees are stated in `docs/sweeps.md`. The write path can be made
 //! to fail on purpose for tests through `RLED_FAULT` ([`fault`]).
 
+use super::integrity::FileWriter;
 use arrow_array::{ArrayRef, Float64Array, RecordBatch};
-use arrow_ipc::writer::FileWriter;
 use arrow_schema::{ArrowError, DataType, Field, Schema, SchemaRef};
 use std::collections::HashMap;
 use std::fs::{File, OpenOptions};
-use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -389,19 +389,12 @@ pub fn write_f64_table(
 pub type ArrowContents = (SchemaRef, Vec<RecordBatch>, HashMap<String, String>);
 
 /// Reads every batch of an Arrow IPC file, with its metadata: the schema's,
-/// overridden by the footer's where both have a key.
+/// overridden by the footer's where both have a key. Every checksum is
+/// checked before anything is decoded ([`super::integrity::read_file`]); a
+/// damaged file is an [`IoError::Invalid`] naming what is damaged.
 pub fn read_arrow_file(path: &Path) -> Result<ArrowContents, IoError> {
-    let file = File::open(path).map_err(|e| IoError::io(path, e))?;
-    let reader = arrow_ipc::reader::FileReader::try_new(BufReader::new(file), None)
-        .map_err(|e| IoError::invalid(path, format!("not an Arrow IPC file ({e})")))?;
-    let schema = reader.schema();
-    let mut metadata = schema.metadata().clone();
-    metadata.extend(reader.custom_metadata().clone());
-    let mut batches = Vec::new();
-    for b in reader {
-        batches.push(b.map_err(|e| IoError::arrow(path, e))?);
-    }
-    Ok((schema, batches, metadata))
+    let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;
+    super::integrity::read_file(bytes).map_err(|e| IoError::invalid(path, e))
 }
 
 // ------------------------------------------------------------ Checkpoint
@@ -609,51 +602,28 @@ pub fn leftover(final_path: &Path) -> Option<PathBuf> {
 }
 
 /// The complete batches of a checkpoint (a torn last batch is ignored) or
-/// of an incomplete file, in order, read one at a time.
+/// of an incomplete file, in order, each checksum checked when it is
+/// opened ([`read_batches`]).
 pub struct Batches {
     pub path: PathBuf,
     pub schema: SchemaRef,
-    reader: arrow_ipc::reader::StreamReader<BufReader<File>>,
-    done: bool,
+    batches: std::vec::IntoIter<RecordBatch>,
 }
 
 impl Iterator for Batches {
     type Item = RecordBatch;
     fn next(&mut self) -> Option<RecordBatch> {
-        if self.done {
-            return None;
-        }
-        match self.reader.next() {
-            Some(Ok(b)) => Some(b),
-            // A torn batch (the process died while writing it) ends the stream.
-            Some(Err(_)) | None => {
-                self.done = true;
-                None
-            }
-        }
+        self.batches.next()
     }
 }
 
-/// Opens the batches of a checkpoint or an incomplete file.
+/// Opens the batches of a checkpoint or an incomplete file: every complete
+/// batch is checked against its checksum ([`super::integrity::read_stream`])
+/// here, so that a damaged one is refused (naming it) before any is used.
 pub fn read_batches(path: &Path) -> Result<Batches, IoError> {
-    let mut file = File::open(path).map_err(|e| IoError::io(path, e))?;
-    // An IPC file is the magic "ARROW1", padding to the writer's alignment,
-    // then an IPC stream (the footer, if any, follows the stream's end
-    // marker). The stream's first message starts with the continuation
-    // marker 0xFFFFFFFF at a multiple of 8.
-    let mut head = [0u8; 256];
-    let n = file.read(&mut head).map_err(|e| IoError::io(path, e))?;
-    if n < 8 || &head[..6] != b"ARROW1" {
-        return Err(IoError::invalid(path, "not an Arrow IPC file"));
-    }
-    let start = (8..n.saturating_sub(4))
-        .step_by(8)
-        .find(|&i| head[i..i + 4] == [0xff; 4])
-        .ok_or_else(|| IoError::invalid(path, "no schema after the Arrow magic"))?;
-    file.seek(SeekFrom::Start(start as u64)).map_err(|e| IoError::io(path, e))?;
-    let reader = arrow_ipc::reader::StreamReader::try_new(BufReader::new(file), None)
-        .map_err(|e| IoError::invalid(path, format!("no readable schema ({e})")))?;
-    Ok(Batches { path: path.to_path_buf(), schema: reader.schema(), reader, done: false })
+    let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;
+    let (schema, batches) = super::integrity::read_stream(bytes).map_err(|e| IoError::invalid(path, e))?;
+    Ok(Batches { path: path.to_path_buf(), schema, batches: batches.into_iter() })
 }
 
 /// Continues the sweep of `final_path` from `from` (its checkpoint or its

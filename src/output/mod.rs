@@ -5,6 +5,7 @@
 //! ([`html`]).
 
 pub mod html;
+pub mod integrity;
 pub mod io;
 pub mod plot;
 pub mod report;
