@@ -23,6 +23,8 @@ pub enum Command {
     Merge(MergeArgs),
     /// Summarize a sweep results file against the theory: report.md and plots beside it.
     Report(ReportArgs),
+    /// Check files rled wrote (results, merges, checkpoints, trajectories): checksums, rows, sampled inputs.
+    Verify(VerifyArgs),
     /// List the GPU adapters wgpu finds: name, backend, type, driver, f64 support, limits.
     Adapters,
     /// Run the same arms on CPU f64, CPU f32, GPU f32 and GPU f64 and compare every statistic.
@@ -238,6 +240,13 @@ pub struct MergeArgs {
     /// Replace an existing output file.
     #[arg(long)]
     pub force: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct VerifyArgs {
+    /// The files to check.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
 }
 
 #[derive(Args, Debug)]

@@ -18,6 +18,7 @@ mod simulate;
 mod slurm;
 mod sweep;
 mod validate;
+mod verify;
 mod worst;
 
 use anyhow::Result;
@@ -71,6 +72,7 @@ fn run() -> Result<ExitCode> {
         Command::Sweep(a) => sweep::run(a),
         Command::Merge(a) => merge::run(a),
         Command::Report(a) => report::run(a),
+        Command::Verify(a) => verify::run(a),
         Command::Adapters => adapters::run(),
         Command::Bench(a) => bench::run(a),
         Command::Validate(a) => validate::run(a),

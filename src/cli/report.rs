@@ -28,6 +28,8 @@ fn remove_stale_plots(dir: &Path, drawn: &[PathBuf]) -> Result<()> {
 
 pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let results = ResultsFile::read(&a.file).map_err(|e| UsageError(e.to_string()))?;
+    // As merge does: rows against the run record, values, sampled inputs.
+    rled::montecarlo::checks::check_file(&a.file, &results).map_err(|e| UsageError(format!("{e}; refusing to report on it")))?;
     let mut report = SweepReport::from_results(&results);
     report.source = Some(a.file.display().to_string());
     // Beside the file: <stem>_report/report.md and its PNGs.

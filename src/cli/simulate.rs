@@ -38,7 +38,14 @@ struct SweepRow {
     /// The row's e_tail_max (None where the file does not hold the row, or
     /// the arm diverged), and how it was computed.
     e_tail_max: Option<f64>,
+    /// Whether the file's row says the arm diverged.
+    diverged: bool,
     computed_by: String,
+    /// The largest relative difference of e_tail_max a CPU f64 rerun may
+    /// show: 0 for a row computed on the CPU in f64 (the same arithmetic,
+    /// bit for bit), 1e-9 for another backend's f64 (another order of
+    /// operations), 1e-2 for f32 (its rounding over a whole run).
+    tolerance: f64,
 }
 
 /// Arm `arm` (under design `design`) of the sweep that wrote `path`, as a
@@ -56,6 +63,8 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
         ));
     }
     let file = ResultsFile::read(path).map_err(|e| UsageError(format!("--from: {e}")))?;
+    // Rows, values, sampled inputs and run record, as every reader checks them.
+    rled::montecarlo::checks::check_file(path, &file).map_err(|e| UsageError(format!("--from: {e}")))?;
     let run = &file.run;
     let mut scenario = run.scenario().map_err(|e| UsageError(format!("--from {}: {e}", path.display())))?;
     scenario.design =
@@ -99,6 +108,7 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
     // resampled arm's, bit for bit.
     let row = file.row_ids().iter().position(|&r| r == d * arms + arm);
     let mut e_tail_max = None;
+    let mut diverged = false;
     if let Some(i) = row {
         for (k, name) in PARAM_NAMES.iter().enumerate() {
             let stored = file.f64_column(&format!("p_{name}")).map(|c| c[i]);
@@ -107,13 +117,20 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
             }
         }
         e_tail_max = file.f64_column("e_tail_max").map(|c| c[i]).filter(|v| !v.is_nan());
+        diverged = file.str_column("status").is_some_and(|c| c[i] == "diverged");
     }
     if single.dt != run.dt || single.t_end != run.t_end {
         // Another step or horizon: another run, nothing to compare with.
         e_tail_max = None;
+        diverged = false;
     }
+    let tolerance = match (run.precision.as_str(), run.backend.as_str()) {
+        ("f64", "cpu") => 0.0,
+        ("f64", _) => 1e-9,
+        _ => 1e-2,
+    };
     let computed_by = format!("{} {} at dt = {} s, T = {} s", run.backend, run.precision, run.dt, run.t_end);
-    Ok((single, SweepRow { arm, design, e_tail_max, computed_by }))
+    Ok((single, SweepRow { arm, design, e_tail_max, diverged, computed_by, tolerance }))
 }
 
 pub fn run(args: SimulateArgs) -> Result<ExitCode> {
@@ -195,22 +212,41 @@ fn simulate_one(
     }
     write_f64_table(&traj, &TRAJECTORY_COLUMNS, &run.recording.columns, &metadata, true).with_context(|| "writing the trajectory")?;
     print(&rled::output::report::single_run_summary(scenario, &run))?;
+    let mut mismatch = false;
     if let Some(row) = sweep_row {
         let of = row.design.map_or(String::new(), |d| format!(" under design {d}"));
         match (row.e_tail_max, run.outcome.ok()) {
-            (Some(then), Some(now)) => line(&format!(
-                "arm {}{of}: the sweep's row has e_tail_max = {then:e} ({}); this rerun (CPU f64) {:e}, relative difference {:.1e}",
-                row.arm,
-                row.computed_by,
-                now.e_tail_max,
-                ((now.e_tail_max - then) / then).abs()
-            ))?,
+            (Some(then), Some(now)) => {
+                let rel = if now.e_tail_max == then { 0.0 } else { ((now.e_tail_max - then) / then).abs() };
+                line(&format!(
+                    "arm {}{of}: the sweep's row has e_tail_max = {then:e} ({}); this rerun (CPU f64) {:e}, relative difference {rel:.1e}",
+                    row.arm, row.computed_by, now.e_tail_max,
+                ))?;
+                if !(rel <= row.tolerance) {
+                    mismatch = true;
+                    error(&format!(
+                        "rled: arm {}{of}: the rerun does not match the sweep's row: e_tail_max differs by {rel:.1e} (relative), more than the {:e} a {} row allows; the file's row or its run record is not what this arm computes",
+                        row.arm, row.tolerance, row.computed_by
+                    ));
+                }
+            }
+            (None, Some(now)) if row.diverged => {
+                mismatch = true;
+                error(&format!(
+                    "rled: arm {}{of}: the sweep's row says the arm diverged, but this rerun (CPU f64) ran to the end (e_tail_max = {:e}): they do not match",
+                    row.arm, now.e_tail_max
+                ));
+            }
             (None, _) => line(&format!(
                 "arm {}{of}: nothing to compare with (the file holds no finished row of it, or --dt/--t-end changed the run)",
                 row.arm
             ))?,
             (Some(then), None) => {
-                line(&format!("arm {}{of}: the sweep's row has e_tail_max = {then:e}, but this rerun diverged", row.arm))?
+                mismatch = true;
+                error(&format!(
+                    "rled: arm {}{of}: the sweep's row has e_tail_max = {then:e}, but this rerun diverged: they do not match",
+                    row.arm
+                ))
             }
         }
     }
@@ -222,7 +258,7 @@ fn simulate_one(
                     line(&format!("wrote {}", p.display()))?;
                 }
             }
-            Ok((ExitCode::SUCCESS, Some(run)))
+            Ok((ExitCode::from(if mismatch { 1 } else { 0 }), Some(run)))
         }
         Outcome::Diverged { .. } => {
             error(&format!(

@@ -462,7 +462,21 @@ fn resume_from(path: &Path, old: &Path, schema: &SchemaRef, run: &RunInfo, count
     drop(batches);
     let mut next = run.arm_range.expect("a sweep has its arms").first;
     let per_design = run.arms.expect("a sweep has its arms");
+    // Every row's values and sampled inputs are checked too (damage the
+    // checksums cannot see: a file forged with valid checksums).
+    let inputs =
+        rled::montecarlo::checks::InputCheck::new(run).map_err(|e| UsageError(format!("cannot resume from {}: {e}", old.display())))?;
+    let mut damaged = None;
+    let mut index = 0;
     let checkpoint = io::recover(path, old, schema, |b| {
+        let k = index;
+        index += 1;
+        let checked = rled::montecarlo::checks::check_batch(b).and_then(|()| inputs.as_ref().map_or(Ok(()), |c| c.check_batch(b)));
+        if let Err(e) = checked {
+            let msg = format!("{}: batch {k}: {e}: it is damaged; pass --force to start over", old.display());
+            damaged = Some(msg.clone());
+            return Err(IoError::invalid(old, msg));
+        }
         let col = |n: &str| b.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<UInt64Array>().cloned());
         let (arms, designs) = (col("arm"), col("design"));
         let ok = arms.is_some_and(|a| {
@@ -478,6 +492,9 @@ fn resume_from(path: &Path, old: &Path, schema: &SchemaRef, run: &RunInfo, count
         }
         counts.add_batch(b);
         Ok(())
-    })?;
-    Ok(checkpoint)
+    });
+    match (checkpoint, damaged) {
+        (Err(_), Some(msg)) => usage(format!("cannot resume from {msg}")),
+        (checkpoint, _) => Ok(checkpoint?),
+    }
 }

@@ -62,33 +62,6 @@ fn gaps(range: ArmRange, present: &[ArmRange]) -> Vec<ArmRange> {
     out
 }
 
-/// Checks that the rows of `file` are exactly the arms of `range` without
-/// `missing`, in order.
-fn check_rows(path: &Path, file: &ResultsFile, range: ArmRange, missing: &[ArmRange]) -> Result<(), MergeError> {
-    let arms = file.row_ids();
-    let mut expected = (range.first..range.end).filter(|a| !missing.iter().any(|m| m.contains(*a)));
-    for (row, &arm) in arms.iter().enumerate() {
-        match expected.next() {
-            Some(want) if want == arm => {}
-            Some(want) => {
-                return Err(refused(format!(
-                    "{}: row {row} holds arm {arm} where arm {want} belongs (counting rows design by design): the file does not hold exactly its {range}; it is damaged",
-                    path.display()
-                )))
-            }
-            None => return Err(refused(format!("{}: row {row} holds arm {arm}, beyond its {range}; it is damaged", path.display()))),
-        }
-    }
-    if let Some(want) = expected.next() {
-        let count = 1 + expected.count();
-        return Err(refused(format!(
-            "{}: {count} arms from arm {want} are missing, but the file does not say so (no `{INCOMPLETE_KEY}`): it is damaged",
-            path.display()
-        )));
-    }
-    Ok(())
-}
-
 /// The shard count in a name `--shard slurm` gave (`NAME.shard-0007-of-0032.arrow`).
 fn shard_count_in_name(path: &Path) -> Option<u64> {
     let name = path.file_name()?.to_str()?;
@@ -148,9 +121,10 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
             return Err(refused(format!("{} is given twice", p.display())));
         }
         let file = ResultsFile::read(p)?;
+        // Rows, values and sampled inputs (super::checks).
+        super::checks::check_file(p, &file).map_err(MergeError::Refused)?;
         let range = file.run.arm_range.expect("ResultsFile::read checks it");
         let missing = file.incomplete().map_or_else(Vec::new, |i| i.missing.clone());
-        check_rows(p, &file, range, &missing)?;
         parts.push(Part { path: p.clone(), file, range, missing });
     }
     let first = &parts[0];

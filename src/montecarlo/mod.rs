@@ -5,6 +5,7 @@
 //! ([`validation`]); a scenario's single arm, recorded ([`single`]); and the
 //! worst-case search over the sampled ranges ([`worst`], by [`cmaes`]).
 
+pub mod checks;
 pub mod cmaes;
 pub mod merge;
 pub mod results;

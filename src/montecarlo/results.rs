@@ -81,6 +81,21 @@ impl ResultsLayout {
         Self { torque_harmonics, voltage_harmonics, design: None, f64_columns: cols }
     }
 
+    /// How many of the f64 columns are sampled inputs (the statistics follow them).
+    pub fn input_columns(&self) -> usize {
+        self.f64_columns.len() - STATISTICS.len()
+    }
+
+    /// The names of the sampled-input columns, in order.
+    pub fn input_names(&self) -> Vec<String> {
+        self.f64_columns[..self.input_columns()].iter().map(|(n, _)| n.clone()).collect()
+    }
+
+    /// Sampled-input column `k` of a record.
+    pub fn input_value(&self, k: usize, record: &ArmRecord) -> Option<f64> {
+        (self.f64_columns[k].1)(record)
+    }
+
     /// The theory columns (model.md §7) and the empirical-to-predicted ratios.
     fn theory_columns() -> Vec<(String, Getter)> {
         vec![

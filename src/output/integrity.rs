@@ -83,10 +83,17 @@ fn put_map(h: &mut crc32fast::Hasher, m: &HashMap<String, String>) {
     }
 }
 
-/// The checksum of batch `index` of a file of `schema`: its header and body.
-fn batch_crc(schema: &Schema, index: u64, rb: &arrow_ipc::RecordBatch, body: &[u8]) -> u32 {
+/// The hasher that has taken in `schema` (every batch's checksum starts with it).
+fn schema_state(schema: &Schema) -> crc32fast::Hasher {
     let mut h = crc32fast::Hasher::new();
     hash_schema(&mut h, schema);
+    h
+}
+
+/// The checksum of batch `index` of a file whose schema `schema_state`
+/// holds: its header and body.
+fn batch_crc(schema_state: &crc32fast::Hasher, index: u64, rb: &arrow_ipc::RecordBatch, body: &[u8]) -> u32 {
+    let mut h = schema_state.clone();
     h.update(b"batch");
     h.update(&index.to_le_bytes());
     h.update(&rb.length().to_le_bytes());
@@ -147,6 +154,7 @@ pub struct FileWriter<W: Write> {
     blocks: Vec<arrow_ipc::Block>,
     custom_metadata: HashMap<String, String>,
     finished: bool,
+    schema_state: crc32fast::Hasher,
 }
 
 impl<W: Write> FileWriter<W> {
@@ -169,6 +177,7 @@ impl<W: Write> FileWriter<W> {
             blocks: Vec::new(),
             custom_metadata: HashMap::new(),
             finished: false,
+            schema_state: schema_state(schema),
         })
     }
 
@@ -188,7 +197,7 @@ impl<W: Write> FileWriter<W> {
         if !dictionaries.is_empty() {
             return Err(ArrowError::IpcError("rled writes no dictionary columns".into()));
         }
-        let encoded = with_checksum(&self.schema, self.blocks.len() as u64, encoded)?;
+        let encoded = with_checksum(&self.schema_state, self.blocks.len() as u64, encoded)?;
         let (meta, data) = write_message(&mut self.writer, encoded, &self.options)?;
         self.blocks.push(arrow_ipc::Block::new(self.offset as i64, meta as i32, data as i64));
         self.offset += meta + data;
@@ -251,14 +260,14 @@ impl<W: Write> FileWriter<W> {
 
 /// The record batch message of `encoded`, rebuilt with its checksum in the
 /// message's custom metadata.
-fn with_checksum(schema: &Schema, index: u64, encoded: EncodedData) -> Result<EncodedData, ArrowError> {
+fn with_checksum(schema_state: &crc32fast::Hasher, index: u64, encoded: EncodedData) -> Result<EncodedData, ArrowError> {
     let bad = |what: &str| ArrowError::IpcError(format!("the encoded batch has no {what}"));
     let message = arrow_ipc::root_as_message(&encoded.ipc_message).map_err(|e| ArrowError::IpcError(e.to_string()))?;
     let rb = message.header_as_record_batch().ok_or_else(|| bad("record batch header"))?;
     if rb.compression().is_some() {
         return Err(ArrowError::IpcError("rled writes no compressed batches".into()));
     }
-    let crc = batch_crc(schema, index, &rb, &encoded.arrow_data);
+    let crc = batch_crc(schema_state, index, &rb, &encoded.arrow_data);
     let mut fbb = flatbuffers::FlatBufferBuilder::new();
     let nodes: Vec<arrow_ipc::FieldNode> = rb.nodes().ok_or_else(|| bad("field nodes"))?.iter().copied().collect();
     let buffers: Vec<arrow_ipc::Buffer> = rb.buffers().ok_or_else(|| bad("buffers"))?.iter().copied().collect();
@@ -394,7 +403,7 @@ fn frame(bytes: &[u8], offset: usize, end: usize) -> Result<Frame<'_>, Damage> {
 }
 
 /// Checks the checksum of batch `index` framed in `f`, then decodes it.
-fn checked_batch(buf: &Buffer, f: &Framed, schema: &SchemaRef, index: u64) -> Result<RecordBatch, Damage> {
+fn checked_batch(buf: &Buffer, f: &Framed, schema: &SchemaRef, state: &crc32fast::Hasher, index: u64) -> Result<RecordBatch, Damage> {
     let at = format!("batch {index}");
     let rb = f.message.header_as_record_batch().ok_or_else(|| format!("{at} is not a record batch"))?;
     let body = &buf.as_slice()[f.body_start..f.end];
@@ -403,7 +412,7 @@ fn checked_batch(buf: &Buffer, f: &Framed, schema: &SchemaRef, index: u64) -> Re
         .custom_metadata()
         .and_then(|m| m.iter().find(|kv| kv.key() == Some(BATCH_KEY)).and_then(|kv| kv.value()))
         .ok_or_else(|| format!("{at} has no checksum: the file was written by an rled without checksums or by another program; regenerate it with this rled"))?;
-    let crc = crc_text(batch_crc(schema, index, &rb, body));
+    let crc = crc_text(batch_crc(state, index, &rb, body));
     if stored != crc {
         return Err(format!("{at} is damaged: its checksum is {stored}, its bytes give {crc}"));
     }
@@ -461,7 +470,12 @@ pub fn read_file(bytes: Vec<u8>) -> Result<(SchemaRef, Vec<RecordBatch>, HashMap
     let record = custom.get(FOOTER_KEY).ok_or(
         "its footer has no checksums: the file was written by an rled without checksums or by another program; regenerate it with this rled",
     )?;
-    let record: FooterRecord = serde_json::from_str(record).map_err(|_| format!("its footer's `{FOOTER_KEY}` is damaged"))?;
+    let parsed: FooterRecord = serde_json::from_str(record).map_err(|_| format!("its footer's `{FOOTER_KEY}` is damaged"))?;
+    // Exactly as written: every byte of the record counts.
+    if parsed.algorithm != "crc32" || serde_json::to_string(&parsed).ok().as_deref() != Some(record.as_str()) {
+        return Err(format!("its footer's `{FOOTER_KEY}` is damaged"));
+    }
+    let record = parsed;
     let crc = crc_text(footer_crc(&schema, &custom));
     if record.footer != crc {
         return Err(format!("its footer is damaged: its checksum is {}, its contents give {crc}", record.footer));
@@ -486,13 +500,17 @@ pub fn read_file(bytes: Vec<u8>) -> Result<(SchemaRef, Vec<RecordBatch>, HashMap
         return Err(format!("its footer lists {} batches where its checksum record says {}", blocks.len(), record.batches));
     }
     let mut batches = Vec::with_capacity(blocks.len());
+    let state = schema_state(&schema);
     for (i, block) in blocks.iter().enumerate() {
         let offset = usize::try_from(block.offset()).map_err(|_| format!("batch {i}: its offset is negative"))?;
         let f = match frame(b, offset, footer_start).map_err(|e| format!("batch {i}: {e}"))? {
             Frame::Message(f) => f,
             _ => return Err(format!("batch {i}: its footer entry points outside the file")),
         };
-        batches.push(checked_batch(&buf, &f, &schema, i as u64)?);
+        if block.metaDataLength() as i64 != (f.body_start - f.start) as i64 || block.bodyLength() != (f.end - f.body_start) as i64 {
+            return Err(format!("batch {i}: its footer entry does not match the batch's message: the footer is damaged"));
+        }
+        batches.push(checked_batch(&buf, &f, &schema, &state, i as u64)?);
     }
     let mut metadata = schema.metadata().clone();
     metadata.extend(custom);
@@ -518,13 +536,14 @@ pub fn read_stream(bytes: Vec<u8>) -> Result<(SchemaRef, Vec<RecordBatch>), Dama
         _ => return Err("it has no complete schema after the Arrow magic".into()),
     };
     let mut batches = Vec::new();
+    let state = schema_state(&schema);
     loop {
         let i = batches.len();
         match frame(b, at, b.len()).map_err(|e| format!("batch {i}: {e}"))? {
             Frame::Torn | Frame::End => break,
             Frame::Message(f) => {
                 at = f.end;
-                batches.push(checked_batch(&buf, &f, &schema, i as u64)?);
+                batches.push(checked_batch(&buf, &f, &schema, &state, i as u64)?);
             }
         }
     }

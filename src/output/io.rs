@@ -394,7 +394,9 @@ pub type ArrowContents = (SchemaRef, Vec<RecordBatch>, HashMap<String, String>);
 /// damaged file is an [`IoError::Invalid`] naming what is damaged.
 pub fn read_arrow_file(path: &Path) -> Result<ArrowContents, IoError> {
     let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;
-    super::integrity::read_file(bytes).map_err(|e| IoError::invalid(path, e))
+    super::integrity::guarded(|| super::integrity::read_file(bytes))
+        .unwrap_or_else(|p| Err(format!("it is damaged: reading it failed ({p})")))
+        .map_err(|e| IoError::invalid(path, e))
 }
 
 // ------------------------------------------------------------ Checkpoint
@@ -622,7 +624,9 @@ impl Iterator for Batches {
 /// here, so that a damaged one is refused (naming it) before any is used.
 pub fn read_batches(path: &Path) -> Result<Batches, IoError> {
     let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;
-    let (schema, batches) = super::integrity::read_stream(bytes).map_err(|e| IoError::invalid(path, e))?;
+    let (schema, batches) = super::integrity::guarded(|| super::integrity::read_stream(bytes))
+        .unwrap_or_else(|p| Err(format!("it is damaged: reading it failed ({p})")))
+        .map_err(|e| IoError::invalid(path, e))?;
     Ok(Batches { path: path.to_path_buf(), schema, batches: batches.into_iter() })
 }
 
