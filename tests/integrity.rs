@@ -100,7 +100,7 @@ fn flips_through_the_path_readers_and_merge_are_refused_or_harmless() {
         std::fs::write(&bad, flipped(&bytes, bit)).unwrap();
         let _ = std::fs::remove_file(&out);
         let verified = rled::montecarlo::checks::verify(&bad);
-        match rled::montecarlo::merge::merge(&[bad.clone()], &out, false, false) {
+        match rled::montecarlo::merge::merge(std::slice::from_ref(&bad), &out, false, false) {
             Ok(_) => {
                 assert!(verified.is_ok(), "bit {bit}: merge accepted what verify refused: {verified:?}");
                 let merged = ResultsFile::read(&out).unwrap();

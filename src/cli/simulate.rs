@@ -222,7 +222,7 @@ fn simulate_one(
                     "arm {}{of}: the sweep's row has e_tail_max = {then:e} ({}); this rerun (CPU f64) {:e}, relative difference {rel:.1e}",
                     row.arm, row.computed_by, now.e_tail_max,
                 ))?;
-                if !(rel <= row.tolerance) {
+                if rel.is_nan() || rel > row.tolerance {
                     mismatch = true;
                     error(&format!(
                         "rled: arm {}{of}: the rerun does not match the sweep's row: e_tail_max differs by {rel:.1e} (relative), more than the {:e} a {} row allows; the file's row or its run record is not what this arm computes",

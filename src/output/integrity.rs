@@ -444,7 +444,7 @@ fn checked_batch(buf: &Buffer, f: &Framed, schema: &SchemaRef, state: &crc32fast
 /// Reads a finished Arrow IPC file rled wrote: the schema (from the
 /// footer), every batch, and the metadata (the schema's, overridden by the
 /// footer's), each checksum checked before anything is decoded.
-pub fn read_file(bytes: Vec<u8>) -> Result<(SchemaRef, Vec<RecordBatch>, HashMap<String, String>), Damage> {
+pub fn read_file(bytes: Vec<u8>) -> Result<super::io::ArrowContents, Damage> {
     let buf = Buffer::from_vec(bytes);
     let b = buf.as_slice();
     if b.len() < 8 || &b[..6] != MAGIC {
