@@ -236,7 +236,8 @@ pub fn check_run_record(file: &ResultsFile) -> Result<(), String> {
         }
     }
     let scenario = run.scenario().map_err(|e| format!("its run record's scenario does not load: {e}"))?;
-    if scenario.t_tail.to_bits() != run.t_tail.to_bits() {
+    // (The scenario's t_tail is rescaled with t_end, which may round.)
+    if (scenario.t_tail - run.t_tail).abs() > 1e-12 * run.t_end.abs() || !run.t_tail.is_finite() {
         return Err(format!("its run record says t_tail = {}, but its scenario gives {}: it is damaged", run.t_tail, scenario.t_tail));
     }
     Ok(())

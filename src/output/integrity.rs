@@ -311,6 +311,11 @@ fn le_i32(b: &[u8], at: usize) -> Option<i32> {
 /// The column types rled writes; the schema decoder of arrow-ipc panics on
 /// some others, so nothing else reaches it.
 fn check_fb_schema(fb: &arrow_ipc::Schema) -> Result<(), Damage> {
+    // arrow-rs ignores the byte order a schema declares; other readers
+    // would swap every value's bytes.
+    if fb.endianness() != arrow_ipc::Endianness::Little {
+        return Err("its schema declares big-endian data, which rled never writes".into());
+    }
     let fields = fb.fields().ok_or("its schema has no fields")?;
     for (i, f) in fields.iter().enumerate() {
         let name = f.name().ok_or_else(|| format!("column {i} of its schema has no name"))?;
@@ -406,6 +411,9 @@ fn frame(bytes: &[u8], offset: usize, end: usize) -> Result<Frame<'_>, Damage> {
 fn checked_batch(buf: &Buffer, f: &Framed, schema: &SchemaRef, state: &crc32fast::Hasher, index: u64) -> Result<RecordBatch, Damage> {
     let at = format!("batch {index}");
     let rb = f.message.header_as_record_batch().ok_or_else(|| format!("{at} is not a record batch"))?;
+    if f.message.version() != arrow_ipc::MetadataVersion::V5 {
+        return Err(format!("{at} declares format version {:?}, where rled writes V5: it is damaged", f.message.version()));
+    }
     let body = &buf.as_slice()[f.body_start..f.end];
     let stored = f
         .message
@@ -460,6 +468,9 @@ pub fn read_file(bytes: Vec<u8>) -> Result<super::io::ArrowContents, Damage> {
         .filter(|&s| s >= 8)
         .ok_or("its footer length is impossible: it is damaged")?;
     let footer = arrow_ipc::root_as_footer(&b[footer_start..b.len() - 10]).map_err(|e| format!("its footer is unreadable ({e})"))?;
+    if footer.version() != arrow_ipc::MetadataVersion::V5 {
+        return Err(format!("its footer declares format version {:?}, where rled writes V5: it is damaged", footer.version()));
+    }
     let schema = Arc::new(decode_schema(footer.schema().ok_or("its footer has no schema")?).map_err(|e| format!("footer: {e}"))?);
     let mut custom = HashMap::new();
     for kv in footer.custom_metadata().into_iter().flatten() {
@@ -485,6 +496,9 @@ pub fn read_file(bytes: Vec<u8>) -> Result<super::io::ArrowContents, Damage> {
     match frame(b, start, footer_start)? {
         Frame::Message(f) => {
             let fb = f.message.header_as_schema().ok_or("its first message is not a schema")?;
+            if f.message.version() != arrow_ipc::MetadataVersion::V5 {
+                return Err("its schema message declares another format version than rled writes: it is damaged".into());
+            }
             let s = decode_schema(fb)?;
             if s != *schema.as_ref() {
                 return Err("the schema at its start differs from its footer's: it is damaged".into());
@@ -531,6 +545,9 @@ pub fn read_stream(bytes: Vec<u8>) -> Result<(SchemaRef, Vec<RecordBatch>), Dama
     let (schema, mut at) = match frame(b, start, b.len())? {
         Frame::Message(f) => {
             let fb = f.message.header_as_schema().ok_or("its first message is not a schema")?;
+            if f.message.version() != arrow_ipc::MetadataVersion::V5 {
+                return Err("its schema message declares another format version than rled writes: it is damaged".into());
+            }
             (Arc::new(decode_schema(fb)?), f.end)
         }
         _ => return Err("it has no complete schema after the Arrow magic".into()),
