@@ -52,9 +52,21 @@ fn every_bit_flip_and_truncation_is_detected_or_harmless_and_never_panics() {
     let (stream_schema, stream_batches) = read_stream(bytes.clone()).unwrap();
     assert_eq!(stream_batches, original.1);
     assert_eq!(*stream_schema, *original.0);
-    let check = |b: Vec<u8>, what: &str| {
+    // Past the end-of-stream marker (the footer), a stream reader reads
+    // what it read of the whole file: the stream is checked there only at
+    // every 61st bit and cut.
+    let stream_end = {
+        let starts = message_starts(&bytes);
+        let last = *starts.last().unwrap();
+        let len = i32::from_le_bytes(bytes[last + 4..last + 8].try_into().unwrap()) as usize;
+        last + 8 + len + arrow_ipc::root_as_message(&bytes[last + 8..last + 8 + len]).unwrap().bodyLength() as usize + 8
+    };
+    let check = |b: Vec<u8>, at: usize, what: &str| {
         if let Ok((schema, batches, metadata)) = read_file(b.clone()) {
             assert!(schema == original.0 && batches == original.1 && metadata == original.2, "{what}: read_file accepted a change");
+        }
+        if at >= stream_end && at % 61 != 0 {
+            return;
         }
         if let Ok((schema, batches)) = read_stream(b) {
             assert!(*schema == *original.0, "{what}: read_stream accepted a changed schema");
@@ -72,11 +84,11 @@ fn every_bit_flip_and_truncation_is_detected_or_harmless_and_never_panics() {
             let (bytes, check) = (&bytes, &check);
             scope.spawn(move || {
                 for bit in (part..bits).step_by(2) {
-                    check(flipped(bytes, bit), &format!("bit {bit}"));
+                    check(flipped(bytes, bit), bit / 8, &format!("bit {bit}"));
                 }
                 for n in (part..bytes.len()).step_by(2) {
                     assert!(read_file(bytes[..n].to_vec()).is_err(), "a file cut at {n} bytes was read whole");
-                    check(bytes[..n].to_vec(), &format!("cut at {n}"));
+                    check(bytes[..n].to_vec(), n, &format!("cut at {n}"));
                 }
             });
         }

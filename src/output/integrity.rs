@@ -55,28 +55,31 @@ fn pad(len: usize) -> usize {
     (ALIGNMENT - len % ALIGNMENT) % ALIGNMENT
 }
 
-fn put(h: &mut crc32fast::Hasher, bytes: &[u8]) {
-    h.update(&(bytes.len() as u64).to_le_bytes());
-    h.update(bytes);
+// The canonical bytes are gathered in a buffer and hashed at once (CRC-32
+// is fastest over long runs).
+
+fn put(h: &mut Vec<u8>, bytes: &[u8]) {
+    h.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+    h.extend_from_slice(bytes);
 }
 
 /// The schema as a reader decodes it, in a canonical byte form.
-fn hash_schema(h: &mut crc32fast::Hasher, schema: &Schema) {
-    h.update(b"rled schema v1");
-    h.update(&(schema.fields().len() as u64).to_le_bytes());
+fn hash_schema(h: &mut Vec<u8>, schema: &Schema) {
+    h.extend_from_slice(b"rled schema v1");
+    h.extend_from_slice(&(schema.fields().len() as u64).to_le_bytes());
     for f in schema.fields() {
         put(h, f.name().as_bytes());
         put(h, f.data_type().to_string().as_bytes());
-        h.update(&[f.is_nullable() as u8]);
+        h.push(f.is_nullable() as u8);
         put_map(h, f.metadata());
     }
     put_map(h, schema.metadata());
 }
 
-fn put_map(h: &mut crc32fast::Hasher, m: &HashMap<String, String>) {
+fn put_map(h: &mut Vec<u8>, m: &HashMap<String, String>) {
     let mut kv: Vec<_> = m.iter().collect();
     kv.sort();
-    h.update(&(kv.len() as u64).to_le_bytes());
+    h.extend_from_slice(&(kv.len() as u64).to_le_bytes());
     for (k, v) in kv {
         put(h, k.as_bytes());
         put(h, v.as_bytes());
@@ -85,45 +88,51 @@ fn put_map(h: &mut crc32fast::Hasher, m: &HashMap<String, String>) {
 
 /// The hasher that has taken in `schema` (every batch's checksum starts with it).
 fn schema_state(schema: &Schema) -> crc32fast::Hasher {
+    let mut bytes = Vec::new();
+    hash_schema(&mut bytes, schema);
     let mut h = crc32fast::Hasher::new();
-    hash_schema(&mut h, schema);
+    h.update(&bytes);
     h
 }
 
 /// The checksum of batch `index` of a file whose schema `schema_state`
 /// holds: its header and body.
 fn batch_crc(schema_state: &crc32fast::Hasher, index: u64, rb: &arrow_ipc::RecordBatch, body: &[u8]) -> u32 {
-    let mut h = schema_state.clone();
-    h.update(b"batch");
-    h.update(&index.to_le_bytes());
-    h.update(&rb.length().to_le_bytes());
+    let mut h = Vec::with_capacity(256);
+    h.extend_from_slice(b"batch");
+    h.extend_from_slice(&index.to_le_bytes());
+    h.extend_from_slice(&rb.length().to_le_bytes());
     if let Some(nodes) = rb.nodes() {
-        h.update(&(nodes.len() as u64).to_le_bytes());
+        h.extend_from_slice(&(nodes.len() as u64).to_le_bytes());
         for n in nodes {
-            h.update(&n.length().to_le_bytes());
-            h.update(&n.null_count().to_le_bytes());
+            h.extend_from_slice(&n.length().to_le_bytes());
+            h.extend_from_slice(&n.null_count().to_le_bytes());
         }
     }
     if let Some(buffers) = rb.buffers() {
-        h.update(&(buffers.len() as u64).to_le_bytes());
+        h.extend_from_slice(&(buffers.len() as u64).to_le_bytes());
         for b in buffers {
-            h.update(&b.offset().to_le_bytes());
-            h.update(&b.length().to_le_bytes());
+            h.extend_from_slice(&b.offset().to_le_bytes());
+            h.extend_from_slice(&b.length().to_le_bytes());
         }
     }
-    h.update(&[rb.compression().is_some() as u8]);
-    put(&mut h, body);
-    h.finalize()
+    h.push(rb.compression().is_some() as u8);
+    h.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    let mut crc = schema_state.clone();
+    crc.update(&h);
+    crc.update(body);
+    crc.finalize()
 }
 
-/// The checksum of a footer: its schema and its custom metadata (less [`FOOTER_KEY`]).
-fn footer_crc(schema: &Schema, metadata: &HashMap<String, String>) -> u32 {
-    let mut h = crc32fast::Hasher::new();
-    hash_schema(&mut h, schema);
-    h.update(b"footer");
+/// The checksum of a footer: its schema (in `schema_state`) and its custom
+/// metadata (less [`FOOTER_KEY`]).
+fn footer_crc(schema_state: &crc32fast::Hasher, metadata: &HashMap<String, String>) -> u32 {
+    let mut bytes = b"footer".to_vec();
     let mut m = metadata.clone();
     m.remove(FOOTER_KEY);
-    put_map(&mut h, &m);
+    put_map(&mut bytes, &m);
+    let mut h = schema_state.clone();
+    h.update(&bytes);
     h.finalize()
 }
 
@@ -212,7 +221,7 @@ impl<W: Write> FileWriter<W> {
         let record = FooterRecord {
             algorithm: "crc32".into(),
             batches: self.blocks.len() as u64,
-            footer: crc_text(footer_crc(&self.schema, &self.custom_metadata)),
+            footer: crc_text(footer_crc(&self.schema_state, &self.custom_metadata)),
         };
         self.custom_metadata.insert(FOOTER_KEY.into(), serde_json::to_string(&record).expect("JSON"));
         self.writer.write_all(&CONTINUATION)?;
@@ -487,7 +496,8 @@ pub fn read_file(bytes: Vec<u8>) -> Result<super::io::ArrowContents, Damage> {
         return Err(format!("its footer's `{FOOTER_KEY}` is damaged"));
     }
     let record = parsed;
-    let crc = crc_text(footer_crc(&schema, &custom));
+    let state = schema_state(&schema);
+    let crc = crc_text(footer_crc(&state, &custom));
     if record.footer != crc {
         return Err(format!("its footer is damaged: its checksum is {}, its contents give {crc}", record.footer));
     }
@@ -514,7 +524,6 @@ pub fn read_file(bytes: Vec<u8>) -> Result<super::io::ArrowContents, Damage> {
         return Err(format!("its footer lists {} batches where its checksum record says {}", blocks.len(), record.batches));
     }
     let mut batches = Vec::with_capacity(blocks.len());
-    let state = schema_state(&schema);
     for (i, block) in blocks.iter().enumerate() {
         let offset = usize::try_from(block.offset()).map_err(|_| format!("batch {i}: its offset is negative"))?;
         let f = match frame(b, offset, footer_start).map_err(|e| format!("batch {i}: {e}"))? {
