@@ -65,7 +65,7 @@ fn every_bit_flip_and_truncation_is_detected_or_harmless_and_never_panics() {
         if let Ok((schema, batches, metadata)) = read_file(b.clone()) {
             assert!(schema == original.0 && batches == original.1 && metadata == original.2, "{what}: read_file accepted a change");
         }
-        if at >= stream_end && at % 61 != 0 {
+        if at >= stream_end && !at.is_multiple_of(61) {
             return;
         }
         if let Ok((schema, batches)) = read_stream(b) {
