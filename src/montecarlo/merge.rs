@@ -182,6 +182,8 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
     metadata.insert(RUN_KEY.to_string(), run.to_json());
     metadata.remove("rled.elapsed_s");
     metadata.remove(INCOMPLETE_KEY);
+    // The inputs' checksum records are theirs; the output's footer gets its own.
+    metadata.remove(crate::output::integrity::FOOTER_KEY);
     if !missing_in_hull.is_empty() {
         let reasons: Vec<String> = parts.iter().filter_map(|p| p.file.incomplete().map(|i| i.reason.clone())).collect();
         let reason = if reasons.is_empty() { "shards missing from the merge".to_string() } else { reasons.join("; ") };
