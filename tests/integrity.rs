@@ -94,6 +94,8 @@ fn every_bit_flip_and_truncation_is_detected_or_harmless_and_never_panics() {
         }
     });
     eprintln!("{bits} flips and {} cuts of a {}-byte file in {:.1} s", bytes.len(), bytes.len(), t0.elapsed().as_secs_f64());
+    // The checks before decoding leave the catch_unwind nothing to catch.
+    assert_eq!(rled::output::integrity::panics_caught(), 0, "arrow-rs panicked on input the checks let through");
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -352,6 +352,15 @@ fn decode_schema(fb: arrow_ipc::Schema) -> Result<Schema, Damage> {
     Ok(schema)
 }
 
+static CAUGHT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// How many panics [`guarded`] has turned into errors in this process (the
+/// bit-flip test holds it at 0: the checks before decoding leave the last
+/// line nothing to catch).
+pub fn panics_caught() -> usize {
+    CAUGHT.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 /// Runs `f`, turning a panic into an error (the last line of defence: with
 /// the checks above nothing is known to panic). The panic hook's message is
 /// silenced for it.
@@ -370,6 +379,7 @@ pub fn guarded<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
     GUARDED.with(|g| g.set(was));
     result.map_err(|p| {
+        CAUGHT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_else(|| "a panic".into())
     })
 }
