@@ -110,7 +110,10 @@ fn flips_through_the_path_readers_and_merge_are_refused_or_harmless() {
     let original = ResultsFile::read(&src).unwrap();
     let (bad, out) = (d.join("bad.arrow"), d.join("out.arrow"));
     let mut refused_count = 0;
-    for bit in (0..bytes.len() * 8).step_by(97) {
+    // Every 97th bit, and every bit of the closing magic (without it a file
+    // reads as a checkpoint would: verify must not take it for one).
+    let magic = bytes.len() * 8 - 48..bytes.len() * 8;
+    for bit in (0..bytes.len() * 8).step_by(97).chain(magic) {
         std::fs::write(&bad, flipped(&bytes, bit)).unwrap();
         let _ = std::fs::remove_file(&out);
         let verified = rled::montecarlo::checks::verify(&bad);

@@ -227,6 +227,38 @@ fn endless_scenario_files_end_at_once() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// Inputs too must be regular files: a device or a FIFO given to a reader
+/// (report, merge, simulate --from, verify, sweep --resume's checkpoint is
+/// the same reader) is refused at once, never read without end or waited on.
+#[test]
+fn inputs_that_are_not_files_are_refused_at_once() {
+    let d = tmpdir("inputs");
+    let fifo = d.join("in.arrow");
+    mkfifo(&fifo);
+    let out = d.join("merged.arrow");
+    for input in ["/dev/zero", fifo.to_str().unwrap()] {
+        if !Path::new(input).exists() {
+            continue;
+        }
+        for args in [
+            vec!["report", input, "--no-plots"],
+            vec!["merge", s(&out), input],
+            vec!["simulate", "--from", input, "--arm", "0", "--no-plots", "--out", s(&d.join("sim"))],
+            vec!["verify", input],
+        ] {
+            let t0 = Instant::now();
+            let child = rled().args(&args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+            let o = wait_at_most(child, Duration::from_secs(10));
+            assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+            let err = String::from_utf8_lossy(&o.stderr).to_string() + &String::from_utf8_lossy(&o.stdout);
+            assert!(err.contains(input) && err.contains("not a regular file"), "{args:?}: {err}");
+            assert!(t0.elapsed() < Duration::from_secs(10), "{args:?} took {:?}", t0.elapsed());
+        }
+    }
+    assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn huge_phases_are_refused_not_a_false_divergence() {
     let d = tmpdir("phases");

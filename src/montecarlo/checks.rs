@@ -305,6 +305,15 @@ fn verify_unguarded(path: &Path) -> Result<String, String> {
         }
         Ok(format!("{}: OK ({what}: {} batches, {rows} rows, every checksum and row checked)", path.display(), batches.len()))
     } else {
+        // Only a checkpoint (`.NAME.partial`, growing batch by batch) ends
+        // without a footer; any other file without one is cut or damaged.
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if !(name.starts_with('.') && name.ends_with(".partial")) {
+            return Err(format!(
+                "{}: not a complete Arrow IPC file (no ARROW1 at its end): it is truncated or damaged (only a checkpoint, .NAME.partial, ends without one)",
+                path.display()
+            ));
+        }
         // A checkpoint: its complete batches.
         let batches = io::read_batches(path).map_err(|e| e.to_string())?;
         let run = batches.schema.metadata().get(super::run_info::RUN_KEY).and_then(|r| RunInfo::from_json(r).ok());

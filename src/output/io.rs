@@ -524,6 +524,27 @@ pub fn write_f64_table(
     w.finish()
 }
 
+/// The bytes of a file rled is to read: a regular file only. A device, a
+/// FIFO, a socket or a folder is refused before it is read (`/dev/zero`
+/// would never end, a FIFO would block), and the file is opened without
+/// blocking and checked again once open.
+pub(crate) fn read_input(path: &Path) -> Result<Vec<u8>, IoError> {
+    use std::io::Read;
+    use std::os::unix::fs::OpenOptionsExt;
+    let not_a_file =
+        |what: &str| IoError::invalid(path, format!("is a {what}, not a regular file: rled reads only files (the ones it wrote)"));
+    if let Some(what) = paths::not_a_regular_file(path) {
+        return Err(not_a_file(what));
+    }
+    let mut file = OpenOptions::new().read(true).custom_flags(libc::O_NONBLOCK).open(path).map_err(|e| IoError::io(path, e))?;
+    if !file.metadata().map_err(|e| IoError::io(path, e))?.is_file() {
+        return Err(not_a_file("special file"));
+    }
+    let mut bytes = Vec::new();
+    file.read_to_end(&mut bytes).map_err(|e| IoError::io(path, e))?;
+    Ok(bytes)
+}
+
 /// An Arrow IPC file read whole: schema, batches, metadata.
 pub type ArrowContents = (SchemaRef, Vec<RecordBatch>, HashMap<String, String>);
 
@@ -532,7 +553,7 @@ pub type ArrowContents = (SchemaRef, Vec<RecordBatch>, HashMap<String, String>);
 /// checked before anything is decoded ([`super::integrity::read_file`]); a
 /// damaged file is an [`IoError::Invalid`] naming what is damaged.
 pub fn read_arrow_file(path: &Path) -> Result<ArrowContents, IoError> {
-    let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;
+    let bytes = read_input(path)?;
     super::integrity::guarded(|| super::integrity::read_file(bytes))
         .unwrap_or_else(|p| Err(format!("it is damaged: reading it failed ({p})")))
         .map_err(|e| IoError::invalid(path, e))
@@ -823,7 +844,7 @@ impl Iterator for Batches {
 /// batch is checked against its checksum ([`super::integrity::read_stream`])
 /// here, so that a damaged one is refused (naming it) before any is used.
 pub fn read_batches(path: &Path) -> Result<Batches, IoError> {
-    let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;
+    let bytes = read_input(path)?;
     let (schema, batches) = super::integrity::guarded(|| super::integrity::read_stream(bytes))
         .unwrap_or_else(|p| Err(format!("it is damaged: reading it failed ({p})")))
         .map_err(|e| IoError::invalid(path, e))?;

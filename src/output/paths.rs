@@ -19,7 +19,7 @@ use std::sync::Mutex;
 
 /// What a path names, in words, when it is not a regular file (None: a
 /// regular file, a symbolic link to one, or nothing).
-fn not_a_regular_file(path: &Path) -> Option<&'static str> {
+pub(crate) fn not_a_regular_file(path: &Path) -> Option<&'static str> {
     let meta = path.symlink_metadata().ok()?;
     // A link is judged by what it points to: a rename replaces the link,
     // but the user meant its target.
