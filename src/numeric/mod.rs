@@ -9,5 +9,5 @@ pub mod real;
 pub mod soft_math;
 
 pub use dual::Dual;
-pub use lanes::{lanes_available, Lanes, SimdPath, SimdPathError};
+pub use lanes::{Lanes, SimdPath, SimdPathError};
 pub use real::{Real, M2, V2};

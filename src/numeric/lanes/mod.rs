@@ -233,11 +233,6 @@ impl SimdPath {
     }
 }
 
-/// Whether this CPU runs any wide lanes.
-pub fn lanes_available() -> bool {
-    SimdPath::best() != SimdPath::Scalar
-}
-
 // ------------------------------------------------- shared lane machinery
 
 /// The element of a register, f64 or f32: its soft math (f32 has its own
