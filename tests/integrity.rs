@@ -8,17 +8,13 @@
 mod common;
 
 use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
-use common::{describe, ok, refused, s, tmpdir};
+use common::{describe, ok, refused, run, s, tmpdir};
 use rled::montecarlo::results::ResultsFile;
 use rled::output::integrity::{read_file, read_stream};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::Arc;
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rled")).args(args).output().unwrap()
-}
 
 const SMALL: [&str; 8] = ["mc_robust_box50", "--t-end", "0.05", "--check-dt", "0", "--quiet", "--batch-size", "2"];
 

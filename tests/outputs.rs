@@ -6,35 +6,17 @@
 
 mod common;
 
-use common::{describe as text, ok, refused, s, tmpdir};
+use common::{describe as text, files, ok, refused, rled, run, run_env, s, tmpdir};
 use rled::montecarlo::results::ResultsFile;
 use std::os::unix::fs::FileTypeExt;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn rled() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rled"))
-}
-
-fn run(args: &[&str]) -> Output {
-    rled().args(args).output().unwrap()
-}
-
-fn run_env(args: &[&str], env: &[(&str, &str)]) -> Output {
-    common::rled_with(args, env)
-}
-
 const SMALL: [&str; 8] = ["mc_robust_box50", "--t-end", "0.1", "--check-dt", "0", "--quiet", "--batch-size", "4"];
 
 fn sweep(extra: &[&str]) -> Output {
     run(&[&["sweep"][..], &SMALL, extra].concat())
-}
-
-fn files(d: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-    v.sort();
-    v
 }
 
 fn mkfifo(path: &Path) {

@@ -7,30 +7,12 @@
 mod common;
 
 use arrow_array::RecordBatch;
-use common::{describe as text, ok, refused, s, tmpdir};
+use common::{describe as text, files, ok, refused, rled, run, run_env, s, tmpdir};
 use rled::montecarlo::results::ResultsFile;
 use rled::montecarlo::run_info::ArmRange;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn rled() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rled"))
-}
-
-fn run(args: &[&str]) -> Output {
-    rled().args(args).output().unwrap()
-}
-
-fn run_env(args: &[&str], env: &[(&str, &str)]) -> Output {
-    common::rled_with(args, env)
-}
-
-fn files(d: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-    v.sort();
-    v
-}
 
 fn rows(path: &Path) -> RecordBatch {
     let f = ResultsFile::read(path).unwrap_or_else(|e| panic!("{e}"));

@@ -95,6 +95,28 @@ pub fn run_requiring(missing: Option<String>, require_var: &'static str, tests: 
     libtest_mimic::run(&args, trials).exit_code()
 }
 
+/// The `rled` binary under test, to be given arguments.
+pub fn rled() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_rled"))
+}
+
+/// `rled` with `args`, run to completion.
+pub fn run(args: &[&str]) -> std::process::Output {
+    rled().args(args).output().unwrap()
+}
+
+/// [`rled_with`], under the name the CLI tests use beside [`run`].
+pub fn run_env(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    rled_with(args, env)
+}
+
+/// The names in folder `d`, sorted.
+pub fn files(d: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    v.sort();
+    v
+}
+
 /// `rled` with `args` and the environment `env`, run to completion.
 pub fn rled_with(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
     let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_rled"));
