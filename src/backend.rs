@@ -129,7 +129,7 @@ impl BatchRunner for Runner {
         samples: &[ArmSample],
         progress: &AtomicU64,
     ) -> Result<Vec<ArmRecord>, GpuError> {
-        if crate::output::io::fault::current() == Some(crate::output::io::fault::Fault::Batch(batch)) {
+        if crate::storage::io::fault::current() == Some(crate::storage::io::fault::Fault::Batch(batch)) {
             let (first, end) = (samples.first().map_or(0, |s| s.index), samples.last().map_or(0, |s| s.index + 1));
             return Err(GpuError::Batch { batch, first, end, reason: "the backend was lost (injected by RLED_FAULT)".into() });
         }

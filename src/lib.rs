@@ -12,10 +12,12 @@
 //!   condition (47), and the theory of Theorems 2.1 and 3.1;
 //! - [`sim`] — RK4 of the closed loop, the step loop, the per-arm statistics;
 //! - [`scenario`] — TOML in, a validated [`scenario::Scenario`] out;
+//! - [`storage`] — files written atomically, checkpoints and their locks,
+//!   Arrow IPC with a checksum in every message;
 //! - [`montecarlo`] — sampled arms, sweeps, results files, validation;
 //! - [`gpu`] — the same step loop as a WGSL kernel on wgpu;
 //! - [`backend`] — which of the two runs a sweep;
-//! - [`output`] — Arrow files, plots, reports;
+//! - [`output`] — plots, reports;
 //! - [`bench`] — throughput measurement.
 //!
 //! The command line (`src/main.rs`, `src/cli/`) is a thin shell over them.
@@ -30,3 +32,4 @@ pub mod output;
 pub mod plant;
 pub mod scenario;
 pub mod sim;
+pub mod storage;

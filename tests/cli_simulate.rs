@@ -4,7 +4,7 @@
 mod common;
 
 use arrow_array::{Array, Float64Array};
-use rled::output::io::read_arrow_file;
+use rled::storage::io::read_arrow_file;
 use rled::sim::trajectory::TRAJECTORY_COLUMNS;
 use std::process::Command;
 

@@ -11,7 +11,7 @@ use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout, SweepFa
 use rled::montecarlo::run_info::{ArmRange, Command as RunCommand, RunInfo, RUN_KEY};
 use rled::montecarlo::sampling::{ArmSample, Sampler};
 use rled::montecarlo::sweep::{ArmRecord, BatchRunner, CpuRunner, Shard, SweepSettings};
-use rled::output::io::{ArrowFileWriter, Checkpoint};
+use rled::storage::io::{ArrowFileWriter, Checkpoint};
 use rled::plant::{N_PARAMS, PARAM_NAMES};
 use rled::scenario::{SamplingMethod, Scenario};
 use rled::sim::Precision;
@@ -428,7 +428,7 @@ fn bad_flags_exit_2_and_leave_no_file() {
     assert_eq!(r.status.code(), Some(2), "{}", String::from_utf8_lossy(&r.stderr));
     // A results file that is not ours.
     let foreign = d.join("foreign.arrow");
-    rled::output::io::write_f64_table(&foreign, &["x"], &[vec![1.0]], &[], false).unwrap();
+    rled::storage::io::write_f64_table(&foreign, &["x"], &[vec![1.0]], &[], false).unwrap();
     let r = rled(&["report", s(&foreign)]);
     assert_eq!(r.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&r.stderr).contains("not an rled results file"), "{}", String::from_utf8_lossy(&r.stderr));

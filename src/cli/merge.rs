@@ -5,7 +5,7 @@ use super::output::{error, line};
 use super::usage;
 use anyhow::Result;
 use rled::montecarlo::merge::{merge, MergeError};
-use rled::output::io::IoError;
+use rled::storage::io::IoError;
 use std::process::ExitCode;
 
 pub fn run(a: MergeArgs) -> Result<ExitCode> {

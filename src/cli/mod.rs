@@ -82,7 +82,7 @@ pub fn main() -> ExitCode {
 /// exists, or is not a regular file) or an input file that is not what it
 /// must be, wherever it surfaced.
 fn is_bad_input(err: &anyhow::Error) -> bool {
-    use rled::output::io::IoError;
+    use rled::storage::io::IoError;
     err.downcast_ref::<UsageError>().is_some()
         || err.chain().any(|c| matches!(c.downcast_ref::<IoError>(), Some(IoError::Exists { .. } | IoError::Invalid { .. })))
 }

@@ -6,7 +6,7 @@ use super::UsageError;
 use anyhow::{Context, Result};
 use rled::montecarlo::results::ResultsFile;
 use rled::output::html;
-use rled::output::io::{move_into_place, temporary_path, AtomicFile, IoError};
+use rled::storage::io::{move_into_place, temporary_path, AtomicFile, IoError};
 use rled::output::sweep_report::{SweepReport, THEOREM_SLACK};
 use std::io::Write;
 use std::path::{Path, PathBuf};

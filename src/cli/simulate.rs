@@ -8,7 +8,7 @@ use rled::montecarlo::results::ResultsFile;
 use rled::montecarlo::run_info::{Command, RunInfo, RUN_KEY};
 use rled::montecarlo::sampling::Sampler;
 use rled::montecarlo::single::simulate_single;
-use rled::output::io::{read_arrow_file, write_f64_table};
+use rled::storage::io::{read_arrow_file, write_f64_table};
 use rled::plant::PARAM_NAMES;
 use rled::scenario::Scenario;
 use rled::sim::trajectory::TRAJECTORY_COLUMNS;
@@ -214,7 +214,7 @@ fn simulate_into(
 ) -> Result<(ExitCode, Option<rled::montecarlo::single::SingleRun>)> {
     let traj = dir.join("trajectory.arrow");
     // Looked at before it is opened: a FIFO there would block the read.
-    rled::output::io::check_new_output(&traj, true)?;
+    rled::storage::io::check_new_output(&traj, true)?;
     if !ours_or_absent(&traj) {
         return usage(format!("{} exists and is not an rled trajectory: refusing to write over it; choose another --out", traj.display()));
     }

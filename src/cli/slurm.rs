@@ -8,7 +8,7 @@ use super::output::{line, print};
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
 use rled::montecarlo::sweep::{CpuRunner, Shard};
-use rled::output::io::{check_new_output, write_atomic};
+use rled::storage::io::{check_new_output, write_atomic};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;

@@ -12,7 +12,7 @@ use rled::backend::Runner;
 use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
 use rled::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
 use rled::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, Shard, SweepSettings};
-use rled::output::io::{self, Checkpoint, IoError};
+use rled::storage::io::{self, Checkpoint, IoError};
 use rled::scenario::{Scenario, MAX_ARMS};
 use std::collections::HashMap;
 use std::io::IsTerminal;
@@ -206,7 +206,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
 
     // Before the shard goes into the name, which would hide a trailing slash.
     if let Some(out) = &a.out {
-        if let Some(why) = rled::output::paths::unusable_output(out) {
+        if let Some(why) = rled::storage::paths::unusable_output(out) {
             return usage(format!("--out {}: {why}", out.display()));
         }
     }

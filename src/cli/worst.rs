@@ -15,7 +15,7 @@ use rled::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
 use rled::montecarlo::sampling::{ArmSample, SearchSpace};
 use rled::montecarlo::sweep::ArmRecord;
 use rled::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstError, WorstSettings};
-use rled::output::io::{self, check_new_output, write_atomic, Checkpoint};
+use rled::storage::io::{self, check_new_output, write_atomic, Checkpoint};
 use rled::output::worst_report::{self, WorstContext};
 use rled::scenario::Scenario;
 use std::collections::{HashMap, VecDeque};
@@ -196,7 +196,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         ));
     }
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{}_worst-{}.arrow", scenario.name, a.objective)));
-    if let Some(why) = rled::output::paths::unusable_output(&path) {
+    if let Some(why) = rled::storage::paths::unusable_output(&path) {
         return usage(format!("--out {}: {why}", path.display()));
     }
     if same_file(&path, Path::new(&a.scenario)) {

@@ -1,5 +1,5 @@
 //! What every reader of a results file checks beyond its checksums
-//! (`crate::output::integrity`): that its rows are exactly the arms its run
+//! (`crate::storage::integrity`): that its rows are exactly the arms its run
 //! record (`rled.run`) says, in order, without duplicates; that every
 //! status is one rled writes and every statistic a value it can take; and
 //! that every row's sampled inputs are the ones its (seed, arm) resample
@@ -246,7 +246,7 @@ pub fn check_run_record(file: &ResultsFile) -> Result<(), String> {
 /// Everything a reader checks of a results file read by
 /// [`ResultsFile::read`]: rows, values and (for a sweep) inputs.
 pub fn check_file(path: &Path, file: &ResultsFile) -> Result<(), String> {
-    crate::output::integrity::guarded(|| check_file_unguarded(path, file))
+    crate::storage::integrity::guarded(|| check_file_unguarded(path, file))
         .unwrap_or_else(|p| Err(format!("{}: it is damaged: checking it failed ({p})", path.display())))
 }
 
@@ -273,12 +273,12 @@ fn check_file_unguarded(path: &Path, file: &ResultsFile) -> Result<(), String> {
 /// What `rled verify` finds in one file: a line saying what it holds, or
 /// what is damaged (the path first in both).
 pub fn verify(path: &Path) -> Result<String, String> {
-    crate::output::integrity::guarded(|| verify_unguarded(path))
+    crate::storage::integrity::guarded(|| verify_unguarded(path))
         .unwrap_or_else(|p| Err(format!("{}: it is damaged: checking it failed ({p})", path.display())))
 }
 
 fn verify_unguarded(path: &Path) -> Result<String, String> {
-    use crate::output::io;
+    use crate::storage::io;
     let bytes = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
     if !bytes.is_file() {
         return Err(format!("{}: not a regular file", path.display()));

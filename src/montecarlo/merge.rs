@@ -10,7 +10,7 @@
 
 use super::results::{Incomplete, ResultsFile, INCOMPLETE_KEY};
 use super::run_info::{ArmRange, RunInfo, RUN_KEY};
-use crate::output::io::{ArrowFileWriter, IoError};
+use crate::storage::io::{ArrowFileWriter, IoError};
 use arrow_array::RecordBatch;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -114,7 +114,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
     }
     // The forgotten output argument (`rled merge shard-*.arrow`) makes the
     // first shard the output: it exists, so the merge stops here.
-    crate::output::io::check_new_output(out, force)?;
+    crate::storage::io::check_new_output(out, force)?;
     let mut parts = Vec::new();
     for p in inputs {
         if parts.iter().any(|q: &Part| same_file(&q.path, p)) {
@@ -183,7 +183,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
     metadata.remove("rled.elapsed_s");
     metadata.remove(INCOMPLETE_KEY);
     // The inputs' checksum records are theirs; the output's footer gets its own.
-    metadata.remove(crate::output::integrity::FOOTER_KEY);
+    metadata.remove(crate::storage::integrity::FOOTER_KEY);
     if !missing_in_hull.is_empty() {
         let reasons: Vec<String> = parts.iter().filter_map(|p| p.file.incomplete().map(|i| i.reason.clone())).collect();
         let reason = if reasons.is_empty() { "shards missing from the merge".to_string() } else { reasons.join("; ") };

@@ -6,7 +6,7 @@ use super::run_info::{ArmRange, RunInfo, RUN_KEY};
 use super::sampling::ArmSample;
 use super::sweep::{run_sweep, ArmRecord, BatchRunner, SweepSettings};
 use crate::control::theory::Theory;
-use crate::output::io::{read_arrow_file, Checkpoint, IoError};
+use crate::storage::io::{read_arrow_file, Checkpoint, IoError};
 use crate::plant::PARAM_NAMES;
 use crate::scenario::{DesignGrid, Sampling, Scenario};
 use crate::sim::{ArmStats, Outcome, STATISTICS};

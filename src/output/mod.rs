@@ -1,13 +1,10 @@
-//! What the user reads: Arrow IPC files written atomically ([`io`]), PNG
-//! plots ([`plot`]), the summary of a single run ([`report`]), the report
-//! of a sweep ([`sweep_report`]) and of a worst-case search
-//! ([`worst_report`]), each report also as one self-contained HTML page
-//! ([`html`]).
+//! What the user reads: PNG plots ([`plot`]), the summary of a single run
+//! ([`report`]), the report of a sweep ([`sweep_report`]) and of a
+//! worst-case search ([`worst_report`]), each report also as one
+//! self-contained HTML page ([`html`]); all written atomically through
+//! [`crate::storage`].
 
 pub mod html;
-pub mod integrity;
-pub mod io;
-pub mod paths;
 pub mod plot;
 pub mod report;
 pub mod sweep_report;

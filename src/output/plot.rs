@@ -2,7 +2,7 @@
 //! lines, points and bars, a thin layer over plotters' bitmap backend. Each
 //! plot is drawn into memory, encoded as PNG and written atomically.
 
-use super::io::write_atomic;
+use crate::storage::io::write_atomic;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -81,7 +81,7 @@ pub struct PlotError {
     /// Where writing the PNG failed: the file error, so that the command
     /// can tell a refused output (exit 2) from a failed write (exit 1).
     #[source]
-    pub cause: Option<super::io::IoError>,
+    pub cause: Option<crate::storage::io::IoError>,
 }
 
 /// The label of a tick on a log axis at log10 value `v`: the value it
