@@ -129,10 +129,6 @@ impl BatchRunner for Runner {
         samples: &[ArmSample],
         progress: &AtomicU64,
     ) -> Result<Vec<ArmRecord>, GpuError> {
-        if crate::storage::io::fault::current() == Some(crate::storage::io::fault::Fault::Batch(batch)) {
-            let (first, end) = (samples.first().map_or(0, |s| s.index), samples.last().map_or(0, |s| s.index + 1));
-            return Err(GpuError::Batch { batch, first, end, reason: "the backend was lost (injected by RLED_FAULT)".into() });
-        }
         match self {
             Runner::Cpu(c) => Ok(c.run_batch(scenario, batch, samples, progress).unwrap_or_else(|e| match e {})),
             Runner::Gpu(g) => g.run_batch(scenario, batch, samples, progress),

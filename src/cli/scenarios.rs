@@ -3,6 +3,8 @@
 use super::args::Horizon;
 use super::usage;
 use anyhow::Result;
+use rled::gpu::GpuError;
+use rled::montecarlo::fault::LosesBatch;
 use rled::scenario::Scenario;
 use std::path::Path;
 
@@ -101,13 +103,21 @@ impl super::args::BackendOptions {
         Ok(())
     }
 
-    /// Opens the backend, on `pool`'s threads.
-    pub fn open(&self, pool: &rayon::ThreadPool) -> Result<rled::backend::Runner> {
+    /// Opens the backend, on `pool`'s threads, lost at the batch
+    /// `RLED_FAULT` names, if any (a test hook: [`LosesBatch`]).
+    pub fn open(&self, pool: &rayon::ThreadPool) -> Result<LosesBatch<rled::backend::Runner>> {
         self.check_adapter()?;
         let gpu = self.gpu.clone().checked()?;
         let precision = self.precision.map(Into::into);
         let adapter = gpu.selection();
-        pool.install(|| rled::backend::Runner::open(self.backend.into(), &adapter, precision, gpu.steps_per_dispatch))
-            .map_err(|e| super::UsageError(e.to_string()).into())
+        let runner = pool
+            .install(|| rled::backend::Runner::open(self.backend.into(), &adapter, precision, gpu.steps_per_dispatch))
+            .map_err(|e| super::UsageError(e.to_string()))?;
+        Ok(LosesBatch::from_env(runner, |l| GpuError::Batch {
+            batch: l.batch,
+            first: l.first,
+            end: l.end,
+            reason: "the backend was lost (injected by RLED_FAULT)".into(),
+        }))
     }
 }

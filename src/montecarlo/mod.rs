@@ -3,10 +3,12 @@
 //! arm in an Arrow file ([`results`]) described by its [`run_info`], shard
 //! files merged ([`merge`]), backends held against each other
 //! ([`validation`]); a scenario's single arm, recorded ([`single`]); and the
-//! worst-case search over the sampled ranges ([`worst`], by [`cmaes`]).
+//! worst-case search over the sampled ranges ([`worst`], by [`cmaes`]); a
+//! backend lost on purpose for tests ([`fault`]).
 
 pub mod checks;
 pub mod cmaes;
+pub mod fault;
 pub mod merge;
 pub mod results;
 pub mod run_info;

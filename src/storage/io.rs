@@ -61,24 +61,21 @@ impl IoError {
 /// tests can check what a full disk or a failing rename leaves behind.
 /// Values: `write@N` (every write fails once N bytes are in a file, as a
 /// full disk does), `fsync` (every fsync fails), `rename` (every rename into
-/// place fails), `create` (creating a file fails), `batch@N` (a sweep's
-/// backend fails at batch N, as a lost GPU does), `task@K` (in a Slurm job
-/// array, task K's backend fails at its second batch). Unset, it costs one
-/// check.
-pub mod fault {
+/// place fails), `create` (creating a file fails). Its other values (a lost
+/// backend, `batch@N` and `task@K`) are `crate::montecarlo::fault`'s. Unset,
+/// it costs one check.
+pub(crate) mod fault {
     use std::sync::OnceLock;
 
     #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-    pub enum Fault {
+    pub(crate) enum Fault {
         WriteAt(u64),
         Fsync,
         Rename,
         Create,
-        /// The sweep's backend fails at this batch (as a lost GPU does).
-        Batch(usize),
     }
 
-    pub fn current() -> Option<Fault> {
+    pub(crate) fn current() -> Option<Fault> {
         static FAULT: OnceLock<Option<Fault>> = OnceLock::new();
         *FAULT.get_or_init(|| {
             let v = std::env::var("RLED_FAULT").ok()?;
@@ -88,9 +85,6 @@ pub mod fault {
                 "create" => Some(Fault::Create),
                 _ => match v.split_once('@') {
                     Some(("write", n)) => n.parse().ok().map(Fault::WriteAt),
-                    Some(("batch", n)) => n.parse().ok().map(Fault::Batch),
-                    // The Slurm array task K loses its backend at its second batch.
-                    Some(("task", k)) => (std::env::var("SLURM_ARRAY_TASK_ID").ok()? == k).then_some(Fault::Batch(1)),
                     _ => None,
                 },
             }
