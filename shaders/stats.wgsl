@@ -48,7 +48,7 @@ fn ratio_e_squared(obs: Observation) -> real {
     return obs.w_e_norm_squared / (obs.rho_e * obs.rho_e);
 }
 
-// Twin: StatsAccumulator::fold (the rows of the table, in order).
+// Twin: `fold` of src/sim/stats.rs (the rows of the table, in order).
 fn accumulate_stats(
     s: ptr<function, array<real, STATS_LEN>>,
     rms_comp: ptr<function, real>,

@@ -14,9 +14,10 @@
 //! compiled inside a `#[target_feature]` function with the wide
 //! instructions, and as plain code in [`simulate`].
 
+use super::accumulator::StatsAccumulator;
 use super::harmonics::{DisturbanceClock, DisturbancePhases};
 use super::rk4::{initial_state, rk4_step, signals_with, step_start_derivative, StageShifts, StepSignals};
-use super::stats::{ArmStats, StatsAccumulator};
+use super::stats::ArmStats;
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
 use crate::control::{monitor, Controller, ErrorState, Observation, Signals};

@@ -13,12 +13,8 @@
 //! advances by one multiplication per step (`super::stats::Decay`). Twin:
 //! `hypothesis_step` in `shaders/stats.wgsl`.
 
-use super::stats::{keep, Decay, LaneTheory, Stats, DECAY_ANCHOR_PERIOD};
+use super::stats::{keep, Decay, LaneTheory, Stats, DECAY_ANCHOR_PERIOD, EMPTY};
 use crate::numeric::Lanes;
-
-/// What a running maximum holds before its first value: no step has
-/// followed the window's start yet (the ratios themselves are ≥ 0).
-pub const EMPTY: f64 = -1.0;
 
 /// The window's state per lane, in f64 lanes (step indices and counts are
 /// exact integers in f64 up to 2^53).

@@ -2,6 +2,7 @@
 //! loop (model.md §8), the step loop with its monitoring and divergence checks,
 //! the per-arm statistics (model.md §9) and the recording of a trajectory.
 
+pub mod accumulator;
 pub mod engine;
 pub mod harmonics;
 pub mod hypothesis;
@@ -9,8 +10,9 @@ pub mod rk4;
 pub mod stats;
 pub mod trajectory;
 
+pub use accumulator::StatsAccumulator;
 pub use engine::{chunk_width, group_width, run_group, simulate, Observer, Precision, Step};
-pub use stats::{ArmStats, StatsAccumulator, STATISTICS};
+pub use stats::{ArmStats, STATISTICS};
 
 use crate::numeric::{Real, V2};
 use crate::plant::{ArmParams, Disturbance};

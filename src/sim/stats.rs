@@ -1,8 +1,9 @@
 //! The per-arm statistics of a run, as one table ([`statistics!`]): each row
 //! names a statistic, how it folds its per-step value over the run, which
 //! controllers have it, how closely two backends must agree on it, and the
-//! per-step value itself. The table generates the accumulator (generic over
-//! [`Lanes`], so one body serves one arm and sixteen), the finished
+//! per-step value itself. The table generates the fold of a step into every
+//! statistic ([`fold`], generic over [`Lanes`], so one body serves one arm
+//! and sixteen; `super::accumulator` runs it along a run), the finished
 //! [`ArmStats`], the Arrow columns and their order, the kernel's slot
 //! indices (`S_<COLUMN>` in `shaders/stats.wgsl`, checked against
 //! [`STATISTICS`] by the unit tests of `src/gpu/layout.rs`) and the validation classes.
@@ -11,12 +12,15 @@
 //! [`StepContext`] if it needs a new quantity) and its twin in
 //! `shaders/stats.wgsl`.
 
-use super::hypothesis::HypothesisWindow;
 use crate::control::theory::Theory;
 use crate::control::ErrorState;
 use crate::control::Observation;
 use crate::numeric::{Lanes, Real, V2};
-use crate::sim::{Integration, Step};
+
+/// What a running maximum of the hypothesis window holds before its first
+/// value: no step has followed the window's start yet (the ratios
+/// themselves are ≥ 0). [`ArmStats::from_accumulated`] leaves it unrooted.
+pub const EMPTY: f64 = -1.0;
 
 /// How a statistic folds its per-step value v_k over the step ends k = 0 … N.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -260,11 +264,19 @@ macro_rules! statistics {
             }
         }
 
-        impl<L: Lanes> StatsAccumulator<L> {
-            /// Folds step end k into every statistic of the table.
-            #[inline(always)]
-            fn fold(&mut self, k: u64, context: &StepContext<'_, L>, alive: L::Wide) {
-                let tail = k >= self.tail_start;
+        /// Folds step end k into every statistic of the table in `stats`
+        /// (the tail window starts at step `tail_start`; the robust
+        /// controller's rows only where `robust`).
+        #[inline(always)]
+        pub(super) fn fold<L: Lanes>(
+            stats: &mut Stats<L::Wide>,
+            k: u64,
+            tail_start: u64,
+            robust: bool,
+            context: &StepContext<'_, L>,
+            alive: L::Wide,
+        ) {
+                let tail = k >= tail_start;
                 $($(
                     let active = match Fold::$fold {
                         Fold::TailMax | Fold::TailRms => tail,
@@ -272,16 +284,15 @@ macro_rules! statistics {
                         Fold::AfterStartMax => k > 0,
                         Fold::Window => false,
                     };
-                    if active && (Scope::$scope == Scope::All || self.robust) {
+                    if active && (Scope::$scope == Scope::All || robust) {
                         let $s = context;
                         let value = $value;
-                        let old = self.stats.$field;
+                        let old = stats.$field;
                         // (A TailRms row's value is already the square.)
                         let new = if Fold::$fold == Fold::TailRms { old + value } else { old.max(value) };
-                        self.stats.$field = keep(alive, new, old);
+                        stats.$field = keep(alive, new, old);
                     }
                 )?)*
-            }
         }
     };
 }
@@ -336,7 +347,7 @@ impl ArmStats {
     /// The finished statistics from the accumulated values (the kernel's
     /// slots): RMS folds hold Σ v², divided here by the tail's sample count,
     /// and [`Stored::Square`] rows v², rooted here (all but the hypothesis
-    /// window's [`super::hypothesis::EMPTY`]); statistics the controller
+    /// window's [`EMPTY`]); statistics the controller
     /// does not have are NaN.
     pub fn from_accumulated(values: [f64; STATISTICS.len()], tail_samples: u64, robust: bool) -> ArmStats {
         let mut out = values;
@@ -344,7 +355,7 @@ impl ArmStats {
             if s.fold == Fold::TailRms {
                 *v /= tail_samples.max(1) as f64;
             }
-            if s.stored == Stored::Square && *v != super::hypothesis::EMPTY {
+            if s.stored == Stored::Square && *v != EMPTY {
                 *v = v.sqrt();
             }
             if s.scope == Scope::Robust && !robust {
@@ -363,87 +374,6 @@ pub(crate) fn keep<W: Lanes>(alive: W, new: W, old: W) -> W {
         new
     } else {
         alive.select_pos(new, old)
-    }
-}
-
-/// Accumulates the table's statistics of `L::WIDTH` arms along their runs.
-pub struct StatsAccumulator<L: Lanes> {
-    tail_start: u64,
-    tail_samples: u64,
-    steps: u64,
-    dt: f64,
-    robust: bool,
-    torque_constant: V2<L::Wide>,
-    theory: LaneTheory<L::Wide>,
-    /// e^{−λ t_k} of the envelope.
-    decay: Decay<L::Wide>,
-    stats: Stats<L::Wide>,
-    window: HypothesisWindow<L::Wide>,
-}
-
-impl<L: Lanes> StatsAccumulator<L> {
-    /// `torque_constant`: the arms' true K; `theories`: their Theorem 3.1
-    /// constants (robust controller), None for the corrective one.
-    pub fn new(integ: &Integration, torque_constant: V2<L::Wide>, theories: &[Option<Theory>]) -> Self {
-        let robust = theories[0].is_some();
-        let zero = L::Wide::zero();
-        let nan = L::Wide::from_f64(f64::NAN);
-        let empty = L::Wide::from_f64(super::hypothesis::EMPTY);
-        let init = Stats::from_array(STATISTICS.map(|s| match (s.scope, s.fold) {
-            (Scope::Robust, _) if !robust => nan,
-            (_, Fold::Window) => empty,
-            _ => zero,
-        }));
-        let theory = LaneTheory::new(theories);
-        StatsAccumulator {
-            tail_start: integ.tail_start,
-            tail_samples: integ.steps + 1 - integ.tail_start,
-            steps: integ.steps,
-            dt: integ.dt,
-            robust,
-            torque_constant,
-            theory,
-            decay: Decay::new(&theory, integ.dt),
-            stats: init,
-            window: HypothesisWindow::new(),
-        }
-    }
-
-    /// Lane i's statistics (meaningful only where the lane did not diverge).
-    pub fn finish(&self, lane: usize) -> ArmStats {
-        let mut stats = ArmStats::from_accumulated(self.stats.to_array().map(|v| v.lane(lane)), self.tail_samples, self.robust);
-        if self.robust {
-            self.window.finish(lane, self.steps, self.dt, &mut stats);
-        }
-        stats
-    }
-}
-
-impl<L: Lanes> crate::sim::Observer<L> for StatsAccumulator<L> {
-    #[inline(always)]
-    fn observe(&mut self, step: &Step<'_, L>) {
-        let (torque_constant, theory) = (self.torque_constant, self.theory);
-        if self.robust {
-            self.decay.advance(step.k, L::Wide::from_f64(step.t), &theory);
-        }
-        let context = StepContext { x: step.x, obs: step.obs, decay: self.decay.value, torque_constant: &torque_constant, theory: &theory };
-        self.fold(step.k, &context, step.alive);
-        if self.robust {
-            let c = &context;
-            self.window.step(
-                step.k,
-                self.dt,
-                c.ratio_l_squared(),
-                c.ratio_e_squared(),
-                c.lyapunov(),
-                c.x_norm_squared(),
-                c.r_norm_squared(),
-                &theory,
-                &self.decay,
-                &mut self.stats,
-                step.alive,
-            );
-        }
     }
 }
 

@@ -5,9 +5,10 @@
 //! window is tracked (so that the Theorem 3.1 bounds from t_hyp on can be
 //! drawn).
 
+use super::accumulator::StatsAccumulator;
 use super::engine::{simulate, Observer, Step};
 use super::hypothesis::HypothesisWindow;
-use super::stats::{ArmStats, Decay, LaneTheory, Stats, StatsAccumulator};
+use super::stats::{ArmStats, Decay, LaneTheory, Stats};
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
 use crate::control::Controller;

@@ -1,0 +1,91 @@
+//! The accumulator of a run's statistics: the table's folds
+//! (`super::stats`) and the hypothesis window (`super::hypothesis`), step
+//! by step, for `L::WIDTH` arms at once. Apart from both, so that the
+//! window can write the table's rows without the table knowing the window.
+
+use super::hypothesis::HypothesisWindow;
+use super::stats::{fold, ArmStats, Decay, Fold, LaneTheory, Scope, Stats, StepContext, EMPTY, STATISTICS};
+use crate::control::theory::Theory;
+use crate::numeric::{Lanes, Real, V2};
+use crate::sim::{Integration, Observer, Step};
+
+/// Accumulates the table's statistics of `L::WIDTH` arms along their runs.
+pub struct StatsAccumulator<L: Lanes> {
+    tail_start: u64,
+    tail_samples: u64,
+    steps: u64,
+    dt: f64,
+    robust: bool,
+    torque_constant: V2<L::Wide>,
+    theory: LaneTheory<L::Wide>,
+    /// e^{−λ t_k} of the envelope.
+    decay: Decay<L::Wide>,
+    stats: Stats<L::Wide>,
+    window: HypothesisWindow<L::Wide>,
+}
+
+impl<L: Lanes> StatsAccumulator<L> {
+    /// `torque_constant`: the arms' true K; `theories`: their Theorem 3.1
+    /// constants (robust controller), None for the corrective one.
+    pub fn new(integ: &Integration, torque_constant: V2<L::Wide>, theories: &[Option<Theory>]) -> Self {
+        let robust = theories[0].is_some();
+        let zero = L::Wide::zero();
+        let nan = L::Wide::from_f64(f64::NAN);
+        let empty = L::Wide::from_f64(EMPTY);
+        let init = Stats::from_array(STATISTICS.map(|s| match (s.scope, s.fold) {
+            (Scope::Robust, _) if !robust => nan,
+            (_, Fold::Window) => empty,
+            _ => zero,
+        }));
+        let theory = LaneTheory::new(theories);
+        StatsAccumulator {
+            tail_start: integ.tail_start,
+            tail_samples: integ.steps + 1 - integ.tail_start,
+            steps: integ.steps,
+            dt: integ.dt,
+            robust,
+            torque_constant,
+            theory,
+            decay: Decay::new(&theory, integ.dt),
+            stats: init,
+            window: HypothesisWindow::new(),
+        }
+    }
+
+    /// Lane i's statistics (meaningful only where the lane did not diverge).
+    pub fn finish(&self, lane: usize) -> ArmStats {
+        let mut stats = ArmStats::from_accumulated(self.stats.to_array().map(|v| v.lane(lane)), self.tail_samples, self.robust);
+        if self.robust {
+            self.window.finish(lane, self.steps, self.dt, &mut stats);
+        }
+        stats
+    }
+}
+
+impl<L: Lanes> Observer<L> for StatsAccumulator<L> {
+    #[inline(always)]
+    fn observe(&mut self, step: &Step<'_, L>) {
+        let (torque_constant, theory) = (self.torque_constant, self.theory);
+        if self.robust {
+            self.decay.advance(step.k, L::Wide::from_f64(step.t), &theory);
+        }
+        let context = StepContext { x: step.x, obs: step.obs, decay: self.decay.value, torque_constant: &torque_constant, theory: &theory };
+        fold(&mut self.stats, step.k, self.tail_start, self.robust, &context, step.alive);
+        if self.robust {
+            let c = &context;
+            self.window.step(
+                step.k,
+                self.dt,
+                c.ratio_l_squared(),
+                c.ratio_e_squared(),
+                c.lyapunov(),
+                c.x_norm_squared(),
+                c.r_norm_squared(),
+                &theory,
+                &self.decay,
+                &mut self.stats,
+                step.alive,
+            );
+        }
+    }
+}
