@@ -8,11 +8,11 @@ use rled::montecarlo::results::ResultsFile;
 use rled::montecarlo::run_info::{Command, RunInfo, RUN_KEY};
 use rled::montecarlo::sampling::Sampler;
 use rled::montecarlo::single::simulate_single;
-use rled::storage::io::{read_arrow_file, write_f64_table};
 use rled::plant::PARAM_NAMES;
 use rled::scenario::Scenario;
 use rled::sim::trajectory::TRAJECTORY_COLUMNS;
 use rled::sim::{Outcome, Precision};
+use rled::storage::io::{read_arrow_file, write_f64_table};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 

@@ -42,6 +42,9 @@ use std::collections::HashMap;
 use std::io::Write;
 use std::sync::Arc;
 
+/// An Arrow IPC file read whole: schema, batches, metadata.
+pub type ArrowContents = (SchemaRef, Vec<RecordBatch>, HashMap<String, String>);
+
 /// The key of a batch's checksum in its message's custom metadata.
 pub const BATCH_KEY: &str = "rled.crc32";
 /// The key of the footer's checksum record in its custom metadata.
@@ -471,7 +474,7 @@ fn checked_batch(buf: &Buffer, f: &Framed, schema: &SchemaRef, state: &crc32fast
 /// Reads a finished Arrow IPC file rled wrote: the schema (from the
 /// footer), every batch, and the metadata (the schema's, overridden by the
 /// footer's), each checksum checked before anything is decoded.
-pub fn read_file(bytes: Vec<u8>) -> Result<super::io::ArrowContents, Damage> {
+pub fn read_file(bytes: Vec<u8>) -> Result<ArrowContents, Damage> {
     let buf = Buffer::from_vec(bytes);
     let b = buf.as_slice();
     if b.len() < 8 || &b[..6] != MAGIC {

@@ -14,10 +14,10 @@
 //! The guarantees are stated in `docs/sweeps.md`. The write path can be made
 //! to fail on purpose for tests through `RLED_FAULT` ([`fault`]).
 
+pub use super::integrity::ArrowContents;
 use super::integrity::FileWriter;
 use arrow_array::{ArrayRef, Float64Array, RecordBatch};
 use arrow_schema::{ArrowError, DataType, Field, Schema, SchemaRef};
-use std::collections::HashMap;
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -538,9 +538,6 @@ pub(crate) fn read_input(path: &Path) -> Result<Vec<u8>, IoError> {
     file.read_to_end(&mut bytes).map_err(|e| IoError::io(path, e))?;
     Ok(bytes)
 }
-
-/// An Arrow IPC file read whole: schema, batches, metadata.
-pub type ArrowContents = (SchemaRef, Vec<RecordBatch>, HashMap<String, String>);
 
 /// Reads every batch of an Arrow IPC file, with its metadata: the schema's,
 /// overridden by the footer's where both have a key. Every checksum is
