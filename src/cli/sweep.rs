@@ -6,14 +6,15 @@ use super::output::{error, line};
 use super::progress::Progress;
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
-use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
-use arrow_schema::SchemaRef;
+use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray};
 use rled::backend::Runner;
 use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
+use rled::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
 use rled::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
-use rled::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, Shard, SweepSettings};
-use rled::storage::io::{self, Checkpoint, IoError};
+use rled::montecarlo::shard::Shard;
+use rled::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, SweepSettings};
 use rled::scenario::{Scenario, MAX_ARMS};
+use rled::storage::io;
 use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -52,17 +53,12 @@ impl super::args::RowOptions {
     }
 }
 
+/// `--shard`: K/N, or from the Slurm job array the task runs in.
 fn parse_shard(text: &str) -> Result<Shard> {
     if text == "slurm" || text.starts_with("slurm/") {
-        return super::slurm::array_shard(text, |k| std::env::var(k).ok()).map_err(|e| UsageError(e).into());
+        return rled::montecarlo::slurm::array_shard(text, |k| std::env::var(k).ok()).map_err(|e| UsageError(e.to_string()).into());
     }
-    let bad = || UsageError(format!("--shard must be K/N with 0 ≤ K < N, slurm or slurm/N, got {text}"));
-    let (k, n) = text.split_once('/').ok_or_else(bad)?;
-    let (index, count): (u64, u64) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
-    if count == 0 || index >= count {
-        return Err(bad().into());
-    }
-    Ok(Shard { index, count })
+    Shard::parse(text).map_err(|e| UsageError(e.to_string()).into())
 }
 
 /// `results/<name>.arrow`, with every setting that differs from the
@@ -213,7 +209,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     let path = a.out.clone().unwrap_or_else(|| default_output(&scenario, &a, &runner, shard, arms, seed));
     // A Slurm task's shard goes into the name it was given.
     let path = match (shard, a.out.is_some() && a.shard.as_deref().is_some_and(|s| s.starts_with("slurm"))) {
-        (Some(s), true) => super::slurm::shard_path(&path, s),
+        (Some(s), true) => s.path(&path),
         _ => path,
     };
     if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
@@ -282,8 +278,10 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         io::check_new_output(&path, a.rerun.force).map_err(|e| UsageError(e.to_string()))?;
     }
     let mut counts = SweepCounts::default();
-    let checkpoint =
-        open_checkpoint(&path, &schema, a.rerun.resume, a.rerun.force, "sweep", |old| resume_from(&path, old, &schema, &run, &mut counts))?;
+    let checkpoint = open_checkpoint(&path, &schema, a.rerun.resume, a.rerun.force, "sweep", nothing_to_resume("sweep", &path), |old| {
+        resume_sweep(&path, old, &schema, &run, |b| counts.add_batch(b))
+    })
+    .map_err(resume_error)?;
     let settings = SweepSettings { done: checkpoint.rows(), ..settings };
     if settings.done > 0 {
         error(&format!("rled: resuming: {} of {} arms are done already", settings.done, range.end - range.start));
@@ -403,109 +401,16 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The checkpoint of the `what` (a sweep, a search) writing `path`: a new
-/// one, or with `resume` the one an earlier run of it left, continued by
-/// `resume_from`. What an earlier run left is never removed without `force`.
-pub(super) fn open_checkpoint(
-    path: &Path,
-    schema: &SchemaRef,
-    resume: bool,
-    force: bool,
-    what: &str,
-    resume_from: impl FnOnce(&Path) -> Result<Checkpoint>,
-) -> Result<Checkpoint> {
-    match (io::leftover(path), resume) {
-        (Some(old), _) if io::is_locked(&old) => usage(format!(
-            "{} is being written now by another rled process running this {what} (it holds the checkpoint's lock): let it finish, or stop it first; not even --force takes a live run's checkpoint",
-            old.display()
-        )),
-        (Some(old), false) if !force => {
-            let rows = io::read_batches(&old).map(|b| b.map(|b| b.num_rows() as u64).sum::<u64>()).unwrap_or(0);
-            usage(format!(
-                "an earlier run of this {what} left {} ({rows} rows done). Continue it with the same command and --resume, or pass --force to start over (that removes it)",
-                old.display()
-            ))
-        }
-        (Some(old), false) => {
-            io::remove_leftover(&old).map_err(|e| UsageError(e.to_string()))?;
-            Ok(Checkpoint::create(path, schema)?)
-        }
-        (Some(old), true) => resume_from(&old),
-        (None, true) => {
-            error(&format!("rled: --resume: no earlier run of this {what} was found beside {}; starting it", path.display()));
-            Ok(Checkpoint::create(path, schema)?)
-        }
-        (None, false) => Ok(Checkpoint::create(path, schema)?),
+/// A checkpoint that could not be opened or continued, as the error it is:
+/// the user's (exit 2) where it was refused, else the file's own error.
+pub(super) fn resume_error(e: ResumeError) -> anyhow::Error {
+    match e {
+        ResumeError::Refused(why) => UsageError(why).into(),
+        ResumeError::Io(e) => e.into(),
     }
 }
 
-/// Holds what an earlier run left (`old`, with the schema `theirs`) to this
-/// run: the same run (scenario, flags, backend, arms), the same `keys` of
-/// the schema's metadata, the same columns.
-pub(super) fn check_resumable(old: &Path, theirs: &SchemaRef, schema: &SchemaRef, run: &RunInfo, keys: &[&str]) -> Result<()> {
-    let their_run = theirs.metadata().get(RUN_KEY).and_then(|t| RunInfo::from_json(t).ok());
-    let Some(their_run) = their_run else {
-        return usage(format!("{} is not a checkpoint of an rled run: remove it, or pass --force to start over", old.display()));
-    };
-    let mut differ = their_run.differences(run);
-    if their_run.arm_range != run.arm_range {
-        differ.push("arm_range");
-    }
-    differ.extend(keys.iter().filter(|k| theirs.metadata().get(**k) != schema.metadata().get(**k)));
-    if !differ.is_empty() {
-        return usage(format!(
-            "{} is from a different run (it differs in {}): resume with the same scenario, flags and backend, or pass --force to start over",
-            old.display(),
-            differ.join(", ")
-        ));
-    }
-    if theirs.fields() != schema.fields() {
-        return usage(format!("{} has other columns than this run writes: pass --force to start over", old.display()));
-    }
-    Ok(())
-}
-
-/// The checkpoint of this sweep continued from `old`: `old` must be a run of
-/// this very sweep, and its batches the sweep's first arms in order.
-fn resume_from(path: &Path, old: &Path, schema: &SchemaRef, run: &RunInfo, counts: &mut SweepCounts) -> Result<Checkpoint> {
-    let batches = io::read_batches(old).map_err(|e| UsageError(format!("cannot resume from {}: {e}", old.display())))?;
-    check_resumable(old, &batches.schema, schema, run, &[])?;
-    drop(batches);
-    let mut next = run.arm_range.expect("a sweep has its arms").first;
-    let per_design = run.arms.expect("a sweep has its arms");
-    // Every row's values and sampled inputs are checked too (damage the
-    // checksums cannot see: a file forged with valid checksums).
-    let inputs =
-        rled::montecarlo::checks::InputCheck::new(run).map_err(|e| UsageError(format!("cannot resume from {}: {e}", old.display())))?;
-    let mut damaged = None;
-    let mut index = 0;
-    let checkpoint = io::recover(path, old, schema, |b| {
-        let k = index;
-        index += 1;
-        let checked = rled::montecarlo::checks::check_batch(b).and_then(|()| inputs.as_ref().map_or(Ok(()), |c| c.check_batch(b)));
-        if let Err(e) = checked {
-            let msg = format!("{}: batch {k}: {e}: it is damaged; pass --force to start over", old.display());
-            damaged = Some(msg.clone());
-            return Err(IoError::invalid(old, msg));
-        }
-        let col = |n: &str| b.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<UInt64Array>().cloned());
-        let (arms, designs) = (col("arm"), col("design"));
-        let ok = arms.is_some_and(|a| {
-            a.values().iter().enumerate().all(|(i, &arm)| {
-                let row = designs.as_ref().map_or(0, |d| d.value(i)) * per_design + arm;
-                let expected = row == next;
-                next += 1;
-                expected
-            })
-        });
-        if !ok {
-            return Err(IoError::invalid(old, "its rows are not the sweep's arms in order: it is damaged; pass --force to start over"));
-        }
-        counts.add_batch(b);
-        Ok(())
-    });
-    match (checkpoint, damaged) {
-        (Err(_), Some(msg)) => usage(format!("cannot resume from {msg}")),
-        (checkpoint, _) => Ok(checkpoint?),
-    }
+/// `rled: --resume: no earlier run of this …`, said where --resume finds nothing.
+pub(super) fn nothing_to_resume<'a>(what: &'a str, path: &'a Path) -> impl FnOnce() + 'a {
+    move || error(&format!("rled: --resume: no earlier run of this {what} was found beside {}; starting it", path.display()))
 }

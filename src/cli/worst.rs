@@ -4,20 +4,21 @@
 use super::args::WorstArgs;
 use super::output::{error, line, print};
 use super::progress::Progress;
-use super::sweep::{check_resumable, check_threads, open_checkpoint, same_file, MAX_ARM_STEPS, REFERENCE_RATE};
+use super::sweep::{check_threads, nothing_to_resume, resume_error, same_file, MAX_ARM_STEPS, REFERENCE_RATE};
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use rled::montecarlo::cmaes::default_population;
 use rled::montecarlo::results::ResultsLayout;
+use rled::montecarlo::resume::{check_resumable, open_checkpoint, resume_stored};
 use rled::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
 use rled::montecarlo::sampling::{ArmSample, SearchSpace};
 use rled::montecarlo::sweep::ArmRecord;
 use rled::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstError, WorstSettings};
-use rled::storage::io::{self, check_new_output, write_atomic, Checkpoint};
 use rled::output::worst_report::{self, WorstContext};
 use rled::scenario::Scenario;
+use rled::storage::io::{self, check_new_output, write_atomic, Checkpoint};
 use std::collections::{HashMap, VecDeque};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -247,12 +248,12 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         return usage(format!("{} exists and is not a run of this search: choose another --out", path.display()));
     }
     let mut stored = Vec::new();
-    let checkpoint = open_checkpoint(&path, &schema, a.rerun.resume, a.rerun.force, "search", |old| {
-        let batches = io::read_batches(old).map_err(|e| UsageError(format!("cannot resume from {}: {e}", old.display())))?;
-        check_resumable(old, &batches.schema, &schema, &info, RESUME_KEYS)?;
-        stored = batches.collect();
-        Ok(io::recover(&path, old, &schema, |_| Ok(()))?)
-    })?;
+    let checkpoint = open_checkpoint(&path, &schema, a.rerun.resume, a.rerun.force, "search", nothing_to_resume("search", &path), |old| {
+        let (checkpoint, batches) = resume_stored(&path, old, &schema, &info, RESUME_KEYS)?;
+        stored = batches;
+        Ok(checkpoint)
+    })
+    .map_err(resume_error)?;
     let already = simulated_rows(&stored);
     if !stored.is_empty() {
         error(&format!(

@@ -81,7 +81,7 @@ fn missing_shards(inputs: &[PathBuf], total: u64, missing: &[ArmRange]) -> Optio
     }
     let shards: Vec<String> = (0..n)
         .filter(|&k| {
-            let r = super::sweep::Shard { index: k, count: n }.range(total);
+            let r = super::shard::Shard { index: k, count: n }.range(total);
             missing.iter().any(|m| m.first < r.end && r.start < m.end)
         })
         .map(|k| k.to_string())

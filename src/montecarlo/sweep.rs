@@ -3,28 +3,12 @@
 //! [`ArmRecord`] per arm handed to the sink batch by batch, in arm order.
 
 use super::sampling::{ArmSample, Sampler};
+use super::shard::Shard;
 use crate::control::theory::Theory;
 use crate::numeric::SimdPath;
 use crate::scenario::{Sampling, Scenario};
 use crate::sim::{chunk_width, run_group, ArmStats, Integration, Outcome, Precision};
 use std::sync::atomic::{AtomicU64, Ordering};
-
-/// Which part of a sweep this run computes: shard `index` of `count`
-/// (0-based), the contiguous arm range `[index·N/count, (index+1)·N/count)`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Shard {
-    pub index: u64,
-    pub count: u64,
-}
-
-impl Shard {
-    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
-
-    pub fn range(&self, arms: u64) -> std::ops::Range<u64> {
-        let bound = |k: u64| ((k as u128 * arms as u128) / self.count as u128) as u64;
-        bound(self.index)..bound(self.index + 1)
-    }
-}
 
 /// Resolved settings of a sweep (after defaults and overrides).
 ///
