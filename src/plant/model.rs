@@ -9,70 +9,102 @@ use crate::numeric::{Real, M2, V2};
 /// Number of joints (the paper's two-link arm).
 pub const N_JOINTS: usize = 2;
 
-/// Names of the physical parameters in model.md §1 order; the Arrow columns are
-/// `p_<name>` and the scenario keys are these names.
-pub const PARAM_NAMES: [&str; 15] = ["l1", "l2", "m1", "m2", "fd1", "fd2", "fs1", "fs2", "g", "L1", "L2", "R1", "R2", "K1", "K2"];
-pub const N_PARAMS: usize = PARAM_NAMES.len();
+/// The arm-parameter table, in model.md §1 order: the order of
+/// [`PARAM_NAMES`], of the `p_<name>` Arrow columns and of the sampler's
+/// draws, so a new row goes where its column and its draw may go. Each row:
+/// `name: "unit", Sign, Scale, "doc"`, where `Sign` is what validation asks
+/// of the value and `Scale` whether `[sampling].scale` scales it (gravity is
+/// a property of the site, not of the arm, and keeps its nominal value).
+///
+/// The table is an x-macro: `arm_parameters!(then)` calls `then!` with the
+/// rows, so the arm ([`ArmParams`], [`PARAMS`]) here and the scenario
+/// reader's `RawParams` are generated from the same rows.
+macro_rules! arm_parameters {
+    ($then:ident) => {
+        $then! {
+            l1: "m", Positive, Scaled, "length of link 1";
+            l2: "m", Positive, Scaled, "length of link 2";
+            m1: "kg", Positive, Scaled, "tip mass of link 1";
+            m2: "kg", Positive, Scaled, "tip mass of link 2";
+            fd1: "N·m·s/rad", NonNegative, Scaled, "viscous friction of joint 1";
+            fd2: "N·m·s/rad", NonNegative, Scaled, "viscous friction of joint 2";
+            fs1: "N·m", NonNegative, Scaled, "smooth Coulomb friction level of joint 1";
+            fs2: "N·m", NonNegative, Scaled, "smooth Coulomb friction level of joint 2";
+            g: "m/s²", NonNegative, Fixed, "gravity";
+            L1: "H", Positive, Scaled, "armature inductance of motor 1";
+            L2: "H", Positive, Scaled, "armature inductance of motor 2";
+            R1: "Ω", Positive, Scaled, "armature resistance of motor 1";
+            R2: "Ω", Positive, Scaled, "armature resistance of motor 2";
+            K1: "N·m/A", Positive, Scaled, "torque constant = back-EMF constant of motor 1";
+            K2: "N·m/A", Positive, Scaled, "torque constant = back-EMF constant of motor 2";
+        }
+    };
+}
+pub(crate) use arm_parameters;
 
-/// Physical parameters of one arm (SI units, model.md §1).
-#[allow(non_snake_case)]
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ArmParams<T> {
-    /// Link lengths [m].
-    pub l1: T,
-    pub l2: T,
-    /// Tip masses [kg].
-    pub m1: T,
-    pub m2: T,
-    /// Viscous friction [N·m·s/rad].
-    pub fd1: T,
-    pub fd2: T,
-    /// Smooth Coulomb friction level [N·m].
-    pub fs1: T,
-    pub fs2: T,
-    /// Gravity [m/s²].
-    pub g: T,
-    /// Armature inductance [H].
-    pub L1: T,
-    pub L2: T,
-    /// Armature resistance [Ω].
-    pub R1: T,
-    pub R2: T,
-    /// Torque constant = back-EMF constant [N·m/A].
-    pub K1: T,
-    pub K2: T,
+/// What validation asks of a parameter's value (and of a range's lower bound).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Sign {
+    Positive,
+    NonNegative,
 }
 
-impl<T: Real> ArmParams<T> {
-    /// Values in [`PARAM_NAMES`] order.
-    pub fn to_array(&self) -> [T; N_PARAMS] {
-        [
-            self.l1, self.l2, self.m1, self.m2, self.fd1, self.fd2, self.fs1, self.fs2, self.g, self.L1, self.L2, self.R1, self.R2,
-            self.K1, self.K2,
-        ]
-    }
+/// Whether `[sampling].scale` scales a parameter's range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Scale {
+    Scaled,
+    /// Its sampled range is its nominal value unless `[sampling.ranges]` names it.
+    Fixed,
+}
 
-    /// Inverse of [`Self::to_array`].
-    pub fn from_array(a: [T; N_PARAMS]) -> Self {
-        Self {
-            l1: a[0],
-            l2: a[1],
-            m1: a[2],
-            m2: a[3],
-            fd1: a[4],
-            fd2: a[5],
-            fs1: a[6],
-            fs2: a[7],
-            g: a[8],
-            L1: a[9],
-            L2: a[10],
-            R1: a[11],
-            R2: a[12],
-            K1: a[13],
-            K2: a[14],
+/// One row of the arm-parameter table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct ParamInfo {
+    pub name: &'static str,
+    pub unit: &'static str,
+    pub sign: Sign,
+    pub scale: Scale,
+    pub doc: &'static str,
+}
+
+macro_rules! define_arm_params {
+    ($($name:ident: $unit:literal, $sign:ident, $scale:ident, $doc:literal;)*) => {
+        /// Physical parameters of one arm (SI units, model.md §1).
+        #[allow(non_snake_case)]
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub struct ArmParams<T> {
+            $(#[doc = concat!("The ", $doc, " [", $unit, "].")] pub $name: T,)*
         }
-    }
 
+        /// The rows of the arm-parameter table, in column order.
+        pub(crate) const PARAMS: [ParamInfo; [$(stringify!($name)),*].len()] = [
+            $(ParamInfo { name: stringify!($name), unit: $unit, sign: Sign::$sign, scale: Scale::$scale, doc: $doc }),*
+        ];
+
+        /// Names of the physical parameters in table order; the Arrow columns
+        /// are `p_<name>` and the scenario keys are these names.
+        pub const PARAM_NAMES: [&str; N_PARAMS] = [$(stringify!($name)),*];
+
+        impl<T: Real> ArmParams<T> {
+            /// Values in [`PARAM_NAMES`] order.
+            pub fn to_array(&self) -> [T; N_PARAMS] {
+                [$(self.$name),*]
+            }
+
+            /// Inverse of [`Self::to_array`].
+            #[allow(non_snake_case)]
+            pub fn from_array(a: [T; N_PARAMS]) -> Self {
+                let [$($name),*] = a;
+                Self { $($name),* }
+            }
+        }
+    };
+}
+arm_parameters!(define_arm_params);
+
+pub const N_PARAMS: usize = PARAMS.len();
+
+impl<T: Real> ArmParams<T> {
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U) -> ArmParams<U> {
         ArmParams::from_array(self.to_array().map(f))
     }

@@ -2,9 +2,11 @@
 //! [`Scenario`] out, in which invalid states cannot be represented; the
 //! core never re-checks. Every key is documented in `docs/scenarios.md`.
 
+mod keys;
 mod raw;
 mod validate;
 
+pub use keys::key_tables_in;
 pub use validate::{param_index, ScenarioError, MAX_ARMS, MAX_STEPS};
 
 use crate::control::theory::{box_inertia_max, box_theory, ParamBox, Theory, TheoryInputs};
@@ -154,18 +156,22 @@ impl DesignParam {
         DesignParam::ZetaE(2),
     ];
 
+    /// Its key in the key table and the element of the key's value.
+    fn axis(&self) -> (&'static keys::Key, usize) {
+        match self {
+            DesignParam::Alpha => (&keys::ALPHA, 0),
+            DesignParam::KL => (&keys::K_L, 0),
+            DesignParam::KE => (&keys::K_E, 0),
+            DesignParam::EpsL => (&keys::EPS_L, 0),
+            DesignParam::EpsE => (&keys::EPS_E, 0),
+            DesignParam::ZetaE(i) => (&keys::RHO_E, *i),
+        }
+    }
+
     /// Its name in `[design]`, `--design` and the `d_<name>` columns.
     pub fn name(&self) -> &'static str {
-        match self {
-            DesignParam::Alpha => "alpha",
-            DesignParam::KL => "k_l",
-            DesignParam::KE => "k_e",
-            DesignParam::EpsL => "eps_l",
-            DesignParam::EpsE => "eps_e",
-            DesignParam::ZetaE(0) => "zeta_e0",
-            DesignParam::ZetaE(1) => "zeta_e1",
-            DesignParam::ZetaE(_) => "zeta_e2",
-        }
+        let (key, i) = self.axis();
+        key.design[i].name
     }
 
     pub fn from_name(name: &str) -> Option<DesignParam> {
@@ -174,7 +180,21 @@ impl DesignParam {
 
     /// Whether only the robust controller has it.
     pub fn robust_only(&self) -> bool {
-        matches!(self, DesignParam::EpsL | DesignParam::EpsE | DesignParam::ZetaE(_))
+        keys::robust_only(self.axis().0)
+    }
+
+    /// What its values must be.
+    pub(crate) fn check(&self) -> keys::Check {
+        let (key, i) = self.axis();
+        key.design[i].check
+    }
+
+    /// Sets it in `s`, through its key's slot.
+    fn set(&self, s: &mut Scenario, v: f64) {
+        let (key, i) = self.axis();
+        if let Some(slot) = key.slot {
+            (slot.set)(s, i, v);
+        }
     }
 }
 
@@ -327,24 +347,26 @@ impl Scenario {
         }
         let pair = |v: V2<f64>| Value::Array(vec![v.x.into(), v.y.into()]);
         doc.insert("initial".into(), table(vec![("e0", pair(arm.e0)), ("edot0", pair(arm.edot0))]));
-        // The controller as this scenario resolved it (a design's values
-        // included).
-        let controller = doc.get_mut("controller").and_then(Value::as_table_mut).ok_or("[controller] is missing")?;
-        controller.insert("alpha".into(), self.alpha.into());
-        controller.insert("k_l".into(), self.k_l.into());
-        controller.insert("k_e".into(), self.k_e.into());
-        if let (Some(r), Some(robust)) = (self.robust(), controller.get_mut("robust").and_then(Value::as_table_mut)) {
-            robust.insert("eps_l".into(), r.eps_l.into());
-            robust.insert("eps_e".into(), r.eps_e.into());
-            if let Some(rho_e) = robust.get_mut("rho_e").and_then(Value::as_table_mut) {
-                rho_e.insert("zeta".into(), Value::Array(r.rho_e.iter().map(|z| (*z).into()).collect()));
+        // The values a design or an override may have changed, as this
+        // scenario resolved them.
+        for key in keys::KEYS {
+            if let Some(value) = key.slot.and_then(|slot| (slot.get)(self)) {
+                let mut table = &mut doc;
+                for name in key.tables[0].split('.') {
+                    table = table
+                        .entry(name)
+                        .or_insert_with(|| Value::Table(Table::new()))
+                        .as_table_mut()
+                        .ok_or_else(|| format!("[{}] is not a table", key.tables[0]))?;
+                }
+                match (table.get_mut(key.name).and_then(Value::as_table_mut), value) {
+                    (Some(written), Value::Table(parts)) => written.extend(parts),
+                    (_, value) => {
+                        table.insert(key.name.to_string(), value);
+                    }
+                }
             }
         }
-        let integration =
-            doc.entry("integration").or_insert_with(|| Value::Table(Table::new())).as_table_mut().ok_or("[integration] is not a table")?;
-        integration.insert("dt".into(), self.dt.into());
-        integration.insert("t_end".into(), self.t_end.into());
-        integration.insert("t_tail".into(), self.t_tail.into());
         let body = toml::to_string(&doc).map_err(|e| format!("cannot write the scenario: {e}"))?;
         Ok(format!("{header}{body}"))
     }
@@ -406,17 +428,10 @@ impl Scenario {
     /// place of the controller's.
     pub fn with_design(&self, grid: &DesignGrid, d: usize) -> Scenario {
         let mut s = self.clone();
+        // Validation refuses robust-only parameters on the corrective law,
+        // whose slots set nothing.
         for (p, v) in grid.params.iter().zip(&grid.designs[d]) {
-            match (p, &mut s.law) {
-                (DesignParam::Alpha, _) => s.alpha = *v,
-                (DesignParam::KL, _) => s.k_l = *v,
-                (DesignParam::KE, _) => s.k_e = *v,
-                (DesignParam::EpsL, LawSpec::Robust(r)) => r.eps_l = *v,
-                (DesignParam::EpsE, LawSpec::Robust(r)) => r.eps_e = *v,
-                (DesignParam::ZetaE(i), LawSpec::Robust(r)) => r.rho_e[*i] = *v,
-                // Validation refuses robust-only parameters on the corrective law.
-                (_, LawSpec::Corrective(_)) => {}
-            }
+            p.set(&mut s, *v);
         }
         s
     }

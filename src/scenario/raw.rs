@@ -3,6 +3,7 @@
 //! lists and their lengths checked in `validate` (serde reads a fixed-size
 //! array from a longer list and silently drops the rest).
 
+use crate::plant::ArmParams;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
@@ -31,26 +32,25 @@ pub(super) struct RawPlant {
     pub true_params: Option<RawPartialParams>,
 }
 
-#[allow(non_snake_case)]
-#[derive(Deserialize, Debug, Clone)]
-#[serde(deny_unknown_fields)]
-pub(super) struct RawParams {
-    pub l1: f64,
-    pub l2: f64,
-    pub m1: f64,
-    pub m2: f64,
-    pub fd1: f64,
-    pub fd2: f64,
-    pub fs1: f64,
-    pub fs2: f64,
-    pub g: f64,
-    pub L1: f64,
-    pub L2: f64,
-    pub R1: f64,
-    pub R2: f64,
-    pub K1: f64,
-    pub K2: f64,
+macro_rules! define_raw_params {
+    ($($name:ident: $unit:literal, $sign:ident, $scale:ident, $doc:literal;)*) => {
+        /// `[plant.nominal]`: every parameter of the table, each required.
+        #[allow(non_snake_case)]
+        #[derive(Deserialize, Debug, Clone)]
+        #[serde(deny_unknown_fields)]
+        pub(super) struct RawParams {
+            $(pub $name: f64,)*
+        }
+
+        impl RawParams {
+            /// The values as read, to be checked by `validate`.
+            pub fn to_params(&self) -> ArmParams<f64> {
+                ArmParams { $($name: self.$name),* }
+            }
+        }
+    };
 }
+crate::plant::model::arm_parameters!(define_raw_params);
 
 /// A table of some parameters by name (validated against `PARAM_NAMES`).
 pub(super) type RawPartialParams = BTreeMap<String, f64>;

@@ -1,12 +1,14 @@
 //! From raw TOML to a [`Scenario`]: every value checked once, every error
 //! naming the file, the key and the reason.
 
+use super::keys::*;
 use super::raw::*;
 use super::{
     CorrectiveSpec, DesignGrid, DesignParam, GridKind, LawSpec, RhoLForm, RobustSpec, Sampling, SamplingMethod, Scenario, SignalRanges,
 };
 use crate::control::theory::ParamBox;
 use crate::numeric::V2;
+use crate::plant::model::{Scale, Sign, PARAMS};
 use crate::plant::{ArmParams, Disturbance, JointSines, MAX_HARMONICS, N_PARAMS, PARAM_NAMES};
 
 /// A scenario that failed to load: which file, which key, and why.
@@ -50,6 +52,24 @@ pub(super) struct Checker<'a> {
 impl Checker<'_> {
     pub fn err(&self, key: &str, reason: impl Into<String>) -> ScenarioError {
         ScenarioError { file: self.file.to_string(), key: key.to_string(), reason: reason.into() }
+    }
+
+    /// A number key's value, its default where absent, checked as its row says.
+    fn number(&self, key: &Key, v: Option<f64>) -> Result<f64, ScenarioError> {
+        let path = key.path();
+        let v = v.unwrap_or_else(|| key.default_f64());
+        match key.check {
+            Check::Any => self.finite(&path, v),
+            Check::Positive => self.positive(&path, v),
+            Check::NonNegative => self.non_negative(&path, v),
+            Check::AtLeastOne(why) => {
+                self.positive(&path, v)?;
+                if v < 1.0 {
+                    return Err(self.err(&path, format!("must be at least 1 ({why}), got {v}")));
+                }
+                Ok(v)
+            }
+        }
     }
 
     fn finite(&self, key: &str, v: f64) -> Result<f64, ScenarioError> {
@@ -112,12 +132,12 @@ impl Checker<'_> {
         Ok(p)
     }
 
-    /// Physical parameters: every one finite; lengths, masses, L, R, K positive;
-    /// friction and gravity non-negative.
+    /// Physical parameters: every one finite, and positive or non-negative
+    /// as the parameter table says.
     fn params(&self, table: &str, p: &ArmParams<f64>) -> Result<(), ScenarioError> {
-        for (name, v) in PARAM_NAMES.iter().zip(p.to_array()) {
-            let key = format!("{table}.{name}");
-            if must_be_positive(name) {
+        for (param, v) in PARAMS.iter().zip(p.to_array()) {
+            let key = format!("{table}.{}", param.name);
+            if param.sign == Sign::Positive {
                 self.positive(&key, v)?;
             } else {
                 self.non_negative(&key, v)?;
@@ -141,12 +161,12 @@ impl Checker<'_> {
 
     fn signal(&self, table: &str, s: &RawSignal) -> Result<JointSines<f64>, ScenarioError> {
         let bias = match &s.bias {
-            Some(b) => self.pair(&format!("{table}.bias"), b)?,
+            Some(b) => self.pair(&BIAS.path_in(table), b)?,
             None => [0.0, 0.0],
         };
         let mut out = JointSines::zero();
-        for (j, harmonics) in [&s.joint1, &s.joint2].into_iter().enumerate() {
-            let key = format!("{table}.joint{}", j + 1);
+        for (j, (harmonics, joint)) in [(&s.joint1, JOINT1), (&s.joint2, JOINT2)].into_iter().enumerate() {
+            let key = joint.path_in(table);
             if harmonics.len() > MAX_HARMONICS {
                 return Err(self.err(&key, format!("at most {MAX_HARMONICS} harmonics are supported, got {}", harmonics.len())));
             }
@@ -163,13 +183,16 @@ impl Checker<'_> {
         Ok(out)
     }
 
+    /// The ranges `[table]` gives every parameter; `scale_fixed`: whether its
+    /// `scale` scales the parameters the table marks `Fixed` too (the design
+    /// box's does: the designer is unsure of g as well).
     fn param_ranges(
         &self,
         table: &str,
         nominal: &ArmParams<f64>,
         scale: Option<&Vec<f64>>,
         ranges: Option<&RawRanges>,
-        scale_g: bool,
+        scale_fixed: bool,
     ) -> Result<[[f64; 2]; N_PARAMS], ScenarioError> {
         let nom = nominal.to_array();
         let scale = match scale {
@@ -182,7 +205,7 @@ impl Checker<'_> {
         };
         let mut out = [[0.0; 2]; N_PARAMS];
         for i in 0..N_PARAMS {
-            out[i] = if PARAM_NAMES[i] == "g" && !scale_g { [nom[i], nom[i]] } else { [nom[i] * scale[0], nom[i] * scale[1]] };
+            out[i] = if PARAMS[i].scale == Scale::Fixed && !scale_fixed { [nom[i], nom[i]] } else { [nom[i] * scale[0], nom[i] * scale[1]] };
         }
         if let Some(ranges) = ranges {
             for (name, r) in ranges {
@@ -197,7 +220,7 @@ impl Checker<'_> {
             if !out[i][1].is_finite() {
                 return Err(self.err(&key, format!("upper bound {} is not a finite number (scale × nominal overflows)", out[i][1])));
             }
-            if must_be_positive(PARAM_NAMES[i]) {
+            if PARAMS[i].sign == Sign::Positive {
                 if out[i][0] <= 0.0 {
                     return Err(self.err(&key, format!("lower bound must be positive, got {}", out[i][0])));
                 }
@@ -242,10 +265,6 @@ fn toml_location(text: &str, offset: usize) -> String {
     }
 }
 
-fn must_be_positive(name: &str) -> bool {
-    !matches!(name, "fd1" | "fd2" | "fs1" | "fs2" | "g")
-}
-
 /// Index of a parameter name in [`PARAM_NAMES`].
 pub fn param_index(name: &str) -> Option<usize> {
     PARAM_NAMES.iter().position(|n| *n == name)
@@ -288,35 +307,19 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
 
 fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
     if let Some(problem) = name_problem(&raw.name) {
-        return Err(ck.err("name", format!("{problem}, got {:?}", raw.name)));
+        return Err(ck.err(&NAME.path(), format!("{problem}, got {:?}", raw.name)));
     }
-    let nominal = ArmParams::from_array([
-        raw.plant.nominal.l1,
-        raw.plant.nominal.l2,
-        raw.plant.nominal.m1,
-        raw.plant.nominal.m2,
-        raw.plant.nominal.fd1,
-        raw.plant.nominal.fd2,
-        raw.plant.nominal.fs1,
-        raw.plant.nominal.fs2,
-        raw.plant.nominal.g,
-        raw.plant.nominal.L1,
-        raw.plant.nominal.L2,
-        raw.plant.nominal.R1,
-        raw.plant.nominal.R2,
-        raw.plant.nominal.K1,
-        raw.plant.nominal.K2,
-    ]);
-    ck.params("plant.nominal", &nominal)?;
+    let nominal = raw.plant.nominal.to_params();
+    ck.params(&NOMINAL.path(), &nominal)?;
     let true_params = match &raw.plant.true_params {
-        Some(over) => ck.partial("plant.true", nominal, over)?,
+        Some(over) => ck.partial(&TRUE.path(), nominal, over)?,
         None => nominal,
     };
-    let v_s = ck.positive("plant.v_s", raw.plant.v_s.unwrap_or(0.05))?;
+    let v_s = ck.number(&V_S, raw.plant.v_s)?;
 
     let box_ranges = ck.param_ranges("design_box", &nominal, raw.design_box.scale.as_ref(), raw.design_box.ranges.as_ref(), true)?;
     let design_box = ParamBox { lo: ArmParams::from_array(box_ranges.map(|r| r[0])), hi: ArmParams::from_array(box_ranges.map(|r| r[1])) };
-    for (what, p) in [("plant.nominal", &nominal), ("plant.true", &true_params)] {
+    for (what, p) in [(NOMINAL.path(), &nominal), (TRUE.path(), &true_params)] {
         let (lo, hi, v) = (design_box.lo.to_array(), design_box.hi.to_array(), p.to_array());
         for i in 0..N_PARAMS {
             if v[i] < lo[i] || v[i] > hi[i] {
@@ -327,63 +330,59 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
             }
         }
     }
-    let disturbance_scale = ck.positive("design_box.disturbance_scale", raw.design_box.disturbance_scale.unwrap_or(1.0))?;
-    if disturbance_scale < 1.0 {
-        return Err(ck.err(
-            "design_box.disturbance_scale",
-            format!("must be at least 1 (the designer's bound cannot be below the disturbance), got {disturbance_scale}"),
-        ));
-    }
+    let disturbance_scale = ck.number(&DISTURBANCE_SCALE, raw.design_box.disturbance_scale)?;
 
     let c = &raw.controller;
-    let alpha = ck.positive("controller.alpha", c.alpha)?;
-    let k_l = ck.positive("controller.k_l", c.k_l)?;
-    let k_e = ck.positive("controller.k_e", c.k_e)?;
+    let alpha = ck.number(&ALPHA, Some(c.alpha))?;
+    let k_l = ck.number(&K_L, Some(c.k_l))?;
+    let k_e = ck.number(&K_E, Some(c.k_e))?;
     let law = match c.kind.as_str() {
         "robust" => {
             if c.corrective.is_some() {
                 return Err(
-                    ck.err("controller.corrective", "given for the robust controller (kind = \"robust\"): remove it or change kind")
+                    ck.err(&CORRECTIVE.path(), "given for the robust controller (kind = \"robust\"): remove it or change kind")
                 );
             }
             let r = c
                 .robust
                 .as_ref()
-                .ok_or_else(|| ck.err("controller.robust", "missing table: the robust controller needs eps_l, eps_e, rho_l, rho_e"))?;
-            let eps_l = ck.positive("controller.robust.eps_l", r.eps_l)?;
-            let eps_e = ck.positive("controller.robust.eps_e", r.eps_e)?;
+                .ok_or_else(|| ck.err(&ROBUST.path(), "missing table: the robust controller needs eps_l, eps_e, rho_l, rho_e"))?;
+            let eps_l = ck.number(&EPS_L, Some(r.eps_l))?;
+            let eps_e = ck.number(&EPS_E, Some(r.eps_e))?;
+            let (rho_l_zeta, rho_l_form) = (format!("{}.zeta", RHO_L.path()), format!("{}.form", RHO_L.path()));
+            let (rho_e_zeta, rho_e_form) = (format!("{}.zeta", RHO_E.path()), format!("{}.form", RHO_E.path()));
             let rho_l = match (r.rho_l.form.as_str(), &r.rho_l.zeta) {
                 ("box", None) => RhoLForm::Box,
                 ("box", Some(_)) => {
                     return Err(
-                        ck.err("controller.robust.rho_l.zeta", "form \"box\" takes no zeta (its constants come from the design box)")
+                        ck.err(&rho_l_zeta, "form \"box\" takes no zeta (its constants come from the design box)")
                     )
                 }
-                ("poly", Some(z)) => RhoLForm::Poly(ck.rho_zeta("controller.robust.rho_l.zeta", z)?),
-                ("poly", None) => return Err(ck.err("controller.robust.rho_l.zeta", "form \"poly\" needs zeta = [z0, z1, z2]")),
-                (other, _) => return Err(ck.err("controller.robust.rho_l.form", format!("must be \"box\" or \"poly\", got \"{other}\""))),
+                ("poly", Some(z)) => RhoLForm::Poly(ck.rho_zeta(&rho_l_zeta, z)?),
+                ("poly", None) => return Err(ck.err(&rho_l_zeta, "form \"poly\" needs zeta = [z0, z1, z2]")),
+                (other, _) => return Err(ck.err(&rho_l_form, format!("must be \"box\" or \"poly\", got \"{other}\""))),
             };
             let rho_e = match (r.rho_e.form.as_str(), &r.rho_e.zeta) {
-                ("poly", Some(z)) => ck.rho_zeta("controller.robust.rho_e.zeta", z)?,
-                ("poly", None) => return Err(ck.err("controller.robust.rho_e.zeta", "form \"poly\" needs zeta = [z0, z1, z2]")),
-                (other, _) => return Err(ck.err("controller.robust.rho_e.form", format!("must be \"poly\", got \"{other}\""))),
+                ("poly", Some(z)) => ck.rho_zeta(&rho_e_zeta, z)?,
+                ("poly", None) => return Err(ck.err(&rho_e_zeta, "form \"poly\" needs zeta = [z0, z1, z2]")),
+                (other, _) => return Err(ck.err(&rho_e_form, format!("must be \"poly\", got \"{other}\""))),
             };
             LawSpec::Robust(RobustSpec { eps_l, eps_e, rho_l, rho_e })
         }
         "corrective" => {
             if c.robust.is_some() {
                 return Err(
-                    ck.err("controller.robust", "given for the corrective controller (kind = \"corrective\"): remove it or change kind")
+                    ck.err(&ROBUST.path(), "given for the corrective controller (kind = \"corrective\"): remove it or change kind")
                 );
             }
             let spec = match &c.corrective {
                 Some(cr) => {
-                    let scale = ck.positive("controller.corrective.model_scale", cr.model_scale.unwrap_or(1.0))?;
+                    let scale = ck.number(&MODEL_SCALE, cr.model_scale)?;
                     let scaled = nominal.map(|v| v * scale);
                     let model = match &cr.model {
-                        Some(over) => ck.partial("controller.corrective.model", scaled, over)?,
+                        Some(over) => ck.partial(&MODEL.path(), scaled, over)?,
                         None => {
-                            ck.params("controller.corrective.model", &scaled)?;
+                            ck.params(&MODEL.path(), &scaled)?;
                             scaled
                         }
                     };
@@ -393,22 +392,22 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
             };
             LawSpec::Corrective(spec)
         }
-        other => return Err(ck.err("controller.kind", format!("must be \"robust\" or \"corrective\", got \"{other}\""))),
+        other => return Err(ck.err(&KIND.path(), format!("must be \"robust\" or \"corrective\", got \"{other}\""))),
     };
 
-    let trajectory = ck.signal("trajectory", &raw.trajectory)?;
+    let trajectory = ck.signal(JOINT1.tables[0], &raw.trajectory)?;
     let mut disturbance = Disturbance { torque: JointSines::zero(), voltage: JointSines::zero() };
     if let Some(d) = &raw.disturbance {
         if let Some(t) = &d.torque {
-            disturbance.torque = ck.signal("disturbance.torque", t)?;
+            disturbance.torque = ck.signal(&TORQUE.path(), t)?;
         }
         if let Some(v) = &d.voltage {
-            disturbance.voltage = ck.signal("disturbance.voltage", v)?;
+            disturbance.voltage = ck.signal(&VOLTAGE.path(), v)?;
         }
     }
     let initial = raw.initial.clone().unwrap_or(RawInitial { e0: None, edot0: None });
-    let e0 = initial.e0.as_ref().map(|v| ck.pair("initial.e0", v)).transpose()?.unwrap_or([0.0; 2]);
-    let edot0 = initial.edot0.as_ref().map(|v| ck.pair("initial.edot0", v)).transpose()?.unwrap_or([0.0; 2]);
+    let e0 = initial.e0.as_ref().map(|v| ck.pair(&E0.path(), v)).transpose()?.unwrap_or([0.0; 2]);
+    let edot0 = initial.edot0.as_ref().map(|v| ck.pair(&EDOT0.path(), v)).transpose()?.unwrap_or([0.0; 2]);
 
     let sampling = raw.sampling.as_ref().map(|rs| sampling_from_raw(ck, rs, &nominal)).transpose()?;
     let design = raw.design.as_ref().map(|d| design_from_raw(ck, d, &law)).transpose()?;
@@ -433,7 +432,7 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
         dt: raw.integration.dt,
         t_end: raw.integration.t_end,
         t_tail: raw.integration.t_tail.unwrap_or(f64::NAN),
-        divergence_limit: raw.integration.divergence_limit.unwrap_or(1e6),
+        divergence_limit: raw.integration.divergence_limit.unwrap_or_else(|| DIVERGENCE_LIMIT.default_f64()),
         sampling,
         design,
     };
@@ -467,38 +466,38 @@ fn check_bounds_are_finite(ck: &Checker, s: &Scenario) -> Result<(), ScenarioErr
 /// command-line overrides of dt or T.
 pub(super) fn check_integration(s: &mut Scenario, file: &str, default_tail: bool) -> Result<(), ScenarioError> {
     let ck = Checker { file };
-    ck.positive("integration.dt", s.dt)?;
-    ck.positive("integration.t_end", s.t_end)?;
+    ck.number(&DT, Some(s.dt))?;
+    ck.number(&T_END, Some(s.t_end))?;
     if s.dt > s.t_end {
-        return Err(ck.err("integration.dt", format!("step {} is longer than the horizon t_end = {}", s.dt, s.t_end)));
+        return Err(ck.err(&DT.path(), format!("step {} is longer than the horizon t_end = {}", s.dt, s.t_end)));
     }
     let steps = (s.t_end / s.dt).round();
     if steps > MAX_STEPS {
-        return Err(ck.err("integration.dt", format!("t_end/dt = {steps:e} steps is more than this program takes ({MAX_STEPS:e})")));
+        return Err(ck.err(&DT.path(), format!("t_end/dt = {steps:e} steps is more than this program takes ({MAX_STEPS:e})")));
     }
     if ((steps * s.dt) - s.t_end).abs() > 1e-9 * s.t_end {
         return Err(
-            ck.err("integration.t_end", format!("must be a whole number of steps of dt = {} (t_end/dt = {})", s.dt, s.t_end / s.dt))
+            ck.err(&T_END.path(), format!("must be a whole number of steps of dt = {} (t_end/dt = {})", s.dt, s.t_end / s.dt))
         );
     }
     if default_tail {
         s.t_tail = s.t_end / 2.0;
     }
-    ck.finite("integration.t_tail", s.t_tail)?;
+    ck.finite(&T_TAIL.path(), s.t_tail)?;
     if !(0.0..=s.t_end).contains(&s.t_tail) {
-        return Err(ck.err("integration.t_tail", format!("must lie in [0, t_end = {}], got {}", s.t_end, s.t_tail)));
+        return Err(ck.err(&T_TAIL.path(), format!("must lie in [0, t_end = {}], got {}", s.t_end, s.t_tail)));
     }
-    ck.positive("integration.divergence_limit", s.divergence_limit)?;
+    ck.number(&DIVERGENCE_LIMIT, Some(s.divergence_limit))?;
     Ok(())
 }
 
 fn sampling_from_raw(ck: &Checker, rs: &RawSampling, nominal: &ArmParams<f64>) -> Result<Sampling, ScenarioError> {
-    let method = match rs.method.as_deref().unwrap_or("uniform") {
+    let method = match rs.method.as_deref().unwrap_or(METHOD.default_str()) {
         "uniform" => SamplingMethod::Uniform,
         "loguniform" => SamplingMethod::LogUniform,
         "corners" => SamplingMethod::Corners,
         "lhs" => SamplingMethod::LatinHypercube,
-        other => return Err(ck.err("sampling.method", format!("must be one of uniform, loguniform, corners, lhs; got \"{other}\""))),
+        other => return Err(ck.err(&METHOD.path(), format!("must be one of uniform, loguniform, corners, lhs; got \"{other}\""))),
     };
     let ranges = ck.param_ranges("sampling", nominal, rs.scale.as_ref(), rs.ranges.as_ref(), false)?;
     if method == SamplingMethod::LogUniform {
@@ -511,48 +510,48 @@ fn sampling_from_raw(ck: &Checker, rs: &RawSampling, nominal: &ArmParams<f64>) -
     let signal = |key: &str, r: &Option<RawSignalRanges>| -> Result<Option<SignalRanges>, ScenarioError> {
         let Some(r) = r else { return Ok(None) };
         if r.harmonics == 0 || r.harmonics > MAX_HARMONICS as u64 {
-            return Err(ck.err(&format!("{key}.harmonics"), format!("must be between 1 and {MAX_HARMONICS}, got {}", r.harmonics)));
+            return Err(ck.err(&HARMONICS.path_in(key), format!("must be between 1 and {MAX_HARMONICS}, got {}", r.harmonics)));
         }
-        let amp = ck.range(&format!("{key}.amp"), &r.amp)?;
-        ck.non_negative(&format!("{key}.amp"), amp[0])?;
-        let freq = ck.range(&format!("{key}.freq"), &r.freq)?;
-        ck.non_negative(&format!("{key}.freq"), freq[0])?;
+        let amp = ck.range(&AMP.path_in(key), &r.amp)?;
+        ck.non_negative(&AMP.path_in(key), amp[0])?;
+        let freq = ck.range(&FREQ.path_in(key), &r.freq)?;
+        ck.non_negative(&FREQ.path_in(key), freq[0])?;
         let phase = match &r.phase {
             Some(p) => {
-                let r = ck.range(&format!("{key}.phase"), p)?;
-                ck.phase(&format!("{key}.phase"), r[0])?;
-                ck.phase(&format!("{key}.phase"), r[1])?;
+                let r = ck.range(&PHASE.path_in(key), p)?;
+                ck.phase(&PHASE.path_in(key), r[0])?;
+                ck.phase(&PHASE.path_in(key), r[1])?;
                 r
             }
             None => [0.0, std::f64::consts::TAU],
         };
         Ok(Some(SignalRanges { harmonics: r.harmonics as usize, amp, freq, phase }))
     };
-    let torque = signal("sampling.torque", &rs.torque)?;
-    let voltage = signal("sampling.voltage", &rs.voltage)?;
+    let torque = signal(&SAMPLING_TORQUE.path(), &rs.torque)?;
+    let voltage = signal(&SAMPLING_VOLTAGE.path(), &rs.voltage)?;
     let (e0, edot0) = match &rs.initial {
         Some(i) => (
-            i.e0.as_ref().map(|r| ck.range("sampling.initial.e0", r)).transpose()?,
-            i.edot0.as_ref().map(|r| ck.range("sampling.initial.edot0", r)).transpose()?,
+            i.e0.as_ref().map(|r| ck.range(&SAMPLED_E0.path(), r)).transpose()?,
+            i.edot0.as_ref().map(|r| ck.range(&SAMPLED_EDOT0.path(), r)).transpose()?,
         ),
         None => (None, None),
     };
-    let arms = rs.arms.unwrap_or(1000);
+    let arms = rs.arms.unwrap_or_else(|| ARMS.default_u64());
     if arms == 0 || arms > MAX_ARMS {
-        return Err(ck.err("sampling.arms", format!("must be between 1 and 2^40 = {MAX_ARMS}, got {arms}")));
+        return Err(ck.err(&ARMS.path(), format!("must be between 1 and 2^40 = {MAX_ARMS}, got {arms}")));
     }
-    Ok(Sampling { arms, seed: rs.seed.unwrap_or(0), method, ranges, torque, voltage, e0, edot0 })
+    Ok(Sampling { arms, seed: rs.seed.unwrap_or_else(|| SEED.default_u64()), method, ranges, torque, voltage, e0, edot0 })
 }
 
-/// The values of a design parameter: finite, and positive where the law
-/// needs it (the gains, ε, ζE0), non-negative for ζE1, ζE2.
+/// The values of a design parameter: finite, and positive or non-negative
+/// as its axis in the key table says.
 pub(super) fn design_values(ck: &Checker, key: &str, p: DesignParam, values: &[f64]) -> Result<Vec<f64>, ScenarioError> {
     if values.is_empty() {
         return Err(ck.err(key, "needs at least one value"));
     }
     for &v in values {
-        match p {
-            DesignParam::ZetaE(1) | DesignParam::ZetaE(2) => ck.non_negative(key, v)?,
+        match p.check() {
+            Check::NonNegative => ck.non_negative(key, v)?,
             _ => ck.positive(key, v)?,
         };
     }
@@ -617,10 +616,10 @@ fn design_names() -> String {
 }
 
 fn design_from_raw(ck: &Checker, d: &RawDesign, law: &LawSpec) -> Result<DesignGrid, ScenarioError> {
-    let kind = match d.grid.as_deref().unwrap_or("factorial") {
+    let kind = match d.grid.as_deref().unwrap_or(GRID.default_str()) {
         "factorial" => GridKind::Factorial,
         "zip" => GridKind::Zip,
-        other => return Err(ck.err("design.grid", format!("must be \"factorial\" or \"zip\", got \"{other}\""))),
+        other => return Err(ck.err(&GRID.path(), format!("must be \"factorial\" or \"zip\", got \"{other}\""))),
     };
     let mut values = Vec::new();
     // In DesignParam order, so that a grid's columns do not depend on the

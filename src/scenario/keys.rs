@@ -1,0 +1,500 @@
+//! The scenario keys: one row per key, from which validation takes its
+//! defaults, checks and the names in its errors, design sweeps their axes,
+//! the single-arm writer the values it writes back, and `docs/scenarios.md`
+//! its key tables ([`key_tables_in`] regenerates them; a test keeps the
+//! committed file equal to them). The serde structs of `raw` still name
+//! each field, since serde needs them as Rust fields; a unit test below
+//! checks that they and this table list the same keys.
+//!
+//! Where a key holds structure (a signal's harmonics, a ρ form) its row
+//! describes the whole value, and `validate` names the parts below it.
+
+use super::{LawSpec, Scenario};
+#[cfg(test)]
+use super::DesignParam;
+use crate::plant::model::{Scale, Sign, PARAMS};
+use toml::Value;
+
+/// What a key holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Kind {
+    Float,
+    Integer,
+    Bool,
+    Text,
+    /// A sub-table with keys of its own (rows of their own, or the
+    /// parameter table's names).
+    Table,
+    /// Anything else, as the docs write its type.
+    Shape(&'static str),
+}
+
+/// What validation asks of a number.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Check {
+    /// Nothing beyond its type, or checks of its own in `validate`.
+    Any,
+    Positive,
+    NonNegative,
+    /// Positive and at least 1, for the reason given.
+    AtLeastOne(&'static str),
+}
+
+/// A key's default, as TOML writes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum KeyDefault {
+    Required,
+    /// Absent means no value (or an empty table).
+    Absent,
+    /// The value, in TOML; validation reads numbers from it.
+    Value(&'static str),
+    /// A default that depends on other keys, as the docs say it.
+    Derived(&'static str),
+}
+
+/// A design axis a key offers a design sweep (model.md §12): its name in
+/// `[design]`, `--design` and the `d_<name>` columns, and what its values
+/// must be. A list key has one axis per element.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Axis {
+    pub name: &'static str,
+    pub check: Check,
+}
+
+/// The resolved value of a key that can change after the file is read (by
+/// a design or a command-line override), so that the single-arm writer
+/// must write it back.
+#[derive(Clone, Copy)]
+pub(crate) struct Slot {
+    /// The value, as TOML at the key's place (None where the law has no such key).
+    pub get: fn(&Scenario) -> Option<Value>,
+    /// Sets element `i` (0 for a scalar) of a design axis; unused by keys that have none.
+    pub set: fn(&mut Scenario, usize, f64),
+}
+
+/// One scenario key.
+#[derive(Clone, Copy)]
+pub(crate) struct Key {
+    /// The tables the key is found in (several where tables share a shape:
+    /// `[sampling.torque]` and `[sampling.voltage]`); "" is the top level.
+    pub tables: &'static [&'static str],
+    pub name: &'static str,
+    pub kind: Kind,
+    /// The unit of the value ("" where it has none).
+    pub unit: &'static str,
+    pub default: KeyDefault,
+    pub check: Check,
+    /// The `[sampling]` key that draws this value in a sweep, if any.
+    pub sampled_by: Option<&'static str>,
+    pub design: &'static [Axis],
+    pub slot: Option<Slot>,
+    /// The meaning, in markdown (the docs' "meaning" column).
+    pub doc: &'static str,
+}
+
+impl Key {
+    const fn new(tables: &'static [&'static str], name: &'static str, kind: Kind, default: KeyDefault, doc: &'static str) -> Key {
+        Key { tables, name, kind, unit: "", default, check: Check::Any, sampled_by: None, design: &[], slot: None, doc }
+    }
+    const fn unit(self, unit: &'static str) -> Key {
+        Key { unit, ..self }
+    }
+    const fn check(self, check: Check) -> Key {
+        Key { check, ..self }
+    }
+    const fn sampled_by(self, key: &'static str) -> Key {
+        Key { sampled_by: Some(key), ..self }
+    }
+    const fn design(self, design: &'static [Axis]) -> Key {
+        Key { design, ..self }
+    }
+    const fn slot(self, get: fn(&Scenario) -> Option<Value>, set: fn(&mut Scenario, usize, f64)) -> Key {
+        Key { slot: Some(Slot { get, set }), ..self }
+    }
+
+    /// The dotted name in the first of its tables, as errors name it.
+    pub fn path(&self) -> String {
+        self.path_in(self.tables[0])
+    }
+
+    /// The dotted name in `table`.
+    pub fn path_in(&self, table: &str) -> String {
+        if table.is_empty() {
+            self.name.to_string()
+        } else {
+            format!("{table}.{}", self.name)
+        }
+    }
+
+    /// The default of a number key; a key without one is a bug of this table.
+    pub fn default_f64(&self) -> f64 {
+        match self.default {
+            KeyDefault::Value(v) => v.parse().unwrap_or_else(|_| panic!("the default of {} is not a number: {v}", self.path())),
+            _ => panic!("{} has no default value", self.path()),
+        }
+    }
+
+    /// The default of an integer key.
+    pub fn default_u64(&self) -> u64 {
+        match self.default {
+            KeyDefault::Value(v) => v.parse().unwrap_or_else(|_| panic!("the default of {} is not an integer: {v}", self.path())),
+            _ => panic!("{} has no default value", self.path()),
+        }
+    }
+
+    /// The default of a string key, without its quotes.
+    pub fn default_str(&self) -> &'static str {
+        match self.default {
+            KeyDefault::Value(v) => v.trim_matches('"'),
+            _ => panic!("{} has no default value", self.path()),
+        }
+    }
+
+    /// The docs' "type" column.
+    fn type_text(&self) -> String {
+        let bound = match self.check {
+            Check::Any => "",
+            Check::Positive => " > 0",
+            Check::NonNegative => " ≥ 0",
+            Check::AtLeastOne(_) => " ≥ 1",
+        };
+        match self.kind {
+            Kind::Float => format!("float{bound}"),
+            Kind::Integer => format!("integer{bound}"),
+            Kind::Bool => "bool".into(),
+            Kind::Text => "string".into(),
+            Kind::Table => "table".into(),
+            Kind::Shape(s) => s.into(),
+        }
+    }
+
+    fn default_text(&self) -> String {
+        match self.default {
+            KeyDefault::Required => "required".into(),
+            KeyDefault::Absent => "none".into(),
+            KeyDefault::Value(v) => format!("`{v}`"),
+            KeyDefault::Derived(d) => d.into(),
+        }
+    }
+
+    fn meaning_text(&self) -> String {
+        let mut text = self.doc.to_string();
+        if !self.unit.is_empty() {
+            text += &format!(" [{}]", self.unit);
+        }
+        if let Some(by) = self.sampled_by {
+            text += &format!("; drawn by `{by}` in a sweep");
+        }
+        text
+    }
+}
+
+const fn axis(name: &'static str, check: Check) -> Axis {
+    Axis { name, check }
+}
+
+fn robust_mut(s: &mut Scenario) -> Option<&mut super::RobustSpec> {
+    match &mut s.law {
+        LawSpec::Robust(r) => Some(r),
+        LawSpec::Corrective(_) => None,
+    }
+}
+
+fn no_axis(_: &mut Scenario, _: usize, _: f64) {}
+
+macro_rules! keys {
+    ($($id:ident = $key:expr;)*) => {
+        $(pub(crate) const $id: Key = $key;)*
+        /// Every key, in the order of `docs/scenarios.md`.
+        pub(crate) const KEYS: &[Key] = &[$($id),*];
+    };
+}
+
+const SIGNAL: &[&str] = &["trajectory", "disturbance.torque", "disturbance.voltage"];
+const SAMPLED_SIGNAL: &[&str] = &["sampling.torque", "sampling.voltage"];
+
+keys! {
+    NAME = Key::new(&[""], "name", Kind::Text, KeyDefault::Required,
+        "scenario name; names the output folder `results/<name>/`; no path separators");
+    DESCRIPTION = Key::new(&[""], "description", Kind::Text, KeyDefault::Value("\"\""), "free text, copied into results metadata");
+
+    V_S = Key::new(&["plant"], "v_s", Kind::Float, KeyDefault::Value("0.05"),
+        "smoothing velocity of the Coulomb friction `fs_i tanh(q̇_i / v_s)` (model.md §1)").unit("rad/s").check(Check::Positive);
+    NOMINAL = Key::new(&["plant"], "nominal", Kind::Table, KeyDefault::Required, "the nominal arm");
+    TRUE = Key::new(&["plant"], "true", Kind::Table, KeyDefault::Absent, "the true arm of a single run").sampled_by("sampling.ranges");
+
+    BOX_SCALE = Key::new(&["design_box"], "scale", Kind::Shape("`[lo, hi]`"), KeyDefault::Value("[1, 1]"),
+        "every parameter's range is nominal × [lo, hi] (the paper: `[0.5, 1.5]`)");
+    BOX_RANGES = Key::new(&["design_box"], "ranges", Kind::Shape("table of `[lo, hi]`"), KeyDefault::Absent,
+        "absolute ranges for single parameters, overriding `scale`, e.g. `ranges = { K1 = [0.8, 1.2] }`");
+    DISTURBANCE_SCALE = Key::new(&["design_box"], "disturbance_scale", Kind::Float, KeyDefault::Value("1"),
+        "in a single run, the designer bounds the torque-disturbance amplitudes by this multiple of the scenario's (the paper: `1.5`)")
+        .check(Check::AtLeastOne("the designer's bound cannot be below the disturbance"));
+
+    KIND = Key::new(&["controller"], "kind", Kind::Shape("`\"robust\"` or `\"corrective\"`"), KeyDefault::Required,
+        "§3 corrective robust controller, or §2 exact-model corrective controller");
+    ALPHA = Key::new(&["controller"], "alpha", Kind::Float, KeyDefault::Required, "α of r = ė + αe (eq. 15)")
+        .unit("1/s").check(Check::Positive).design(&[axis("alpha", Check::Positive)])
+        .slot(|s| Some(s.alpha.into()), |s, _, v| s.alpha = v);
+    K_L = Key::new(&["controller"], "k_l", Kind::Float, KeyDefault::Required, "k_L (eq. 23, 45)")
+        .check(Check::Positive).design(&[axis("k_l", Check::Positive)])
+        .slot(|s| Some(s.k_l.into()), |s, _, v| s.k_l = v);
+    K_E = Key::new(&["controller"], "k_e", Kind::Float, KeyDefault::Required, "k_E (eq. 23, 45)")
+        .check(Check::Positive).design(&[axis("k_e", Check::Positive)])
+        .slot(|s| Some(s.k_e.into()), |s, _, v| s.k_e = v);
+    ROBUST = Key::new(&["controller"], "robust", Kind::Table, KeyDefault::Derived("required when `kind = \"robust\"`"), "the robust law's settings");
+    CORRECTIVE = Key::new(&["controller"], "corrective", Kind::Table, KeyDefault::Absent, "the exact-model law's settings");
+
+    EPS_L = Key::new(&["controller.robust"], "eps_l", Kind::Float, KeyDefault::Required, "ε_L of v_L (eq. 46)")
+        .check(Check::Positive).design(&[axis("eps_l", Check::Positive)])
+        .slot(|s| s.robust().map(|r| r.eps_l.into()), |s, _, v| if let Some(r) = robust_mut(s) { r.eps_l = v });
+    EPS_E = Key::new(&["controller.robust"], "eps_e", Kind::Float, KeyDefault::Required, "ε_E of v_E (eq. 46)")
+        .check(Check::Positive).design(&[axis("eps_e", Check::Positive)])
+        .slot(|s| s.robust().map(|r| r.eps_e.into()), |s, _, v| if let Some(r) = robust_mut(s) { r.eps_e = v });
+    RHO_L = Key::new(&["controller.robust"], "rho_l", Kind::Shape("`{ form = \"box\" }` or `{ form = \"poly\", zeta = [z0, z1, z2] }`"),
+        KeyDefault::Required,
+        "ρ_L: the measurement-based box bound of model.md §5, or ζ0 + ζ1‖(e,ė)‖ + ζ2‖(e,ė)‖² (eq. 60); ζ's non-negative, ζ0 positive");
+    RHO_E = Key::new(&["controller.robust"], "rho_e", Kind::Shape("`{ form = \"poly\", zeta = [z0, z1, z2] }`"), KeyDefault::Required,
+        "ρ_E = ζE0 + ζE1‖(e,ė,η)‖ + ζE2‖(e,ė,η)‖²; ζ's non-negative, ζE0 positive")
+        .design(&[axis("zeta_e0", Check::Positive), axis("zeta_e1", Check::NonNegative), axis("zeta_e2", Check::NonNegative)])
+        .slot(
+            |s| s.robust().map(|r| Value::Table([("zeta".to_string(), Value::Array(r.rho_e.iter().map(|z| (*z).into()).collect()))].into_iter().collect())),
+            |s, i, v| if let Some(r) = robust_mut(s) { r.rho_e[i] = v },
+        );
+
+    MODEL_SCALE = Key::new(&["controller.corrective"], "model_scale", Kind::Float, KeyDefault::Value("1"),
+        "the controller's model p̂ = nominal × scale (every parameter; the paper's Fig. 1: 1.5)").check(Check::Positive);
+    MODEL = Key::new(&["controller.corrective"], "model", Kind::Shape("table"), KeyDefault::Absent, "overrides of single model parameters, by name");
+    KNOWS_DISTURBANCE = Key::new(&["controller.corrective"], "knows_disturbance", Kind::Bool, KeyDefault::Value("false"),
+        "whether T̂_L = T_L and T̂_E = T_E (else both are zero)");
+
+    BIAS = Key::new(SIGNAL, "bias", Kind::Shape("`[b1, b2]`"), KeyDefault::Value("[0, 0]"), "the constant term b_i of each joint").unit("rad");
+    JOINT1 = Key::new(SIGNAL, "joint1", Kind::Shape("array of `{ amp, freq, phase }`"), KeyDefault::Required,
+        "up to 4 harmonics of joint 1: amplitude [rad], angular frequency [rad/s], phase [rad] (phase defaults to 0, at most 1000 in magnitude: give it modulo 2π)");
+    JOINT2 = Key::new(SIGNAL, "joint2", Kind::Shape("array of `{ amp, freq, phase }`"), KeyDefault::Required, "the same for joint 2");
+
+    TORQUE = Key::new(&["disturbance"], "torque", Kind::Table, KeyDefault::Absent, "T_L").sampled_by("sampling.torque");
+    VOLTAGE = Key::new(&["disturbance"], "voltage", Kind::Table, KeyDefault::Absent, "T_E").sampled_by("sampling.voltage");
+
+    E0 = Key::new(&["initial"], "e0", Kind::Shape("`[e1, e2]`"), KeyDefault::Value("[0, 0]"), "initial position errors: q(0) = q_d(0) − e0")
+        .unit("rad").sampled_by("sampling.initial.e0");
+    EDOT0 = Key::new(&["initial"], "edot0", Kind::Shape("`[ė1, ė2]`"), KeyDefault::Value("[0, 0]"),
+        "initial velocity errors: q̇(0) = q̇_d(0) − ė0").unit("rad/s").sampled_by("sampling.initial.edot0");
+
+    DT = Key::new(&["integration"], "dt", Kind::Float, KeyDefault::Required, "RK4 step; must not exceed `t_end`")
+        .unit("s").check(Check::Positive).slot(|s| Some(s.dt.into()), no_axis);
+    T_END = Key::new(&["integration"], "t_end", Kind::Float, KeyDefault::Required, "horizon T; a whole number of steps of `dt`")
+        .unit("s").check(Check::Positive).slot(|s| Some(s.t_end.into()), no_axis);
+    T_TAIL = Key::new(&["integration"], "t_tail", Kind::Shape("float in [0, T]"), KeyDefault::Derived("`T/2`"),
+        "start of the tail window of the ultimate-bound statistics").unit("s").slot(|s| Some(s.t_tail.into()), no_axis);
+    DIVERGENCE_LIMIT = Key::new(&["integration"], "divergence_limit", Kind::Float, KeyDefault::Value("1e6"),
+        "an arm whose \\|q_i\\|, \\|q̇_i\\| or \\|I_i\\| exceeds this, or is not finite, has diverged").check(Check::Positive);
+
+    ARMS = Key::new(&["sampling"], "arms", Kind::Integer, KeyDefault::Value("1000"),
+        "number of arms, at least 1 (`--arms` overrides; for `corners` the default is every vertex)");
+    SEED = Key::new(&["sampling"], "seed", Kind::Integer, KeyDefault::Value("0"), "seed of the counter-based generator (`--seed` overrides)");
+    METHOD = Key::new(&["sampling"], "method", Kind::Shape("`\"uniform\"`, `\"loguniform\"`, `\"corners\"`, `\"lhs\"`"),
+        KeyDefault::Value("\"uniform\""), "how the true parameters are drawn in their ranges (see `docs/sweeps.md`)");
+    SAMPLING_SCALE = Key::new(&["sampling"], "scale", Kind::Shape("`[lo, hi]`"), KeyDefault::Value("[1, 1]"),
+        "range of every link and motor parameter: nominal × [lo, hi]; `g` is not scaled");
+    SAMPLING_RANGES = Key::new(&["sampling"], "ranges", Kind::Shape("table of `[lo, hi]`"), KeyDefault::Absent,
+        "absolute ranges by parameter name, overriding `scale` (this is how `g` gets a range)");
+    SAMPLING_TORQUE = Key::new(&["sampling"], "torque", Kind::Table, KeyDefault::Absent, "random torque disturbances");
+    SAMPLING_VOLTAGE = Key::new(&["sampling"], "voltage", Kind::Table, KeyDefault::Absent, "random voltage disturbances");
+    SAMPLING_INITIAL = Key::new(&["sampling"], "initial", Kind::Table, KeyDefault::Absent, "random initial errors");
+
+    HARMONICS = Key::new(SAMPLED_SIGNAL, "harmonics", Kind::Shape("integer 1–4"), KeyDefault::Required, "harmonics per joint");
+    AMP = Key::new(SAMPLED_SIGNAL, "amp", Kind::Shape("`[lo, hi]`, lo ≥ 0"), KeyDefault::Required, "amplitude").unit("N·m or V");
+    FREQ = Key::new(SAMPLED_SIGNAL, "freq", Kind::Shape("`[lo, hi]`, lo ≥ 0"), KeyDefault::Required, "angular frequency").unit("rad/s");
+    PHASE = Key::new(SAMPLED_SIGNAL, "phase", Kind::Shape("`[lo, hi]`"), KeyDefault::Value("[0, 2π]"), "phase, both bounds within ±1000").unit("rad");
+
+    SAMPLED_E0 = Key::new(&["sampling.initial"], "e0", Kind::Shape("`[lo, hi]`"), KeyDefault::Derived("fixed `[initial].e0`"),
+        "each joint's initial position error drawn in the range").unit("rad");
+    SAMPLED_EDOT0 = Key::new(&["sampling.initial"], "edot0", Kind::Shape("`[lo, hi]`"), KeyDefault::Derived("fixed `[initial].edot0`"),
+        "each joint's initial velocity error drawn in the range").unit("rad/s");
+
+    GRID = Key::new(&["design"], "grid", Kind::Shape("`\"factorial\"` or `\"zip\"`"), KeyDefault::Value("\"factorial\""),
+        "every combination of the lists, or the i-th value of every list together (the lists must then have equal lengths)");
+}
+
+/// The key and element of every design axis, in the order of the keys.
+pub(crate) fn design_axes() -> impl Iterator<Item = (&'static Key, usize)> {
+    KEYS.iter().flat_map(|k| (0..k.design.len()).map(move |i| (k, i)))
+}
+
+/// Whether a key belongs to the robust controller alone.
+pub(crate) fn robust_only(key: &Key) -> bool {
+    key.tables.iter().all(|t| t.starts_with(ROBUST.path().as_str()))
+}
+
+fn markdown_table(header: &[&str], rows: impl Iterator<Item = Vec<String>>) -> String {
+    let mut out = format!("| {} |\n|{}\n", header.join(" | "), "---|".repeat(header.len()));
+    for row in rows {
+        out += &format!("| {} |\n", row.join(" | "));
+    }
+    out
+}
+
+/// The generated table of a docs marker: `keys <tables>` (the keys found in
+/// exactly these tables, comma-separated), `params` (the arm parameters) or
+/// `design axes`.
+fn generated_table(what: &str) -> Option<String> {
+    if what == "params" {
+        let sign = |s: Sign| if s == Sign::Positive { "> 0" } else { "≥ 0" };
+        let scale = |s: Scale| if s == Scale::Scaled { "yes" } else { "no" };
+        return Some(markdown_table(
+            &["name", "unit", "must be", "scaled by `[sampling].scale`", "meaning"],
+            PARAMS.iter().map(|p| vec![format!("`{}`", p.name), p.unit.into(), sign(p.sign).into(), scale(p.scale).into(), p.doc.into()]),
+        ));
+    }
+    if what == "design axes" {
+        let values = |c: Check| if c == Check::NonNegative { "floats ≥ 0" } else { "floats > 0" };
+        return Some(markdown_table(
+            &["key", "values", "meaning"],
+            design_axes().map(|(k, i)| {
+                let only = if robust_only(k) { " (robust only)" } else { "" };
+                let element = if k.design.len() > 1 { format!(" element {i} of") } else { String::new() };
+                vec![format!("`{}`", k.design[i].name), values(k.design[i].check).into(), format!("replaces{element} `{}`{only}", k.path())]
+            }),
+        ));
+    }
+    let tables: Vec<&str> = what.strip_prefix("keys ")?.split(", ").map(|t| t.trim_matches(|c| c == '[' || c == ']')).collect();
+    let rows: Vec<&Key> = KEYS.iter().filter(|k| k.kind != Kind::Table && k.tables == tables.as_slice()).collect();
+    (!rows.is_empty()).then(|| {
+        markdown_table(
+            &["key", "type", "default", "meaning"],
+            rows.into_iter().map(|k| vec![format!("`{}`", k.name), k.type_text(), k.default_text(), k.meaning_text()]),
+        )
+    })
+}
+
+/// `doc` (the text of `docs/scenarios.md`) with every generated table
+/// written anew: each sits between a line `<!-- generated: WHAT -->` and a
+/// line `<!-- end generated -->`. An error names a marker that generates
+/// nothing, or a key that no marker documents.
+pub fn key_tables_in(doc: &str) -> Result<String, String> {
+    const END: &str = "<!-- end generated -->";
+    let mut out = String::new();
+    let mut documented: Vec<&str> = Vec::new();
+    let mut rest = doc;
+    while let Some(start) = rest.find("<!-- generated: ") {
+        let line_end = start + rest[start..].find('\n').ok_or("a marker ends the file")? + 1;
+        let what = rest[start..line_end].trim().trim_start_matches("<!-- generated: ").trim_end_matches("-->").trim();
+        let end = line_end + rest[line_end..].find(END).ok_or_else(|| format!("marker {what:?} has no {END:?}"))?;
+        let table = generated_table(what).ok_or_else(|| format!("marker {what:?} generates no table"))?;
+        out += &rest[..line_end];
+        out += &table;
+        out += END;
+        documented.push(what);
+        rest = &rest[end + END.len()..];
+    }
+    out += rest;
+    for k in KEYS.iter().filter(|k| k.kind != Kind::Table) {
+        let marker = format!("keys {}", k.tables.iter().map(|t| format!("[{t}]")).collect::<Vec<_>>().join(", "));
+        if !documented.contains(&marker.as_str()) {
+            return Err(format!("no table documents {}: add <!-- generated: {marker} -->", k.path()));
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::raw::*;
+    use super::*;
+    use serde::de::{self, Deserialize, Visitor};
+
+    /// The field names a serde struct reads, caught from its `deserialize_struct` call.
+    fn fields<'de, T: Deserialize<'de>>() -> Vec<&'static str> {
+        struct Probe(Option<&'static [&'static str]>);
+        impl<'de> de::Deserializer<'de> for &mut Probe {
+            type Error = de::value::Error;
+            fn deserialize_any<V: Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
+                Err(de::Error::custom("not a struct"))
+            }
+            fn deserialize_struct<V: Visitor<'de>>(
+                self,
+                _: &'static str,
+                fields: &'static [&'static str],
+                _: V,
+            ) -> Result<V::Value, Self::Error> {
+                self.0 = Some(fields);
+                Err(de::Error::custom("probed"))
+            }
+            serde::forward_to_deserialize_any! {
+                bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf option unit
+                unit_struct newtype_struct seq tuple tuple_struct map enum identifier ignored_any
+            }
+        }
+        let mut probe = Probe(None);
+        let _ = T::deserialize(&mut probe);
+        let mut names = probe.0.expect("a struct").to_vec();
+        names.sort_unstable();
+        names
+    }
+
+    /// The names the table has directly in `table`: its keys and the
+    /// tables below it.
+    fn table_names(table: &str) -> Vec<&'static str> {
+        let mut names: Vec<&str> = KEYS.iter().filter(|k| k.tables.contains(&table)).map(|k| k.name).collect();
+        names.sort_unstable();
+        names.dedup();
+        names
+    }
+
+    #[test]
+    fn the_raw_structs_read_the_keys_of_the_table() {
+        let structs: [(&str, Vec<&str>); 15] = [
+            ("", fields::<RawScenario>()),
+            ("plant", fields::<RawPlant>()),
+            ("design_box", fields::<RawBox>()),
+            ("controller", fields::<RawController>()),
+            ("controller.robust", fields::<RawRobust>()),
+            ("controller.corrective", fields::<RawCorrective>()),
+            ("trajectory", fields::<RawSignal>()),
+            ("disturbance.torque", fields::<RawSignal>()),
+            ("disturbance", fields::<RawDisturbance>()),
+            ("initial", fields::<RawInitial>()),
+            ("integration", fields::<RawIntegration>()),
+            ("sampling", fields::<RawSampling>()),
+            ("sampling.torque", fields::<RawSignalRanges>()),
+            ("sampling.initial", fields::<RawInitialRanges>()),
+            ("plant.nominal", fields::<RawParams>()),
+        ];
+        for (table, read) in structs {
+            let mut expected = if table == "plant.nominal" { PARAMS.iter().map(|p| p.name).collect() } else { table_names(table) };
+            // The sections of the file are keys of the top level.
+            if table.is_empty() {
+                expected.extend(["plant", "design_box", "controller", "trajectory", "disturbance", "initial", "integration", "sampling", "design"]);
+            }
+            expected.sort_unstable();
+            assert_eq!(read, expected, "[{table}]");
+        }
+    }
+
+    #[test]
+    fn every_default_value_reads_as_its_kind() {
+        for k in KEYS {
+            if let KeyDefault::Value(v) = k.default {
+                match k.kind {
+                    Kind::Float => assert!(v.parse::<f64>().is_ok(), "{}", k.path()),
+                    Kind::Integer => assert!(v.parse::<u64>().is_ok(), "{}", k.path()),
+                    _ => {}
+                }
+            }
+            if let Some(by) = k.sampled_by {
+                let (table, name) = by.rsplit_once('.').unwrap();
+                assert!(KEYS.iter().any(|s| s.name == name && s.tables.contains(&table)), "{}: {by}", k.path());
+            }
+        }
+    }
+
+    #[test]
+    fn design_params_are_the_design_axes_of_the_table() {
+        let names: Vec<&str> = design_axes().map(|(k, i)| k.design[i].name).collect();
+        assert_eq!(DesignParam::ALL.map(|p| p.name()).to_vec(), names);
+        for (k, _) in design_axes() {
+            assert!(k.slot.is_some(), "{}: a design axis needs a slot to be set through", k.path());
+        }
+    }
+}
