@@ -27,7 +27,7 @@ impl Measured {
 
 /// The first `n` arms of a scenario's sweep.
 pub fn bench_arms(scenario: &Scenario, n: u64) -> Vec<ArmSample> {
-    let sampling = scenario.sampling.as_ref().expect("a sweep scenario");
+    let sampling = scenario.sampling().expect("a sweep scenario");
     let sampler = Sampler::new(scenario, sampling, sampling.seed, n);
     (0..n).map(|i| sampler.sample(i)).collect()
 }
@@ -334,7 +334,7 @@ impl OperationCount {
 /// scenario's first arm on [`Counted`] (the shared trajectory, which the
 /// step loop evaluates in f64, is counted separately on [`Counted`] too).
 pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> OperationCount {
-    let s = scenario.clone().with_overrides(None, Some(scenario.dt * steps as f64)).expect("valid");
+    let s = scenario.clone().with_overrides(None, Some(scenario.dt() * steps as f64)).expect("valid");
     let sample = bench_arms(&s, 1)[0];
     let arm = sample.arm.map(Counted::from_f64);
     let c = s.controller_for(&sample.arm).map(Counted::from_f64);

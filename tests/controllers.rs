@@ -45,7 +45,7 @@ fn run(s: &Scenario) -> (Controller<f64>, Arm<f64>, Keep) {
     let c = s.controller_for(&arm);
     let mut keep = Keep::default();
     let out = simulate(&c, &arm, &s.integration(), &mut keep);
-    assert_eq!(out, Outcome::Ok(()), "scenario {} diverged", s.name);
+    assert_eq!(out, Outcome::Ok(()), "scenario {} diverged", s.name());
     (c, arm, keep)
 }
 
@@ -92,7 +92,7 @@ fn check_rate_against_central_difference(s: &Scenario) {
         let fd = (d2.scale(4.0) - d1).scale(1.0 / 3.0);
         let estimate = (d1 - d2).norm();
         let scale = 1.0 + rate.norm();
-        assert!(estimate < 1e-3 * scale, "{}: t = {t}: the difference itself is unresolved ({estimate:e})", s.name);
+        assert!(estimate < 1e-3 * scale, "{}: t = {t}: the difference itself is unresolved ({estimate:e})", s.name());
         // In the boundary layer of v_L, u_L amplifies the rounding of
         // e = q_d − q and ė = q̇_d − q̇ by its gain (k_L + ρ_L²/ε_L)/k̲: the
         // difference carries that rounding divided by h.
@@ -105,7 +105,7 @@ fn check_rate_against_central_difference(s: &Scenario) {
         assert!(
             (rate - fd).norm() < 2.0 * estimate + 10.0 * noise + 1e-9 * scale,
             "{}: t = {t}: u̇_L = {rate:?}, central difference {fd:?} (± {estimate:e})",
-            s.name
+            s.name()
         );
         checked += 1;
     }
@@ -135,7 +135,7 @@ fn corrective_u_l_rate_matches_the_simulated_trajectory() {
         edited("paper_fig1", &[("model_scale = 1.5", "model_scale = 1.0"), ("knows_disturbance = false", "knows_disturbance = true")]);
     let s = parse(&text);
     let (c, arm, keep) = run(&s);
-    let dt = s.dt;
+    let dt = s.dt();
     for k in (1..keep.x.len() - 1).step_by(1009) {
         let (t, x) = (keep.t[k], keep.x[k]);
         let qdd = link_acceleration(&arm.params, c.friction_smoothing(), x.q, x.qd, x.i, V2::zero());
@@ -283,7 +283,7 @@ fn f32_keeps_the_tail_statistics_of_f64_over_the_full_horizon() {
     use rled::sim::stats::Class;
     use rled::sim::{Precision, STATISTICS};
     let s = parse(&scenario_text("mc_robust_box50"));
-    let sampling = s.sampling.clone().unwrap();
+    let sampling = s.sampling().cloned().unwrap();
     let sampler = Sampler::new(&s, &sampling, sampling.seed, 16);
     let arms: Vec<_> = (0..16).map(|i| sampler.sample(i)).collect();
     let progress = std::sync::atomic::AtomicU64::new(0);

@@ -45,7 +45,7 @@ fn open(precision: Precision) -> Gpu {
 }
 
 fn samples(s: &Scenario, n: u64) -> Vec<ArmSample> {
-    let sampling = s.sampling.clone().unwrap();
+    let sampling = s.sampling().cloned().unwrap();
     let sampler = Sampler::new(s, &sampling, 5, n);
     (0..n).map(|i| sampler.sample(i)).collect()
 }

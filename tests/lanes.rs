@@ -93,7 +93,7 @@ fn bits(s: &ArmStats) -> Vec<u64> {
 }
 
 fn run(s: &Scenario, n: u64, precision: Precision, simd: SimdPath) -> Vec<ArmRecord> {
-    let sampling = s.sampling.clone().unwrap();
+    let sampling = s.sampling().cloned().unwrap();
     let sampler = Sampler::new(s, &sampling, 3, n);
     let arms: Vec<_> = (0..n).map(|i| sampler.sample(i)).collect();
     CpuRunner { precision, simd }.run_batch(s, 0, &arms, &AtomicU64::new(0)).unwrap()
@@ -109,12 +109,12 @@ fn same(s: &Scenario, n: u64, precision: Precision, path: SimdPath) -> Result<us
     for (a, b) in scalar.iter().zip(&lanes) {
         let arm = a.sample.index;
         if a.sample != b.sample || a.theory != b.theory {
-            return Err(format!("{} {precision:?} on {path:?}: arm {arm}: the sample or the theory differs", s.name));
+            return Err(format!("{} {precision:?} on {path:?}: arm {arm}: the sample or the theory differs", s.name()));
         }
         match (&a.outcome, &b.outcome) {
             (Outcome::Ok(x), Outcome::Ok(y)) if bits(x) == bits(y) => {}
             (Outcome::Diverged { step: x }, Outcome::Diverged { step: y }) if x == y => diverged += 1,
-            (x, y) => return Err(format!("{} {precision:?} on {path:?}: arm {arm}: scalar {x:?}, lanes {y:?}", s.name)),
+            (x, y) => return Err(format!("{} {precision:?} on {path:?}: arm {arm}: scalar {x:?}, lanes {y:?}", s.name())),
         }
     }
     Ok(diverged)

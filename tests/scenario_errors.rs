@@ -173,7 +173,7 @@ fn an_initial_error_range_wider_than_f64_samples_finite_values_inside_it() {
     use rled::montecarlo::sampling::Sampler;
     let text = edited("mc_robust_box50", &[("[sampling.torque]", "[sampling.initial]\ne0 = [-1e308, 1e308]\n\n[sampling.torque]")]);
     let s = Scenario::parse(&text, "wide.toml").unwrap();
-    let sampling = s.sampling.clone().unwrap();
+    let sampling = s.sampling().cloned().unwrap();
     let sampler = Sampler::new(&s, &sampling, 3, 64);
     let values: Vec<f64> = (0..64)
         .flat_map(|i| {

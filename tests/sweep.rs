@@ -68,7 +68,7 @@ fn every_sampled_value_lies_in_its_range() {
     for method in ["uniform", "loguniform", "lhs"] {
         let text = edited("mc_robust_box50", &[("method = \"uniform\"", &format!("method = \"{method}\""))]);
         let sc = parse(&text);
-        let sampling = sc.sampling.clone().unwrap();
+        let sampling = sc.sampling().cloned().unwrap();
         let arms = 500;
         let sampler = Sampler::new(&sc, &sampling, 9, arms);
         let mut strata = vec![HashSet::new(); N_PARAMS];
@@ -104,7 +104,7 @@ fn every_sampled_value_lies_in_its_range() {
 fn corners_yield_every_vertex_once() {
     let text = edited("mc_robust_box50", &[("method = \"uniform\"", "method = \"corners\"")]);
     let sc = parse(&text);
-    let sampling = sc.sampling.clone().unwrap();
+    let sampling = sc.sampling().cloned().unwrap();
     assert_eq!(sampling.method, SamplingMethod::Corners);
     let k = sampling.varied_params().len();
     assert_eq!(k, 12, "l, m, fd, L, R, K of both joints vary; fs and g do not");
@@ -211,7 +211,7 @@ fn results_file_has_the_spec_columns_types_and_metadata() {
     }
     // rled.run alone reproduces the run: its scenario text parses to the same scenario.
     let sc = parse(&f.run.scenario_text);
-    assert_eq!(sc.name, "mc_robust_box50");
+    assert_eq!(sc.name(), "mc_robust_box50");
     assert_eq!(f.run.arms, Some(4));
     assert_eq!(f.run.t_end, 0.2);
     let a_box: f64 = f.metadata["rled.A_box"].parse().unwrap();
@@ -338,7 +338,7 @@ fn report_fails_loudly_on_a_theorem_violation() {
     use rled::sim::{ArmStats, Outcome};
     // A doctored record: (47) held from t_hyp on, the restarted envelope exceeded.
     let sc = parse(&scenario_text("mc_robust_box50"));
-    let sampling = sc.sampling.clone().unwrap();
+    let sampling = sc.sampling().cloned().unwrap();
     let sample = Sampler::new(&sc, &sampling, 1, 1).sample(0);
     let stats = ArmStats {
         ratio_l_max: 0.5,
@@ -472,10 +472,8 @@ fn write_ten_arms<R: BatchRunner>(path: &Path, runner: &mut R) -> Result<PathBuf
 where
     anyhow::Error: From<R::Error>,
 {
-    let mut scenario = parse(&scenario_text("mc_robust_box50"));
-    scenario.t_end = 0.3;
-    scenario.t_tail = 0.1;
-    let sampling = scenario.sampling.clone().unwrap();
+    let scenario = parse(&scenario_text("mc_robust_box50")).with_values(&[("integration.t_end", 0.3), ("integration.t_tail", 0.1)]).unwrap();
+    let sampling = scenario.sampling().cloned().unwrap();
     let settings = SweepSettings { arms: 10, seed: 7, shard: Shard::WHOLE, precision: Precision::F64, batch_size: 4, done: 0, designs: 1 };
     let layout = ResultsLayout::new(1, 1);
     let metadata = vec![(RUN_KEY.to_string(), sweep_run(&scenario, 10, 7).to_json())];

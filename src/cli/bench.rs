@@ -42,7 +42,7 @@ fn sweep_peak_rss(scenario: &Scenario) -> Result<(f64, f64)> {
     let dir = std::env::temp_dir().join(format!("rled-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let out = dir.join("million.arrow");
-    let t_end = format!("{}", scenario.dt * 2.0);
+    let t_end = format!("{}", scenario.dt() * 2.0);
     let status = std::process::Command::new(std::env::current_exe()?)
         .args(["sweep", "mc_robust_box50", "--arms", "1000000", "--t-end", &t_end, "--check-dt", "0", "-q", "--out"])
         .arg(&out)
@@ -82,7 +82,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         say!("## Memory\n");
         say!(
             "`rled sweep mc_robust_box50 --arms 1000000 --t-end {} --check-dt 0`: peak resident memory {rss:.0} MiB (batches of 4096 arms), results file {size:.0} MB.\n",
-            scenarios[0].dt * 2.0
+            scenarios[0].dt() * 2.0
         );
     }
 
@@ -113,7 +113,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     for (s, c) in scenarios.iter().zip(&counts) {
         say!(
             "- {} ({}): {:.0} per arm ({:.0} divisions, {:.0} square roots; {:.0} in the statistics, with {:.0} ÷ and {:.0} √) + {:.0} shared per step: {:.0} per arm-step in chunks of {w64} f64 arms, {:.0} of {w32} f32 arms",
-            s.name,
+            s.name(),
             s.kind().name(),
             c.per_arm,
             c.divisions,
@@ -138,7 +138,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     let mut best_cpu = [[0.0f64; 2]; 2];
     let all = pool(cores)?;
     for (ci, s) in scenarios.iter().enumerate() {
-        let s = s.clone().with_overrides(None, Some(s.dt * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let s = s.clone().with_overrides(None, Some(s.dt() * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
         for (gp, g) in gpus.iter_mut() {
             // Warm-up: the driver compiles the kernel on first use.
             let warm = bench_arms(&s, 64);
@@ -168,7 +168,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     say!();
 
     // Thread scaling.
-    let s = scenarios[0].clone().with_overrides(None, Some(scenarios[0].dt * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let s = scenarios[0].clone().with_overrides(None, Some(scenarios[0].dt() * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
     let n = a.max_arms.min(10_000);
     let arms = bench_arms(&s, n);
     say!("## Thread scaling (robust, CPU, {n} arms)\n\n| threads | f64 arm-steps/s | f32 arm-steps/s |\n|---|---|---|");
@@ -223,7 +223,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     for (ci, s) in scenarios.iter().enumerate() {
         for (pi, (name, peak)) in [("f64", p64_all), ("f32", p32_all)].into_iter().enumerate() {
             let gflops = flops[ci][pi] * best_cpu[ci][pi] / 1e9;
-            say!("- {} {name}: {gflops:.2} GFLOP/s = {:.1}% of the {name} FMA peak ({peak:.1} GFLOP/s)", s.name, 100.0 * gflops / peak);
+            say!("- {} {name}: {gflops:.2} GFLOP/s = {:.1}% of the {name} FMA peak ({peak:.1} GFLOP/s)", s.name(), 100.0 * gflops / peak);
         }
     }
     say!();
@@ -255,7 +255,7 @@ fn gpu_only(a: &BenchArgs, scenarios: &[Scenario; 2], progress: &AtomicU64) -> R
     say!("## Arm-steps per second (GPU)\n");
     say!("| controller | arms | GPU f32 | GPU f64 |\n|---|---|---|---|");
     for s in scenarios {
-        let s = s.clone().with_overrides(None, Some(s.dt * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let s = s.clone().with_overrides(None, Some(s.dt() * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
         for (_, g) in gpus.iter_mut() {
             g.run_batch(&s, 0, &bench_arms(&s, 64), progress)?;
         }

@@ -48,8 +48,8 @@ impl Horizon {
     /// have a [sampling] table.
     pub fn load_sweep(&self, scenario: &str) -> Result<Scenario> {
         let scenario = self.load(scenario)?;
-        if scenario.sampling.is_none() {
-            return usage(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", scenario.name));
+        if scenario.sampling().is_none() {
+            return usage(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", scenario.name()));
         }
         Ok(scenario)
     }

@@ -66,16 +66,17 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
     // Rows, values, sampled inputs and run record, as every reader checks them.
     rled::montecarlo::checks::check_file(path, &file).map_err(|e| UsageError(format!("--from: {e}")))?;
     let run = &file.run;
-    let mut scenario = run.scenario().map_err(|e| UsageError(format!("--from {}: {e}", path.display())))?;
-    scenario.design =
+    let grid =
         match &run.design {
             Some(info) => Some(info.grid().ok_or_else(|| {
                 UsageError(format!("--from {}: its design grid names a parameter this rled does not know", path.display()))
             })?),
             None => None,
         };
+    let scenario =
+        run.scenario().and_then(|s| s.with_grid(grid)).map_err(|e| UsageError(format!("--from {}: {e}", path.display())))?;
     let designs = scenario.designs();
-    if design.is_some() && scenario.design.is_none() {
+    if design.is_some() && scenario.design().is_none() {
         return usage(format!("--design: {} is not a design sweep", path.display()));
     }
     let d = design.unwrap_or(0);
@@ -87,12 +88,12 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
         return usage(format!("--arm {arm}: the sweep of {} has arms 0..{arms}", path.display()));
     }
     let sampling =
-        designs[0].sampling.clone().ok_or_else(|| UsageError(format!("--from {}: its scenario has no [sampling]", path.display())))?;
+        designs[0].sampling().cloned().ok_or_else(|| UsageError(format!("--from {}: its scenario has no [sampling]", path.display())))?;
     let sample = Sampler::new(&designs[0], &sampling, run.seed.unwrap_or(sampling.seed), arms).sample(arm);
     let chosen = &designs[d as usize];
     let name = match design {
-        Some(d) => format!("{}_design{d}_arm{arm}", chosen.name),
-        None => format!("{}_arm{arm}", chosen.name),
+        Some(d) => format!("{}_design{d}_arm{arm}", chosen.name()),
+        None => format!("{}_arm{arm}", chosen.name()),
     };
     let header = format!(
         "# Arm {arm}{} of the sweep in {}.
@@ -119,7 +120,7 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
         e_tail_max = file.f64_column("e_tail_max").map(|c| c[i]).filter(|v| !v.is_nan());
         diverged = file.str_column("status").is_some_and(|c| c[i] == "diverged");
     }
-    if single.dt != run.dt || single.t_end != run.t_end {
+    if single.dt() != run.dt || single.t_end() != run.t_end {
         // Another step or horizon: another run, nothing to compare with.
         e_tail_max = None;
         diverged = false;
@@ -139,18 +140,18 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
     }
     if let (Some(from), Some(arm)) = (&args.from, args.arm) {
         let (s, row) = arm_of_sweep(from, arm, args.design, &args.horizon)?;
-        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&s.name));
+        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&s.name()));
         return Ok(simulate_one(&s, &dir, &args, Some(&row))?.0);
     }
     let scenarios = args.scenario.iter().map(|name| args.horizon.load(name)).collect::<Result<Vec<_>>>()?;
     if scenarios.len() == 1 {
-        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&scenarios[0].name));
+        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&scenarios[0].name()));
         return Ok(simulate_one(&scenarios[0], &dir, &args, None)?.0);
     }
     // Several: each into its folder under --out (default results/), then
     // their errors on common axes.
     let base = args.out.clone().unwrap_or_else(|| PathBuf::from("results"));
-    let mut names: Vec<&str> = scenarios.iter().map(|s| s.name.as_str()).collect();
+    let mut names: Vec<&str> = scenarios.iter().map(|s| s.name()).collect();
     names.sort_unstable();
     if names.windows(2).any(|w| w[0] == w[1]) {
         return usage("two of the scenarios have the same name: their folders would collide; run them one by one with --out");
@@ -158,7 +159,7 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
     let mut code = ExitCode::SUCCESS;
     let mut finished = Vec::new();
     for s in &scenarios {
-        let (c, run) = simulate_one(s, &base.join(&s.name), &args, None)?;
+        let (c, run) = simulate_one(s, &base.join(&s.name()), &args, None)?;
         if c != ExitCode::SUCCESS {
             code = c;
         }
@@ -288,7 +289,7 @@ fn simulate_into(
         Outcome::Diverged { .. } => {
             error(&format!(
                 "rled: {}: the arm diverged: no figures are drawn (the trajectory up to the divergence is in trajectory.arrow)",
-                scenario.name
+                scenario.name()
             ));
             Ok((ExitCode::from(1), Some(run)))
         }

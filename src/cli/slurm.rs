@@ -105,7 +105,7 @@ fn pilot(scenario: &rled::scenario::Scenario, sampling: &rled::scenario::Samplin
     use rled::montecarlo::sampling::Sampler;
     use rled::montecarlo::sweep::BatchRunner;
     let steps = scenario.integration().steps.min(4000);
-    let short = scenario.clone().with_overrides(None, Some(scenario.dt * steps as f64)).map_err(|e| UsageError(e.to_string()))?;
+    let short = scenario.clone().with_overrides(None, Some(scenario.dt() * steps as f64)).map_err(|e| UsageError(e.to_string()))?;
     let width = rled::sim::group_width(rled::sim::Precision::F64, rled::numeric::SimdPath::current());
     let sampler = Sampler::new(scenario, sampling, seed, width as u64);
     let samples: Vec<_> = (0..width as u64).map(|i| sampler.sample(i)).collect();
@@ -164,7 +164,7 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
         check_time(t)?;
     }
     let scenario = a.rows.with_design(a.horizon.load_sweep(&a.scenario)?)?;
-    let sampling = scenario.sampling.clone().expect("load_sweep checks it");
+    let sampling = scenario.sampling().cloned().expect("load_sweep checks it");
     let arms = a.arms.unwrap_or(sampling.default_arms());
     if arms == 0 || arms > rled::scenario::MAX_ARMS {
         return usage(format!("--arms must be between 1 and 2^40, got {arms}"));
@@ -174,7 +174,7 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
     if a.tasks > rows {
         return usage(format!("--tasks {} is more than the sweep's {rows} rows: each task needs at least one arm", a.tasks));
     }
-    let name = scenario.name.clone();
+    let name = scenario.name().to_string();
     let dir = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{name}-slurm")));
     std::fs::create_dir_all(dir.join("parts")).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
     std::fs::create_dir_all(dir.join("logs")).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
@@ -318,7 +318,7 @@ exec {rled} report {merged}
         parts_dir = sh(&dir.join("parts").display().to_string()),
         rled = sh(&rled),
     );
-    write_atomic(&scenario_file, scenario.source_text.as_bytes(), a.force)?;
+    write_atomic(&scenario_file, scenario.source_text().as_bytes(), a.force)?;
     write_atomic(&array_script, array.as_bytes(), a.force)?;
     write_atomic(&merge_script, merge.as_bytes(), a.force)?;
     let mut out = format!(

@@ -69,8 +69,8 @@ fn parse_shard(text: &str) -> Result<Shard> {
 /// scenario's own in the name, so that runs with overrides never collide
 /// with the scenario's default run (or with each other).
 fn default_output(scenario: &Scenario, a: &SweepArgs, runner: &Runner, shard: Option<Shard>, arms: u64, seed: u64) -> PathBuf {
-    let sampling = scenario.sampling.as_ref().expect("a sweep scenario");
-    let mut name = scenario.name.clone();
+    let sampling = scenario.sampling().expect("a sweep scenario");
+    let mut name = scenario.name().to_string();
     if a.arms.is_some() && arms != sampling.default_arms() {
         name.push_str(&format!("-arms{arms}"));
     }
@@ -177,7 +177,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
     let scenario = a.rows.with_design(a.horizon.load_sweep(&a.scenario)?)?;
     let designs = scenario.designs();
-    let sampling = scenario.sampling.clone().expect("load_sweep checks it");
+    let sampling = scenario.sampling().cloned().expect("load_sweep checks it");
     let seed = a.seed.unwrap_or(sampling.seed);
     let arms = a.arms.unwrap_or(sampling.default_arms());
     if arms == 0 || arms > MAX_ARMS {
@@ -196,7 +196,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         ));
     }
     if a.rows.check_dt > 0 {
-        if let Err(e) = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None) {
+        if let Err(e) = scenario.clone().with_overrides(Some(scenario.dt() / 2.0), None) {
             return usage(format!("--check-dt reruns arms at dt/2, which this scenario cannot take ({e}); pass --check-dt 0"));
         }
     }
@@ -242,7 +242,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     run.seed = Some(seed);
     run.method = Some(sampling.method.name().to_string());
     run.arm_range = Some(ArmRange { first: range.start, end: range.end });
-    run.design = scenario.design.as_ref().map(DesignInfo::new);
+    run.design = scenario.design().map(DesignInfo::new);
     let box_theory = scenario.box_theory();
     // Known up front, so in the schema, where every reader sees it (Arrow
     // repeats the schema in the footer). The scenario text is stored once,
@@ -254,9 +254,9 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         ("rled.backend".to_string(), backend.to_string()),
         ("rled.adapter".to_string(), adapter.clone()),
         ("rled.precision".to_string(), precision.name().to_string()),
-        ("rled.dt".to_string(), scenario.dt.to_string()),
-        ("rled.t_end".to_string(), scenario.t_end.to_string()),
-        ("rled.t_tail".to_string(), scenario.t_tail.to_string()),
+        ("rled.dt".to_string(), scenario.dt().to_string()),
+        ("rled.t_end".to_string(), scenario.t_end().to_string()),
+        ("rled.t_tail".to_string(), scenario.t_tail().to_string()),
     ];
     if let Some(bt) = &box_theory {
         metadata.push(("rled.A_box".to_string(), bt.a.to_string()));
@@ -357,7 +357,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     let computed = total - settings.done;
     let mut out = format!(
         "sweep {}: {} arms ({}), {} controller, {} on {}, dt = {} s, T = {} s\n",
-        scenario.name,
+        scenario.name(),
         total,
         if shard.is_some() {
             format!("shard {}/{}, arms {}..{}", shard_.index, shard_.count, range.start, range.end)
@@ -367,8 +367,8 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         scenario.kind().name(),
         precision.name(),
         adapter,
-        scenario.dt,
-        scenario.t_end
+        scenario.dt(),
+        scenario.t_end()
     );
     out += &format!("  {} ok, {} diverged, {} inside the design box", counts.ok, counts.diverged, counts.in_box);
     if scenario.kind() == rled::scenario::ControllerKind::Robust {
@@ -397,7 +397,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     if !failing.is_empty() {
         error(&format!(
             "rled: warning: halving dt changed the statistics beyond tolerance: the run is not converged in dt (arms {failing:?}); try --dt {}",
-            scenario.dt / 2.0
+            scenario.dt() / 2.0
         ));
     }
     Ok(ExitCode::SUCCESS)

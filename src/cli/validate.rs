@@ -20,18 +20,18 @@ pub fn run(a: ValidateArgs) -> Result<ExitCode> {
     }
     let gpu_options = a.gpu.checked()?;
     let scenario = a.horizon.load_sweep(&a.scenario)?;
-    let sampling = scenario.sampling.as_ref().expect("load_sweep checks it");
+    let sampling = scenario.sampling().expect("load_sweep checks it");
     let seed = a.seed.unwrap_or(sampling.seed);
     let sampler = Sampler::new(&scenario, sampling, seed, a.arms);
     let samples: Vec<ArmSample> = (0..a.arms).map(|i| sampler.sample(i)).collect();
     let progress = AtomicU64::new(0);
     let mut out = format!(
         "validate {}: {} arms, {} controller, dt = {} s, T = {} s, {} steps\n",
-        scenario.name,
+        scenario.name(),
         a.arms,
         scenario.kind().name(),
-        scenario.dt,
-        scenario.t_end,
+        scenario.dt(),
+        scenario.t_end(),
         scenario.integration().steps
     );
     let mut runs: Vec<(&str, Vec<ArmRecord>, f64)> = Vec::new();

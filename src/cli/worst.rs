@@ -149,11 +149,11 @@ fn worst_scenario(
     let arm = found.record.sample.arm;
     let header = format!(
         "# The worst arm `rled worst` found for {} (objective {objective} = {:e}, seed {seed}, budget {budget}):\n# rled simulate {} reruns it.\n",
-        design.name,
+        design.name(),
         found.objective,
         path.display()
     );
-    let text = design.single_arm_text(&arm, &format!("{}_worst", design.name), &header)?;
+    let text = design.single_arm_text(&arm, &format!("{}_worst", design.name()), &header)?;
     match rled::scenario::Scenario::parse(&text, "the worst arm's scenario") {
         Ok(s) if s.single_arm() == arm && s.controller_for(&arm) == design.controller_for(&arm) => {
             write_atomic(path, text.as_bytes(), force).map_err(|e| e.to_string())
@@ -172,7 +172,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     check_threads(a.threads)?;
     a.run.gpu.clone().checked()?;
     let scenario = a.horizon.load_sweep(&a.scenario)?;
-    let sampling = scenario.sampling.clone().expect("load_sweep checks it");
+    let sampling = scenario.sampling().cloned().expect("load_sweep checks it");
     let seed = a.seed.unwrap_or(sampling.seed);
     let space = SearchSpace::new(&scenario, &sampling);
     let population = match a.population {
@@ -195,7 +195,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
             work / REFERENCE_RATE / 3.15e7
         ));
     }
-    let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{}_worst-{}.arrow", scenario.name, a.objective)));
+    let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{}_worst-{}.arrow", scenario.name(), a.objective)));
     if let Some(why) = rled::output::paths::unusable_output(&path) {
         return usage(format!("--out {}: {why}", path.display()));
     }
@@ -229,7 +229,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     // Every design: Monte Carlo's budget, then the search's (its first
     // generation Monte Carlo's first arms again).
     info.arm_range = Some(ArmRange { first: 0, end: designs.len() as u64 * 2 * a.budget });
-    info.design = scenario.design.as_ref().map(rled::montecarlo::run_info::DesignInfo::new);
+    info.design = scenario.design().map(rled::montecarlo::run_info::DesignInfo::new);
     let metadata: Vec<(String, String)> = vec![
         (RUN_KEY.into(), info.to_json()),
         ("rled.objective".into(), a.objective.clone()),
@@ -353,7 +353,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
             for p in &images {
                 wrote += &format!("\nwrote {}", p.display());
             }
-            let label = scenario.design.as_ref().map(|g| {
+            let label = scenario.design().map(|g| {
                 let values: Vec<String> = g
                     .params
                     .iter()
@@ -363,7 +363,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
                 format!("design {d}: {}", values.join(", "))
             });
             let context = WorstContext {
-                scenario: &scenario.name,
+                scenario: &scenario.name(),
                 design: label,
                 controller: scenario.kind().name(),
                 precision: precision.name(),
@@ -371,9 +371,9 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
                 budget: a.budget,
                 seed,
                 population,
-                dt: scenario.dt,
-                t_end: scenario.t_end,
-                t_tail: scenario.t_tail,
+                dt: scenario.dt(),
+                t_end: scenario.t_end(),
+                t_tail: scenario.t_tail(),
                 box_theory: design.box_theory(),
                 scenario_file,
             };

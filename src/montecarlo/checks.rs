@@ -124,15 +124,18 @@ impl InputCheck {
         if run.command != Command::Sweep {
             return Ok(None);
         }
-        let mut scenario = run.scenario().map_err(|e| format!("its run record's scenario does not load: {e}"))?;
-        scenario.design = match &run.design {
+        let grid = match &run.design {
             Some(info) => Some(info.grid().ok_or("its design grid names a parameter this rled does not know")?),
             None => None,
         };
+        let scenario = run
+            .scenario()
+            .and_then(|s| s.with_grid(grid))
+            .map_err(|e| format!("its run record's scenario does not load: {e}"))?;
         let layout = ResultsLayout::for_scenario(&scenario);
-        let grid = scenario.design.clone();
+        let grid = scenario.design().cloned();
         let first = scenario.designs().into_iter().next().ok_or("its scenario has no design")?;
-        let sampling = first.sampling.clone().ok_or("its scenario has no [sampling]")?;
+        let sampling = first.sampling().cloned().ok_or("its scenario has no [sampling]")?;
         if let Some(m) = &run.method {
             if m != sampling.method.name() {
                 return Err(format!("its run record says method {m:?}, but its scenario samples by {:?}", sampling.method.name()));
@@ -237,8 +240,8 @@ pub fn check_run_record(file: &ResultsFile) -> Result<(), String> {
     }
     let scenario = run.scenario().map_err(|e| format!("its run record's scenario does not load: {e}"))?;
     // (The scenario's t_tail is rescaled with t_end, which may round.)
-    if (scenario.t_tail - run.t_tail).abs() > 1e-12 * run.t_end.abs() || !run.t_tail.is_finite() {
-        return Err(format!("its run record says t_tail = {}, but its scenario gives {}: it is damaged", run.t_tail, scenario.t_tail));
+    if (scenario.t_tail() - run.t_tail).abs() > 1e-12 * run.t_end.abs() || !run.t_tail.is_finite() {
+        return Err(format!("its run record says t_tail = {}, but its scenario gives {}: it is damaged", run.t_tail, scenario.t_tail()));
     }
     Ok(())
 }

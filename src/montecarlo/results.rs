@@ -38,12 +38,12 @@ fn theory(f: fn(&Theory) -> f64) -> Getter {
 impl ResultsLayout {
     /// The layout of a sweep of `scenario` (with its design grid, if any).
     pub fn for_scenario(scenario: &Scenario) -> Self {
-        let sampling = scenario.sampling.as_ref();
+        let sampling = scenario.sampling();
         let mut layout = Self::new(
-            sampling.and_then(|s| s.torque).map_or(scenario.disturbance.torque.harmonics, |r| r.harmonics),
-            sampling.and_then(|s| s.voltage).map_or(scenario.disturbance.voltage.harmonics, |r| r.harmonics),
+            sampling.and_then(|s| s.torque).map_or(scenario.disturbance().torque.harmonics, |r| r.harmonics),
+            sampling.and_then(|s| s.voltage).map_or(scenario.disturbance().voltage.harmonics, |r| r.harmonics),
         );
-        layout.design = scenario.design.clone();
+        layout.design = scenario.design().cloned();
         layout
     }
 

@@ -164,19 +164,19 @@ impl<'a> Sampler<'a> {
         let sc = self.scenario;
         let torque = match &self.sampling.torque {
             Some(r) => signal_from(r, |offset, range| lerp(range, s.uniform(DRAW_TORQUE + offset as u32))),
-            None => sc.disturbance.torque,
+            None => sc.disturbance().torque,
         };
         let voltage = match &self.sampling.voltage {
             Some(r) => signal_from(r, |offset, range| lerp(range, s.uniform(DRAW_VOLTAGE + offset as u32))),
-            None => sc.disturbance.voltage,
+            None => sc.disturbance().voltage,
         };
         let pick = |range: Option<[f64; 2]>, fixed: V2<f64>, draw: u32| match range {
             Some(r) => V2::new(lerp(r, s.uniform(draw)), lerp(r, s.uniform(draw + 1))),
             None => fixed,
         };
-        let e0 = pick(self.sampling.e0, sc.e0, DRAW_INITIAL);
-        let edot0 = pick(self.sampling.edot0, sc.edot0, DRAW_INITIAL + 2);
-        ArmSample { index, arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0), in_box: sc.design_box.contains(&params) }
+        let e0 = pick(self.sampling.e0, sc.e0(), DRAW_INITIAL);
+        let edot0 = pick(self.sampling.edot0, sc.edot0(), DRAW_INITIAL + 2);
+        ArmSample { index, arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0), in_box: sc.design_box().contains(&params) }
     }
 }
 
@@ -292,16 +292,16 @@ impl<'a> SearchSpace<'a> {
             Some(r) => signal_from(r, |offset, range| find(Target::Signal { voltage, offset }).unwrap_or(range[0])),
             None => fixed,
         };
-        let torque = signal(false, &sampling.torque, sc.disturbance.torque);
-        let voltage = signal(true, &sampling.voltage, sc.disturbance.voltage);
+        let torque = signal(false, &sampling.torque, sc.disturbance().torque);
+        let voltage = signal(true, &sampling.voltage, sc.disturbance().voltage);
         let initial = |range: Option<[f64; 2]>, fixed: V2<f64>, t: fn(usize) -> Target| match range {
             Some(r) => V2::new(find(t(0)).unwrap_or(r[0]), find(t(1)).unwrap_or(r[0])),
             None => fixed,
         };
-        let e0 = initial(sampling.e0, sc.e0, Target::E0);
-        let edot0 = initial(sampling.edot0, sc.edot0, Target::Edot0);
+        let e0 = initial(sampling.e0, sc.e0(), Target::E0);
+        let edot0 = initial(sampling.edot0, sc.edot0(), Target::Edot0);
         let params = ArmParams::from_array(p);
-        ArmSample { index, arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0), in_box: sc.design_box.contains(&params) }
+        ArmSample { index, arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0), in_box: sc.design_box().contains(&params) }
     }
 
     /// The value of dimension `d` in `arm`.
@@ -344,7 +344,7 @@ mod tests {
     #[test]
     fn the_search_space_holds_exactly_the_sampled_arms() {
         let s = Scenario::parse(include_str!("../../scenarios/mc_robust_box50.toml"), "test").unwrap();
-        let sampling = s.sampling.clone().unwrap();
+        let sampling = s.sampling().cloned().unwrap();
         let space = SearchSpace::new(&s, &sampling);
         // 12 parameters (g and the zero Coulomb levels do not vary), 2 signals × 2 joints × 3.
         assert_eq!(space.dimensions().len(), 12 + 12);

@@ -260,7 +260,7 @@ pub fn check_dt<R: BatchRunner, E: From<R::Error> + From<crate::scenario::Scenar
             continue;
         }
         // dt/2 doubles the steps, which may pass the step limit: an error, not a panic.
-        let half = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None)?;
+        let half = scenario.clone().with_overrides(Some(scenario.dt() / 2.0), None)?;
         let samples: Vec<ArmSample> = arms.iter().map(|&i| sampler.sample(i)).collect();
         let coarse = runner.run_batch(scenario, 0, &samples, &progress)?;
         let fine = runner.run_batch(&half, 0, &samples, &progress)?;

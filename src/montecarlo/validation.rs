@@ -118,7 +118,7 @@ pub fn marginal_arms(
     arms: &[u64],
 ) -> Result<Vec<u64>, crate::scenario::ScenarioError> {
     use super::sweep::{BatchRunner, CpuRunner};
-    let half = scenario.clone().with_overrides(Some(scenario.dt / 2.0), None)?;
+    let half = scenario.clone().with_overrides(Some(scenario.dt() / 2.0), None)?;
     let subset: Vec<_> = samples.iter().filter(|s| arms.contains(&s.index)).copied().collect();
     let progress = std::sync::atomic::AtomicU64::new(0);
     let mut cpu = CpuRunner::new(crate::sim::Precision::F64);

@@ -12,14 +12,14 @@ use std::path::{Path, PathBuf};
 pub fn single_run_summary(s: &Scenario, run: &SingleRun) -> String {
     let mut out = String::new();
     let _ =
-        writeln!(out, "scenario {} — {} controller, dt = {} s, T = {} s, tail t ≥ {} s", s.name, s.kind().name(), s.dt, s.t_end, s.t_tail);
+        writeln!(out, "scenario {} — {} controller, dt = {} s, T = {} s, tail t ≥ {} s", s.name(), s.kind().name(), s.dt(), s.t_end(), s.t_tail());
     match &run.outcome {
         Outcome::Diverged { step } => {
             let _ = writeln!(
                 out,
                 "DIVERGED after step {step} (t = {} s): a state component left ±{} or became non-finite",
-                *step as f64 * s.dt,
-                s.divergence_limit
+                *step as f64 * s.dt(),
+                s.divergence_limit()
             );
         }
         Outcome::Ok(st) => {
@@ -131,7 +131,7 @@ fn range_after(series: &[&Series], after: f64) -> Option<(f64, f64)> {
 pub fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let rec = &run.recording;
     let t = rec.column("t").to_vec();
-    let title = |what: &str| format!("{} — {}", s.name, what);
+    let title = |what: &str| format!("{} — {}", s.name(), what);
     let mut written = Vec::new();
     let clipped = |series: &[&Series]| {
         let range = range_after(series, TRANSIENT);
@@ -276,7 +276,7 @@ pub fn compared_error_plot(runs: &[(&Scenario, &SingleRun)], path: &Path) -> Res
                     .filter(|(_, v)| v.is_finite() && **v > 0.0)
                     .map(|(t, v)| (*t, *v))
                     .unzip();
-                Series::new(format!("{} ({})", s.name, s.kind().name()), t, v, PALETTE[k % PALETTE.len()], Mark::Line)
+                Series::new(format!("{} ({})", s.name(), s.kind().name()), t, v, PALETTE[k % PALETTE.len()], Mark::Line)
             })
             .collect();
         Panel {

@@ -318,7 +318,7 @@ impl SweepReport {
                     rows,
                     counts: c,
                     box_theory: scenario_d.as_ref().and_then(|s| s.box_theory()),
-                    alpha: scenario_d.as_ref().map_or(f64::NAN, |s| s.alpha),
+                    alpha: scenario_d.as_ref().map_or(f64::NAN, |s| s.alpha()),
                     violations,
                     outside_box,
                 }

@@ -68,7 +68,7 @@ pub(crate) struct Axis {
 pub(crate) struct Slot {
     /// The value, as TOML at the key's place (None where the law has no such key).
     pub get: fn(&Scenario) -> Option<Value>,
-    /// Sets element `i` (0 for a scalar) of a design axis; unused by keys that have none.
+    /// Sets element `i` (0 for a scalar), for a design or `Scenario::with_values`.
     pub set: fn(&mut Scenario, usize, f64),
 }
 
@@ -200,8 +200,6 @@ fn robust_mut(s: &mut Scenario) -> Option<&mut super::RobustSpec> {
     }
 }
 
-fn no_axis(_: &mut Scenario, _: usize, _: f64) {}
-
 macro_rules! keys {
     ($($id:ident = $key:expr;)*) => {
         $(pub(crate) const $id: Key = $key;)*
@@ -282,11 +280,11 @@ keys! {
         "initial velocity errors: q̇(0) = q̇_d(0) − ė0").unit("rad/s").sampled_by("sampling.initial.edot0");
 
     DT = Key::new(&["integration"], "dt", Kind::Float, KeyDefault::Required, "RK4 step; must not exceed `t_end`")
-        .unit("s").check(Check::Positive).slot(|s| Some(s.dt.into()), no_axis);
+        .unit("s").check(Check::Positive).slot(|s| Some(s.dt.into()), |s, _, v| s.dt = v);
     T_END = Key::new(&["integration"], "t_end", Kind::Float, KeyDefault::Required, "horizon T; a whole number of steps of `dt`")
-        .unit("s").check(Check::Positive).slot(|s| Some(s.t_end.into()), no_axis);
+        .unit("s").check(Check::Positive).slot(|s| Some(s.t_end.into()), |s, _, v| s.t_end = v);
     T_TAIL = Key::new(&["integration"], "t_tail", Kind::Shape("float in [0, T]"), KeyDefault::Derived("`T/2`"),
-        "start of the tail window of the ultimate-bound statistics").unit("s").slot(|s| Some(s.t_tail.into()), no_axis);
+        "start of the tail window of the ultimate-bound statistics").unit("s").slot(|s| Some(s.t_tail.into()), |s, _, v| s.t_tail = v);
     DIVERGENCE_LIMIT = Key::new(&["integration"], "divergence_limit", Kind::Float, KeyDefault::Value("1e6"),
         "an arm whose \\|q_i\\|, \\|q̇_i\\| or \\|I_i\\| exceeds this, or is not finite, has diverged").check(Check::Positive);
 

@@ -239,35 +239,106 @@ impl DesignGrid {
     }
 }
 
-/// A validated scenario.
+/// A validated scenario: built only by validation (`load`, `parse`) and
+/// changed only by the `with_…` methods, which validate again; read through
+/// its accessors, named as its fields.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scenario {
-    pub name: String,
-    pub description: String,
+    name: String,
+    description: String,
     /// The file's text, recorded in results metadata.
-    pub source_text: String,
-    pub nominal: ArmParams<f64>,
-    pub true_params: ArmParams<f64>,
-    pub design_box: ParamBox,
+    source_text: String,
+    nominal: ArmParams<f64>,
+    true_params: ArmParams<f64>,
+    design_box: ParamBox,
     /// Designer's margin on the disturbance amplitudes (single runs).
-    pub disturbance_scale: f64,
+    disturbance_scale: f64,
     /// α of r = ė + αe (eq. 15).
-    pub alpha: f64,
-    pub k_l: f64,
-    pub k_e: f64,
-    pub law: LawSpec,
-    pub trajectory: JointSines<f64>,
-    pub disturbance: Disturbance<f64>,
-    pub e0: V2<f64>,
-    pub edot0: V2<f64>,
-    pub v_s: f64,
-    pub dt: f64,
-    pub t_end: f64,
-    pub t_tail: f64,
-    pub divergence_limit: f64,
-    pub sampling: Option<Sampling>,
+    alpha: f64,
+    k_l: f64,
+    k_e: f64,
+    law: LawSpec,
+    trajectory: JointSines<f64>,
+    disturbance: Disturbance<f64>,
+    e0: V2<f64>,
+    edot0: V2<f64>,
+    v_s: f64,
+    dt: f64,
+    t_end: f64,
+    t_tail: f64,
+    divergence_limit: f64,
+    sampling: Option<Sampling>,
     /// The designs of a design sweep (`[design]`), if any.
-    pub design: Option<DesignGrid>,
+    design: Option<DesignGrid>,
+}
+
+impl Scenario {
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+    pub fn source_text(&self) -> &str {
+        &self.source_text
+    }
+    pub fn nominal(&self) -> ArmParams<f64> {
+        self.nominal
+    }
+    pub fn true_params(&self) -> ArmParams<f64> {
+        self.true_params
+    }
+    pub fn design_box(&self) -> ParamBox {
+        self.design_box
+    }
+    pub fn disturbance_scale(&self) -> f64 {
+        self.disturbance_scale
+    }
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+    pub fn k_l(&self) -> f64 {
+        self.k_l
+    }
+    pub fn k_e(&self) -> f64 {
+        self.k_e
+    }
+    pub fn law(&self) -> LawSpec {
+        self.law
+    }
+    pub fn trajectory(&self) -> JointSines<f64> {
+        self.trajectory
+    }
+    pub fn disturbance(&self) -> Disturbance<f64> {
+        self.disturbance
+    }
+    pub fn e0(&self) -> V2<f64> {
+        self.e0
+    }
+    pub fn edot0(&self) -> V2<f64> {
+        self.edot0
+    }
+    pub fn v_s(&self) -> f64 {
+        self.v_s
+    }
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    pub fn t_end(&self) -> f64 {
+        self.t_end
+    }
+    pub fn t_tail(&self) -> f64 {
+        self.t_tail
+    }
+    pub fn divergence_limit(&self) -> f64 {
+        self.divergence_limit
+    }
+    pub fn sampling(&self) -> Option<&Sampling> {
+        self.sampling.as_ref()
+    }
+    pub fn design(&self) -> Option<&DesignGrid> {
+        self.design.as_ref()
+    }
 }
 
 impl Scenario {
@@ -421,6 +492,33 @@ impl Scenario {
     /// `--design` gives them), checked as the `[design]` table is.
     pub fn with_design_grid(mut self, values: &[(String, Vec<f64>)], zip: bool) -> Result<Scenario, ScenarioError> {
         self.design = Some(validate::design_grid_from(&self, values, zip)?);
+        Ok(self)
+    }
+
+    /// Replaces the scenario's design grid by `grid` (one a run record
+    /// gives back), checked as the `[design]` table is.
+    pub fn with_grid(mut self, grid: Option<DesignGrid>) -> Result<Scenario, ScenarioError> {
+        if let Some(g) = &grid {
+            validate::check_grid(&self, g)?;
+        }
+        self.design = grid;
+        Ok(self)
+    }
+
+    /// Sets keys by their dotted names (those a run may change after the
+    /// file is read: the gains, ε, `integration.dt`, `integration.t_end`,
+    /// `integration.t_tail`) and validates again.
+    pub fn with_values(mut self, values: &[(&str, f64)]) -> Result<Scenario, ScenarioError> {
+        let file = format!("scenario {} (overrides)", self.name);
+        for (path, v) in values {
+            let slot = keys::KEYS
+                .iter()
+                .find(|k| k.path() == *path && k.design.len() <= 1)
+                .and_then(|k| k.slot)
+                .ok_or_else(|| ScenarioError { file: file.clone(), key: path.to_string(), reason: "cannot be set here".into() })?;
+            (slot.set)(&mut self, 0, *v);
+        }
+        validate::recheck(&mut self, &file)?;
         Ok(self)
     }
 

@@ -462,6 +462,36 @@ fn check_bounds_are_finite(ck: &Checker, s: &Scenario) -> Result<(), ScenarioErr
     Ok(())
 }
 
+/// Validates again what `Scenario::with_values` may have changed: every
+/// number key with a slot, as its row says, then the integration settings
+/// and the bounds that depend on them.
+pub(super) fn recheck(s: &mut Scenario, file: &str) -> Result<(), ScenarioError> {
+    let ck = Checker { file };
+    for key in KEYS.iter().filter(|k| k.check != Check::Any) {
+        if let Some(v) = key.slot.and_then(|slot| (slot.get)(s)).and_then(|v| v.as_float()) {
+            ck.number(key, Some(v))?;
+        }
+    }
+    check_integration(s, file, false)?;
+    check_bounds_are_finite(&ck, s)
+}
+
+/// A grid from a run record: its parameters belong to the scenario's law
+/// and its values are in their ranges, as `[design]` checks them.
+pub(super) fn check_grid(s: &Scenario, grid: &DesignGrid) -> Result<(), ScenarioError> {
+    let ck = Checker { file: "run record" };
+    for (i, p) in grid.params.iter().enumerate() {
+        let key = format!("design.{}", p.name());
+        if p.robust_only() && matches!(s.law, LawSpec::Corrective(_)) {
+            return Err(ck.err(&key, "is a parameter of the robust controller; this scenario's is corrective"));
+        }
+        if !grid.designs.is_empty() {
+            design_values(&ck, &key, *p, &grid.designs.iter().map(|d| d[i]).collect::<Vec<_>>())?;
+        }
+    }
+    Ok(())
+}
+
 /// Validates (and defaults) the integration settings; called again after
 /// command-line overrides of dt or T.
 pub(super) fn check_integration(s: &mut Scenario, file: &str, default_tail: bool) -> Result<(), ScenarioError> {
