@@ -472,7 +472,8 @@ fn write_ten_arms<R: BatchRunner>(path: &Path, runner: &mut R) -> Result<PathBuf
 where
     anyhow::Error: From<R::Error>,
 {
-    let scenario = parse(&scenario_text("mc_robust_box50")).with_values(&[("integration.t_end", 0.3), ("integration.t_tail", 0.1)]).unwrap();
+    let scenario =
+        parse(&scenario_text("mc_robust_box50")).with_values(&[("integration.t_end", 0.3), ("integration.t_tail", 0.1)]).unwrap();
     let sampling = scenario.sampling().cloned().unwrap();
     let settings = SweepSettings { arms: 10, seed: 7, shard: Shard::WHOLE, precision: Precision::F64, batch_size: 4, done: 0, designs: 1 };
     let layout = ResultsLayout::new(1, 1);

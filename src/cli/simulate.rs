@@ -73,8 +73,7 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
             })?),
             None => None,
         };
-    let scenario =
-        run.scenario().and_then(|s| s.with_grid(grid)).map_err(|e| UsageError(format!("--from {}: {e}", path.display())))?;
+    let scenario = run.scenario().and_then(|s| s.with_grid(grid)).map_err(|e| UsageError(format!("--from {}: {e}", path.display())))?;
     let designs = scenario.designs();
     if design.is_some() && scenario.design().is_none() {
         return usage(format!("--design: {} is not a design sweep", path.display()));

@@ -128,10 +128,8 @@ impl InputCheck {
             Some(info) => Some(info.grid().ok_or("its design grid names a parameter this rled does not know")?),
             None => None,
         };
-        let scenario = run
-            .scenario()
-            .and_then(|s| s.with_grid(grid))
-            .map_err(|e| format!("its run record's scenario does not load: {e}"))?;
+        let scenario =
+            run.scenario().and_then(|s| s.with_grid(grid)).map_err(|e| format!("its run record's scenario does not load: {e}"))?;
         let layout = ResultsLayout::for_scenario(&scenario);
         let grid = scenario.design().cloned();
         let first = scenario.designs().into_iter().next().ok_or("its scenario has no design")?;

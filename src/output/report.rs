@@ -11,8 +11,15 @@ use std::path::{Path, PathBuf};
 /// The printed summary of a single run.
 pub fn single_run_summary(s: &Scenario, run: &SingleRun) -> String {
     let mut out = String::new();
-    let _ =
-        writeln!(out, "scenario {} — {} controller, dt = {} s, T = {} s, tail t ≥ {} s", s.name(), s.kind().name(), s.dt(), s.t_end(), s.t_tail());
+    let _ = writeln!(
+        out,
+        "scenario {} — {} controller, dt = {} s, T = {} s, tail t ≥ {} s",
+        s.name(),
+        s.kind().name(),
+        s.dt(),
+        s.t_end(),
+        s.t_tail()
+    );
     match &run.outcome {
         Outcome::Diverged { step } => {
             let _ = writeln!(

@@ -9,9 +9,9 @@
 //! Where a key holds structure (a signal's harmonics, a ρ form) its row
 //! describes the whole value, and `validate` names the parts below it.
 
-use super::{LawSpec, Scenario};
 #[cfg(test)]
 use super::DesignParam;
+use super::{LawSpec, Scenario};
 use crate::plant::model::{Scale, Sign, PARAMS};
 use toml::Value;
 
@@ -463,7 +463,17 @@ mod tests {
             let mut expected = if table == "plant.nominal" { PARAMS.iter().map(|p| p.name).collect() } else { table_names(table) };
             // The sections of the file are keys of the top level.
             if table.is_empty() {
-                expected.extend(["plant", "design_box", "controller", "trajectory", "disturbance", "initial", "integration", "sampling", "design"]);
+                expected.extend([
+                    "plant",
+                    "design_box",
+                    "controller",
+                    "trajectory",
+                    "disturbance",
+                    "initial",
+                    "integration",
+                    "sampling",
+                    "design",
+                ]);
             }
             expected.sort_unstable();
             assert_eq!(read, expected, "[{table}]");

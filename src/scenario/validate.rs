@@ -205,7 +205,8 @@ impl Checker<'_> {
         };
         let mut out = [[0.0; 2]; N_PARAMS];
         for i in 0..N_PARAMS {
-            out[i] = if PARAMS[i].scale == Scale::Fixed && !scale_fixed { [nom[i], nom[i]] } else { [nom[i] * scale[0], nom[i] * scale[1]] };
+            out[i] =
+                if PARAMS[i].scale == Scale::Fixed && !scale_fixed { [nom[i], nom[i]] } else { [nom[i] * scale[0], nom[i] * scale[1]] };
         }
         if let Some(ranges) = ranges {
             for (name, r) in ranges {
@@ -339,9 +340,7 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
     let law = match c.kind.as_str() {
         "robust" => {
             if c.corrective.is_some() {
-                return Err(
-                    ck.err(&CORRECTIVE.path(), "given for the robust controller (kind = \"robust\"): remove it or change kind")
-                );
+                return Err(ck.err(&CORRECTIVE.path(), "given for the robust controller (kind = \"robust\"): remove it or change kind"));
             }
             let r = c
                 .robust
@@ -353,11 +352,7 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
             let (rho_e_zeta, rho_e_form) = (format!("{}.zeta", RHO_E.path()), format!("{}.form", RHO_E.path()));
             let rho_l = match (r.rho_l.form.as_str(), &r.rho_l.zeta) {
                 ("box", None) => RhoLForm::Box,
-                ("box", Some(_)) => {
-                    return Err(
-                        ck.err(&rho_l_zeta, "form \"box\" takes no zeta (its constants come from the design box)")
-                    )
-                }
+                ("box", Some(_)) => return Err(ck.err(&rho_l_zeta, "form \"box\" takes no zeta (its constants come from the design box)")),
                 ("poly", Some(z)) => RhoLForm::Poly(ck.rho_zeta(&rho_l_zeta, z)?),
                 ("poly", None) => return Err(ck.err(&rho_l_zeta, "form \"poly\" needs zeta = [z0, z1, z2]")),
                 (other, _) => return Err(ck.err(&rho_l_form, format!("must be \"box\" or \"poly\", got \"{other}\""))),
@@ -371,9 +366,7 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
         }
         "corrective" => {
             if c.robust.is_some() {
-                return Err(
-                    ck.err(&ROBUST.path(), "given for the corrective controller (kind = \"corrective\"): remove it or change kind")
-                );
+                return Err(ck.err(&ROBUST.path(), "given for the corrective controller (kind = \"corrective\"): remove it or change kind"));
             }
             let spec = match &c.corrective {
                 Some(cr) => {
@@ -506,9 +499,7 @@ pub(super) fn check_integration(s: &mut Scenario, file: &str, default_tail: bool
         return Err(ck.err(&DT.path(), format!("t_end/dt = {steps:e} steps is more than this program takes ({MAX_STEPS:e})")));
     }
     if ((steps * s.dt) - s.t_end).abs() > 1e-9 * s.t_end {
-        return Err(
-            ck.err(&T_END.path(), format!("must be a whole number of steps of dt = {} (t_end/dt = {})", s.dt, s.t_end / s.dt))
-        );
+        return Err(ck.err(&T_END.path(), format!("must be a whole number of steps of dt = {} (t_end/dt = {})", s.dt, s.t_end / s.dt)));
     }
     if default_tail {
         s.t_tail = s.t_end / 2.0;
