@@ -139,12 +139,12 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
     }
     if let (Some(from), Some(arm)) = (&args.from, args.arm) {
         let (s, row) = arm_of_sweep(from, arm, args.design, &args.horizon)?;
-        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&s.name()));
+        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(s.name()));
         return Ok(simulate_one(&s, &dir, &args, Some(&row))?.0);
     }
     let scenarios = args.scenario.iter().map(|name| args.horizon.load(name)).collect::<Result<Vec<_>>>()?;
     if scenarios.len() == 1 {
-        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&scenarios[0].name()));
+        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(scenarios[0].name()));
         return Ok(simulate_one(&scenarios[0], &dir, &args, None)?.0);
     }
     // Several: each into its folder under --out (default results/), then
@@ -158,7 +158,7 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
     let mut code = ExitCode::SUCCESS;
     let mut finished = Vec::new();
     for s in &scenarios {
-        let (c, run) = simulate_one(s, &base.join(&s.name()), &args, None)?;
+        let (c, run) = simulate_one(s, &base.join(s.name()), &args, None)?;
         if c != ExitCode::SUCCESS {
             code = c;
         }

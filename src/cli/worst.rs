@@ -363,7 +363,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
                 format!("design {d}: {}", values.join(", "))
             });
             let context = WorstContext {
-                scenario: &scenario.name(),
+                scenario: scenario.name(),
                 design: label,
                 controller: scenario.kind().name(),
                 precision: precision.name(),
