@@ -26,7 +26,7 @@ fn scenario(name: &str) -> Scenario {
 
 /// Arm `i` of the scenario's sweep (seed 1) with its controller.
 fn sampled(s: &Scenario, n: u64) -> Vec<(Controller<f64>, Arm<f64>, ArmSample)> {
-    let sampling = s.sampling.clone().expect("a sweep scenario");
+    let sampling = s.sampling().cloned().expect("a sweep scenario");
     let sampler = Sampler::new(s, &sampling, 1, n);
     (0..n)
         .map(|i| {
@@ -77,10 +77,10 @@ fn scalar_step(c: &mut Criterion) {
         let s = scenario(name);
         let (ctl, arm, _) = sampled(&s, 1).remove(0);
         let x0 = initial_state(&ctl, &arm, &signals_at(&arm, 0.0, &ctl.trajectory.reference(0.0, |v| v)));
-        g.bench_function(BenchmarkId::new("f64", name), |b| b.iter(|| step_of(black_box(&ctl), &arm, &x0, s.dt)));
+        g.bench_function(BenchmarkId::new("f64", name), |b| b.iter(|| step_of(black_box(&ctl), &arm, &x0, s.dt())));
         let (c32, a32) = (ctl.map(f32::from_f64), arm.map(f32::from_f64));
         let x32 = ErrorState { e: x0.e.map(|v| v as f32), edot: x0.edot.map(|v| v as f32), i: x0.i.map(|v| v as f32) };
-        g.bench_function(BenchmarkId::new("f32", name), |b| b.iter(|| step_of(black_box(&c32), &a32, &x32, s.dt)));
+        g.bench_function(BenchmarkId::new("f32", name), |b| b.iter(|| step_of(black_box(&c32), &a32, &x32, s.dt())));
     }
     g.finish();
 }
@@ -93,7 +93,7 @@ fn lane_group(c: &mut Criterion, precision: Precision, path: SimdPath) {
     g.throughput(Throughput::Elements(width as u64 * STEPS));
     for name in ["mc_robust_box50", "mc_corrective_box50"] {
         let s = scenario(name);
-        let s = s.clone().with_overrides(None, Some(STEPS as f64 * s.dt)).expect("a valid horizon");
+        let s = s.clone().with_overrides(None, Some(STEPS as f64 * s.dt())).expect("a valid horizon");
         let integ: Integration = s.integration();
         let arms = sampled(&s, width as u64);
         let controllers: Vec<_> = arms.iter().map(|a| a.0.clone()).collect();
@@ -116,7 +116,7 @@ fn lanes(c: &mut Criterion) {
 
 fn sampling(c: &mut Criterion) {
     let s = scenario("mc_robust_box50");
-    let sampling = s.sampling.clone().expect("a sweep scenario");
+    let sampling = s.sampling().cloned().expect("a sweep scenario");
     let sampler = Sampler::new(&s, &sampling, 1, 1 << 20);
     let mut g = c.benchmark_group("sampling");
     g.throughput(Throughput::Elements(1024));

@@ -118,7 +118,7 @@ mod tests {
     #[test]
     fn the_named_batch_fails_with_its_arms_and_the_others_reach_the_backend() {
         let scenario = Scenario::parse(include_str!("../../scenarios/mc_robust_box50.toml"), "test").unwrap();
-        let sampling = scenario.sampling.clone().unwrap();
+        let sampling = scenario.sampling().cloned().unwrap();
         let sampler = super::super::sampling::Sampler::new(&scenario, &sampling, 1, 1);
         let samples: Vec<ArmSample> = (8..12).map(|i| sampler.sample(i)).collect();
         let mut runner = LosesBatch::at(Counting(0), Some(2), |l| l);

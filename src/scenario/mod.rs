@@ -2,9 +2,11 @@
 //! [`Scenario`] out, in which invalid states cannot be represented; the
 //! core never re-checks. Every key is documented in `docs/scenarios.md`.
 
+mod keys;
 mod raw;
 mod validate;
 
+pub use keys::key_tables_in;
 pub use validate::{param_index, ScenarioError, MAX_ARMS, MAX_STEPS};
 
 use crate::control::theory::{box_inertia_max, box_theory, ParamBox, Theory, TheoryInputs};
@@ -154,18 +156,22 @@ impl DesignParam {
         DesignParam::ZetaE(2),
     ];
 
+    /// Its key in the key table and the element of the key's value.
+    fn axis(&self) -> (&'static keys::Key, usize) {
+        match self {
+            DesignParam::Alpha => (&keys::ALPHA, 0),
+            DesignParam::KL => (&keys::K_L, 0),
+            DesignParam::KE => (&keys::K_E, 0),
+            DesignParam::EpsL => (&keys::EPS_L, 0),
+            DesignParam::EpsE => (&keys::EPS_E, 0),
+            DesignParam::ZetaE(i) => (&keys::RHO_E, *i),
+        }
+    }
+
     /// Its name in `[design]`, `--design` and the `d_<name>` columns.
     pub fn name(&self) -> &'static str {
-        match self {
-            DesignParam::Alpha => "alpha",
-            DesignParam::KL => "k_l",
-            DesignParam::KE => "k_e",
-            DesignParam::EpsL => "eps_l",
-            DesignParam::EpsE => "eps_e",
-            DesignParam::ZetaE(0) => "zeta_e0",
-            DesignParam::ZetaE(1) => "zeta_e1",
-            DesignParam::ZetaE(_) => "zeta_e2",
-        }
+        let (key, i) = self.axis();
+        key.design[i].name
     }
 
     pub fn from_name(name: &str) -> Option<DesignParam> {
@@ -174,7 +180,21 @@ impl DesignParam {
 
     /// Whether only the robust controller has it.
     pub fn robust_only(&self) -> bool {
-        matches!(self, DesignParam::EpsL | DesignParam::EpsE | DesignParam::ZetaE(_))
+        keys::robust_only(self.axis().0)
+    }
+
+    /// What its values must be.
+    pub(crate) fn check(&self) -> keys::Check {
+        let (key, i) = self.axis();
+        key.design[i].check
+    }
+
+    /// Sets it in `s`, through its key's slot.
+    fn set(&self, s: &mut Scenario, v: f64) {
+        let (key, i) = self.axis();
+        if let Some(slot) = key.slot {
+            (slot.set)(s, i, v);
+        }
     }
 }
 
@@ -219,35 +239,106 @@ impl DesignGrid {
     }
 }
 
-/// A validated scenario.
+/// A validated scenario: built only by validation (`load`, `parse`) and
+/// changed only by the `with_…` methods, which validate again; read through
+/// its accessors, named as its fields.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scenario {
-    pub name: String,
-    pub description: String,
+    name: String,
+    description: String,
     /// The file's text, recorded in results metadata.
-    pub source_text: String,
-    pub nominal: ArmParams<f64>,
-    pub true_params: ArmParams<f64>,
-    pub design_box: ParamBox,
+    source_text: String,
+    nominal: ArmParams<f64>,
+    true_params: ArmParams<f64>,
+    design_box: ParamBox,
     /// Designer's margin on the disturbance amplitudes (single runs).
-    pub disturbance_scale: f64,
+    disturbance_scale: f64,
     /// α of r = ė + αe (eq. 15).
-    pub alpha: f64,
-    pub k_l: f64,
-    pub k_e: f64,
-    pub law: LawSpec,
-    pub trajectory: JointSines<f64>,
-    pub disturbance: Disturbance<f64>,
-    pub e0: V2<f64>,
-    pub edot0: V2<f64>,
-    pub v_s: f64,
-    pub dt: f64,
-    pub t_end: f64,
-    pub t_tail: f64,
-    pub divergence_limit: f64,
-    pub sampling: Option<Sampling>,
+    alpha: f64,
+    k_l: f64,
+    k_e: f64,
+    law: LawSpec,
+    trajectory: JointSines<f64>,
+    disturbance: Disturbance<f64>,
+    e0: V2<f64>,
+    edot0: V2<f64>,
+    v_s: f64,
+    dt: f64,
+    t_end: f64,
+    t_tail: f64,
+    divergence_limit: f64,
+    sampling: Option<Sampling>,
     /// The designs of a design sweep (`[design]`), if any.
-    pub design: Option<DesignGrid>,
+    design: Option<DesignGrid>,
+}
+
+impl Scenario {
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+    pub fn source_text(&self) -> &str {
+        &self.source_text
+    }
+    pub fn nominal(&self) -> ArmParams<f64> {
+        self.nominal
+    }
+    pub fn true_params(&self) -> ArmParams<f64> {
+        self.true_params
+    }
+    pub fn design_box(&self) -> ParamBox {
+        self.design_box
+    }
+    pub fn disturbance_scale(&self) -> f64 {
+        self.disturbance_scale
+    }
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+    pub fn k_l(&self) -> f64 {
+        self.k_l
+    }
+    pub fn k_e(&self) -> f64 {
+        self.k_e
+    }
+    pub fn law(&self) -> LawSpec {
+        self.law
+    }
+    pub fn trajectory(&self) -> JointSines<f64> {
+        self.trajectory
+    }
+    pub fn disturbance(&self) -> Disturbance<f64> {
+        self.disturbance
+    }
+    pub fn e0(&self) -> V2<f64> {
+        self.e0
+    }
+    pub fn edot0(&self) -> V2<f64> {
+        self.edot0
+    }
+    pub fn v_s(&self) -> f64 {
+        self.v_s
+    }
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    pub fn t_end(&self) -> f64 {
+        self.t_end
+    }
+    pub fn t_tail(&self) -> f64 {
+        self.t_tail
+    }
+    pub fn divergence_limit(&self) -> f64 {
+        self.divergence_limit
+    }
+    pub fn sampling(&self) -> Option<&Sampling> {
+        self.sampling.as_ref()
+    }
+    pub fn design(&self) -> Option<&DesignGrid> {
+        self.design.as_ref()
+    }
 }
 
 impl Scenario {
@@ -327,24 +418,26 @@ impl Scenario {
         }
         let pair = |v: V2<f64>| Value::Array(vec![v.x.into(), v.y.into()]);
         doc.insert("initial".into(), table(vec![("e0", pair(arm.e0)), ("edot0", pair(arm.edot0))]));
-        // The controller as this scenario resolved it (a design's values
-        // included).
-        let controller = doc.get_mut("controller").and_then(Value::as_table_mut).ok_or("[controller] is missing")?;
-        controller.insert("alpha".into(), self.alpha.into());
-        controller.insert("k_l".into(), self.k_l.into());
-        controller.insert("k_e".into(), self.k_e.into());
-        if let (Some(r), Some(robust)) = (self.robust(), controller.get_mut("robust").and_then(Value::as_table_mut)) {
-            robust.insert("eps_l".into(), r.eps_l.into());
-            robust.insert("eps_e".into(), r.eps_e.into());
-            if let Some(rho_e) = robust.get_mut("rho_e").and_then(Value::as_table_mut) {
-                rho_e.insert("zeta".into(), Value::Array(r.rho_e.iter().map(|z| (*z).into()).collect()));
+        // The values a design or an override may have changed, as this
+        // scenario resolved them.
+        for key in keys::KEYS {
+            if let Some(value) = key.slot.and_then(|slot| (slot.get)(self)) {
+                let mut table = &mut doc;
+                for name in key.tables[0].split('.') {
+                    table = table
+                        .entry(name)
+                        .or_insert_with(|| Value::Table(Table::new()))
+                        .as_table_mut()
+                        .ok_or_else(|| format!("[{}] is not a table", key.tables[0]))?;
+                }
+                match (table.get_mut(key.name).and_then(Value::as_table_mut), value) {
+                    (Some(written), Value::Table(parts)) => written.extend(parts),
+                    (_, value) => {
+                        table.insert(key.name.to_string(), value);
+                    }
+                }
             }
         }
-        let integration =
-            doc.entry("integration").or_insert_with(|| Value::Table(Table::new())).as_table_mut().ok_or("[integration] is not a table")?;
-        integration.insert("dt".into(), self.dt.into());
-        integration.insert("t_end".into(), self.t_end.into());
-        integration.insert("t_tail".into(), self.t_tail.into());
         let body = toml::to_string(&doc).map_err(|e| format!("cannot write the scenario: {e}"))?;
         Ok(format!("{header}{body}"))
     }
@@ -402,21 +495,41 @@ impl Scenario {
         Ok(self)
     }
 
+    /// Replaces the scenario's design grid by `grid` (one a run record
+    /// gives back), checked as the `[design]` table is.
+    pub fn with_grid(mut self, grid: Option<DesignGrid>) -> Result<Scenario, ScenarioError> {
+        if let Some(g) = &grid {
+            validate::check_grid(&self, g)?;
+        }
+        self.design = grid;
+        Ok(self)
+    }
+
+    /// Sets keys by their dotted names (those a run may change after the
+    /// file is read: the gains, ε, `integration.dt`, `integration.t_end`,
+    /// `integration.t_tail`) and validates again.
+    pub fn with_values(mut self, values: &[(&str, f64)]) -> Result<Scenario, ScenarioError> {
+        let file = format!("scenario {} (overrides)", self.name);
+        for (path, v) in values {
+            let slot = keys::KEYS
+                .iter()
+                .find(|k| k.path() == *path && k.design.len() <= 1)
+                .and_then(|k| k.slot)
+                .ok_or_else(|| ScenarioError { file: file.clone(), key: path.to_string(), reason: "cannot be set here".into() })?;
+            (slot.set)(&mut self, 0, *v);
+        }
+        validate::recheck(&mut self, &file)?;
+        Ok(self)
+    }
+
     /// This scenario under design `d` of its grid: the design's values in
     /// place of the controller's.
     pub fn with_design(&self, grid: &DesignGrid, d: usize) -> Scenario {
         let mut s = self.clone();
+        // Validation refuses robust-only parameters on the corrective law,
+        // whose slots set nothing.
         for (p, v) in grid.params.iter().zip(&grid.designs[d]) {
-            match (p, &mut s.law) {
-                (DesignParam::Alpha, _) => s.alpha = *v,
-                (DesignParam::KL, _) => s.k_l = *v,
-                (DesignParam::KE, _) => s.k_e = *v,
-                (DesignParam::EpsL, LawSpec::Robust(r)) => r.eps_l = *v,
-                (DesignParam::EpsE, LawSpec::Robust(r)) => r.eps_e = *v,
-                (DesignParam::ZetaE(i), LawSpec::Robust(r)) => r.rho_e[*i] = *v,
-                // Validation refuses robust-only parameters on the corrective law.
-                (_, LawSpec::Corrective(_)) => {}
-            }
+            p.set(&mut s, *v);
         }
         s
     }
