@@ -104,7 +104,7 @@ fn link_acceleration_trig(p: Params, inv_vs: real, trig: Trig, m: M2, qd: vec2<r
 
 struct State { q: vec2<real>, qd: vec2<real>, i: vec2<real> }
 
-// 1/L of the invocation's arm, set once by main (twin: Arm::inv_inductance):
+// 1/L of the invocation's arm, set once by main (twin: sim::Arm::inv_inductance):
 // eq. (62) multiplies by it instead of dividing at every stage.
 var<private> inv_inductance: vec2<real>;
 

@@ -1,9 +1,10 @@
 // The working precision of the kernel: f32. sin, cos, exp and tanh are the
 // single-precision range reductions and polynomials of the CPU's f32 path
 // (twin, same algorithm and constants: `soft_math::single` in
-// src/soft_math.rs), so the f32 kernel and the f32 CPU reference run the same
-// operations, and no adapter's builtin approximations enter the results.
-// Prepended to rled.wgsl by src/gpu/shader.rs.
+// src/numeric/soft_math.rs), so the f32 kernel and the f32 CPU reference run
+// the same operations, and no adapter's builtin approximations enter the
+// results. src/gpu/shader.rs puts it first in the kernel; a test there
+// checks its constants against the Rust source.
 
 alias real = f32;
 // Bytes of one real (the step table's uniform window holds TABLE_BYTES of them).

@@ -1,7 +1,8 @@
 // The working precision of the kernel: f64. Vulkan's GLSL.std.450 defines
 // sin, cos, tanh and exp only for 16/32-bit floats (lavapipe returns NaN for
 // f64), so they are written here by range reduction and fdlibm's
-// polynomials. CPU twin, same algorithm and constants: src/soft_math.rs.
+// polynomials. CPU twin, same algorithm and constants:
+// src/numeric/soft_math.rs (a test in src/gpu/shader.rs checks the constants).
 // Only arithmetic, sqrt, floor, abs, select and ldexp are used on f64.
 
 alias real = f64;
