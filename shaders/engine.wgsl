@@ -22,14 +22,16 @@
 const STATUS_RUNNING: u32 = 0u;
 const STATUS_DIVERGED: u32 = 1u;
 
-// Twin: gpu::layout::GpuConfig. Shared by every arm of a dispatch.
+// Twin: gpu::layout::GpuConfigF32 / GpuConfigF64. Shared by every arm of a dispatch.
 struct Config {
     n_arms: u32,
     step_begin: u32,
     step_count: u32,
     steps_total: u32,
     tail_start: u32,
-    pad0: u32,
+    // The design of a design sweep the batch runs under (0 in a plain
+    // sweep), written into every arm's state for the host to read back.
+    design: u32,
     // t of the last anchor step of the disturbance clock at or before
     // step_begin (the f64 stage time, rounded): see `main`.
     anchor_time: real,
@@ -51,7 +53,7 @@ struct Config {
     model: array<real, 16>,
 }
 
-// Twin: gpu::layout::GpuArm. What the sampler drew for one arm.
+// Twin: gpu::layout::GpuArmF32 / GpuArmF64. What the sampler drew for one arm.
 struct ArmInput {
     params: array<real, 16>,
     torque: array<real, SIGNAL_LEN>,
@@ -62,7 +64,8 @@ struct ArmInput {
     theory: array<real, 6>,
 }
 
-// Twin: gpu::layout::StepEntry. The host's step table, one entry per step
+// Twins: gpu::layout::STEP_ENTRY_LEN and the rest, built by
+// gpu::pack::step_table. The host's step table, one entry per step
 // of the dispatch and one more: t_k and t_k + dt/2 (t_k the previous step's
 // end, t_0 = 0), the desired trajectory there (q, q̇, q̈, q⃛, sin q, cos q per
 // joint, ‖q̈_d‖ and its rate, evaluated in f64 and rounded), and the step's stage shifts
@@ -73,7 +76,7 @@ const ENTRY_REFERENCE: u32 = 2u;
 const REFERENCE_LEN: u32 = 14u;
 const ENTRY_SHIFTS: u32 = 30u;
 
-// Twin: gpu::layout::GpuState. Carried between dispatches.
+// Twin: gpu::layout::GpuStateF32 / GpuStateF64. Carried between dispatches.
 struct ArmState {
     // e1, e2, ė1, ė2, I1, I2 (error coordinates)
     x: array<real, 6>,
@@ -88,11 +91,12 @@ struct ArmState {
     rms_comp: real,
     status: u32,
     diverged_step: u32,
-    // k_h, steps held, 1 while no window is open, (pad)
+    // k_h, steps held, 1 while no window is open
     hyp_start: u32,
     held_count: u32,
     pending: u32,
-    pad1: u32,
+    // cfg.design, as this kernel ran the arm.
+    design: u32,
 }
 
 @group(0) @binding(0) var<storage, read> cfg: Config;
@@ -121,15 +125,15 @@ fn is_diverged(x: ErrorState) -> bool {
     return !all(ok);
 }
 
-// The signals at entry j's start (which = 0) or middle (which = 1): the
-// trajectory from the table, the arm's disturbances from their phases there.
-// Twin: sim::rk4::signals_with.
 // Two entries of the table's row j from offset b, read from the buffer (not
 // through a copy of the row: a private array with computed indices spills).
 fn table_pair(j: u32, b: u32) -> vec2<real> {
     return vec2<real>(table_entry(j, b), table_entry(j, b + 1u));
 }
 
+// The signals at entry j's start (which = 0) or middle (which = 1): the
+// trajectory from the table, the arm's disturbances from their phases there.
+// Twin: sim::rk4::signals_with.
 fn signals_at(arm: ArmInput, j: u32, which: u32, d: DisturbancePhases) -> Signals {
     let t = table_entry(j, which);
     let b = ENTRY_REFERENCE + which * REFERENCE_LEN;
@@ -163,6 +167,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if a >= cfg.n_arms {
         return;
     }
+    // Before the early returns: an arm that diverged still reports its design.
+    states[a].design = cfg.design;
     var st = states[a];
     if st.status != STATUS_RUNNING {
         return;

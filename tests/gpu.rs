@@ -89,7 +89,8 @@ fn parity(test: &str, s: &Scenario, precision: Precision) -> rled::montecarlo::v
 }
 
 /// `rled sweep --design … --backend gpu` against the CPU: every design's
-/// batches reach the kernel with that design's constants. (The designs are
+/// batches reach the kernel with that design's constants and index, row by
+/// row. (The designs are
 /// converged at this dt: on one that is not, such as ρ_E = 80 V with
 /// ε_L = 0.3, the numerical chatter amplifies rounding to 1e-4 between any
 /// two implementations, and `--check-dt` says so.)
@@ -107,6 +108,11 @@ fn a_design_sweep_on_the_gpu_matches_the_cpu() -> Result<(), String> {
         files.push(ResultsFile::read(&out).unwrap());
     }
     let (cpu, gpu) = (&files[0], &files[1]);
+    // The GPU's design column is the kernel's (the config's design, written
+    // into each arm's state and read back), row for row the CPU's.
+    let designs = [cpu, gpu].map(|f| f.u64_column("design").expect("a design column"));
+    assert_eq!(designs[0], (0..16).map(|row| row / 4).collect::<Vec<u64>>(), "the CPU's rows are design-major");
+    assert_eq!(designs[1], designs[0], "the GPU's design column");
     let mut compared = 0;
     for field in cpu.schema.fields() {
         let (Some(a), Some(b)) = (cpu.f64_column(field.name()), gpu.f64_column(field.name())) else { continue };

@@ -3,14 +3,20 @@
 //! macro; each mirrors the WGSL struct of the same role
 //! (`Config`, `ArmInput`, `ArmState`, in `shaders/engine.wgsl`), and a test checks the
 //! offsets against naga's reflection of the shader.
+//!
+//! [`KernelLayout`] is what the host needs of one precision's structs: the
+//! f64 values it computes (`super::pack`) converted to the kernel's real,
+//! and the kernel's state read back in f64. [`LayoutF32`] and [`LayoutF64`]
+//! implement it, and the runner is generic over it.
 
+use crate::sim::Precision;
 use bytemuck::{Pod, Zeroable};
 
 /// Entries of a WGSL `Signal` array: two biases, then per joint and harmonic
 /// (amp, freq, phase).
-pub const SIGNAL_LEN: usize = 26;
+pub(crate) const SIGNAL_LEN: usize = 26;
 /// Entries of the per-arm statistics array: one slot per row of the table.
-pub const STATS_LEN: usize = crate::sim::STATISTICS.len();
+pub(crate) const STATS_LEN: usize = crate::sim::STATISTICS.len();
 
 /// Entries of one step of the kernel's step table (WGSL `steps`): t_k and
 /// t_k + dt/2, the desired trajectory at both ([`REFERENCE_LEN`] each from
@@ -18,11 +24,11 @@ pub const STATS_LEN: usize = crate::sim::STATISTICS.len();
 /// its rate), then
 /// the step's stage shifts (Δe, Δė at k2, k3, k4, from [`ENTRY_SHIFTS`]),
 /// 42 entries padded to 44: the kernel reads the table as a uniform array of
-/// vec4. Built by [`super::step_table`].
-pub const STEP_ENTRY_LEN: usize = 44;
-pub const ENTRY_REFERENCE: usize = 2;
-pub const REFERENCE_LEN: usize = 14;
-pub const ENTRY_SHIFTS: usize = 30;
+/// vec4. Built by [`super::pack::step_table`].
+pub(crate) const STEP_ENTRY_LEN: usize = 44;
+pub(crate) const ENTRY_REFERENCE: usize = 2;
+pub(crate) const REFERENCE_LEN: usize = 14;
+pub(crate) const ENTRY_SHIFTS: usize = 30;
 
 // Whole vec4s per entry, as the kernel reads them, and room for the shifts.
 const _: () = assert!(STEP_ENTRY_LEN.is_multiple_of(4) && ENTRY_SHIFTS + 12 <= STEP_ENTRY_LEN);
@@ -34,24 +40,26 @@ pub const TABLE_BYTES: usize = 65536;
 /// The most steps one dispatch runs: its table holds one entry per step and
 /// one more, in [`TABLE_BYTES`] of reals of `real_bytes` (371 in f32, 185 in
 /// f64).
-pub const fn steps_per_table(real_bytes: usize) -> u32 {
+pub(crate) const fn steps_per_table(real_bytes: usize) -> u32 {
     (TABLE_BYTES / (STEP_ENTRY_LEN * real_bytes) - 1) as u32
 }
 
 macro_rules! gpu_structs {
-    ($real:ty, $config:ident, $arm:ident, $state:ident) => {
+    ($real:ty, $precision:expr, $layout:ident, $config:ident, $arm:ident, $state:ident) => {
         /// Twin of WGSL `Config`: settings shared by every arm of a dispatch
         /// (those that decide branches are pipeline constants instead:
-        /// [`super::Specialization`]).
+        /// [`super::specialize::Specialization`]).
         #[repr(C)]
         #[derive(Clone, Copy, Debug, Pod, Zeroable)]
-        pub struct $config {
+        pub(crate) struct $config {
             pub n_arms: u32,
             pub step_begin: u32,
             pub step_count: u32,
             pub steps_total: u32,
             pub tail_start: u32,
-            pub _pad0: u32,
+            /// The design of a design sweep the batch runs under (0 in a
+            /// plain sweep): the kernel writes it into every arm's state.
+            pub design: u32,
             /// t of the disturbance clock's last anchor step at or before
             /// `step_begin` (`crate::sim::harmonics`), where the kernel starts
             /// its phases.
@@ -76,7 +84,7 @@ macro_rules! gpu_structs {
         /// Twin of WGSL `ArmInput`: one sampled arm.
         #[repr(C)]
         #[derive(Clone, Copy, Debug, Pod, Zeroable)]
-        pub struct $arm {
+        pub(crate) struct $arm {
             /// True parameters in model.md §1 order, then one pad.
             pub params: [$real; 16],
             pub torque: [$real; SIGNAL_LEN],
@@ -90,7 +98,7 @@ macro_rules! gpu_structs {
         /// Twin of WGSL `ArmState`: carried between dispatches.
         #[repr(C)]
         #[derive(Clone, Copy, Debug, Pod, Zeroable)]
-        pub struct $state {
+        pub(crate) struct $state {
             pub x: [$real; 6],
             /// Kahan compensation of x.
             pub comp: [$real; 6],
@@ -108,14 +116,109 @@ macro_rules! gpu_structs {
             pub hyp_start: u32,
             pub held_count: u32,
             pub pending: u32,
-            pub _pad1: u32,
+            /// The config's `design`, as the kernel wrote it.
+            pub design: u32,
+        }
+
+        impl KernelLayout for $layout {
+            type Config = $config;
+            type Arm = $arm;
+            type State = $state;
+            type Real = $real;
+            const PRECISION: Precision = $precision;
+
+            fn real(v: f64) -> $real {
+                v as $real
+            }
+
+            fn config(c: &GpuConfigF64) -> $config {
+                let r = Self::real;
+                $config {
+                    n_arms: c.n_arms,
+                    step_begin: c.step_begin,
+                    step_count: c.step_count,
+                    steps_total: c.steps_total,
+                    tail_start: c.tail_start,
+                    design: c.design,
+                    anchor_time: r(c.anchor_time),
+                    dt: r(c.dt),
+                    divergence_limit: r(c.divergence_limit),
+                    alpha: r(c.alpha),
+                    k_l: r(c.k_l),
+                    k_e: r(c.k_e),
+                    inv_vs: r(c.inv_vs),
+                    inv_k_lower: r(c.inv_k_lower),
+                    eps_l: r(c.eps_l),
+                    eps_e: r(c.eps_e),
+                    unit: r(c.unit),
+                    rho_l: c.rho_l.map(r),
+                    rho_e: c.rho_e.map(r),
+                    model: c.model.map(r),
+                }
+            }
+
+            fn arm(a: &GpuArmF64) -> $arm {
+                let r = Self::real;
+                $arm {
+                    params: a.params.map(r),
+                    torque: a.torque.map(r),
+                    voltage: a.voltage.map(r),
+                    init: a.init.map(r),
+                    theory: a.theory.map(r),
+                }
+            }
+
+            fn state_out(s: &$state) -> StateOut {
+                StateOut {
+                    stats: s.stats.map(f64::from),
+                    status: s.status,
+                    step: s.diverged_step,
+                    window: (s.hyp_start as u64, s.held_count as u64, s.pending != 0),
+                    design: s.design,
+                }
+            }
         }
     };
 }
 
-gpu_structs!(f32, GpuConfigF32, GpuArmF32, GpuStateF32);
-gpu_structs!(f64, GpuConfigF64, GpuArmF64, GpuStateF64);
+/// One precision's kernel structs, and the conversions between them and
+/// the host's f64.
+pub(crate) trait KernelLayout {
+    type Config: Pod;
+    type Arm: Pod;
+    type State: Pod;
+    /// The kernel's `real`.
+    type Real: Pod;
+    const PRECISION: Precision;
+    /// A host value rounded to the kernel's real.
+    fn real(v: f64) -> Self::Real;
+    fn config(c: &GpuConfigF64) -> Self::Config;
+    fn arm(a: &GpuArmF64) -> Self::Arm;
+    /// What the host reads of an arm's state when the batch is done.
+    fn state_out(s: &Self::State) -> StateOut;
+}
 
+/// A kernel state read back, in f64.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct StateOut {
+    pub stats: [f64; STATS_LEN],
+    pub status: u32,
+    pub step: u32,
+    /// The hypothesis window: its start, the steps held, whether none is open.
+    pub window: (u64, u64, bool),
+    /// The design the kernel ran the arm under.
+    pub design: u32,
+}
+
+/// The f32 kernel's structs.
+pub(crate) struct LayoutF32;
+/// The f64 kernel's structs.
+pub(crate) struct LayoutF64;
+
+gpu_structs!(f32, Precision::F32, LayoutF32, GpuConfigF32, GpuArmF32, GpuStateF32);
+gpu_structs!(f64, Precision::F64, LayoutF64, GpuConfigF64, GpuArmF64, GpuStateF64);
+
+#[cfg(test)]
 macro_rules! offsets {
     ($config:ident, $arm:ident, $state:ident) => {{
         use std::mem::{offset_of, size_of};
@@ -128,7 +231,7 @@ macro_rules! offsets {
                     ("step_count", offset_of!($config, step_count)),
                     ("steps_total", offset_of!($config, steps_total)),
                     ("tail_start", offset_of!($config, tail_start)),
-                    ("pad0", offset_of!($config, _pad0)),
+                    ("design", offset_of!($config, design)),
                     ("anchor_time", offset_of!($config, anchor_time)),
                     ("dt", offset_of!($config, dt)),
                     ("divergence_limit", offset_of!($config, divergence_limit)),
@@ -170,7 +273,7 @@ macro_rules! offsets {
                     ("hyp_start", offset_of!($state, hyp_start)),
                     ("held_count", offset_of!($state, held_count)),
                     ("pending", offset_of!($state, pending)),
-                    ("pad1", offset_of!($state, _pad1)),
+                    ("design", offset_of!($state, design)),
                 ],
                 size_of::<$state>(),
             ),
@@ -179,14 +282,17 @@ macro_rules! offsets {
 }
 
 /// Per struct: its WGSL name, its members' (name, offset), its size.
-pub type StructLayouts = Vec<(&'static str, Vec<(&'static str, usize)>, usize)>;
+#[cfg(test)]
+pub(crate) type StructLayouts = Vec<(&'static str, Vec<(&'static str, usize)>, usize)>;
 
 /// Field offsets of the Rust twins, by WGSL member name, for the layout test.
-pub fn rust_offsets_f32() -> StructLayouts {
+#[cfg(test)]
+pub(crate) fn rust_offsets_f32() -> StructLayouts {
     offsets!(GpuConfigF32, GpuArmF32, GpuStateF32)
 }
 
-pub fn rust_offsets_f64() -> StructLayouts {
+#[cfg(test)]
+pub(crate) fn rust_offsets_f64() -> StructLayouts {
     offsets!(GpuConfigF64, GpuArmF64, GpuStateF64)
 }
 
@@ -308,7 +414,7 @@ mod tests {
         // and every override is set: none has a default to fall back on silently.
         let text = include_str!("../../scenarios/mc_robust_box50.toml");
         let s = crate::scenario::Scenario::parse(text, "test").unwrap();
-        let mut set: Vec<&str> = super::super::Specialization::for_batch(&s, &[]).constants().iter().map(|(n, _)| *n).collect();
+        let mut set: Vec<&str> = super::super::specialize::Specialization::for_batch(&s, &[]).constants().iter().map(|(n, _)| *n).collect();
         set.sort();
         for precision in [Precision::F32, Precision::F64] {
             let (m, _) = module(precision);

@@ -1,14 +1,15 @@
 //! WGSL source of the kernel, assembled for a precision: the precision's
 //! `real` library (`shaders/real_f32.wgsl` or `shaders/real_f64.wgsl`)
-//! followed by one file per Rust module it mirrors.
+//! followed by one file per Rust module it mirrors; and of the f64 math
+//! probe (`shaders/probe_f64.wgsl`).
 
 use crate::sim::Precision;
 
-pub const REAL_F32: &str = include_str!("../../shaders/real_f32.wgsl");
-pub const REAL_F64: &str = include_str!("../../shaders/real_f64.wgsl");
+pub(crate) const REAL_F32: &str = include_str!("../../shaders/real_f32.wgsl");
+pub(crate) const REAL_F64: &str = include_str!("../../shaders/real_f64.wgsl");
 
 /// The kernel's files after `real`, each with the Rust module it mirrors.
-pub const MODULES: [(&str, &str); 7] = [
+pub(crate) const MODULES: [(&str, &str); 7] = [
     ("dual.wgsl", include_str!("../../shaders/dual.wgsl")),
     ("model.wgsl", include_str!("../../shaders/model.wgsl")),
     ("signal.wgsl", include_str!("../../shaders/signal.wgsl")),
@@ -19,14 +20,19 @@ pub const MODULES: [(&str, &str); 7] = [
 ];
 
 /// Workgroup size of `main` (`@workgroup_size(64)` in the kernel).
-pub const WORKGROUP_SIZE: u32 = 64;
+pub(crate) const WORKGROUP_SIZE: u32 = 64;
 
 /// The `real` library of a precision.
-pub fn real_library(precision: Precision) -> &'static str {
+pub(crate) fn real_library(precision: Precision) -> &'static str {
     match precision {
         Precision::F32 => REAL_F32,
         Precision::F64 => REAL_F64,
     }
+}
+
+/// The f64 `real` library with the probe's entry point after it.
+pub(crate) fn probe_source() -> String {
+    format!("{REAL_F64}\n{}", include_str!("../../shaders/probe_f64.wgsl"))
 }
 
 /// The complete WGSL module for a precision.

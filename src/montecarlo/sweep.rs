@@ -93,6 +93,24 @@ pub trait BatchRunner {
         samples: &[ArmSample],
         progress: &AtomicU64,
     ) -> Result<Vec<ArmRecord>, Self::Error>;
+
+    /// A batch of design `design` of a design sweep, `scenario` being that
+    /// design's: records that carry the design. By default [`Self::run_batch`]'s
+    /// records, relabelled; the GPU runner's kernel carries it through.
+    fn run_design_batch(
+        &mut self,
+        scenario: &Scenario,
+        design: u32,
+        batch: usize,
+        samples: &[ArmSample],
+        progress: &AtomicU64,
+    ) -> Result<Vec<ArmRecord>, Self::Error> {
+        let mut records = self.run_batch(scenario, batch, samples, progress)?;
+        for r in &mut records {
+            r.design = design;
+        }
+        Ok(records)
+    }
 }
 
 /// The CPU reference: every arm of the batch on the current rayon pool, in
@@ -169,10 +187,7 @@ pub fn run_sweep<R: BatchRunner, E: From<R::Error>>(
         let end = (start + batch).min(range.end).min((design + 1) * settings.arms);
         let first_arm = start - design * settings.arms;
         let samples: Vec<ArmSample> = (first_arm..first_arm + (end - start)).into_par_iter().map(|i| sampler.sample(i)).collect();
-        let mut records = runner.run_batch(&scenarios[design as usize], index, &samples, progress)?;
-        for r in &mut records {
-            r.design = design as u32;
-        }
+        let records = runner.run_design_batch(&scenarios[design as usize], design as u32, index, &samples, progress)?;
         sink(&records)?;
         start = end;
         index += 1;
