@@ -197,10 +197,12 @@ mod tests {
     /// on dual numbers for ŵ_L and u̇_L, whose primal part must be the plain
     /// body operation for operation (results are compared bit for bit with
     /// the CPU's one generic body). Written once on duals, the plain callers
-    /// taking the primal part, changed the robust kernel's results on
-    /// lavapipe (its compiler rounds the same operations differently in the
-    /// larger expression graph) and ran slower (docs/benchmarks.md), so the
-    /// twins stay, pinned: (file, plain fn, its hash, dual fn, its hash).
+    /// taking the primal part, the corrective kernel kept its bits but the
+    /// robust kernel's results changed on lavapipe in the last bits (its
+    /// compiler rounds the same IEEE operations differently in the larger
+    /// expression graph), at a speed the host's noise could not tell apart
+    /// (docs/benchmarks.md); so the twins stay, pinned: (file, plain fn,
+    /// its hash, dual fn, its hash).
     const PHYSICS_TWINS: [(&str, &str, u64, &str, u64); 11] = [
         ("model.wgsl", "mass_matrix_at_cos", 0xab7f4b8cd090fea3, "mass_matrix_dual", 0xa91ad648edf91dcd),
         ("model.wgsl", "coriolis_matrix_trig", 0xe83f277e480e213f, "coriolis_matrix_dual", 0xf0ff55db4618be18),
