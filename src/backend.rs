@@ -4,7 +4,6 @@
 use crate::gpu::{AdapterSelection, DispatchSettings, Gpu, GpuError, GpuRunner};
 use crate::montecarlo::sampling::ArmSample;
 use crate::montecarlo::sweep::{ArmRecord, BatchRunner, CpuRunner};
-use crate::output::io::fault::{current as injected_fault, Fault};
 use crate::scenario::Scenario;
 use crate::sim::Precision;
 use std::sync::atomic::AtomicU64;
@@ -136,8 +135,7 @@ impl BatchRunner for Runner {
         }
     }
 
-    /// The GPU's own (its kernel carries the design) unless a fault is
-    /// injected into the batch, which `run_batch` raises.
+    /// The GPU's own: its kernel carries the design and reads it back.
     fn run_design_batch(
         &mut self,
         scenario: &Scenario,
@@ -147,16 +145,8 @@ impl BatchRunner for Runner {
         progress: &AtomicU64,
     ) -> Result<Vec<ArmRecord>, GpuError> {
         match self {
-            Runner::Gpu(g) if injected_fault() != Some(Fault::Batch(batch)) => {
-                g.run_design_batch(scenario, design, batch, samples, progress)
-            }
-            _ => {
-                let mut records = self.run_batch(scenario, batch, samples, progress)?;
-                for r in &mut records {
-                    r.design = design;
-                }
-                Ok(records)
-            }
+            Runner::Gpu(g) => g.run_design_batch(scenario, design, batch, samples, progress),
+            Runner::Cpu(c) => Ok(c.run_design_batch(scenario, design, batch, samples, progress).unwrap_or_else(|e| match e {})),
         }
     }
 }

@@ -81,11 +81,31 @@ impl<R: BatchRunner> BatchRunner for LosesBatch<R> {
         samples: &[ArmSample],
         progress: &AtomicU64,
     ) -> Result<Vec<ArmRecord>, R::Error> {
+        self.fail_at(batch, samples)?;
+        self.runner.run_batch(scenario, batch, samples, progress)
+    }
+
+    fn run_design_batch(
+        &mut self,
+        scenario: &Scenario,
+        design: u32,
+        batch: usize,
+        samples: &[ArmSample],
+        progress: &AtomicU64,
+    ) -> Result<Vec<ArmRecord>, R::Error> {
+        self.fail_at(batch, samples)?;
+        self.runner.run_design_batch(scenario, design, batch, samples, progress)
+    }
+}
+
+impl<R: BatchRunner> LosesBatch<R> {
+    /// The lost backend's error where `batch` is the one named.
+    fn fail_at(&self, batch: usize, samples: &[ArmSample]) -> Result<(), R::Error> {
         if self.at == Some(batch) {
             let (first, end) = (samples.first().map_or(0, |s| s.index), samples.last().map_or(0, |s| s.index + 1));
             return Err((self.lost)(Lost { batch, first, end }));
         }
-        self.runner.run_batch(scenario, batch, samples, progress)
+        Ok(())
     }
 }
 
