@@ -248,6 +248,24 @@ macro_rules! statistics {
             $(Statistic { column: $column, fold: Fold::$fold, scope: Scope::$scope, class: Class::$class, stored: Stored::$stored }),*
         ];
 
+        /// Each statistic's Arrow column name, in its field: a reader that
+        /// reaches a column as `STATISTIC_COLUMNS.e_tail_max` stops compiling
+        /// when the statistic is renamed or removed, where a string would
+        /// only stop finding it.
+        pub(crate) const STATISTIC_COLUMNS: Stats<&'static str> = Stats { $($field: $column),* };
+
+        impl<W> Stats<W> {
+            /// The statistics with `f` applied to each, field by field in
+            /// table order.
+            pub(crate) fn map<U>(self, mut f: impl FnMut(W) -> U) -> Stats<U> {
+                Stats { $($field: f(self.$field)),* }
+            }
+            /// Each statistic paired with its counterpart in `other`.
+            pub(crate) fn zip<U>(self, other: Stats<U>) -> Stats<(W, U)> {
+                Stats { $($field: (self.$field, other.$field)),* }
+            }
+        }
+
         impl<W: Copy> Stats<W> {
             /// The values in table order.
             pub fn to_array(&self) -> [W; STATISTICS.len()] {
