@@ -31,6 +31,35 @@ pub struct ResultsLayout {
     f64_columns: Vec<(String, Getter)>,
 }
 
+/// The names of the results columns that are not statistics (those are
+/// `crate::sim::stats::STATISTIC_COLUMNS`), for the writer here and for the
+/// readers: a reader that names a column by its constant stops compiling
+/// when the column is renamed.
+pub mod columns {
+    pub const ARM: &str = "arm";
+    pub const STATUS: &str = "status";
+    pub const DESIGN: &str = "design";
+    pub const BOUNDING_HELD: &str = "bounding_held";
+    pub const IN_BOX: &str = "in_box";
+    /// The prefix of a sampled plant parameter's column, `p_<name>`.
+    pub const PARAM_PREFIX: &str = "p_";
+    pub const M1: &str = "m1";
+    pub const M2: &str = "m2";
+    pub const LAMBDA1: &str = "lambda1";
+    pub const LAMBDA2: &str = "lambda2";
+    pub const LAMBDA3: &str = "lambda3";
+    pub const LAMBDA: &str = "lambda";
+    pub const A: &str = "A";
+    pub const B: &str = "B";
+    pub const R_ULT_PRED: &str = "r_ult_pred";
+    pub const E_ULT_PRED: &str = "e_ult_pred";
+    pub const R_ULT_TIGHT: &str = "r_ult_tight";
+    pub const V_ULT_PRED: &str = "V_ult_pred";
+    pub const R_RATIO: &str = "r_ratio";
+    pub const E_RATIO: &str = "e_ratio";
+    pub const V_RATIO: &str = "V_ratio";
+}
+
 fn theory(f: fn(&Theory) -> f64) -> Getter {
     Box::new(move |r| r.theory.as_ref().map(f))
 }
@@ -50,7 +79,7 @@ impl ResultsLayout {
     pub fn new(torque_harmonics: usize, voltage_harmonics: usize) -> Self {
         let mut cols: Vec<(String, Getter)> = Vec::new();
         for (i, name) in PARAM_NAMES.iter().enumerate() {
-            cols.push((format!("p_{name}"), Box::new(move |r| Some(r.sample.arm.params.to_array()[i]))));
+            cols.push((format!("{}{name}", columns::PARAM_PREFIX), Box::new(move |r| Some(r.sample.arm.params.to_array()[i]))));
         }
         for (prefix, harmonics, voltage) in [("tl", torque_harmonics, false), ("te", voltage_harmonics, true)] {
             for j in 0..2 {
@@ -98,22 +127,23 @@ impl ResultsLayout {
 
     /// The theory columns (model.md §7) and the empirical-to-predicted ratios.
     fn theory_columns() -> Vec<(String, Getter)> {
+        use columns::*;
         vec![
-            ("m1".into(), theory(|t| t.m1)),
-            ("m2".into(), theory(|t| t.m2)),
-            ("lambda1".into(), theory(|t| t.lambda1)),
-            ("lambda2".into(), theory(|t| t.lambda2)),
-            ("lambda3".into(), theory(|t| t.lambda3)),
-            ("lambda".into(), theory(|t| t.lambda)),
-            ("A".into(), theory(|t| t.a)),
-            ("B".into(), theory(|t| t.b)),
-            ("r_ult_pred".into(), theory(|t| t.r_ult_pred)),
-            ("e_ult_pred".into(), theory(|t| t.e_ult_pred)),
-            ("r_ult_tight".into(), theory(|t| t.r_ult_tight)),
-            ("V_ult_pred".into(), theory(|t| t.v_ult_pred)),
-            ("r_ratio".into(), Box::new(|r| Some(r.stats()?.r_tail_max / r.theory?.r_ult_pred))),
-            ("e_ratio".into(), Box::new(|r| Some(r.stats()?.e_tail_max / r.theory?.e_ult_pred))),
-            ("V_ratio".into(), Box::new(|r| Some(r.stats()?.v_tail_max / r.theory?.v_ult_pred))),
+            (M1.into(), theory(|t| t.m1)),
+            (M2.into(), theory(|t| t.m2)),
+            (LAMBDA1.into(), theory(|t| t.lambda1)),
+            (LAMBDA2.into(), theory(|t| t.lambda2)),
+            (LAMBDA3.into(), theory(|t| t.lambda3)),
+            (LAMBDA.into(), theory(|t| t.lambda)),
+            (A.into(), theory(|t| t.a)),
+            (B.into(), theory(|t| t.b)),
+            (R_ULT_PRED.into(), theory(|t| t.r_ult_pred)),
+            (E_ULT_PRED.into(), theory(|t| t.e_ult_pred)),
+            (R_ULT_TIGHT.into(), theory(|t| t.r_ult_tight)),
+            (V_ULT_PRED.into(), theory(|t| t.v_ult_pred)),
+            (R_RATIO.into(), Box::new(|r| Some(r.stats()?.r_tail_max / r.theory?.r_ult_pred))),
+            (E_RATIO.into(), Box::new(|r| Some(r.stats()?.e_tail_max / r.theory?.e_ult_pred))),
+            (V_RATIO.into(), Box::new(|r| Some(r.stats()?.v_tail_max / r.theory?.v_ult_pred))),
         ]
     }
 
@@ -136,15 +166,15 @@ impl ResultsLayout {
     /// The Arrow schema: `arm`, `status`, the sampled inputs, the statistics,
     /// `bounding_held`, the theory, `in_box`.
     pub fn schema(&self, metadata: HashMap<String, String>) -> SchemaRef {
-        let mut fields = vec![Field::new("arm", DataType::UInt64, false), Field::new("status", DataType::Utf8, false)];
+        let mut fields = vec![Field::new(columns::ARM, DataType::UInt64, false), Field::new(columns::STATUS, DataType::Utf8, false)];
         if let Some(grid) = &self.design {
-            fields.push(Field::new("design", DataType::UInt64, false));
+            fields.push(Field::new(columns::DESIGN, DataType::UInt64, false));
             fields.extend(grid.params.iter().map(|p| Field::new(format!("d_{}", p.name()), DataType::Float64, false)));
         }
         fields.extend(self.f64_columns.iter().map(|(n, _)| Field::new(n, DataType::Float64, true)));
-        fields.push(Field::new("bounding_held", DataType::Boolean, true));
+        fields.push(Field::new(columns::BOUNDING_HELD, DataType::Boolean, true));
         fields.extend(Self::theory_columns().iter().map(|(n, _)| Field::new(n, DataType::Float64, true)));
-        fields.push(Field::new("in_box", DataType::Boolean, false));
+        fields.push(Field::new(columns::IN_BOX, DataType::Boolean, false));
         Arc::new(Schema::new_with_metadata(fields, metadata))
     }
 
