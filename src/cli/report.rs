@@ -85,7 +85,7 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let results = ResultsFile::read(&a.file).map_err(|e| UsageError(e.to_string()))?;
     // As merge does: rows against the run record, values, sampled inputs.
     rled::montecarlo::checks::check_file(&a.file, &results).map_err(|e| UsageError(format!("{e}; refusing to report on it")))?;
-    let mut report = SweepReport::from_results(&results);
+    let mut report = SweepReport::from_results(&results).map_err(|e| UsageError(format!("{}: {e}", a.file.display())))?;
     report.source = Some(a.file.display().to_string());
     // Beside the file: <stem>_report/report.md and its PNGs.
     let parent = a.file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));

@@ -1,0 +1,21 @@
+//! `rled report`: what a sweep's results say about Theorem 3.1, in words
+//! that follow from the numbers, with plots. For a design sweep, the same
+//! per design, and the trade-offs between the designs.
+//!
+//! Data flows one way: the results file's columns ([`columns`], each
+//! reached through the one place that names it) → the model of the report
+//! ([`model`]: counts, violations, correlations, design axes) → its text
+//! ([`text`], [`theorem_text`], [`design_text`]) and its plots ([`plots`]),
+//! with the statistics they share in [`statistics`].
+
+mod columns;
+mod design_text;
+mod model;
+mod plots;
+mod statistics;
+mod text;
+mod theorem_text;
+
+pub use columns::MissingColumn;
+pub use model::{SweepReport, THEOREM_SLACK};
+pub use text::short;
