@@ -22,16 +22,31 @@ impl SweepReport {
     /// The report's plots, written into `dir`.
     pub fn plots(&self, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         let mut out = Vec::new();
+        self.prediction_plots(dir, &mut out)?;
+        self.theorem_plot(dir, &mut out)?;
+        self.ratio_e_plot(dir, &mut out)?;
+        self.spearman_plot(dir, &mut out)?;
+        if self.designs.len() > 1 {
+            out.extend(self.tradeoff_plots(dir)?);
+        }
+        Ok(out)
+    }
+
+    /// A plot's title: the scenario (and, in a design sweep, design 0, which
+    /// the per-arm plots show), then `what`.
+    fn plot_title(&self, what: &str) -> String {
+        if self.designs.len() > 1 {
+            format!("{} (design 0: {}): {what}", self.scenario, self.label(&self.designs[0]))
+        } else {
+            format!("{}: {what}", self.scenario)
+        }
+    }
+
+    /// The histogram of e_ratio, and e_tail_max against e_ult_pred per arm.
+    fn prediction_plots(&self, dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), PlotError> {
         let first = &self.designs[0];
         let e_tail = self.of(first, &self.stats().e_tail_max);
         let e_ratio = self.of(first, &self.columns.theory.e_ratio);
-        let title = |what: &str| {
-            if self.designs.len() > 1 {
-                format!("{} (design 0: {}): {what}", self.scenario, self.label(first))
-            } else {
-                format!("{}: {what}", self.scenario)
-            }
-        };
         if e_ratio.iter().any(|v| v.is_finite() && *v > 0.0) {
             let logs: Vec<f64> = e_ratio.iter().filter(|v| v.is_finite() && **v > 0.0).map(|v| v.log10()).collect();
             let (lo, hi) = (logs.iter().cloned().fold(f64::INFINITY, f64::min), logs.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
@@ -48,7 +63,7 @@ impl SweepReport {
                 1000,
                 500,
                 &[Panel {
-                    title: title("e_tail_max / e_ult_pred per arm"),
+                    title: self.plot_title("e_tail_max / e_ult_pred per arm"),
                     x_label: "e_ratio = measured / predicted (log scale)".into(),
                     y_label: "arms".into(),
                     series: vec![Series::new("", centres, counts, PALETTE[0], Mark::Bars(width * 0.9))],
@@ -67,7 +82,7 @@ impl SweepReport {
                 900,
                 700,
                 &[Panel {
-                    title: title("measured tail max |e| against n√A/α"),
+                    title: self.plot_title("measured tail max |e| against n√A/α"),
                     x_label: "e_ult_pred = n√A/α [rad] (log)".into(),
                     y_label: "e_tail_max [rad] (log)".into(),
                     series: vec![
@@ -81,6 +96,12 @@ impl SweepReport {
             )?;
             out.push(path);
         }
+        Ok(())
+    }
+
+    /// V/V_bound and ‖r‖/envelope over the window, against t_hyp.
+    fn theorem_plot(&self, dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), PlotError> {
+        let first = &self.designs[0];
         let t_hyp = self.of(first, &self.stats().t_hyp);
         if t_hyp.iter().any(|v| v.is_finite()) {
             let (lyap, env) = (self.of(first, &self.stats().lyap_ratio_max), self.of(first, &self.stats().envelope_hyp_ratio_max));
@@ -92,7 +113,7 @@ impl SweepReport {
                 1000,
                 600,
                 &[Panel {
-                    title: title("Theorem 3.1 over the hypothesis window, per arm"),
+                    title: self.plot_title("Theorem 3.1 over the hypothesis window, per arm"),
                     x_label: "t_hyp: start of the window where (47) holds to the end [s] (log; 0 drawn at dt/2)".into(),
                     y_label: "max ratio to its bound (log)".into(),
                     series: vec![
@@ -107,6 +128,13 @@ impl SweepReport {
             )?;
             out.push(path);
         }
+        Ok(())
+    }
+
+    /// The run's worst ‖w_E‖/ρ_E against the tail error.
+    fn ratio_e_plot(&self, dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), PlotError> {
+        let first = &self.designs[0];
+        let e_tail = self.of(first, &self.stats().e_tail_max);
         let ratio_e = self.of(first, &self.stats().ratio_e_max);
         if ratio_e.iter().any(|v| v.is_finite()) {
             let (mut hx, mut hy, mut nx, mut ny) = (vec![], vec![], vec![], vec![]);
@@ -128,7 +156,7 @@ impl SweepReport {
                 900,
                 700,
                 &[Panel {
-                    title: title("the worst |w_E|/ρ_E of the run (t = 0 included) and the tail error"),
+                    title: self.plot_title("the worst |w_E|/ρ_E of the run (t = 0 included) and the tail error"),
                     x_label: "e_tail_max [rad] (log)".into(),
                     y_label: "max over the run of |w_E|/ρ_E (log)".into(),
                     series: vec![
@@ -143,24 +171,28 @@ impl SweepReport {
             )?;
             out.push(path);
         }
+        Ok(())
+    }
+
+    /// The Spearman correlations of the sampled inputs.
+    fn spearman_plot(&self, dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), PlotError> {
         if !self.correlations.is_empty() {
             let a: Vec<f64> = self.correlations.iter().map(|c| c.1.unwrap_or(0.0)).collect();
             let b: Vec<f64> = self.correlations.iter().map(|c| c.2.unwrap_or(0.0)).collect();
             let names: Vec<String> = self.correlations.iter().map(|c| c.0.clone()).collect();
+            let s = self.stats();
+            let (with_e, with_u) = (format!("with {}", s.e_tail_max.name), format!("with {}", s.u_e_abs_max.name));
             let path = dir.join("spearman.png");
             render_categories(
                 &path,
                 1000,
-                &title("Spearman rank correlation of each sampled input, strongest first"),
+                &self.plot_title("Spearman rank correlation of each sampled input, strongest first"),
                 &names,
-                &[("with e_tail_max", a), ("with uE_abs_max", b)],
+                &[(with_e.as_str(), a), (with_u.as_str(), b)],
             )?;
             out.push(path);
         }
-        if self.designs.len() > 1 {
-            out.extend(self.tradeoff_plots(dir)?);
-        }
-        Ok(out)
+        Ok(())
     }
 
     /// Per varied design value: the empirical worst and p99 tail errors
