@@ -427,3 +427,27 @@ fn files_without_checksums_are_refused_with_a_message() {
     assert_eq!(batches, f.batches);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `report` refuses a file that lacks a column it reads, naming the
+/// column, where it once printed "–" for it (a statistic, a theory
+/// column, a flag of a robust run; a sampled input the checks of every
+/// reader refuse before).
+#[test]
+fn report_names_a_column_the_file_lacks() {
+    let d = tmpdir("integrity-missing-column");
+    let src = tiny(&d);
+    let f = d.join("f.arrow");
+    let file = ResultsFile::read(&src).unwrap();
+    for name in ["lyap_ratio_max", "ratio_E_tail_max", "e_ratio", "bounding_held"] {
+        let mut batch = arrow_select::concat::concat_batches(&file.schema, &file.batches).unwrap();
+        batch.remove_column(batch.schema().index_of(name).unwrap());
+        let schema = Arc::new(arrow_schema::Schema::new_with_metadata(batch.schema().fields().clone(), file.schema.metadata().clone()));
+        let batch = RecordBatch::try_new(schema.clone(), batch.columns().to_vec()).unwrap();
+        let _ = std::fs::remove_file(&f);
+        let mut w = rled::output::io::ArrowFileWriter::create(&f, schema, false).unwrap();
+        w.write(&batch).unwrap();
+        w.finish().unwrap();
+        refused(&run(&["report", s(&f), "--no-plots"]), &format!("`{name}`"));
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

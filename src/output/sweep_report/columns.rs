@@ -148,3 +148,133 @@ impl ReportColumns {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::montecarlo::results::ResultsLayout;
+    use arrow_array::ArrayRef;
+    use arrow_schema::{DataType, Field, Schema};
+    use std::collections::HashMap;
+    use std::sync::Arc;
+
+    const ROWS: usize = 3;
+
+    /// The schema of a results file as `rled sweep` writes it (one harmonic
+    /// per disturbance), with `design` added for a design sweep.
+    fn written_schema(design_sweep: bool) -> Vec<Field> {
+        let schema = ResultsLayout::new(1, 1).schema(HashMap::new());
+        let mut fields: Vec<Field> = schema.fields().iter().map(|f| f.as_ref().clone()).collect();
+        if design_sweep {
+            fields.insert(2, Field::new(names::DESIGN, DataType::UInt64, false));
+        }
+        fields
+    }
+
+    /// A batch of `fields` whose f64 column k holds 100k + row, so that a
+    /// column read under the wrong name shows.
+    fn batch(fields: &[Field]) -> RecordBatch {
+        let columns: Vec<ArrayRef> = fields
+            .iter()
+            .enumerate()
+            .map(|(k, f)| -> ArrayRef {
+                match f.data_type() {
+                    DataType::Float64 => Arc::new(Float64Array::from_iter_values((0..ROWS).map(|r| (100 * k + r) as f64))),
+                    DataType::UInt64 => Arc::new(UInt64Array::from_iter_values(0..ROWS as u64)),
+                    DataType::Utf8 => Arc::new(StringArray::from_iter_values(["ok", "diverged", "ok"])),
+                    DataType::Boolean => Arc::new(BooleanArray::from(vec![true, false, true])),
+                    other => panic!("a results file has no {other} column"),
+                }
+            })
+            .collect();
+        RecordBatch::try_new(Arc::new(Schema::new(fields.to_vec())), columns).unwrap()
+    }
+
+    /// The columns in table order (`map` visits the fields in that order).
+    fn in_table_order(stats: Stats<Column>) -> Vec<Column> {
+        let mut out = Vec::new();
+        stats.map(|c| out.push(c));
+        out
+    }
+
+    fn read(fields: &[Field], robust: bool, design_sweep: bool) -> Result<ReportColumns, MissingColumn> {
+        ReportColumns::read(fields.iter().map(|f| f.name().as_str()), &[batch(fields)], robust, design_sweep)
+    }
+
+    /// The values a column of [`batch`] holds, by name.
+    fn expected(fields: &[Field], name: &str) -> Vec<f64> {
+        let k = fields.iter().position(|f| f.name() == name).unwrap_or_else(|| panic!("no column `{name}` is written"));
+        (0..ROWS).map(|r| (100 * k + r) as f64).collect()
+    }
+
+    /// Every statistic of the table has its column in a written results
+    /// file, under the name `STATISTIC_COLUMNS` gives it, and the report
+    /// reads each from that column; so do the theory columns and the
+    /// sampled parameters.
+    #[test]
+    fn the_report_reads_every_statistic_from_its_written_column() {
+        assert_eq!(STATISTIC_COLUMNS.to_array(), STATISTICS.map(|s| s.column));
+        let fields = written_schema(false);
+        let c = read(&fields, true, false).unwrap();
+        for (column, statistic) in in_table_order(c.stats).iter().zip(&STATISTICS) {
+            assert_eq!(column.name, statistic.column);
+            assert_eq!(column.values, expected(&fields, statistic.column), "`{}`", statistic.column);
+        }
+        let t = &c.theory;
+        for column in [&t.a, &t.lambda, &t.e_ult_pred, &t.v_ult_pred, &t.r_ratio, &t.e_ratio, &t.v_ratio].into_iter().chain(&c.params) {
+            assert_eq!(column.values, expected(&fields, &column.name), "`{}`", column.name);
+        }
+        assert_eq!(c.params.len(), PARAM_NAMES.len());
+        assert_eq!((c.arm, c.design), (vec![0, 1, 2], vec![0; ROWS]));
+        assert_eq!(c.status, ["ok", "diverged", "ok"]);
+    }
+
+    /// The sampled inputs the report correlates are exactly the layout's.
+    #[test]
+    fn the_sampled_inputs_are_the_layouts_input_columns() {
+        let layout = ResultsLayout::new(2, 3);
+        let fields = written_schema(false);
+        let inputs: Vec<&str> = fields.iter().map(|f| f.name().as_str()).filter(|n| is_input(n)).collect();
+        assert_eq!(inputs, ResultsLayout::new(1, 1).input_names());
+        assert!(layout.input_names().iter().all(|n| is_input(n)));
+        assert!(!STATISTICS.iter().any(|s| is_input(s.column)));
+        assert!(!ResultsLayout::objective_names().iter().any(|n| is_input(n)));
+    }
+
+    /// A file that lacks a column the report reads is an error naming that
+    /// column, for each such column, and only for those.
+    #[test]
+    fn a_missing_column_is_an_error_naming_it() {
+        let required = |name: &str, robust: bool, design_sweep: bool| {
+            let theory = [names::A, names::LAMBDA, names::E_ULT_PRED, names::V_ULT_PRED, names::R_RATIO, names::E_RATIO, names::V_RATIO];
+            let statistic = STATISTICS.iter().find(|s| s.column == name);
+            [names::ARM, names::STATUS, names::IN_BOX, names::BOUNDING_HELD].contains(&name)
+                || (name == names::DESIGN && design_sweep)
+                || name.starts_with(names::PARAM_PREFIX)
+                || statistic.is_some_and(|s| s.scope == Scope::All || robust)
+                || (theory.contains(&name) && robust)
+        };
+        for (robust, design_sweep) in [(true, false), (false, false), (true, true)] {
+            let fields = written_schema(design_sweep);
+            assert!(read(&fields, robust, design_sweep).is_ok());
+            for k in 0..fields.len() {
+                let mut lacking = fields.clone();
+                let name = lacking.remove(k).name().clone();
+                match read(&lacking, robust, design_sweep) {
+                    Err(e) => {
+                        assert!(required(&name, robust, design_sweep), "`{name}` is not needed, yet: {e}");
+                        assert_eq!(e, MissingColumn(name.clone()));
+                        assert!(e.to_string().contains(&format!("`{name}`")), "{e}");
+                    }
+                    Ok(c) => {
+                        assert!(!required(&name, robust, design_sweep), "a file without `{name}` was read (robust: {robust})");
+                        // What the controller does not have reads as NaN.
+                        if let Some(i) = STATISTICS.iter().position(|s| s.column == name) {
+                            assert!(in_table_order(c.stats)[i].values.iter().all(|v| v.is_nan()), "`{name}`");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
