@@ -12,7 +12,9 @@ impl SweepReport {
         let _ = writeln!(w, "## Designs\n");
         let _ = writeln!(
             w,
-            "| design | A_box | median A | e_tail_max worst | p99 | r_tail_max worst | p99 | peak \\|u_E\\| | peak \\|I\\| | with a window | {} |",
+            "| design | A_box | median A | {} worst | p99 | {} worst | p99 | peak \\|u_E\\| | peak \\|I\\| | with a window | {} |",
+            self.stats().e_tail_max.name,
+            self.stats().r_tail_max.name,
             if self.checks_the_theorem() { "violations" } else { "above the slack (not a verdict)" }
         );
         let _ = writeln!(w, "|---|---|---|---|---|---|---|---|---|---|---|");

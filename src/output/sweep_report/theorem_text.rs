@@ -63,8 +63,10 @@ impl SweepReport {
         let _ = writeln!(w, "## Where (47) fails in steady state\n");
         let _ = writeln!(
             w,
-            "(47) asks ‖w_L‖ ≤ ρ_L and ‖w_E‖ ≤ ρ_E at every step. Where it fails at the last step, or where the window starts only inside the tail window t ≥ {} s, at least one of them fails in that tail window, and `ratio_L_tail_max`, `ratio_E_tail_max` say which and by how much. Scaling every coefficient of a bounding function by its largest tail ratio would make it bound in the tail of every arm here (to first order: the loop itself changes with ρ_E).\n",
-            self.t_tail
+            "(47) asks ‖w_L‖ ≤ ρ_L and ‖w_E‖ ≤ ρ_E at every step. Where it fails at the last step, or where the window starts only inside the tail window t ≥ {} s, at least one of them fails in that tail window, and `{}`, `{}` say which and by how much. Scaling every coefficient of a bounding function by its largest tail ratio would make it bound in the tail of every arm here (to first order: the loop itself changes with ρ_E).\n",
+            self.t_tail,
+            self.stats().ratio_l_tail_max.name,
+            self.stats().ratio_e_tail_max.name
         );
         let multi = self.designs.len() > 1;
         let _ = writeln!(
@@ -182,11 +184,12 @@ impl SweepReport {
                 );
             }
         }
+        let v_ratio = &self.columns.theory.v_ratio.name;
         let _ = writeln!(
             w,
-            "\nHow much of the Lyapunov budget the arms with a window use: `V_ratio`, the tail's max V over the ultimate level ε/λ the comparison bound decays to.\n"
+            "\nHow much of the Lyapunov budget the arms with a window use: `{v_ratio}`, the tail's max V over the ultimate level ε/λ the comparison bound decays to.\n"
         );
-        let _ = writeln!(w, "{}| V_ratio p50 | p99 | max |", if multi { "| design " } else { "" });
+        let _ = writeln!(w, "{}| {v_ratio} p50 | p99 | max |", if multi { "| design " } else { "" });
         let _ = writeln!(w, "{}|---|---|---|", if multi { "|---" } else { "" });
         for (i, d) in self.designs.iter().enumerate() {
             let ratio = self.of(d, &self.columns.theory.v_ratio);
@@ -258,8 +261,9 @@ impl SweepReport {
     /// The prediction of a design sweep: one row per design, and what the
     /// rows say together.
     fn prediction_table(&self, w: &mut String) {
-        let _ = writeln!(w, "The designer's bounds from the box, √A_box for ‖r‖ and n√A_box/α for ‖e‖ [rad], against the worst arm's tail maxima; `e_ratio` is each arm's tail ‖e‖ over its own n√A/α.\n");
-        let _ = writeln!(w, "| design | A_box | √A_box | worst ‖r‖ / √A_box | n√A_box/α | worst ‖e‖ / n√A_box/α | max e_ratio |\n|---|---|---|---|---|---|---|");
+        let e_ratio = &self.columns.theory.e_ratio.name;
+        let _ = writeln!(w, "The designer's bounds from the box, √A_box for ‖r‖ and n√A_box/α for ‖e‖ [rad], against the worst arm's tail maxima; `{e_ratio}` is each arm's tail ‖e‖ over its own n√A/α.\n");
+        let _ = writeln!(w, "| design | A_box | √A_box | worst ‖r‖ / √A_box | n√A_box/α | worst ‖e‖ / n√A_box/α | max {e_ratio} |\n|---|---|---|---|---|---|---|");
         let (mut vacuous, mut exceeded, mut room) = (Vec::new(), Vec::new(), Vec::new());
         for (i, d) in self.designs.iter().enumerate() {
             let worst = |c: &Column| quantiles(&self.of(d, c)).map(|q| q[4]);
