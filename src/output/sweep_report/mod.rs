@@ -2,11 +2,11 @@
 //! that follow from the numbers, with plots. For a design sweep, the same
 //! per design, and the trade-offs between the designs.
 //!
-//! Data flows one way: the results file's columns ([`columns`], each
+//! Data flows one way: the results file's columns (`columns.rs`, each
 //! reached through the one place that names it) → the model of the report
-//! ([`model`]: counts, violations, correlations, design axes) → its text
-//! ([`text`], [`theorem_text`], [`design_text`]) and its plots ([`plots`]),
-//! with the statistics they share in [`statistics`].
+//! (`model.rs`: counts, violations, correlations, design axes) → its text
+//! (`text.rs`, `theorem_text.rs`, `design_text.rs`) and its plots
+//! (`plots.rs`), with the statistics they share in `statistics.rs`.
 
 mod columns;
 mod design_text;
