@@ -35,29 +35,29 @@ pub struct ResultsLayout {
 /// `crate::sim::stats::STATISTIC_COLUMNS`), for the writer here and for the
 /// readers: a reader that names a column by its constant stops compiling
 /// when the column is renamed.
-pub mod columns {
-    pub const ARM: &str = "arm";
-    pub const STATUS: &str = "status";
-    pub const DESIGN: &str = "design";
-    pub const BOUNDING_HELD: &str = "bounding_held";
-    pub const IN_BOX: &str = "in_box";
+pub(crate) mod columns {
+    pub(crate) const ARM: &str = "arm";
+    pub(crate) const STATUS: &str = "status";
+    pub(crate) const DESIGN: &str = "design";
+    pub(crate) const BOUNDING_HELD: &str = "bounding_held";
+    pub(crate) const IN_BOX: &str = "in_box";
     /// The prefix of a sampled plant parameter's column, `p_<name>`.
-    pub const PARAM_PREFIX: &str = "p_";
-    pub const M1: &str = "m1";
-    pub const M2: &str = "m2";
-    pub const LAMBDA1: &str = "lambda1";
-    pub const LAMBDA2: &str = "lambda2";
-    pub const LAMBDA3: &str = "lambda3";
-    pub const LAMBDA: &str = "lambda";
-    pub const A: &str = "A";
-    pub const B: &str = "B";
-    pub const R_ULT_PRED: &str = "r_ult_pred";
-    pub const E_ULT_PRED: &str = "e_ult_pred";
-    pub const R_ULT_TIGHT: &str = "r_ult_tight";
-    pub const V_ULT_PRED: &str = "V_ult_pred";
-    pub const R_RATIO: &str = "r_ratio";
-    pub const E_RATIO: &str = "e_ratio";
-    pub const V_RATIO: &str = "V_ratio";
+    pub(crate) const PARAM_PREFIX: &str = "p_";
+    pub(crate) const M1: &str = "m1";
+    pub(crate) const M2: &str = "m2";
+    pub(crate) const LAMBDA1: &str = "lambda1";
+    pub(crate) const LAMBDA2: &str = "lambda2";
+    pub(crate) const LAMBDA3: &str = "lambda3";
+    pub(crate) const LAMBDA: &str = "lambda";
+    pub(crate) const A: &str = "A";
+    pub(crate) const B: &str = "B";
+    pub(crate) const R_ULT_PRED: &str = "r_ult_pred";
+    pub(crate) const E_ULT_PRED: &str = "e_ult_pred";
+    pub(crate) const R_ULT_TIGHT: &str = "r_ult_tight";
+    pub(crate) const V_ULT_PRED: &str = "V_ult_pred";
+    pub(crate) const R_RATIO: &str = "r_ratio";
+    pub(crate) const E_RATIO: &str = "e_ratio";
+    pub(crate) const V_RATIO: &str = "V_ratio";
 }
 
 fn theory(f: fn(&Theory) -> f64) -> Getter {

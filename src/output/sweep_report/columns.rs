@@ -16,24 +16,24 @@ use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray, U
 /// A results file lacks a column the report needs.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("the results file lacks the column `{0}`, which the report needs")]
-pub struct MissingColumn(pub String);
+pub struct MissingColumn(pub(crate) String);
 
 /// One f64 column of the file: its name, and its value per row (NaN where null).
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Column {
-    pub name: String,
-    pub values: Vec<f64>,
+    pub(crate) name: String,
+    pub(crate) values: Vec<f64>,
 }
 
 /// The theory columns the report reads (model.md §7), and the empirical-to-predicted ratios.
 pub(crate) struct TheoryColumns {
-    pub a: Column,
-    pub lambda: Column,
-    pub e_ult_pred: Column,
-    pub v_ult_pred: Column,
-    pub r_ratio: Column,
-    pub e_ratio: Column,
-    pub v_ratio: Column,
+    pub(crate) a: Column,
+    pub(crate) lambda: Column,
+    pub(crate) e_ult_pred: Column,
+    pub(crate) v_ult_pred: Column,
+    pub(crate) r_ratio: Column,
+    pub(crate) e_ratio: Column,
+    pub(crate) v_ratio: Column,
 }
 
 /// The families of sampled-input columns (`ResultsLayout::new`): the plant
@@ -47,18 +47,18 @@ pub(crate) fn is_input(name: &str) -> bool {
 
 /// What the report reads of a results file, row by row.
 pub(crate) struct ReportColumns {
-    pub arm: Vec<u64>,
+    pub(crate) arm: Vec<u64>,
     /// The design of each row (0 in a plain sweep, which has no such column).
-    pub design: Vec<u64>,
-    pub status: Vec<String>,
-    pub in_box: Vec<Option<bool>>,
-    pub bounding_held: Vec<Option<bool>>,
-    pub stats: Stats<Column>,
-    pub theory: TheoryColumns,
+    pub(crate) design: Vec<u64>,
+    pub(crate) status: Vec<String>,
+    pub(crate) in_box: Vec<Option<bool>>,
+    pub(crate) bounding_held: Vec<Option<bool>>,
+    pub(crate) stats: Stats<Column>,
+    pub(crate) theory: TheoryColumns,
     /// The sampled inputs, in file order.
-    pub inputs: Vec<Column>,
+    pub(crate) inputs: Vec<Column>,
     /// The sampled plant parameters, `p_<name>` in [`PARAM_NAMES`] order.
-    pub params: Vec<Column>,
+    pub(crate) params: Vec<Column>,
 }
 
 /// The batches of a file, read column by column.
@@ -103,7 +103,7 @@ impl Table<'_> {
 impl ReportColumns {
     /// The columns of `batches` (whose columns are `fields`, in order), of a
     /// run of the robust controller or not, and of a design sweep or not.
-    pub fn read<'f>(
+    pub(crate) fn read<'f>(
         fields: impl IntoIterator<Item = &'f str>,
         batches: &[RecordBatch],
         robust: bool,

@@ -27,7 +27,7 @@ pub(crate) enum Prediction {
 }
 
 impl Prediction {
-    pub fn of(self, d: &DesignReport) -> f64 {
+    pub(crate) fn of(self, d: &DesignReport) -> f64 {
         match (self, d.box_theory) {
             (Prediction::E, Some(t)) => t.e_ult_pred,
             (Prediction::R, Some(t)) => t.r_ult_pred,
@@ -39,24 +39,24 @@ impl Prediction {
 /// Counts of what happened on the arms of one design.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct Counts {
-    pub arms: usize,
-    pub diverged: usize,
-    pub in_box: usize,
+    pub(crate) arms: usize,
+    pub(crate) diverged: usize,
+    pub(crate) in_box: usize,
     /// (47) held at every step, t = 0 included.
-    pub held_throughout: usize,
+    pub(crate) held_throughout: usize,
     /// (47) held from some t_hyp in (0, t_tail] to the end: the window
     /// covers the whole tail.
-    pub held_from: usize,
+    pub(crate) held_from: usize,
     /// (47) held from some t_hyp > t_tail to the end: it failed now and then
     /// in steady state, and the window is the run's last stretch only.
-    pub held_late: usize,
+    pub(crate) held_late: usize,
     /// (47) failed at the last step: no window, the theorem says nothing.
-    pub never: usize,
+    pub(crate) never: usize,
 }
 
 impl Counts {
     /// The arms with a window, on which Theorem 3.1 is checked.
-    pub fn checked(&self) -> usize {
+    pub(crate) fn checked(&self) -> usize {
         self.held_throughout + self.held_from + self.held_late
     }
 }
@@ -68,16 +68,16 @@ pub(crate) type WorstArm = (usize, u64, f64, Vec<(String, f64)>);
 /// What the report says about one design (the only one, in a plain sweep).
 pub(crate) struct DesignReport {
     /// The design's values by parameter name (empty in a plain sweep).
-    pub values: Vec<(String, f64)>,
+    pub(crate) values: Vec<(String, f64)>,
     /// Its rows in the file.
-    pub rows: Vec<usize>,
-    pub counts: Counts,
+    pub(crate) rows: Vec<usize>,
+    pub(crate) counts: Counts,
     /// The designer's prediction from the box for this design.
-    pub box_theory: Option<Theory>,
+    pub(crate) box_theory: Option<Theory>,
     /// Arms (by index) that violate Theorem 3.1 over their window.
-    pub violations: Vec<u64>,
+    pub(crate) violations: Vec<u64>,
     /// Arms outside the design box, where the theorem does not apply.
-    pub outside_box: usize,
+    pub(crate) outside_box: usize,
 }
 
 /// Everything `rled report` says about a sweep.
