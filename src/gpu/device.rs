@@ -184,3 +184,29 @@ fn bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
         ],
     })
 }
+
+impl Gpu {
+    /// The kernel compiled for `spec` (compiled on first use, then kept).
+    pub(crate) fn pipeline(&self, spec: Specialization) -> Result<wgpu::ComputePipeline, GpuError> {
+        let mut cache = self.pipelines.lock().map_err(|_| GpuError::Unsupported("the pipeline cache was poisoned".into()))?;
+        if let Some(p) = cache.get(&spec) {
+            return Ok(p.clone());
+        }
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let constants = spec.constants();
+        let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("rled main"),
+            layout: Some(&self.pipeline_layout),
+            module: &self.module,
+            entry_point: Some("main"),
+            compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            let reason = format!("{e} (pipeline constants {spec:?})");
+            return Err(GpuError::Shader { adapter: self.adapter.name.clone(), precision: self.precision.name(), reason });
+        }
+        cache.insert(spec, pipeline.clone());
+        Ok(pipeline)
+    }
+}

@@ -5,7 +5,7 @@
 
 use super::device::Gpu;
 use super::layout::{steps_per_table, GpuConfigF64, KernelLayout, LayoutF32, LayoutF64, StateOut, STEP_ENTRY_LEN, TABLE_BYTES};
-use super::pack::{kernel_arm, kernel_config, step_table};
+use super::pack::{kernel_arm, kernel_config, step_table, Batch};
 use super::specialize::Specialization;
 use super::{readback, shader, GpuError};
 use crate::control::theory::Theory;
@@ -37,29 +37,6 @@ pub struct DispatchSettings {
 impl Default for DispatchSettings {
     fn default() -> Self {
         Self { steps_per_dispatch: 2000, timeout: Duration::from_secs(600) }
-    }
-}
-
-/// A batch of a sweep: the arms of one design, and where they are in it.
-pub(crate) struct Batch<'a> {
-    pub scenario: &'a Scenario,
-    /// The design of a design sweep (0 in a plain sweep).
-    pub design: u32,
-    /// The batch's number, for error messages.
-    pub index: usize,
-    pub samples: &'a [ArmSample],
-    pub theories: &'a [Option<Theory>],
-}
-
-impl Batch<'_> {
-    /// A failure of this batch, naming its arms.
-    pub fn fail(&self, reason: String) -> GpuError {
-        GpuError::Batch {
-            batch: self.index,
-            first: self.samples.first().map_or(0, |s| s.index),
-            end: self.samples.last().map_or(0, |s| s.index + 1),
-            reason,
-        }
     }
 }
 

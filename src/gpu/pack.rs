@@ -2,12 +2,36 @@
 //! (the f32 kernel's are these rounded, by [`super::layout::KernelLayout`]).
 
 use super::layout::{GpuArmF64, GpuConfigF64, ENTRY_REFERENCE, ENTRY_SHIFTS, REFERENCE_LEN, SIGNAL_LEN, STEP_ENTRY_LEN};
+use super::GpuError;
 use crate::control::theory::Theory;
 use crate::control::{Law, RhoL};
 use crate::montecarlo::sampling::ArmSample;
 use crate::plant::{JointSines, Reference, MAX_HARMONICS};
 use crate::scenario::Scenario;
 use crate::sim::Integration;
+
+/// A batch of a sweep: the arms of one design, and where they are in it.
+pub(crate) struct Batch<'a> {
+    pub scenario: &'a Scenario,
+    /// The design of a design sweep (0 in a plain sweep).
+    pub design: u32,
+    /// The batch's number, for error messages.
+    pub index: usize,
+    pub samples: &'a [ArmSample],
+    pub theories: &'a [Option<Theory>],
+}
+
+impl Batch<'_> {
+    /// A failure of this batch, naming its arms.
+    pub fn fail(&self, reason: String) -> GpuError {
+        GpuError::Batch {
+            batch: self.index,
+            first: self.samples.first().map_or(0, |s| s.index),
+            end: self.samples.last().map_or(0, |s| s.index + 1),
+            reason,
+        }
+    }
+}
 
 /// Kernel settings of a scenario, for the batch under `design`.
 pub(crate) fn kernel_config(scenario: &Scenario, design: u32) -> GpuConfigF64 {

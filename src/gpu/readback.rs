@@ -3,8 +3,8 @@
 //! left them.
 
 use super::device::Gpu;
-use super::dispatch::Batch;
 use super::layout::{KernelLayout, StateOut};
+use super::pack::Batch;
 use super::GpuError;
 use crate::montecarlo::sweep::ArmRecord;
 use crate::sim::{ArmStats, Integration, Outcome};
