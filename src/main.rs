@@ -1,7 +1,5 @@
-//! The `rled` command line: a thin shell over the library (see `cli/`).
-
-mod cli;
+//! The `rled` command line: everything it does is [`rled::cli`].
 
 fn main() -> std::process::ExitCode {
-    cli::main()
+    rled::cli::main()
 }

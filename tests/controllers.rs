@@ -4,14 +4,16 @@
 mod common;
 
 use common::{edited, parse, scenario_text};
-use rled::control::theory::arm_theory;
-use rled::control::{fictitious_current_with_rate, Controller, ErrorState, Law, Signals};
-use rled::montecarlo::single::simulate_single;
-use rled::numeric::V2;
-use rled::plant::{link_acceleration, State};
-use rled::scenario::Scenario;
-use rled::sim::rk4::signals_at;
-use rled::sim::{simulate, Arm, Observer, Outcome, Step};
+use rled::internals::arm_theory;
+use rled::internals::{fictitious_current_with_rate, Controller, ErrorState, Law, Signals};
+use rled::simulate_single;
+use rled::internals::V2;
+use rled::internals::{link_acceleration};
+use rled::{State};
+use rled::Scenario;
+use rled::internals::signals_at;
+use rled::internals::{simulate, Arm, Observer, Step};
+use rled::{Outcome};
 
 /// The signals at t of an arm's run.
 fn signals(c: &Controller<f64>, arm: &Arm<f64>, t: f64) -> Signals<f64> {
@@ -56,7 +58,7 @@ fn with_rate(
     t: f64,
     x: &State<f64>,
     qdd: V2<f64>,
-) -> (rled::control::Tracking<f64>, V2<f64>, V2<f64>, f64) {
+) -> (rled::internals::Tracking<f64>, V2<f64>, V2<f64>, f64) {
     let s = signals(c, arm, t);
     fictitious_current_with_rate(c, &s, &ErrorState::of(x, &s.reference), qdd)
 }
@@ -246,8 +248,8 @@ fn robust_controller_tracks_better_than_corrective_on_the_paper_runs() {
 /// state of a trajectory, f64 and f32.
 #[test]
 fn monitoring_gives_the_robust_control_and_the_tracking_bit_for_bit() {
-    use rled::control::laws::{control, monitor, tracking};
-    fn check<T: rled::numeric::Real>(c: &Controller<T>, arm: &Arm<T>, t: f64, x: &State<T>) {
+    use rled::internals::{control, monitor, tracking};
+    fn check<T: rled::internals::Real>(c: &Controller<T>, arm: &Arm<T>, t: f64, x: &State<T>) {
         let s = signals_at(arm, t, &c.trajectory.reference(t, |v| v));
         let x = ErrorState::of(x, &s.reference);
         let u = control(c, &s, &x);
@@ -277,11 +279,11 @@ fn monitoring_gives_the_robust_control_and_the_tracking_bit_for_bit() {
 /// on `e_tail_max` and 5.2e-2 on `edot_tail_max`).
 #[test]
 fn f32_keeps_the_tail_statistics_of_f64_over_the_full_horizon() {
-    use rled::montecarlo::sampling::Sampler;
-    use rled::montecarlo::sweep::{BatchRunner, CpuRunner};
-    use rled::montecarlo::validation::{compare, CHECKS};
-    use rled::sim::stats::Class;
-    use rled::sim::{Precision, STATISTICS};
+    use rled::Sampler;
+    use rled::{BatchRunner, CpuRunner};
+    use rled::{compare, CHECKS};
+    use rled::internals::Class;
+    use rled::{Precision, STATISTICS};
     let s = parse(&scenario_text("mc_robust_box50"));
     let sampling = s.sampling().cloned().unwrap();
     let sampler = Sampler::new(&s, &sampling, sampling.seed, 16);

@@ -6,7 +6,7 @@ mod common;
 
 use arrow_array::{Array, Float64Array, RecordBatch};
 use common::{describe as text, ok, refused, s, tmpdir};
-use rled::montecarlo::results::ResultsFile;
+use rled::ResultsFile;
 use std::path::Path;
 use std::process::Output;
 

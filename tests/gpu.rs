@@ -7,17 +7,17 @@
 mod common;
 
 use common::{edited, parse};
-use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
-use rled::montecarlo::sampling::{ArmSample, Sampler};
-use rled::montecarlo::sweep::{BatchRunner, CpuRunner};
-use rled::montecarlo::validation::{compare, CHECKS};
-use rled::scenario::Scenario;
-use rled::sim::Precision;
+use rled::{DispatchSettings, Gpu, GpuRunner};
+use rled::{ArmSample, Sampler};
+use rled::{BatchRunner, CpuRunner};
+use rled::{compare, CHECKS};
+use rled::Scenario;
+use rled::Precision;
 use std::sync::atomic::AtomicU64;
 
 fn main() -> std::process::ExitCode {
     // SAFETY: before the harness starts its threads.
-    unsafe { rled::gpu::quiet_vulkan_loader() };
+    unsafe { rled::internals::quiet_vulkan_loader() };
     let missing = Gpu::open(None, Precision::F64).err().map(|e| format!("no usable GPU adapter with f64 ({e})"));
     common::run_requiring(
         missing,
@@ -67,7 +67,7 @@ fn corrective(knows: bool) -> Scenario {
 
 /// The GPU against the CPU in the same precision, within the tolerances
 /// `rled validate` holds that pair to (per class of statistic).
-fn parity(test: &str, s: &Scenario, precision: Precision) -> rled::montecarlo::validation::Comparison {
+fn parity(test: &str, s: &Scenario, precision: Precision) -> rled::Comparison {
     let check =
         CHECKS.iter().find(|c| c.against == format!("cpu-{}", precision.name()) && c.run == format!("gpu-{}", precision.name())).unwrap();
     let gpu = open(precision);
@@ -95,7 +95,7 @@ fn parity(test: &str, s: &Scenario, precision: Precision) -> rled::montecarlo::v
 /// ε_L = 0.3, the numerical chatter amplifies rounding to 1e-4 between any
 /// two implementations, and `--check-dt` says so.)
 fn a_design_sweep_on_the_gpu_matches_the_cpu() -> Result<(), String> {
-    use rled::montecarlo::results::ResultsFile;
+    use rled::ResultsFile;
     let d = std::env::temp_dir().join(format!("rled-gpu-design-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     let mut files = Vec::new();
@@ -208,12 +208,12 @@ trait Status {
     fn clone_status(&self) -> Option<u64>;
 }
 
-impl<S> Status for rled::sim::Outcome<S> {
+impl<S> Status for rled::Outcome<S> {
     /// None when ok, the divergence step otherwise.
     fn clone_status(&self) -> Option<u64> {
         match self {
-            rled::sim::Outcome::Ok(_) => None,
-            rled::sim::Outcome::Diverged { step } => Some(*step),
+            rled::Outcome::Ok(_) => None,
+            rled::Outcome::Diverged { step } => Some(*step),
         }
     }
 }
@@ -227,14 +227,14 @@ impl<S> Status for rled::sim::Outcome<S> {
 fn f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan() -> Result<(), String> {
     let gpu = open(Precision::F64);
     let inputs: Vec<f64> = (0..256).map(|i| -40.0 + i as f64 * 0.3137).collect();
-    let out = rled::gpu::probe_f64_math(&gpu, &inputs).unwrap();
+    let out = rled::internals::probe_f64_math(&gpu, &inputs).unwrap();
     let mut worst = [0.0f64; 4];
     for (k, x) in inputs.iter().enumerate() {
         let ours = [
-            rled::numeric::soft_math::soft_sin(*x),
-            rled::numeric::soft_math::soft_cos(*x),
-            rled::numeric::soft_math::soft_exp(*x),
-            rled::numeric::soft_math::soft_tanh(*x),
+            rled::internals::soft_math::soft_sin(*x),
+            rled::internals::soft_math::soft_cos(*x),
+            rled::internals::soft_math::soft_exp(*x),
+            rled::internals::soft_math::soft_tanh(*x),
         ];
         for (j, want) in ours.iter().enumerate() {
             let got = out.ours[k][j];
@@ -280,7 +280,7 @@ fn adapters_list_the_uniform_binding_the_kernel_needs() -> Result<(), String> {
             .and_then(|n| n.parse().ok())
             .ok_or(format!("no uniform binding size in {limits}"))?;
         let flagged = limits.contains("too small");
-        assert_eq!(flagged, kib < rled::gpu::layout::TABLE_BYTES as u64 >> 10, "{limits}");
+        assert_eq!(flagged, kib < rled::internals::TABLE_BYTES as u64 >> 10, "{limits}");
         if block.lines().next().is_some_and(|l| l.ends_with(&opened)) {
             assert!(!flagged, "the adapter that opened is flagged: {limits}");
             seen = true;

@@ -9,8 +9,8 @@ mod common;
 
 use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
 use common::{describe, ok, refused, run, s, tmpdir};
-use rled::montecarlo::results::ResultsFile;
-use rled::storage::integrity::{read_file, read_stream};
+use rled::ResultsFile;
+use rled::internals::{read_file, read_stream};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -91,7 +91,7 @@ fn every_bit_flip_and_truncation_is_detected_or_harmless_and_never_panics() {
     });
     eprintln!("{bits} flips and {} cuts of a {}-byte file in {:.1} s", bytes.len(), bytes.len(), t0.elapsed().as_secs_f64());
     // The checks before decoding leave the catch_unwind nothing to catch.
-    assert_eq!(rled::storage::integrity::panics_caught(), 0, "arrow-rs panicked on input the checks let through");
+    assert_eq!(rled::internals::panics_caught(), 0, "arrow-rs panicked on input the checks let through");
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -112,8 +112,8 @@ fn flips_through_the_path_readers_and_merge_are_refused_or_harmless() {
     for bit in (0..bytes.len() * 8).step_by(97).chain(magic) {
         std::fs::write(&bad, flipped(&bytes, bit)).unwrap();
         let _ = std::fs::remove_file(&out);
-        let verified = rled::montecarlo::checks::verify(&bad);
-        match rled::montecarlo::merge::merge(std::slice::from_ref(&bad), &out, false, false) {
+        let verified = rled::verify(&bad);
+        match rled::merge(std::slice::from_ref(&bad), &out, false, false) {
             Ok(_) => {
                 assert!(verified.is_ok(), "bit {bit}: merge accepted what verify refused: {verified:?}");
                 let merged = ResultsFile::read(&out).unwrap();
@@ -126,7 +126,7 @@ fn flips_through_the_path_readers_and_merge_are_refused_or_harmless() {
                 assert!(e.to_string().contains("bad.arrow"), "bit {bit}: the message does not name the file: {e}");
             }
         }
-        let _ = rled::storage::io::read_batches(&bad);
+        let _ = rled::internals::read_batches(&bad);
     }
     assert!(refused_count > 0);
     let _ = std::fs::remove_dir_all(&d);
@@ -265,7 +265,7 @@ fn forge(src: &Path, dst: &Path, edit: impl FnOnce(&mut RecordBatch, &mut HashMa
     let schema = Arc::new(arrow_schema::Schema::new_with_metadata(f.schema.fields().clone(), meta));
     let batch = RecordBatch::try_new(schema.clone(), batch.columns().to_vec()).unwrap();
     let _ = std::fs::remove_file(dst);
-    let mut w = rled::storage::io::ArrowFileWriter::create(dst, schema, false).unwrap();
+    let mut w = rled::internals::ArrowFileWriter::create(dst, schema, false).unwrap();
     w.write(&batch).unwrap();
     w.finish().unwrap();
 }
@@ -444,7 +444,7 @@ fn report_names_a_column_the_file_lacks() {
         let schema = Arc::new(arrow_schema::Schema::new_with_metadata(batch.schema().fields().clone(), file.schema.metadata().clone()));
         let batch = RecordBatch::try_new(schema.clone(), batch.columns().to_vec()).unwrap();
         let _ = std::fs::remove_file(&f);
-        let mut w = rled::storage::io::ArrowFileWriter::create(&f, schema, false).unwrap();
+        let mut w = rled::internals::ArrowFileWriter::create(&f, schema, false).unwrap();
         w.write(&batch).unwrap();
         w.finish().unwrap();
         refused(&run(&["report", s(&f), "--no-plots"]), &format!("`{name}`"));

@@ -10,11 +10,11 @@
 mod common;
 
 use libtest_mimic::{Arguments, Failed, Trial};
-use rled::montecarlo::sampling::Sampler;
-use rled::montecarlo::sweep::{ArmRecord, BatchRunner, CpuRunner};
-use rled::numeric::SimdPath;
-use rled::scenario::Scenario;
-use rled::sim::{ArmStats, Outcome, Precision};
+use rled::Sampler;
+use rled::{ArmRecord, BatchRunner, CpuRunner};
+use rled::SimdPath;
+use rled::Scenario;
+use rled::{ArmStats, Outcome, Precision};
 use std::sync::atomic::AtomicU64;
 
 type PathTest = fn(SimdPath) -> Result<(), String>;
@@ -82,7 +82,7 @@ fn rled_refuses_an_unknown_or_missing_simd_path() -> Result<(), String> {
 }
 
 fn every_lane_operation_is_its_scalar_twin_bit_for_bit(path: SimdPath) -> Result<(), String> {
-    match rled::numeric::lanes::check_lane_operations(path)? {
+    match rled::internals::check_lane_operations(path)? {
         true => Ok(()),
         false => Err(format!("no {} lanes on this CPU", path.name())),
     }

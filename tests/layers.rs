@@ -15,8 +15,9 @@
 //!
 //! A path through a re-export counts as the module that re-exports it
 //! (`crate::sim::Step` is `sim`'s, though `sim::engine` defines it). The
-//! binary (`src/main.rs`, `src/cli/`) stands above every layer and is not
-//! checked. `RLED_LAYERS_SRC` points the check at another source folder (an
+//! command line (`cli`) is the last layer, so it is checked for cycles
+//! among its files; the crate root (its API re-exports) and the binary's
+//! `src/main.rs` are not checked. `RLED_LAYERS_SRC` points the check at another source folder (an
 //! older checkout, say).
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -310,8 +311,8 @@ fn check(src: &Path) -> Vec<String> {
         let relative = file.strip_prefix(src).expect("under src");
         let module = module_of(relative);
         let Some(top) = module.first() else { continue };
-        // The crate root and the binary.
-        if top == "lib" || top == "main" || top == "cli" {
+        // The crate root (its re-exports) and the binary.
+        if top == "lib" || top == "main" {
             continue;
         }
         let Some(&mine) = rank.get(top.as_str()) else { continue };

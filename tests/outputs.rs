@@ -7,7 +7,7 @@
 mod common;
 
 use common::{describe as text, files, ok, refused, rled, run, run_env, s, tmpdir};
-use rled::montecarlo::results::ResultsFile;
+use rled::ResultsFile;
 use std::os::unix::fs::FileTypeExt;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
@@ -346,7 +346,7 @@ fn write_failures_exit_1_and_name_what_is_kept() {
         let err = String::from_utf8_lossy(&o.stderr);
         for f in files(&d).iter().filter(|f| f.contains(&format!("w{limit}."))) {
             assert!(err.contains(f.as_str()), "{f} is left but not named: {}", text(&o));
-            let rows: u64 = rled::storage::io::read_batches(&d.join(f)).unwrap().map(|b| b.num_rows() as u64).sum();
+            let rows: u64 = rled::internals::read_batches(&d.join(f)).unwrap().map(|b| b.num_rows() as u64).sum();
             assert!(rows > 0, "{f} holds no rows");
         }
     }
@@ -468,7 +468,7 @@ fn an_interrupt_counts_the_arms_in_the_checkpoint_itself() {
     assert_eq!(o.status.code(), Some(143), "{}", text(&o));
     let err = String::from_utf8_lossy(&o.stderr);
     let said = arms_said(&err).unwrap_or_else(|| panic!("no count in: {err}"));
-    let rows: u64 = rled::storage::io::read_batches(&checkpoint).unwrap().map(|b| b.num_rows() as u64).sum();
+    let rows: u64 = rled::internals::read_batches(&checkpoint).unwrap().map(|b| b.num_rows() as u64).sum();
     assert_eq!(said, rows, "the message says {said} arms, the checkpoint holds {rows}: {err}");
     let _ = std::fs::remove_dir_all(&d);
 }

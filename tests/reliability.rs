@@ -8,8 +8,8 @@ mod common;
 
 use arrow_array::RecordBatch;
 use common::{describe as text, files, ok, refused, rled, run, run_env, s, tmpdir};
-use rled::montecarlo::results::ResultsFile;
-use rled::montecarlo::run_info::ArmRange;
+use rled::ResultsFile;
+use rled::ArmRange;
 use std::path::Path;
 use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
@@ -99,7 +99,7 @@ fn merged_files_merge_again_and_overlaps_and_damage_are_refused() {
     let b = &f.batches[0];
     let cut = b.slice(1, b.num_rows() - 1);
     let forged = d.join("forged.arrow");
-    let mut w = rled::storage::io::ArrowFileWriter::create(&forged, b.schema(), false).unwrap();
+    let mut w = rled::internals::ArrowFileWriter::create(&forged, b.schema(), false).unwrap();
     w.write(&cut).unwrap();
     for rest in &f.batches[1..] {
         w.write(rest).unwrap();
@@ -396,7 +396,7 @@ fn forged_results_files_get_a_message() {
     let mut cols = b.columns().to_vec();
     cols[i] = std::sync::Arc::new(arrow_array::Int64Array::from(vec![1i64; b.num_rows()]));
     let forged = d.join("forged.arrow");
-    let mut w = rled::storage::io::ArrowFileWriter::create(&forged, schema.clone(), false).unwrap();
+    let mut w = rled::internals::ArrowFileWriter::create(&forged, schema.clone(), false).unwrap();
     w.write(&RecordBatch::try_new(schema, cols).unwrap()).unwrap();
     w.finish().unwrap();
     refused(&run(&["report", s(&forged)]), "p_l1");

@@ -5,7 +5,7 @@
 fn the_docs_key_tables_are_the_generated_ones() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/scenarios.md");
     let committed = std::fs::read_to_string(path).unwrap();
-    let generated = rled::scenario::key_tables_in(&committed).unwrap();
+    let generated = rled::internals::key_tables_in(&committed).unwrap();
     if std::env::var_os("RLED_WRITE_DOCS").is_some() {
         std::fs::write(path, &generated).unwrap();
     }

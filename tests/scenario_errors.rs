@@ -4,7 +4,7 @@
 mod common;
 
 use common::{edited, scenario_text};
-use rled::scenario::Scenario;
+use rled::Scenario;
 use std::process::Command;
 
 /// Parses `text` and returns the error message, which must name `key`.
@@ -170,7 +170,7 @@ fn a_box_too_large_for_f64_is_refused() {
 
 #[test]
 fn an_initial_error_range_wider_than_f64_samples_finite_values_inside_it() {
-    use rled::montecarlo::sampling::Sampler;
+    use rled::Sampler;
     let text = edited("mc_robust_box50", &[("[sampling.torque]", "[sampling.initial]\ne0 = [-1e308, 1e308]\n\n[sampling.torque]")]);
     let s = Scenario::parse(&text, "wide.toml").unwrap();
     let sampling = s.sampling().cloned().unwrap();

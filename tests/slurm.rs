@@ -195,7 +195,7 @@ fn rled(cluster: &Cluster, args: &[&str], env: &[(&str, &str)]) -> Output {
 /// The rows of an Arrow file as one batch, and its schema's metadata
 /// without what says how long or on how many threads a run took.
 fn contents(path: &Path) -> Result<(arrow_array::RecordBatch, Vec<(String, String)>), String> {
-    let (schema, batches, _) = rled::storage::io::read_arrow_file(path).map_err(|e| e.to_string())?;
+    let (schema, batches, _) = rled::internals::read_arrow_file(path).map_err(|e| e.to_string())?;
     let rows = arrow_select::concat::concat_batches(&schema, &batches).map_err(|e| e.to_string())?;
     let mut metadata: Vec<(String, String)> = schema
         .metadata()

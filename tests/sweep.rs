@@ -7,15 +7,15 @@ mod common;
 use arrow_array::RecordBatch;
 use arrow_schema::DataType;
 use common::{edited, ok, parse, s, scenario_text, tmpdir};
-use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout, SweepFailure};
-use rled::montecarlo::run_info::{ArmRange, Command as RunCommand, RunInfo, RUN_KEY};
-use rled::montecarlo::sampling::{ArmSample, Sampler};
-use rled::montecarlo::shard::Shard;
-use rled::montecarlo::sweep::{ArmRecord, BatchRunner, CpuRunner, SweepSettings};
-use rled::plant::{N_PARAMS, PARAM_NAMES};
-use rled::scenario::{SamplingMethod, Scenario};
-use rled::sim::Precision;
-use rled::storage::io::{ArrowFileWriter, Checkpoint};
+use rled::{write_sweep, ResultsFile, ResultsLayout, SweepFailure};
+use rled::{ArmRange, RunCommand, RunInfo, RUN_KEY};
+use rled::{ArmSample, Sampler};
+use rled::Shard;
+use rled::{ArmRecord, BatchRunner, CpuRunner, SweepSettings};
+use rled::internals::{N_PARAMS, PARAM_NAMES};
+use rled::{SamplingMethod, Scenario};
+use rled::Precision;
+use rled::internals::{ArrowFileWriter, Checkpoint};
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -336,7 +336,7 @@ fn the_report_tells_windows_that_cover_the_tail_from_late_ones() {
 
 #[test]
 fn report_fails_loudly_on_a_theorem_violation() {
-    use rled::sim::{ArmStats, Outcome};
+    use rled::{ArmStats, Outcome};
     // A doctored record: (47) held from t_hyp on, the restarted envelope exceeded.
     let sc = parse(&scenario_text("mc_robust_box50"));
     let sampling = sc.sampling().cloned().unwrap();
@@ -429,7 +429,7 @@ fn bad_flags_exit_2_and_leave_no_file() {
     assert_eq!(r.status.code(), Some(2), "{}", String::from_utf8_lossy(&r.stderr));
     // A results file that is not ours.
     let foreign = d.join("foreign.arrow");
-    rled::storage::io::write_f64_table(&foreign, &["x"], &[vec![1.0]], &[], false).unwrap();
+    rled::internals::write_f64_table(&foreign, &["x"], &[vec![1.0]], &[], false).unwrap();
     let r = rled(&["report", s(&foreign)]);
     assert_eq!(r.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&r.stderr).contains("not an rled results file"), "{}", String::from_utf8_lossy(&r.stderr));

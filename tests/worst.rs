@@ -8,7 +8,7 @@ mod common;
 use arrow_array::RecordBatch;
 use arrow_array::{Array, Float64Array, StringArray};
 use common::{edited, ok, s, tmpdir};
-use rled::montecarlo::run_info::{Command as RunCommand, RunInfo, RUN_KEY};
+use rled::{RunCommand, RunInfo, RUN_KEY};
 use std::path::{Path, PathBuf};
 use std::process::Output;
 

@@ -9,13 +9,15 @@
 //! `rled bench`'s; both go into docs/benchmarks.md.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use rled::control::{monitor, Controller, ErrorState};
-use rled::montecarlo::sampling::{ArmSample, Sampler};
-use rled::numeric::soft_math::{self, single};
-use rled::numeric::{Real, SimdPath, V2};
-use rled::scenario::Scenario;
-use rled::sim::rk4::{initial_state, rk4_step, signals_at, step_start_derivative, StageShifts, StepSignals};
-use rled::sim::{group_width, run_group, Arm, Integration, Precision};
+use rled::internals::{monitor, Controller, ErrorState};
+use rled::{ArmSample, Sampler};
+use rled::internals::{soft_math, soft_math::single};
+use rled::internals::{Real, V2};
+use rled::{SimdPath};
+use rled::Scenario;
+use rled::internals::{initial_state, rk4_step, signals_at, step_start_derivative, StageShifts, StepSignals};
+use rled::internals::{group_width, run_group, Arm, Integration};
+use rled::{Precision};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -48,7 +50,7 @@ fn math(c: &mut Criterion) {
     g.finish();
 }
 
-/// One arm-step of the scalar path in `T`, as `rled::sim::simulate` does
+/// One arm-step of the scalar path in `T`, as `rled::internals::simulate` does
 /// it: the signals of the step (the trajectory at its three times, where
 /// the step loop evaluates two, the last step's end being its start), the
 /// monitoring at (t, x), whose u_E and q̈ give the step's first stage, then

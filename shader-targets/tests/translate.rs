@@ -18,10 +18,10 @@
 
 use naga::back::PipelineConstants;
 use naga::valid::{Capabilities, ValidationFlags, Validator};
-use rled::gpu::shader::kernel_source;
-use rled::gpu::Specialization;
-use rled::plant::MAX_HARMONICS;
-use rled::sim::Precision;
+use rled::internals::kernel_source;
+use rled::internals::Specialization;
+use rled::internals::MAX_HARMONICS;
+use rled::Precision;
 
 fn specializations() -> Vec<Specialization> {
     let mut out = Vec::new();

@@ -6,7 +6,7 @@ use anyhow::Result;
 use std::process::ExitCode;
 
 pub fn run() -> Result<ExitCode> {
-    use rled::numeric::SimdPath;
+    use crate::numeric::SimdPath;
     let current = SimdPath::current();
     let names: Vec<&str> = SimdPath::available().iter().map(|p| p.name()).collect();
     print(&format!(
@@ -15,7 +15,7 @@ pub fn run() -> Result<ExitCode> {
         names.join(", "),
         if current == SimdPath::best() { "" } else { "; it does now" }
     ))?;
-    let list = rled::gpu::list_adapters();
+    let list = crate::gpu::list_adapters();
     if list.is_empty() {
         print("no adapters found. For a software Vulkan adapter install Mesa's lavapipe (apt-get install mesa-vulkan-drivers).\n")?;
         return Ok(ExitCode::SUCCESS);
@@ -29,7 +29,7 @@ pub fn run() -> Result<ExitCode> {
             "    limits: storage binding {} MiB, uniform binding {} KiB{}, buffer {} MiB, {} workgroups per dimension, {} storage buffers per stage\n",
             a.max_storage_buffer_binding_size >> 20,
             a.max_uniform_buffer_binding_size >> 10,
-            if a.max_uniform_buffer_binding_size < rled::gpu::layout::TABLE_BYTES as u64 { " (too small: the kernel needs 64)" } else { "" },
+            if a.max_uniform_buffer_binding_size < crate::gpu::layout::TABLE_BYTES as u64 { " (too small: the kernel needs 64)" } else { "" },
             a.max_buffer_size >> 20,
             a.max_compute_workgroups_per_dimension,
             a.max_storage_buffers_per_shader_stage

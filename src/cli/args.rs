@@ -44,11 +44,11 @@ pub enum PrecisionArg {
     F32,
 }
 
-impl From<PrecisionArg> for rled::sim::Precision {
+impl From<PrecisionArg> for crate::sim::Precision {
     fn from(p: PrecisionArg) -> Self {
         match p {
-            PrecisionArg::F64 => rled::sim::Precision::F64,
-            PrecisionArg::F32 => rled::sim::Precision::F32,
+            PrecisionArg::F64 => crate::sim::Precision::F64,
+            PrecisionArg::F32 => crate::sim::Precision::F32,
         }
     }
 }
@@ -64,12 +64,12 @@ pub enum BackendArg {
     Auto,
 }
 
-impl From<BackendArg> for rled::backend::BackendChoice {
+impl From<BackendArg> for crate::backend::BackendChoice {
     fn from(b: BackendArg) -> Self {
         match b {
-            BackendArg::Cpu => rled::backend::BackendChoice::Cpu,
-            BackendArg::Gpu => rled::backend::BackendChoice::Gpu,
-            BackendArg::Auto => rled::backend::BackendChoice::Auto,
+            BackendArg::Cpu => crate::backend::BackendChoice::Cpu,
+            BackendArg::Gpu => crate::backend::BackendChoice::Gpu,
+            BackendArg::Auto => crate::backend::BackendChoice::Auto,
         }
     }
 }

@@ -3,11 +3,11 @@
 use super::args::BenchArgs;
 use super::usage;
 use anyhow::{Context, Result};
-use rled::bench::{arm_steps_per_second, bench_arms, flops_per_arm_step, fma_peak_one_thread, Measured, OperationCount};
-use rled::gpu::{DispatchSettings, Gpu, GpuRunner};
-use rled::montecarlo::sweep::{BatchRunner, CpuRunner};
-use rled::scenario::Scenario;
-use rled::sim::{chunk_width, Precision};
+use crate::bench::{arm_steps_per_second, bench_arms, flops_per_arm_step, fma_peak_one_thread, Measured, OperationCount};
+use crate::gpu::{DispatchSettings, Gpu, GpuRunner};
+use crate::montecarlo::sweep::{BatchRunner, CpuRunner};
+use crate::scenario::Scenario;
+use crate::sim::{chunk_width, Precision};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicU64;
 
@@ -66,13 +66,13 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         .unwrap_or_else(|| "unknown CPU".into());
     say!("# rled bench\n");
     say!("CPU: {cpu_name}, {cores} threads. Steps per run: {}, repeats: {} (median, and min–max).\n", a.steps, a.repeats);
-    let simd = rled::numeric::SimdPath::current();
+    let simd = crate::numeric::SimdPath::current();
     say!(
         "The CPU paths run on {} (`src/numeric/lanes/`; path `{}`{}; this CPU has: {}).\n",
         simd.describe(),
         simd.name(),
-        if simd == rled::numeric::SimdPath::best() { ", the widest" } else { ", forced by RLED_SIMD" },
-        rled::numeric::SimdPath::available().iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
+        if simd == crate::numeric::SimdPath::best() { ", the widest" } else { ", forced by RLED_SIMD" },
+        crate::numeric::SimdPath::available().iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
     );
 
     // First, while this process is small: a forked child's peak memory
@@ -193,7 +193,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
 
     // Every SIMD path of this CPU on the same arms, repeats interleaved so
     // that a noisy neighbour slows each path alike.
-    let paths = rled::numeric::SimdPath::available();
+    let paths = crate::numeric::SimdPath::available();
     say!("## SIMD paths (robust, CPU, {cores} threads, {n} arms, runs interleaved)\n");
     say!("| path | f64 arm-steps/s | f32 arm-steps/s |\n|---|---|---|");
     let mut runs = vec![[Vec::new(), Vec::new()]; paths.len()];
@@ -275,7 +275,7 @@ fn gpu_only(a: &BenchArgs, scenarios: &[Scenario; 2], progress: &AtomicU64) -> R
 fn gpu_cells(
     gpus: &mut [(Precision, GpuRunner)],
     s: &Scenario,
-    arms: &[rled::montecarlo::sampling::ArmSample],
+    arms: &[crate::montecarlo::sampling::ArmSample],
     work: f64,
     repeats: usize,
     progress: &AtomicU64,

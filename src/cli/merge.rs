@@ -1,11 +1,11 @@
-//! `rled merge`: the files of one sweep into one (`rled::montecarlo::merge`).
+//! `rled merge`: the files of one sweep into one (`crate::montecarlo::merge`).
 
 use super::args::MergeArgs;
 use super::output::{error, line};
 use super::usage;
 use anyhow::Result;
-use rled::montecarlo::merge::{merge, MergeError};
-use rled::storage::io::IoError;
+use crate::montecarlo::merge::{merge, MergeError};
+use crate::storage::io::IoError;
 use std::process::ExitCode;
 
 pub fn run(a: MergeArgs) -> Result<ExitCode> {

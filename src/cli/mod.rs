@@ -56,7 +56,7 @@ pub fn usage<T>(msg: impl Into<String>) -> Result<T> {
 
 pub fn main() -> ExitCode {
     // SAFETY: first thing in main, while the process has one thread.
-    unsafe { rled::gpu::quiet_vulkan_loader() };
+    unsafe { crate::gpu::quiet_vulkan_loader() };
     signals::install();
     let code = match run() {
         Ok(code) => code,
@@ -82,7 +82,7 @@ pub fn main() -> ExitCode {
 /// exists, or is not a regular file) or an input file that is not what it
 /// must be, wherever it surfaced.
 fn is_bad_input(err: &anyhow::Error) -> bool {
-    use rled::storage::io::IoError;
+    use crate::storage::io::IoError;
     err.downcast_ref::<UsageError>().is_some()
         || err.chain().any(|c| matches!(c.downcast_ref::<IoError>(), Some(IoError::Exists { .. } | IoError::Invalid { .. })))
 }
@@ -100,7 +100,7 @@ fn run() -> Result<ExitCode> {
         }
     };
     // A forced SIMD path the CPU lacks is bad input, refused before any run.
-    rled::numeric::SimdPath::chosen().map_err(|e| UsageError(e.to_string()))?;
+    crate::numeric::SimdPath::chosen().map_err(|e| UsageError(e.to_string()))?;
     match cli.command {
         Command::Simulate(a) => simulate::run(a),
         Command::Sweep(a) => sweep::run(a),

@@ -4,10 +4,10 @@ use super::args::ReportArgs;
 use super::output::{error, line, print};
 use super::UsageError;
 use anyhow::{Context, Result};
-use rled::montecarlo::results::ResultsFile;
-use rled::output::html;
-use rled::output::sweep_report::{SweepReport, THEOREM_SLACK};
-use rled::storage::io::{move_into_place, temporary_path, AtomicFile, IoError};
+use crate::montecarlo::results::ResultsFile;
+use crate::output::html;
+use crate::output::sweep_report::{SweepReport, THEOREM_SLACK};
+use crate::storage::io::{move_into_place, temporary_path, AtomicFile, IoError};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -84,7 +84,7 @@ pub(super) fn staging_folder(dir: &Path) -> Result<PathBuf> {
 pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let results = ResultsFile::read(&a.file).map_err(|e| UsageError(e.to_string()))?;
     // As merge does: rows against the run record, values, sampled inputs.
-    rled::montecarlo::checks::check_file(&a.file, &results).map_err(|e| UsageError(format!("{e}; refusing to report on it")))?;
+    crate::montecarlo::checks::check_file(&a.file, &results).map_err(|e| UsageError(format!("{e}; refusing to report on it")))?;
     let mut report = SweepReport::from_results(&results).map_err(|e| UsageError(format!("{}: {e}", a.file.display())))?;
     report.source = Some(a.file.display().to_string());
     // Beside the file: <stem>_report/report.md and its PNGs.

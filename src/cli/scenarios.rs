@@ -3,9 +3,9 @@
 use super::args::Horizon;
 use super::usage;
 use anyhow::Result;
-use rled::gpu::GpuError;
-use rled::montecarlo::fault::LosesBatch;
-use rled::scenario::Scenario;
+use crate::gpu::GpuError;
+use crate::montecarlo::fault::LosesBatch;
+use crate::scenario::Scenario;
 use std::path::Path;
 
 /// Built-in scenarios, compiled into the binary.
@@ -60,8 +60,8 @@ impl Horizon {
 impl super::args::GpuOptions {
     /// The adapter asked for: by name, by index, or inside a Slurm job with
     /// GPUs the one Slurm gave this task; else the best.
-    pub fn selection(&self) -> rled::gpu::AdapterSelection {
-        use rled::gpu::AdapterSelection;
+    pub fn selection(&self) -> crate::gpu::AdapterSelection {
+        use crate::gpu::AdapterSelection;
         if let Some(name) = &self.adapter {
             return AdapterSelection::Named(name.clone());
         }
@@ -70,8 +70,8 @@ impl super::args::GpuOptions {
         }
         if std::env::var_os("SLURM_STEP_GPUS").is_some() || std::env::var_os("SLURM_JOB_GPUS").is_some() {
             let hardware: Vec<usize> =
-                rled::gpu::list_adapters().iter().enumerate().filter(|(_, a)| a.device_type != "Cpu").map(|(i, _)| i).collect();
-            if let Some(i) = rled::gpu::slurm_adapter_index(|k| std::env::var(k).ok(), &hardware) {
+                crate::gpu::list_adapters().iter().enumerate().filter(|(_, a)| a.device_type != "Cpu").map(|(i, _)| i).collect();
+            if let Some(i) = crate::gpu::slurm_adapter_index(|k| std::env::var(k).ok(), &hardware) {
                 return AdapterSelection::Index(i);
             }
         }
@@ -79,7 +79,7 @@ impl super::args::GpuOptions {
     }
 
     pub fn checked(self) -> Result<Self> {
-        let max = rled::gpu::MAX_STEPS_PER_DISPATCH;
+        let max = crate::gpu::MAX_STEPS_PER_DISPATCH;
         if self.steps_per_dispatch == 0 || self.steps_per_dispatch > max {
             return usage(format!(
                 "--steps-per-dispatch must be between 1 and {max} (the step tables of one submission take 64 KiB per 185 steps in f64), got {}",
@@ -105,13 +105,13 @@ impl super::args::BackendOptions {
 
     /// Opens the backend, on `pool`'s threads, lost at the batch
     /// `RLED_FAULT` names, if any (a test hook: [`LosesBatch`]).
-    pub fn open(&self, pool: &rayon::ThreadPool) -> Result<LosesBatch<rled::backend::Runner>> {
+    pub fn open(&self, pool: &rayon::ThreadPool) -> Result<LosesBatch<crate::backend::Runner>> {
         self.check_adapter()?;
         let gpu = self.gpu.clone().checked()?;
         let precision = self.precision.map(Into::into);
         let adapter = gpu.selection();
         let runner = pool
-            .install(|| rled::backend::Runner::open(self.backend.into(), &adapter, precision, gpu.steps_per_dispatch))
+            .install(|| crate::backend::Runner::open(self.backend.into(), &adapter, precision, gpu.steps_per_dispatch))
             .map_err(|e| super::UsageError(e.to_string()))?;
         Ok(LosesBatch::from_env(runner, |l| GpuError::Batch {
             batch: l.batch,

@@ -2,7 +2,7 @@
 //! (temporary files removed, checkpoints kept and announced for
 //! `--resume`), then the process exits with 128 + the signal number.
 
-use rled::storage::io::{remove_temporary_files, stop_for_interrupt};
+use crate::storage::io::{remove_temporary_files, stop_for_interrupt};
 use std::sync::atomic::{AtomicI32, Ordering};
 
 /// The write end of the self-pipe the signal handler writes to.

@@ -4,15 +4,15 @@ use super::args::SimulateArgs;
 use super::output::{error, line, print};
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
-use rled::montecarlo::results::ResultsFile;
-use rled::montecarlo::run_info::{Command, RunInfo, RUN_KEY};
-use rled::montecarlo::sampling::Sampler;
-use rled::montecarlo::single::simulate_single;
-use rled::plant::PARAM_NAMES;
-use rled::scenario::Scenario;
-use rled::sim::trajectory::TRAJECTORY_COLUMNS;
-use rled::sim::{Outcome, Precision};
-use rled::storage::io::{read_arrow_file, write_f64_table};
+use crate::montecarlo::results::ResultsFile;
+use crate::montecarlo::run_info::{Command, RunInfo, RUN_KEY};
+use crate::montecarlo::sampling::Sampler;
+use crate::montecarlo::single::simulate_single;
+use crate::plant::PARAM_NAMES;
+use crate::scenario::Scenario;
+use crate::sim::trajectory::TRAJECTORY_COLUMNS;
+use crate::sim::{Outcome, Precision};
+use crate::storage::io::{read_arrow_file, write_f64_table};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -64,7 +64,7 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
     }
     let file = ResultsFile::read(path).map_err(|e| UsageError(format!("--from: {e}")))?;
     // Rows, values, sampled inputs and run record, as every reader checks them.
-    rled::montecarlo::checks::check_file(path, &file).map_err(|e| UsageError(format!("--from: {e}")))?;
+    crate::montecarlo::checks::check_file(path, &file).map_err(|e| UsageError(format!("--from: {e}")))?;
     let run = &file.run;
     let grid =
         match &run.design {
@@ -166,8 +166,8 @@ pub fn run(args: SimulateArgs) -> Result<ExitCode> {
     }
     if !args.no_plots && finished.len() > 1 {
         let path = base.join("compare_errors.png");
-        let runs: Vec<(&Scenario, &rled::montecarlo::single::SingleRun)> = finished.iter().map(|(s, r)| (*s, r)).collect();
-        rled::output::report::compared_error_plot(&runs, &path)?;
+        let runs: Vec<(&Scenario, &crate::montecarlo::single::SingleRun)> = finished.iter().map(|(s, r)| (*s, r)).collect();
+        crate::output::report::compared_error_plot(&runs, &path)?;
         line(&format!("wrote {}", path.display()))?;
     }
     Ok(code)
@@ -181,7 +181,7 @@ fn simulate_one(
     dir: &Path,
     args: &SimulateArgs,
     sweep_row: Option<&SweepRow>,
-) -> Result<(ExitCode, Option<rled::montecarlo::single::SingleRun>)> {
+) -> Result<(ExitCode, Option<crate::montecarlo::single::SingleRun>)> {
     let integ = scenario.integration();
     let save_every = args.save_every.unwrap_or_else(|| (integ.steps / 4000).max(1));
     let dir = dir.to_path_buf();
@@ -211,10 +211,10 @@ fn simulate_into(
     args: &SimulateArgs,
     sweep_row: Option<&SweepRow>,
     save_every: u64,
-) -> Result<(ExitCode, Option<rled::montecarlo::single::SingleRun>)> {
+) -> Result<(ExitCode, Option<crate::montecarlo::single::SingleRun>)> {
     let traj = dir.join("trajectory.arrow");
     // Looked at before it is opened: a FIFO there would block the read.
-    rled::storage::io::check_new_output(&traj, true)?;
+    crate::storage::io::check_new_output(&traj, true)?;
     if !ours_or_absent(&traj) {
         return usage(format!("{} exists and is not an rled trajectory: refusing to write over it; choose another --out", traj.display()));
     }
@@ -226,7 +226,7 @@ fn simulate_into(
     if let Outcome::Ok(stats) = &run.outcome {
         // The run's statistics, as a sweep row would hold them (null where
         // they do not exist), at full precision.
-        let values: serde_json::Map<String, serde_json::Value> = rled::sim::STATISTICS
+        let values: serde_json::Map<String, serde_json::Value> = crate::sim::STATISTICS
             .iter()
             .zip(stats.to_array())
             .map(|(s, v)| {
@@ -236,7 +236,7 @@ fn simulate_into(
         metadata.push((STATS_KEY.to_string(), serde_json::Value::Object(values).to_string()));
     }
     write_f64_table(&traj, &TRAJECTORY_COLUMNS, &run.recording.columns, &metadata, true).with_context(|| "writing the trajectory")?;
-    print(&rled::output::report::single_run_summary(scenario, &run))?;
+    print(&crate::output::report::single_run_summary(scenario, &run))?;
     let mut mismatch = false;
     if let Some(row) = sweep_row {
         let of = row.design.map_or(String::new(), |d| format!(" under design {d}"));
@@ -279,7 +279,7 @@ fn simulate_into(
     match run.outcome {
         Outcome::Ok(_) => {
             if !args.no_plots {
-                for p in rled::output::report::single_run_plots(scenario, &run, dir)? {
+                for p in crate::output::report::single_run_plots(scenario, &run, dir)? {
                     line(&format!("wrote {}", p.display()))?;
                 }
             }

@@ -1,15 +1,15 @@
 //! `rled slurm`: a sweep as a Slurm job array, one shard per task, and the
 //! job that merges the shards and reports on them (docs/cluster.md). The
 //! shard of each task and the words of the scripts are the library's
-//! (`rled::montecarlo::slurm`).
+//! (`crate::montecarlo::slurm`).
 
 use super::args::SlurmArgs;
 use super::output::{line, print};
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
-use rled::montecarlo::slurm::{is_slurm_time, sh, slurm_time};
-use rled::montecarlo::sweep::CpuRunner;
-use rled::storage::io::{check_new_output, write_atomic};
+use crate::montecarlo::slurm::{is_slurm_time, sh, slurm_time};
+use crate::montecarlo::sweep::CpuRunner;
+use crate::storage::io::{check_new_output, write_atomic};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -25,19 +25,19 @@ fn check_time(t: &str) -> Result<()> {
 /// Measures this machine on a short piece of the sweep (one thread, one
 /// lane group of arms, at most 4000 steps): arm-steps per second per
 /// thread, and how it was measured.
-fn pilot(scenario: &rled::scenario::Scenario, sampling: &rled::scenario::Sampling, seed: u64) -> Result<(f64, String)> {
-    use rled::montecarlo::sampling::Sampler;
-    use rled::montecarlo::sweep::BatchRunner;
+fn pilot(scenario: &crate::scenario::Scenario, sampling: &crate::scenario::Sampling, seed: u64) -> Result<(f64, String)> {
+    use crate::montecarlo::sampling::Sampler;
+    use crate::montecarlo::sweep::BatchRunner;
     let steps = scenario.integration().steps.min(4000);
     let short = scenario.clone().with_overrides(None, Some(scenario.dt() * steps as f64)).map_err(|e| UsageError(e.to_string()))?;
-    let width = rled::sim::group_width(rled::sim::Precision::F64, rled::numeric::SimdPath::current());
+    let width = crate::sim::group_width(crate::sim::Precision::F64, crate::numeric::SimdPath::current());
     let sampler = Sampler::new(scenario, sampling, seed, width as u64);
     let samples: Vec<_> = (0..width as u64).map(|i| sampler.sample(i)).collect();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().context("starting the pilot's thread")?;
     let progress = std::sync::atomic::AtomicU64::new(0);
     let t0 = Instant::now();
     let runs = short.integration().steps;
-    pool.install(|| CpuRunner::new(rled::sim::Precision::F64).run_batch(&short, 0, &samples, &progress)).unwrap_or_else(|e| match e {});
+    pool.install(|| CpuRunner::new(crate::sim::Precision::F64).run_batch(&short, 0, &samples, &progress)).unwrap_or_else(|e| match e {});
     let elapsed = t0.elapsed().as_secs_f64().max(1e-6);
     let rate = (width as u64 * runs) as f64 / elapsed;
     Ok((rate, format!("a pilot of {width} arms × {runs} steps on one CPU thread of this machine ran at {rate:.3e} arm-steps/s")))
@@ -90,7 +90,7 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
     let scenario = a.rows.with_design(a.horizon.load_sweep(&a.scenario)?)?;
     let sampling = scenario.sampling().cloned().expect("load_sweep checks it");
     let arms = a.arms.unwrap_or(sampling.default_arms());
-    if arms == 0 || arms > rled::scenario::MAX_ARMS {
+    if arms == 0 || arms > crate::scenario::MAX_ARMS {
         return usage(format!("--arms must be between 1 and 2^40, got {arms}"));
     }
     let seed = a.seed.unwrap_or(sampling.seed);
@@ -130,7 +130,7 @@ pub fn run(a: SlurmArgs) -> Result<ExitCode> {
     };
     sweep_flags.extend(["--backend".into(), backend.into()]);
     if let Some(p) = a.run.precision {
-        sweep_flags.extend(["--precision".into(), rled::sim::Precision::from(p).name().into()]);
+        sweep_flags.extend(["--precision".into(), crate::sim::Precision::from(p).name().into()]);
     }
     if let Some(adapter) = &a.run.gpu.adapter {
         sweep_flags.extend(["--adapter".into(), adapter.clone()]);

@@ -7,14 +7,14 @@ use super::progress::Progress;
 use super::{usage, UsageError};
 use anyhow::{Context, Result};
 use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray};
-use rled::backend::Runner;
-use rled::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
-use rled::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
-use rled::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
-use rled::montecarlo::shard::Shard;
-use rled::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, SweepSettings};
-use rled::scenario::{Scenario, MAX_ARMS};
-use rled::storage::io;
+use crate::backend::Runner;
+use crate::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
+use crate::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
+use crate::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
+use crate::montecarlo::shard::Shard;
+use crate::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, SweepSettings};
+use crate::scenario::{Scenario, MAX_ARMS};
+use crate::storage::io;
 use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -56,7 +56,7 @@ impl super::args::RowOptions {
 /// `--shard`: K/N, or from the Slurm job array the task runs in.
 fn parse_shard(text: &str) -> Result<Shard> {
     if text == "slurm" || text.starts_with("slurm/") {
-        return rled::montecarlo::slurm::array_shard(text, |k| std::env::var(k).ok()).map_err(|e| UsageError(e.to_string()).into());
+        return crate::montecarlo::slurm::array_shard(text, |k| std::env::var(k).ok()).map_err(|e| UsageError(e.to_string()).into());
     }
     Shard::parse(text).map_err(|e| UsageError(e.to_string()).into())
 }
@@ -82,7 +82,7 @@ fn default_output(scenario: &Scenario, a: &SweepArgs, runner: &Runner, shard: Op
     if runner.backend() != "cpu" {
         name.push_str(&format!("-{}", runner.backend()));
     }
-    let default_precision = rled::backend::BackendChoice::Cpu.default_precision(runner.backend() == "gpu");
+    let default_precision = crate::backend::BackendChoice::Cpu.default_precision(runner.backend() == "gpu");
     if runner.precision() != default_precision {
         name.push_str(&format!("-{}", runner.precision().name()));
     }
@@ -202,7 +202,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
 
     // Before the shard goes into the name, which would hide a trailing slash.
     if let Some(out) = &a.out {
-        if let Some(why) = rled::storage::paths::unusable_output(out) {
+        if let Some(why) = crate::storage::paths::unusable_output(out) {
             return usage(format!("--out {}: {why}", out.display()));
         }
     }
@@ -369,7 +369,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         scenario.t_end()
     );
     out += &format!("  {} ok, {} diverged, {} inside the design box", counts.ok, counts.diverged, counts.in_box);
-    if scenario.kind() == rled::scenario::ControllerKind::Robust {
+    if scenario.kind() == crate::scenario::ControllerKind::Robust {
         out += &format!(
             "; (47) held at every step on {}, from some t_hyp to the end on {} (Theorem 3.1 is checked there: rled report)",
             counts.bounding_held, counts.with_window

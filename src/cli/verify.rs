@@ -1,5 +1,5 @@
 //! `rled verify FILE…`: every checksum, row and sampled input of files rled
-//! wrote (`rled::montecarlo::checks::verify`), for a user who copied them
+//! wrote (`crate::montecarlo::checks::verify`), for a user who copied them
 //! off a cluster. Exit 0 when every file is intact, 2 when any is damaged.
 
 use super::args::VerifyArgs;
@@ -10,7 +10,7 @@ use std::process::ExitCode;
 pub fn run(a: VerifyArgs) -> Result<ExitCode> {
     let mut damaged = 0;
     for path in &a.files {
-        match rled::montecarlo::checks::verify(path) {
+        match crate::montecarlo::checks::verify(path) {
             Ok(ok) => line(&ok)?,
             Err(e) => {
                 damaged += 1;

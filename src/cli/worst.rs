@@ -9,16 +9,16 @@ use super::{usage, UsageError};
 use anyhow::{Context, Result};
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
-use rled::montecarlo::cmaes::default_population;
-use rled::montecarlo::results::ResultsLayout;
-use rled::montecarlo::resume::{check_resumable, open_checkpoint, resume_stored};
-use rled::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
-use rled::montecarlo::sampling::{ArmSample, SearchSpace};
-use rled::montecarlo::sweep::ArmRecord;
-use rled::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstError, WorstSettings};
-use rled::output::worst_report::{self, WorstContext};
-use rled::scenario::Scenario;
-use rled::storage::io::{self, check_new_output, write_atomic, Checkpoint};
+use crate::montecarlo::cmaes::default_population;
+use crate::montecarlo::results::ResultsLayout;
+use crate::montecarlo::resume::{check_resumable, open_checkpoint, resume_stored};
+use crate::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
+use crate::montecarlo::sampling::{ArmSample, SearchSpace};
+use crate::montecarlo::sweep::ArmRecord;
+use crate::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstError, WorstSettings};
+use crate::output::worst_report::{self, WorstContext};
+use crate::scenario::Scenario;
+use crate::storage::io::{self, check_new_output, write_atomic, Checkpoint};
 use std::collections::{HashMap, VecDeque};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -138,7 +138,7 @@ fn simulated_rows(batches: &[RecordBatch]) -> u64 {
 /// `path`: read back and held to the arm and its controller before it is
 /// kept (else why not).
 fn worst_scenario(
-    design: &rled::scenario::Scenario,
+    design: &crate::scenario::Scenario,
     rows: &[Evaluated],
     objective: &str,
     seed: u64,
@@ -155,7 +155,7 @@ fn worst_scenario(
         path.display()
     );
     let text = design.single_arm_text(&arm, &format!("{}_worst", design.name()), &header)?;
-    match rled::scenario::Scenario::parse(&text, "the worst arm's scenario") {
+    match crate::scenario::Scenario::parse(&text, "the worst arm's scenario") {
         Ok(s) if s.single_arm() == arm && s.controller_for(&arm) == design.controller_for(&arm) => {
             write_atomic(path, text.as_bytes(), force).map_err(|e| e.to_string())
         }
@@ -165,7 +165,7 @@ fn worst_scenario(
 }
 
 /// The default population is rounded up to a multiple of this: the widest
-/// lane group of any CPU path (`rled::numeric::SimdPath::widths`) and a
+/// lane group of any CPU path (`crate::numeric::SimdPath::widths`) and a
 /// multiple of every narrower one, so that no lane is padded anywhere.
 const POPULATION_MULTIPLE: usize = 16;
 
@@ -197,7 +197,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
         ));
     }
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{}_worst-{}.arrow", scenario.name(), a.objective)));
-    if let Some(why) = rled::storage::paths::unusable_output(&path) {
+    if let Some(why) = crate::storage::paths::unusable_output(&path) {
         return usage(format!("--out {}: {why}", path.display()));
     }
     if same_file(&path, Path::new(&a.scenario)) {
@@ -230,7 +230,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
     // Every design: Monte Carlo's budget, then the search's (its first
     // generation Monte Carlo's first arms again).
     info.arm_range = Some(ArmRange { first: 0, end: designs.len() as u64 * 2 * a.budget });
-    info.design = scenario.design().map(rled::montecarlo::run_info::DesignInfo::new);
+    info.design = scenario.design().map(crate::montecarlo::run_info::DesignInfo::new);
     let metadata: Vec<(String, String)> = vec![
         (RUN_KEY.into(), info.to_json()),
         ("rled.objective".into(), a.objective.clone()),
@@ -359,7 +359,7 @@ pub fn run(a: WorstArgs) -> Result<ExitCode> {
                     .params
                     .iter()
                     .zip(&g.designs[d])
-                    .map(|(p, v)| format!("{} = {}", p.name(), rled::output::sweep_report::short(*v)))
+                    .map(|(p, v)| format!("{} = {}", p.name(), crate::output::sweep_report::short(*v)))
                     .collect();
                 format!("design {d}: {}", values.join(", "))
             });

@@ -1,8 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use rled::plant::ArmParams;
-use rled::scenario::Scenario;
+use rled::ArmParams;
+use rled::Scenario;
 use std::path::PathBuf;
 
 /// SplitMix64: a tiny deterministic generator for test inputs.
