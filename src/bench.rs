@@ -12,28 +12,28 @@ use std::time::Instant;
 
 /// Median and spread of repeated timings.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Measured {
+pub(crate) struct Measured {
     pub median: f64,
     pub min: f64,
     pub max: f64,
 }
 
 impl Measured {
-    pub fn of(mut v: Vec<f64>) -> Measured {
+    pub(crate) fn of(mut v: Vec<f64>) -> Measured {
         v.sort_by(|a, b| a.total_cmp(b));
         Measured { median: v[v.len() / 2], min: v[0], max: v[v.len() - 1] }
     }
 }
 
 /// The first `n` arms of a scenario's sweep.
-pub fn bench_arms(scenario: &Scenario, n: u64) -> Vec<ArmSample> {
+pub(crate) fn bench_arms(scenario: &Scenario, n: u64) -> Vec<ArmSample> {
     let sampling = scenario.sampling().expect("a sweep scenario");
     let sampler = Sampler::new(scenario, sampling, sampling.seed, n);
     (0..n).map(|i| sampler.sample(i)).collect()
 }
 
 /// Runs `f` `repeats` times and returns arm-steps/s statistics.
-pub fn arm_steps_per_second(arm_steps: f64, repeats: usize, mut f: impl FnMut()) -> Measured {
+pub(crate) fn arm_steps_per_second(arm_steps: f64, repeats: usize, mut f: impl FnMut()) -> Measured {
     let v = (0..repeats.max(1))
         .map(|_| {
             let t0 = Instant::now();
@@ -49,7 +49,7 @@ pub fn arm_steps_per_second(arm_steps: f64, repeats: usize, mut f: impl FnMut())
 /// FMA throughput of this machine: (GFLOP/s f64, GFLOP/s f32, vector width
 /// used) for one thread, the best of three runs (the first ones also warm the
 /// core up); an FMA counts as 2 floating-point operations.
-pub fn fma_peak_one_thread() -> (f64, f64, &'static str) {
+pub(crate) fn fma_peak_one_thread() -> (f64, f64, &'static str) {
     let runs = [fma_peak_once(), fma_peak_once(), fma_peak_once()];
     (runs.iter().map(|r| r.0).fold(0.0, f64::max), runs.iter().map(|r| r.1).fold(0.0, f64::max), runs[0].2)
 }
@@ -173,16 +173,16 @@ fn count(n: u64) {
 /// and selects not counted). exp: reduction 7, polynomial 8, r² and the
 /// rational step 9, ldexp 9 (k/2, trunc, k − k/2, two biased exponents of 2
 /// each, two multiplications).
-pub const SIN_COS_FLOPS: u64 = 48;
-pub const SIN_OR_COS_FLOPS: u64 = 48;
-pub const EXP_FLOPS: u64 = 7 + 8 + 9 + 9;
-pub const TANH_FLOPS: u64 = EXP_FLOPS + 5;
+pub(crate) const SIN_COS_FLOPS: u64 = 48;
+pub(crate) const SIN_OR_COS_FLOPS: u64 = 48;
+pub(crate) const EXP_FLOPS: u64 = 7 + 8 + 9 + 9;
+pub(crate) const TANH_FLOPS: u64 = EXP_FLOPS + 5;
 
 /// An f64 that counts the floating-point operations done on it: +, −, ×, ÷,
 /// √ and comparisons/selects count 1; transcendental functions count what
 /// their `soft_math` implementations do.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Counted(pub f64);
+pub(crate) struct Counted(pub f64);
 
 macro_rules! counted_op {
     ($tr:ident, $f:ident, $op:tt, $tra:ident, $fa:ident) => {
@@ -297,7 +297,7 @@ impl Lanes for Counted {
 
 /// The floating-point operations of one arm-step.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct OperationCount {
+pub(crate) struct OperationCount {
     /// Each arm's own work (RK4 with 3 control and 3 plant evaluations, k1
     /// from the model.md §6 monitoring, and the statistics), per arm-step.
     pub per_arm: f64,
@@ -325,7 +325,7 @@ pub struct OperationCount {
 
 impl OperationCount {
     /// Operations per arm-step when `width` arms share the per-step work.
-    pub fn per_arm_step(&self, width: usize) -> f64 {
+    pub(crate) fn per_arm_step(&self, width: usize) -> f64 {
         self.per_arm + self.shared_per_step / width as f64
     }
 }
@@ -333,7 +333,7 @@ impl OperationCount {
 /// The operations of one arm-step, counted by running `steps` steps of the
 /// scenario's first arm on [`Counted`] (the shared trajectory, which the
 /// step loop evaluates in f64, is counted separately on [`Counted`] too).
-pub fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> OperationCount {
+pub(crate) fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> OperationCount {
     let s = scenario.clone().with_overrides(None, Some(scenario.dt() * steps as f64)).expect("valid");
     let sample = bench_arms(&s, 1)[0];
     let arm = sample.arm.map(Counted::from_f64);

@@ -4,8 +4,8 @@
 mod common;
 
 use arrow_array::{Array, Float64Array};
-use rled::internals::TRAJECTORY_COLUMNS;
 use rled::internals::read_arrow_file;
+use rled::internals::TRAJECTORY_COLUMNS;
 use std::process::Command;
 
 #[test]

@@ -5,15 +5,15 @@ mod common;
 
 use common::{edited, parse, scenario_text};
 use rled::internals::arm_theory;
-use rled::internals::{fictitious_current_with_rate, Controller, ErrorState, Law, Signals};
-use rled::simulate_single;
-use rled::internals::V2;
-use rled::internals::{link_acceleration};
-use rled::{State};
-use rled::Scenario;
+use rled::internals::link_acceleration;
 use rled::internals::signals_at;
+use rled::internals::V2;
+use rled::internals::{fictitious_current_with_rate, Controller, ErrorState, Law, Signals};
 use rled::internals::{simulate, Arm, Observer, Step};
-use rled::{Outcome};
+use rled::simulate_single;
+use rled::Outcome;
+use rled::Scenario;
+use rled::State;
 
 /// The signals at t of an arm's run.
 fn signals(c: &Controller<f64>, arm: &Arm<f64>, t: f64) -> Signals<f64> {
@@ -279,10 +279,10 @@ fn monitoring_gives_the_robust_control_and_the_tracking_bit_for_bit() {
 /// on `e_tail_max` and 5.2e-2 on `edot_tail_max`).
 #[test]
 fn f32_keeps_the_tail_statistics_of_f64_over_the_full_horizon() {
-    use rled::Sampler;
-    use rled::{BatchRunner, CpuRunner};
-    use rled::{compare, CHECKS};
     use rled::internals::Class;
+    use rled::Sampler;
+    use rled::{compare, CHECKS};
+    use rled::{BatchRunner, CpuRunner};
     use rled::{Precision, STATISTICS};
     let s = parse(&scenario_text("mc_robust_box50"));
     let sampling = s.sampling().cloned().unwrap();

@@ -7,12 +7,12 @@
 mod common;
 
 use common::{edited, parse};
-use rled::{DispatchSettings, Gpu, GpuRunner};
+use rled::Precision;
+use rled::Scenario;
+use rled::{compare, CHECKS};
 use rled::{ArmSample, Sampler};
 use rled::{BatchRunner, CpuRunner};
-use rled::{compare, CHECKS};
-use rled::Scenario;
-use rled::Precision;
+use rled::{DispatchSettings, Gpu, GpuRunner};
 use std::sync::atomic::AtomicU64;
 
 fn main() -> std::process::ExitCode {

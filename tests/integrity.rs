@@ -9,8 +9,8 @@ mod common;
 
 use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
 use common::{describe, ok, refused, run, s, tmpdir};
-use rled::ResultsFile;
 use rled::internals::{read_file, read_stream};
+use rled::ResultsFile;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Output;

@@ -11,9 +11,9 @@ mod common;
 
 use libtest_mimic::{Arguments, Failed, Trial};
 use rled::Sampler;
-use rled::{ArmRecord, BatchRunner, CpuRunner};
-use rled::SimdPath;
 use rled::Scenario;
+use rled::SimdPath;
+use rled::{ArmRecord, BatchRunner, CpuRunner};
 use rled::{ArmStats, Outcome, Precision};
 use std::sync::atomic::AtomicU64;
 

@@ -5,10 +5,10 @@ mod common;
 
 use common::TestRng;
 use nalgebra::{Matrix2, SymmetricEigen};
-use rled::internals::{M2, V2};
-use rled::internals::{coriolis_matrix, gravity, mass_matrix, mechanical_energy, plant_derivative, potential_energy};
-use rled::{ArmParams, State};
 use rled::internals::rk4;
+use rled::internals::{coriolis_matrix, gravity, mass_matrix, mechanical_energy, plant_derivative, potential_energy};
+use rled::internals::{M2, V2};
+use rled::{ArmParams, State};
 
 fn to_na(m: &M2<f64>) -> Matrix2<f64> {
     Matrix2::new(m.a11, m.a12, m.a21, m.a22)

@@ -8,8 +8,8 @@ mod common;
 
 use arrow_array::RecordBatch;
 use common::{describe as text, files, ok, refused, rled, run, run_env, s, tmpdir};
-use rled::ResultsFile;
 use rled::ArmRange;
+use rled::ResultsFile;
 use std::path::Path;
 use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};

@@ -9,15 +9,15 @@
 //! `rled bench`'s; both go into docs/benchmarks.md.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use rled::internals::{group_width, run_group, Arm, Integration};
+use rled::internals::{initial_state, rk4_step, signals_at, step_start_derivative, StageShifts, StepSignals};
 use rled::internals::{monitor, Controller, ErrorState};
-use rled::{ArmSample, Sampler};
 use rled::internals::{soft_math, soft_math::single};
 use rled::internals::{Real, V2};
-use rled::{SimdPath};
+use rled::Precision;
 use rled::Scenario;
-use rled::internals::{initial_state, rk4_step, signals_at, step_start_derivative, StageShifts, StepSignals};
-use rled::internals::{group_width, run_group, Arm, Integration};
-use rled::{Precision};
+use rled::SimdPath;
+use rled::{ArmSample, Sampler};
 use std::hint::black_box;
 use std::time::Duration;
 

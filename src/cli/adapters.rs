@@ -5,7 +5,7 @@ use super::output::print;
 use anyhow::Result;
 use std::process::ExitCode;
 
-pub fn run() -> Result<ExitCode> {
+pub(super) fn run() -> Result<ExitCode> {
     use crate::numeric::SimdPath;
     let current = SimdPath::current();
     let names: Vec<&str> = SimdPath::available().iter().map(|p| p.name()).collect();

@@ -8,13 +8,13 @@ use std::path::PathBuf;
 /// electrically-driven robot arm over its whole uncertainty box?
 #[derive(Parser, Debug)]
 #[command(name = "rled", version, about, long_about = None)]
-pub struct Cli {
+pub(super) struct Cli {
     #[command(subcommand)]
     pub command: Command,
 }
 
 #[derive(Subcommand, Debug)]
-pub enum Command {
+pub(super) enum Command {
     /// Simulate a scenario's single arm; write trajectory.arrow, plots and a summary.
     Simulate(SimulateArgs),
     /// Monte Carlo sweep: sampled arms, one row of statistics per arm in an Arrow file.
@@ -75,7 +75,7 @@ impl From<BackendArg> for crate::backend::BackendChoice {
 }
 
 #[derive(Args, Debug)]
-pub struct BenchArgs {
+pub(super) struct BenchArgs {
     /// Largest arm count measured (of 10^2, 10^3, …: 10^6 and 10^7 fill a large GPU).
     #[arg(long, default_value_t = 100_000)]
     pub max_arms: u64,
@@ -103,7 +103,7 @@ pub struct BenchArgs {
 
 /// Overrides of the scenario's integration settings, shared by the commands.
 #[derive(Args, Debug, Clone, Copy)]
-pub struct Horizon {
+pub(super) struct Horizon {
     /// Override the horizon T [s].
     #[arg(long)]
     pub t_end: Option<f64>,
@@ -114,7 +114,7 @@ pub struct Horizon {
 
 /// How the GPU backend is chosen and driven, shared by sweep and validate.
 #[derive(Args, Debug, Clone)]
-pub struct GpuOptions {
+pub(super) struct GpuOptions {
     /// Pick the GPU adapter whose name contains this (case-insensitive); see `rled adapters`.
     #[arg(long, value_name = "SUBSTRING", conflicts_with = "adapter_index")]
     pub adapter: Option<String>,
@@ -132,7 +132,7 @@ pub struct GpuOptions {
 /// The design grid, the dt/2 check and the batching of a sweep, shared by
 /// sweep and slurm (which passes them to each task's sweep).
 #[derive(Args, Debug, Clone)]
-pub struct RowOptions {
+pub(super) struct RowOptions {
     /// A design sweep: run the arms under every design of these values, e.g.
     /// `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]).
     #[arg(long, value_name = "NAME=V1,V2,…")]
@@ -151,7 +151,7 @@ pub struct RowOptions {
 /// What to do with the outputs and checkpoint of an earlier run of the same
 /// command, shared by sweep and worst.
 #[derive(Args, Debug, Clone, Copy)]
-pub struct Rerun {
+pub(super) struct Rerun {
     /// Replace existing output files, and start over where an earlier run left a checkpoint.
     #[arg(long)]
     pub force: bool,
@@ -163,7 +163,7 @@ pub struct Rerun {
 
 /// Where and in which precision the arms run, shared by sweep and worst.
 #[derive(Args, Debug, Clone)]
-pub struct BackendOptions {
+pub(super) struct BackendOptions {
     /// Floating-point precision [default: f64 on the CPU, f32 on the GPU].
     #[arg(long, value_enum)]
     pub precision: Option<PrecisionArg>,
@@ -175,7 +175,7 @@ pub struct BackendOptions {
 }
 
 #[derive(Args, Debug)]
-pub struct ValidateArgs {
+pub(super) struct ValidateArgs {
     /// Scenario file with a [sampling] table, or a built-in name.
     #[arg(default_value = "mc_robust_box50")]
     pub scenario: String,
@@ -192,7 +192,7 @@ pub struct ValidateArgs {
 }
 
 #[derive(Args, Debug)]
-pub struct SweepArgs {
+pub(super) struct SweepArgs {
     /// Scenario file with a [sampling] table, or a built-in name.
     #[arg(default_value = "mc_robust_box50")]
     pub scenario: String,
@@ -228,7 +228,7 @@ pub struct SweepArgs {
 }
 
 #[derive(Args, Debug)]
-pub struct MergeArgs {
+pub(super) struct MergeArgs {
     /// Output file (it must not exist, unless --force).
     pub out: PathBuf,
     /// The files of one sweep: shards, or merges of shards.
@@ -243,14 +243,14 @@ pub struct MergeArgs {
 }
 
 #[derive(Args, Debug)]
-pub struct VerifyArgs {
+pub(super) struct VerifyArgs {
     /// The files to check.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
 }
 
 #[derive(Args, Debug)]
-pub struct ReportArgs {
+pub(super) struct ReportArgs {
     /// A sweep results file.
     pub file: PathBuf,
     /// Do not draw the PNG plots.
@@ -259,7 +259,7 @@ pub struct ReportArgs {
 }
 
 #[derive(Args, Debug)]
-pub struct SimulateArgs {
+pub(super) struct SimulateArgs {
     /// Scenario files, or names of built-in scenarios (paper_fig1, paper_fig2, ...). With
     /// several, each runs into <out>/<its name> and their errors are drawn on common axes
     /// in <out>/compare_errors.png (--out default: results).
@@ -289,7 +289,7 @@ pub struct SimulateArgs {
 }
 
 #[derive(Args, Debug)]
-pub struct WorstArgs {
+pub(super) struct WorstArgs {
     /// Scenario file with a [sampling] table, or a built-in name.
     #[arg(default_value = "mc_robust_box50")]
     pub scenario: String,
@@ -297,7 +297,7 @@ pub struct WorstArgs {
     #[arg(long, default_value_t = 4096)]
     pub budget: u64,
     /// The statistic to maximize: a statistics or theory column of the results (e_tail_max, e_ratio, uE_abs_max, ...).
-    #[arg(long, default_value = "e_tail_max")]
+    #[arg(long, default_value = crate::montecarlo::worst::DEFAULT_OBJECTIVE)]
     pub objective: String,
     /// Seed of the Monte Carlo arms and of the search [default: the scenario's].
     #[arg(long)]
@@ -327,7 +327,7 @@ pub struct WorstArgs {
 }
 
 #[derive(Args, Debug)]
-pub struct SlurmArgs {
+pub(super) struct SlurmArgs {
     /// Scenario file with a [sampling] table, or a built-in name.
     #[arg(default_value = "mc_robust_box50")]
     pub scenario: String,

@@ -2,12 +2,12 @@
 
 use super::args::BenchArgs;
 use super::usage;
-use anyhow::{Context, Result};
 use crate::bench::{arm_steps_per_second, bench_arms, flops_per_arm_step, fma_peak_one_thread, Measured, OperationCount};
 use crate::gpu::{DispatchSettings, Gpu, GpuRunner};
 use crate::montecarlo::sweep::{BatchRunner, CpuRunner};
 use crate::scenario::Scenario;
 use crate::sim::{chunk_width, Precision};
+use anyhow::{Context, Result};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicU64;
 
@@ -21,7 +21,7 @@ macro_rules! say {
     };
 }
 
-pub fn run(a: BenchArgs) -> Result<ExitCode> {
+pub(super) fn run(a: BenchArgs) -> Result<ExitCode> {
     if a.steps == 0 || a.repeats == 0 || a.max_arms < 100 || a.steps > 1_000_000 || a.repeats > 100 || a.max_arms > 100_000_000 {
         return usage("--steps must be between 1 and 10^6, --repeats between 1 and 100, --max-arms between 100 and 10^8");
     }

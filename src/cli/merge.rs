@@ -3,12 +3,12 @@
 use super::args::MergeArgs;
 use super::output::{error, line};
 use super::usage;
-use anyhow::Result;
 use crate::montecarlo::merge::{merge, MergeError};
 use crate::storage::io::IoError;
+use anyhow::Result;
 use std::process::ExitCode;
 
-pub fn run(a: MergeArgs) -> Result<ExitCode> {
+pub(super) fn run(a: MergeArgs) -> Result<ExitCode> {
     let merged = match merge(&a.inputs, &a.out, a.allow_incomplete, a.force) {
         Ok(m) => m,
         Err(MergeError::Refused(msg)) => return usage(msg),

@@ -6,23 +6,23 @@ use anyhow::{Context, Result};
 use std::io::Write;
 
 /// Writes `text` to stdout, flushed.
-pub fn print(text: &str) -> Result<()> {
+pub(super) fn print(text: &str) -> Result<()> {
     let mut out = std::io::stdout().lock();
     out.write_all(text.as_bytes()).and_then(|()| out.flush()).context("writing to standard output")
 }
 
 /// Writes one line to stdout.
-pub fn line(text: &str) -> Result<()> {
+pub(super) fn line(text: &str) -> Result<()> {
     print(&format!("{text}\n"))
 }
 
 /// Writes one line to stderr; a stderr that cannot be written to is ignored
 /// (there is nowhere left to say so).
-pub fn error(text: &str) {
+pub(super) fn error(text: &str) {
     let _ = writeln!(std::io::stderr().lock(), "{text}");
 }
 
 /// Whether an error is a write into a closed pipe.
-pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
+pub(super) fn is_broken_pipe(err: &anyhow::Error) -> bool {
     err.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe))
 }

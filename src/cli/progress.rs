@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-pub fn format_duration(s: f64) -> String {
+pub(super) fn format_duration(s: f64) -> String {
     if !s.is_finite() {
         return "?".into();
     }
@@ -21,14 +21,14 @@ pub fn format_duration(s: f64) -> String {
     }
 }
 
-pub struct Progress {
+pub(super) struct Progress {
     done: Arc<AtomicBool>,
     handle: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Progress {
     /// Counts `counter` up to `total` arms; `already` of them were done before (a resume).
-    pub fn start(counter: Arc<AtomicU64>, total: u64, already: u64, visible: bool) -> Progress {
+    pub(super) fn start(counter: Arc<AtomicU64>, total: u64, already: u64, visible: bool) -> Progress {
         let done = Arc::new(AtomicBool::new(false));
         if !visible {
             return Progress { done, handle: None };
@@ -63,7 +63,7 @@ impl Progress {
         Progress { done, handle: Some(handle) }
     }
 
-    pub fn finish(mut self) {
+    pub(super) fn finish(mut self) {
         self.done.store(true, Ordering::Relaxed);
         if let Some(h) = self.handle.take() {
             let _ = h.join();

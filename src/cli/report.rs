@@ -3,11 +3,11 @@
 use super::args::ReportArgs;
 use super::output::{error, line, print};
 use super::UsageError;
-use anyhow::{Context, Result};
 use crate::montecarlo::results::ResultsFile;
 use crate::output::html;
 use crate::output::sweep_report::{SweepReport, THEOREM_SLACK};
 use crate::storage::io::{move_into_place, temporary_path, AtomicFile, IoError};
+use anyhow::{Context, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -81,7 +81,7 @@ pub(super) fn staging_folder(dir: &Path) -> Result<PathBuf> {
     Ok(staging)
 }
 
-pub fn run(a: ReportArgs) -> Result<ExitCode> {
+pub(super) fn run(a: ReportArgs) -> Result<ExitCode> {
     let results = ResultsFile::read(&a.file).map_err(|e| UsageError(e.to_string()))?;
     // As merge does: rows against the run record, values, sampled inputs.
     crate::montecarlo::checks::check_file(&a.file, &results).map_err(|e| UsageError(format!("{e}; refusing to report on it")))?;

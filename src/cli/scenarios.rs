@@ -2,14 +2,14 @@
 
 use super::args::Horizon;
 use super::usage;
-use anyhow::Result;
 use crate::gpu::GpuError;
 use crate::montecarlo::fault::LosesBatch;
 use crate::scenario::Scenario;
+use anyhow::Result;
 use std::path::Path;
 
 /// Built-in scenarios, compiled into the binary.
-pub const BUILTIN_SCENARIOS: [(&str, &str); 5] = [
+pub(super) const BUILTIN_SCENARIOS: [(&str, &str); 5] = [
     ("paper_fig1", include_str!("../../scenarios/paper_fig1.toml")),
     ("paper_fig2", include_str!("../../scenarios/paper_fig2.toml")),
     ("mc_robust_box50", include_str!("../../scenarios/mc_robust_box50.toml")),
@@ -18,7 +18,7 @@ pub const BUILTIN_SCENARIOS: [(&str, &str); 5] = [
 ];
 
 /// A path to a scenario file, or a built-in scenario's name.
-pub fn load(arg: &str) -> Result<Scenario> {
+pub(super) fn load(arg: &str) -> Result<Scenario> {
     let path = Path::new(arg);
     let result = if path.exists() {
         Scenario::load(path)
@@ -40,7 +40,7 @@ fn check_positive(flag: &str, v: Option<f64>) -> Result<()> {
 
 impl Horizon {
     /// Loads the scenario (file or built-in name) and applies the overrides.
-    pub fn load(&self, scenario: &str) -> Result<Scenario> {
+    pub(super) fn load(&self, scenario: &str) -> Result<Scenario> {
         check_positive("--dt", self.dt)?;
         check_positive("--t-end", self.t_end)?;
         load(scenario)?.with_overrides(self.dt, self.t_end).map_err(|e| super::UsageError(e.to_string()).into())
@@ -48,7 +48,7 @@ impl Horizon {
 
     /// [`Horizon::load`] for a command that samples arms: the scenario must
     /// have a [sampling] table.
-    pub fn load_sweep(&self, scenario: &str) -> Result<Scenario> {
+    pub(super) fn load_sweep(&self, scenario: &str) -> Result<Scenario> {
         let scenario = self.load(scenario)?;
         if scenario.sampling().is_none() {
             return usage(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", scenario.name()));
@@ -60,7 +60,7 @@ impl Horizon {
 impl super::args::GpuOptions {
     /// The adapter asked for: by name, by index, or inside a Slurm job with
     /// GPUs the one Slurm gave this task; else the best.
-    pub fn selection(&self) -> crate::gpu::AdapterSelection {
+    pub(super) fn selection(&self) -> crate::gpu::AdapterSelection {
         use crate::gpu::AdapterSelection;
         if let Some(name) = &self.adapter {
             return AdapterSelection::Named(name.clone());
@@ -78,7 +78,7 @@ impl super::args::GpuOptions {
         AdapterSelection::Best
     }
 
-    pub fn checked(self) -> Result<Self> {
+    pub(super) fn checked(self) -> Result<Self> {
         let max = crate::gpu::MAX_STEPS_PER_DISPATCH;
         if self.steps_per_dispatch == 0 || self.steps_per_dispatch > max {
             return usage(format!(
@@ -93,7 +93,7 @@ impl super::args::GpuOptions {
 impl super::args::BackendOptions {
     /// Refuses `--adapter`/`--adapter-index` with `--backend cpu`, where
     /// they would be ignored silently.
-    pub fn check_adapter(&self) -> Result<()> {
+    pub(super) fn check_adapter(&self) -> Result<()> {
         if matches!(self.backend, super::args::BackendArg::Cpu) && (self.gpu.adapter.is_some() || self.gpu.adapter_index.is_some()) {
             let flag = if self.gpu.adapter.is_some() { "--adapter" } else { "--adapter-index" };
             return super::usage(format!(
@@ -105,7 +105,7 @@ impl super::args::BackendOptions {
 
     /// Opens the backend, on `pool`'s threads, lost at the batch
     /// `RLED_FAULT` names, if any (a test hook: [`LosesBatch`]).
-    pub fn open(&self, pool: &rayon::ThreadPool) -> Result<LosesBatch<crate::backend::Runner>> {
+    pub(super) fn open(&self, pool: &rayon::ThreadPool) -> Result<LosesBatch<crate::backend::Runner>> {
         self.check_adapter()?;
         let gpu = self.gpu.clone().checked()?;
         let precision = self.precision.map(Into::into);

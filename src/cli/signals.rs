@@ -16,7 +16,7 @@ extern "C" fn on_signal(sig: libc::c_int) {
 
 /// Installs the handlers; a thread waits on the self-pipe and does the
 /// cleanup outside the signal context.
-pub fn install() {
+pub(super) fn install() {
     let mut fds = [0 as libc::c_int; 2];
     // SAFETY: pipe(2) into a two-element array.
     if unsafe { libc::pipe(fds.as_mut_ptr()) } != 0 {
@@ -70,6 +70,6 @@ fn interrupted(sig: i32) -> ! {
 }
 
 /// Removes temporary files without a word (for a closed output pipe).
-pub fn cleanup_quietly() {
+pub(super) fn cleanup_quietly() {
     let _ = remove_temporary_files();
 }

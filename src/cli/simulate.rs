@@ -3,7 +3,6 @@
 use super::args::SimulateArgs;
 use super::output::{error, line, print};
 use super::{usage, UsageError};
-use anyhow::{Context, Result};
 use crate::montecarlo::results::ResultsFile;
 use crate::montecarlo::run_info::{Command, RunInfo, RUN_KEY};
 use crate::montecarlo::sampling::Sampler;
@@ -13,11 +12,12 @@ use crate::scenario::Scenario;
 use crate::sim::trajectory::TRAJECTORY_COLUMNS;
 use crate::sim::{Outcome, Precision};
 use crate::storage::io::{read_arrow_file, write_f64_table};
+use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// The trajectory's metadata key holding the run's statistics (JSON).
-pub const STATS_KEY: &str = "rled.stats";
+pub(super) const STATS_KEY: &str = "rled.stats";
 
 /// Whether `path` may be written: absent, or an earlier `rled simulate`'s
 /// trajectory (which a new run replaces); anything else is not ours.
@@ -133,7 +133,7 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
     Ok((single, SweepRow { arm, design, e_tail_max, diverged, computed_by, tolerance }))
 }
 
-pub fn run(args: SimulateArgs) -> Result<ExitCode> {
+pub(super) fn run(args: SimulateArgs) -> Result<ExitCode> {
     if args.save_every == Some(0) {
         return usage("--save-every must be at least 1");
     }

@@ -6,10 +6,10 @@
 use super::args::SlurmArgs;
 use super::output::{line, print};
 use super::{usage, UsageError};
-use anyhow::{Context, Result};
 use crate::montecarlo::slurm::{is_slurm_time, sh, slurm_time};
 use crate::montecarlo::sweep::CpuRunner;
 use crate::storage::io::{check_new_output, write_atomic};
+use anyhow::{Context, Result};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -56,7 +56,7 @@ fn check_script_value(what: &str, value: &str) -> Result<()> {
     }
 }
 
-pub fn run(a: SlurmArgs) -> Result<ExitCode> {
+pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
     if let Some(p) = &a.partition {
         check_script_value("--partition", p)?;
     }

@@ -5,8 +5,6 @@ use super::args::SweepArgs;
 use super::output::{error, line};
 use super::progress::Progress;
 use super::{usage, UsageError};
-use anyhow::{Context, Result};
-use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray};
 use crate::backend::Runner;
 use crate::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
@@ -15,6 +13,8 @@ use crate::montecarlo::shard::Shard;
 use crate::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, SweepSettings};
 use crate::scenario::{Scenario, MAX_ARMS};
 use crate::storage::io;
+use anyhow::{Context, Result};
+use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray};
 use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -41,7 +41,7 @@ fn parse_design(text: &str) -> Result<(String, Vec<f64>)> {
 
 impl super::args::RowOptions {
     /// `scenario` with the `--design` grid, if one is given.
-    pub fn with_design(&self, scenario: Scenario) -> Result<Scenario> {
+    pub(super) fn with_design(&self, scenario: Scenario) -> Result<Scenario> {
         if !self.design.is_empty() {
             let values = self.design.iter().map(|d| parse_design(d)).collect::<Result<Vec<_>>>()?;
             return scenario.with_design_grid(&values, self.design_zip).map_err(|e| UsageError(e.to_string()).into());
@@ -162,7 +162,7 @@ pub(super) fn check_threads(threads: Option<usize>) -> Result<()> {
     }
 }
 
-pub fn run(a: SweepArgs) -> Result<ExitCode> {
+pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
     check_threads(a.threads)?;
     if let Some(b) = a.rows.batch_size {
         if b == 0 || b > MAX_BATCH {

@@ -4,17 +4,17 @@
 use super::args::ValidateArgs;
 use super::output::{error, print};
 use super::usage;
-use anyhow::Result;
 use crate::gpu::{DispatchSettings, Gpu, GpuRunner};
 use crate::montecarlo::sampling::{ArmSample, Sampler};
 use crate::montecarlo::sweep::{ArmRecord, BatchRunner, CpuRunner};
 use crate::montecarlo::validation::{compare, marginal_arms, CHECKS};
 use crate::sim::{Precision, STATISTICS};
+use anyhow::Result;
 use std::process::ExitCode;
 use std::sync::atomic::AtomicU64;
 use std::time::Instant;
 
-pub fn run(a: ValidateArgs) -> Result<ExitCode> {
+pub(super) fn run(a: ValidateArgs) -> Result<ExitCode> {
     if a.arms == 0 || a.arms > 1 << 20 {
         return usage(format!("--arms must be between 1 and 2^20, got {}", a.arms));
     }

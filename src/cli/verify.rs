@@ -7,7 +7,7 @@ use super::output::{error, line};
 use anyhow::Result;
 use std::process::ExitCode;
 
-pub fn run(a: VerifyArgs) -> Result<ExitCode> {
+pub(super) fn run(a: VerifyArgs) -> Result<ExitCode> {
     let mut damaged = 0;
     for path in &a.files {
         match crate::montecarlo::checks::verify(path) {

@@ -6,9 +6,6 @@ use super::output::{error, line, print};
 use super::progress::Progress;
 use super::sweep::{check_threads, nothing_to_resume, resume_error, same_file, MAX_ARM_STEPS, REFERENCE_RATE};
 use super::{usage, UsageError};
-use anyhow::{Context, Result};
-use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
-use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use crate::montecarlo::cmaes::default_population;
 use crate::montecarlo::results::ResultsLayout;
 use crate::montecarlo::resume::{check_resumable, open_checkpoint, resume_stored};
@@ -19,6 +16,9 @@ use crate::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstErr
 use crate::output::worst_report::{self, WorstContext};
 use crate::scenario::Scenario;
 use crate::storage::io::{self, check_new_output, write_atomic, Checkpoint};
+use anyhow::{Context, Result};
+use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use std::collections::{HashMap, VecDeque};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -169,7 +169,7 @@ fn worst_scenario(
 /// multiple of every narrower one, so that no lane is padded anywhere.
 const POPULATION_MULTIPLE: usize = 16;
 
-pub fn run(a: WorstArgs) -> Result<ExitCode> {
+pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
     check_threads(a.threads)?;
     a.run.gpu.clone().checked()?;
     let scenario = a.horizon.load_sweep(&a.scenario)?;

@@ -226,7 +226,7 @@ pub fn tracking<S: Real>(reference: &Reference<S>, alpha: S, e: V2<S>, edot: V2<
 
 /// ρ_L (model.md §5); `qd` the link velocities q̇.
 #[inline(always)]
-pub fn rho_l<S: Real>(rho: &RhoL<S>, alpha: S, tr: &Tracking<S>, qd: V2<S>) -> S {
+pub(crate) fn rho_l<S: Real>(rho: &RhoL<S>, alpha: S, tr: &Tracking<S>, qd: V2<S>) -> S {
     match rho {
         RhoL::Box(b) => {
             let qd_norm = qd.norm();
@@ -247,7 +247,7 @@ pub fn rho_l<S: Real>(rho: &RhoL<S>, alpha: S, tr: &Tracking<S>, qd: V2<S>) -> S
 /// ρ_E = ζE0 + ζE1‖z‖ + ζE2‖z‖², z = (e, ė, η) (model.md §5); `constant`
 /// when ζE1 = ζE2 = 0, where the sum is ζE0 exactly.
 #[inline(always)]
-pub fn rho_e<S: Real>(zeta: &[S; 3], constant: bool, tr: &Tracking<S>, eta: V2<S>) -> S {
+pub(crate) fn rho_e<S: Real>(zeta: &[S; 3], constant: bool, tr: &Tracking<S>, eta: V2<S>) -> S {
     if constant {
         return zeta[0];
     }
@@ -257,13 +257,13 @@ pub fn rho_e<S: Real>(zeta: &[S; 3], constant: bool, tr: &Tracking<S>, eta: V2<S
 
 /// The robust auxiliary term v = x ρ² / (‖x‖ρ + ε) (eq. 46).
 #[inline(always)]
-pub fn robust_term<S: Real>(x: V2<S>, rho: S, eps: S) -> V2<S> {
+pub(crate) fn robust_term<S: Real>(x: V2<S>, rho: S, eps: S) -> V2<S> {
     x.scale(rho * rho / (x.norm() * rho + eps))
 }
 
 /// u_L = (k_L r + v_L)/k̲ (eq. 45); returns (u_L, ρ_L).
 #[inline(always)]
-pub fn fictitious_current_robust<S: Real>(law: &RobustLaw<S>, alpha: S, k_l: S, tr: &Tracking<S>, qd: V2<S>) -> (V2<S>, S) {
+pub(crate) fn fictitious_current_robust<S: Real>(law: &RobustLaw<S>, alpha: S, k_l: S, tr: &Tracking<S>, qd: V2<S>) -> (V2<S>, S) {
     let rho = rho_l(&law.rho_l, alpha, tr, qd);
     let v_l = robust_term(tr.r, rho, law.eps_l);
     ((tr.r.scale(k_l) + v_l).scale(law.inv_k_lower), rho)
@@ -272,7 +272,7 @@ pub fn fictitious_current_robust<S: Real>(law: &RobustLaw<S>, alpha: S, k_l: S, 
 /// u_E = k_E η + v_E (eq. 45–46) from the tracking errors and η; returns
 /// (u_E, ρ_E).
 #[inline(always)]
-pub fn robust_voltage<S: Real>(law: &RobustLaw<S>, k_e: S, tr: &Tracking<S>, eta: V2<S>) -> (V2<S>, S) {
+pub(crate) fn robust_voltage<S: Real>(law: &RobustLaw<S>, k_e: S, tr: &Tracking<S>, eta: V2<S>) -> (V2<S>, S) {
     let rho = rho_e(&law.rho_e, law.rho_e_constant, tr, eta);
     (eta.scale(k_e) + robust_term(eta, rho, law.eps_e), rho)
 }
@@ -280,7 +280,15 @@ pub fn robust_voltage<S: Real>(law: &RobustLaw<S>, k_e: S, tr: &Tracking<S>, eta
 /// ŵ_L of model.md §4 with the model parameters.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn model_w_l<S: Real>(model: &ArmParams<S>, inv_vs: Option<S>, alpha: S, tr: &Tracking<S>, q: V2<S>, qd: V2<S>, t_l: V2<S>) -> V2<S> {
+pub(crate) fn model_w_l<S: Real>(
+    model: &ArmParams<S>,
+    inv_vs: Option<S>,
+    alpha: S,
+    tr: &Tracking<S>,
+    q: V2<S>,
+    qd: V2<S>,
+    t_l: V2<S>,
+) -> V2<S> {
     let trig = Trig::of(q);
     model_w_l_trig(model, inv_vs, alpha, tr, &trig, &mass_matrix_at_cos(model, trig.c2), qd, t_l)
 }
@@ -288,7 +296,7 @@ pub fn model_w_l<S: Real>(model: &ArmParams<S>, inv_vs: Option<S>, alpha: S, tr:
 /// [`model_w_l`] with the configuration's [`Trig`] and M given.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn model_w_l_trig<S: Real>(
+pub(crate) fn model_w_l_trig<S: Real>(
     model: &ArmParams<S>,
     inv_vs: Option<S>,
     alpha: S,
@@ -309,7 +317,7 @@ pub fn model_w_l_trig<S: Real>(
 // The WGSL twin reads the gains from its globals; here they are arguments.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn fictitious_current_corrective<S: Real>(
+pub(crate) fn fictitious_current_corrective<S: Real>(
     model: &ArmParams<S>,
     inv_vs: Option<S>,
     alpha: S,
@@ -390,7 +398,7 @@ pub fn fictitious_current_with_rate<T: Real>(
 /// computed by the plain operations). Returns (tracking, u_L, ρ_L); ρ_L is
 /// 0 for the corrective law.
 #[inline(always)]
-pub fn fictitious_current<T: Real>(c: &Controller<T>, s: &Signals<T>, x: &ErrorState<T>) -> (Tracking<T>, V2<T>, T) {
+pub(crate) fn fictitious_current<T: Real>(c: &Controller<T>, s: &Signals<T>, x: &ErrorState<T>) -> (Tracking<T>, V2<T>, T) {
     let tr = tracking(&s.reference, c.alpha, x.e, x.edot);
     let qd = s.reference.qd - x.edot;
     match &c.law {
@@ -408,7 +416,7 @@ pub fn fictitious_current<T: Real>(c: &Controller<T>, s: &Signals<T>, x: &ErrorS
 
 /// Robust terminal voltages u_E = k_E η + v_E (eq. 45–46).
 #[inline(always)]
-pub fn control_robust<T: Real>(c: &Controller<T>, law: &RobustLaw<T>, s: &Signals<T>, x: &ErrorState<T>) -> V2<T> {
+pub(crate) fn control_robust<T: Real>(c: &Controller<T>, law: &RobustLaw<T>, s: &Signals<T>, x: &ErrorState<T>) -> V2<T> {
     let tr = tracking(&s.reference, c.alpha, x.e, x.edot);
     let (u_l, _) = fictitious_current_robust(law, c.alpha, c.k_l, &tr, s.reference.qd - x.edot);
     robust_voltage(law, c.k_e, &tr, u_l - x.i).0
@@ -449,7 +457,7 @@ fn electrical_term<T: Real>(p: &ArmParams<T>, u_l_rate: V2<T>, current: V2<T>, q
 
 /// Exact-model terminal voltages u_E = k_E η + ŵ_E (eq. 23, 38–40).
 #[inline(always)]
-pub fn control_corrective<T: Real>(
+pub(crate) fn control_corrective<T: Real>(
     c: &Controller<T>,
     model: &ArmParams<T>,
     model_torque_disturbance: &JointSines<T>,

@@ -2,10 +2,10 @@
 //! bounding condition along a trajectory (model.md §6), and the theory that
 //! predicts the ultimate bound (model.md §7).
 
-pub mod laws;
-pub mod theory;
+pub(crate) mod laws;
+pub(crate) mod theory;
 
+pub(crate) use laws::fictitious_current;
 pub use laws::{
-    control, control_corrective, control_robust, fictitious_current, fictitious_current_with_rate, monitor, robust_voltage, Controller,
-    ErrorState, Law, Observation, RhoL, RhoLBox, RobustLaw, Signals, Tracking,
+    control, fictitious_current_with_rate, monitor, Controller, ErrorState, Law, Observation, RhoL, RhoLBox, RobustLaw, Signals, Tracking,
 };

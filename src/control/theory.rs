@@ -20,7 +20,7 @@ impl ParamBox {
 
 /// The inertia extremes m1 = min_q λ_min M(q), m2 = max_q λ_max M(q) of eq. (12).
 /// M depends on q only through c2 = cos q2 and both extremes lie at c2 = ±1.
-pub fn inertia_bounds(p: &ArmParams<f64>) -> (f64, f64) {
+pub(crate) fn inertia_bounds(p: &ArmParams<f64>) -> (f64, f64) {
     let (min_a, max_a) = mass_matrix_at_cos(p, 1.0).sym_eigenvalues();
     let (min_b, max_b) = mass_matrix_at_cos(p, -1.0).sym_eigenvalues();
     (min_a.min(min_b), max_a.max(max_b))
@@ -73,7 +73,7 @@ pub struct TheoryInputs {
 }
 
 /// Theorem 3.1 from the inertia extremes and inductance bounds.
-pub fn theory_from_bounds(m1: f64, m2: f64, l_min: f64, l_max: f64, lambda3: f64, inp: &TheoryInputs) -> Theory {
+pub(crate) fn theory_from_bounds(m1: f64, m2: f64, l_min: f64, l_max: f64, lambda3: f64, inp: &TheoryInputs) -> Theory {
     let lambda1 = 0.5 * m1.min(l_min); // eq. (27)
     let lambda2 = 0.5 * m2.max(l_max); // eq. (28)
     let lambda = lambda3 / lambda2; // eq. (30)
@@ -123,12 +123,12 @@ fn inertia_corners(b: &ParamBox) -> impl Iterator<Item = ArmParams<f64>> + '_ {
 /// λ_max of M over the box: at every parameter's upper bound and c2 = 1
 /// (M's entries are then all at their maxima and nonnegative, so by
 /// Perron–Frobenius its largest eigenvalue is too). model.md §5 m̄.
-pub fn box_inertia_max(b: &ParamBox) -> f64 {
+pub(crate) fn box_inertia_max(b: &ParamBox) -> f64 {
     mass_matrix_at_cos(&b.hi, 1.0).sym_eigenvalues().1
 }
 
 /// The designer's prediction: Theorem 3.1 with box values (model.md §7).
-pub fn box_theory(b: &ParamBox, inp: &TheoryInputs) -> Theory {
+pub(crate) fn box_theory(b: &ParamBox, inp: &TheoryInputs) -> Theory {
     let m1 = inertia_corners(b).map(|p| inertia_bounds(&p).0).fold(f64::INFINITY, f64::min);
     let m2 = box_inertia_max(b);
     let l_min = b.lo.L1.min(b.lo.L2);

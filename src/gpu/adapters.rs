@@ -49,7 +49,7 @@ pub(crate) fn summarize(a: &wgpu::Adapter) -> AdapterSummary {
 }
 
 /// Every adapter wgpu finds (after `WGPU_BACKEND`).
-pub fn list_adapters() -> Vec<AdapterSummary> {
+pub(crate) fn list_adapters() -> Vec<AdapterSummary> {
     enumerate().iter().map(summarize).collect()
 }
 
@@ -75,7 +75,7 @@ pub enum AdapterSelection {
 /// of that node index, on the assumption (true for Vulkan on NVIDIA and AMD
 /// drivers, which enumerate by PCI bus) that adapters come in the node's
 /// GPU order. None outside a job with GPUs.
-pub fn slurm_adapter_index(env: impl Fn(&str) -> Option<String>, hardware: &[usize]) -> Option<usize> {
+pub(crate) fn slurm_adapter_index(env: impl Fn(&str) -> Option<String>, hardware: &[usize]) -> Option<usize> {
     let list = env("SLURM_STEP_GPUS").or_else(|| env("SLURM_JOB_GPUS"))?;
     let gpus: Vec<usize> = list.split(',').filter_map(|g| g.trim().parse().ok()).collect();
     if gpus.is_empty() || hardware.is_empty() {

@@ -19,7 +19,7 @@ use std::time::Duration;
 /// Upper bound of `steps_per_dispatch`, the steps of one submission: its
 /// step tables take 64 KiB per [`steps_per_table`] steps (11 MiB at most in
 /// f64), and it runs unchecked by the host for as long.
-pub const MAX_STEPS_PER_DISPATCH: u32 = 32768;
+pub(crate) const MAX_STEPS_PER_DISPATCH: u32 = 32768;
 
 /// Settings of a GPU batch run.
 #[derive(Clone, Copy, Debug)]

@@ -18,20 +18,22 @@
 //! - [`readback`] — the states mapped back into the sweep's records;
 //! - [`probe`] — the f64 math library run alone (`shaders/probe_f64.wgsl`).
 
-pub mod adapters;
-pub mod device;
-pub mod dispatch;
-pub mod layout;
+pub(crate) mod adapters;
+pub(crate) mod device;
+pub(crate) mod dispatch;
+pub(crate) mod layout;
 pub(crate) mod pack;
-pub mod probe;
+pub(crate) mod probe;
 pub(crate) mod readback;
-pub mod shader;
-pub mod specialize;
+pub(crate) mod shader;
+pub(crate) mod specialize;
 
-pub use adapters::{list_adapters, slurm_adapter_index, AdapterSelection, AdapterSummary};
+pub use adapters::AdapterSelection;
+pub(crate) use adapters::{list_adapters, slurm_adapter_index};
 pub use device::Gpu;
-pub use dispatch::{DispatchSettings, GpuRunner, MAX_STEPS_PER_DISPATCH};
-pub use probe::{probe_f64_math, F64MathProbe};
+pub(crate) use dispatch::MAX_STEPS_PER_DISPATCH;
+pub use dispatch::{DispatchSettings, GpuRunner};
+pub use probe::probe_f64_math;
 pub use specialize::Specialization;
 
 /// Why the GPU path could not run.

@@ -23,7 +23,7 @@ pub(crate) struct Batch<'a> {
 
 impl Batch<'_> {
     /// A failure of this batch, naming its arms.
-    pub fn fail(&self, reason: String) -> GpuError {
+    pub(crate) fn fail(&self, reason: String) -> GpuError {
         GpuError::Batch {
             batch: self.index,
             first: self.samples.first().map_or(0, |s| s.index),

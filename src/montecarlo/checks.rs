@@ -23,7 +23,7 @@ const FINITE: [&str; 7] = ["r_tail_max", "e_tail_max", "edot_tail_max", "e_tail_
 
 /// The rows a file holds must be the arms of `range` without `missing`, in
 /// order: none missing, none twice, none out of place.
-pub fn check_rows(path: &Path, file: &ResultsFile, range: ArmRange, missing: &[ArmRange]) -> Result<(), String> {
+pub(crate) fn check_rows(path: &Path, file: &ResultsFile, range: ArmRange, missing: &[ArmRange]) -> Result<(), String> {
     let arms = file.row_ids();
     let expected_count = range.len().saturating_sub(missing.iter().map(|m| m.len()).sum());
     let mut expected = (range.first..range.end).filter(|a| !missing.iter().any(|m| m.contains(*a)));
@@ -53,7 +53,7 @@ pub fn check_rows(path: &Path, file: &ResultsFile, range: ArmRange, missing: &[A
 
 /// Every status is `ok` or `diverged`; a diverged row has no statistics;
 /// an ok row's statistics are values they can take.
-pub fn check_values(path: &Path, file: &ResultsFile) -> Result<(), String> {
+pub(crate) fn check_values(path: &Path, file: &ResultsFile) -> Result<(), String> {
     let mut row0 = 0;
     for (k, b) in file.batches.iter().enumerate() {
         check_batch_values(b).map_err(|(i, e)| format!("{}: batch {k}, row {} (arm {}): {e}", path.display(), row0 + i, arm_of(b, i)))?;
@@ -63,7 +63,7 @@ pub fn check_values(path: &Path, file: &ResultsFile) -> Result<(), String> {
 }
 
 /// [`check_values`] of one batch (a checkpoint's, on resume).
-pub fn check_batch(b: &RecordBatch) -> Result<(), String> {
+pub(crate) fn check_batch(b: &RecordBatch) -> Result<(), String> {
     check_batch_values(b).map_err(|(i, e)| format!("row {i} (arm {}): {e}", arm_of(b, i)))
 }
 
@@ -107,7 +107,7 @@ fn check_batch_values(b: &RecordBatch) -> Result<(), (usize, String)> {
 }
 
 /// Re-derives the sampled inputs of a sweep's rows from (seed, arm).
-pub struct InputCheck {
+pub(crate) struct InputCheck {
     first: Scenario,
     sampling: Sampling,
     seed: u64,
@@ -120,7 +120,7 @@ pub struct InputCheck {
 impl InputCheck {
     /// The check for files of `run` (None for a run whose rows are not
     /// sampled by (seed, arm): a worst-case search's).
-    pub fn new(run: &RunInfo) -> Result<Option<InputCheck>, String> {
+    pub(crate) fn new(run: &RunInfo) -> Result<Option<InputCheck>, String> {
         if run.command != Command::Sweep {
             return Ok(None);
         }
@@ -146,7 +146,7 @@ impl InputCheck {
 
     /// Checks every row of `batch`: its inputs, `in_box` and design columns
     /// must be what its arm resamples to, bit for bit.
-    pub fn check_batch(&self, batch: &RecordBatch) -> Result<(), String> {
+    pub(crate) fn check_batch(&self, batch: &RecordBatch) -> Result<(), String> {
         let sampler = Sampler::new(&self.first, &self.sampling, self.seed, self.arms);
         let u64_col = |n: &str| batch.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<UInt64Array>());
         let arms = u64_col("arm").ok_or("no `arm` column")?;
@@ -205,7 +205,7 @@ impl InputCheck {
 /// the copies of its fields in the schema's metadata (`rled.dt`, …) and
 /// with its own scenario: a field changed in one place is refused, where
 /// it would change what a rerun computes.
-pub fn check_run_record(file: &ResultsFile) -> Result<(), String> {
+pub(crate) fn check_run_record(file: &ResultsFile) -> Result<(), String> {
     let run = &file.run;
     if !matches!(run.precision.as_str(), "f64" | "f32") {
         return Err(format!("its run record's precision {:?} is neither f64 nor f32: it is damaged", run.precision));
@@ -246,7 +246,7 @@ pub fn check_run_record(file: &ResultsFile) -> Result<(), String> {
 
 /// Everything a reader checks of a results file read by
 /// [`ResultsFile::read`]: rows, values and (for a sweep) inputs.
-pub fn check_file(path: &Path, file: &ResultsFile) -> Result<(), String> {
+pub(crate) fn check_file(path: &Path, file: &ResultsFile) -> Result<(), String> {
     crate::storage::integrity::guarded(|| check_file_unguarded(path, file))
         .unwrap_or_else(|p| Err(format!("{}: it is damaged: checking it failed ({p})", path.display())))
 }

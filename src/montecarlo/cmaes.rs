@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
 /// Settings of a search.
 #[derive(Clone, Copy, Debug)]
-pub struct CmaSettings {
+pub(crate) struct CmaSettings {
     pub seed: u64,
     /// Evaluations in all (the last generation is cut to fit).
     pub budget: u64,
@@ -34,7 +34,7 @@ pub struct CmaSettings {
 /// One evaluated point: its generation (counted over restarts), the run it
 /// belongs to (0 the first, then the restarts), the point and its value.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Evaluation {
+pub(crate) struct Evaluation {
     pub generation: u64,
     pub restart: u32,
     pub x: Vec<f64>,
@@ -43,13 +43,13 @@ pub struct Evaluation {
 
 /// The default population for n dimensions, 4 + ⌊3 ln n⌋ (Hansen), at least
 /// `at_least`, rounded up to a multiple of `multiple` (the backend's lanes).
-pub fn default_population(n: usize, at_least: usize, multiple: usize) -> usize {
+pub(crate) fn default_population(n: usize, at_least: usize, multiple: usize) -> usize {
     let lambda = (4 + (3.0 * (n.max(1) as f64).ln()).floor() as usize).max(at_least).max(2);
     lambda.div_ceil(multiple.max(1)) * multiple.max(1)
 }
 
 /// The relative improvement of a run's best value that counts as progress.
-pub const IMPROVEMENT: f64 = 1e-3;
+pub(crate) const IMPROVEMENT: f64 = 1e-3;
 
 /// The strategy's state for one run (one restart).
 struct Run {
@@ -211,7 +211,7 @@ fn search_key(seed: u64) -> u64 {
 /// Maximizes over [0, 1]^n, starting from `mean`: `evaluate(generation,
 /// restart, points)` returns one value per point (NaN: no value; +∞: the best
 /// possible, e.g. a diverged arm). Returns every evaluation, in order.
-pub fn maximize<E>(
+pub(crate) fn maximize<E>(
     mean: &[f64],
     settings: &CmaSettings,
     mut evaluate: impl FnMut(u64, u32, &[Vec<f64>]) -> Result<Vec<f64>, E>,
@@ -252,7 +252,7 @@ pub fn maximize<E>(
 }
 
 /// The index of the largest value (the first of equals; NaN is no value).
-pub fn best_index(values: &[f64]) -> Option<usize> {
+pub(crate) fn best_index(values: &[f64]) -> Option<usize> {
     let mut best: Option<usize> = None;
     for (k, v) in values.iter().enumerate() {
         if !v.is_nan() && best.is_none_or(|b| *v > values[b]) {
@@ -263,7 +263,8 @@ pub fn best_index(values: &[f64]) -> Option<usize> {
 }
 
 /// The best evaluation (the first of equals), if any has a value.
-pub fn best(evaluations: &[Evaluation]) -> Option<&Evaluation> {
+#[cfg(test)]
+fn best(evaluations: &[Evaluation]) -> Option<&Evaluation> {
     best_index(&evaluations.iter().map(|e| e.value).collect::<Vec<_>>()).map(|k| &evaluations[k])
 }
 

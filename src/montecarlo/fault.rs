@@ -32,7 +32,7 @@ fn parse(fault: &str, task: Option<&str>) -> Option<usize> {
 
 /// Where an injected loss happened, for the wrapped backend's own error.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Lost {
+pub(crate) struct Lost {
     pub batch: usize,
     /// The batch's first arm and the one after its last.
     pub first: u64,
@@ -42,7 +42,7 @@ pub struct Lost {
 /// `runner`, except that batch `at` fails with the error `lost` makes of
 /// it, as a lost backend's would; everything else is `runner`'s own
 /// (through `Deref`).
-pub struct LosesBatch<R: BatchRunner> {
+pub(crate) struct LosesBatch<R: BatchRunner> {
     runner: R,
     at: Option<usize>,
     lost: fn(Lost) -> R::Error,
@@ -50,7 +50,7 @@ pub struct LosesBatch<R: BatchRunner> {
 
 impl<R: BatchRunner> LosesBatch<R> {
     /// Fails where `RLED_FAULT` says ([`lost_batch`]), nowhere if it is unset.
-    pub fn from_env(runner: R, lost: fn(Lost) -> R::Error) -> Self {
+    pub(crate) fn from_env(runner: R, lost: fn(Lost) -> R::Error) -> Self {
         Self::at(runner, lost_batch(), lost)
     }
 

@@ -8,17 +8,17 @@
 //! worst-case search over the sampled ranges ([`worst`], by [`cmaes`]); a
 //! backend lost on purpose for tests ([`fault`]).
 
-pub mod checks;
-pub mod cmaes;
-pub mod fault;
-pub mod merge;
-pub mod results;
-pub mod resume;
-pub mod run_info;
-pub mod sampling;
-pub mod shard;
-pub mod single;
-pub mod slurm;
-pub mod sweep;
-pub mod validation;
-pub mod worst;
+pub(crate) mod checks;
+pub(crate) mod cmaes;
+pub(crate) mod fault;
+pub(crate) mod merge;
+pub(crate) mod results;
+pub(crate) mod resume;
+pub(crate) mod run_info;
+pub(crate) mod sampling;
+pub(crate) mod shard;
+pub(crate) mod single;
+pub(crate) mod slurm;
+pub(crate) mod sweep;
+pub(crate) mod validation;
+pub(crate) mod worst;

@@ -300,7 +300,7 @@ where
 
 /// Metadata key of a file that does not hold every arm of its range: why,
 /// and which arms are missing ([`Incomplete`] as JSON).
-pub const INCOMPLETE_KEY: &str = "rled.incomplete";
+pub(crate) const INCOMPLETE_KEY: &str = "rled.incomplete";
 
 /// What a file that does not hold every arm of its range is missing.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -323,7 +323,7 @@ impl Incomplete {
 }
 
 /// The Arrow type every column of a results file must have, by name.
-pub fn column_type(name: &str) -> DataType {
+pub(crate) fn column_type(name: &str) -> DataType {
     match name {
         "arm" | "design" | "generation" => DataType::UInt64,
         "status" => DataType::Utf8,

@@ -14,7 +14,7 @@ use std::path::Path;
 
 /// Why a checkpoint cannot be opened or continued.
 #[derive(Debug, thiserror::Error)]
-pub enum ResumeError {
+pub(crate) enum ResumeError {
     /// What was asked cannot be done as things stand (a leftover that
     /// `--resume` or `--force` must decide on, a leftover of another run, a
     /// damaged one): the user's to change.
@@ -33,7 +33,7 @@ fn refused<T>(message: String) -> Result<T, ResumeError> {
 /// one, or with `resume` the one an earlier run of it left, continued by
 /// `resume_from` (`nothing_to_resume` is called first where `resume` finds
 /// none). What an earlier run left is never removed without `force`.
-pub fn open_checkpoint(
+pub(crate) fn open_checkpoint(
     path: &Path,
     schema: &SchemaRef,
     resume: bool,
@@ -70,7 +70,7 @@ pub fn open_checkpoint(
 /// Holds what an earlier run left (`old`, with the schema `theirs`) to this
 /// run: the same run (scenario, flags, backend, arms), the same `keys` of
 /// the schema's metadata, the same columns.
-pub fn check_resumable(old: &Path, theirs: &SchemaRef, schema: &SchemaRef, run: &RunInfo, keys: &[&str]) -> Result<(), ResumeError> {
+pub(crate) fn check_resumable(old: &Path, theirs: &SchemaRef, schema: &SchemaRef, run: &RunInfo, keys: &[&str]) -> Result<(), ResumeError> {
     let their_run = theirs.metadata().get(RUN_KEY).and_then(|t| RunInfo::from_json(t).ok());
     let Some(their_run) = their_run else {
         return refused(format!("{} is not a checkpoint of an rled run: remove it, or pass --force to start over", old.display()));
@@ -98,7 +98,7 @@ pub fn check_resumable(old: &Path, theirs: &SchemaRef, schema: &SchemaRef, run: 
 /// in order, each one's values and sampled inputs as the run computes them
 /// (damage the checksums cannot see: a file forged with valid checksums).
 /// `on_batch` sees every batch taken over.
-pub fn resume_sweep(
+pub(crate) fn resume_sweep(
     path: &Path,
     old: &Path,
     schema: &SchemaRef,
@@ -147,7 +147,7 @@ pub fn resume_sweep(
 /// The checkpoint of the run writing `path` (a search, which replays what
 /// it stored) continued from `old`, a run of this very one (the same `run`
 /// and metadata `keys`), with the batches it holds.
-pub fn resume_stored(
+pub(crate) fn resume_stored(
     path: &Path,
     old: &Path,
     schema: &SchemaRef,

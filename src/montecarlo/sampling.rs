@@ -11,7 +11,7 @@ use crate::sim::Arm;
 
 /// Philox 4×32 with 10 rounds (Salmon et al., SC'11): a counter-based
 /// generator, `philox4x32(counter, key)` → four independent 32-bit words.
-pub fn philox4x32(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
+pub(crate) fn philox4x32(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     const M0: u64 = 0xD251_1F53;
     const M1: u64 = 0xCD9E_8D57;
     const W0: u32 = 0x9E37_79B9;
@@ -33,18 +33,18 @@ pub fn philox4x32(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
 /// Streams of draws for one arm: draw `d` of arm `i` is a pure function of
 /// (seed, i, d).
 #[derive(Clone, Copy, Debug)]
-pub struct ArmStream {
+pub(crate) struct ArmStream {
     seed: u64,
     arm: u64,
 }
 
 impl ArmStream {
-    pub fn new(seed: u64, arm: u64) -> Self {
+    pub(crate) fn new(seed: u64, arm: u64) -> Self {
         Self { seed, arm }
     }
 
     /// Uniform in [0, 1) with 53 random bits: draw number `draw`.
-    pub fn uniform(&self, draw: u32) -> f64 {
+    pub(crate) fn uniform(&self, draw: u32) -> f64 {
         let out = philox4x32([self.arm as u32, (self.arm >> 32) as u32, draw, 0x524C_4544], [self.seed as u32, (self.seed >> 32) as u32]);
         let bits = ((out[0] as u64) << 32 | out[1] as u64) >> 11;
         bits as f64 * (1.0 / (1u64 << 53) as f64)
@@ -80,7 +80,7 @@ fn log_lerp(r: [f64; 2], u: f64) -> f64 {
 
 /// A keyed bijection of [0, n) (a 4-round Feistel network on the next
 /// power of four, with cycle-walking), for the Latin hypercube strata.
-pub fn permute_index(i: u64, n: u64, seed: u64, stream: u32) -> u64 {
+pub(crate) fn permute_index(i: u64, n: u64, seed: u64, stream: u32) -> u64 {
     debug_assert!(i < n);
     // The smallest power of four ≥ n (in u128: n may be up to 2^64 − 1).
     let mut half_bits = 1;
@@ -213,7 +213,7 @@ enum Target {
 /// One coordinate of the search space: a sampled input whose range is not
 /// a single value, named as its results column.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Dimension {
+pub(crate) struct Dimension {
     pub name: String,
     pub range: [f64; 2],
     /// Interpolated on a log scale (the `loguniform` method's parameters).
@@ -224,14 +224,14 @@ pub struct Dimension {
 /// The dimensions a sweep of the scenario samples (model.md §13), as the
 /// unit cube: coordinate u ∈ [0, 1] is its range's lower end at 0, upper
 /// end at 1 (log-interpolated where the sweep samples log-uniformly).
-pub struct SearchSpace<'a> {
+pub(crate) struct SearchSpace<'a> {
     scenario: &'a Scenario,
     sampling: &'a Sampling,
     dims: Vec<Dimension>,
 }
 
 impl<'a> SearchSpace<'a> {
-    pub fn new(scenario: &'a Scenario, sampling: &'a Sampling) -> Self {
+    pub(crate) fn new(scenario: &'a Scenario, sampling: &'a Sampling) -> Self {
         let mut dims = Vec::new();
         let log = sampling.method == SamplingMethod::LogUniform;
         for i in sampling.varied_params() {
@@ -262,7 +262,7 @@ impl<'a> SearchSpace<'a> {
         SearchSpace { scenario, sampling, dims }
     }
 
-    pub fn dimensions(&self) -> &[Dimension] {
+    pub(crate) fn dimensions(&self) -> &[Dimension] {
         &self.dims
     }
 
@@ -278,7 +278,7 @@ impl<'a> SearchSpace<'a> {
     /// The arm at point `u` of the cube (one coordinate per dimension),
     /// numbered `index`; the inputs that are not dimensions keep their
     /// single value.
-    pub fn arm_at(&self, index: u64, u: &[f64]) -> ArmSample {
+    pub(crate) fn arm_at(&self, index: u64, u: &[f64]) -> ArmSample {
         assert_eq!(u.len(), self.dims.len(), "one coordinate per dimension");
         let (sc, sampling) = (self.scenario, self.sampling);
         let mut p = sampling.ranges.map(|r| r[0]);
@@ -305,7 +305,7 @@ impl<'a> SearchSpace<'a> {
     }
 
     /// The value of dimension `d` in `arm`.
-    pub fn arm_value(&self, arm: &Arm<f64>, d: &Dimension) -> f64 {
+    pub(crate) fn arm_value(&self, arm: &Arm<f64>, d: &Dimension) -> f64 {
         match d.target {
             Target::Param(i) => arm.params.to_array()[i],
             Target::Signal { voltage, offset } => {
@@ -320,7 +320,7 @@ impl<'a> SearchSpace<'a> {
 
     /// The point of the cube at which `arm` lies (the inverse of
     /// [`SearchSpace::arm_at`], to rounding).
-    pub fn coordinates_of(&self, arm: &Arm<f64>) -> Vec<f64> {
+    pub(crate) fn coordinates_of(&self, arm: &Arm<f64>) -> Vec<f64> {
         self.dims
             .iter()
             .map(|d| {

@@ -9,7 +9,7 @@ use super::shard::{Shard, ShardError};
 /// task resubmitted alone, `sbatch --array=7`, keeps its shard); without,
 /// K and N from the array's id, minimum, step and count or maximum, so that
 /// arrays that start at 1 or step work too.
-pub fn array_shard(spec: &str, env: impl Fn(&str) -> Option<String>) -> Result<Shard, ShardError> {
+pub(crate) fn array_shard(spec: &str, env: impl Fn(&str) -> Option<String>) -> Result<Shard, ShardError> {
     array_shard_text(spec, env).map_err(ShardError)
 }
 
@@ -57,7 +57,7 @@ fn array_shard_text(spec: &str, env: impl Fn(&str) -> Option<String>) -> Result<
 }
 
 /// A word for bash: single-quoted unless it is plainly safe.
-pub fn sh(word: &str) -> String {
+pub(crate) fn sh(word: &str) -> String {
     if !word.is_empty() && word.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c)) {
         word.to_string()
     } else {
@@ -66,7 +66,7 @@ pub fn sh(word: &str) -> String {
 }
 
 /// Seconds as Slurm's D-HH:MM:SS.
-pub fn slurm_time(seconds: f64) -> String {
+pub(crate) fn slurm_time(seconds: f64) -> String {
     let s = seconds.ceil().max(60.0) as u64;
     let minutes = s.div_ceil(60);
     format!("{}-{:02}:{:02}:00", minutes / 1440, (minutes / 60) % 24, minutes % 60)
@@ -74,7 +74,7 @@ pub fn slurm_time(seconds: f64) -> String {
 
 /// Whether `t` is a time limit as Slurm takes it: MINUTES, MM:SS,
 /// HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS.
-pub fn is_slurm_time(t: &str) -> bool {
+pub(crate) fn is_slurm_time(t: &str) -> bool {
     let (days, rest) = match t.split_once('-') {
         Some((d, r)) => (Some(d), r),
         None => (None, t),

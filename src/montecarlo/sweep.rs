@@ -136,7 +136,13 @@ impl BatchRunner for CpuRunner {
 }
 
 /// Up to [`chunk_width`] sampled arms of a scenario, run together.
-pub fn run_arms(scenario: &Scenario, integ: &Integration, precision: Precision, simd: SimdPath, samples: &[ArmSample]) -> Vec<ArmRecord> {
+pub(crate) fn run_arms(
+    scenario: &Scenario,
+    integ: &Integration,
+    precision: Precision,
+    simd: SimdPath,
+    samples: &[ArmSample],
+) -> Vec<ArmRecord> {
     let controllers: Vec<_> = samples.iter().map(|s| scenario.controller_for(&s.arm)).collect();
     let arms: Vec<_> = samples.iter().map(|s| s.arm).collect();
     let theories: Vec<_> = samples.iter().map(|s| scenario.arm_theory(&s.arm)).collect();
@@ -181,7 +187,7 @@ pub fn run_sweep<R: BatchRunner, E: From<R::Error>>(
 
 /// Relative change of the step-size-sensitive statistics under dt → dt/2.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DtCheck {
+pub(crate) struct DtCheck {
     /// The design (0 in a plain sweep) and the arm.
     pub design: u32,
     pub arm: u64,
@@ -194,7 +200,7 @@ pub struct DtCheck {
 
 impl DtCheck {
     /// Whether every statistic changed by less than its tolerance.
-    pub fn converged(&self, precision: Precision) -> bool {
+    pub(crate) fn converged(&self, precision: Precision) -> bool {
         let t = dt_check_tolerance(precision);
         !self.divergence_differs && self.e_tail_max <= t.tail && self.r_tail_max <= t.tail && self.u_e_abs_max <= t.peak
     }
@@ -202,7 +208,7 @@ impl DtCheck {
 
 /// Relative changes above which `--check-dt` warns (docs/sweeps.md).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DtTolerance {
+pub(crate) struct DtTolerance {
     /// For the tail statistics e_tail_max, r_tail_max: integration error proper.
     pub tail: f64,
     /// For the peak voltage uE_abs_max: the maximum of the fast initial
@@ -213,7 +219,7 @@ pub struct DtTolerance {
 
 /// In f64; in f32 (error coordinates: the tail statistics keep ~6 digits,
 /// docs/validation.md) the tail tolerance is `rled validate`'s f32 one, 1e-4.
-pub fn dt_check_tolerance(precision: Precision) -> DtTolerance {
+pub(crate) fn dt_check_tolerance(precision: Precision) -> DtTolerance {
     match precision {
         Precision::F64 => DtTolerance { tail: 1e-5, peak: 5e-2 },
         Precision::F32 => DtTolerance { tail: 1e-4, peak: 5e-2 },
@@ -222,7 +228,7 @@ pub fn dt_check_tolerance(precision: Precision) -> DtTolerance {
 
 /// The largest relative change of each statistic over the checked arms
 /// (e_tail_max, r_tail_max, uE_abs_max); infinite where divergence differed.
-pub fn dt_check_worst(checks: &[DtCheck]) -> [f64; 3] {
+pub(crate) fn dt_check_worst(checks: &[DtCheck]) -> [f64; 3] {
     let mut w = [0.0f64; 3];
     for c in checks {
         if c.divergence_differs {
@@ -234,7 +240,7 @@ pub fn dt_check_worst(checks: &[DtCheck]) -> [f64; 3] {
 }
 
 /// The arms `--check-dt K` reruns: K indices spread evenly over the shard.
-pub fn dt_check_arms(range: std::ops::Range<u64>, k: u64) -> Vec<u64> {
+pub(crate) fn dt_check_arms(range: std::ops::Range<u64>, k: u64) -> Vec<u64> {
     let n = range.end - range.start;
     let k = k.min(n);
     (0..k).map(|j| range.start + ((j as u128 * n as u128) / k as u128) as u64).collect()
@@ -242,7 +248,7 @@ pub fn dt_check_arms(range: std::ops::Range<u64>, k: u64) -> Vec<u64> {
 
 /// Reruns the given rows at dt and dt/2 with `runner` and compares, each
 /// under its design's scenario (`scenarios[d]`).
-pub fn check_dt<R: BatchRunner, E: From<R::Error> + From<crate::scenario::ScenarioError>>(
+pub(crate) fn check_dt<R: BatchRunner, E: From<R::Error> + From<crate::scenario::ScenarioError>>(
     scenarios: &[Scenario],
     sampling: &Sampling,
     settings: &SweepSettings,

@@ -7,7 +7,7 @@ use crate::sim::stats::Class;
 use crate::sim::STATISTICS;
 
 /// |a − b| / |b|, 0 when equal (both NaN included), ∞ when only one is NaN.
-pub fn relative_difference(a: f64, b: f64) -> f64 {
+pub(crate) fn relative_difference(a: f64, b: f64) -> f64 {
     if a == b || (a.is_nan() && b.is_nan()) {
         0.0
     } else if a.is_nan() || b.is_nan() {
@@ -112,7 +112,7 @@ pub const CHECKS: [Check; 4] = [
 /// Arms whose diverged status the CPU f64 reference itself cannot decide:
 /// it changes when dt is halved. A backend that disagrees with the
 /// reference on such an arm is not wrong (docs/validation.md).
-pub fn marginal_arms(
+pub(crate) fn marginal_arms(
     scenario: &crate::scenario::Scenario,
     samples: &[super::sampling::ArmSample],
     arms: &[u64],

@@ -16,11 +16,11 @@ use crate::scenario::{Sampling, Scenario};
 use std::sync::atomic::AtomicU64;
 
 /// The statistic maximized by default.
-pub const DEFAULT_OBJECTIVE: &str = "e_tail_max";
+pub(crate) const DEFAULT_OBJECTIVE: &str = "e_tail_max";
 
 /// Where an evaluated arm comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Origin {
+pub(crate) enum Origin {
     /// Plain Monte Carlo: arm i of the sweep of the same seed.
     MonteCarlo,
     /// The search (its first generation: the first Monte Carlo arms).
@@ -28,7 +28,7 @@ pub enum Origin {
 }
 
 impl Origin {
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Origin::MonteCarlo => "monte_carlo",
             Origin::Search => "search",
@@ -38,7 +38,7 @@ impl Origin {
 
 /// One evaluated arm.
 #[derive(Clone, Debug)]
-pub struct Evaluated {
+pub(crate) struct Evaluated {
     pub record: ArmRecord,
     pub origin: Origin,
     /// The search's generation (over restarts); for Monte Carlo, the
@@ -52,7 +52,7 @@ pub struct Evaluated {
 
 /// Settings of `rled worst`.
 #[derive(Clone, Debug)]
-pub struct WorstSettings {
+pub(crate) struct WorstSettings {
     pub seed: u64,
     /// Arms the search simulates, and Monte Carlo too.
     pub budget: u64,
@@ -66,7 +66,7 @@ pub struct WorstSettings {
 
 /// Why a search cannot run.
 #[derive(Debug, thiserror::Error)]
-pub enum WorstError<E> {
+pub(crate) enum WorstError<E> {
     #[error("unknown objective {0:?}; expected one of: {1}")]
     UnknownObjective(String, String),
     #[error("the scenario's [sampling] ranges vary nothing: there is nothing to search")]
@@ -86,24 +86,12 @@ pub enum WorstError<E> {
 /// batches an earlier run of it stored. The search is a pure function of
 /// the objectives it is shown, so replaying the stored ones brings it back
 /// to where it stopped.
-pub trait Journal {
+pub(crate) trait Journal {
     /// The records of the next batch, if an earlier run stored it;
     /// `samples` are the arms this run puts in it.
     fn replay(&mut self, scenario: &Scenario, samples: &[ArmSample]) -> Result<Option<Vec<ArmRecord>>, String>;
     /// The next batch of evaluated arms. A stored batch must equal them.
     fn commit(&mut self, rows: &[Evaluated]) -> Result<(), String>;
-}
-
-/// A search that keeps nothing on the way.
-pub struct NoJournal;
-
-impl Journal for NoJournal {
-    fn replay(&mut self, _: &Scenario, _: &[ArmSample]) -> Result<Option<Vec<ArmRecord>>, String> {
-        Ok(None)
-    }
-    fn commit(&mut self, _: &[Evaluated]) -> Result<(), String> {
-        Ok(())
-    }
 }
 
 /// Batch `batch` of arms: from the journal where it has them, else run.
@@ -122,7 +110,7 @@ fn evaluate<R: BatchRunner>(
 }
 
 /// The objective of a record: +∞ where it diverged, NaN where null.
-pub fn objective_of(layout: &ResultsLayout, name: &str, record: &ArmRecord) -> f64 {
+pub(crate) fn objective_of(layout: &ResultsLayout, name: &str, record: &ArmRecord) -> f64 {
     if record.stats().is_none() {
         return f64::INFINITY;
     }
@@ -130,7 +118,7 @@ pub fn objective_of(layout: &ResultsLayout, name: &str, record: &ArmRecord) -> f
 }
 
 /// Checks the settings against the scenario before anything runs.
-pub fn check<E>(scenario: &Scenario, sampling: &Sampling, settings: &WorstSettings) -> Result<(), WorstError<E>> {
+pub(crate) fn check<E>(scenario: &Scenario, sampling: &Sampling, settings: &WorstSettings) -> Result<(), WorstError<E>> {
     if !ResultsLayout::objective_names().contains(&settings.objective) {
         return Err(WorstError::UnknownObjective(settings.objective.clone(), ResultsLayout::objective_names().join(", ")));
     }
@@ -147,7 +135,7 @@ pub fn check<E>(scenario: &Scenario, sampling: &Sampling, settings: &WorstSettin
 /// `progress` counts simulated arms, and `journal` is given each batch of
 /// evaluated arms as it completes. Every evaluated arm, Monte Carlo's
 /// first, in order.
-pub fn search<R: BatchRunner>(
+pub(crate) fn search<R: BatchRunner>(
     scenario: &Scenario,
     sampling: &Sampling,
     settings: &WorstSettings,
@@ -210,7 +198,7 @@ pub fn search<R: BatchRunner>(
 
 /// The running maximum of the objective over the arms of `origin`, in
 /// order: (arms simulated so far, best so far).
-pub fn best_so_far(rows: &[Evaluated], origin: Origin) -> Vec<(u64, f64)> {
+pub(crate) fn best_so_far(rows: &[Evaluated], origin: Origin) -> Vec<(u64, f64)> {
     let mut best = f64::NEG_INFINITY;
     rows.iter()
         .filter(|r| r.origin == origin)
@@ -225,7 +213,7 @@ pub fn best_so_far(rows: &[Evaluated], origin: Origin) -> Vec<(u64, f64)> {
 }
 
 /// The worst arm of `origin`: the first of the largest objective.
-pub fn worst(rows: &[Evaluated], origin: Origin) -> Option<&Evaluated> {
+pub(crate) fn worst(rows: &[Evaluated], origin: Origin) -> Option<&Evaluated> {
     let of: Vec<&Evaluated> = rows.iter().filter(|r| r.origin == origin).collect();
     cmaes::best_index(&of.iter().map(|r| r.objective).collect::<Vec<_>>()).map(|k| of[k])
 }

@@ -3,11 +3,11 @@
 //! time derivatives), and SIMD [`lanes`] of several arms — with the soft
 //! transcendental functions the GPU kernel shares ([`soft_math`]).
 
-pub mod dual;
-pub mod lanes;
-pub mod real;
+pub(crate) mod dual;
+pub(crate) mod lanes;
+pub(crate) mod real;
 pub mod soft_math;
 
 pub use dual::Dual;
-pub use lanes::{Lanes, SimdPath, SimdPathError};
+pub use lanes::{Lanes, SimdPath};
 pub use real::{Real, M2, V2};

@@ -11,7 +11,7 @@ use std::path::Path;
 /// The page of `markdown` (a report whose images are files in `dir`, named
 /// relative to it). An image that cannot be read is an error: the page
 /// never points at a missing resource.
-pub fn page(title: &str, markdown: &str, dir: &Path) -> Result<String, String> {
+pub(crate) fn page(title: &str, markdown: &str, dir: &Path) -> Result<String, String> {
     let mut failure = None;
     let events = Parser::new_ext(markdown, Options::ENABLE_TABLES).map(|event| match event {
         Event::Start(Tag::Image { link_type, dest_url, title, id }) => {
@@ -53,7 +53,7 @@ fn escape(text: &str) -> String {
 }
 
 /// Standard base64 (RFC 4648, with padding).
-pub fn base64(bytes: &[u8]) -> String {
+pub(crate) fn base64(bytes: &[u8]) -> String {
     const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
     for chunk in bytes.chunks(3) {

@@ -4,8 +4,8 @@
 //! self-contained HTML page ([`html`]); all written atomically through
 //! [`crate::storage`].
 
-pub mod html;
-pub mod plot;
-pub mod report;
-pub mod sweep_report;
-pub mod worst_report;
+pub(crate) mod html;
+pub(crate) mod plot;
+pub(crate) mod report;
+pub(crate) mod sweep_report;
+pub(crate) mod worst_report;

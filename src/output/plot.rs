@@ -9,7 +9,7 @@ use std::sync::Once;
 
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Mark {
+pub(crate) enum Mark {
     Line,
     Dashed,
     Points,
@@ -21,7 +21,7 @@ pub enum Mark {
 
 /// One labelled series of (x, y) values.
 #[derive(Clone, Debug)]
-pub struct Series {
+pub(crate) struct Series {
     pub label: String,
     pub x: Vec<f64>,
     pub y: Vec<f64>,
@@ -30,7 +30,7 @@ pub struct Series {
 }
 
 impl Series {
-    pub fn new(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>, color: RGBColor, mark: Mark) -> Self {
+    pub(crate) fn new(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>, color: RGBColor, mark: Mark) -> Self {
         Self { label: label.into(), x, y, color, mark }
     }
 }
@@ -39,7 +39,7 @@ impl Series {
 /// are plotted as log10 and the ticks are labelled as powers of ten;
 /// non-positive values are left out.
 #[derive(Clone, Debug, Default)]
-pub struct Panel {
+pub(crate) struct Panel {
     pub title: String,
     pub x_label: String,
     pub y_label: String,
@@ -55,7 +55,7 @@ pub struct Panel {
 }
 
 /// Colors for series, in order.
-pub const PALETTE: [RGBColor; 6] = [
+pub(crate) const PALETTE: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -88,7 +88,7 @@ pub struct PlotError {
 /// stands at, 10^v, exactly as far as two significant digits go ("1e-4" at
 /// a decade, "3.2e-5" between decades), never a rounding of it that sits
 /// elsewhere on the axis.
-pub fn log_tick_label(v: f64) -> String {
+pub(crate) fn log_tick_label(v: f64) -> String {
     let decade = v.round();
     if (v - decade).abs() < 1e-9 {
         return format!("1e{}", decade as i64);
@@ -157,7 +157,7 @@ fn draw_png(
 
 /// The characters of `text` that the embedded font has no glyph for (they
 /// would be drawn as empty boxes).
-pub fn missing_glyphs(text: &str) -> Vec<char> {
+pub(crate) fn missing_glyphs(text: &str) -> Vec<char> {
     use ab_glyph::Font;
     let font = ab_glyph::FontRef::try_from_slice(epaint_default_fonts::UBUNTU_LIGHT).expect("the embedded font parses");
     text.chars().filter(|c| !c.is_whitespace() && font.glyph_id(*c).0 == 0).collect()
@@ -187,7 +187,7 @@ fn check_glyphs<'a>(path: &Path, texts: impl IntoIterator<Item = &'a str>) -> Re
 }
 
 /// Draws panels stacked vertically into a PNG of `width` × `height` pixels.
-pub fn render(path: &Path, width: u32, height: u32, panels: &[Panel]) -> Result<(), PlotError> {
+pub(crate) fn render(path: &Path, width: u32, height: u32, panels: &[Panel]) -> Result<(), PlotError> {
     check_glyphs(path, panels.iter().flat_map(panel_texts))?;
     draw_png(path, width, height, |root| {
         root.fill(&WHITE).map_err(|e| e.to_string())?;
@@ -309,7 +309,13 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
 
 /// Grouped horizontal bars, one row per named category (names on the y
 /// axis, so long lists stay readable).
-pub fn render_categories(path: &Path, width: u32, title: &str, names: &[String], groups: &[(&str, Vec<f64>)]) -> Result<(), PlotError> {
+pub(crate) fn render_categories(
+    path: &Path,
+    width: u32,
+    title: &str,
+    names: &[String],
+    groups: &[(&str, Vec<f64>)],
+) -> Result<(), PlotError> {
     check_glyphs(path, std::iter::once(title).chain(names.iter().map(String::as_str)).chain(groups.iter().map(|g| g.0)))?;
     let n = names.len().max(1);
     let height = (26 * n as u32 + 140).max(400);

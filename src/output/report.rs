@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The printed summary of a single run.
-pub fn single_run_summary(s: &Scenario, run: &SingleRun) -> String {
+pub(crate) fn single_run_summary(s: &Scenario, run: &SingleRun) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -135,7 +135,7 @@ fn range_after(series: &[&Series], after: f64) -> Option<(f64, f64)> {
 /// own; plus, for the robust controller, ‖r(t)‖ against the Theorem 3.1
 /// envelope and the envelope restarted at t_hyp, on a log axis. Returns the
 /// files written.
-pub fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
+pub(crate) fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let rec = &run.recording;
     let t = rec.column("t").to_vec();
     let title = |what: &str| format!("{} — {}", s.name(), what);
@@ -269,7 +269,7 @@ pub fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec
 /// The tracking errors of several runs on common axes (the paper's Fig. 1
 /// and Fig. 2 side by side, say): ‖e‖ and ‖ė‖ against t, one line per run,
 /// on log axes shared by all, so that the controllers compare at a glance.
-pub fn compared_error_plot(runs: &[(&Scenario, &SingleRun)], path: &Path) -> Result<(), PlotError> {
+pub(crate) fn compared_error_plot(runs: &[(&Scenario, &SingleRun)], path: &Path) -> Result<(), PlotError> {
     let panel = |column: &str, what: &str, unit: &str| {
         let series = runs
             .iter()

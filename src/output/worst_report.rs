@@ -11,10 +11,10 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 /// A coordinate this close to 0 or 1 of its range has its bound active.
-pub const ACTIVE_BOUND: f64 = 1e-3;
+pub(crate) const ACTIVE_BOUND: f64 = 1e-3;
 
 /// What the report needs besides the evaluated arms.
-pub struct WorstContext<'a> {
+pub(crate) struct WorstContext<'a> {
     pub scenario: &'a str,
     /// The design searched, in a design sweep's scenario.
     pub design: Option<String>,
@@ -43,7 +43,7 @@ fn fmt(v: f64) -> String {
 }
 
 /// The report as Markdown.
-pub fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext, images: &[PathBuf]) -> String {
+pub(crate) fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext, images: &[PathBuf]) -> String {
     let mut w = String::new();
     match &c.design {
         None => {
@@ -191,7 +191,7 @@ pub fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext, image
 
 /// The plot at `path` (`search_vs_monte_carlo.png`): the best-so-far
 /// objective of both against the arms simulated.
-pub fn plots(rows: &[Evaluated], objective: &str, path: &Path) -> Result<Vec<PathBuf>, PlotError> {
+pub(crate) fn plots(rows: &[Evaluated], objective: &str, path: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let curve = |origin| {
         let points: Vec<(f64, f64)> =
             best_so_far(rows, origin).into_iter().filter(|(_, v)| v.is_finite()).map(|(k, v)| (k as f64, v)).collect();

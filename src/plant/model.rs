@@ -7,7 +7,7 @@
 use crate::numeric::{Real, M2, V2};
 
 /// Number of joints (the paper's two-link arm).
-pub const N_JOINTS: usize = 2;
+pub(crate) const N_JOINTS: usize = 2;
 
 /// The arm-parameter table, in model.md §1 order: the order of
 /// [`PARAM_NAMES`], of the `p_<name>` Arrow columns and of the sampler's
@@ -177,7 +177,7 @@ pub fn mass_matrix<T: Real>(p: &ArmParams<T>, q: V2<T>) -> M2<T> {
 /// pair per joint angle, and cos(q1 + q2) = cos q1 cos q2 − sin q1 sin q2 by
 /// angle addition (no third reduction), computed once for all three.
 #[derive(Clone, Copy, Debug)]
-pub struct Trig<T> {
+pub(crate) struct Trig<T> {
     pub c1: T,
     pub c2: T,
     pub s2: T,
@@ -186,7 +186,7 @@ pub struct Trig<T> {
 
 impl<T: Real> Trig<T> {
     #[inline(always)]
-    pub fn of(q: V2<T>) -> Self {
+    pub(crate) fn of(q: V2<T>) -> Self {
         let (s1, c1) = q.x.sin_cos();
         let (s2, c2) = q.y.sin_cos();
         Trig { c1, c2, s2, c12: c1 * c2 - s1 * s2 }
@@ -202,7 +202,7 @@ impl<T: Real> Trig<T> {
     /// depend on the other arms of its group — and the group pays for both
     /// only while some lane needs it.
     #[inline(always)]
-    pub fn near(sin_d: V2<T>, cos_d: V2<T>, q: V2<T>, e: V2<T>) -> Self {
+    pub(crate) fn near(sin_d: V2<T>, cos_d: V2<T>, q: V2<T>, e: V2<T>) -> Self {
         let (s1, c1) = sin_cos_near(sin_d.x, cos_d.x, q.x, e.x);
         let (s2, c2) = sin_cos_near(sin_d.y, cos_d.y, q.y, e.y);
         Trig { c1, c2, s2, c12: c1 * c2 - s1 * s2 }
@@ -228,21 +228,21 @@ fn sin_cos_near<T: Real>(sin_d: T, cos_d: T, q: T, e: T) -> (T, T) {
 
 /// M, Vm and G at one configuration, from its [`Trig`].
 #[inline(always)]
-pub fn coriolis_matrix_trig<T: Real>(p: &ArmParams<T>, trig: &Trig<T>, qd: V2<T>) -> M2<T> {
+pub(crate) fn coriolis_matrix_trig<T: Real>(p: &ArmParams<T>, trig: &Trig<T>, qd: V2<T>) -> M2<T> {
     let h = p.m2 * p.l1 * p.l2 * trig.s2;
     M2::new(-h * qd.y, -h * (qd.x + qd.y), h * qd.x, T::zero())
 }
 
 /// G(q) from its [`Trig`].
 #[inline(always)]
-pub fn gravity_trig<T: Real>(p: &ArmParams<T>, trig: &Trig<T>) -> V2<T> {
+pub(crate) fn gravity_trig<T: Real>(p: &ArmParams<T>, trig: &Trig<T>) -> V2<T> {
     let g2 = p.m2 * p.l2 * p.g * trig.c12;
     V2::new(g2 + (p.m1 + p.m2) * p.l1 * p.g * trig.c1, g2)
 }
 
 /// M as a function of cos q2 alone (it depends on q only through it).
 #[inline(always)]
-pub fn mass_matrix_at_cos<T: Real>(p: &ArmParams<T>, c2: T) -> M2<T> {
+pub(crate) fn mass_matrix_at_cos<T: Real>(p: &ArmParams<T>, c2: T) -> M2<T> {
     let m22 = p.l2 * p.l2 * p.m2;
     let l1l2m2c2 = p.l1 * p.l2 * p.m2 * c2;
     let m12 = m22 + l1l2m2c2;
@@ -268,7 +268,7 @@ pub fn gravity<T: Real>(p: &ArmParams<T>, q: V2<T>) -> V2<T> {
 /// the tanh terms are then skipped, which changes nothing (they would add
 /// fs·tanh = 0) but their cost.
 #[inline(always)]
-pub fn friction<T: Real>(p: &ArmParams<T>, qd: V2<T>, inv_vs: Option<T>) -> V2<T> {
+pub(crate) fn friction<T: Real>(p: &ArmParams<T>, qd: V2<T>, inv_vs: Option<T>) -> V2<T> {
     let viscous = V2::new(p.fd1 * qd.x, p.fd2 * qd.y);
     match inv_vs {
         Some(k) => viscous + V2::new(p.fs1 * (qd.x * k).tanh(), p.fs2 * (qd.y * k).tanh()),
@@ -292,7 +292,7 @@ pub fn link_acceleration<T: Real>(
 
 /// [`link_acceleration`] with the configuration's [`Trig`] and M given.
 #[inline(always)]
-pub fn link_acceleration_trig<T: Real>(
+pub(crate) fn link_acceleration_trig<T: Real>(
     p: &ArmParams<T>,
     inv_vs: Option<T>,
     trig: &Trig<T>,
@@ -324,7 +324,7 @@ pub fn plant_derivative<T: Real>(
 /// [`plant_derivative`] with the [`Trig`] of x.q given.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn plant_derivative_trig<T: Real>(
+pub(crate) fn plant_derivative_trig<T: Real>(
     p: &ArmParams<T>,
     inv_vs: Option<T>,
     inv_inductance: V2<T>,
@@ -340,7 +340,7 @@ pub fn plant_derivative_trig<T: Real>(
 
 /// İ from eq. (62), L İ = u_E − R I − K q̇ − T_E, with 1/L given.
 #[inline(always)]
-pub fn current_rate<T: Real>(
+pub(crate) fn current_rate<T: Real>(
     p: &ArmParams<T>,
     inv_inductance: V2<T>,
     current: V2<T>,

@@ -113,12 +113,12 @@ impl Key {
     }
 
     /// The dotted name in the first of its tables, as errors name it.
-    pub fn path(&self) -> String {
+    pub(super) fn path(&self) -> String {
         self.path_in(self.tables[0])
     }
 
     /// The dotted name in `table`.
-    pub fn path_in(&self, table: &str) -> String {
+    pub(super) fn path_in(&self, table: &str) -> String {
         if table.is_empty() {
             self.name.to_string()
         } else {
@@ -127,7 +127,7 @@ impl Key {
     }
 
     /// The default of a number key; a key without one is a bug of this table.
-    pub fn default_f64(&self) -> f64 {
+    pub(super) fn default_f64(&self) -> f64 {
         match self.default {
             KeyDefault::Value(v) => v.parse().unwrap_or_else(|_| panic!("the default of {} is not a number: {v}", self.path())),
             _ => panic!("{} has no default value", self.path()),
@@ -135,7 +135,7 @@ impl Key {
     }
 
     /// The default of an integer key.
-    pub fn default_u64(&self) -> u64 {
+    pub(super) fn default_u64(&self) -> u64 {
         match self.default {
             KeyDefault::Value(v) => v.parse().unwrap_or_else(|_| panic!("the default of {} is not an integer: {v}", self.path())),
             _ => panic!("{} has no default value", self.path()),
@@ -143,7 +143,7 @@ impl Key {
     }
 
     /// The default of a string key, without its quotes.
-    pub fn default_str(&self) -> &'static str {
+    pub(super) fn default_str(&self) -> &'static str {
         match self.default {
             KeyDefault::Value(v) => v.trim_matches('"'),
             _ => panic!("{} has no default value", self.path()),

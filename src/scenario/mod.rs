@@ -7,7 +7,8 @@ mod raw;
 mod validate;
 
 pub use keys::key_tables_in;
-pub use validate::{param_index, ScenarioError, MAX_ARMS, MAX_STEPS};
+pub use validate::ScenarioError;
+pub(crate) use validate::MAX_ARMS;
 
 use crate::control::theory::{box_inertia_max, box_theory, ParamBox, Theory, TheoryInputs};
 use crate::control::{Controller, Law, RhoL, RhoLBox, RobustLaw};

@@ -22,16 +22,16 @@ pub struct ScenarioError {
 
 /// The most arms a sweep takes (2^40 ≈ 1.1·10^12): beyond it, arm indices
 /// and the Latin hypercube's permutation would need more than 64 bits of room.
-pub const MAX_ARMS: u64 = 1 << 40;
+pub(crate) const MAX_ARMS: u64 = 1 << 40;
 
 /// The most RK4 steps a run takes.
-pub const MAX_STEPS: f64 = 1e10;
+pub(crate) const MAX_STEPS: f64 = 1e10;
 
 /// The most designs a design sweep takes.
-pub const MAX_DESIGNS: usize = 10_000;
+pub(super) const MAX_DESIGNS: usize = 10_000;
 
 /// Largest scenario text: it is stored in every results file.
-pub const MAX_SCENARIO_BYTES: usize = 1 << 20;
+pub(super) const MAX_SCENARIO_BYTES: usize = 1 << 20;
 
 /// The largest phase of a signal, fixed or a sampled range's bound [rad].
 /// ω t + φ is evaluated by polynomials accurate to |x| ≈ 1e5 (f64) and
@@ -40,7 +40,7 @@ pub const MAX_SCENARIO_BYTES: usize = 1 << 20;
 /// its width to be a number, NaN, and so a false divergence. Phases are
 /// refused beyond it rather than reduced modulo 2π, which would change the
 /// bits of every run whose phases lie outside [0, 2π).
-pub const MAX_PHASE: f64 = 1000.0;
+pub(super) const MAX_PHASE: f64 = 1000.0;
 
 /// Longest scenario name (it becomes a file name, with suffixes).
 const MAX_NAME_LEN: usize = 100;
@@ -50,7 +50,7 @@ pub(super) struct Checker<'a> {
 }
 
 impl Checker<'_> {
-    pub fn err(&self, key: &str, reason: impl Into<String>) -> ScenarioError {
+    pub(super) fn err(&self, key: &str, reason: impl Into<String>) -> ScenarioError {
         ScenarioError { file: self.file.to_string(), key: key.to_string(), reason: reason.into() }
     }
 
@@ -90,7 +90,7 @@ impl Checker<'_> {
         }
     }
 
-    pub fn positive(&self, key: &str, v: f64) -> Result<f64, ScenarioError> {
+    pub(super) fn positive(&self, key: &str, v: f64) -> Result<f64, ScenarioError> {
         self.finite(key, v)?;
         if v > 0.0 {
             Ok(v)
@@ -267,7 +267,7 @@ fn toml_location(text: &str, offset: usize) -> String {
 }
 
 /// Index of a parameter name in [`PARAM_NAMES`].
-pub fn param_index(name: &str) -> Option<usize> {
+pub(crate) fn param_index(name: &str) -> Option<usize> {
     PARAM_NAMES.iter().position(|n| *n == name)
 }
 

@@ -10,7 +10,7 @@ use crate::numeric::{Lanes, Real, V2};
 use crate::sim::{Integration, Observer, Step};
 
 /// Accumulates the table's statistics of `L::WIDTH` arms along their runs.
-pub struct StatsAccumulator<L: Lanes> {
+pub(crate) struct StatsAccumulator<L: Lanes> {
     tail_start: u64,
     tail_samples: u64,
     steps: u64,
@@ -27,7 +27,7 @@ pub struct StatsAccumulator<L: Lanes> {
 impl<L: Lanes> StatsAccumulator<L> {
     /// `torque_constant`: the arms' true K; `theories`: their Theorem 3.1
     /// constants (robust controller), None for the corrective one.
-    pub fn new(integ: &Integration, torque_constant: V2<L::Wide>, theories: &[Option<Theory>]) -> Self {
+    pub(crate) fn new(integ: &Integration, torque_constant: V2<L::Wide>, theories: &[Option<Theory>]) -> Self {
         let robust = theories[0].is_some();
         let zero = L::Wide::zero();
         let nan = L::Wide::from_f64(f64::NAN);
@@ -53,7 +53,7 @@ impl<L: Lanes> StatsAccumulator<L> {
     }
 
     /// Lane i's statistics (meaningful only where the lane did not diverge).
-    pub fn finish(&self, lane: usize) -> ArmStats {
+    pub(crate) fn finish(&self, lane: usize) -> ArmStats {
         let mut stats = ArmStats::from_accumulated(self.stats.to_array().map(|v| v.lane(lane)), self.tail_samples, self.robust);
         if self.robust {
             self.window.finish(lane, self.steps, self.dt, &mut stats);

@@ -82,7 +82,7 @@ fn check_divergence<L: Lanes>(x: &ErrorState<L>, step: u64, limit: f64, alive: &
 /// the stage shifts. Computed once per step for all the lane groups that
 /// advance together ([`run_lockstep`]).
 #[derive(Clone, Copy, Debug)]
-pub struct SharedStep {
+pub(crate) struct SharedStep {
     pub mid: Reference<f64>,
     pub end: Reference<f64>,
     pub shifts: StageShifts<f64>,
@@ -91,11 +91,11 @@ pub struct SharedStep {
 /// Steps per block of [`run_lockstep`]: the block's table of shared steps
 /// (1024 × 40 f64, 320 KiB) stays in the core's L2 cache while every group
 /// of the chunk reads it.
-pub const BLOCK_STEPS: u64 = 1024;
+pub(crate) const BLOCK_STEPS: u64 = 1024;
 
 /// Lane groups a CPU thread advances in lockstep, block by block, sharing
 /// each block's trajectory ([`run_groups`]).
-pub const GROUPS_PER_CHUNK: usize = 4;
+pub(crate) const GROUPS_PER_CHUNK: usize = 4;
 
 /// One lane group's run, resumable block by block: the state of the step
 /// loop between two steps.
@@ -362,7 +362,7 @@ pub fn group_width(precision: Precision, path: SimdPath) -> usize {
 
 /// Arms per call of [`run_group`] that share one trajectory table: the
 /// [`GROUPS_PER_CHUNK`] lane groups a thread advances in lockstep.
-pub fn chunk_width(precision: Precision, path: SimdPath) -> usize {
+pub(crate) fn chunk_width(precision: Precision, path: SimdPath) -> usize {
     GROUPS_PER_CHUNK * group_width(precision, path)
 }
 

@@ -13,7 +13,7 @@ use crate::plant::signal::{Disturbance, JointSines, Phases, Rotation, MAX_HARMON
 /// below the rounding of the direct evaluation's argument ω t + φ at
 /// t = 10 s for ω ≥ 3 rad/s (10ωu), and the anchor's sin/cos costs 1/64
 /// (1/8) of one per step.
-pub fn anchor_period(epsilon: f64) -> u64 {
+pub(crate) fn anchor_period(epsilon: f64) -> u64 {
     if epsilon < 1e-10 {
         64
     } else {
@@ -35,7 +35,7 @@ pub fn anchor_period(epsilon: f64) -> u64 {
 /// own error) of the true values, m ≤ K with a midpoint's rotation. Tested
 /// against the direct evaluation over a whole run.
 #[derive(Clone, Copy, Debug)]
-pub struct HarmonicClock<T> {
+pub(crate) struct HarmonicClock<T> {
     /// Per joint, each harmonic's rotation by ω_h dt/2 and by ω_h dt.
     pub half: [[Rotation<T>; MAX_HARMONICS]; 2],
     pub full: [[Rotation<T>; MAX_HARMONICS]; 2],
@@ -48,7 +48,7 @@ impl<T: Real> HarmonicClock<T> {
     /// (inlined, like everything the lane loop calls once per group: out of
     /// line, the lanes' sin/cos would run without the wide instructions).
     #[inline(always)]
-    pub fn new(signal: &JointSines<T>, integ: &Integration) -> Self {
+    pub(crate) fn new(signal: &JointSines<T>, integ: &Integration) -> Self {
         let n = signal.harmonics;
         let (half, full) = (T::from_f64(0.5 * integ.dt), T::from_f64(integ.dt));
         HarmonicClock {
@@ -61,7 +61,7 @@ impl<T: Real> HarmonicClock<T> {
     /// The phases at step k's end t_end (the stage time, f64), from those at
     /// its start.
     #[inline(always)]
-    pub fn end(&self, signal: &JointSines<T>, k: u64, start: &[Phases<T>; 2], t_end: f64) -> [Phases<T>; 2] {
+    pub(crate) fn end(&self, signal: &JointSines<T>, k: u64, start: &[Phases<T>; 2], t_end: f64) -> [Phases<T>; 2] {
         if (k + 1).is_multiple_of(self.period) {
             return signal.phases(T::from_f64(t_end));
         }
@@ -71,7 +71,7 @@ impl<T: Real> HarmonicClock<T> {
 
     /// The phases at a step's middle, from those at its start.
     #[inline(always)]
-    pub fn midpoint(&self, signal: &JointSines<T>, start: &[Phases<T>; 2]) -> [Phases<T>; 2] {
+    pub(crate) fn midpoint(&self, signal: &JointSines<T>, start: &[Phases<T>; 2]) -> [Phases<T>; 2] {
         let n = signal.harmonics;
         [start[0].rotated(n, &self.half[0]), start[1].rotated(n, &self.half[1])]
     }
@@ -79,7 +79,7 @@ impl<T: Real> HarmonicClock<T> {
     /// The phases at step k's start as [`Self::end`] reaches them from
     /// t_0 = 0: for a run that resumes at step k, as a GPU dispatch does.
     #[inline(always)]
-    pub fn at_step(&self, signal: &JointSines<T>, k: u64, integ: &Integration) -> [Phases<T>; 2] {
+    pub(crate) fn at_step(&self, signal: &JointSines<T>, k: u64, integ: &Integration) -> [Phases<T>; 2] {
         let anchor = k - k % self.period;
         let mut phases = signal.phases(T::from_f64(integ.stage_times(anchor)[0]));
         for j in anchor..k {
@@ -91,33 +91,33 @@ impl<T: Real> HarmonicClock<T> {
 
 /// An arm's two disturbances' phases at one stage time.
 #[derive(Clone, Copy, Debug)]
-pub struct DisturbancePhases<T> {
+pub(crate) struct DisturbancePhases<T> {
     pub torque: [Phases<T>; 2],
     pub voltage: [Phases<T>; 2],
 }
 
 /// The [`HarmonicClock`]s of an arm's disturbances T_L and T_E.
 #[derive(Clone, Copy, Debug)]
-pub struct DisturbanceClock<T> {
+pub(crate) struct DisturbanceClock<T> {
     pub torque: HarmonicClock<T>,
     pub voltage: HarmonicClock<T>,
 }
 
 impl<T: Real> DisturbanceClock<T> {
     #[inline(always)]
-    pub fn new(d: &Disturbance<T>, integ: &Integration) -> Self {
+    pub(crate) fn new(d: &Disturbance<T>, integ: &Integration) -> Self {
         DisturbanceClock { torque: HarmonicClock::new(&d.torque, integ), voltage: HarmonicClock::new(&d.voltage, integ) }
     }
 
     /// [`HarmonicClock::at_step`] of both.
     #[inline(always)]
-    pub fn at_step(&self, d: &Disturbance<T>, k: u64, integ: &Integration) -> DisturbancePhases<T> {
+    pub(crate) fn at_step(&self, d: &Disturbance<T>, k: u64, integ: &Integration) -> DisturbancePhases<T> {
         DisturbancePhases { torque: self.torque.at_step(&d.torque, k, integ), voltage: self.voltage.at_step(&d.voltage, k, integ) }
     }
 
     /// [`HarmonicClock::midpoint`] and [`HarmonicClock::end`] of both.
     #[inline(always)]
-    pub fn step(&self, d: &Disturbance<T>, k: u64, start: &DisturbancePhases<T>, t_end: f64) -> [DisturbancePhases<T>; 2] {
+    pub(crate) fn step(&self, d: &Disturbance<T>, k: u64, start: &DisturbancePhases<T>, t_end: f64) -> [DisturbancePhases<T>; 2] {
         [
             DisturbancePhases {
                 torque: self.torque.midpoint(&d.torque, &start.torque),
@@ -134,7 +134,7 @@ impl<T: Real> DisturbanceClock<T> {
 impl<T: Real> DisturbancePhases<T> {
     /// T_L and T_E from the phases.
     #[inline(always)]
-    pub fn values(&self, d: &Disturbance<T>) -> (V2<T>, V2<T>) {
+    pub(crate) fn values(&self, d: &Disturbance<T>) -> (V2<T>, V2<T>) {
         (d.torque.value_at(&self.torque), d.voltage.value_at(&self.voltage))
     }
 }

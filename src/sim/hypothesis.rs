@@ -19,7 +19,7 @@ use crate::numeric::Lanes;
 /// The window's state per lane, in f64 lanes (step indices and counts are
 /// exact integers in f64 up to 2^53).
 #[derive(Clone, Copy, Debug)]
-pub struct HypothesisWindow<W> {
+pub(crate) struct HypothesisWindow<W> {
     /// 1 while no window is open (at the start, and after a step where
     /// (47) failed), 0 once one is.
     pending: W,
@@ -35,7 +35,7 @@ pub struct HypothesisWindow<W> {
 }
 
 impl<W: Lanes<Wide = W>> HypothesisWindow<W> {
-    pub fn new() -> Self {
+    pub(crate) fn new() -> Self {
         let zero = W::zero();
         HypothesisWindow { pending: W::one(), start: zero, held: zero, v_start: zero, x2_start: zero, decay: W::one() }
     }
@@ -48,7 +48,7 @@ impl<W: Lanes<Wide = W>> HypothesisWindow<W> {
     /// `alive` (1) only.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub fn step(
+    pub(crate) fn step(
         &mut self,
         k: u64,
         dt: f64,
@@ -96,12 +96,12 @@ impl<W: Lanes<Wide = W>> HypothesisWindow<W> {
 
     /// Lane i's open window: its start k_h, and V and ‖x‖² there (None while
     /// (47) fails at the latest step).
-    pub fn open_since(&self, lane: usize) -> Option<(u64, f64, f64)> {
+    pub(crate) fn open_since(&self, lane: usize) -> Option<(u64, f64, f64)> {
         (self.pending.lane(lane) == 0.0).then(|| (self.start.lane(lane) as u64, self.v_start.lane(lane), self.x2_start.lane(lane)))
     }
 
     /// Lane i's window results into `stats`.
-    pub fn finish(&self, lane: usize, steps: u64, dt: f64, stats: &mut Stats<f64>) {
+    pub(crate) fn finish(&self, lane: usize, steps: u64, dt: f64, stats: &mut Stats<f64>) {
         let (start, held) = (self.start.lane(lane) as u64, self.held.lane(lane) as u64);
         window_results(start, held, self.pending.lane(lane) != 0.0, steps, dt, stats);
     }
@@ -111,7 +111,7 @@ impl<W: Lanes<Wide = W>> HypothesisWindow<W> {
 /// kernel's state alike): t_hyp = k_h·dt (NaN when (47) failed at the last
 /// step: no window), the fraction of the N + 1 step ends held, and the two
 /// maxima (NaN without a window, or where no step followed k_h).
-pub fn window_results(start: u64, held: u64, pending: bool, steps: u64, dt: f64, stats: &mut Stats<f64>) {
+pub(crate) fn window_results(start: u64, held: u64, pending: bool, steps: u64, dt: f64, stats: &mut Stats<f64>) {
     stats.hyp_fraction = held as f64 / (steps + 1) as f64;
     if pending {
         stats.t_hyp = f64::NAN;

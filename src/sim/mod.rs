@@ -2,16 +2,17 @@
 //! loop (model.md §8), the step loop with its monitoring and divergence checks,
 //! the per-arm statistics (model.md §9) and the recording of a trajectory.
 
-pub mod accumulator;
-pub mod engine;
-pub mod harmonics;
-pub mod hypothesis;
-pub mod rk4;
-pub mod stats;
-pub mod trajectory;
+pub(crate) mod accumulator;
+pub(crate) mod engine;
+pub(crate) mod harmonics;
+pub(crate) mod hypothesis;
+pub(crate) mod rk4;
+pub(crate) mod stats;
+pub(crate) mod trajectory;
 
-pub use accumulator::StatsAccumulator;
-pub use engine::{chunk_width, group_width, run_group, simulate, Observer, Precision, Step};
+pub(crate) use accumulator::StatsAccumulator;
+pub(crate) use engine::chunk_width;
+pub use engine::{group_width, run_group, simulate, Observer, Precision, Step};
 pub use stats::{ArmStats, STATISTICS};
 
 use crate::numeric::{Real, V2};

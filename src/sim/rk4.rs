@@ -24,12 +24,12 @@ pub enum Stage {
 }
 
 /// A vector field to integrate, evaluated at a stage of the current step.
-pub trait VectorField<X> {
+pub(crate) trait VectorField<X> {
     fn eval(&self, stage: Stage, x: &X) -> X;
 }
 
 /// A state RK4 can combine.
-pub trait OdeState<T>: Copy {
+pub(crate) trait OdeState<T>: Copy {
     /// self + h·d
     fn axpy(&self, h: T, d: &Self) -> Self;
     /// (k1 + 2 k2 + 2 k3 + k4)·sixth
@@ -69,7 +69,7 @@ impl<T: Real> OdeState<T> for ErrorState<T> {
 }
 
 /// A function f(t, x) as a [`VectorField`] over the step from `t`.
-pub struct Timed<'a, T, F> {
+pub(crate) struct Timed<'a, T, F> {
     pub t: T,
     pub dt: T,
     pub f: &'a F,
@@ -179,14 +179,14 @@ pub fn signals_at<T: Real>(arm: &Arm<T>, t: f64, reference: &Reference<f64>) -> 
 /// loop's [`super::harmonics::DisturbanceClock`]): bit for bit
 /// [`signals_at`] where the phases are a direct evaluation.
 #[inline(always)]
-pub fn signals_with<T: Real>(arm: &Arm<T>, t: f64, reference: &Reference<f64>, phases: &DisturbancePhases<T>) -> Signals<T> {
+pub(crate) fn signals_with<T: Real>(arm: &Arm<T>, t: f64, reference: &Reference<f64>, phases: &DisturbancePhases<T>) -> Signals<T> {
     let (torque, voltage) = phases.values(&arm.disturbance);
     Signals { t: T::from_f64(t), reference: reference.map(T::from_f64), torque, voltage }
 }
 
 /// The closed loop as a vector field over one step: at every RK4 stage the
 /// control at (t, x), then the plant.
-pub struct ClosedLoop<'a, T> {
+pub(crate) struct ClosedLoop<'a, T> {
     pub controller: &'a Controller<T>,
     pub arm: &'a Arm<T>,
     pub signals: &'a StepSignals<T>,
@@ -214,7 +214,13 @@ pub fn initial_state<T: Real>(c: &Controller<T>, arm: &Arm<T>, s0: &Signals<T>) 
 /// d/dt e = ė, d/dt ė = q̈_d − q̈ with q̈ of eq. (8) at q = q_d − e,
 /// q̇ = q̇_d − ė, and İ of eq. (62).
 #[inline(always)]
-pub fn closed_loop_derivative<T: Real>(c: &Controller<T>, arm: &Arm<T>, s: &Signals<T>, x: &ErrorState<T>, u_e: V2<T>) -> ErrorState<T> {
+pub(crate) fn closed_loop_derivative<T: Real>(
+    c: &Controller<T>,
+    arm: &Arm<T>,
+    s: &Signals<T>,
+    x: &ErrorState<T>,
+    u_e: V2<T>,
+) -> ErrorState<T> {
     let phys = x.physical(&s.reference);
     let trig = Trig::near(s.reference.sin_q, s.reference.cos_q, phys.q, x.e);
     let d = plant_derivative_trig(&arm.params, c.friction_smoothing(), arm.inv_inductance, &trig, &phys, u_e, s.torque, s.voltage);
@@ -224,7 +230,13 @@ pub fn closed_loop_derivative<T: Real>(c: &Controller<T>, arm: &Arm<T>, s: &Sign
 /// [`closed_loop_derivative`] where the true link acceleration q̈ at (s, x)
 /// is known — the monitoring's at a step's start — bit for bit.
 #[inline(always)]
-pub fn closed_loop_derivative_from<T: Real>(arm: &Arm<T>, s: &Signals<T>, x: &ErrorState<T>, u_e: V2<T>, qdd: V2<T>) -> ErrorState<T> {
+pub(crate) fn closed_loop_derivative_from<T: Real>(
+    arm: &Arm<T>,
+    s: &Signals<T>,
+    x: &ErrorState<T>,
+    u_e: V2<T>,
+    qdd: V2<T>,
+) -> ErrorState<T> {
     let qd = s.reference.qd - x.edot;
     ErrorState { e: x.edot, edot: s.reference.qdd - qdd, i: current_rate(&arm.params, arm.inv_inductance, x.i, qd, u_e, s.voltage) }
 }
@@ -250,7 +262,7 @@ pub fn step_start_derivative<T: Real>(
 /// field `f`; `k1` is f at the start, which the caller may already have
 /// (model.md §8).
 #[inline(always)]
-pub fn rk4_increment<T: Real, X: OdeState<T>>(x: &X, dt: T, k1: X, f: &impl VectorField<X>) -> X {
+pub(crate) fn rk4_increment<T: Real, X: OdeState<T>>(x: &X, dt: T, k1: X, f: &impl VectorField<X>) -> X {
     let half = dt * T::from_f64(0.5);
     let k2 = f.eval(Stage::K2, &x.axpy(half, &k1));
     let k3 = f.eval(Stage::K3, &x.axpy(half, &k2));
@@ -269,7 +281,7 @@ pub fn rk4<T: Real, F: Fn(T, &State<T>) -> State<T>>(x: &State<T>, t: T, dt: T, 
 /// summation loses them to rounding over 10⁵ steps (f32 above all); with
 /// compensation the state is as accurate as its precision allows.
 #[inline(always)]
-pub fn compensated_add<T: Real>(x: &mut ErrorState<T>, comp: &mut ErrorState<T>, delta: &ErrorState<T>) {
+pub(crate) fn compensated_add<T: Real>(x: &mut ErrorState<T>, comp: &mut ErrorState<T>, delta: &ErrorState<T>) {
     #[inline(always)]
     fn kahan<T: Real>(x: &mut V2<T>, c: &mut V2<T>, d: V2<T>) {
         let y = d - *c;

@@ -20,7 +20,7 @@ use crate::numeric::{Lanes, Real, V2};
 /// What a running maximum of the hypothesis window holds before its first
 /// value: no step has followed the window's start yet (the ratios
 /// themselves are ≥ 0). [`ArmStats::from_accumulated`] leaves it unrooted.
-pub const EMPTY: f64 = -1.0;
+pub(crate) const EMPTY: f64 = -1.0;
 
 /// How a statistic folds its per-step value v_k over the step ends k = 0 … N.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -97,7 +97,7 @@ pub struct Statistic {
 /// The quantities of one step end that the statistics are made of, in the
 /// statistics' f64 lanes `L::Wide`; each is computed where a row asks for
 /// it (the compiler shares repeated ones).
-pub struct StepContext<'a, L: Lanes> {
+pub(crate) struct StepContext<'a, L: Lanes> {
     pub x: &'a ErrorState<L>,
     pub obs: &'a Observation<L>,
     /// e^{−λ t} at this step.
@@ -110,20 +110,20 @@ pub struct StepContext<'a, L: Lanes> {
 impl<L: Lanes> StepContext<'_, L> {
     /// ‖r‖² (eq. 15).
     #[inline(always)]
-    pub fn r_norm_squared(&self) -> L::Wide {
+    pub(crate) fn r_norm_squared(&self) -> L::Wide {
         self.obs.tracking.r.norm_squared().widen()
     }
     #[inline(always)]
-    pub fn e_norm_squared(&self) -> L::Wide {
+    pub(crate) fn e_norm_squared(&self) -> L::Wide {
         self.obs.tracking.e.norm_squared().widen()
     }
     #[inline(always)]
-    pub fn edot_norm_squared(&self) -> L::Wide {
+    pub(crate) fn edot_norm_squared(&self) -> L::Wide {
         self.obs.tracking.edot.norm_squared().widen()
     }
     /// max_i |u_E,i|.
     #[inline(always)]
-    pub fn u_e_abs(&self) -> L::Wide {
+    pub(crate) fn u_e_abs(&self) -> L::Wide {
         self.obs.u_e.abs_max().widen()
     }
     #[inline(always)]
@@ -132,38 +132,38 @@ impl<L: Lanes> StepContext<'_, L> {
     }
     /// max_i |I_i|.
     #[inline(always)]
-    pub fn i_abs(&self) -> L::Wide {
+    pub(crate) fn i_abs(&self) -> L::Wide {
         self.current().abs_max()
     }
     /// max_i |K_i I_i|.
     #[inline(always)]
-    pub fn tau_abs(&self) -> L::Wide {
+    pub(crate) fn tau_abs(&self) -> L::Wide {
         self.torque_constant.mul_elem(self.current()).abs_max()
     }
     /// (‖w_L‖/ρ_L)² (model.md §6).
     #[inline(always)]
-    pub fn ratio_l_squared(&self) -> L::Wide {
+    pub(crate) fn ratio_l_squared(&self) -> L::Wide {
         self.obs.ratio_l_squared().widen()
     }
     /// (‖w_E‖/ρ_E)² (model.md §6).
     #[inline(always)]
-    pub fn ratio_e_squared(&self) -> L::Wide {
+    pub(crate) fn ratio_e_squared(&self) -> L::Wide {
         self.obs.ratio_e_squared().widen()
     }
     /// (‖r(t)‖ / (A + B e^{−λt})^{1/2})² (eq. 48), with e^{−λt} the
     /// accumulator's ([`Decay`]).
     #[inline(always)]
-    pub fn envelope_ratio_squared(&self) -> L::Wide {
+    pub(crate) fn envelope_ratio_squared(&self) -> L::Wide {
         self.r_norm_squared() / self.theory.envelope_squared(self.decay)
     }
     /// V = ½ rᵀ M r + ½ ηᵀ L η (eq. 31).
     #[inline(always)]
-    pub fn lyapunov(&self) -> L::Wide {
+    pub(crate) fn lyapunov(&self) -> L::Wide {
         self.obs.lyapunov.widen()
     }
     /// ‖x‖², x = (r, η).
     #[inline(always)]
-    pub fn x_norm_squared(&self) -> L::Wide {
+    pub(crate) fn x_norm_squared(&self) -> L::Wide {
         self.obs.x_norm_squared.widen()
     }
 }
@@ -176,11 +176,11 @@ impl<L: Lanes> StepContext<'_, L> {
 /// itself), so below 3.4·10⁻¹³ here, beside the 2|λt|u that the rounding of
 /// the argument λ·t_k gives any evaluation; the exp costs 1/1024 of one per
 /// step. Tested over a 10 s run.
-pub const DECAY_ANCHOR_PERIOD: u64 = 1024;
+pub(crate) const DECAY_ANCHOR_PERIOD: u64 = 1024;
 
 /// e^{−λ t_k} along the run's steps, per lane (see [`DECAY_ANCHOR_PERIOD`]).
 #[derive(Clone, Copy, Debug)]
-pub struct Decay<W> {
+pub(crate) struct Decay<W> {
     /// e^{−λ dt}
     pub per_step: W,
     pub value: W,
@@ -188,20 +188,20 @@ pub struct Decay<W> {
 
 impl<W: Lanes<Wide = W>> Decay<W> {
     #[inline(always)]
-    pub fn new(theory: &LaneTheory<W>, dt: f64) -> Self {
+    pub(crate) fn new(theory: &LaneTheory<W>, dt: f64) -> Self {
         Decay { per_step: (theory.neg_lambda * W::from_f64(dt)).exp(), value: W::one() }
     }
 
     /// The value at step k (t_k = `t`), from that at step k − 1.
     #[inline(always)]
-    pub fn advance(&mut self, k: u64, t: W, theory: &LaneTheory<W>) {
+    pub(crate) fn advance(&mut self, k: u64, t: W, theory: &LaneTheory<W>) {
         self.value = if k.is_multiple_of(DECAY_ANCHOR_PERIOD) { (theory.neg_lambda * t).exp() } else { self.value * self.per_step };
     }
 }
 
 /// The Theorem 3.1 constants of each lane's arm that the step loop needs.
 #[derive(Clone, Copy, Debug)]
-pub struct LaneTheory<W> {
+pub(crate) struct LaneTheory<W> {
     pub a: W,
     pub b: W,
     pub neg_lambda: W,
@@ -214,7 +214,7 @@ pub struct LaneTheory<W> {
 impl<W: Lanes> LaneTheory<W> {
     /// From each lane's theory (zeros where there is none: the corrective
     /// controller, which has no envelope).
-    pub fn new(theories: &[Option<Theory>]) -> Self {
+    pub(crate) fn new(theories: &[Option<Theory>]) -> Self {
         let gather = |f: fn(&Theory) -> f64| W::from_lanes(|i| theories[i].as_ref().map_or(0.0, f));
         LaneTheory {
             a: gather(|t| t.a),
@@ -228,7 +228,7 @@ impl<W: Lanes> LaneTheory<W> {
     /// A + B e^{−λt} (floored at 0), the square of `Theory::envelope_r`,
     /// from `decay` = e^{−λt}.
     #[inline(always)]
-    pub fn envelope_squared(&self, decay: W) -> W {
+    pub(crate) fn envelope_squared(&self, decay: W) -> W {
         (self.a + self.b * decay).max(W::zero())
     }
 }

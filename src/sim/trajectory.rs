@@ -15,7 +15,7 @@ use crate::control::Controller;
 
 /// The quantities whose extrema over each saved interval are recorded as
 /// `<name>_min`, `<name>_max`: those of the paper's figures.
-pub const EXTREMA: [&str; 8] = ["e1", "e2", "edot1", "edot2", "tau1", "tau2", "uE1", "uE2"];
+pub(crate) const EXTREMA: [&str; 8] = ["e1", "e2", "edot1", "edot2", "tau1", "tau2", "uE1", "uE2"];
 
 /// Column names of `trajectory.arrow`, in order: the sampled row, the
 /// Lyapunov check, then the extrema.
@@ -90,7 +90,7 @@ pub struct Recording {
 }
 
 /// How long the initial transient is recorded step by step [s].
-pub const TRANSIENT: f64 = 0.05;
+pub(crate) const TRANSIENT: f64 = 0.05;
 
 impl Recording {
     pub fn rows(&self) -> usize {
@@ -202,14 +202,14 @@ impl Observer<f64> for Recording {
 }
 
 /// A recorded run: its saved rows and its outcome with the statistics.
-pub struct RecordedRun {
+pub(crate) struct RecordedRun {
     pub recording: Recording,
     pub outcome: Outcome<ArmStats>,
 }
 
 /// Simulates one arm in f64, saving every `save_every`-th step end;
 /// `theory` is the arm's Theorem 3.1 (robust controller) for the envelope.
-pub fn record(c: &Controller<f64>, arm: &Arm<f64>, integ: &Integration, theory: Option<Theory>, save_every: u64) -> RecordedRun {
+pub(crate) fn record(c: &Controller<f64>, arm: &Arm<f64>, integ: &Integration, theory: Option<Theory>, save_every: u64) -> RecordedRun {
     let p = &arm.params;
     let recording = Recording {
         columns: vec![Vec::new(); TRAJECTORY_COLUMNS.len()],

@@ -43,12 +43,12 @@ use std::io::Write;
 use std::sync::Arc;
 
 /// An Arrow IPC file read whole: schema, batches, metadata.
-pub type ArrowContents = (SchemaRef, Vec<RecordBatch>, HashMap<String, String>);
+pub(crate) type ArrowContents = (SchemaRef, Vec<RecordBatch>, HashMap<String, String>);
 
 /// The key of a batch's checksum in its message's custom metadata.
-pub const BATCH_KEY: &str = "rled.crc32";
+pub(crate) const BATCH_KEY: &str = "rled.crc32";
 /// The key of the footer's checksum record in its custom metadata.
-pub const FOOTER_KEY: &str = "rled.integrity";
+pub(crate) const FOOTER_KEY: &str = "rled.integrity";
 
 const MAGIC: &[u8; 6] = b"ARROW1";
 const CONTINUATION: [u8; 4] = [0xff; 4];
@@ -155,7 +155,7 @@ struct FooterRecord {
 /// An Arrow IPC file writer (the API of arrow-ipc's `FileWriter` that rled
 /// uses) whose batches and footer carry checksums. The file is a standard
 /// Arrow IPC file: the checksums are in custom-metadata fields readers skip.
-pub struct FileWriter<W: Write> {
+pub(crate) struct FileWriter<W: Write> {
     writer: W,
     schema: SchemaRef,
     options: IpcWriteOptions,
@@ -170,7 +170,7 @@ pub struct FileWriter<W: Write> {
 }
 
 impl<W: Write> FileWriter<W> {
-    pub fn try_new(mut writer: W, schema: &Schema) -> Result<Self, ArrowError> {
+    pub(crate) fn try_new(mut writer: W, schema: &Schema) -> Result<Self, ArrowError> {
         let options = IpcWriteOptions::default();
         let data_gen = IpcDataGenerator::default();
         let mut tracker = DictionaryTracker::new(true);
@@ -193,15 +193,15 @@ impl<W: Write> FileWriter<W> {
         })
     }
 
-    pub fn schema(&self) -> &SchemaRef {
+    pub(crate) fn schema(&self) -> &SchemaRef {
         &self.schema
     }
 
-    pub fn write_metadata(&mut self, key: impl Into<String>, value: impl Into<String>) {
+    pub(crate) fn write_metadata(&mut self, key: impl Into<String>, value: impl Into<String>) {
         self.custom_metadata.insert(key.into(), value.into());
     }
 
-    pub fn write(&mut self, batch: &RecordBatch) -> Result<(), ArrowError> {
+    pub(crate) fn write(&mut self, batch: &RecordBatch) -> Result<(), ArrowError> {
         if self.finished {
             return Err(ArrowError::IpcError("the file is finished".into()));
         }
@@ -217,7 +217,7 @@ impl<W: Write> FileWriter<W> {
     }
 
     /// The end-of-stream marker and the footer (with [`FOOTER_KEY`]).
-    pub fn finish(&mut self) -> Result<(), ArrowError> {
+    pub(crate) fn finish(&mut self) -> Result<(), ArrowError> {
         if self.finished {
             return Err(ArrowError::IpcError("the file is finished".into()));
         }
@@ -253,16 +253,16 @@ impl<W: Write> FileWriter<W> {
         Ok(())
     }
 
-    pub fn get_ref(&self) -> &W {
+    pub(crate) fn get_ref(&self) -> &W {
         &self.writer
     }
 
-    pub fn flush(&mut self) -> Result<(), ArrowError> {
+    pub(crate) fn flush(&mut self) -> Result<(), ArrowError> {
         self.writer.flush()?;
         Ok(())
     }
 
-    pub fn into_inner(mut self) -> Result<W, ArrowError> {
+    pub(crate) fn into_inner(mut self) -> Result<W, ArrowError> {
         if !self.finished {
             self.finish()?;
         }
@@ -314,7 +314,7 @@ fn with_checksum(schema_state: &crc32fast::Hasher, index: u64, encoded: EncodedD
 // ------------------------------------------------------------------ reader
 
 /// What is wrong with a file (the caller adds its path).
-pub type Damage = String;
+pub(crate) type Damage = String;
 
 fn le_i32(b: &[u8], at: usize) -> Option<i32> {
     Some(i32::from_le_bytes(b.get(at..at.checked_add(4)?)?.try_into().ok()?))
@@ -367,7 +367,7 @@ pub fn panics_caught() -> usize {
 /// Runs `f`, turning a panic into an error (the last line of defence: with
 /// the checks above nothing is known to panic). The panic hook's message is
 /// silenced for it.
-pub fn guarded<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+pub(crate) fn guarded<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     static QUIET: std::sync::Once = std::sync::Once::new();
     thread_local!(static GUARDED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) });
     QUIET.call_once(|| {

@@ -14,7 +14,7 @@
 //! The guarantees are stated in `docs/sweeps.md`. The write path can be made
 //! to fail on purpose for tests through `RLED_FAULT` ([`fault`]).
 
-pub use super::integrity::ArrowContents;
+pub(crate) use super::integrity::ArrowContents;
 use super::integrity::FileWriter;
 use arrow_array::{ArrayRef, Float64Array, RecordBatch};
 use arrow_schema::{ArrowError, DataType, Field, Schema, SchemaRef};
@@ -159,7 +159,7 @@ fn sync_folder(path: &Path) -> std::io::Result<()> {
 
 /// A file that counts what was written to it (and fails where `RLED_FAULT`
 /// says a full disk would).
-pub struct Tracked {
+pub(crate) struct Tracked {
     file: File,
     written: u64,
 }
@@ -206,7 +206,7 @@ fn registry() -> std::sync::MutexGuard<'static, Registry> {
 /// What an interrupted process leaves: every temporary file is removed
 /// (returned, those that existed), every checkpoint is kept (returned with
 /// its arm count and final name) for `--resume`.
-pub fn remove_temporary_files() -> (Vec<PathBuf>, Vec<(PathBuf, u64, PathBuf)>) {
+pub(crate) fn remove_temporary_files() -> (Vec<PathBuf>, Vec<(PathBuf, u64, PathBuf)>) {
     let r = registry();
     let removed = r.temporary.iter().filter(|p| std::fs::remove_file(p).is_ok()).cloned().collect();
     (removed, r.checkpoints.clone())
@@ -215,7 +215,7 @@ pub fn remove_temporary_files() -> (Vec<PathBuf>, Vec<(PathBuf, u64, PathBuf)>) 
 /// What an interrupted process leaves, as [`remove_temporary_files`], with
 /// each checkpoint's arms counted in the file itself; the registry stays
 /// held, so that no batch is written after the count (the caller exits).
-pub fn stop_for_interrupt() -> (Vec<PathBuf>, Vec<(PathBuf, u64, PathBuf)>) {
+pub(crate) fn stop_for_interrupt() -> (Vec<PathBuf>, Vec<(PathBuf, u64, PathBuf)>) {
     let r = registry();
     let mut removed: Vec<PathBuf> = r.temporary.iter().filter(|p| std::fs::remove_file(p).is_ok()).cloned().collect();
     // A checkpoint still under its temporary name (being started) holds
@@ -268,25 +268,25 @@ fn sibling(path: &Path, suffix: &str) -> PathBuf {
 }
 
 /// The temporary name of an [`AtomicFile`] (unique to this process).
-pub fn temporary_path(path: &Path) -> PathBuf {
+pub(crate) fn temporary_path(path: &Path) -> PathBuf {
     sibling(path, &format!(".tmp-{}", std::process::id()))
 }
 
 /// Where the checkpoint of the sweep writing `path` lives.
-pub fn checkpoint_path(path: &Path) -> PathBuf {
+pub(crate) fn checkpoint_path(path: &Path) -> PathBuf {
     sibling(path, ".partial")
 }
 
 /// Where the completed batches of a sweep that failed are kept:
 /// `NAME.incomplete.arrow` beside `NAME.arrow`.
-pub fn incomplete_path(path: &Path) -> PathBuf {
+pub(crate) fn incomplete_path(path: &Path) -> PathBuf {
     path.with_extension("incomplete.arrow")
 }
 
 /// Refuses an existing `path` unless `force`, and whatever `force` says a
 /// path that is not a regular file (a device, a FIFO, a socket, a folder)
 /// or that ends with a slash: `--force` replaces results, nothing else.
-pub fn check_new_output(path: &Path, force: bool) -> Result<(), IoError> {
+pub(crate) fn check_new_output(path: &Path, force: bool) -> Result<(), IoError> {
     if let Some(why) = paths::unusable_output(path) {
         return Err(IoError::invalid(path, why));
     }
@@ -299,7 +299,7 @@ pub fn check_new_output(path: &Path, force: bool) -> Result<(), IoError> {
 /// Removes what an earlier run of a sweep left (its checkpoint or its
 /// incomplete file), as `--force` asks; refused while a live process holds
 /// it, and where another process put a new one in its place meanwhile.
-pub fn remove_leftover(path: &Path) -> Result<(), IoError> {
+pub(crate) fn remove_leftover(path: &Path) -> Result<(), IoError> {
     let file = File::open(path).map_err(|e| IoError::io(path, e))?;
     let _lock = Lock::take(&file, path).map_err(|_| {
         IoError::invalid(
@@ -315,7 +315,7 @@ pub fn remove_leftover(path: &Path) -> Result<(), IoError> {
 }
 
 /// Whether a live process holds the lock of `path` (a sweep writing its checkpoint).
-pub fn is_locked(path: &Path) -> bool {
+pub(crate) fn is_locked(path: &Path) -> bool {
     paths::is_locked(path)
 }
 
@@ -323,7 +323,7 @@ pub fn is_locked(path: &Path) -> bool {
 
 /// A file written under a temporary name and renamed into place when
 /// [`AtomicFile::commit`]ted.
-pub struct AtomicFile {
+pub(crate) struct AtomicFile {
     final_path: PathBuf,
     tmp_path: PathBuf,
     file: Option<BufWriter<Tracked>>,
@@ -340,7 +340,7 @@ pub struct AtomicFile {
 
 impl AtomicFile {
     /// Starts `path`; refuses an existing one unless `force`.
-    pub fn create(path: &Path, force: bool) -> Result<AtomicFile, IoError> {
+    pub(crate) fn create(path: &Path, force: bool) -> Result<AtomicFile, IoError> {
         check_new_output(path, force)?;
         paths::remove_stale_temporaries(path.parent().unwrap_or(Path::new(".")));
         let tmp_path = temporary_path(path);
@@ -365,7 +365,7 @@ impl AtomicFile {
         })
     }
 
-    pub fn path(&self) -> &Path {
+    pub(crate) fn path(&self) -> &Path {
         &self.final_path
     }
 
@@ -375,7 +375,7 @@ impl AtomicFile {
 
     /// Flushes, fsyncs, renames into place, fsyncs the folder. On failure
     /// the temporary file is removed.
-    pub fn commit(mut self) -> Result<PathBuf, IoError> {
+    pub(crate) fn commit(mut self) -> Result<PathBuf, IoError> {
         let path = self.final_path.clone();
         let w = self.file.take().expect("commit once");
         let put_in_place = (|| {
@@ -407,7 +407,7 @@ impl AtomicFile {
 
     /// Flushes and fsyncs what is written so far, so that a later
     /// [`Self::commit`] has only the rename left to fail.
-    pub fn sync(&mut self) -> Result<(), IoError> {
+    pub(crate) fn sync(&mut self) -> Result<(), IoError> {
         let path = self.final_path.clone();
         let w = self.writer();
         w.flush().map_err(|e| IoError::io(&path, e))?;
@@ -421,7 +421,7 @@ impl AtomicFile {
 
 /// Moves the finished file `from` into place as `to` (replacing `to` only
 /// with `replace`, and only a regular file), durably.
-pub fn move_into_place(from: &Path, to: &Path, replace: bool) -> Result<(), IoError> {
+pub(crate) fn move_into_place(from: &Path, to: &Path, replace: bool) -> Result<(), IoError> {
     rename(from, to, replace)?;
     sync_folder(to).map_err(|e| IoError::io(to, e))
 }
@@ -448,7 +448,7 @@ impl Drop for AtomicFile {
 }
 
 /// Writes `bytes` to `path` atomically (see [`AtomicFile`]).
-pub fn write_atomic(path: &Path, bytes: &[u8], force: bool) -> Result<PathBuf, IoError> {
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8], force: bool) -> Result<PathBuf, IoError> {
     let mut f = AtomicFile::create(path, force)?;
     f.write_all(bytes).map_err(|e| IoError::io(path, e))?;
     f.commit()
@@ -811,7 +811,7 @@ impl Drop for Checkpoint {
 
 /// The earlier run of the sweep writing `final_path`, if it left one: its
 /// checkpoint, or the `NAME.incomplete.arrow` of a failed run.
-pub fn leftover(final_path: &Path) -> Option<PathBuf> {
+pub(crate) fn leftover(final_path: &Path) -> Option<PathBuf> {
     [checkpoint_path(final_path), incomplete_path(final_path)].into_iter().find(|p| p.exists())
 }
 
@@ -847,7 +847,7 @@ pub fn read_batches(path: &Path) -> Result<Batches, IoError> {
 /// each passed by `check` (that it is the run's next batch), and the old
 /// file is replaced only once the copy is durable, so that a crash during
 /// the copy loses nothing. Returns the checkpoint to go on writing.
-pub fn recover(
+pub(crate) fn recover(
     final_path: &Path,
     from: &Path,
     schema: &SchemaRef,

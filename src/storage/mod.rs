@@ -7,6 +7,6 @@
 //! writes its plots and reports through [`io::AtomicFile`]: nothing here
 //! knows what a sweep or a report is.
 
-pub mod integrity;
-pub mod io;
-pub mod paths;
+pub(crate) mod integrity;
+pub(crate) mod io;
+pub(crate) mod paths;

@@ -44,7 +44,7 @@ pub(crate) fn not_a_regular_file(path: &Path) -> Option<&'static str> {
 
 /// Why `path` cannot be an output at all, whatever `--force` says: it ends
 /// with a slash (a folder's name), or it exists and is not a regular file.
-pub fn unusable_output(path: &Path) -> Option<String> {
+pub(crate) fn unusable_output(path: &Path) -> Option<String> {
     let text = path.as_os_str().to_string_lossy();
     if text.ends_with('/') || path.file_name().is_none() {
         return Some("names a folder (it ends with a slash or `..`); give a file name".into());

@@ -100,7 +100,7 @@ pub enum SimdPath {
 }
 
 /// The environment variable that forces a path ([`SimdPath::chosen`]).
-pub const SIMD_ENV: &str = "RLED_SIMD";
+pub(crate) const SIMD_ENV: &str = "RLED_SIMD";
 
 /// `RLED_SIMD` names no path, or one this CPU lacks.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]

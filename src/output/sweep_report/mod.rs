@@ -16,6 +16,6 @@ mod statistics;
 mod text;
 mod theorem_text;
 
-pub use columns::MissingColumn;
-pub use model::{SweepReport, THEOREM_SLACK};
-pub use text::short;
+pub use model::SweepReport;
+pub(crate) use model::THEOREM_SLACK;
+pub(crate) use text::short;

@@ -14,7 +14,7 @@ use crate::sim::stats::Stats;
 
 /// The slack of the theorem check (model.md §11): rounding and the
 /// converged RK4 error, relative to the bound.
-pub const THEOREM_SLACK: f64 = 1e-6;
+pub(crate) const THEOREM_SLACK: f64 = 1e-6;
 
 /// Which of the designer's bounds predicts a trade-off statistic.
 #[derive(Clone, Copy)]

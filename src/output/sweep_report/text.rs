@@ -190,7 +190,7 @@ impl SweepReport {
 }
 
 /// A design value as a label: four significant digits, no trailing zeros.
-pub fn short(v: f64) -> String {
+pub(crate) fn short(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return v.to_string();
     }
