@@ -25,9 +25,9 @@
 //! Only what a program driving rled needs is public, re-exported here:
 //! scenarios, the sampled arms, backends and sweeps, results files and
 //! reports, one arm's run (`tests/library_api.rs` drives a sweep and its
-report through nothing else). Everything else is `pub(crate)`; the module list
-//! above names the layers for a reader of the source (`cargo doc
-//! --document-private-items` shows them).
+//! report through nothing else). Everything else is `pub(crate)`; the
+//! module list above names the layers for a reader of the source (`cargo
+//! doc --document-private-items` shows them).
 
 #![warn(missing_docs)]
 // The layer list above names private modules, on purpose.
