@@ -31,18 +31,26 @@ pub trait Real:
     fn from_f64(x: f64) -> Self;
     /// The primal value as `f64` (for statistics and output).
     fn to_f64(self) -> f64;
+    /// √x (see [`Real::norm_sqrt`] for a norm that is differentiated).
     fn sqrt(self) -> Self;
+    /// sin x, x \[rad\]; for f64 and f32 the soft math of `soft_math`, the algorithm the WGSL kernel runs.
     fn sin(self) -> Self;
+    /// cos x, x \[rad\]; for f64 and f32 the soft math of `soft_math`, the algorithm the WGSL kernel runs.
     fn cos(self) -> Self;
+    /// tanh x (the smoothed Coulomb friction of model.md §1); for f64 and f32 the kernel's soft math.
     fn tanh(self) -> Self;
+    /// e^x; for f64 and f32 the soft math of `soft_math`, the algorithm the WGSL kernel runs.
     fn exp(self) -> Self;
     /// (sin, cos) of one argument, sharing the work where the type can.
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         (self.sin(), self.cos())
     }
+    /// |x|.
     fn abs(self) -> Self;
+    /// The larger of two values, judged on the primal value (for floats IEEE `max`: a NaN operand gives the other).
     fn max(self, other: Self) -> Self;
+    /// The smaller of two values, judged on the primal value (for floats IEEE `min`: a NaN operand gives the other).
     fn min(self, other: Self) -> Self;
     /// `if self > 0 { a } else { b }`, judged on the primal value.
     fn select_pos(self, a: Self, b: Self) -> Self;
@@ -56,10 +64,12 @@ pub trait Real:
         self.sqrt()
     }
 
+    /// 0 in `Self` (a dual number's tangent 0 too).
     #[inline(always)]
     fn zero() -> Self {
         Self::from_f64(0.0)
     }
+    /// 1 in `Self` (a dual number's tangent 0).
     #[inline(always)]
     fn one() -> Self {
         Self::from_f64(1.0)
@@ -153,27 +163,34 @@ impl_real_for_float!(
 /// A 2-vector, the twin of WGSL's `vec2<T>` (one entry per joint).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct V2<T> {
+    /// Joint 1's entry.
     pub x: T,
+    /// Joint 2's entry.
     pub y: T,
 }
 
 impl<T: Real> V2<T> {
+    /// (x, y).
     #[inline(always)]
     pub fn new(x: T, y: T) -> Self {
         Self { x, y }
     }
+    /// (v, v).
     #[inline(always)]
     pub fn splat(v: T) -> Self {
         Self { x: v, y: v }
     }
+    /// (0, 0).
     #[inline(always)]
     pub fn zero() -> Self {
         Self::splat(T::zero())
     }
+    /// x·x' + y·y'.
     #[inline(always)]
     pub fn dot(self, o: Self) -> T {
         self.x * o.x + self.y * o.y
     }
+    /// ‖v‖² = x² + y².
     #[inline(always)]
     pub fn norm_squared(self) -> T {
         self.dot(self)
@@ -183,6 +200,7 @@ impl<T: Real> V2<T> {
     pub fn norm(self) -> T {
         self.norm_squared().norm_sqrt()
     }
+    /// s·v.
     #[inline(always)]
     pub fn scale(self, s: T) -> Self {
         Self::new(self.x * s, self.y * s)
@@ -192,14 +210,17 @@ impl<T: Real> V2<T> {
     pub fn mul_elem(self, o: Self) -> Self {
         Self::new(self.x * o.x, self.y * o.y)
     }
+    /// Component-wise quotient (a diagonal matrix's inverse times a vector).
     #[inline(always)]
     pub fn div_elem(self, o: Self) -> Self {
         Self::new(self.x / o.x, self.y / o.y)
     }
+    /// `f` applied to both entries (e.g. a precision conversion).
     #[inline(always)]
     pub fn map<U: Real>(self, f: impl Fn(T) -> U) -> V2<U> {
         V2::new(f(self.x), f(self.y))
     }
+    /// max(|x|, |y|), the ∞-norm (the divergence check of model.md §8).
     #[inline(always)]
     pub fn abs_max(self) -> T {
         self.x.abs().max(self.y.abs())
@@ -231,21 +252,28 @@ impl<T: Real> Neg for V2<T> {
 /// A 2×2 matrix stored by rows, the twin of WGSL's `mat2x2<T>` as used here.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct M2<T> {
+    /// Row 1, column 1.
     pub a11: T,
+    /// Row 1, column 2.
     pub a12: T,
+    /// Row 2, column 1.
     pub a21: T,
+    /// Row 2, column 2.
     pub a22: T,
 }
 
 impl<T: Real> M2<T> {
+    /// [[a11, a12], [a21, a22]], by rows.
     #[inline(always)]
     pub fn new(a11: T, a12: T, a21: T, a22: T) -> Self {
         Self { a11, a12, a21, a22 }
     }
+    /// The product self · v.
     #[inline(always)]
     pub fn mul_vec(&self, v: V2<T>) -> V2<T> {
         V2::new(self.a11 * v.x + self.a12 * v.y, self.a21 * v.x + self.a22 * v.y)
     }
+    /// The determinant a11·a22 − a12·a21.
     #[inline(always)]
     pub fn det(&self) -> T {
         self.a11 * self.a22 - self.a12 * self.a21

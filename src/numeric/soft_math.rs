@@ -33,11 +33,15 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 pub trait SimdFloat: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> {
     /// The element type, `f64` or `f32`.
     type Elem: Copy;
+    /// Every lane set to `v`.
     fn splat(v: Self::Elem) -> Self;
     /// self · a + b, rounded once.
     fn mul_add(self, a: Self, b: Self) -> Self;
+    /// Rounds toward −∞ (the quadrant and exponent of the reductions, as WGSL's `floor`).
     fn floor(self) -> Self;
+    /// Rounds toward zero (the halving of [`ldexp`]'s exponent, as the kernel's i32 division).
     fn trunc(self) -> Self;
+    /// |x|, exact.
     fn abs(self) -> Self;
     /// As `f64::clamp`: `lo` below `lo`, `hi` above `hi`, NaN stays NaN.
     fn clamp(self, lo: Self, hi: Self) -> Self;
@@ -191,10 +195,12 @@ macro_rules! soft_functions {
             pub fn soft_sin_cos(x: $t) -> ($t, $t) = sin_cos::<$t>
         }
 
+        /// sin x of a scalar: the first half of [`soft_sin_cos`] (the reduction is shared).
         pub fn soft_sin(x: $t) -> $t {
             soft_sin_cos(x).0
         }
 
+        /// cos x of a scalar: the second half of [`soft_sin_cos`] (the reduction is shared).
         pub fn soft_cos(x: $t) -> $t {
             soft_sin_cos(x).1
         }
@@ -213,10 +219,15 @@ macro_rules! soft_functions {
 
 // π/2 split for Cody–Waite reduction: PIO2_1 + PIO2_2 + PIO2_3 ≈ π/2, each
 // with enough trailing zero bits that n·PIO2_k is exact for |n| < 2^20.
+/// π/2's leading part: 33 significant bits (fdlibm `pio2_1`).
 pub const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
+/// The second 33 bits of π/2 (fdlibm `pio2_2`).
 pub const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
+/// The next 33 bits of π/2 (fdlibm `pio2_3`).
 pub const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
+/// The tail of π/2 beyond [`PIO2_3`] (fdlibm `pio2_3t`).
 pub const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
+/// 2/π to f64 precision (fdlibm `invpio2`): n = ⌊x·2/π + ½⌋.
 pub const TWO_OVER_PI: f64 = 6.366_197_723_675_813_824_33e-01;
 
 const S1: f64 = -1.666_666_666_666_663_243_48e-01;
@@ -263,13 +274,21 @@ pub fn cody_waite<V: SimdFloat<Elem = f64>>(x: V, n: V) -> V {
     n.mul_add(s(-PIO2_3T), n.mul_add(s(-PIO2_3), n.mul_add(s(-PIO2_2), n.mul_add(s(-PIO2_1), x))))
 }
 
+/// ln 2's leading part, with trailing zero bits so that k·LN2_HI is exact (fdlibm `ln2HI`).
 pub const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
+/// ln 2 − [`LN2_HI`] (fdlibm `ln2LO`).
 pub const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+/// 1/ln 2 (fdlibm `invln2`): k = ⌊x/ln 2 + ½⌋.
 pub const INV_LN2: f64 = 1.442_695_040_888_963_387_00e+00;
+/// Coefficient of z in e^r's rational approximation (fdlibm `P1`).
 pub const P1: f64 = 1.666_666_666_666_660_190_37e-01;
+/// Coefficient of z² (fdlibm `P2`).
 pub const P2: f64 = -2.777_777_777_701_559_338_42e-03;
+/// Coefficient of z³ (fdlibm `P3`).
 pub const P3: f64 = 6.613_756_321_437_934_361_17e-05;
+/// Coefficient of z⁴ (fdlibm `P4`).
 pub const P4: f64 = -1.653_390_220_546_525_153_90e-06;
+/// Coefficient of z⁵ (fdlibm `P5`).
 pub const P5: f64 = 4.138_136_797_057_238_460_39e-08;
 
 /// e^x's polynomial R(z) = P1 + z(P2 + …), z = r² (fdlibm `__ieee754_exp`).
@@ -281,6 +300,7 @@ pub fn exp_poly<V: SimdFloat<Elem = f64>>(z: V) -> V {
 
 /// e^x is 0 below EXP_LO (−745.2) and e^EXP_HI (≈ 1.8e308) above EXP_HI.
 pub const EXP_LO: f64 = -745.2;
+/// Upper clamp of exp's argument, just below ln(f64::MAX) ≈ 709.78.
 pub const EXP_HI: f64 = 709.78;
 
 soft_functions!(f64);
@@ -404,17 +424,22 @@ mod tests {
 /// same algorithms as the f64 ones with Cephes' single-precision split of
 /// π/2 and minimax polynomials (`sinf.c`, S. L. Moshier, 1989), and
 /// FreeBSD's `e_expf.c` reduction and polynomial. Accuracy ≈ 1–2 ulp of f32
-/// for |x| up to ~1e4 (`tests/units.rs`).
+/// for |x| up to ~1e4 (this file's tests hold them to the f64 reference).
 pub mod single {
     use super::SimdFloat;
 
+    /// 2/π rounded to f32: n = ⌊x·2/π + ½⌋.
     pub const TWO_OVER_PI: f32 = 6.366_197_7e-1;
     /// π/2 = PIO2_1 + PIO2_2 + PIO2_3 (Cephes DP1..DP3 × 2); PIO2_1 has 8
     /// significant bits, so n·PIO2_1 is exact for |n| < 2^16.
     pub const PIO2_1: f32 = 1.570_312_5;
+    /// The next bits of π/2 after [`PIO2_1`] (Cephes DP2 × 2).
     pub const PIO2_2: f32 = 4.837_512_969_970_703_125e-4;
+    /// The tail of π/2 after [`PIO2_2`] (Cephes DP3 × 2).
     pub const PIO2_3: f32 = 7.549_789_954_891_882_16e-8;
 
+    /// r = x − n·π/2 in three parts (Cody–Waite), each subtracted by one fused
+    /// multiply-add (n·PIO2_1 is exact for |n| < 2^16).
     #[inline(always)]
     pub fn cody_waite<V: SimdFloat<Elem = f32>>(x: V, n: V) -> V {
         let s = V::splat;
@@ -438,8 +463,11 @@ pub mod single {
         (z * z).mul_add(poly, z.mul_add(s(-0.5), s(1.0)))
     }
 
+    /// ln 2's leading part, with trailing zero bits so that k·LN2_HI is exact (FreeBSD `e_expf.c` `ln2HI`).
     pub const LN2_HI: f32 = 6.931_457_519_5e-1;
+    /// ln 2 − [`LN2_HI`] (FreeBSD `ln2LO`).
     pub const LN2_LO: f32 = 1.428_606_765_3e-6;
+    /// 1/ln 2 rounded to f32 (FreeBSD `invln2`).
     pub const INV_LN2: f32 = 1.442_695_021_6;
 
     /// FreeBSD `e_expf.c`: R(z) = P1 + z P2 on |r| ≤ ln2/2.
@@ -450,6 +478,7 @@ pub mod single {
 
     /// e^x is 0 below EXP_LO and e^EXP_HI (≈ 3.4e38) above EXP_HI.
     pub const EXP_LO: f32 = -103.97;
+    /// Upper clamp of exp's argument, just below ln(f32::MAX) ≈ 88.72.
     pub const EXP_HI: f32 = 88.72;
 
     soft_functions!(f32);
