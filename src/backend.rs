@@ -33,7 +33,9 @@ impl BackendChoice {
 
 /// A sweep's backend, opened.
 pub enum Runner {
+    /// The CPU reference ([`CpuRunner`]).
     Cpu(CpuRunner),
+    /// A GPU adapter (boxed: the runner holds the device and its pipelines).
     Gpu(Box<GpuRunner>),
 }
 
@@ -78,6 +80,7 @@ impl Runner {
         }
     }
 
+    /// `"cpu"` or `"gpu"`, as results files record the backend.
     pub fn backend(&self) -> &'static str {
         match self {
             Runner::Cpu(_) => "cpu",
@@ -103,6 +106,7 @@ impl Runner {
         }
     }
 
+    /// The precision the backend computes in.
     pub fn precision(&self) -> Precision {
         match self {
             Runner::Cpu(c) => c.precision,

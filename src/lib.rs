@@ -18,7 +18,7 @@
 //! - [`gpu`] — the same step loop as a WGSL kernel on wgpu;
 //! - [`backend`] — which of the two runs a sweep;
 //! - [`output`] — plots, reports;
-//! - [`bench`] — throughput measurement;
+//! - [`bench`](mod@bench) — throughput measurement;
 //! - [`cli`] — the command line: flags in, calls of the layers below,
 //!   messages and exit statuses out (`src/main.rs` only calls [`cli::main`]).
 //!

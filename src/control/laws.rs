@@ -22,7 +22,14 @@ use crate::plant::{friction, link_acceleration, mass_matrix_at_cos, ArmParams, J
 pub enum Law<T> {
     /// Exact-model form: the controller's parameter set p̂ and its model of the
     /// disturbances T̂_L, T̂_E (zero when it does not know them).
-    Corrective { model: ArmParams<T>, model_torque_disturbance: JointSines<T>, model_voltage_disturbance: JointSines<T> },
+    Corrective {
+        /// p̂, the controller's parameter set (M̂, V̂m, Ĝ, F̂, L̂, R̂, K̂ of eq. 23, 38–41).
+        model: ArmParams<T>,
+        /// T̂_L(t), the modelled torque disturbance in ŵ_L.
+        model_torque_disturbance: JointSines<T>,
+        /// T̂_E(t), the modelled voltage disturbance in ŵ_E.
+        model_voltage_disturbance: JointSines<T>,
+    },
     /// Robust form (eq. 45–46).
     Robust(RobustLaw<T>),
 }
@@ -92,8 +99,11 @@ impl<T: Real> RhoL<T> {
 pub struct Controller<T> {
     /// α of r = ė + αe (eq. 15).
     pub alpha: T,
+    /// k_L, the link subsystem's gain on r in u_L (eq. 23, 45).
     pub k_l: T,
+    /// k_E, the electrical subsystem's gain on η in u_E (eq. 38–41, 46).
     pub k_e: T,
+    /// The control law and its constants.
     pub law: Law<T>,
     /// q_d(t) (eq. 65 in the paper: sin t on both joints). The sweep's, not
     /// an arm's: kept in f64 in every precision, evaluated once per stage
@@ -108,6 +118,7 @@ pub struct Controller<T> {
 }
 
 impl<T: Real> Controller<T> {
+    /// The same controller with every scalar converted by `f` (a change of precision); the trajectory stays f64.
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> Controller<U> {
         Controller {
             alpha: f(self.alpha),
@@ -134,6 +145,7 @@ impl<T: Real> Controller<T> {
         }
     }
 
+    /// Whether the law is the robust one (eq. 45–46).
     pub fn is_robust(&self) -> bool {
         matches!(self.law, Law::Robust(_))
     }
@@ -153,19 +165,21 @@ impl<T: Real> Controller<T> {
 /// are formed as q_d − e where the plant and the model need them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ErrorState<T> {
-    /// e [rad]
+    /// e \[rad\]
     pub e: V2<T>,
     /// ė [rad/s]
     pub edot: V2<T>,
-    /// Armature currents I [A].
+    /// Armature currents I \[A\].
     pub i: V2<T>,
 }
 
 impl<T: Real> ErrorState<T> {
+    /// self + h·d, component by component (an RK4 stage, model.md §8).
     #[inline(always)]
     pub fn axpy(&self, h: T, d: &ErrorState<T>) -> ErrorState<T> {
         ErrorState { e: self.e + d.e.scale(h), edot: self.edot + d.edot.scale(h), i: self.i + d.i.scale(h) }
     }
+    /// (e1, e2, ė1, ė2, I1, I2): the state as a flat array.
     pub fn to_array(&self) -> [T; 6] {
         [self.e.x, self.e.y, self.edot.x, self.edot.y, self.i.x, self.i.y]
     }
@@ -186,7 +200,9 @@ impl<T: Real> ErrorState<T> {
 /// t_k's are the previous step's end), not once per stage.
 #[derive(Clone, Copy, Debug)]
 pub struct Signals<T> {
+    /// The instant t \[s\].
     pub t: T,
+    /// q_d and its derivatives at t.
     pub reference: Reference<T>,
     /// T_L(t)
     pub torque: V2<T>,
@@ -197,8 +213,11 @@ pub struct Signals<T> {
 /// Desired trajectory and tracking errors at one instant (eq. 14, 15).
 #[derive(Clone, Copy, Debug)]
 pub struct Tracking<S> {
+    /// q_d(t) \[rad\]
     pub q_des: V2<S>,
+    /// q̇_d(t) [rad/s]
     pub qd_des: V2<S>,
+    /// q̈_d(t) [rad/s²]
     pub qdd_des: V2<S>,
     /// ‖q̈_d‖, shared by every arm (computed with the trajectory).
     pub qdd_des_norm: S,

@@ -14,7 +14,9 @@ use std::sync::{Arc, Mutex};
 
 /// An opened adapter with the kernel compiled for one precision.
 pub struct Gpu {
+    /// The adapter, as `rled adapters` lists it.
     pub adapter: AdapterSummary,
+    /// The precision the kernel was compiled for.
     pub precision: Precision,
     pub(crate) device: wgpu::Device,
     pub(crate) queue: wgpu::Queue,

@@ -197,7 +197,9 @@ impl Gpu {
 
 /// The GPU backend of a sweep: batches split to the adapter's limits.
 pub struct GpuRunner {
+    /// The opened adapter and its compiled kernel.
     pub gpu: Gpu,
+    /// How batches are split into submissions and dispatches.
     pub settings: DispatchSettings,
 }
 

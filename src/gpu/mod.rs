@@ -39,16 +39,49 @@ pub use specialize::Specialization;
 /// Why the GPU path could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum GpuError {
+    /// No usable adapter: none at all, or none at the index asked for.
     #[error("no usable GPU adapter{detail}. Install a GPU driver, or Mesa's software Vulkan driver lavapipe (Debian/Ubuntu: `apt-get install mesa-vulkan-drivers`), or run with --backend cpu")]
-    NoAdapter { detail: String },
+    NoAdapter {
+        /// Why, as a clause appended to the message (empty where none is known).
+        detail: String,
+    },
+    /// f64 was asked for on an adapter without `SHADER_F64`.
     #[error("adapter \"{adapter}\" has no SHADER_F64 support: use --precision f32, or an adapter with f64. Vulkan on NVIDIA, AMD and lavapipe has it, DX12 where the device reports double-precision shader ops; Metal (Apple) and GL never do (docs/validation.md)")]
-    NoF64 { adapter: String },
+    NoF64 {
+        /// The adapter's name.
+        adapter: String,
+    },
+    /// The adapter's device could not be opened, or lacks a limit the kernel needs.
     #[error("could not open adapter \"{adapter}\": {reason}")]
-    Device { adapter: String, reason: String },
+    Device {
+        /// The adapter's name.
+        adapter: String,
+        /// wgpu's error, or the limit that falls short.
+        reason: String,
+    },
+    /// The kernel failed to compile or validate.
     #[error("the {precision} kernel did not compile on \"{adapter}\": {reason}")]
-    Shader { adapter: String, precision: &'static str, reason: String },
+    Shader {
+        /// The adapter's name.
+        adapter: String,
+        /// The kernel's precision (`"f32"`, `"f64"`, or `"f64 probe"`).
+        precision: &'static str,
+        /// The compiler's or validator's message.
+        reason: String,
+    },
+    /// A batch failed on the device (lost, hung past the timeout, or a readback error).
     #[error("GPU failure in batch {batch} (arms {first}..{end}): {reason}; the batches before it are complete")]
-    Batch { batch: usize, first: u64, end: u64, reason: String },
+    Batch {
+        /// The batch's index in the run.
+        batch: usize,
+        /// Its first arm.
+        first: u64,
+        /// One past its last arm.
+        end: u64,
+        /// What failed.
+        reason: String,
+    },
+    /// Anything else the GPU path cannot do: a run it does not support, a poisoned pipeline cache (the message says which).
     #[error("{0}")]
     Unsupported(String),
 }

@@ -11,6 +11,7 @@ use crate::scenario::Scenario;
 /// runs both sides of a branch on a uniform run-time value).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Specialization {
+    /// The robust law (eq. 45–46), else the corrective one.
     pub robust: bool,
     /// ρ_L in the polynomial form of model.md §5 (else the box form).
     pub rho_l_poly: bool,
@@ -22,6 +23,7 @@ pub struct Specialization {
     pub rho_e_constant: bool,
     /// Active harmonics of the disturbances.
     pub n_torque: u32,
+    /// Active harmonics of the voltage disturbance T_E (`n_torque`'s twin for T_L).
     pub n_voltage: u32,
 }
 

@@ -22,7 +22,9 @@ type Getter = Box<dyn Fn(&ArmRecord) -> Option<f64> + Send + Sync>;
 /// The layout of a results table: which disturbance harmonics it records,
 /// and, for a design sweep, its designs.
 pub struct ResultsLayout {
+    /// Harmonics per joint of the torque disturbance T_L the table records.
     pub torque_harmonics: usize,
+    /// Harmonics per joint of the voltage disturbance T_E the table records.
     pub voltage_harmonics: usize,
     /// The designs of a design sweep: a `design` column and a `d_<name>`
     /// column per varied parameter.
@@ -76,6 +78,7 @@ impl ResultsLayout {
         layout
     }
 
+    /// The columns of a plain sweep with these disturbance harmonics (no design columns).
     pub fn new(torque_harmonics: usize, voltage_harmonics: usize) -> Self {
         let mut cols: Vec<(String, Getter)> = Vec::new();
         for (i, name) in PARAM_NAMES.iter().enumerate() {
@@ -248,11 +251,13 @@ impl ResultsLayout {
 /// A sweep that failed part-way.
 #[derive(Debug)]
 pub struct SweepFailure<E> {
+    /// Why the sweep stopped.
     pub error: E,
     /// Where the completed batches are: `NAME.incomplete.arrow`, or the
     /// checkpoint where finishing that failed too; none when no batch had
     /// completed (then nothing is left behind).
     pub kept: Option<PathBuf>,
+    /// Rows in the file at `kept` (0 when there is none).
     pub rows_kept: u64,
 }
 
@@ -334,9 +339,13 @@ pub(crate) fn column_type(name: &str) -> DataType {
 
 /// A results file read back: batches, metadata, and columns by name.
 pub struct ResultsFile {
+    /// The Arrow schema of the file.
     pub schema: SchemaRef,
+    /// Its record batches, in file order.
     pub batches: Vec<RecordBatch>,
+    /// The schema's key–value metadata.
     pub metadata: HashMap<String, String>,
+    /// The run behind the file, parsed from its `rled.run` metadata.
     pub run: RunInfo,
     incomplete: Option<Incomplete>,
 }
@@ -393,6 +402,7 @@ impl ResultsFile {
         }
     }
 
+    /// Rows in all batches.
     pub fn rows(&self) -> usize {
         self.batches.iter().map(|b| b.num_rows()).sum()
     }
@@ -407,6 +417,7 @@ impl ResultsFile {
         Some(out)
     }
 
+    /// A UInt64 column, or None if there is no such column of that type.
     pub fn u64_column(&self, name: &str) -> Option<Vec<u64>> {
         let mut out = Vec::with_capacity(self.rows());
         for b in &self.batches {
@@ -416,6 +427,7 @@ impl ResultsFile {
         Some(out)
     }
 
+    /// A Boolean column with its nulls, or None if there is no such column of that type.
     pub fn bool_column(&self, name: &str) -> Option<Vec<Option<bool>>> {
         let mut out = Vec::with_capacity(self.rows());
         for b in &self.batches {
@@ -425,6 +437,7 @@ impl ResultsFile {
         Some(out)
     }
 
+    /// A Utf8 column with nulls as "", or None if there is no such column of that type.
     pub fn str_column(&self, name: &str) -> Option<Vec<String>> {
         let mut out = Vec::with_capacity(self.rows());
         for b in &self.batches {

@@ -12,27 +12,35 @@ pub const RUN_KEY: &str = "rled.run";
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Command {
+    /// `rled sweep` (and its shards and design sweeps).
     Sweep,
+    /// `rled simulate`: one arm, recorded step by step.
     Simulate,
+    /// `rled worst`: the worst-case search.
     Worst,
 }
 
 /// A contiguous range of arm indices, `first..end`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ArmRange {
+    /// The first arm of the range.
     pub first: u64,
+    /// One past the last arm of the range.
     pub end: u64,
 }
 
 impl ArmRange {
+    /// Number of arms, end − first.
     pub fn len(&self) -> u64 {
         self.end - self.first
     }
 
+    /// Whether the range holds no arm.
     pub fn is_empty(&self) -> bool {
         self.end == self.first
     }
 
+    /// Whether `arm` lies in first..end.
     pub fn contains(&self, arm: u64) -> bool {
         (self.first..self.end).contains(&arm)
     }
@@ -77,32 +85,46 @@ impl DesignInfo {
 /// The run behind a file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunInfo {
+    /// The command that wrote the file.
     pub command: Command,
+    /// rled's version (`CARGO_PKG_VERSION`).
     pub version: String,
+    /// The scenario's name.
     pub scenario: String,
     /// The scenario file's full text: it parses to the scenario that ran.
     pub scenario_text: String,
+    /// `"corrective"` or `"robust"`.
     pub controller: String,
     /// Sweeps: the arm count of the whole sweep (all shards; per design in a
     /// design sweep), its seed and sampling method, and the rows this file
     /// covers (its arms, in a plain sweep).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arms: Option<u64>,
+    /// Sweeps: the seed the arms were sampled from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
+    /// Sweeps: the sampling method's name (`uniform`, `loguniform`, `corners`, `lhs`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub method: Option<String>,
+    /// Sweeps: the arm indices this file covers.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arm_range: Option<ArmRange>,
     /// Design sweeps: every design; rows carry their design's index.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub design: Option<DesignInfo>,
+    /// RK4 step size dt \[s\].
     pub dt: f64,
+    /// Horizon T \[s\].
     pub t_end: f64,
+    /// Start of the tail window \[s\].
     pub t_tail: f64,
+    /// Divergence threshold on the state (model.md §8).
     pub divergence_limit: f64,
+    /// `"f32"` or `"f64"`.
     pub precision: String,
+    /// `"cpu"` or `"gpu"`.
     pub backend: String,
+    /// The device that computed the run, as [`crate::Runner::adapter`] describes it.
     pub adapter: String,
     /// Single runs: every how many steps a row was saved.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -134,10 +156,12 @@ impl RunInfo {
         }
     }
 
+    /// The run as one line of JSON (the `rled.run` metadata value).
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).expect("a RunInfo is always JSON")
     }
 
+    /// Parses the JSON of [`Self::to_json`].
     pub fn from_json(text: &str) -> Result<RunInfo, serde_json::Error> {
         serde_json::from_str(text)
     }

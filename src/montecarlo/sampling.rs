@@ -110,7 +110,9 @@ pub(crate) fn permute_index(i: u64, n: u64, seed: u64, stream: u32) -> u64 {
 /// One sampled arm and what the results file records about its sampling.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArmSample {
+    /// The arm's index in the sweep: with the seed, it determines the sample.
     pub index: u64,
+    /// The sampled arm: true parameters, disturbances and initial errors.
     pub arm: Arm<f64>,
     /// Whether every true parameter lies in the controller's design box.
     pub in_box: bool,
@@ -136,6 +138,7 @@ impl<'a> Sampler<'a> {
         self.sampling.corner_count()
     }
 
+    /// Arm `index` of the sweep, drawn from its own stream of the seed (independent of the batch it falls in).
     pub fn sample(&self, index: u64) -> ArmSample {
         let s = ArmStream::new(self.seed, index);
         let ranges = &self.sampling.ranges;

@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 /// Shard `index` of `count` (0-based) of a sweep's rows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Shard {
+    /// K, 0-based, < `count`.
     pub index: u64,
+    /// N, the number of shards.
     pub count: u64,
 }
 
@@ -18,6 +20,7 @@ pub struct Shard {
 pub struct ShardError(pub(crate) String);
 
 impl Shard {
+    /// Shard 0/1: the whole sweep.
     pub const WHOLE: Shard = Shard { index: 0, count: 1 };
 
     /// `K/N` with 0 ≤ K < N.

@@ -8,7 +8,9 @@ use crate::sim::{ArmStats, Outcome};
 
 /// The result of `rled simulate`.
 pub struct SingleRun {
+    /// The saved steps of the run.
     pub recording: Recording,
+    /// Its statistics, or the step after which it diverged.
     pub outcome: Outcome<ArmStats>,
     /// Theorem 3.1 (robust) or Theorem 2.1 (corrective: ε = 0, λ3 = min(k_L, k_E)).
     pub theory: Theory,

@@ -20,8 +20,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 pub struct SweepSettings {
     /// Arms per design.
     pub arms: u64,
+    /// Seed of the arms' random streams.
     pub seed: u64,
+    /// The part of the sweep's rows this run computes.
     pub shard: Shard,
+    /// The precision the arms are simulated in.
     pub precision: Precision,
     /// Arms per batch held in memory at once (and written at once).
     pub batch_size: usize,
@@ -49,12 +52,16 @@ impl SweepSettings {
 pub struct ArmRecord {
     /// The design it ran under (0 in a plain sweep).
     pub design: u32,
+    /// The sampled arm.
     pub sample: ArmSample,
+    /// Its statistics, or the step after which it diverged.
     pub outcome: Outcome<ArmStats>,
+    /// The arm's Theorem 3.1 prediction (robust only).
     pub theory: Option<Theory>,
 }
 
 impl ArmRecord {
+    /// The statistics, None if the arm diverged.
     pub fn stats(&self) -> Option<&ArmStats> {
         self.outcome.ok()
     }
@@ -69,7 +76,10 @@ impl ArmRecord {
 /// Runs one batch of sampled arms of a scenario: [`CpuRunner`] and the GPU
 /// runner of `crate::gpu` are the two implementations.
 pub trait BatchRunner {
+    /// Why a batch could not run.
     type Error;
+    /// Simulates `samples`, batch `batch` of the sweep, in the order given,
+    /// adding to `progress` as arms complete.
     fn run_batch(
         &mut self,
         scenario: &Scenario,
@@ -102,7 +112,9 @@ pub trait BatchRunner {
 /// for bit the one-arm results on every path), or one by one on
 /// [`SimdPath::Scalar`].
 pub struct CpuRunner {
+    /// The precision the arms are simulated in.
     pub precision: Precision,
+    /// The SIMD path of the lane groups.
     pub simd: SimdPath,
 }
 

@@ -30,12 +30,14 @@ pub struct ColumnDiff {
 /// The comparison of one run against the reference.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Comparison {
+    /// One entry per compared statistic.
     pub columns: Vec<ColumnDiff>,
     /// Arms that diverged in one run and not in the other.
     pub status_mismatches: Vec<u64>,
 }
 
 impl Comparison {
+    /// The largest difference over all columns.
     pub fn max(&self) -> f64 {
         self.columns.iter().map(|c| c.max).fold(0.0, f64::max)
     }

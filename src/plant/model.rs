@@ -73,7 +73,7 @@ macro_rules! define_arm_params {
         #[allow(non_snake_case)]
         #[derive(Clone, Copy, Debug, PartialEq)]
         pub struct ArmParams<T> {
-            $(#[doc = concat!("The ", $doc, " [", $unit, "].")] pub $name: T,)*
+            $(#[doc = concat!("The ", $doc, " \\[", $unit, "\\].")] pub $name: T,)*
         }
 
         /// The rows of the arm-parameter table, in column order.
@@ -102,21 +102,26 @@ macro_rules! define_arm_params {
 }
 arm_parameters!(define_arm_params);
 
+/// Number of physical parameters (15, model.md §1).
 pub const N_PARAMS: usize = PARAMS.len();
 
 impl<T: Real> ArmParams<T> {
+    /// The same parameters with every value converted by `f` (a change of precision).
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U) -> ArmParams<U> {
         ArmParams::from_array(self.to_array().map(f))
     }
 
+    /// (L1, L2), the armature inductances \[H\].
     #[inline(always)]
     pub fn inductance(&self) -> V2<T> {
         V2::new(self.L1, self.L2)
     }
+    /// (R1, R2), the armature resistances \[Ω\].
     #[inline(always)]
     pub fn resistance(&self) -> V2<T> {
         V2::new(self.R1, self.R2)
     }
+    /// (K1, K2), the torque constants [N·m/A].
     #[inline(always)]
     pub fn torque_constant(&self) -> V2<T> {
         V2::new(self.K1, self.K2)
@@ -149,19 +154,21 @@ impl ArmParams<f64> {
 /// Arm state x = (q1, q2, q̇1, q̇2, I1, I2) (model.md §1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State<T> {
-    /// Link positions [rad].
+    /// Link positions \[rad\].
     pub q: V2<T>,
     /// Link velocities [rad/s].
     pub qd: V2<T>,
-    /// Armature currents [A].
+    /// Armature currents \[A\].
     pub i: V2<T>,
 }
 
 impl<T: Real> State<T> {
+    /// self + h·d, component by component (an RK4 stage, model.md §8).
     #[inline(always)]
     pub fn axpy(&self, h: T, d: &State<T>) -> State<T> {
         State { q: self.q + d.q.scale(h), qd: self.qd + d.qd.scale(h), i: self.i + d.i.scale(h) }
     }
+    /// (q1, q2, q̇1, q̇2, I1, I2): the state as a flat array.
     pub fn to_array(&self) -> [T; 6] {
         [self.q.x, self.q.y, self.qd.x, self.qd.y, self.i.x, self.i.y]
     }

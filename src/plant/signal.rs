@@ -195,7 +195,7 @@ pub struct Reference<T> {
     pub qdd_norm: T,
     pub qdd_norm_rate: T,
     /// sin q_d and cos q_d per joint (the plant's trigonometry of
-    /// q = q_d − e is formed from them: [`crate::plant::Trig::near`]).
+    /// q = q_d − e is formed from them: [`crate::plant::model::Trig::near`]).
     pub sin_q: V2<T>,
     pub cos_q: V2<T>,
 }

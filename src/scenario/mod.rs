@@ -20,11 +20,14 @@ use std::path::Path;
 /// Which of the paper's controllers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ControllerKind {
+    /// The corrective controller with an exact or wrong model (eq. 23, 38–41, model.md §4).
     Corrective,
+    /// The corrective robust controller (eq. 45–46, model.md §5).
     Robust,
 }
 
 impl ControllerKind {
+    /// `"corrective"` or `"robust"`, as scenarios and results files spell it.
     pub fn name(&self) -> &'static str {
         match self {
             ControllerKind::Corrective => "corrective",
@@ -71,13 +74,18 @@ pub enum LawSpec {
 /// How the true parameters of a Monte Carlo arm are drawn.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SamplingMethod {
+    /// lo + (hi − lo)·u in each parameter's range.
     Uniform,
+    /// exp(ln lo + (ln hi − ln lo)·u): lower bounds must be positive.
     LogUniform,
+    /// Every vertex of the box of the varied parameters.
     Corners,
+    /// A Latin hypercube: one arm per stratum per parameter.
     LatinHypercube,
 }
 
 impl SamplingMethod {
+    /// `uniform`, `loguniform`, `corners` or `lhs`, as scenarios spell it.
     pub fn name(&self) -> &'static str {
         match self {
             SamplingMethod::Uniform => "uniform",
@@ -274,69 +282,91 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// The scenario's name; it names the output folder `results/<name>/`.
     pub fn name(&self) -> &str {
         &self.name
     }
+    /// Free text, copied into results metadata.
     pub fn description(&self) -> &str {
         &self.description
     }
+    /// The file's text, recorded in results metadata.
     pub fn source_text(&self) -> &str {
         &self.source_text
     }
+    /// The nominal parameters p̂, the controller's model.
     pub fn nominal(&self) -> ArmParams<f64> {
         self.nominal
     }
+    /// The true parameters of the single arm.
     pub fn true_params(&self) -> ArmParams<f64> {
         self.true_params
     }
+    /// The design box of the parameters, the ranges the robust controller's ρ is built for.
     pub fn design_box(&self) -> ParamBox {
         self.design_box
     }
+    /// Designer's margin on the disturbance amplitudes (single runs).
     pub fn disturbance_scale(&self) -> f64 {
         self.disturbance_scale
     }
+    /// α of r = ė + αe (eq. 15) [1/s].
     pub fn alpha(&self) -> f64 {
         self.alpha
     }
+    /// k_L, the gain on r (eq. 23, 45).
     pub fn k_l(&self) -> f64 {
         self.k_l
     }
+    /// k_E, the gain on η (eq. 38–41, 46).
     pub fn k_e(&self) -> f64 {
         self.k_e
     }
+    /// The controller: its law and settings.
     pub fn law(&self) -> LawSpec {
         self.law
     }
+    /// The desired trajectory q_d(t) (model.md §2).
     pub fn trajectory(&self) -> JointSines<f64> {
         self.trajectory
     }
+    /// The true disturbances T_L(t), T_E(t) of the single arm.
     pub fn disturbance(&self) -> Disturbance<f64> {
         self.disturbance
     }
+    /// e(0) \[rad\].
     pub fn e0(&self) -> V2<f64> {
         self.e0
     }
+    /// ė(0) [rad/s].
     pub fn edot0(&self) -> V2<f64> {
         self.edot0
     }
+    /// v_s, the Coulomb friction's smoothing velocity [rad/s] (model.md §1).
     pub fn v_s(&self) -> f64 {
         self.v_s
     }
+    /// RK4 step size dt \[s\].
     pub fn dt(&self) -> f64 {
         self.dt
     }
+    /// Horizon T \[s\].
     pub fn t_end(&self) -> f64 {
         self.t_end
     }
+    /// Start of the tail window of the ultimate-bound statistics \[s\].
     pub fn t_tail(&self) -> f64 {
         self.t_tail
     }
+    /// Divergence threshold on the state (model.md §8).
     pub fn divergence_limit(&self) -> f64 {
         self.divergence_limit
     }
+    /// The Monte Carlo sampling (`[sampling]`), if any.
     pub fn sampling(&self) -> Option<&Sampling> {
         self.sampling.as_ref()
     }
+    /// The designs of a design sweep (`[design]`), if any.
     pub fn design(&self) -> Option<&DesignGrid> {
         self.design.as_ref()
     }
@@ -443,6 +473,7 @@ impl Scenario {
         Ok(format!("{header}{body}"))
     }
 
+    /// Which controller the law is.
     pub fn kind(&self) -> ControllerKind {
         match self.law {
             LawSpec::Robust(_) => ControllerKind::Robust,
@@ -450,6 +481,7 @@ impl Scenario {
         }
     }
 
+    /// The robust law's settings, None for the corrective one.
     pub fn robust(&self) -> Option<&RobustSpec> {
         match &self.law {
             LawSpec::Robust(r) => Some(r),
@@ -457,6 +489,7 @@ impl Scenario {
         }
     }
 
+    /// The corrective law's settings, None for the robust one.
     pub fn corrective(&self) -> Option<&CorrectiveSpec> {
         match &self.law {
             LawSpec::Corrective(c) => Some(c),
@@ -535,6 +568,7 @@ impl Scenario {
         s
     }
 
+    /// The fixed-step integration of dt, T, t_tail and the divergence threshold.
     pub fn integration(&self) -> Integration {
         Integration::new(self.dt, self.t_end, self.t_tail, self.divergence_limit)
     }

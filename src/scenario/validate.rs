@@ -15,8 +15,11 @@ use crate::plant::{ArmParams, Disturbance, JointSines, MAX_HARMONICS, N_PARAMS, 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{file}: {key}: {reason}")]
 pub struct ScenarioError {
+    /// The scenario file: its path, or the name given to [`crate::Scenario::parse`].
     pub file: String,
+    /// The offending key, dotted (`sampling.arms`).
     pub key: String,
+    /// What is wrong with it.
     pub reason: String,
 }
 
@@ -33,7 +36,7 @@ pub(super) const MAX_DESIGNS: usize = 10_000;
 /// Largest scenario text: it is stored in every results file.
 pub(super) const MAX_SCENARIO_BYTES: usize = 1 << 20;
 
-/// The largest phase of a signal, fixed or a sampled range's bound [rad].
+/// The largest phase of a signal, fixed or a sampled range's bound \[rad\].
 /// ω t + φ is evaluated by polynomials accurate to |x| ≈ 1e5 (f64) and
 /// 1e4 (f32) after range reduction (numeric/soft_math.rs): a phase far
 /// beyond would give wrong sines, or, sampled over a range too wide for

@@ -30,10 +30,11 @@ use crate::plant::Reference;
 pub struct Step<'a, L: Lanes> {
     /// Step index k; t_k = k·dt.
     pub k: u64,
-    /// t_k [s], from the integer index in f64.
+    /// t_k \[s\], from the integer index in f64.
     pub t: f64,
     /// The state in error coordinates (e, ė, I).
     pub x: &'a ErrorState<L>,
+    /// What is monitored at t_k (model.md §6).
     pub obs: &'a Observation<L>,
     /// Per lane: 1 while the arm runs, 0 once it has diverged (its values
     /// are then meaningless and must not be folded in).
@@ -42,6 +43,7 @@ pub struct Step<'a, L: Lanes> {
 
 /// Receives every step end k = 0 … N of a run.
 pub trait Observer<L: Lanes> {
+    /// Called at each step end, k = 0 … N, in order.
     fn observe(&mut self, step: &Step<'_, L>);
 }
 
@@ -94,7 +96,7 @@ pub(crate) struct SharedStep {
 pub(crate) const BLOCK_STEPS: u64 = 1024;
 
 /// Lane groups a CPU thread advances in lockstep, block by block, sharing
-/// each block's trajectory ([`run_groups`]).
+/// each block's trajectory ([`run_group`]).
 pub(crate) const GROUPS_PER_CHUNK: usize = 4;
 
 /// One lane group's run, resumable block by block: the state of the step
@@ -312,11 +314,14 @@ fn run_groups_body<L: Lanes>(
 /// Precision of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Precision {
+    /// Single precision: the f32 kernel and f32 lanes.
     F32,
+    /// Double precision: the reference.
     F64,
 }
 
 impl Precision {
+    /// `"f32"` or `"f64"`.
     pub fn name(&self) -> &'static str {
         match self {
             Precision::F32 => "f32",

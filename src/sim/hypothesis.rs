@@ -4,8 +4,10 @@
 //! starts at t_hyp, and from there on the measured V and ‖r‖ are held
 //! against the comparison bounds that Theorem 3.1's proof gives:
 //!
-//!     V_k ≤ V_bound_k = V(t_hyp) e^{−λτ} + (ε/λ)(1 − e^{−λτ})
-//!     ‖r_k‖ ≤ envelope_hyp_k = (A + ((λ2/λ1)‖x(t_hyp)‖² − A) e^{−λτ})^{1/2}
+//! ```text
+//! V_k ≤ V_bound_k = V(t_hyp) e^{−λτ} + (ε/λ)(1 − e^{−λτ})
+//! ‖r_k‖ ≤ envelope_hyp_k = (A + ((λ2/λ1)‖x(t_hyp)‖² − A) e^{−λτ})^{1/2}
+//! ```
 //!
 //! with τ = t_k − t_hyp. Whenever (47) fails at a step, the candidate window
 //! restarts at the next step. The ratios are folded as squares (no square

@@ -21,7 +21,7 @@ use crate::plant::{ArmParams, Disturbance};
 /// Settings of the fixed-step integration (model.md §8).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Integration {
-    /// Step size dt [s].
+    /// Step size dt \[s\].
     pub dt: f64,
     /// Number of steps N; the horizon is T = N·dt.
     pub steps: u64,
@@ -64,6 +64,7 @@ impl Integration {
         [start, self.time(k) + self.dt * 0.5, self.time(k) + self.dt]
     }
 
+    /// T = N·dt \[s\], the time of the last step.
     pub fn t_end(&self) -> f64 {
         self.time(self.steps)
     }
@@ -73,7 +74,9 @@ impl Integration {
 /// disturbances, its initial errors.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Arm<T> {
+    /// The true parameters p.
     pub params: ArmParams<T>,
+    /// The true disturbances T_L(t), T_E(t).
     pub disturbance: Disturbance<T>,
     /// e(0)
     pub e0: V2<T>,
@@ -86,12 +89,14 @@ pub struct Arm<T> {
 }
 
 impl Arm<f64> {
+    /// An arm from its parameters, disturbances and initial errors (1/L computed here).
     pub fn new(params: ArmParams<f64>, disturbance: Disturbance<f64>, e0: V2<f64>, edot0: V2<f64>) -> Self {
         Arm { params, disturbance, e0, edot0, inv_inductance: V2::new(1.0 / params.L1, 1.0 / params.L2) }
     }
 }
 
 impl<T: Real> Arm<T> {
+    /// The same arm with every scalar converted by `f` (a change of precision).
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> Arm<U> {
         Arm {
             params: self.params.map(f),
@@ -106,9 +111,11 @@ impl<T: Real> Arm<T> {
 /// What happened to one arm.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Outcome<S> {
+    /// The run reached T: its result.
     Ok(S),
     /// The state diverged after this step index.
     Diverged {
+        /// Index of the last step before the state left the divergence limit.
         step: u64,
     },
 }

@@ -102,6 +102,7 @@ impl<T: Real, F: Fn(T, &State<T>) -> State<T>> VectorField<State<T>> for Timed<'
 pub struct StageShifts<T> {
     /// Δ of e and of ė at k2, k3, k4.
     pub e: [V2<T>; 3],
+    /// Δ of ė at k2, k3, k4.
     pub edot: [V2<T>; 3],
 }
 
@@ -120,6 +121,7 @@ impl<T: Real> StageShifts<T> {
         }
     }
 
+    /// The same shifts with every scalar converted by `f`.
     #[inline(always)]
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> StageShifts<U> {
         let [a, b, c] = self.e;
@@ -131,13 +133,18 @@ impl<T: Real> StageShifts<T> {
 /// The signals at a step's three distinct times, and its stage shifts.
 #[derive(Clone, Copy, Debug)]
 pub struct StepSignals<T> {
+    /// At t_k (stage k1).
     pub start: Signals<T>,
+    /// At t_k + dt/2 (stages k2, k3).
     pub mid: Signals<T>,
+    /// At t_k + dt (stage k4).
     pub end: Signals<T>,
+    /// The error-coordinate shifts of the stages.
     pub shifts: StageShifts<T>,
 }
 
 impl<T: Real> StepSignals<T> {
+    /// The signals of one RK4 stage's time.
     #[inline(always)]
     pub fn at(&self, stage: Stage) -> &Signals<T> {
         match stage {
@@ -160,7 +167,7 @@ impl<T: Real> StepSignals<T> {
     }
 }
 
-/// The signals at time `t` [s] with the trajectory there (f64, the same for
+/// The signals at time `t` \[s\] with the trajectory there (f64, the same for
 /// every arm): t rounded to the working precision, the trajectory rounded,
 /// the arm's disturbances evaluated directly at the rounded t.
 #[inline(always)]

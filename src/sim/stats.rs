@@ -1,4 +1,4 @@
-//! The per-arm statistics of a run, as one table ([`statistics!`]): each row
+//! The per-arm statistics of a run, as one table (`statistics!`): each row
 //! names a statistic, how it folds its per-step value over the run, which
 //! controllers have it, how closely two backends must agree on it, and the
 //! per-step value itself. The table generates the fold of a step into every
@@ -69,6 +69,7 @@ pub enum Class {
 }
 
 impl Class {
+    /// Every class, in declaration order.
     pub const ALL: [Class; 5] = [Class::Tail, Class::Peak, Class::Ratio, Class::Amplified, Class::Window];
 }
 
@@ -318,15 +319,15 @@ macro_rules! statistics {
 statistics! {
     /// max ‖r‖ over the tail window.
     r_tail_max = "r_tail_max", TailMax, All, Tail, Square, |s| s.r_norm_squared();
-    /// max ‖e‖ over the tail window [rad].
+    /// max ‖e‖ over the tail window \[rad\].
     e_tail_max = "e_tail_max", TailMax, All, Tail, Square, |s| s.e_norm_squared();
     /// max ‖ė‖ over the tail window [rad/s].
     edot_tail_max = "edot_tail_max", TailMax, All, Tail, Square, |s| s.edot_norm_squared();
-    /// RMS of ‖e‖ over the tail samples [rad].
+    /// RMS of ‖e‖ over the tail samples \[rad\].
     e_tail_rms = "e_tail_rms", TailRms, All, Tail, Square, |s| s.e_norm_squared();
-    /// max over the run and joints of |u_E,i| [V].
+    /// max over the run and joints of |u_E,i| \[V\].
     u_e_abs_max = "uE_abs_max", RunMax, All, Peak, Value, |s| s.u_e_abs();
-    /// max over the run and joints of |I_i| [A].
+    /// max over the run and joints of |I_i| \[A\].
     i_abs_max = "I_abs_max", RunMax, All, Peak, Value, |s| s.i_abs();
     /// max over the run and joints of |K_i I_i| [N·m].
     tau_abs_max = "tau_abs_max", RunMax, All, Peak, Value, |s| s.tau_abs();
@@ -339,7 +340,7 @@ statistics! {
     /// max of V over the tail window (model.md §11).
     v_tail_max = "V_tail_max", TailMax, Robust, Amplified, Value, |s| s.lyapunov();
     /// t_hyp: where the last window in which (47) held at every step to the
-    /// end starts [s]; NaN when (47) failed at the last step.
+    /// end starts \[s\]; NaN when (47) failed at the last step.
     t_hyp = "t_hyp", Window, Robust, Window, Value;
     /// The fraction of step ends at which (47) held.
     hyp_fraction = "hyp_fraction", Window, Robust, Window, Value;

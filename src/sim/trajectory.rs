@@ -89,7 +89,7 @@ pub struct Recording {
     pub transient: Vec<[f64; 6]>,
 }
 
-/// How long the initial transient is recorded step by step [s].
+/// How long the initial transient is recorded step by step \[s\].
 pub(crate) const TRANSIENT: f64 = 0.05;
 
 impl Recording {

@@ -463,20 +463,24 @@ pub struct ArrowFileWriter {
 }
 
 impl ArrowFileWriter {
+    /// Starts an Arrow IPC file of `schema` at `path`, under a temporary name until finished; refuses an existing file unless `force`.
     pub fn create(path: &Path, schema: SchemaRef, force: bool) -> Result<Self, IoError> {
         let file = AtomicFile::create(path, force)?;
         let writer = FileWriter::try_new(file, &schema).map_err(|e| IoError::arrow(path, e))?;
         Ok(Self { writer })
     }
 
+    /// The schema every batch must have.
     pub fn schema(&self) -> &SchemaRef {
         self.writer.schema()
     }
 
+    /// The final path (where [`Self::finish`] puts the file).
     pub fn path(&self) -> &Path {
         self.writer.get_ref().path()
     }
 
+    /// Appends one record batch.
     pub fn write(&mut self, batch: &RecordBatch) -> Result<(), IoError> {
         let path = self.path().to_path_buf();
         self.writer.write(batch).map_err(|e| IoError::arrow(&path, e))
@@ -675,10 +679,12 @@ impl Checkpoint {
         }
     }
 
+    /// Where the checkpoint is being written, beside the final path.
     pub fn path(&self) -> &Path {
         &self.path
     }
 
+    /// The results file it becomes when finished.
     pub fn final_path(&self) -> &Path {
         &self.final_path
     }

@@ -3,7 +3,7 @@
 //!
 //! - an output is a regular file or does not exist: a device, a FIFO, a
 //!   socket or a folder is never written to, replaced or removed, even with
-//!   `--force` ([`check_output`]);
+//!   `--force` ([`unusable_output`]);
 //! - a rename into place replaces nothing unless replacing was asked for,
 //!   and then only a regular file ([`rename_into_place`]), so that two
 //!   writers of one name can never both "win";
