@@ -5,6 +5,11 @@
 //! 2 bad input (flags, scenario, files), 128 + N when killed by signal N
 //! (130 Ctrl-C, 143 SIGTERM, 141 a closed output pipe).
 
+// The doc comments of the flags are clap's --help text, written for a
+// terminal: `[s]` is a unit and `<out>` a placeholder there, not a link or
+// an HTML tag.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
+
 mod adapters;
 mod args;
 mod bench;
@@ -54,6 +59,9 @@ pub fn usage<T>(msg: impl Into<String>) -> Result<T> {
     Err(UsageError(msg.into()).into())
 }
 
+/// The `rled` program: parses the flags, runs the command, prints its
+/// errors with their causes and returns the exit status the module docs
+/// list.
 pub fn main() -> ExitCode {
     // SAFETY: first thing in main, while the process has one thread.
     unsafe { crate::gpu::quiet_vulkan_loader() };
