@@ -273,7 +273,7 @@ macro_rules! statistics {
 
         impl<W: Copy> Stats<W> {
             /// The values in table order.
-            pub fn to_array(&self) -> [W; STATISTICS.len()] {
+            pub fn to_array(self) -> [W; STATISTICS.len()] {
                 [$(self.$field),*]
             }
             /// Inverse of [`Stats::to_array`].
