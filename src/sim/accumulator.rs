@@ -7,7 +7,8 @@ use super::hypothesis::HypothesisWindow;
 use super::stats::{fold, ArmStats, Decay, Fold, LaneTheory, Scope, Stats, StepContext, EMPTY, STATISTICS};
 use crate::control::theory::Theory;
 use crate::numeric::{Lanes, Real, V2};
-use crate::sim::{Integration, Observer, Step};
+use super::observer::{Observer, Step};
+use super::Integration;
 
 /// Accumulates the table's statistics of `L::WIDTH` arms along their runs.
 pub(crate) struct StatsAccumulator<L: Lanes> {

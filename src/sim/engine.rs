@@ -16,43 +16,16 @@
 
 use super::accumulator::StatsAccumulator;
 use super::harmonics::{DisturbanceClock, DisturbancePhases};
+use super::observer::{Observer, Step};
 use super::rk4::{initial_state, rk4_step, signals_with, step_start_derivative, StageShifts, StepSignals};
 use super::stats::ArmStats;
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
-use crate::control::{monitor, Controller, ErrorState, Observation, Signals};
+use crate::control::{monitor, Controller, ErrorState, Signals};
 #[allow(unused_imports)]
 use crate::numeric::lanes;
 use crate::numeric::{Lanes, Real, SimdPath, V2};
 use crate::plant::Reference;
-
-/// One step end as an [`Observer`] sees it.
-pub struct Step<'a, L: Lanes> {
-    /// Step index k; t_k = k·dt.
-    pub k: u64,
-    /// t_k \[s\], from the integer index in f64.
-    pub t: f64,
-    /// The state in error coordinates (e, ė, I).
-    pub x: &'a ErrorState<L>,
-    /// What is monitored at t_k (model.md §6).
-    pub obs: &'a Observation<L>,
-    /// Per lane: 1 while the arm runs, 0 once it has diverged (its values
-    /// are then meaningless and must not be folded in).
-    pub alive: L::Wide,
-}
-
-/// Receives every step end k = 0 … N of a run.
-pub trait Observer<L: Lanes> {
-    /// Called at each step end, k = 0 … N, in order.
-    fn observe(&mut self, step: &Step<'_, L>);
-}
-
-impl<L: Lanes, O: Observer<L>> Observer<L> for &mut O {
-    #[inline(always)]
-    fn observe(&mut self, step: &Step<'_, L>) {
-        (**self).observe(step)
-    }
-}
 
 /// Marks lanes whose state is not finite or beyond the divergence limit
 /// (|v| < limit in f64 for every entry, false for NaN); returns whether any

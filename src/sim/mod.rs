@@ -6,13 +6,15 @@ pub(crate) mod accumulator;
 pub(crate) mod engine;
 pub(crate) mod harmonics;
 pub(crate) mod hypothesis;
+pub(crate) mod observer;
 pub(crate) mod rk4;
 pub(crate) mod stats;
 pub(crate) mod trajectory;
 
 pub(crate) use accumulator::StatsAccumulator;
 pub(crate) use engine::chunk_width;
-pub use engine::{group_width, run_group, simulate, Observer, Precision, Step};
+pub use engine::{group_width, run_group, simulate, Precision};
+pub use observer::{Observer, Step};
 pub use stats::{ArmStats, STATISTICS};
 
 use crate::numeric::{Real, V2};

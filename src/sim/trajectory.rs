@@ -6,7 +6,8 @@
 //! drawn).
 
 use super::accumulator::StatsAccumulator;
-use super::engine::{simulate, Observer, Step};
+use super::engine::simulate;
+use super::observer::{Observer, Step};
 use super::hypothesis::HypothesisWindow;
 use super::stats::{ArmStats, Decay, LaneTheory, Stats};
 use super::{Arm, Integration, Outcome};
