@@ -95,16 +95,18 @@ fn describe(ranges: &[ArmRange]) -> String {
     format!("{}{more}", shown.join(", "))
 }
 
-/// Merges `inputs` into `out` (atomically; an existing `out` only with
-/// `force`, and never one of the inputs).
-pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool) -> Result<Merged, MergeError> {
-    if inputs.is_empty() {
-        return Err(refused("no input files"));
-    }
-    let same_file = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+/// Whether two paths name the same file (neither need exist).
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
         (Ok(x), Ok(y)) => x == y,
         _ => false,
-    };
+    }
+}
+
+/// Reads and checks every input, in the order given: refused where the
+/// output is one of them, where it exists (without `force`), and where an
+/// input is given twice or does not hold exactly its arms.
+fn read_parts(inputs: &[PathBuf], out: &Path, force: bool) -> Result<Vec<Part>, MergeError> {
     if let Some(p) = inputs.iter().find(|p| same_file(p, out)) {
         return Err(refused(format!(
             "the output {} is also an input ({}): merging would overwrite it. Give the output first: rled merge OUT INPUTS…",
@@ -127,6 +129,12 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
         let missing = file.incomplete().map_or_else(Vec::new, |i| i.missing.clone());
         parts.push(Part { path: p.clone(), file, range, missing });
     }
+    Ok(parts)
+}
+
+/// Refuses parts of different runs or columns, and parts that overlap;
+/// sorts them by their first arm.
+fn check_one_run(parts: &mut [Part]) -> Result<(), MergeError> {
     let first = &parts[0];
     for p in &parts[1..] {
         let diff = first.file.run.differences(&p.file.run);
@@ -154,9 +162,15 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
             )));
         }
     }
+    Ok(())
+}
+
+/// The arms the (sorted) parts hold; refused, unless `allow_incomplete`,
+/// where they do not cover the whole sweep.
+fn present_arms(parts: &[Part], inputs: &[PathBuf], allow_incomplete: bool) -> Result<Vec<ArmRange>, MergeError> {
     let total = ArmRange { first: 0, end: parts[0].file.run.rows().expect("ResultsFile::read checks it") };
     let mut present: Vec<ArmRange> = Vec::new();
-    for p in &parts {
+    for p in parts {
         present.extend(gaps(p.range, &p.missing));
     }
     let missing = gaps(total, &present);
@@ -171,11 +185,14 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
             total.end
         )));
     }
+    Ok(present)
+}
 
-    // The merged file covers the inputs' hull, and says which arms in it
-    // are missing (none when the merge is complete: the hull is the sweep).
-    let hull = ArmRange { first: parts[0].range.first, end: parts[parts.len() - 1].range.end };
-    let missing_in_hull = gaps(hull, &present);
+/// The merged file's metadata: the first part's, with the run's arm range
+/// set to `hull`, the per-file keys (elapsed time, checksums) dropped, the
+/// arms missing from the hull recorded, and every part's step-size checks
+/// gathered into one.
+fn merged_metadata(parts: &[Part], hull: ArmRange, missing_in_hull: &[ArmRange]) -> std::collections::HashMap<String, String> {
     let mut run: RunInfo = parts[0].file.run.clone();
     run.arm_range = Some(hull);
     let mut metadata = parts[0].file.metadata.clone();
@@ -187,7 +204,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
     if !missing_in_hull.is_empty() {
         let reasons: Vec<String> = parts.iter().filter_map(|p| p.file.incomplete().map(|i| i.reason.clone())).collect();
         let reason = if reasons.is_empty() { "shards missing from the merge".to_string() } else { reasons.join("; ") };
-        metadata.insert(INCOMPLETE_KEY.to_string(), Incomplete { missing: missing_in_hull.clone(), reason }.to_json());
+        metadata.insert(INCOMPLETE_KEY.to_string(), Incomplete { missing: missing_in_hull.to_vec(), reason }.to_json());
     }
     let checks: Vec<serde_json::Value> = parts
         .iter()
@@ -201,6 +218,24 @@ pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool
         .and_then(|c| serde_json::from_str::<serde_json::Value>(c).ok())
         .map(|c| c["tolerance"].clone());
     metadata.insert("rled.check_dt".to_string(), serde_json::json!({"tolerance": tolerance, "arms": checks}).to_string());
+    metadata
+}
+
+/// Merges `inputs` into `out` (atomically; an existing `out` only with
+/// `force`, and never one of the inputs).
+pub fn merge(inputs: &[PathBuf], out: &Path, allow_incomplete: bool, force: bool) -> Result<Merged, MergeError> {
+    if inputs.is_empty() {
+        return Err(refused("no input files"));
+    }
+    let mut parts = read_parts(inputs, out, force)?;
+    check_one_run(&mut parts)?;
+    let present = present_arms(&parts, inputs, allow_incomplete)?;
+
+    // The merged file covers the inputs' hull, and says which arms in it
+    // are missing (none when the merge is complete: the hull is the sweep).
+    let hull = ArmRange { first: parts[0].range.first, end: parts[parts.len() - 1].range.end };
+    let missing_in_hull = gaps(hull, &present);
+    let metadata = merged_metadata(&parts, hull, &missing_in_hull);
 
     let schema = Arc::new(arrow_schema::Schema::new_with_metadata(parts[0].file.schema.fields().clone(), metadata.clone()));
     let mut writer = ArrowFileWriter::create(out, schema.clone(), force)?;
@@ -230,5 +265,12 @@ mod tests {
         assert_eq!(gaps(r(0, 10), &[r(0, 10)]), vec![]);
         assert_eq!(gaps(r(0, 10), &[]), vec![r(0, 10)]);
         assert_eq!(gaps(r(2, 6), &[r(3, 4)]), vec![r(2, 3), r(4, 6)]);
+    }
+
+    #[test]
+    fn same_file_needs_both_to_exist() {
+        let here = Path::new("Cargo.toml");
+        assert!(same_file(here, &Path::new(".").join("Cargo.toml")));
+        assert!(!same_file(here, Path::new("no-such-file.arrow")));
     }
 }

@@ -199,7 +199,17 @@ pub(crate) fn render(path: &Path, width: u32, height: u32, panels: &[Panel]) -> 
     })
 }
 
-fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String> {
+/// A panel's chart: the plotters context its series, rules and legend are
+/// drawn on.
+type PanelChart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// The points of each series on the panel's (possibly log) axes, and the
+/// axes' extent: every point, the bars' full width down to 0, the rules, and
+/// `y_range` where given, with room above for the legend when there is one.
+/// Returns the points, (x0, x1), (y0, y1) and whether there is a legend.
+#[allow(clippy::type_complexity)]
+fn panel_extent(panel: &Panel) -> (Vec<Vec<(f64, f64)>>, (f64, f64), (f64, f64), bool) {
     let pts: Vec<Vec<(f64, f64)>> = panel
         .series
         .iter()
@@ -223,39 +233,28 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
     // Room above the curves for the legend, so that it covers none of them.
     let labelled = panel.series.iter().any(|s| !s.label.is_empty()) || !panel.hlines.is_empty() || !panel.vlines.is_empty();
     let y1 = if labelled { y1 + 0.25 * (y1 - y0) } else { y1 };
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(42)
-        .y_label_area_size(72)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| e.to_string())?;
-    let fmt_axis = |log: bool, lo: f64, hi: f64| {
-        let tiny = 1e-9 * lo.abs().max(hi.abs());
-        move |v: &f64| {
-            if log {
-                log_tick_label(*v)
-            } else if v.abs() <= tiny {
-                "0".to_string()
-            } else if v.abs() >= 1e4 || (v.abs() < 1e-2 && *v != 0.0) {
-                format!("{v:.1e}")
-            } else {
-                format!("{}", (*v * 1e4).round() / 1e4)
-            }
+    (pts, (x0, x1), (y0, y1), labelled)
+}
+
+/// A tick label: a power of ten on a log axis, else 0, a short decimal or
+/// scientific notation for the very large and very small.
+fn axis_label(log: bool, lo: f64, hi: f64) -> impl Fn(&f64) -> String {
+    let tiny = 1e-9 * lo.abs().max(hi.abs());
+    move |v: &f64| {
+        if log {
+            log_tick_label(*v)
+        } else if v.abs() <= tiny {
+            "0".to_string()
+        } else if v.abs() >= 1e4 || (v.abs() < 1e-2 && *v != 0.0) {
+            format!("{v:.1e}")
+        } else {
+            format!("{}", (*v * 1e4).round() / 1e4)
         }
-    };
-    let fx = fmt_axis(panel.log_x, x0, x1);
-    let fy = fmt_axis(panel.log_y, y0, y1);
-    chart
-        .configure_mesh()
-        .x_desc(&panel.x_label)
-        .y_desc(&panel.y_label)
-        .x_label_formatter(&fx)
-        .y_label_formatter(&fy)
-        .label_style(("sans-serif", 14))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(|e| e.to_string())?;
+    }
+}
+
+/// Draws each series with its mark, and its legend entry where it has a label.
+fn draw_series(chart: &mut PanelChart, panel: &Panel, pts: Vec<Vec<(f64, f64)>>) -> Result<(), String> {
     for (s, p) in panel.series.iter().zip(pts) {
         let color = s.color;
         let drawn = match s.mark {
@@ -276,6 +275,12 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
             drawn.label(&s.label).legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 18, y + 4)], color.filled()));
         }
     }
+    Ok(())
+}
+
+/// Draws the panel's horizontal, then vertical, dashed rules across the
+/// whole chart, each with its legend entry.
+fn draw_rules(chart: &mut PanelChart, panel: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> Result<(), String> {
     for (v, label) in &panel.hlines {
         if let Some(v) = transform(*v, panel.log_y) {
             chart
@@ -294,6 +299,34 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
                 .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
         }
     }
+    Ok(())
+}
+
+/// One panel in `area`: the axes fitted to its contents, the mesh, the
+/// series, the rules and, when anything is labelled, the legend.
+fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String> {
+    let (pts, (x0, x1), (y0, y1), labelled) = panel_extent(panel);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(72)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    let fx = axis_label(panel.log_x, x0, x1);
+    let fy = axis_label(panel.log_y, y0, y1);
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc(&panel.y_label)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    draw_series(&mut chart, panel, pts)?;
+    draw_rules(&mut chart, panel, (x0, x1), (y0, y1))?;
     if labelled {
         chart
             .configure_series_labels()
