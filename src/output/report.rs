@@ -137,31 +137,7 @@ fn range_after(series: &[&Series], after: f64) -> Option<(f64, f64)> {
 /// files written.
 pub(crate) fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let rec = &run.recording;
-    let t = rec.column("t").to_vec();
-    let title = |what: &str| format!("{} — {}", s.name(), what);
     let mut written = Vec::new();
-    let clipped = |series: &[&Series]| {
-        let range = range_after(series, TRANSIENT);
-        let note = if range.is_some() {
-            format!(" (axis fitted to t ≥ {} ms: the first ones in fig_transient)", TRANSIENT * 1e3)
-        } else {
-            String::new()
-        };
-        (range, note)
-    };
-    let two = |what: &str, unit: &str, cols: [&str; 2], labels: [&str; 2]| {
-        let a = band(rec, cols[0], labels[0], 0);
-        let b = band(rec, cols[1], labels[1], 1);
-        let (y_range, note) = clipped(&[&a, &b]);
-        Panel {
-            title: title(&format!("{what}{note}")),
-            x_label: "t [s]".into(),
-            y_label: unit.into(),
-            series: vec![a, b],
-            y_range,
-            ..Default::default()
-        }
-    };
 
     let errors = dir.join("fig_a_tracking_errors.png");
     render(
@@ -169,8 +145,8 @@ pub(crate) fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Res
         1000,
         800,
         &[
-            two("(a) link position tracking errors", "e [rad]", ["e1", "e2"], ["e1", "e2"]),
-            two("(a) link velocity tracking errors", "ė [rad/s]", ["edot1", "edot2"], ["ė1", "ė2"]),
+            two_joints(s, rec, "(a) link position tracking errors", "e [rad]", ["e1", "e2"], ["e1", "e2"]),
+            two_joints(s, rec, "(a) link velocity tracking errors", "ė [rad/s]", ["edot1", "edot2"], ["ė1", "ė2"]),
         ],
     )?;
     written.push(errors);
@@ -181,14 +157,58 @@ pub(crate) fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Res
         1000,
         800,
         &[
-            two("(b) motor torques K I", "τ [N·m]", ["tau1", "tau2"], ["τ1", "τ2"]),
-            two("(b) motor terminal voltages", "u_E [V]", ["uE1", "uE2"], ["u_E1", "u_E2"]),
+            two_joints(s, rec, "(b) motor torques K I", "τ [N·m]", ["tau1", "tau2"], ["τ1", "τ2"]),
+            two_joints(s, rec, "(b) motor terminal voltages", "u_E [V]", ["uE1", "uE2"], ["u_E1", "u_E2"]),
         ],
     )?;
     written.push(torques);
 
-    // The first 50 ms, where η(0) = 0 and the voltage's first kick decide
-    // the peaks: every step, from the run's own transient record.
+    let panels = transient_panels(s, rec);
+    let transient = dir.join("fig_transient.png");
+    render(&transient, 1000, 300 * panels.len() as u32, &panels)?;
+    written.push(transient);
+
+    if s.kind() == ControllerKind::Robust {
+        let env = dir.join("envelope_r.png");
+        render(&env, 1000, 500, &[envelope_panel(s, run)])?;
+        written.push(env);
+    }
+    Ok(written)
+}
+
+/// A panel title: the scenario's name, then what the panel shows.
+fn plot_title(s: &Scenario, what: &str) -> String {
+    format!("{} — {}", s.name(), what)
+}
+
+/// One panel of two recorded columns (a quantity's two joints) against t,
+/// its y axis fitted to the time after the transient where the transient
+/// would squash the rest (said in the title).
+fn two_joints(s: &Scenario, rec: &crate::sim::trajectory::Recording, what: &str, unit: &str, cols: [&str; 2], labels: [&str; 2]) -> Panel {
+    let a = band(rec, cols[0], labels[0], 0);
+    let b = band(rec, cols[1], labels[1], 1);
+    let y_range = range_after(&[&a, &b], TRANSIENT);
+    let note = if y_range.is_some() {
+        format!(" (axis fitted to t ≥ {} ms: the first ones in fig_transient)", TRANSIENT * 1e3)
+    } else {
+        String::new()
+    };
+    Panel {
+        title: plot_title(s, &format!("{what}{note}")),
+        x_label: "t [s]".into(),
+        y_label: unit.into(),
+        series: vec![a, b],
+        y_range,
+        ..Default::default()
+    }
+}
+
+/// The first 50 ms, where η(0) = 0 and the voltage's first kick decide
+/// the peaks: every step, from the run's own transient record. Voltages
+/// and currents, and for the robust controller the ratio of (47) on the
+/// motor side.
+fn transient_panels(s: &Scenario, rec: &crate::sim::trajectory::Recording) -> Vec<Panel> {
+    let title = |what: &str| plot_title(s, what);
     let tr = &rec.transient;
     let col = |i: usize| tr.iter().map(|r| r[i]).collect::<Vec<f64>>();
     let ms: Vec<f64> = col(0).iter().map(|t| t * 1e3).collect();
@@ -220,50 +240,39 @@ pub(crate) fn single_run_plots(s: &Scenario, run: &SingleRun, dir: &Path) -> Res
             ..Default::default()
         });
     }
-    let transient = dir.join("fig_transient.png");
-    render(&transient, 1000, 300 * panels.len() as u32, &panels)?;
-    written.push(transient);
+    panels
+}
 
-    if s.kind() == ControllerKind::Robust {
-        let mut series = vec![
-            Series::new("|r(t)|", t.clone(), rec.column("r_norm").to_vec(), PALETTE[0], Mark::Line),
-            Series::new("envelope (48) from t = 0", t.clone(), rec.column("envelope_r").to_vec(), PALETTE[1], Mark::Dashed),
-        ];
-        let mut vlines = Vec::new();
-        let t_hyp = rec.t_hyp();
-        if let Some(t_h) = t_hyp {
-            series.push(Series::new(
-                "envelope restarted at t_hyp",
-                t.clone(),
-                rec.column("envelope_hyp").to_vec(),
-                PALETTE[2],
-                Mark::Dashed,
-            ));
-            vlines.push((t_h, format!("t_hyp = {t_h:.4} s: (47) holds from here to the end")));
-        }
-        let what = match t_hyp {
-            Some(_) => "|r(t)| against the Theorem 3.1 envelopes",
-            None => "|r(t)| against the Theorem 3.1 envelope ((47) fails at the end: no window)",
-        };
-        let env = dir.join("envelope_r.png");
-        render(
-            &env,
-            1000,
-            500,
-            &[Panel {
-                title: title(what),
-                x_label: "t [s]".into(),
-                y_label: "|r| [rad/s] (log)".into(),
-                series,
-                log_y: true,
-                hlines: vec![(run.theory.r_ult_pred, "√A: the ultimate bound".into())],
-                vlines,
-                ..Default::default()
-            }],
-        )?;
-        written.push(env);
+/// ‖r(t)‖ against the Theorem 3.1 envelope from t = 0 and, where (47)
+/// holds from some t_hyp to the end, the envelope restarted there; log y,
+/// with √A marked.
+fn envelope_panel(s: &Scenario, run: &SingleRun) -> Panel {
+    let rec = &run.recording;
+    let t = rec.column("t").to_vec();
+    let mut series = vec![
+        Series::new("|r(t)|", t.clone(), rec.column("r_norm").to_vec(), PALETTE[0], Mark::Line),
+        Series::new("envelope (48) from t = 0", t.clone(), rec.column("envelope_r").to_vec(), PALETTE[1], Mark::Dashed),
+    ];
+    let mut vlines = Vec::new();
+    let t_hyp = rec.t_hyp();
+    if let Some(t_h) = t_hyp {
+        series.push(Series::new("envelope restarted at t_hyp", t.clone(), rec.column("envelope_hyp").to_vec(), PALETTE[2], Mark::Dashed));
+        vlines.push((t_h, format!("t_hyp = {t_h:.4} s: (47) holds from here to the end")));
     }
-    Ok(written)
+    let what = match t_hyp {
+        Some(_) => "|r(t)| against the Theorem 3.1 envelopes",
+        None => "|r(t)| against the Theorem 3.1 envelope ((47) fails at the end: no window)",
+    };
+    Panel {
+        title: plot_title(s, what),
+        x_label: "t [s]".into(),
+        y_label: "|r| [rad/s] (log)".into(),
+        series,
+        log_y: true,
+        hlines: vec![(run.theory.r_ult_pred, "√A: the ultimate bound".into())],
+        vlines,
+        ..Default::default()
+    }
 }
 
 /// The tracking errors of several runs on common axes (the paper's Fig. 1

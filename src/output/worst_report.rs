@@ -45,6 +45,25 @@ fn fmt(v: f64) -> String {
 /// The report as Markdown.
 pub(crate) fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext, images: &[PathBuf]) -> String {
     let mut w = String::new();
+    write_heading(&mut w, space, c);
+    let (Some(found), Some(mc)) = (worst(rows, Origin::Search), worst(rows, Origin::MonteCarlo)) else {
+        let _ = writeln!(w, "No arm has a value of `{}`: nothing to report.", c.objective);
+        return w;
+    };
+    write_verdict(&mut w, rows, found, mc, c);
+    write_worst_arm(&mut w, found, space, c);
+    write_theory(&mut w, found, c);
+    let _ = writeln!(w);
+    for p in images {
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let _ = writeln!(w, "![{name}]({name})");
+    }
+    w
+}
+
+/// The title and the line of settings: objective, dimensions, budgets,
+/// seed, step, horizon, tail window and precision.
+fn write_heading(w: &mut String, space: &SearchSpace, c: &WorstContext) {
     match &c.design {
         None => {
             let _ = writeln!(w, "# Worst-case search: {} ({} controller)\n", c.scenario, c.controller);
@@ -66,10 +85,11 @@ pub(crate) fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext
         c.t_tail,
         c.precision
     );
-    let (Some(found), Some(mc)) = (worst(rows, Origin::Search), worst(rows, Origin::MonteCarlo)) else {
-        let _ = writeln!(w, "No arm has a value of `{}`: nothing to report.", c.objective);
-        return w;
-    };
+}
+
+/// Whether the search beat plain Monte Carlo at the same budget, and how
+/// the CMA-ES run went (generations, population, restarts).
+fn write_verdict(w: &mut String, rows: &[Evaluated], found: &Evaluated, mc: &Evaluated, c: &WorstContext) {
     let searched: Vec<&Evaluated> = rows.iter().filter(|r| r.origin == Origin::Search).collect();
     let generations = searched.iter().map(|r| r.generation).max().unwrap_or(0) + 1;
     let restarts = searched.iter().map(|r| r.restart).max().unwrap_or(0);
@@ -103,6 +123,11 @@ pub(crate) fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext
             n => format!(", doubled at each of its {n} restarts (IPOP)"),
         }
     );
+}
+
+/// The worst arm: its scenario file (or why there is none) and its
+/// coordinates against their ranges, marking the active bounds.
+fn write_worst_arm(w: &mut String, found: &Evaluated, space: &SearchSpace, c: &WorstContext) {
     let r = &found.record;
     let _ = writeln!(w, "## The worst arm (row {} of the search)\n", r.sample.index);
     match &c.scenario_file {
@@ -129,6 +154,12 @@ pub(crate) fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext
         let _ = writeln!(w, "| `{}` | {value:.6} | [{}, {}] | {u:.3} | {bound} |", d.name, d.range[0], d.range[1]);
     }
     let _ = writeln!(w, "\n{active} of {} coordinates sit at a bound of their range (within {ACTIVE_BOUND:e} of it).\n", u.len());
+}
+
+/// The worst arm against the theory: its own ultimate-bound prediction,
+/// the designer's box bound, the hypothesis (47)'s window and its peaks.
+fn write_theory(w: &mut String, found: &Evaluated, c: &WorstContext) {
+    let r = &found.record;
     let _ = writeln!(w, "## Against the theory\n");
     match (r.stats(), r.theory) {
         (None, _) => {
@@ -181,12 +212,6 @@ pub(crate) fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext
             );
         }
     }
-    let _ = writeln!(w);
-    for p in images {
-        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let _ = writeln!(w, "![{name}]({name})");
-    }
-    w
 }
 
 /// The plot at `path` (`search_vs_monte_carlo.png`): the best-so-far
