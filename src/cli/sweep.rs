@@ -10,9 +10,9 @@ use crate::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
 use crate::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
 use crate::montecarlo::shard::Shard;
-use crate::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, SweepSettings};
+use crate::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, DtCheck, DtTolerance, SweepSettings};
 use crate::scenario::{Scenario, MAX_ARMS};
-use crate::storage::io;
+use crate::storage::io::{self, Checkpoint};
 use anyhow::{Context, Result};
 use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray};
 use std::collections::HashMap;
@@ -162,7 +162,9 @@ pub(super) fn check_threads(threads: Option<usize>) -> Result<()> {
     }
 }
 
-pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
+/// The flags checked before the scenario is read: threads, batch size and
+/// the GPU's settings.
+fn check_flags(a: &SweepArgs) -> Result<()> {
     check_threads(a.threads)?;
     if let Some(b) = a.rows.batch_size {
         if b == 0 || b > MAX_BATCH {
@@ -170,6 +172,216 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
         }
     }
     a.run.gpu.clone().checked()?;
+    Ok(())
+}
+
+/// Refuses a sweep too long to finish (more than [`MAX_ARM_STEPS`]), and a
+/// `--check-dt` the scenario cannot take at dt/2.
+fn check_size(a: &SweepArgs, scenario: &Scenario, range: &std::ops::Range<u64>) -> Result<()> {
+    let steps = scenario.integration().steps;
+    let work = (range.end - range.start) as f64 * steps as f64;
+    if work > MAX_ARM_STEPS {
+        let years = work / REFERENCE_RATE / 3.15e7;
+        return usage(format!(
+            "{} arms × {} steps = {work:.2e} arm-steps: {years:.0} years even at {REFERENCE_RATE:e} arm-steps/s. Shard it (--shard K/N) or shorten it (--arms, --t-end)",
+            range.end - range.start,
+            steps
+        ));
+    }
+    if a.rows.check_dt > 0 {
+        if let Err(e) = scenario.clone().with_overrides(Some(scenario.dt() / 2.0), None) {
+            return usage(format!("--check-dt reruns arms at dt/2, which this scenario cannot take ({e}); pass --check-dt 0"));
+        }
+    }
+    Ok(())
+}
+
+/// The pool of `--threads` worker threads (0: one per core).
+pub(super) fn worker_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().context("starting the worker threads")
+}
+
+/// Refuses an output that is the scenario file being run.
+pub(super) fn refuse_input(path: &Path, scenario: &str) -> Result<()> {
+    if same_file(path, Path::new(scenario)) {
+        return usage(format!("--out {} is the scenario file being run: refusing to write over an input", path.display()));
+    }
+    Ok(())
+}
+
+/// Creates the folder `path` goes into, where it has one.
+pub(super) fn create_parent(path: &Path) -> Result<()> {
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| super::folder_error(format!("cannot create the folder of {}", path.display()), e))?;
+    }
+    Ok(())
+}
+
+/// The results file: `--out` (with a Slurm task's shard in its name) or
+/// the default name; refused where it is a folder or the scenario itself.
+/// Its folder is created.
+fn output_path(a: &SweepArgs, scenario: &Scenario, runner: &Runner, shard: Option<Shard>, arms: u64, seed: u64) -> Result<PathBuf> {
+    // Before the shard goes into the name, which would hide a trailing slash.
+    if let Some(out) = &a.out {
+        if let Some(why) = crate::storage::paths::unusable_output(out) {
+            return usage(format!("--out {}: {why}", out.display()));
+        }
+    }
+    let path = a.out.clone().unwrap_or_else(|| default_output(scenario, a, runner, shard, arms, seed));
+    // A Slurm task's shard goes into the name it was given.
+    let path = match (shard, a.out.is_some() && a.shard.as_deref().is_some_and(|s| s.starts_with("slurm"))) {
+        (Some(s), true) => s.path(&path),
+        _ => path,
+    };
+    if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
+        return usage(format!("--out {} is a folder; give a file name", path.display()));
+    }
+    refuse_input(&path, &a.scenario)?;
+    create_parent(&path)?;
+    Ok(path)
+}
+
+/// The schema's metadata, known up front, so in the schema, where every
+/// reader sees it (Arrow repeats the schema in the footer). The scenario
+/// text is stored once, in rled.run.
+fn sweep_metadata(run: &RunInfo, scenario: &Scenario, seed: u64, runner: &Runner) -> Vec<(String, String)> {
+    let mut metadata: Vec<(String, String)> = vec![
+        (RUN_KEY.to_string(), run.to_json()),
+        ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("rled.seed".to_string(), seed.to_string()),
+        ("rled.backend".to_string(), runner.backend().to_string()),
+        ("rled.adapter".to_string(), runner.adapter()),
+        ("rled.precision".to_string(), runner.precision().name().to_string()),
+        ("rled.dt".to_string(), scenario.dt().to_string()),
+        ("rled.t_end".to_string(), scenario.t_end().to_string()),
+        ("rled.t_tail".to_string(), scenario.t_tail().to_string()),
+    ];
+    if let Some(bt) = &scenario.box_theory() {
+        metadata.push(("rled.A_box".to_string(), bt.a.to_string()));
+        metadata.push((
+            "rled.box_theory".to_string(),
+            serde_json::json!({"A": bt.a, "sqrt_A": bt.r_ult_pred, "e_ult_pred": bt.e_ult_pred, "lambda1": bt.lambda1, "lambda2": bt.lambda2, "lambda3": bt.lambda3, "lambda": bt.lambda, "m1": bt.m1, "m2": bt.m2}).to_string(),
+        ));
+    }
+    metadata
+}
+
+/// What an earlier run left under `path`: with `--resume`, `Some` (exit
+/// 0) where it is this sweep complete, refused where it is not this
+/// sweep; else refused unless `--force`. `None`: go on.
+fn earlier_output(path: &Path, a: &SweepArgs, run: &RunInfo) -> Result<Option<ExitCode>> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    if a.rerun.resume {
+        if let Ok(done) = ResultsFile::read(path) {
+            if done.run.differences(run).is_empty() && done.run.arm_range == run.arm_range && done.incomplete().is_none() {
+                line(&format!("{} is complete already: nothing to resume", path.display()))?;
+                return Ok(Some(ExitCode::SUCCESS));
+            }
+        }
+        return usage(format!("{} exists and is not a run of this sweep: choose another --out", path.display()));
+    }
+    io::check_new_output(path, a.rerun.force).map_err(|e| UsageError(e.to_string()))?;
+    Ok(None)
+}
+
+/// Puts the finished checkpoint in place with `footer`; where that fails
+/// with the checkpoint still this run's, says where the `what` (computed,
+/// evaluated) arms are and that `--resume` finishes.
+pub(super) fn finish_checkpoint(checkpoint: Checkpoint, footer: &[(String, String)], force: bool, what: &str) -> Result<PathBuf> {
+    let checkpoint_path = checkpoint.path().to_path_buf();
+    let written = checkpoint.finish(footer, force).inspect_err(|e| {
+        // Not where the checkpoint is no longer this run's file.
+        if checkpoint_path.exists() && !matches!(e, io::IoError::Invalid { path, .. } if *path == checkpoint_path.display().to_string()) {
+            error(&format!(
+                "rled: every arm is {what}, but the results could not be put in place; they are in {}: the same command with --resume finishes",
+                checkpoint_path.display()
+            ));
+        }
+    })?;
+    Ok(written)
+}
+
+/// The footer, known at the end: the threads, the step-size checks with
+/// their tolerance, the elapsed time.
+fn sweep_footer(threads: usize, checks: &[DtCheck], tol: DtTolerance, elapsed: f64) -> Vec<(String, String)> {
+    let check_json: Vec<_> = checks
+        .iter()
+        .map(|c| serde_json::json!({"design": c.design, "arm": c.arm, "e_tail_max": c.e_tail_max, "r_tail_max": c.r_tail_max, "uE_abs_max": c.u_e_abs_max, "divergence_differs": c.divergence_differs}))
+        .collect();
+    vec![
+        ("rled.threads".to_string(), threads.to_string()),
+        ("rled.check_dt".to_string(), serde_json::json!({"tolerance": {"tail": tol.tail, "peak": tol.peak}, "arms": check_json}).to_string()),
+        ("rled.elapsed_s".to_string(), format!("{elapsed:.3}")),
+    ]
+}
+
+/// What a finished sweep did and how fast.
+struct Summary<'a> {
+    scenario: &'a Scenario,
+    shard: Option<Shard>,
+    range: std::ops::Range<u64>,
+    settings: &'a SweepSettings,
+    adapter: &'a str,
+    counts: &'a SweepCounts,
+    elapsed: f64,
+    checks: &'a [DtCheck],
+}
+
+impl Summary<'_> {
+    /// The lines printed after the sweep, up to `wrote FILE`.
+    fn text(&self, written: &Path) -> String {
+        let (scenario, counts, settings) = (self.scenario, self.counts, self.settings);
+        let total = self.range.end - self.range.start;
+        let computed = total - settings.done;
+        let shard_ = self.shard.unwrap_or(Shard::WHOLE);
+        let mut out = format!(
+            "sweep {}: {} arms ({}), {} controller, {} on {}, dt = {} s, T = {} s\n",
+            scenario.name(),
+            total,
+            if self.shard.is_some() {
+                format!("shard {}/{}, arms {}..{}", shard_.index, shard_.count, self.range.start, self.range.end)
+            } else {
+                "all".into()
+            },
+            scenario.kind().name(),
+            settings.precision.name(),
+            self.adapter,
+            scenario.dt(),
+            scenario.t_end()
+        );
+        out += &format!("  {} ok, {} diverged, {} inside the design box", counts.ok, counts.diverged, counts.in_box);
+        if scenario.kind() == crate::scenario::ControllerKind::Robust {
+            out += &format!(
+                "; (47) held at every step on {}, from some t_hyp to the end on {} (Theorem 3.1 is checked there: rled report)",
+                counts.bounding_held, counts.with_window
+            );
+        }
+        out += "\n";
+        let resumed = if settings.done > 0 { format!(" ({computed} arms computed now, {} resumed)", settings.done) } else { String::new() };
+        let steps = scenario.integration().steps;
+        out += &format!("  {:.1} s, {:.3e} arm-steps/s{resumed}\n", self.elapsed, computed as f64 * steps as f64 / self.elapsed.max(1e-9));
+        if !self.checks.is_empty() {
+            let worst = dt_check_worst(self.checks);
+            let tol = dt_check_tolerance(settings.precision);
+            out += &format!(
+                "  step-size check: {} arms rerun at dt/2; largest relative change: e_tail_max {:.2e}, r_tail_max {:.2e} (tolerance {:e}), uE_abs_max {:.2e} (tolerance {:e})\n",
+                self.checks.len(),
+                worst[0],
+                worst[1],
+                tol.tail,
+                worst[2],
+                tol.peak
+            );
+        }
+        out += &format!("wrote {}", written.display());
+        out
+    }
+}
+
+pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
+    check_flags(&a)?;
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
     let scenario = a.rows.with_design(a.horizon.load_sweep(&a.scenario)?)?;
     let designs = scenario.designs();
@@ -179,59 +391,17 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
     if arms == 0 || arms > MAX_ARMS {
         return usage(format!("--arms must be between 1 and 2^40 = {MAX_ARMS}, got {arms}"));
     }
-    let integ = scenario.integration();
     let shard_ = shard.unwrap_or(Shard::WHOLE);
     let range = shard_.range(arms * designs.len() as u64);
-    let work = (range.end - range.start) as f64 * integ.steps as f64;
-    if work > MAX_ARM_STEPS {
-        let years = work / REFERENCE_RATE / 3.15e7;
-        return usage(format!(
-            "{} arms × {} steps = {work:.2e} arm-steps: {years:.0} years even at {REFERENCE_RATE:e} arm-steps/s. Shard it (--shard K/N) or shorten it (--arms, --t-end)",
-            range.end - range.start,
-            integ.steps
-        ));
-    }
-    if a.rows.check_dt > 0 {
-        if let Err(e) = scenario.clone().with_overrides(Some(scenario.dt() / 2.0), None) {
-            return usage(format!("--check-dt reruns arms at dt/2, which this scenario cannot take ({e}); pass --check-dt 0"));
-        }
-    }
+    check_size(&a, &scenario, &range)?;
 
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("starting the worker threads")?;
+    let pool = worker_pool(a.threads)?;
     let mut runner = a.run.open(&pool)?;
-
-    // Before the shard goes into the name, which would hide a trailing slash.
-    if let Some(out) = &a.out {
-        if let Some(why) = crate::storage::paths::unusable_output(out) {
-            return usage(format!("--out {}: {why}", out.display()));
-        }
-    }
-    let path = a.out.clone().unwrap_or_else(|| default_output(&scenario, &a, &runner, shard, arms, seed));
-    // A Slurm task's shard goes into the name it was given.
-    let path = match (shard, a.out.is_some() && a.shard.as_deref().is_some_and(|s| s.starts_with("slurm"))) {
-        (Some(s), true) => s.path(&path),
-        _ => path,
-    };
-    if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
-        return usage(format!("--out {} is a folder; give a file name", path.display()));
-    }
-    if same_file(&path, Path::new(&a.scenario)) {
-        return usage(format!("--out {} is the scenario file being run: refusing to write over an input", path.display()));
-    }
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| super::folder_error(format!("cannot create the folder of {}", path.display()), e))?;
-    }
+    let path = output_path(&a, &scenario, &runner, shard, arms, seed)?;
 
     let precision = runner.precision();
-    let settings = SweepSettings {
-        arms,
-        seed,
-        shard: shard_,
-        precision,
-        batch_size: a.rows.batch_size.unwrap_or_else(|| runner.default_batch()),
-        done: 0,
-        designs: designs.len(),
-    };
+    let batch_size = a.rows.batch_size.unwrap_or_else(|| runner.default_batch());
+    let settings = SweepSettings { arms, seed, shard: shard_, precision, batch_size, done: 0, designs: designs.len() };
     let (backend, adapter) = (runner.backend(), runner.adapter());
     let mut run = RunInfo::new(Command::Sweep, &scenario, precision, backend, &adapter);
     run.arms = Some(arms);
@@ -239,43 +409,12 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
     run.method = Some(sampling.method.name().to_string());
     run.arm_range = Some(ArmRange { first: range.start, end: range.end });
     run.design = scenario.design().map(DesignInfo::new);
-    let box_theory = scenario.box_theory();
-    // Known up front, so in the schema, where every reader sees it (Arrow
-    // repeats the schema in the footer). The scenario text is stored once,
-    // in rled.run.
-    let mut metadata: Vec<(String, String)> = vec![
-        (RUN_KEY.to_string(), run.to_json()),
-        ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ("rled.seed".to_string(), seed.to_string()),
-        ("rled.backend".to_string(), backend.to_string()),
-        ("rled.adapter".to_string(), adapter.clone()),
-        ("rled.precision".to_string(), precision.name().to_string()),
-        ("rled.dt".to_string(), scenario.dt().to_string()),
-        ("rled.t_end".to_string(), scenario.t_end().to_string()),
-        ("rled.t_tail".to_string(), scenario.t_tail().to_string()),
-    ];
-    if let Some(bt) = &box_theory {
-        metadata.push(("rled.A_box".to_string(), bt.a.to_string()));
-        metadata.push((
-            "rled.box_theory".to_string(),
-            serde_json::json!({"A": bt.a, "sqrt_A": bt.r_ult_pred, "e_ult_pred": bt.e_ult_pred, "lambda1": bt.lambda1, "lambda2": bt.lambda2, "lambda3": bt.lambda3, "lambda": bt.lambda, "m1": bt.m1, "m2": bt.m2}).to_string(),
-        ));
-    }
+    let metadata = sweep_metadata(&run, &scenario, seed, &runner);
     let layout = ResultsLayout::for_scenario(&scenario);
     let schema = layout.schema(metadata.iter().cloned().collect::<HashMap<_, _>>());
 
-    // What an earlier run left under this name.
-    if path.exists() {
-        if a.rerun.resume {
-            if let Ok(done) = ResultsFile::read(&path) {
-                if done.run.differences(&run).is_empty() && done.run.arm_range == run.arm_range && done.incomplete().is_none() {
-                    line(&format!("{} is complete already: nothing to resume", path.display()))?;
-                    return Ok(ExitCode::SUCCESS);
-                }
-            }
-            return usage(format!("{} exists and is not a run of this sweep: choose another --out", path.display()));
-        }
-        io::check_new_output(&path, a.rerun.force).map_err(|e| UsageError(e.to_string()))?;
+    if let Some(code) = earlier_output(&path, &a, &run)? {
+        return Ok(code);
     }
     let mut counts = SweepCounts::default();
     let checkpoint = open_checkpoint(&path, &schema, a.rerun.resume, a.rerun.force, "sweep", nothing_to_resume("sweep", &path), |old| {
@@ -283,42 +422,30 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
     })
     .map_err(resume_error)?;
     let settings = SweepSettings { done: checkpoint.rows(), ..settings };
+    let total = range.end - range.start;
     if settings.done > 0 {
-        error(&format!("rled: resuming: {} of {} arms are done already", settings.done, range.end - range.start));
+        error(&format!("rled: resuming: {} of {} arms are done already", settings.done, total));
     }
 
-    let total = range.end - range.start;
     let counter = Arc::new(AtomicU64::new(0));
     let progress = Progress::start(counter.clone(), total, settings.done, !a.quiet && std::io::stderr().is_terminal());
     let t0 = Instant::now();
     let result = pool.install(|| {
-        write_sweep::<_, anyhow::Error>(
-            &designs,
-            &sampling,
-            &settings,
-            &mut runner,
-            &counter,
-            &layout,
-            &schema,
-            checkpoint,
-            &[],
-            |records| counts.add(records),
-        )
+        write_sweep::<_, anyhow::Error>(&designs, &sampling, &settings, &mut runner, &counter, &layout, &schema, checkpoint, &[], |records| {
+            counts.add(records)
+        })
     });
     progress.finish();
-    let checkpoint = match result {
-        Ok(c) => c,
-        Err(failure) => {
-            if let Some(p) = &failure.kept {
-                error(&format!(
-                    "rled: the {} arms completed before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
-                    failure.rows_kept,
-                    p.display()
-                ));
-            }
-            return Err(failure.error);
+    let checkpoint = result.map_err(|failure| {
+        if let Some(p) = &failure.kept {
+            error(&format!(
+                "rled: the {} arms completed before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
+                failure.rows_kept,
+                p.display()
+            ));
         }
-    };
+        failure.error
+    })?;
     let elapsed = t0.elapsed().as_secs_f64();
 
     let checks = if a.rows.check_dt > 0 {
@@ -327,70 +454,11 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
     } else {
         Vec::new()
     };
-    let worst = dt_check_worst(&checks);
-    let tol = dt_check_tolerance(precision);
-    let check_json: Vec<_> = checks
-        .iter()
-        .map(|c| serde_json::json!({"design": c.design, "arm": c.arm, "e_tail_max": c.e_tail_max, "r_tail_max": c.r_tail_max, "uE_abs_max": c.u_e_abs_max, "divergence_differs": c.divergence_differs}))
-        .collect();
-    // Known at the end: in the footer only.
-    let mut footer = Vec::new();
-    footer.push(("rled.threads".to_string(), pool.current_num_threads().to_string()));
-    footer.push((
-        "rled.check_dt".to_string(),
-        serde_json::json!({"tolerance": {"tail": tol.tail, "peak": tol.peak}, "arms": check_json}).to_string(),
-    ));
-    footer.push(("rled.elapsed_s".to_string(), format!("{elapsed:.3}")));
-    let checkpoint_path = checkpoint.path().to_path_buf();
-    let written = checkpoint.finish(&footer, a.rerun.force).inspect_err(|e| {
-        // Not where the checkpoint is no longer this run's file.
-        if checkpoint_path.exists() && !matches!(e, io::IoError::Invalid { path, .. } if *path == checkpoint_path.display().to_string()) {
-            error(&format!(
-                "rled: every arm is computed, but the results could not be put in place; they are in {}: the same command with --resume finishes",
-                checkpoint_path.display()
-            ));
-        }
-    })?;
+    let footer = sweep_footer(pool.current_num_threads(), &checks, dt_check_tolerance(precision), elapsed);
+    let written = finish_checkpoint(checkpoint, &footer, a.rerun.force, "computed")?;
 
-    let computed = total - settings.done;
-    let mut out = format!(
-        "sweep {}: {} arms ({}), {} controller, {} on {}, dt = {} s, T = {} s\n",
-        scenario.name(),
-        total,
-        if shard.is_some() {
-            format!("shard {}/{}, arms {}..{}", shard_.index, shard_.count, range.start, range.end)
-        } else {
-            "all".into()
-        },
-        scenario.kind().name(),
-        precision.name(),
-        adapter,
-        scenario.dt(),
-        scenario.t_end()
-    );
-    out += &format!("  {} ok, {} diverged, {} inside the design box", counts.ok, counts.diverged, counts.in_box);
-    if scenario.kind() == crate::scenario::ControllerKind::Robust {
-        out += &format!(
-            "; (47) held at every step on {}, from some t_hyp to the end on {} (Theorem 3.1 is checked there: rled report)",
-            counts.bounding_held, counts.with_window
-        );
-    }
-    out += "\n";
-    let resumed = if settings.done > 0 { format!(" ({computed} arms computed now, {} resumed)", settings.done) } else { String::new() };
-    out += &format!("  {elapsed:.1} s, {:.3e} arm-steps/s{resumed}\n", computed as f64 * integ.steps as f64 / elapsed.max(1e-9));
-    if !checks.is_empty() {
-        out += &format!(
-            "  step-size check: {} arms rerun at dt/2; largest relative change: e_tail_max {:.2e}, r_tail_max {:.2e} (tolerance {:e}), uE_abs_max {:.2e} (tolerance {:e})\n",
-            checks.len(),
-            worst[0],
-            worst[1],
-            tol.tail,
-            worst[2],
-            tol.peak
-        );
-    }
-    out += &format!("wrote {}", written.display());
-    line(&out)?;
+    let summary = Summary { scenario: &scenario, shard, range, settings: &settings, adapter: &adapter, counts: &counts, elapsed, checks: &checks };
+    line(&summary.text(&written))?;
     let failing: Vec<u64> = checks.iter().filter(|c| !c.converged(precision)).map(|c| c.arm).collect();
     if !failing.is_empty() {
         error(&format!(
