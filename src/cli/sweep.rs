@@ -10,7 +10,9 @@ use crate::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
 use crate::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
 use crate::montecarlo::shard::Shard;
-use crate::montecarlo::sweep::{check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, DtCheck, DtTolerance, SweepSettings};
+use crate::montecarlo::sweep::{
+    check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, DtCheck, DtTolerance, SweepSettings,
+};
 use crate::scenario::{Scenario, MAX_ARMS};
 use crate::storage::io::{self, Checkpoint};
 use anyhow::{Context, Result};
@@ -312,7 +314,10 @@ fn sweep_footer(threads: usize, checks: &[DtCheck], tol: DtTolerance, elapsed: f
         .collect();
     vec![
         ("rled.threads".to_string(), threads.to_string()),
-        ("rled.check_dt".to_string(), serde_json::json!({"tolerance": {"tail": tol.tail, "peak": tol.peak}, "arms": check_json}).to_string()),
+        (
+            "rled.check_dt".to_string(),
+            serde_json::json!({"tolerance": {"tail": tol.tail, "peak": tol.peak}, "arms": check_json}).to_string(),
+        ),
         ("rled.elapsed_s".to_string(), format!("{elapsed:.3}")),
     ]
 }
@@ -431,9 +436,18 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
     let progress = Progress::start(counter.clone(), total, settings.done, !a.quiet && std::io::stderr().is_terminal());
     let t0 = Instant::now();
     let result = pool.install(|| {
-        write_sweep::<_, anyhow::Error>(&designs, &sampling, &settings, &mut runner, &counter, &layout, &schema, checkpoint, &[], |records| {
-            counts.add(records)
-        })
+        write_sweep::<_, anyhow::Error>(
+            &designs,
+            &sampling,
+            &settings,
+            &mut runner,
+            &counter,
+            &layout,
+            &schema,
+            checkpoint,
+            &[],
+            |records| counts.add(records),
+        )
     });
     progress.finish();
     let checkpoint = result.map_err(|failure| {
@@ -457,7 +471,8 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
     let footer = sweep_footer(pool.current_num_threads(), &checks, dt_check_tolerance(precision), elapsed);
     let written = finish_checkpoint(checkpoint, &footer, a.rerun.force, "computed")?;
 
-    let summary = Summary { scenario: &scenario, shard, range, settings: &settings, adapter: &adapter, counts: &counts, elapsed, checks: &checks };
+    let summary =
+        Summary { scenario: &scenario, shard, range, settings: &settings, adapter: &adapter, counts: &counts, elapsed, checks: &checks };
     line(&summary.text(&written))?;
     let failing: Vec<u64> = checks.iter().filter(|c| !c.converged(precision)).map(|c| c.arm).collect();
     if !failing.is_empty() {

@@ -4,7 +4,10 @@
 use super::args::WorstArgs;
 use super::output::{error, line, print};
 use super::progress::Progress;
-use super::sweep::{check_threads, nothing_to_resume, resume_error, same_file, MAX_ARM_STEPS, REFERENCE_RATE};
+use super::sweep::{
+    check_threads, create_parent, finish_checkpoint, nothing_to_resume, refuse_input, resume_error, worker_pool, MAX_ARM_STEPS,
+    REFERENCE_RATE,
+};
 use super::{usage, UsageError};
 use crate::montecarlo::cmaes::default_population;
 use crate::montecarlo::results::ResultsLayout;
@@ -16,7 +19,7 @@ use crate::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstErr
 use crate::output::worst_report::{self, WorstContext};
 use crate::scenario::Scenario;
 use crate::storage::io::{self, check_new_output, write_atomic, Checkpoint};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use std::collections::{HashMap, VecDeque};
@@ -200,9 +203,7 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
     if let Some(why) = crate::storage::paths::unusable_output(&path) {
         return usage(format!("--out {}: {why}", path.display()));
     }
-    if same_file(&path, Path::new(&a.scenario)) {
-        return usage(format!("--out {} is the scenario file being run: refusing to write over an input", path.display()));
-    }
+    refuse_input(&path, &a.scenario)?;
     let designs = scenario.designs();
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "worst".into());
     // The worst arm's scenario per design: FILE.toml, or FILE-design<d>.toml.
@@ -215,11 +216,9 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
             check_new_output(p, a.rerun.force).map_err(|e| UsageError(e.to_string()))?;
         }
     }
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| super::folder_error(format!("cannot create the folder of {}", path.display()), e))?;
-    }
+    create_parent(&path)?;
 
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("starting the worker threads")?;
+    let pool = worker_pool(a.threads)?;
     let mut runner = a.run.open(&pool)?;
     let layout = ResultsLayout::for_scenario(&scenario);
     let (precision, backend, adapter) = (runner.precision(), runner.backend(), runner.adapter());
@@ -285,27 +284,7 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
             Ok(found) => found,
             Err(e) => {
                 progress.finish();
-                let kept = journal.checkpoint.rows();
-                let at = journal.checkpoint.path().to_path_buf();
-                let write_failed = journal.write_failed;
-                if kept == 0 {
-                    // Nothing done worth resuming: no empty checkpoint is left behind.
-                    let _ = journal.checkpoint.abandon(&[]);
-                } else {
-                    drop(journal);
-                    if at.exists() {
-                        error(&format!(
-                            "rled: the {kept} rows evaluated before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
-                            at.display()
-                        ));
-                    }
-                }
-                return Err(match e {
-                    WorstError::Backend(e) => anyhow::Error::new(e).context("running the arms"),
-                    WorstError::Journal(why) if write_failed => anyhow::anyhow!("the search's checkpoint could not be written: {why}"),
-                    WorstError::Journal(why) => UsageError(why).into(),
-                    other => UsageError(other.to_string()).into(),
-                });
+                return Err(search_failure(journal, e));
             }
         };
         let first = rows.len();
@@ -320,74 +299,144 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
     if !journal.stored.is_empty() {
         return usage(journal.damaged("is beyond the end of this run"));
     }
-    let checkpoint_path = journal.checkpoint.path().to_path_buf();
-    let written = journal.checkpoint.finish(&metadata, a.rerun.force).inspect_err(|e| {
-        // Not where the checkpoint is no longer this run's file.
-        if checkpoint_path.exists() && !matches!(e, io::IoError::Invalid { path, .. } if *path == checkpoint_path.display().to_string()) {
+    let written = finish_checkpoint(journal.checkpoint, &metadata, a.rerun.force, "evaluated")?;
+
+    let report = Report {
+        a: &a,
+        scenario: &scenario,
+        space: &space,
+        rows: &rows,
+        per_design: &per_design,
+        scenario_paths: &scenario_paths,
+        seed,
+        population,
+        precision,
+    };
+    report.write(&path, &stem, format!("\n{} arms in {elapsed:.1} s\nwrote {}", rows.len(), written.display()))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A search that failed part-way: the checkpoint abandoned where it holds
+/// nothing, else kept (and said where, for `--resume`); the error as the
+/// run's (a backend's, a full disk's) or the user's (exit 2).
+fn search_failure(journal: FileJournal, e: WorstError<crate::gpu::GpuError>) -> anyhow::Error {
+    let kept = journal.checkpoint.rows();
+    let at = journal.checkpoint.path().to_path_buf();
+    let write_failed = journal.write_failed;
+    if kept == 0 {
+        // Nothing done worth resuming: no empty checkpoint is left behind.
+        let _ = journal.checkpoint.abandon(&[]);
+    } else {
+        drop(journal);
+        if at.exists() {
             error(&format!(
-                "rled: every arm is evaluated, but the results could not be put in place; they are in {}: the same command with --resume finishes",
-                checkpoint_path.display()
+                "rled: the {kept} rows evaluated before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
+                at.display()
             ));
         }
-    })?;
+    }
+    match e {
+        WorstError::Backend(e) => anyhow::Error::new(e).context("running the arms"),
+        WorstError::Journal(why) if write_failed => anyhow::anyhow!("the search's checkpoint could not be written: {why}"),
+        WorstError::Journal(why) => UsageError(why).into(),
+        other => UsageError(other.to_string()).into(),
+    }
+}
 
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(format!("{stem}_report"));
-    std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
-    let mut wrote = format!("\n{} arms in {elapsed:.1} s\nwrote {}", rows.len(), written.display());
-    // The plots are drawn aside and everything is put in place at the end,
-    // as `rled report` does: a failed report leaves the earlier one as it was.
-    let staging = super::report::staging_folder(&dir)?;
-    let built = (|| -> Result<(String, PathBuf, PathBuf)> {
-        let mut md = String::new();
-        let mut staged_all = Vec::new();
-        for (d, design) in designs.iter().enumerate() {
-            let rows_d = &rows[per_design[d].clone()];
-            let scenario_file = worst_scenario(design, rows_d, &a.objective, seed, a.budget, &scenario_paths[d], a.rerun.force);
-            if let Ok(p) = &scenario_file {
-                wrote += &format!("\nwrote {}", p.display());
-            }
-            let plot =
-                if designs.len() == 1 { "search_vs_monte_carlo.png".to_string() } else { format!("search_vs_monte_carlo_design{d}.png") };
-            let staged = if a.no_plots { Vec::new() } else { worst_report::plots(rows_d, &a.objective, &staging.join(plot))? };
-            let images = super::report::final_names(&dir, &staged);
-            staged_all.extend(staged);
-            for p in &images {
-                wrote += &format!("\nwrote {}", p.display());
-            }
-            let label = scenario.design().map(|g| {
-                let values: Vec<String> = g
-                    .params
-                    .iter()
-                    .zip(&g.designs[d])
-                    .map(|(p, v)| format!("{} = {}", p.name(), crate::output::sweep_report::short(*v)))
-                    .collect();
-                format!("design {d}: {}", values.join(", "))
-            });
-            let context = WorstContext {
-                scenario: scenario.name(),
-                design: label,
-                controller: scenario.kind().name(),
-                precision: precision.name(),
-                objective: &a.objective,
-                budget: a.budget,
-                seed,
-                population,
-                dt: scenario.dt(),
-                t_end: scenario.t_end(),
-                t_tail: scenario.t_tail(),
-                box_theory: design.box_theory(),
-                scenario_file,
-            };
-            md += &worst_report::markdown(rows_d, &space, &context, &images);
+/// What the report of a finished search needs.
+struct Report<'a> {
+    a: &'a WorstArgs,
+    scenario: &'a Scenario,
+    space: &'a SearchSpace<'a>,
+    rows: &'a [Evaluated],
+    per_design: &'a [std::ops::Range<usize>],
+    scenario_paths: &'a [PathBuf],
+    seed: u64,
+    population: usize,
+    precision: crate::sim::Precision,
+}
+
+impl Report<'_> {
+    /// `design d: NAME = V, …` in a design sweep's scenario.
+    fn design_label(&self, d: usize) -> Option<String> {
+        self.scenario.design().map(|g| {
+            let values: Vec<String> = g
+                .params
+                .iter()
+                .zip(&g.designs[d])
+                .map(|(p, v)| format!("{} = {}", p.name(), crate::output::sweep_report::short(*v)))
+                .collect();
+            format!("design {d}: {}", values.join(", "))
+        })
+    }
+
+    /// The worst arm's scenario, the plot and the Markdown of design `d`,
+    /// the plot drawn into `staging`; adds what was written to `wrote`.
+    fn design_section(
+        &self,
+        d: usize,
+        design: &Scenario,
+        dir: &Path,
+        staging: &Path,
+        wrote: &mut String,
+    ) -> Result<(String, Vec<PathBuf>)> {
+        let (a, designs) = (self.a, self.scenario.designs());
+        let rows_d = &self.rows[self.per_design[d].clone()];
+        let scenario_file = worst_scenario(design, rows_d, &a.objective, self.seed, a.budget, &self.scenario_paths[d], a.rerun.force);
+        if let Ok(p) = &scenario_file {
+            *wrote += &format!("\nwrote {}", p.display());
         }
-        let (md_path, html_path) =
-            super::report::put_in_place(&format!("rled worst: {}", path.display()), &md, &dir, &staging, &staged_all, |_| Ok(()))?;
-        Ok((md, md_path, html_path))
-    })();
-    let _ = std::fs::remove_dir_all(&staging);
-    let (md, md_path, html_path) = built?;
-    print(&md)?;
-    wrote += &format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
-    line(&wrote)?;
-    Ok(ExitCode::SUCCESS)
+        let plot =
+            if designs.len() == 1 { "search_vs_monte_carlo.png".to_string() } else { format!("search_vs_monte_carlo_design{d}.png") };
+        let staged = if a.no_plots { Vec::new() } else { worst_report::plots(rows_d, &a.objective, &staging.join(plot))? };
+        let images = super::report::final_names(dir, &staged);
+        for p in &images {
+            *wrote += &format!("\nwrote {}", p.display());
+        }
+        let scenario = self.scenario;
+        let context = WorstContext {
+            scenario: scenario.name(),
+            design: self.design_label(d),
+            controller: scenario.kind().name(),
+            precision: self.precision.name(),
+            objective: &a.objective,
+            budget: a.budget,
+            seed: self.seed,
+            population: self.population,
+            dt: scenario.dt(),
+            t_end: scenario.t_end(),
+            t_tail: scenario.t_tail(),
+            box_theory: design.box_theory(),
+            scenario_file,
+        };
+        Ok((worst_report::markdown(rows_d, self.space, &context, &images), staged))
+    }
+
+    /// The report into `<stem>_report/` beside the results file, drawn
+    /// aside and put in place at the end, as `rled report` does (a failed
+    /// report leaves the earlier one as it was); prints it, then `wrote`
+    /// and every file written.
+    fn write(&self, path: &Path, stem: &str, mut wrote: String) -> Result<()> {
+        let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(format!("{stem}_report"));
+        std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
+        let staging = super::report::staging_folder(&dir)?;
+        let built = (|| -> Result<(String, PathBuf, PathBuf)> {
+            let mut md = String::new();
+            let mut staged_all = Vec::new();
+            for (d, design) in self.scenario.designs().iter().enumerate() {
+                let (section, staged) = self.design_section(d, design, &dir, &staging, &mut wrote)?;
+                md += &section;
+                staged_all.extend(staged);
+            }
+            let (md_path, html_path) =
+                super::report::put_in_place(&format!("rled worst: {}", path.display()), &md, &dir, &staging, &staged_all, |_| Ok(()))?;
+            Ok((md, md_path, html_path))
+        })();
+        let _ = std::fs::remove_dir_all(&staging);
+        let (md, md_path, html_path) = built?;
+        print(&md)?;
+        wrote += &format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
+        line(&wrote)?;
+        Ok(())
+    }
 }
