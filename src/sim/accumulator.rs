@@ -4,11 +4,11 @@
 //! window can write the table's rows without the table knowing the window.
 
 use super::hypothesis::HypothesisWindow;
+use super::observer::{Observer, Step};
 use super::stats::{fold, ArmStats, Decay, Fold, LaneTheory, Scope, Stats, StepContext, EMPTY, STATISTICS};
+use super::Integration;
 use crate::control::theory::Theory;
 use crate::numeric::{Lanes, Real, V2};
-use super::observer::{Observer, Step};
-use super::Integration;
 
 /// Accumulates the table's statistics of `L::WIDTH` arms along their runs.
 pub(crate) struct StatsAccumulator<L: Lanes> {

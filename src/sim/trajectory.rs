@@ -7,8 +7,8 @@
 
 use super::accumulator::StatsAccumulator;
 use super::engine::simulate;
-use super::observer::{Observer, Step};
 use super::hypothesis::HypothesisWindow;
+use super::observer::{Observer, Step};
 use super::stats::{ArmStats, Decay, LaneTheory, Stats};
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
