@@ -8,9 +8,10 @@ use super::output::{line, print};
 use super::{usage, UsageError};
 use crate::montecarlo::slurm::{is_slurm_time, sh, slurm_time};
 use crate::montecarlo::sweep::CpuRunner;
+use crate::scenario::{Sampling, Scenario};
 use crate::storage::io::{check_new_output, write_atomic};
 use anyhow::{Context, Result};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -25,7 +26,7 @@ fn check_time(t: &str) -> Result<()> {
 /// Measures this machine on a short piece of the sweep (one thread, one
 /// lane group of arms, at most 4000 steps): arm-steps per second per
 /// thread, and how it was measured.
-fn pilot(scenario: &crate::scenario::Scenario, sampling: &crate::scenario::Sampling, seed: u64) -> Result<(f64, String)> {
+fn pilot(scenario: &Scenario, sampling: &Sampling, seed: u64) -> Result<(f64, String)> {
     use crate::montecarlo::sampling::Sampler;
     use crate::montecarlo::sweep::BatchRunner;
     let steps = scenario.integration().steps.min(4000);
@@ -56,7 +57,9 @@ fn check_script_value(what: &str, value: &str) -> Result<()> {
     }
 }
 
-pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
+/// Refuses a flag, the scenario or a word of the command line that would
+/// break the job script ([`check_script_value`]).
+fn check_script_values(a: &SlurmArgs) -> Result<()> {
     if let Some(p) = &a.partition {
         check_script_value("--partition", p)?;
     }
@@ -77,6 +80,12 @@ pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
     for w in std::env::args_os() {
         check_script_value("an argument", &w.to_string_lossy())?;
     }
+    Ok(())
+}
+
+/// The flags checked before the scenario is read: the adapter, the task
+/// and CPU counts, the time limit.
+fn check_flags(a: &SlurmArgs) -> Result<()> {
     a.run.check_adapter()?;
     if a.tasks == 0 {
         return usage("--tasks must be at least 1");
@@ -87,18 +96,23 @@ pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
     if let Some(t) = &a.time {
         check_time(t)?;
     }
-    let scenario = a.rows.with_design(a.horizon.load_sweep(&a.scenario)?)?;
-    let sampling = scenario.sampling().cloned().expect("load_sweep checks it");
-    let arms = a.arms.unwrap_or(sampling.default_arms());
-    if arms == 0 || arms > crate::scenario::MAX_ARMS {
-        return usage(format!("--arms must be between 1 and 2^40, got {arms}"));
-    }
-    let seed = a.seed.unwrap_or(sampling.seed);
-    let rows = arms * scenario.designs().len() as u64;
-    if a.tasks > rows {
-        return usage(format!("--tasks {} is more than the sweep's {rows} rows: each task needs at least one arm", a.tasks));
-    }
-    let name = scenario.name().to_string();
+    Ok(())
+}
+
+/// Where the job's files go, every path absolute (the tasks run on other
+/// nodes, in other folders), and the rled the scripts run.
+struct JobFiles {
+    dir: PathBuf,
+    scenario_file: PathBuf,
+    array_script: PathBuf,
+    merge_script: PathBuf,
+    rled: String,
+}
+
+/// Creates the output folder (with `parts/` and `logs/`) and names the
+/// job's files in it; refuses earlier scripts without `--force`, and paths
+/// that would break a script.
+fn job_files(a: &SlurmArgs, name: &str) -> Result<JobFiles> {
     let dir = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{name}-slurm")));
     std::fs::create_dir_all(dir.join("parts")).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
     std::fs::create_dir_all(dir.join("logs")).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
@@ -114,8 +128,21 @@ pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
     let rled = rled.display().to_string();
     check_script_value("this rled's path", &rled)?;
     check_script_value("the output folder", &dir.display().to_string())?;
+    Ok(JobFiles { dir, scenario_file, array_script, merge_script, rled })
+}
 
-    // What every task passes to `rled sweep`: the sweep's settings, resolved.
+/// The `--backend` every task passes on, as its word.
+fn backend_name(a: &SlurmArgs) -> &'static str {
+    match a.run.backend {
+        super::args::BackendArg::Cpu => "cpu",
+        super::args::BackendArg::Gpu => "gpu",
+        super::args::BackendArg::Auto => "auto",
+    }
+}
+
+/// What every task passes to `rled sweep`: the sweep's settings, resolved,
+/// quoted for the shell.
+fn sweep_flags(a: &SlurmArgs, arms: u64, seed: u64) -> String {
     let mut sweep_flags: Vec<String> = vec!["--arms".into(), arms.to_string(), "--seed".into(), seed.to_string()];
     if let Some(dt) = a.horizon.dt {
         sweep_flags.extend(["--dt".into(), dt.to_string()]);
@@ -123,12 +150,7 @@ pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
     if let Some(t) = a.horizon.t_end {
         sweep_flags.extend(["--t-end".into(), t.to_string()]);
     }
-    let backend = match a.run.backend {
-        super::args::BackendArg::Cpu => "cpu",
-        super::args::BackendArg::Gpu => "gpu",
-        super::args::BackendArg::Auto => "auto",
-    };
-    sweep_flags.extend(["--backend".into(), backend.into()]);
+    sweep_flags.extend(["--backend".into(), backend_name(a).into()]);
     if let Some(p) = a.run.precision {
         sweep_flags.extend(["--precision".into(), crate::sim::Precision::from(p).name().into()]);
     }
@@ -149,19 +171,21 @@ pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
     if let Some(b) = a.rows.batch_size {
         sweep_flags.extend(["--batch-size".into(), b.to_string()]);
     }
-    let flags = sweep_flags.iter().map(|f| sh(f)).collect::<Vec<_>>().join(" ");
+    sweep_flags.iter().map(|f| sh(f)).collect::<Vec<_>>().join(" ")
+}
 
-    // The time limit: given, or 2 × the pilot's estimate + 5 minutes.
-    let per_task = rows.div_ceil(a.tasks);
+/// The time limit per task and how it was chosen: given, or 2 × the
+/// pilot's estimate + 5 minutes.
+fn time_limit(a: &SlurmArgs, scenario: &Scenario, sampling: &Sampling, seed: u64, per_task: u64) -> Result<(String, String)> {
     let steps = scenario.integration().steps;
-    let (time, time_note) = match &a.time {
+    Ok(match &a.time {
         Some(t) => (t.clone(), "given with --time".to_string()),
         None => {
-            let (rate, how) = pilot(&scenario, &sampling, seed)?;
+            let (rate, how) = pilot(scenario, sampling, seed)?;
             let arm_steps = per_task as f64 * steps as f64 + a.rows.check_dt as f64 * 2.0 * steps as f64;
             let estimate = arm_steps / (rate * a.cpus_per_task as f64);
             let limit = 2.0 * estimate + 300.0;
-            let gpu = if backend == "cpu" { "" } else { " (on a GPU a task runs faster: the limit is generous)" };
+            let gpu = if backend_name(a) == "cpu" { "" } else { " (on a GPU a task runs faster: the limit is generous)" };
             (
                 slurm_time(limit),
                 format!(
@@ -172,19 +196,40 @@ pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
                 ),
             )
         }
-    };
+    })
+}
 
-    let count = format!("{:04}", a.tasks);
-    let parts = dir.join("parts").join(format!("{name}.arrow"));
-    let merged = dir.join(format!("{name}.arrow"));
-    let logs = dir.join("logs");
+/// The sweep the array runs: its size, how it is split, its time limit
+/// and the flags of every task.
+struct Plan {
+    name: String,
+    arms: u64,
+    rows: u64,
+    designs: usize,
+    per_task: u64,
+    time: String,
+    time_note: String,
+    flags: String,
+}
+
+/// The `#SBATCH` lines both scripts share: the partition, where given.
+fn common_lines(a: &SlurmArgs) -> String {
     let mut common = String::new();
     if let Some(p) = &a.partition {
         common += &format!("#SBATCH --partition={}\n", sh(p));
     }
+    common
+}
+
+/// The text of the array's script: one shard of the sweep per task.
+fn array_text(a: &SlurmArgs, files: &JobFiles, plan: &Plan) -> String {
+    let Plan { name, arms, rows, per_task, time, time_note, flags, .. } = plan;
+    let parts = files.dir.join("parts").join(format!("{name}.arrow"));
+    let logs = files.dir.join("logs");
+    let common = common_lines(a);
     // args_os: a word that is not UTF-8 is shown, not a panic.
     let command_line: Vec<String> = std::env::args_os().map(|w| sh(&w.to_string_lossy())).collect();
-    let array = format!(
+    format!(
         "#!/bin/bash
 # A sweep of {name} as a Slurm job array: {rows} rows ({arms} arms{designs}) in {tasks} shards of at most {per_task} rows, one per task.
 # Written by: {command}
@@ -199,20 +244,28 @@ pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
 {common}{gpus}set -euo pipefail
 exec {rled} sweep {scenario_file} --shard slurm/{tasks} --resume --threads \"${{SLURM_CPUS_PER_TASK:-{cpus}}}\" -q --out {parts} {flags}
 ",
-        designs = if scenario.designs().len() > 1 { format!(" × {} designs", scenario.designs().len()) } else { String::new() },
+        designs = if plan.designs > 1 { format!(" × {} designs", plan.designs) } else { String::new() },
         tasks = a.tasks,
         command = command_line.join(" "),
-        array_script = sh(&array_script.display().to_string()),
+        array_script = sh(&files.array_script.display().to_string()),
         last = a.tasks - 1,
         cpus = a.cpus_per_task,
         logs = sh(&logs.display().to_string()),
         gpus = a.gpus_per_task.map_or(String::new(), |g| format!("#SBATCH --gpus-per-task={g}\n")),
-        rled = sh(&rled),
-        scenario_file = sh(&scenario_file.display().to_string()),
+        rled = sh(&files.rled),
+        scenario_file = sh(&files.scenario_file.display().to_string()),
         parts = sh(&parts.display().to_string()),
-    );
-    let part_glob = format!("{}/{name}.shard-*-of-{count}.arrow", sh(&dir.join("parts").display().to_string()));
-    let merge = format!(
+    )
+}
+
+/// The text of the merge job's script: checks every shard is there, then
+/// merges them into `merged` and reports on it.
+fn merge_text(a: &SlurmArgs, files: &JobFiles, name: &str, merged: &Path) -> String {
+    let count = format!("{:04}", a.tasks);
+    let logs = files.dir.join("logs");
+    let common = common_lines(a);
+    let part_glob = format!("{}/{name}.shard-*-of-{count}.arrow", sh(&files.dir.join("parts").display().to_string()));
+    format!(
         "#!/bin/bash
 # Merges the {tasks} shards of {array_script} into {merged} and reports on it; runs after the array, however its tasks ended.
 #SBATCH --job-name=rled-{name}-merge
@@ -234,39 +287,70 @@ fi
 exec {rled} report {merged}
 ",
         tasks = a.tasks,
-        array_script = sh(&array_script.display().to_string()),
-        merge_script = sh(&merge_script.display().to_string()),
+        array_script = sh(&files.array_script.display().to_string()),
+        merge_script = sh(&files.merge_script.display().to_string()),
         merged = sh(&merged.display().to_string()),
         logs = sh(&logs.display().to_string()),
         last = a.tasks - 1,
-        parts_dir = sh(&dir.join("parts").display().to_string()),
-        rled = sh(&rled),
-    );
-    write_atomic(&scenario_file, scenario.source_text().as_bytes(), a.force)?;
-    write_atomic(&array_script, array.as_bytes(), a.force)?;
-    write_atomic(&merge_script, merge.as_bytes(), a.force)?;
+        parts_dir = sh(&files.dir.join("parts").display().to_string()),
+        rled = sh(&files.rled),
+    )
+}
+
+/// Says what was written and, without `--submit`, how to submit it; with
+/// it, submits the array and the merge after it.
+fn report_and_submit(a: &SlurmArgs, files: &JobFiles, per_task: u64, time: &str, merged: &Path) -> Result<ExitCode> {
     let mut out = format!(
         "wrote {}\nwrote {} ({} tasks of at most {per_task} rows, --time {time})\nwrote {}\n",
-        scenario_file.display(),
-        array_script.display(),
+        files.scenario_file.display(),
+        files.array_script.display(),
         a.tasks,
-        merge_script.display()
+        files.merge_script.display()
     );
     if !a.submit {
         out += &format!(
             "submit with:\n  jid=$(sbatch --parsable {}) && sbatch --dependency=afterany:$jid {}\n",
-            sh(&array_script.display().to_string()),
-            sh(&merge_script.display().to_string())
+            sh(&files.array_script.display().to_string()),
+            sh(&files.merge_script.display().to_string())
         );
         print(&out)?;
         return Ok(ExitCode::SUCCESS);
     }
     print(&out)?;
-    let array_id = sbatch(&[array_script.as_os_str()])?;
+    let array_id = sbatch(&[files.array_script.as_os_str()])?;
     let dependency = format!("--dependency=afterany:{array_id}");
-    let merge_id = sbatch(&[std::ffi::OsStr::new(&dependency), merge_script.as_os_str()])?;
+    let merge_id = sbatch(&[std::ffi::OsStr::new(&dependency), files.merge_script.as_os_str()])?;
     line(&format!("submitted the array as job {array_id} and the merge as job {merge_id}; the merged file will be {}", merged.display()))?;
     Ok(ExitCode::SUCCESS)
+}
+
+pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
+    check_script_values(&a)?;
+    check_flags(&a)?;
+    let scenario = a.rows.with_design(a.horizon.load_sweep(&a.scenario)?)?;
+    let sampling = scenario.sampling().cloned().expect("load_sweep checks it");
+    let arms = a.arms.unwrap_or(sampling.default_arms());
+    if arms == 0 || arms > crate::scenario::MAX_ARMS {
+        return usage(format!("--arms must be between 1 and 2^40, got {arms}"));
+    }
+    let seed = a.seed.unwrap_or(sampling.seed);
+    let rows = arms * scenario.designs().len() as u64;
+    if a.tasks > rows {
+        return usage(format!("--tasks {} is more than the sweep's {rows} rows: each task needs at least one arm", a.tasks));
+    }
+    let name = scenario.name().to_string();
+    let files = job_files(&a, &name)?;
+    let flags = sweep_flags(&a, arms, seed);
+    let per_task = rows.div_ceil(a.tasks);
+    let (time, time_note) = time_limit(&a, &scenario, &sampling, seed, per_task)?;
+    let merged = files.dir.join(format!("{name}.arrow"));
+    let plan = Plan { name, arms, rows, designs: scenario.designs().len(), per_task, time, time_note, flags };
+    let array = array_text(&a, &files, &plan);
+    let merge = merge_text(&a, &files, &plan.name, &merged);
+    write_atomic(&files.scenario_file, scenario.source_text().as_bytes(), a.force)?;
+    write_atomic(&files.array_script, array.as_bytes(), a.force)?;
+    write_atomic(&files.merge_script, merge.as_bytes(), a.force)?;
+    report_and_submit(&a, &files, plan.per_task, &plan.time, &merged)
 }
 
 /// `sbatch --parsable ARGS`: the job id.
