@@ -57,9 +57,8 @@ fn sweep_peak_rss(scenario: &Scenario) -> Result<(f64, f64)> {
     Ok((usage.ru_maxrss as f64 / 1024.0, size / 1e6))
 }
 
-fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
-    let progress = AtomicU64::new(0);
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+/// The title and the machine: the CPU, its threads, the SIMD path.
+fn header(a: &BenchArgs, cores: usize) -> Result<()> {
     let cpu_name = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
@@ -74,22 +73,23 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         if simd == crate::numeric::SimdPath::best() { ", the widest" } else { ", forced by RLED_SIMD" },
         crate::numeric::SimdPath::available().iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
     );
+    Ok(())
+}
 
-    // First, while this process is small: a forked child's peak memory
-    // counts the parent's pages until it execs.
-    if !a.no_memory && !a.gpu_only {
-        let (rss, size) = sweep_peak_rss(&scenarios[0])?;
-        say!("## Memory\n");
-        say!(
-            "`rled sweep mc_robust_box50 --arms 1000000 --t-end {} --check-dt 0`: peak resident memory {rss:.0} MiB (batches of 4096 arms), results file {size:.0} MB.\n",
-            scenarios[0].dt() * 2.0
-        );
-    }
+/// The Memory section: the peak resident memory of a 10^6-arm sweep.
+fn memory_section(scenario: &Scenario) -> Result<()> {
+    let (rss, size) = sweep_peak_rss(scenario)?;
+    say!("## Memory\n");
+    say!(
+        "`rled sweep mc_robust_box50 --arms 1000000 --t-end {} --check-dt 0`: peak resident memory {rss:.0} MiB (batches of 4096 arms), results file {size:.0} MB.\n",
+        scenario.dt() * 2.0
+    );
+    Ok(())
+}
 
-    if a.gpu_only {
-        return gpu_only(a, scenarios, &progress);
-    }
-    // The machine's limit.
+/// The Floating-point peak section, the machine's limit: the f64 and f32
+/// FMA peaks of all `cores` threads.
+fn peak_section(cores: usize) -> Result<(f64, f64)> {
     let (p64, p32, width) = fma_peak_one_thread();
     let both = pool(cores)?.install(|| {
         use rayon::prelude::*;
@@ -100,8 +100,13 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     say!("| | 1 thread | {cores} threads |\n|---|---|---|");
     say!("| f64 FMA GFLOP/s | {p64:.1} | {p64_all:.1} |\n| f32 FMA GFLOP/s | {p32:.1} | {p32_all:.1} |\n");
     say!("Vector width: {width}.\n");
+    Ok((p64_all, p32_all))
+}
 
-    // Work per arm-step.
+/// The work per arm-step section: each scenario's f64 and f32 operations
+/// per arm-step.
+fn flops_section(scenarios: &[Scenario; 2]) -> Result<Vec<[f64; 2]>> {
+    let simd = crate::numeric::SimdPath::current();
     let counts: Vec<OperationCount> = scenarios.iter().map(|s| flops_per_arm_step(s, 200)).collect();
     say!("## Floating-point operations per arm-step\n");
     say!(
@@ -128,21 +133,28 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         say!("  - of one arm's own work: the control law {:.0} and the plant {:.0} (3 per step each; 4 plants for the corrective law), the monitoring {:.0} (1 per step)", c.control, c.plant, c.monitoring);
     }
     say!();
-    let flops: Vec<[f64; 2]> = counts.iter().map(|c| [c.per_arm_step(w64), c.per_arm_step(w32)]).collect();
+    Ok(counts.iter().map(|c| [c.per_arm_step(w64), c.per_arm_step(w32)]).collect())
+}
 
-    let mut gpus: Vec<(Precision, GpuRunner)> = if a.no_gpu { Vec::new() } else { open_gpus(a)? };
-
+/// The Arm-steps per second section: every backend at 10^2, 10^3, … arms;
+/// the best CPU median per scenario and precision (f64, f32).
+fn rates_section(
+    a: &BenchArgs,
+    scenarios: &[Scenario; 2],
+    gpus: &mut [(Precision, GpuRunner)],
+    all: &rayon::ThreadPool,
+    progress: &AtomicU64,
+) -> Result<[[f64; 2]; 2]> {
     say!("## Arm-steps per second\n");
     say!("| controller | arms | CPU f64 | CPU f32 | GPU f32 | GPU f64 |\n|---|---|---|---|---|---|");
     // Best median per scenario and CPU precision (f64, f32).
     let mut best_cpu = [[0.0f64; 2]; 2];
-    let all = pool(cores)?;
     for (ci, s) in scenarios.iter().enumerate() {
         let s = s.clone().with_overrides(None, Some(s.dt() * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
         for (gp, g) in gpus.iter_mut() {
             // Warm-up: the driver compiles the kernel on first use.
             let warm = bench_arms(&s, 64);
-            g.run_batch(&s, 0, &warm, &progress)?;
+            g.run_batch(&s, 0, &warm, progress)?;
             let _ = gp;
         }
         let mut n = 100u64;
@@ -153,24 +165,32 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
             for p in [Precision::F64, Precision::F32] {
                 let m = all.install(|| {
                     arm_steps_per_second(work, a.repeats, || {
-                        CpuRunner::new(p).run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+                        CpuRunner::new(p).run_batch(&s, 0, &arms, progress).unwrap_or_else(|e| match e {});
                     })
                 });
                 let pi = usize::from(p == Precision::F32);
                 best_cpu[ci][pi] = best_cpu[ci][pi].max(m.median);
                 cells.push(fmt(&m));
             }
-            cells.extend(gpu_cells(&mut gpus, &s, &arms, work, a.repeats, &progress)?);
+            cells.extend(gpu_cells(gpus, &s, &arms, work, a.repeats, progress)?);
             say!("| {} | {n} | {} |", s.kind().name(), cells.join(" | "));
             n *= 10;
         }
     }
     say!();
+    Ok(best_cpu)
+}
 
-    // Thread scaling.
-    let s = scenarios[0].clone().with_overrides(None, Some(scenarios[0].dt() * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let n = a.max_arms.min(10_000);
-    let arms = bench_arms(&s, n);
+/// The Thread scaling section: `arms` of `s` on 1, 2, 4, … and `cores`
+/// threads.
+fn thread_scaling_section(
+    a: &BenchArgs,
+    s: &Scenario,
+    arms: &[crate::montecarlo::sampling::ArmSample],
+    cores: usize,
+    progress: &AtomicU64,
+) -> Result<()> {
+    let n = arms.len() as u64;
     say!("## Thread scaling (robust, CPU, {n} arms)\n\n| threads | f64 arm-steps/s | f32 arm-steps/s |\n|---|---|---|");
     let mut one = [0.0; 2];
     let counts: Vec<usize> = std::iter::successors(Some(1usize), |t| Some(t * 2)).take_while(|t| *t < cores).chain([cores]).collect();
@@ -179,7 +199,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         for (pi, p) in [Precision::F64, Precision::F32].into_iter().enumerate() {
             let m = pool(t)?.install(|| {
                 arm_steps_per_second((n * a.steps) as f64, a.repeats, || {
-                    CpuRunner::new(p).run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+                    CpuRunner::new(p).run_batch(s, 0, arms, progress).unwrap_or_else(|e| match e {});
                 })
             });
             if t == 1 {
@@ -190,9 +210,20 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         say!("| {t} | {} |", cells.join(" | "));
     }
     say!();
+    Ok(())
+}
 
-    // Every SIMD path of this CPU on the same arms, repeats interleaved so
-    // that a noisy neighbour slows each path alike.
+/// The SIMD paths section: every SIMD path of this CPU on the same arms,
+/// repeats interleaved so that a noisy neighbour slows each path alike.
+fn simd_section(
+    a: &BenchArgs,
+    s: &Scenario,
+    arms: &[crate::montecarlo::sampling::ArmSample],
+    cores: usize,
+    all: &rayon::ThreadPool,
+    progress: &AtomicU64,
+) -> Result<()> {
+    let n = arms.len() as u64;
     let paths = crate::numeric::SimdPath::available();
     say!("## SIMD paths (robust, CPU, {cores} threads, {n} arms, runs interleaved)\n");
     say!("| path | f64 arm-steps/s | f32 arm-steps/s |\n|---|---|---|");
@@ -202,7 +233,7 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
             for (pi, p) in [Precision::F64, Precision::F32].into_iter().enumerate() {
                 let m = all.install(|| {
                     arm_steps_per_second((n * a.steps) as f64, 1, || {
-                        CpuRunner { precision: p, simd: *path }.run_batch(&s, 0, &arms, &progress).unwrap_or_else(|e| match e {});
+                        CpuRunner { precision: p, simd: *path }.run_batch(s, 0, arms, progress).unwrap_or_else(|e| match e {});
                     })
                 });
                 runs[k][pi].push(m.median);
@@ -218,16 +249,51 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
         say!("| {} | {} | {} |", path.name(), cell(0), cell(1));
     }
     say!();
+    Ok(())
+}
 
+/// The Fraction of peak section: each scenario's best CPU rate in GFLOP/s
+/// against the FMA peaks (f64, f32).
+fn fraction_section(
+    scenarios: &[Scenario; 2],
+    flops: &[[f64; 2]],
+    best_cpu: &[[f64; 2]; 2],
+    peaks: (f64, f64),
+    cores: usize,
+) -> Result<()> {
     say!("## Fraction of peak (CPU, {cores} threads, best median above)\n");
     for (ci, s) in scenarios.iter().enumerate() {
-        for (pi, (name, peak)) in [("f64", p64_all), ("f32", p32_all)].into_iter().enumerate() {
+        for (pi, (name, peak)) in [("f64", peaks.0), ("f32", peaks.1)].into_iter().enumerate() {
             let gflops = flops[ci][pi] * best_cpu[ci][pi] / 1e9;
             say!("- {} {name}: {gflops:.2} GFLOP/s = {:.1}% of the {name} FMA peak ({peak:.1} GFLOP/s)", s.name(), 100.0 * gflops / peak);
         }
     }
     say!();
+    Ok(())
+}
 
+fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
+    let progress = AtomicU64::new(0);
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    header(a, cores)?;
+    // First, while this process is small: a forked child's peak memory
+    // counts the parent's pages until it execs.
+    if !a.no_memory && !a.gpu_only {
+        memory_section(&scenarios[0])?;
+    }
+    if a.gpu_only {
+        return gpu_only(a, scenarios, &progress);
+    }
+    let peaks = peak_section(cores)?;
+    let flops = flops_section(scenarios)?;
+    let mut gpus: Vec<(Precision, GpuRunner)> = if a.no_gpu { Vec::new() } else { open_gpus(a)? };
+    let all = pool(cores)?;
+    let best_cpu = rates_section(a, scenarios, &mut gpus, &all, &progress)?;
+    let s = scenarios[0].clone().with_overrides(None, Some(scenarios[0].dt() * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let arms = bench_arms(&s, a.max_arms.min(10_000));
+    thread_scaling_section(a, &s, &arms, cores, &progress)?;
+    simd_section(a, &s, &arms, cores, &all, &progress)?;
+    fraction_section(scenarios, &flops, &best_cpu, peaks, cores)?;
     Ok(ExitCode::SUCCESS)
 }
 
