@@ -9,7 +9,9 @@ use super::sweep::{
     REFERENCE_RATE,
 };
 use super::{usage, UsageError};
+use crate::backend::Runner;
 use crate::montecarlo::cmaes::default_population;
+use crate::montecarlo::fault::LosesBatch;
 use crate::montecarlo::results::ResultsLayout;
 use crate::montecarlo::resume::{check_resumable, open_checkpoint, resume_stored};
 use crate::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
@@ -17,7 +19,7 @@ use crate::montecarlo::sampling::{ArmSample, SearchSpace};
 use crate::montecarlo::sweep::ArmRecord;
 use crate::montecarlo::worst::{self, worst, Evaluated, Journal, Origin, WorstError, WorstSettings};
 use crate::output::worst_report::{self, WorstContext};
-use crate::scenario::Scenario;
+use crate::scenario::{Sampling, Scenario};
 use crate::storage::io::{self, check_new_output, write_atomic, Checkpoint};
 use anyhow::Result;
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
@@ -172,23 +174,21 @@ fn worst_scenario(
 /// multiple of every narrower one, so that no lane is padded anywhere.
 const POPULATION_MULTIPLE: usize = 16;
 
-pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
-    check_threads(a.threads)?;
-    a.run.gpu.clone().checked()?;
-    let scenario = a.horizon.load_sweep(&a.scenario)?;
-    let sampling = scenario.sampling().cloned().expect("load_sweep checks it");
-    let seed = a.seed.unwrap_or(sampling.seed);
-    let space = SearchSpace::new(&scenario, &sampling);
-    let population = match a.population {
+/// The search's first population: `--population` (at least 4), or the
+/// default for the space's dimensions.
+fn population(a: &WorstArgs, space: &SearchSpace) -> Result<usize> {
+    Ok(match a.population {
         Some(p) if p < 4 => return usage(format!("--population must be at least 4, got {p}")),
         Some(p) => p,
         // A multiple of every lane group (16: AVX-512's f32 lanes), not of
         // this CPU's: the search, and so its results, must not depend on the
         // machine it runs on.
         None => default_population(space.dimensions().len(), 8, POPULATION_MULTIPLE),
-    };
-    let settings = WorstSettings { seed, budget: a.budget, objective: a.objective.clone(), population, batch: BATCH };
-    worst::check::<std::convert::Infallible>(&scenario, &sampling, &settings).map_err(|e| UsageError(e.to_string()))?;
+    })
+}
+
+/// Refuses a search too long to finish (more than [`MAX_ARM_STEPS`]).
+fn check_size(a: &WorstArgs, scenario: &Scenario) -> Result<()> {
     let integ = scenario.integration();
     let work = 2.0 * a.budget as f64 * integ.steps as f64;
     if work > MAX_ARM_STEPS {
@@ -199,6 +199,14 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
             work / REFERENCE_RATE / 3.15e7
         ));
     }
+    Ok(())
+}
+
+/// Where the search writes: the results file (`--out` or the default
+/// name), its stem, and the worst arm's scenario per design (FILE.toml, or
+/// FILE-design<d>.toml). Refused where unusable, the scenario itself, or
+/// (without `--resume` or `--force`) already there; the folder is created.
+fn output_paths(a: &WorstArgs, scenario: &Scenario) -> Result<(PathBuf, String, Vec<PathBuf>)> {
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{}_worst-{}.arrow", scenario.name(), a.objective)));
     if let Some(why) = crate::storage::paths::unusable_output(&path) {
         return usage(format!("--out {}: {why}", path.display()));
@@ -217,51 +225,57 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
         }
     }
     create_parent(&path)?;
+    Ok((path, stem, scenario_paths))
+}
 
-    let pool = worker_pool(a.threads)?;
-    let mut runner = a.run.open(&pool)?;
-    let layout = ResultsLayout::for_scenario(&scenario);
-    let (precision, backend, adapter) = (runner.precision(), runner.backend(), runner.adapter());
-    let mut info = RunInfo::new(Command::Worst, &scenario, precision, backend, &adapter);
+/// The run's description: every design's Monte Carlo budget, then the
+/// search's (its first generation Monte Carlo's first arms again).
+fn run_info(a: &WorstArgs, scenario: &Scenario, runner: &Runner, seed: u64) -> RunInfo {
+    let mut info = RunInfo::new(Command::Worst, scenario, runner.precision(), runner.backend(), &runner.adapter());
     info.arms = Some(2 * a.budget);
     info.seed = Some(seed);
     info.method = Some("cma-es".into());
     // Every design: Monte Carlo's budget, then the search's (its first
     // generation Monte Carlo's first arms again).
-    info.arm_range = Some(ArmRange { first: 0, end: designs.len() as u64 * 2 * a.budget });
+    info.arm_range = Some(ArmRange { first: 0, end: scenario.designs().len() as u64 * 2 * a.budget });
     info.design = scenario.design().map(crate::montecarlo::run_info::DesignInfo::new);
-    let metadata: Vec<(String, String)> = vec![
-        (RUN_KEY.into(), info.to_json()),
-        ("rled.objective".into(), a.objective.clone()),
-        ("rled.population".into(), population.to_string()),
-        ("rled.version".into(), env!("CARGO_PKG_VERSION").into()),
-    ];
-    let schema = results_schema(&layout, metadata.iter().cloned().collect());
-    if a.rerun.resume && path.exists() {
-        if let Ok((theirs, _, _)) = io::read_arrow_file(&path) {
-            if check_resumable(&path, &theirs, &schema, &info, RESUME_KEYS).is_ok() {
-                line(&format!("{} is complete already: nothing to resume", path.display()))?;
-                return Ok(ExitCode::SUCCESS);
-            }
-        }
-        return usage(format!("{} exists and is not a run of this search: choose another --out", path.display()));
+    info
+}
+
+/// With `--resume`, what an earlier run left at `path`: `Some` (exit 0)
+/// where it is this search complete, refused where it is not this search.
+/// `None`: go on.
+fn earlier_output(path: &Path, a: &WorstArgs, schema: &SchemaRef, info: &RunInfo) -> Result<Option<ExitCode>> {
+    if !(a.rerun.resume && path.exists()) {
+        return Ok(None);
     }
+    if let Ok((theirs, _, _)) = io::read_arrow_file(path) {
+        if check_resumable(path, &theirs, schema, info, RESUME_KEYS).is_ok() {
+            line(&format!("{} is complete already: nothing to resume", path.display()))?;
+            return Ok(Some(ExitCode::SUCCESS));
+        }
+    }
+    usage(format!("{} exists and is not a run of this search: choose another --out", path.display()))
+}
+
+/// The checkpoint, new or (with `--resume`) the earlier run's, with the
+/// batches it stored; says so where it resumes.
+fn open_journal<'a>(a: &WorstArgs, path: &Path, layout: &'a ResultsLayout, schema: &SchemaRef, info: &RunInfo) -> Result<FileJournal<'a>> {
     let mut stored = Vec::new();
-    let checkpoint = open_checkpoint(&path, &schema, a.rerun.resume, a.rerun.force, "search", nothing_to_resume("search", &path), |old| {
-        let (checkpoint, batches) = resume_stored(&path, old, &schema, &info, RESUME_KEYS)?;
+    let checkpoint = open_checkpoint(path, schema, a.rerun.resume, a.rerun.force, "search", nothing_to_resume("search", path), |old| {
+        let (checkpoint, batches) = resume_stored(path, old, schema, info, RESUME_KEYS)?;
         stored = batches;
         Ok(checkpoint)
     })
     .map_err(resume_error)?;
-    let already = simulated_rows(&stored);
     if !stored.is_empty() {
         error(&format!(
             "rled: resuming: {} rows are done already; replaying them brings the search back to where it stopped",
             checkpoint.rows()
         ));
     }
-    let mut journal = FileJournal {
-        layout: &layout,
+    Ok(FileJournal {
+        layout,
         base: layout.schema(HashMap::new()),
         schema: schema.clone(),
         checkpoint,
@@ -269,17 +283,35 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
         replayed: 0,
         design: 0,
         write_failed: false,
-    };
+    })
+}
+
+/// Every evaluated arm of every design, and each design's range of them.
+type Searched = (Vec<Evaluated>, Vec<std::ops::Range<usize>>);
+
+/// One search per design, each on the same Monte Carlo arms, with a
+/// progress bar; the journal back, or a failed search as
+/// [`search_failure`]'s error.
+fn search_designs<'a>(
+    a: &WorstArgs,
+    scenario: &Scenario,
+    sampling: &Sampling,
+    settings: &WorstSettings,
+    pool: &rayon::ThreadPool,
+    runner: &mut LosesBatch<Runner>,
+    mut journal: FileJournal<'a>,
+) -> Result<(Searched, FileJournal<'a>)> {
+    let designs = scenario.designs();
+    let already = simulated_rows(journal.stored.make_contiguous());
     let counter = Arc::new(AtomicU64::new(0));
-    let total = designs.len() as u64 * (2 * a.budget - population as u64);
+    let total = designs.len() as u64 * (2 * a.budget - settings.population as u64);
     let progress = Progress::start(counter.clone(), total, already, !a.quiet && std::io::stderr().is_terminal());
-    let t0 = std::time::Instant::now();
     // One search per design, each on the same Monte Carlo arms.
     let mut rows: Vec<Evaluated> = Vec::new();
     let mut per_design: Vec<std::ops::Range<usize>> = Vec::new();
     for (d, design) in designs.iter().enumerate() {
         journal.design = d as u32;
-        let found = pool.install(|| worst::search(design, &sampling, &settings, &mut runner, &mut journal, &counter));
+        let found = pool.install(|| worst::search(design, sampling, settings, runner, &mut journal, &counter));
         let found = match found {
             Ok(found) => found,
             Err(e) => {
@@ -295,6 +327,40 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
         per_design.push(first..rows.len());
     }
     progress.finish();
+    Ok(((rows, per_design), journal))
+}
+
+pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
+    check_threads(a.threads)?;
+    a.run.gpu.clone().checked()?;
+    let scenario = a.horizon.load_sweep(&a.scenario)?;
+    let sampling = scenario.sampling().cloned().expect("load_sweep checks it");
+    let seed = a.seed.unwrap_or(sampling.seed);
+    let space = SearchSpace::new(&scenario, &sampling);
+    let population = population(&a, &space)?;
+    let settings = WorstSettings { seed, budget: a.budget, objective: a.objective.clone(), population, batch: BATCH };
+    worst::check::<std::convert::Infallible>(&scenario, &sampling, &settings).map_err(|e| UsageError(e.to_string()))?;
+    check_size(&a, &scenario)?;
+    let (path, stem, scenario_paths) = output_paths(&a, &scenario)?;
+
+    let pool = worker_pool(a.threads)?;
+    let mut runner = a.run.open(&pool)?;
+    let layout = ResultsLayout::for_scenario(&scenario);
+    let precision = runner.precision();
+    let info = run_info(&a, &scenario, &runner, seed);
+    let metadata: Vec<(String, String)> = vec![
+        (RUN_KEY.into(), info.to_json()),
+        ("rled.objective".into(), a.objective.clone()),
+        ("rled.population".into(), population.to_string()),
+        ("rled.version".into(), env!("CARGO_PKG_VERSION").into()),
+    ];
+    let schema = results_schema(&layout, metadata.iter().cloned().collect());
+    if let Some(code) = earlier_output(&path, &a, &schema, &info)? {
+        return Ok(code);
+    }
+    let journal = open_journal(&a, &path, &layout, &schema, &info)?;
+    let t0 = std::time::Instant::now();
+    let ((rows, per_design), journal) = search_designs(&a, &scenario, &sampling, &settings, &pool, &mut runner, journal)?;
     let elapsed = t0.elapsed().as_secs_f64();
     if !journal.stored.is_empty() {
         return usage(journal.damaged("is beyond the end of this run"));
