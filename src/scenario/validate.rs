@@ -321,86 +321,17 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
     };
     let v_s = ck.number(&V_S, raw.plant.v_s)?;
 
-    let box_ranges = ck.param_ranges("design_box", &nominal, raw.design_box.scale.as_ref(), raw.design_box.ranges.as_ref(), true)?;
-    let design_box = ParamBox { lo: ArmParams::from_array(box_ranges.map(|r| r[0])), hi: ArmParams::from_array(box_ranges.map(|r| r[1])) };
-    for (what, p) in [(NOMINAL.path(), &nominal), (TRUE.path(), &true_params)] {
-        let (lo, hi, v) = (design_box.lo.to_array(), design_box.hi.to_array(), p.to_array());
-        for i in 0..N_PARAMS {
-            if v[i] < lo[i] || v[i] > hi[i] {
-                return Err(ck.err(
-                    &format!("{what}.{}", PARAM_NAMES[i]),
-                    format!("value {} lies outside the design box [{}, {}]", v[i], lo[i], hi[i]),
-                ));
-            }
-        }
-    }
+    let design_box = design_box_from_raw(ck, &raw, &nominal, &true_params)?;
     let disturbance_scale = ck.number(&DISTURBANCE_SCALE, raw.design_box.disturbance_scale)?;
 
     let c = &raw.controller;
     let alpha = ck.number(&ALPHA, Some(c.alpha))?;
     let k_l = ck.number(&K_L, Some(c.k_l))?;
     let k_e = ck.number(&K_E, Some(c.k_e))?;
-    let law = match c.kind.as_str() {
-        "robust" => {
-            if c.corrective.is_some() {
-                return Err(ck.err(&CORRECTIVE.path(), "given for the robust controller (kind = \"robust\"): remove it or change kind"));
-            }
-            let r = c
-                .robust
-                .as_ref()
-                .ok_or_else(|| ck.err(&ROBUST.path(), "missing table: the robust controller needs eps_l, eps_e, rho_l, rho_e"))?;
-            let eps_l = ck.number(&EPS_L, Some(r.eps_l))?;
-            let eps_e = ck.number(&EPS_E, Some(r.eps_e))?;
-            let (rho_l_zeta, rho_l_form) = (format!("{}.zeta", RHO_L.path()), format!("{}.form", RHO_L.path()));
-            let (rho_e_zeta, rho_e_form) = (format!("{}.zeta", RHO_E.path()), format!("{}.form", RHO_E.path()));
-            let rho_l = match (r.rho_l.form.as_str(), &r.rho_l.zeta) {
-                ("box", None) => RhoLForm::Box,
-                ("box", Some(_)) => return Err(ck.err(&rho_l_zeta, "form \"box\" takes no zeta (its constants come from the design box)")),
-                ("poly", Some(z)) => RhoLForm::Poly(ck.rho_zeta(&rho_l_zeta, z)?),
-                ("poly", None) => return Err(ck.err(&rho_l_zeta, "form \"poly\" needs zeta = [z0, z1, z2]")),
-                (other, _) => return Err(ck.err(&rho_l_form, format!("must be \"box\" or \"poly\", got \"{other}\""))),
-            };
-            let rho_e = match (r.rho_e.form.as_str(), &r.rho_e.zeta) {
-                ("poly", Some(z)) => ck.rho_zeta(&rho_e_zeta, z)?,
-                ("poly", None) => return Err(ck.err(&rho_e_zeta, "form \"poly\" needs zeta = [z0, z1, z2]")),
-                (other, _) => return Err(ck.err(&rho_e_form, format!("must be \"poly\", got \"{other}\""))),
-            };
-            LawSpec::Robust(RobustSpec { eps_l, eps_e, rho_l, rho_e })
-        }
-        "corrective" => {
-            if c.robust.is_some() {
-                return Err(ck.err(&ROBUST.path(), "given for the corrective controller (kind = \"corrective\"): remove it or change kind"));
-            }
-            let spec = match &c.corrective {
-                Some(cr) => {
-                    let scale = ck.number(&MODEL_SCALE, cr.model_scale)?;
-                    let scaled = nominal.map(|v| v * scale);
-                    let model = match &cr.model {
-                        Some(over) => ck.partial(&MODEL.path(), scaled, over)?,
-                        None => {
-                            ck.params(&MODEL.path(), &scaled)?;
-                            scaled
-                        }
-                    };
-                    CorrectiveSpec { model, knows_disturbance: cr.knows_disturbance.unwrap_or(false) }
-                }
-                None => CorrectiveSpec { model: nominal, knows_disturbance: false },
-            };
-            LawSpec::Corrective(spec)
-        }
-        other => return Err(ck.err(&KIND.path(), format!("must be \"robust\" or \"corrective\", got \"{other}\""))),
-    };
+    let law = law_from_raw(ck, c, &nominal)?;
 
     let trajectory = ck.signal(JOINT1.tables[0], &raw.trajectory)?;
-    let mut disturbance = Disturbance { torque: JointSines::zero(), voltage: JointSines::zero() };
-    if let Some(d) = &raw.disturbance {
-        if let Some(t) = &d.torque {
-            disturbance.torque = ck.signal(&TORQUE.path(), t)?;
-        }
-        if let Some(v) = &d.voltage {
-            disturbance.voltage = ck.signal(&VOLTAGE.path(), v)?;
-        }
-    }
+    let disturbance = disturbance_from_raw(ck, &raw)?;
     let initial = raw.initial.clone().unwrap_or(RawInitial { e0: None, edot0: None });
     let e0 = initial.e0.as_ref().map(|v| ck.pair(&E0.path(), v)).transpose()?.unwrap_or([0.0; 2]);
     let edot0 = initial.edot0.as_ref().map(|v| ck.pair(&EDOT0.path(), v)).transpose()?.unwrap_or([0.0; 2]);
@@ -435,6 +366,109 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
     check_integration(&mut s, ck.file, raw.integration.t_tail.is_none())?;
     check_bounds_are_finite(ck, &s)?;
     Ok(s)
+}
+
+/// The design box: `[design_box]`'s ranges about the nominal plant, which
+/// it and the true plant must lie in.
+fn design_box_from_raw(
+    ck: &Checker,
+    raw: &RawScenario,
+    nominal: &ArmParams<f64>,
+    true_params: &ArmParams<f64>,
+) -> Result<ParamBox, ScenarioError> {
+    let box_ranges = ck.param_ranges("design_box", nominal, raw.design_box.scale.as_ref(), raw.design_box.ranges.as_ref(), true)?;
+    let design_box = ParamBox { lo: ArmParams::from_array(box_ranges.map(|r| r[0])), hi: ArmParams::from_array(box_ranges.map(|r| r[1])) };
+    for (what, p) in [(NOMINAL.path(), nominal), (TRUE.path(), true_params)] {
+        let (lo, hi, v) = (design_box.lo.to_array(), design_box.hi.to_array(), p.to_array());
+        for i in 0..N_PARAMS {
+            if v[i] < lo[i] || v[i] > hi[i] {
+                return Err(ck.err(
+                    &format!("{what}.{}", PARAM_NAMES[i]),
+                    format!("value {} lies outside the design box [{}, {}]", v[i], lo[i], hi[i]),
+                ));
+            }
+        }
+    }
+    Ok(design_box)
+}
+
+/// `[controller]`'s law: robust or corrective, as `kind` says, without
+/// the other's table.
+fn law_from_raw(ck: &Checker, c: &RawController, nominal: &ArmParams<f64>) -> Result<LawSpec, ScenarioError> {
+    Ok(match c.kind.as_str() {
+        "robust" => {
+            if c.corrective.is_some() {
+                return Err(ck.err(&CORRECTIVE.path(), "given for the robust controller (kind = \"robust\"): remove it or change kind"));
+            }
+            LawSpec::Robust(robust_from_raw(ck, c)?)
+        }
+        "corrective" => {
+            if c.robust.is_some() {
+                return Err(ck.err(&ROBUST.path(), "given for the corrective controller (kind = \"corrective\"): remove it or change kind"));
+            }
+            LawSpec::Corrective(corrective_from_raw(ck, c, nominal)?)
+        }
+        other => return Err(ck.err(&KIND.path(), format!("must be \"robust\" or \"corrective\", got \"{other}\""))),
+    })
+}
+
+/// The robust law's `[controller.robust]` table: its eps and rho.
+fn robust_from_raw(ck: &Checker, c: &RawController) -> Result<RobustSpec, ScenarioError> {
+    let r =
+        c.robust.as_ref().ok_or_else(|| ck.err(&ROBUST.path(), "missing table: the robust controller needs eps_l, eps_e, rho_l, rho_e"))?;
+    let eps_l = ck.number(&EPS_L, Some(r.eps_l))?;
+    let eps_e = ck.number(&EPS_E, Some(r.eps_e))?;
+    let (rho_l_zeta, rho_l_form) = (format!("{}.zeta", RHO_L.path()), format!("{}.form", RHO_L.path()));
+    let (rho_e_zeta, rho_e_form) = (format!("{}.zeta", RHO_E.path()), format!("{}.form", RHO_E.path()));
+    let rho_l = match (r.rho_l.form.as_str(), &r.rho_l.zeta) {
+        ("box", None) => RhoLForm::Box,
+        ("box", Some(_)) => return Err(ck.err(&rho_l_zeta, "form \"box\" takes no zeta (its constants come from the design box)")),
+        ("poly", Some(z)) => RhoLForm::Poly(ck.rho_zeta(&rho_l_zeta, z)?),
+        ("poly", None) => return Err(ck.err(&rho_l_zeta, "form \"poly\" needs zeta = [z0, z1, z2]")),
+        (other, _) => return Err(ck.err(&rho_l_form, format!("must be \"box\" or \"poly\", got \"{other}\""))),
+    };
+    let rho_e = match (r.rho_e.form.as_str(), &r.rho_e.zeta) {
+        ("poly", Some(z)) => ck.rho_zeta(&rho_e_zeta, z)?,
+        ("poly", None) => return Err(ck.err(&rho_e_zeta, "form \"poly\" needs zeta = [z0, z1, z2]")),
+        (other, _) => return Err(ck.err(&rho_e_form, format!("must be \"poly\", got \"{other}\""))),
+    };
+    Ok(RobustSpec { eps_l, eps_e, rho_l, rho_e })
+}
+
+/// The corrective law's `[controller.corrective]` table, or its defaults:
+/// the model (the nominal plant, scaled) and whether it knows the
+/// disturbance.
+fn corrective_from_raw(ck: &Checker, c: &RawController, nominal: &ArmParams<f64>) -> Result<CorrectiveSpec, ScenarioError> {
+    Ok(match &c.corrective {
+        Some(cr) => {
+            let scale = ck.number(&MODEL_SCALE, cr.model_scale)?;
+            let scaled = nominal.map(|v| v * scale);
+            let model = match &cr.model {
+                Some(over) => ck.partial(&MODEL.path(), scaled, over)?,
+                None => {
+                    ck.params(&MODEL.path(), &scaled)?;
+                    scaled
+                }
+            };
+            CorrectiveSpec { model, knows_disturbance: cr.knows_disturbance.unwrap_or(false) }
+        }
+        None => CorrectiveSpec { model: *nominal, knows_disturbance: false },
+    })
+}
+
+/// The `[disturbance]` table's torque and voltage signals, zero where not
+/// given.
+fn disturbance_from_raw(ck: &Checker, raw: &RawScenario) -> Result<Disturbance<f64>, ScenarioError> {
+    let mut disturbance = Disturbance { torque: JointSines::zero(), voltage: JointSines::zero() };
+    if let Some(d) = &raw.disturbance {
+        if let Some(t) = &d.torque {
+            disturbance.torque = ck.signal(&TORQUE.path(), t)?;
+        }
+        if let Some(v) = &d.voltage {
+            disturbance.voltage = ck.signal(&VOLTAGE.path(), v)?;
+        }
+    }
+    Ok(disturbance)
 }
 
 /// The bounding constants and the designer's prediction must be finite
