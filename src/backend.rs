@@ -126,20 +126,6 @@ impl Runner {
 
 impl BatchRunner for Runner {
     type Error = GpuError;
-    fn run_batch(
-        &mut self,
-        scenario: &Scenario,
-        batch: usize,
-        samples: &[ArmSample],
-        progress: &AtomicU64,
-    ) -> Result<Vec<ArmRecord>, GpuError> {
-        match self {
-            Runner::Cpu(c) => Ok(c.run_batch(scenario, batch, samples, progress).unwrap_or_else(|e| match e {})),
-            Runner::Gpu(g) => g.run_batch(scenario, batch, samples, progress),
-        }
-    }
-
-    /// The GPU's own: its kernel carries the design and reads it back.
     fn run_design_batch(
         &mut self,
         scenario: &Scenario,

@@ -456,15 +456,16 @@ struct LostAtBatch {
 
 impl BatchRunner for LostAtBatch {
     type Error = anyhow::Error;
-    fn run_batch(
+    fn run_design_batch(
         &mut self,
         scenario: &Scenario,
+        design: u32,
         batch: usize,
         samples: &[ArmSample],
         progress: &AtomicU64,
     ) -> anyhow::Result<Vec<ArmRecord>> {
         anyhow::ensure!(batch != self.fail_at, "device lost (injected at batch {batch})");
-        Ok(self.cpu.run_batch(scenario, batch, samples, progress).unwrap_or_else(|e| match e {}))
+        Ok(self.cpu.run_design_batch(scenario, design, batch, samples, progress).unwrap_or_else(|e| match e {}))
     }
 }
 

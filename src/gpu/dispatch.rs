@@ -205,15 +205,6 @@ pub struct GpuRunner {
 
 impl BatchRunner for GpuRunner {
     type Error = GpuError;
-    fn run_batch(
-        &mut self,
-        scenario: &Scenario,
-        batch: usize,
-        samples: &[ArmSample],
-        progress: &AtomicU64,
-    ) -> Result<Vec<ArmRecord>, GpuError> {
-        self.run_design_batch(scenario, 0, batch, samples, progress)
-    }
 
     /// The kernel carries `design` and the records read it back.
     fn run_design_batch(

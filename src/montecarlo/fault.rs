@@ -74,17 +74,6 @@ impl<R: BatchRunner> std::ops::DerefMut for LosesBatch<R> {
 
 impl<R: BatchRunner> BatchRunner for LosesBatch<R> {
     type Error = R::Error;
-    fn run_batch(
-        &mut self,
-        scenario: &Scenario,
-        batch: usize,
-        samples: &[ArmSample],
-        progress: &AtomicU64,
-    ) -> Result<Vec<ArmRecord>, R::Error> {
-        self.fail_at(batch, samples)?;
-        self.runner.run_batch(scenario, batch, samples, progress)
-    }
-
     fn run_design_batch(
         &mut self,
         scenario: &Scenario,
@@ -93,19 +82,11 @@ impl<R: BatchRunner> BatchRunner for LosesBatch<R> {
         samples: &[ArmSample],
         progress: &AtomicU64,
     ) -> Result<Vec<ArmRecord>, R::Error> {
-        self.fail_at(batch, samples)?;
-        self.runner.run_design_batch(scenario, design, batch, samples, progress)
-    }
-}
-
-impl<R: BatchRunner> LosesBatch<R> {
-    /// The lost backend's error where `batch` is the one named.
-    fn fail_at(&self, batch: usize, samples: &[ArmSample]) -> Result<(), R::Error> {
         if self.at == Some(batch) {
             let (first, end) = (samples.first().map_or(0, |s| s.index), samples.last().map_or(0, |s| s.index + 1));
             return Err((self.lost)(Lost { batch, first, end }));
         }
-        Ok(())
+        self.runner.run_design_batch(scenario, design, batch, samples, progress)
     }
 }
 
@@ -129,7 +110,7 @@ mod tests {
 
     impl BatchRunner for Counting {
         type Error = Lost;
-        fn run_batch(&mut self, _: &Scenario, _: usize, _: &[ArmSample], _: &AtomicU64) -> Result<Vec<ArmRecord>, Lost> {
+        fn run_design_batch(&mut self, _: &Scenario, _: u32, _: usize, _: &[ArmSample], _: &AtomicU64) -> Result<Vec<ArmRecord>, Lost> {
             self.0 += 1;
             Ok(Vec::new())
         }

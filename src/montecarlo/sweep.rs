@@ -79,18 +79,9 @@ pub trait BatchRunner {
     /// Why a batch could not run.
     type Error;
     /// Simulates `samples`, batch `batch` of the sweep, in the order given,
-    /// adding to `progress` as arms complete.
-    fn run_batch(
-        &mut self,
-        scenario: &Scenario,
-        batch: usize,
-        samples: &[ArmSample],
-        progress: &AtomicU64,
-    ) -> Result<Vec<ArmRecord>, Self::Error>;
-
-    /// A batch of design `design` of a design sweep, `scenario` being that
-    /// design's: records that carry the design. By default [`Self::run_batch`]'s
-    /// records, relabelled; the GPU runner's kernel carries it through.
+    /// under design `design` of a design sweep (`scenario` being that
+    /// design's; 0 in a plain sweep), adding to `progress` as arms complete.
+    /// The records carry the design (the GPU kernel carries it through).
     fn run_design_batch(
         &mut self,
         scenario: &Scenario,
@@ -98,12 +89,17 @@ pub trait BatchRunner {
         batch: usize,
         samples: &[ArmSample],
         progress: &AtomicU64,
+    ) -> Result<Vec<ArmRecord>, Self::Error>;
+
+    /// [`Self::run_design_batch`] of a plain sweep (design 0).
+    fn run_batch(
+        &mut self,
+        scenario: &Scenario,
+        batch: usize,
+        samples: &[ArmSample],
+        progress: &AtomicU64,
     ) -> Result<Vec<ArmRecord>, Self::Error> {
-        let mut records = self.run_batch(scenario, batch, samples, progress)?;
-        for r in &mut records {
-            r.design = design;
-        }
-        Ok(records)
+        self.run_design_batch(scenario, 0, batch, samples, progress)
     }
 }
 
@@ -127,9 +123,10 @@ impl CpuRunner {
 
 impl BatchRunner for CpuRunner {
     type Error = std::convert::Infallible;
-    fn run_batch(
+    fn run_design_batch(
         &mut self,
         scenario: &Scenario,
+        design: u32,
         _batch: usize,
         samples: &[ArmSample],
         progress: &AtomicU64,
@@ -139,8 +136,9 @@ impl BatchRunner for CpuRunner {
         Ok(samples
             .par_chunks(chunk_width(self.precision, self.simd))
             .flat_map_iter(|group| {
-                let records = run_arms(scenario, &integ, self.precision, self.simd, group);
+                let mut records = run_arms(scenario, &integ, self.precision, self.simd, group);
                 progress.fetch_add(group.len() as u64, Ordering::Relaxed);
+                records.iter_mut().for_each(|r| r.design = design);
                 records
             })
             .collect())
