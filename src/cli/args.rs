@@ -129,6 +129,11 @@ pub(super) struct BenchArgs {
     /// paper arm's robust sweep on the same batch size.
     #[arg(long, conflicts_with = "gpu_only")]
     pub n_link_only: bool,
+    /// Measure batched forward dynamics only: q̈ of the 6-axis Puma at STATES random states (ABA, and CRBA with
+    /// LDLᵀ), CPU f64 lanes, one thread and every thread; scripts/pinocchio_peer.py runs Pinocchio's
+    /// abaInParallel beside it.
+    #[arg(long, value_name = "STATES", conflicts_with_all = ["gpu_only", "n_link_only"])]
+    pub forward_dynamics: Option<usize>,
     /// GPU adapter name substring.
     #[arg(long, value_name = "SUBSTRING")]
     pub adapter: Option<String>,

@@ -22,6 +22,9 @@ macro_rules! say {
 }
 
 pub(super) fn run(a: BenchArgs) -> Result<ExitCode> {
+    if a.forward_dynamics.is_some_and(|n| n == 0 || n > 10_000_000) {
+        return usage("--forward-dynamics must be between 1 and 10^7 states");
+    }
     if a.steps == 0 || a.repeats == 0 || a.max_arms < 100 || a.steps > 1_000_000 || a.repeats > 100 || a.max_arms > 100_000_000 {
         return usage("--steps must be between 1 and 10^6, --repeats between 1 and 100, --max-arms between 100 and 10^8");
     }
@@ -278,11 +281,15 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     header(a, cores)?;
     // First, while this process is small: a forked child's peak memory
     // counts the parent's pages until it execs.
-    if !a.no_memory && !a.gpu_only && !a.n_link_only {
+    if !a.no_memory && !a.gpu_only && !a.n_link_only && a.forward_dynamics.is_none() {
         memory_section(&scenarios[0])?;
     }
     if a.gpu_only {
         return gpu_only(a, scenarios, &progress);
+    }
+    if let Some(states) = a.forward_dynamics {
+        forward_dynamics_section(a, cores, states)?;
+        return Ok(ExitCode::SUCCESS);
     }
     if a.n_link_only {
         return n_link_only(a, cores);
@@ -299,6 +306,47 @@ fn bench(a: &BenchArgs, scenarios: &[Scenario; 2]) -> Result<ExitCode> {
     fraction_section(scenarios, &flops, &best_cpu, peaks, cores)?;
     chain_section(a, cores, Some(best_cpu[0][0]))?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// Batched forward dynamics of the 6-axis Puma 560 (nominal arm, armature
+/// J_m N² on M's diagonal) at `states` states drawn uniformly in q ∈ [−π,
+/// π], q̇ ∈ [−2, 2] rad/s, τ ∈ [−50, 50] N·m (a fixed seed): q̈ per second
+/// by the ABA and by the CRBA with an LDLᵀ solve, on the CPU's f64 lanes,
+/// one thread and every thread.
+fn forward_dynamics_section(a: &BenchArgs, cores: usize, states: usize) -> Result<()> {
+    use crate::plant::chain::{ChainArm, MAX_JOINTS};
+    use crate::sim::batch_dynamics::{forward_dynamics_batch, ForwardDynamics, JointState};
+    let spec = crate::scenario::arm::builtin("puma560").context("the built-in Puma 560")?;
+    let arm = ChainArm::from_spec(&spec);
+    let n = spec.links.len();
+    let batch: Vec<JointState> = (0..states)
+        .map(|k| {
+            let stream = crate::montecarlo::sampling::ArmStream::new(7, k as u64);
+            let v = |quantity: usize, half_width: f64| -> [f64; MAX_JOINTS] {
+                std::array::from_fn(
+                    |j| if j < n { half_width * (2.0 * stream.uniform((quantity * MAX_JOINTS + j) as u32) - 1.0) } else { 0.0 },
+                )
+            };
+            JointState { q: v(0, std::f64::consts::PI), qd: v(1, 2.0), tau: v(2, 50.0) }
+        })
+        .collect();
+    let simd = crate::numeric::SimdPath::current();
+    say!("## Batched forward dynamics (6-axis Puma 560, {states} random states, CPU f64 on `{}` lanes)\n", simd.name());
+    say!("| algorithm | 1 thread: q̈/s | {cores} threads: q̈/s |\n|---|---|---|");
+    for (label, algorithm) in [("ABA (Featherstone Table 7.1)", ForwardDynamics::Aba), ("CRBA + RNEA bias + LDLᵀ", ForwardDynamics::Crba)]
+    {
+        let mut cells = Vec::new();
+        for threads in [1, cores] {
+            let p = pool(threads)?;
+            let m = arm_steps_per_second(states as f64, a.repeats, || {
+                std::hint::black_box(p.install(|| forward_dynamics_batch(simd, &arm, algorithm, &batch)));
+            });
+            cells.push(fmt(&m));
+        }
+        say!("| {label} | {} | {} |", cells[0], cells[1]);
+    }
+    say!();
+    Ok(())
 }
 
 /// `--n-link-only`: the n-link section, with the paper arm's robust sweep

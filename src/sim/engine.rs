@@ -358,7 +358,7 @@ impl Precision {
 }
 
 /// `path` where the CPU runs it, else the scalar path.
-fn runnable(path: SimdPath) -> SimdPath {
+pub(super) fn runnable(path: SimdPath) -> SimdPath {
     if path.supported() {
         path
     } else {

@@ -3,6 +3,7 @@
 //! the per-arm statistics (model.md §9) and the recording of a trajectory.
 
 pub(crate) mod accumulator;
+pub(crate) mod batch_dynamics;
 pub(crate) mod engine;
 pub(crate) mod harmonics;
 pub(crate) mod hypothesis;
