@@ -93,13 +93,7 @@ impl Runner {
     /// `--threads` must share to be merged.
     pub fn adapter(&self) -> String {
         match self {
-            Runner::Cpu(c) => {
-                let path = if c.simd.supported() { c.simd } else { crate::numeric::SimdPath::Scalar };
-                match path {
-                    crate::numeric::SimdPath::Scalar => "rayon (CPU reference)".to_string(),
-                    p => format!("rayon (CPU reference, on {} lanes)", p.label()),
-                }
-            }
+            Runner::Cpu(c) => cpu_adapter(c.simd),
             Runner::Gpu(g) => {
                 format!("{} ({}, {} {})", g.gpu.adapter.name, g.gpu.adapter.backend, g.gpu.adapter.driver, g.gpu.adapter.driver_info)
             }
@@ -138,5 +132,15 @@ impl BatchRunner for Runner {
             Runner::Gpu(g) => g.run_design_batch(scenario, design, batch, samples, progress),
             Runner::Cpu(c) => Ok(c.run_design_batch(scenario, design, batch, samples, progress).unwrap_or_else(|e| match e {})),
         }
+    }
+}
+
+/// The CPU reference on `simd` lanes (the scalar body where the CPU lacks
+/// them), as results files record the adapter.
+pub(crate) fn cpu_adapter(simd: crate::numeric::SimdPath) -> String {
+    let path = if simd.supported() { simd } else { crate::numeric::SimdPath::Scalar };
+    match path {
+        crate::numeric::SimdPath::Scalar => "rayon (CPU reference)".to_string(),
+        p => format!("rayon (CPU reference, on {} lanes)", p.label()),
     }
 }

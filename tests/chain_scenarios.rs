@@ -185,7 +185,7 @@ fn a_urdf_arm_beside_its_scenario_runs() {
 #[test]
 fn bad_n_link_scenarios_are_refused_by_key() {
     let good = std::fs::read_to_string(repo().join("scenarios/puma560_robust.toml")).unwrap();
-    let cases: [(&str, &str, &str); 11] = [
+    let cases: [(&str, &str, &str); 12] = [
         ("scale = [0.7, 1.3]", "scale = [0.7, 1e300]", "is not an uncertainty range"),
         ("builtin = \"puma560\"", "builtin = \"puma999\"", "no built-in arm \"puma999\""),
         ("builtin = \"puma560\"", "builtin = \"puma560\"\nurdf = \"x.urdf\"", "give `builtin` or `urdf`, not both"),
@@ -197,6 +197,7 @@ fn bad_n_link_scenarios_are_refused_by_key() {
         ("joint6 = [{ amp = 0.1, freq = 1.5 }]\n", "joint7 = [{ amp = 0.1, freq = 1.5 }]\n", "disturbance.torque.joint7: unknown key"),
         ("[controller.robust]", "[controller.corrective]\nmodel_scale = 1.0\n\n[controller.robust]", "given for the robust controller"),
         ("disturbance_scale = 1.5", "disturbance_scale = 1.5\n[arm.true]\nmass = 2.0", "lies outside the design box"),
+        ("disturbance_scale = 1.5", "disturbance_scale = 1.5\n[arm.true]\nmass = { value = [1.0] }", "must be { value = [v1, …, v6] }"),
     ];
     for (from, to, expected) in cases {
         assert!(good.contains(from), "{from}");
@@ -210,23 +211,126 @@ fn bad_n_link_scenarios_are_refused_by_key() {
 }
 
 /// The GPU kernel integrates the paper's arm only: `--backend gpu` on an
-/// n-link arm exits 2 saying so; the commands that run the paper's arm
-/// only refuse an n-link scenario by name.
+/// n-link arm exits 2 saying so (for `sweep` and `worst`); the commands
+/// that run the paper's arm only refuse an n-link scenario by name.
 #[test]
 fn commands_that_cannot_run_an_n_link_arm_say_so() {
     let dir = temp("refuse");
     let gpu = rled(&["sweep", "mc_puma560_box30", "--backend", "gpu", "--arms", "2"], &dir);
     assert_eq!(gpu.status.code(), Some(2), "{}", text(&gpu));
     assert!(text(&gpu).contains("the kernel integrates the paper's two-link arm only so far"), "{}", text(&gpu));
+    let worst_gpu = rled(&["worst", "mc_puma560_box30", "--backend", "gpu"], &dir);
+    assert_eq!(worst_gpu.status.code(), Some(2), "{}", text(&worst_gpu));
+    assert!(text(&worst_gpu).contains("the kernel integrates the paper's two-link arm only so far"), "{}", text(&worst_gpu));
     let f32 = rled(&["sweep", "mc_puma560_box30", "--precision", "f32", "--arms", "2"], &dir);
     assert_eq!(f32.status.code(), Some(2), "{}", text(&f32));
     let zero = rled(&["simulate", "puma560_robust", "--save-every", "0"], &dir);
     assert_eq!(zero.status.code(), Some(2), "{}", text(&zero));
     assert!(text(&zero).contains("--save-every must be at least 1"), "{}", text(&zero));
-    for args in [&["worst", "mc_puma560_box30"][..], &["validate", "mc_puma560_box30"][..]] {
+    for args in [&["slurm", "mc_puma560_box30", "--tasks", "2"][..], &["validate", "mc_puma560_box30"][..]] {
         let o = rled(args, &dir);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
         assert!(text(&o).contains("names an n-link arm"), "{args:?}: {}", text(&o));
     }
     assert!(!dir.join("results").exists(), "nothing was written");
+}
+
+/// A user's own arm, from a URDF beside its scenario, swept, then read
+/// back from the results file alone: `rled verify` checks every row against
+/// its (seed, arm), `rled report` checks Theorem 3.1 per arm, and `rled
+/// simulate --from` reruns an arm bit for bit. The run record carries the
+/// URDF and the motor table: all three still work once the files are gone.
+#[test]
+fn an_n_link_sweep_is_verified_reported_and_rerun_from_its_file() {
+    let dir = temp("report");
+    std::fs::create_dir_all(dir.join("my")).unwrap();
+    std::fs::copy(repo().join("arms/puma560_3axis.urdf"), dir.join("my/positioner.urdf")).unwrap();
+    std::fs::copy(repo().join("arms/puma560_3axis.motors.toml"), dir.join("my/positioner.motors.toml")).unwrap();
+    let puma = std::fs::read_to_string(repo().join("scenarios/mc_puma560_box30.toml")).unwrap();
+    // The Puma's sweep on the positioner: its first three joints' signals.
+    let mut text_3 = String::new();
+    for line in puma.lines() {
+        let joint = line.split('=').next().unwrap_or("").trim();
+        if ["joint4", "joint5", "joint6"].contains(&joint) {
+            continue;
+        }
+        let line = match line.trim() {
+            l if l.starts_with("name =") => "name = \"positioner_box30\"".to_string(),
+            l if l.starts_with("builtin =") => "urdf = \"positioner.urdf\"".to_string(),
+            l if l.starts_with("bias =") || l.starts_with("e0 =") || l.starts_with("edot0 =") => {
+                panic!("a per-joint list the test does not shorten: {l}")
+            }
+            _ => line.to_string(),
+        };
+        text_3 += &line;
+        text_3.push('\n');
+    }
+    std::fs::write(dir.join("my/s.toml"), text_3).unwrap();
+    let sweep = rled(&["sweep", "my/s.toml", "--arms", "6", "--t-end", "0.05", "--check-dt", "0", "-q", "--out", "p.arrow"], &dir);
+    assert!(sweep.status.success(), "{}", text(&sweep));
+    // The worst arm's scenario, written elsewhere, still finds the URDF.
+    let worst = ["worst", "my/s.toml", "--budget", "32", "--population", "16", "--t-end", "0.02", "-q", "--no-plots", "--out", "w/w.arrow"];
+    let o = rled(&worst, &dir);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = rled(&["simulate", "w/w.toml", "--no-plots", "--out", "w/rerun"], &dir);
+    assert!(o.status.success(), "{}", text(&o));
+    std::fs::remove_dir_all(dir.join("my")).unwrap();
+
+    let verify = rled(&["verify", "p.arrow"], &dir);
+    assert!(verify.status.success() && text(&verify).contains("OK (a sweep"), "{}", text(&verify));
+    let report = rled(&["report", "p.arrow", "--no-plots"], &dir);
+    let printed = text(&report);
+    assert!(report.status.success(), "{printed}");
+    assert!(printed.contains("# Sweep report: positioner_box30 (robust controller)"), "{printed}");
+    assert!(printed.contains("Theorem 3.1 was checked on 6 of 6 arms"), "{printed}");
+    assert!(
+        printed.contains("`p_m2`") || printed.contains("`p_K1`") || printed.contains("_amp0`"),
+        "correlations of the arm's inputs: {printed}"
+    );
+    let md = std::fs::read_to_string(dir.join("p_report/report.md")).unwrap();
+    assert!(md.contains("rled simulate --from p.arrow --arm"), "{md}");
+
+    let rerun = rled(&["simulate", "--from", "p.arrow", "--arm", "4", "--no-plots", "--out", "arm4"], &dir);
+    let printed = text(&rerun);
+    assert!(rerun.status.success(), "{printed}");
+    assert!(printed.contains("arm 4: the sweep's row has e_tail_max") && printed.contains("relative difference 0.0e0"), "{printed}");
+    let past = rled(&["simulate", "--from", "p.arrow", "--arm", "6", "--no-plots"], &dir);
+    assert_eq!(past.status.code(), Some(2), "{}", text(&past));
+    assert!(text(&past).contains("--arm 6: the sweep of p.arrow has arms 0..6"), "{}", text(&past));
+}
+
+/// `rled worst` on an n-link arm: Monte Carlo and CMA-ES at the same
+/// budget into one file that `rled verify` accepts, the report, and the
+/// worst arm as a scenario that reruns to the search's objective bit for
+/// bit.
+#[test]
+fn the_worst_case_search_runs_on_an_n_link_arm_and_its_worst_arm_reruns() {
+    let dir = temp("worst");
+    let args =
+        ["worst", "mc_puma560_box30", "--budget", "64", "--population", "16", "--t-end", "0.02", "-q", "--no-plots", "--out", "w.arrow"];
+    let o = rled(&args, &dir);
+    let printed = text(&o);
+    assert!(o.status.success(), "{printed}");
+    assert!(printed.contains("# Worst-case search: mc_puma560_box30 (robust controller)"), "{printed}");
+    assert!(printed.contains("## The worst arm (row") && printed.contains("`p_m2`"), "{printed}");
+    assert!(dir.join("w_report/report.md").exists() && dir.join("w.toml").exists(), "{printed}");
+    let verify = rled(&["verify", "w.arrow"], &dir);
+    assert!(verify.status.success() && text(&verify).contains("a worst-case search"), "{}", text(&verify));
+
+    // The search's worst objective, from the file.
+    let (_, batches, _) = read_arrow_file(&dir.join("w.arrow")).unwrap();
+    let b = &batches[0];
+    let origin = b.column_by_name("origin").unwrap().as_any().downcast_ref::<arrow_array::StringArray>().unwrap();
+    let searched = (0..b.num_rows()).filter(|&i| origin.value(i) == "search").count();
+    // The search's 64: its first generation (Monte Carlo's first 16 again), then 48 of its own.
+    assert_eq!((b.num_rows(), searched), (128, 64));
+    let objective = b.column_by_name("objective").unwrap().as_any().downcast_ref::<arrow_array::Float64Array>().unwrap();
+    let worst = (0..b.num_rows()).filter(|&i| origin.value(i) == "search").map(|i| objective.value(i)).fold(f64::NEG_INFINITY, f64::max);
+    assert!(worst.is_finite() && worst > 0.0, "{worst}");
+
+    let rerun = rled(&["simulate", "w.toml", "--no-plots", "--out", "rerun"], &dir);
+    assert!(rerun.status.success(), "{}", text(&rerun));
+    let (_, _, metadata) = read_arrow_file(&dir.join("rerun/trajectory.arrow")).unwrap();
+    let stats: serde_json::Value = serde_json::from_str(&metadata["rled.stats"]).unwrap();
+    assert_eq!(stats["e_tail_max"].as_f64().unwrap().to_bits(), worst.to_bits(), "the rerun's e_tail_max against the search's {worst:e}");
 }

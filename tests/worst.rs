@@ -75,6 +75,11 @@ fn the_search_beats_monte_carlo_and_its_worst_arm_reproduces() {
     // The worst arm's scenario, run by `rled simulate`, gives the same objective.
     let reproduced = simulated_e_tail_max(&d.join("w.toml"), &d.join("sim"));
     assert!(((reproduced - found) / found).abs() < 1e-9, "simulate gives {reproduced}, the search {found}");
+    // `rled verify` reads the file as one rled wrote (its `origin` and
+    // `restart` columns were once taken for damage).
+    let verify = rled(&["verify", s(&out)]);
+    assert!(verify.status.success(), "{}", String::from_utf8_lossy(&verify.stderr));
+    assert!(String::from_utf8_lossy(&verify.stdout).contains("OK (a worst-case search"), "{}", String::from_utf8_lossy(&verify.stdout));
     let _ = std::fs::remove_dir_all(&d);
 }
 

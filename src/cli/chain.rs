@@ -1,15 +1,22 @@
-//! `rled simulate` and `rled sweep` on an n-link arm's scenario (one with
-//! an `[arm]` table, docs/scenarios.md "n-link arms"). The other commands
-//! run the paper's arm only so far: its scenario loader refuses an n-link
-//! scenario with a message that says so.
+//! `rled simulate`, `rled sweep` and `rled worst` on an n-link arm's
+//! scenario (one with an `[arm]` table, docs/scenarios.md "n-link arms"),
+//! and `simulate --from` on its sweep's file. `rled report`, `verify` and
+//! `merge` read an n-link arm's files through their run record
+//! (`RunScenario`); `validate` and Slurm run the paper's arm only so far:
+//! its scenario loader refuses an n-link scenario with a message that says
+//! so.
 
-use super::args::{BackendArg, PrecisionArg, SimulateArgs, SweepArgs};
+use super::args::{BackendArg, PrecisionArg, SimulateArgs, SweepArgs, WorstArgs};
 use super::output::{error, line, print};
 use super::progress::Progress;
+use super::rerun::{compare_with_row, rerun_tolerance, SweepRow};
 use super::scenarios::BUILTIN_SCENARIOS;
 use super::sweep::{create_parent, refuse_input, worker_pool};
 use super::usage;
-use crate::montecarlo::chain::{run_chain_sweep, simulate_chain_single, write_chain_results, ChainRecord, CHAIN_RUN_KEY};
+use crate::backend::cpu_adapter;
+use crate::montecarlo::chain::{run_chain_sweep, simulate_chain_single, write_chain_results, ChainRecord, ChainSampler};
+use crate::montecarlo::results::ResultsFile;
+use crate::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
 use crate::numeric::SimdPath;
 use crate::output::chain_report::{chain_run_plots, chain_run_summary, chain_sweep_summary};
 use crate::scenario::chain::ChainScenario;
@@ -49,7 +56,7 @@ pub(super) fn chain_scenario(arg: &str, horizon: &super::args::Horizon) -> Resul
 
 /// `rled simulate` of an n-link scenario: `trajectory.arrow`, the summary
 /// with the theorem check, the figures.
-pub(super) fn simulate(s: &ChainScenario, args: &SimulateArgs) -> Result<ExitCode> {
+pub(super) fn simulate(s: &ChainScenario, args: &SimulateArgs, sweep_row: Option<&SweepRow>) -> Result<ExitCode> {
     if args.save_every == Some(0) {
         return usage("--save-every must be at least 1");
     }
@@ -69,23 +76,19 @@ pub(super) fn simulate(s: &ChainScenario, args: &SimulateArgs) -> Result<ExitCod
         return usage(format!("{} exists and is not an rled trajectory: refusing to write over it; choose another --out", traj.display()));
     }
     let run = simulate_chain_single(s, save_every);
-    let mut metadata = vec![
-        (CHAIN_RUN_KEY.to_string(), run_record("simulate", s, None, "scalar f64")),
-        ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-    ];
+    let mut info = RunInfo::for_chain(Command::Simulate, s, "scalar f64");
+    info.save_every = Some(save_every);
+    let mut metadata = vec![(RUN_KEY.to_string(), info.to_json()), ("rled.version".to_string(), info.version.clone())];
     if let Some(stats) = run.outcome.ok() {
-        let values: serde_json::Map<String, serde_json::Value> = crate::sim::STATISTICS
-            .iter()
-            .zip(stats.to_array())
-            .map(|(st, v)| {
-                (st.column.to_string(), serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number))
-            })
-            .collect();
-        metadata.push((super::simulate::STATS_KEY.to_string(), serde_json::Value::Object(values).to_string()));
+        metadata.push(crate::montecarlo::results::stats_metadata(stats));
     }
     let names: Vec<&str> = run.recording.names.iter().map(String::as_str).collect();
     write_f64_table(&traj, &names, &run.recording.columns, &metadata, true).with_context(|| "writing the trajectory")?;
     print(&chain_run_summary(s, &run))?;
+    let mismatch = match sweep_row {
+        Some(row) => compare_with_row(row, run.outcome.ok())?,
+        None => false,
+    };
     line(&format!("wrote {} ({} rows)", traj.display(), run.recording.rows()))?;
     if run.outcome.ok().is_none() {
         error(&format!(
@@ -101,35 +104,56 @@ pub(super) fn simulate(s: &ChainScenario, args: &SimulateArgs) -> Result<ExitCod
     }
     // A violated theorem is a failed run.
     let violated = run.theorem_2_1_ratio().is_some_and(|r| r > 1.0);
-    Ok(ExitCode::from(if violated { 1 } else { 0 }))
+    Ok(ExitCode::from(if violated || mismatch { 1 } else { 0 }))
+}
+
+/// Arm `arm` of the n-link sweep `s` that wrote `file` (at `path`, already
+/// checked), as a single-arm scenario, with the file's row for it. The
+/// step and horizon are the file's unless `horizon` overrides them.
+pub(super) fn arm_of_sweep(
+    path: &Path,
+    file: &ResultsFile,
+    s: ChainScenario,
+    arm: u64,
+    horizon: &super::args::Horizon,
+) -> Result<(ChainScenario, SweepRow)> {
+    let run = &file.run;
+    let arms = run.arms.expect("ResultsFile::read checks it");
+    if arm >= arms {
+        return usage(format!("--arm {arm}: the sweep of {} has arms 0..{arms}", path.display()));
+    }
+    let sampling = s.sampling().ok_or_else(|| super::UsageError(format!("--from {}: its scenario has no [sampling]", path.display())))?;
+    let sample = ChainSampler::new(&s, sampling, run.seed.unwrap_or(sampling.seed), arms).sample(arm);
+    let name = format!("{}_arm{arm}", s.name());
+    let header = format!("# Arm {arm} of the sweep in {}.\n", path.display());
+    let a = &sample.arm;
+    let n = s.joints();
+    let text = s
+        .single_arm_text(&sample.values, &a.disturbance, &a.e0.0[..n], &a.edot0.0[..n], &name, &header)
+        .map_err(|e| super::UsageError(format!("--arm {arm}: {e}")))?;
+    let single = ChainScenario::parse_recorded(&text, &format!("arm {arm} of {}", path.display()), run.arm_files.as_ref())
+        .map_err(|e| super::UsageError(format!("--arm {arm} cannot be run alone: {e}")))?;
+    let single = single.with_overrides(horizon.dt, horizon.t_end).map_err(|e| super::UsageError(e.to_string()))?;
+    // The text carries the sampled values as values, so the arm read back
+    // is the sampled one bit for bit; were it not, the comparison with its
+    // row would be loosened to what one rounding of a parameter can move.
+    let exact = single.true_values() == &sample.values && single.single_arm().1 == sample.arm;
+    let row = file.row_ids().iter().position(|&r| r == arm);
+    let same_run = single.dt() == run.dt && single.t_end() == run.t_end;
+    let (mut e_tail_max, mut diverged) = (None, false);
+    if let Some(i) = row.filter(|_| same_run) {
+        e_tail_max = file.f64_column("e_tail_max").map(|c| c[i]).filter(|v| !v.is_nan());
+        diverged = file.str_column("status").is_some_and(|c| c[i] == "diverged");
+    }
+    let tolerance = rerun_tolerance(&run.precision, &run.backend).max(if exact { 0.0 } else { 1e-9 });
+    let computed_by = format!("{} {} at dt = {} s, T = {} s", run.backend, run.precision, run.dt, run.t_end);
+    Ok((single, SweepRow { arm, design: None, e_tail_max, diverged, computed_by, tolerance }))
 }
 
 /// Whether `path` holds an earlier n-link `rled simulate`'s trajectory.
 fn ours(path: &Path) -> bool {
-    crate::storage::io::read_arrow_file(path).ok().is_some_and(|(_, _, m)| m.contains_key(CHAIN_RUN_KEY))
-}
-
-/// The run record of an n-link file (JSON): what ran, with what, on what.
-fn run_record(command: &str, s: &ChainScenario, sweep: Option<(u64, u64)>, simd: &str) -> String {
-    let mut record = serde_json::json!({
-        "command": command,
-        "scenario": s.name(),
-        "description": s.description(),
-        "scenario_text": s.source_text(),
-        "arm": s.arm_source(),
-        "joints": s.joints(),
-        "controller": s.kind().name(),
-        "dt": s.dt(),
-        "t_end": s.t_end(),
-        "precision": "f64",
-        "backend": "cpu",
-        "simd": simd,
-    });
-    if let Some((arms, seed)) = sweep {
-        record["arms"] = arms.into();
-        record["seed"] = seed.into();
-    }
-    record.to_string()
+    let run = crate::storage::io::read_arrow_file(path).ok().and_then(|(_, _, m)| m.get(RUN_KEY).and_then(|r| RunInfo::from_json(r).ok()));
+    run.is_some_and(|r| r.command == Command::Simulate)
 }
 
 /// `rled sweep` of an n-link scenario: every arm on the CPU in f64, into
@@ -138,19 +162,7 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     let Some(sampling) = s.sampling() else {
         return usage(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", s.name()));
     };
-    match a.run.backend {
-        BackendArg::Gpu => {
-            return usage(format!(
-            "--backend gpu: the kernel integrates the paper's two-link arm only so far, and {} has {} joints: use --backend cpu (or auto)",
-            s.name(),
-            s.joints()
-        ))
-        }
-        BackendArg::Auto | BackendArg::Cpu => {}
-    }
-    if matches!(a.run.precision, Some(PrecisionArg::F32)) {
-        return usage("--precision f32: an n-link arm's sweep runs in f64 only so far");
-    }
+    refuse_gpu_and_f32(s, &a.run)?;
     let refused = [
         (a.shard.is_some(), "--shard"),
         (a.rerun.resume, "--resume"),
@@ -207,11 +219,13 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     let records = pool.install(|| run_chain_sweep(s, seed, arms, simd, &counter));
     progress.finish();
     let seconds = t0.elapsed().as_secs_f64();
-    let metadata = vec![
-        (CHAIN_RUN_KEY.to_string(), run_record("sweep", s, Some((arms, seed)), simd.name())),
-        ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-    ];
-    let written = write_chain_results(&path, s, &records, &metadata, a.rerun.force)?;
+    let mut run = RunInfo::for_chain(Command::Sweep, s, &cpu_adapter(simd));
+    run.arms = Some(arms);
+    run.seed = Some(seed);
+    run.method = Some(sampling.method.name().to_string());
+    run.arm_range = Some(ArmRange { first: 0, end: arms });
+    let metadata = super::sweep::sweep_metadata(&run, s.box_theory().as_ref());
+    let written = write_chain_results(&path, s, &records, &metadata, Vec::new(), a.rerun.force)?;
     print(&chain_sweep_summary(s, &records))?;
     let steps = arms as f64 * s.integration().steps as f64;
     line(&format!(
@@ -265,5 +279,182 @@ fn check_dt(s: &ChainScenario, records: &[ChainRecord], k: usize, simd: SimdPath
         half.dt(),
         if largest <= 1e-2 { "" } else { " — more than 1%: the sweep's dt has not converged; shorten it" }
     ))?;
+    Ok(())
+}
+
+/// `rled worst` on an n-link scenario: Monte Carlo and CMA-ES at the same
+/// budget on the CPU's f64 lanes, into one results file written
+/// atomically; the worst arm as a scenario beside it, and the report.
+pub(super) fn worst(s: &ChainScenario, a: &WorstArgs) -> Result<ExitCode> {
+    use crate::montecarlo::chain_worst::{chain_objective_names, chain_search, chain_worst, ChainSpace};
+    use crate::montecarlo::cmaes::default_population;
+    use crate::montecarlo::worst::{Origin, WorstSettings};
+    use crate::output::chain_report::chain_worst_markdown;
+    use crate::output::worst_report::{self, WorstContext};
+    use arrow_array::{ArrayRef, Float64Array, StringArray, UInt64Array};
+    use arrow_schema::{DataType, Field};
+
+    let Some(sampling) = s.sampling() else {
+        return usage(format!("scenario {} has no [sampling] table: a search needs its ranges (see docs/scenarios.md)", s.name()));
+    };
+    refuse_gpu_and_f32(s, &a.run)?;
+    if a.rerun.resume {
+        return usage("--resume: not implemented for an n-link arm's search yet (it runs whole, in one file)");
+    }
+    super::sweep::check_threads(a.threads)?;
+    let objectives = chain_objective_names();
+    if !objectives.contains(&a.objective) {
+        return usage(format!("unknown objective {:?}; expected one of: {}", a.objective, objectives.join(", ")));
+    }
+    let space = ChainSpace::new(s, sampling);
+    if space.dimensions().is_empty() {
+        return usage("the scenario's [sampling] ranges vary nothing: there is nothing to search");
+    }
+    let population = match a.population {
+        Some(p) if p < 4 => return usage(format!("--population must be at least 4, got {p}")),
+        Some(p) => p,
+        None => default_population(space.dimensions().len(), 8, super::worst::POPULATION_MULTIPLE),
+    };
+    if a.budget < 2 * population as u64 {
+        return usage(format!(
+            "a budget of {} arms is less than two generations of {population}: give --budget at least {}",
+            a.budget,
+            2 * population
+        ));
+    }
+    let steps = s.integration().steps as f64;
+    if 2.0 * a.budget as f64 * steps > super::sweep::MAX_ARM_STEPS {
+        return usage(format!("2 × {} arms × {steps} steps: too long to finish; lower --budget or --t-end", a.budget));
+    }
+    let seed = a.seed.unwrap_or(sampling.seed);
+    let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{}_worst-{}.arrow", s.name(), a.objective)));
+    if let Some(why) = crate::storage::paths::unusable_output(&path) {
+        return usage(format!("--out {}: {why}", path.display()));
+    }
+    refuse_input(&path, &a.scenario)?;
+    let scenario_path = path.with_extension("toml");
+    for p in [&path, &scenario_path] {
+        check_new_output(p, a.rerun.force).map_err(|e| super::UsageError(e.to_string()))?;
+    }
+    create_parent(&path)?;
+
+    let simd = SimdPath::current();
+    let pool = worker_pool(a.threads)?;
+    let settings = WorstSettings { seed, budget: a.budget, objective: a.objective.clone(), population, batch: 4096 };
+    let counter = Arc::new(AtomicU64::new(0));
+    let total = 2 * a.budget - population as u64;
+    let progress = Progress::start(counter.clone(), total, 0, !a.quiet && std::io::stderr().is_terminal());
+    let t0 = Instant::now();
+    let rows = pool.install(|| chain_search(s, sampling, &settings, simd, &counter));
+    progress.finish();
+    let elapsed = t0.elapsed().as_secs_f64();
+
+    let mut run = RunInfo::for_chain(Command::Worst, s, &cpu_adapter(simd));
+    run.arms = Some(2 * a.budget);
+    run.seed = Some(seed);
+    run.method = Some("cma-es".into());
+    run.arm_range = Some(ArmRange { first: 0, end: 2 * a.budget });
+    let metadata: Vec<(String, String)> = vec![
+        (RUN_KEY.into(), run.to_json()),
+        ("rled.objective".into(), a.objective.clone()),
+        ("rled.population".into(), population.to_string()),
+        ("rled.version".into(), run.version.clone()),
+    ];
+    let extra: Vec<(Field, ArrayRef)> = vec![
+        (Field::new("origin", DataType::Utf8, false), Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.origin.name())))),
+        (Field::new("generation", DataType::UInt64, false), Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.generation)))),
+        (Field::new("restart", DataType::UInt64, false), Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.restart as u64)))),
+        (
+            Field::new("objective", DataType::Float64, true),
+            Arc::new(Float64Array::from_iter(rows.iter().map(|r| Some(r.objective).filter(|v| !v.is_nan())))),
+        ),
+    ];
+    let records: Vec<ChainRecord> = rows.iter().map(|r| r.record.clone()).collect();
+    let written = write_chain_results(&path, s, &records, &metadata, extra, a.rerun.force)?;
+
+    let scenario_file = chain_worst(&rows, Origin::Search).ok_or_else(|| "the search evaluated no arm".to_string()).and_then(|found| {
+        let x = &found.record.sample;
+        let header = format!(
+            "# The worst arm `rled worst` found for {} (objective {} = {:e}, seed {seed}, budget {}):\n# rled simulate {} reruns it.\n",
+            s.name(),
+            a.objective,
+            found.objective,
+            a.budget,
+            scenario_path.display()
+        );
+        let n = s.joints();
+        let text = s.single_arm_text(
+            &x.values,
+            &x.arm.disturbance,
+            &x.arm.e0.0[..n],
+            &x.arm.edot0.0[..n],
+            &format!("{}_worst", s.name()),
+            &header,
+        )?;
+        match ChainScenario::parse_recorded(&text, "the worst arm's scenario", s.arm_files()) {
+            Ok(back) if back.single_arm().1 == x.arm && back.controller_for(&x.arm) == s.controller_for(&x.arm) => {
+                crate::storage::io::write_atomic(&scenario_path, text.as_bytes(), a.rerun.force).map_err(|e| e.to_string())
+            }
+            Ok(_) => Err("its scenario does not read back as the same arm and controller".to_string()),
+            Err(e) => Err(format!("the arm cannot be written as a single run ({e})")),
+        }
+    });
+
+    let stem = path.file_stem().map(|x| x.to_string_lossy().into_owned()).unwrap_or_else(|| "worst".into());
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(format!("{stem}_report"));
+    std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
+    let staging = super::report::staging_folder(&dir)?;
+    let mut wrote = format!("\n{} arms in {elapsed:.1} s (CPU f64 on {} lanes)\nwrote {}", rows.len(), simd.name(), written.display());
+    if let Ok(p) = &scenario_file {
+        wrote += &format!("\nwrote {}", p.display());
+    }
+    let context = WorstContext {
+        scenario: s.name(),
+        design: None,
+        controller: s.kind().name(),
+        precision: "f64",
+        objective: &a.objective,
+        budget: a.budget,
+        seed,
+        population,
+        dt: s.dt(),
+        t_end: s.t_end(),
+        t_tail: s.t_tail(),
+        box_theory: s.box_theory(),
+        scenario_file,
+    };
+    let built = (|| -> Result<(String, PathBuf, PathBuf, Vec<PathBuf>)> {
+        let curve: Vec<(Origin, f64)> = rows.iter().map(|r| (r.origin, r.objective)).collect();
+        let staged =
+            if a.no_plots { Vec::new() } else { worst_report::plots(&curve, &a.objective, &staging.join("search_vs_monte_carlo.png"))? };
+        let images = super::report::final_names(&dir, &staged);
+        let md = chain_worst_markdown(&rows, &space, &context, &images);
+        let title = format!("rled worst: {}", path.display());
+        let (md_path, html_path) = super::report::put_in_place(&title, &md, &dir, &staging, &staged, |_| Ok(()))?;
+        Ok((md, md_path, html_path, images))
+    })();
+    let _ = std::fs::remove_dir_all(&staging);
+    let (md, md_path, html_path, images) = built?;
+    print(&md)?;
+    for p in &images {
+        wrote += &format!("\nwrote {}", p.display());
+    }
+    wrote += &format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
+    line(&wrote)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--backend gpu` and `--precision f32` on an n-link arm: refused, saying why.
+fn refuse_gpu_and_f32(s: &ChainScenario, run: &super::args::BackendOptions) -> Result<()> {
+    if matches!(run.backend, BackendArg::Gpu) {
+        return usage(format!(
+            "--backend gpu: the kernel integrates the paper's two-link arm only so far, and {} has {} joints: use --backend cpu (or auto)",
+            s.name(),
+            s.joints()
+        ));
+    }
+    if matches!(run.precision, Some(PrecisionArg::F32)) {
+        return usage("--precision f32: an n-link arm runs in f64 only so far");
+    }
     Ok(())
 }

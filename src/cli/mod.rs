@@ -19,6 +19,7 @@ mod merge;
 mod output;
 mod progress;
 mod report;
+mod rerun;
 mod scenarios;
 mod signals;
 mod simulate;
@@ -115,7 +116,7 @@ fn run() -> Result<ExitCode> {
         // An n-link arm's scenario runs on its own path (`chain`).
         Command::Simulate(a) => match (&a.scenario[..], &a.from) {
             ([one], None) => match chain::chain_scenario(one, &a.horizon)? {
-                Some(s) => chain::simulate(&s, &a),
+                Some(s) => chain::simulate(&s, &a, None),
                 None => simulate::run(a),
             },
             _ => simulate::run(a),
@@ -133,7 +134,10 @@ fn run() -> Result<ExitCode> {
         Command::Adapters => adapters::run(),
         Command::Bench(a) => bench::run(a),
         Command::Validate(a) => validate::run(a),
-        Command::Worst(a) => worst::run(a),
+        Command::Worst(a) => match chain::chain_scenario(&a.scenario, &a.horizon)? {
+            Some(s) => chain::worst(&s, &a),
+            None => worst::run(a),
+        },
         Command::Slurm(a) => slurm::run(a),
         Command::Arm(a) => arm::run(a),
     }

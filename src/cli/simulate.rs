@@ -2,12 +2,15 @@
 
 use super::args::SimulateArgs;
 use super::output::{error, line, print};
+use super::rerun::{compare_with_row, rerun_tolerance, SweepRow};
 use super::{usage, UsageError};
+use crate::montecarlo::results::stats_metadata;
 use crate::montecarlo::results::ResultsFile;
-use crate::montecarlo::run_info::{Command, RunInfo, RUN_KEY};
+use crate::montecarlo::run_info::{Command, RunInfo, RunScenario, RUN_KEY};
 use crate::montecarlo::sampling::Sampler;
 use crate::montecarlo::single::simulate_single;
 use crate::plant::PARAM_NAMES;
+use crate::scenario::chain::ChainScenario;
 use crate::scenario::Scenario;
 use crate::sim::trajectory::TRAJECTORY_COLUMNS;
 use crate::sim::{Outcome, Precision};
@@ -15,9 +18,6 @@ use crate::storage::io::{read_arrow_file, write_f64_table};
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-
-/// The trajectory's metadata key holding the run's statistics (JSON).
-pub(super) const STATS_KEY: &str = "rled.stats";
 
 /// Whether `path` may be written: absent, or an earlier `rled simulate`'s
 /// trajectory (which a new run replaces); anything else is not ours.
@@ -31,29 +31,12 @@ fn ours_or_absent(path: &Path) -> bool {
         .is_some_and(|r| r.command == Command::Simulate)
 }
 
-/// A sweep's row, rerun: the arm and what the sweep recorded for it.
-struct SweepRow {
-    arm: u64,
-    design: Option<u64>,
-    /// The row's e_tail_max (None where the file does not hold the row, or
-    /// the arm diverged), and how it was computed.
-    e_tail_max: Option<f64>,
-    /// Whether the file's row says the arm diverged.
-    diverged: bool,
-    computed_by: String,
-    /// The largest relative difference of e_tail_max a CPU f64 rerun may
-    /// show: 0 for a row computed on the CPU in f64 (the same arithmetic,
-    /// bit for bit), 1e-9 for another backend's f64 (another order of
-    /// operations), 1e-2 for f32 (its rounding over a whole run).
-    tolerance: f64,
-}
-
 /// Arm `arm` (under design `design`) of the sweep that wrote `path`, as a
 /// single-arm scenario: the scenario text, seed, arm count, design grid,
 /// step and horizon are the file's (`rled.run`), so the rerun is the row's
 /// arm under the row's controller. Arms are sampled under the first design
 /// and run under each (common random numbers), as the sweep does.
-fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::args::Horizon) -> Result<(Scenario, SweepRow)> {
+fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::args::Horizon) -> Result<Rerun> {
     let command =
         read_arrow_file(path).ok().and_then(|(_, _, m)| m.get(RUN_KEY).and_then(|r| RunInfo::from_json(r).ok())).map(|r| r.command);
     if command == Some(Command::Worst) {
@@ -66,6 +49,13 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
     // Rows, values, sampled inputs and run record, as every reader checks them.
     crate::montecarlo::checks::check_file(path, &file).map_err(|e| UsageError(format!("--from: {e}")))?;
     let run = &file.run;
+    if let Ok(RunScenario::Chain(s)) = run.run_scenario() {
+        if design.is_some() {
+            return usage(format!("--design: {} is not a design sweep", path.display()));
+        }
+        let (single, row) = super::chain::arm_of_sweep(path, &file, s, arm, horizon)?;
+        return Ok(Rerun::Chain(single, row));
+    }
     let grid =
         match &run.design {
             Some(info) => Some(info.grid().ok_or_else(|| {
@@ -124,13 +114,17 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
         e_tail_max = None;
         diverged = false;
     }
-    let tolerance = match (run.precision.as_str(), run.backend.as_str()) {
-        ("f64", "cpu") => 0.0,
-        ("f64", _) => 1e-9,
-        _ => 1e-2,
-    };
+    let tolerance = rerun_tolerance(&run.precision, &run.backend);
     let computed_by = format!("{} {} at dt = {} s, T = {} s", run.backend, run.precision, run.dt, run.t_end);
-    Ok((single, SweepRow { arm, design, e_tail_max, diverged, computed_by, tolerance }))
+    Ok(Rerun::Paper(single, SweepRow { arm, design, e_tail_max, diverged, computed_by, tolerance }))
+}
+
+/// A sweep's arm as a single-arm scenario, with the row it reruns (one
+/// per command: the size of its variants does not matter).
+#[allow(clippy::large_enum_variant)]
+enum Rerun {
+    Paper(Scenario, SweepRow),
+    Chain(ChainScenario, SweepRow),
 }
 
 pub(super) fn run(args: SimulateArgs) -> Result<ExitCode> {
@@ -138,9 +132,13 @@ pub(super) fn run(args: SimulateArgs) -> Result<ExitCode> {
         return usage("--save-every must be at least 1");
     }
     if let (Some(from), Some(arm)) = (&args.from, args.arm) {
-        let (s, row) = arm_of_sweep(from, arm, args.design, &args.horizon)?;
-        let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(s.name()));
-        return Ok(simulate_one(&s, &dir, &args, Some(&row))?.0);
+        return match arm_of_sweep(from, arm, args.design, &args.horizon)? {
+            Rerun::Paper(s, row) => {
+                let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(s.name()));
+                Ok(simulate_one(&s, &dir, &args, Some(&row))?.0)
+            }
+            Rerun::Chain(s, row) => super::chain::simulate(&s, &args, Some(&row)),
+        };
     }
     let scenarios = args.scenario.iter().map(|name| args.horizon.load(name)).collect::<Result<Vec<_>>>()?;
     if scenarios.len() == 1 {
@@ -224,57 +222,14 @@ fn simulate_into(
     info.save_every = Some(save_every);
     let mut metadata = vec![(RUN_KEY.to_string(), info.to_json()), ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string())];
     if let Outcome::Ok(stats) = &run.outcome {
-        // The run's statistics, as a sweep row would hold them (null where
-        // they do not exist), at full precision.
-        let values: serde_json::Map<String, serde_json::Value> = crate::sim::STATISTICS
-            .iter()
-            .zip(stats.to_array())
-            .map(|(s, v)| {
-                (s.column.to_string(), serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number))
-            })
-            .collect();
-        metadata.push((STATS_KEY.to_string(), serde_json::Value::Object(values).to_string()));
+        metadata.push(stats_metadata(stats));
     }
     write_f64_table(&traj, &TRAJECTORY_COLUMNS, &run.recording.columns, &metadata, true).with_context(|| "writing the trajectory")?;
     print(&crate::output::report::single_run_summary(scenario, &run))?;
-    let mut mismatch = false;
-    if let Some(row) = sweep_row {
-        let of = row.design.map_or(String::new(), |d| format!(" under design {d}"));
-        match (row.e_tail_max, run.outcome.ok()) {
-            (Some(then), Some(now)) => {
-                let rel = if now.e_tail_max == then { 0.0 } else { ((now.e_tail_max - then) / then).abs() };
-                line(&format!(
-                    "arm {}{of}: the sweep's row has e_tail_max = {then:e} ({}); this rerun (CPU f64) {:e}, relative difference {rel:.1e}",
-                    row.arm, row.computed_by, now.e_tail_max,
-                ))?;
-                if rel.is_nan() || rel > row.tolerance {
-                    mismatch = true;
-                    error(&format!(
-                        "rled: arm {}{of}: the rerun does not match the sweep's row: e_tail_max differs by {rel:.1e} (relative), more than the {:e} a {} row allows; the file's row or its run record is not what this arm computes",
-                        row.arm, row.tolerance, row.computed_by
-                    ));
-                }
-            }
-            (None, Some(now)) if row.diverged => {
-                mismatch = true;
-                error(&format!(
-                    "rled: arm {}{of}: the sweep's row says the arm diverged, but this rerun (CPU f64) ran to the end (e_tail_max = {:e}): they do not match",
-                    row.arm, now.e_tail_max
-                ));
-            }
-            (None, _) => line(&format!(
-                "arm {}{of}: nothing to compare with (the file holds no finished row of it, or --dt/--t-end changed the run)",
-                row.arm
-            ))?,
-            (Some(then), None) => {
-                mismatch = true;
-                error(&format!(
-                    "rled: arm {}{of}: the sweep's row has e_tail_max = {then:e}, but this rerun diverged: they do not match",
-                    row.arm
-                ))
-            }
-        }
-    }
+    let mismatch = match sweep_row {
+        Some(row) => compare_with_row(row, run.outcome.ok())?,
+        None => false,
+    };
     line(&format!("wrote {} ({} rows)", traj.display(), run.recording.rows()))?;
     match run.outcome {
         Outcome::Ok(_) => {

@@ -6,6 +6,7 @@ use super::output::{error, line};
 use super::progress::Progress;
 use super::{usage, UsageError};
 use crate::backend::Runner;
+use crate::control::theory::Theory;
 use crate::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
 use crate::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
@@ -246,19 +247,21 @@ fn output_path(a: &SweepArgs, scenario: &Scenario, runner: &Runner, shard: Optio
 /// The schema's metadata, known up front, so in the schema, where every
 /// reader sees it (Arrow repeats the schema in the footer). The scenario
 /// text is stored once, in rled.run.
-fn sweep_metadata(run: &RunInfo, scenario: &Scenario, seed: u64, runner: &Runner) -> Vec<(String, String)> {
+pub(super) fn sweep_metadata(run: &RunInfo, box_theory: Option<&Theory>) -> Vec<(String, String)> {
     let mut metadata: Vec<(String, String)> = vec![
         (RUN_KEY.to_string(), run.to_json()),
-        ("rled.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ("rled.seed".to_string(), seed.to_string()),
-        ("rled.backend".to_string(), runner.backend().to_string()),
-        ("rled.adapter".to_string(), runner.adapter()),
-        ("rled.precision".to_string(), runner.precision().name().to_string()),
-        ("rled.dt".to_string(), scenario.dt().to_string()),
-        ("rled.t_end".to_string(), scenario.t_end().to_string()),
-        ("rled.t_tail".to_string(), scenario.t_tail().to_string()),
+        ("rled.version".to_string(), run.version.clone()),
+        ("rled.backend".to_string(), run.backend.clone()),
+        ("rled.adapter".to_string(), run.adapter.clone()),
+        ("rled.precision".to_string(), run.precision.clone()),
+        ("rled.dt".to_string(), run.dt.to_string()),
+        ("rled.t_end".to_string(), run.t_end.to_string()),
+        ("rled.t_tail".to_string(), run.t_tail.to_string()),
     ];
-    if let Some(bt) = &scenario.box_theory() {
+    if let Some(seed) = run.seed {
+        metadata.insert(2, ("rled.seed".to_string(), seed.to_string()));
+    }
+    if let Some(bt) = box_theory {
         metadata.push(("rled.A_box".to_string(), bt.a.to_string()));
         metadata.push((
             "rled.box_theory".to_string(),
@@ -414,7 +417,7 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
     run.method = Some(sampling.method.name().to_string());
     run.arm_range = Some(ArmRange { first: range.start, end: range.end });
     run.design = scenario.design().map(DesignInfo::new);
-    let metadata = sweep_metadata(&run, &scenario, seed, &runner);
+    let metadata = sweep_metadata(&run, scenario.box_theory().as_ref());
     let layout = ResultsLayout::for_scenario(&scenario);
     let schema = layout.schema(metadata.iter().cloned().collect::<HashMap<_, _>>());
 

@@ -172,7 +172,7 @@ fn worst_scenario(
 /// The default population is rounded up to a multiple of this: the widest
 /// lane group of any CPU path (`crate::numeric::SimdPath::widths`) and a
 /// multiple of every narrower one, so that no lane is padded anywhere.
-const POPULATION_MULTIPLE: usize = 16;
+pub(super) const POPULATION_MULTIPLE: usize = 16;
 
 /// The search's first population: `--population` (at least 4), or the
 /// default for the space's dimensions.
@@ -454,7 +454,11 @@ impl Report<'_> {
         }
         let plot =
             if designs.len() == 1 { "search_vs_monte_carlo.png".to_string() } else { format!("search_vs_monte_carlo_design{d}.png") };
-        let staged = if a.no_plots { Vec::new() } else { worst_report::plots(rows_d, &a.objective, &staging.join(plot))? };
+        let staged = if a.no_plots {
+            Vec::new()
+        } else {
+            worst_report::plots(&rows_d.iter().map(|r| (r.origin, r.objective)).collect::<Vec<_>>(), &a.objective, &staging.join(plot))?
+        };
         let images = super::report::final_names(dir, &staged);
         for p in &images {
             *wrote += &format!("\nwrote {}", p.display());

@@ -8,6 +8,7 @@
 //! (seed, i) alone, drawn from the same Philox streams as the paper arm's
 //! sweeps (`super::sampling`), at draw numbers of their own.
 
+use super::results::columns as names;
 use super::sampling::{lerp, permute_index, signal_from, ArmStream};
 use crate::control::theory::Theory;
 use crate::numeric::SimdPath;
@@ -95,9 +96,24 @@ impl<'a> ChainSampler<'a> {
         };
         let e0 = pick(self.sampling.e0, sc.e0(), DRAW_CHAIN_INITIAL);
         let edot0 = pick(self.sampling.edot0, sc.edot0(), DRAW_CHAIN_INITIAL + MAX_JOINTS as u32);
-        let spec = spec_with(sc.nominal(), &values);
-        let arm = sc.arm_for(&spec, Disturbance { torque, voltage }, &e0, &edot0);
-        let in_box = sc.in_design_box(&values);
+        ChainSample::new(sc, index, values, Disturbance { torque, voltage }, &e0, &edot0)
+    }
+}
+
+impl ChainSample {
+    /// Arm `index` of scenario `s` with these values, disturbances and
+    /// initial errors.
+    pub(crate) fn new(
+        s: &ChainScenario,
+        index: u64,
+        values: ChainValues,
+        disturbance: Disturbance<f64, Chain>,
+        e0: &[f64],
+        edot0: &[f64],
+    ) -> ChainSample {
+        let spec = spec_with(s.nominal(), &values);
+        let arm = s.arm_for(&spec, disturbance, e0, edot0);
+        let in_box = s.in_design_box(&values);
         ChainSample { index, values, spec, arm, in_box }
     }
 }
@@ -144,6 +160,7 @@ pub fn simulate_chain_single(s: &ChainScenario, save_every: u64) -> ChainRun {
 }
 
 /// One arm of a sweep: its sample, outcome and theorem.
+#[derive(Clone, Debug)]
 pub(crate) struct ChainRecord {
     pub sample: ChainSample,
     pub outcome: Outcome<ArmStats>,
@@ -170,21 +187,89 @@ pub(crate) fn run_chain_sweep(s: &ChainScenario, seed: u64, arms: u64, path: Sim
     chunks
         .into_par_iter()
         .flat_map_iter(|(start, end)| {
-            let samples: Vec<ChainSample> = (start..end).map(|i| sampler.sample(i)).collect();
-            let controllers: Vec<_> = samples.iter().map(|x| s.controller_for(&x.arm)).collect();
-            let arms: Vec<_> = samples.iter().map(|x| x.arm).collect();
-            let theorems: Vec<ArmTheorem> = samples.iter().map(|x| s.theorem(&x.spec, s.initial_x_norm(&x.arm))).collect();
-            let robust = s.kind() == crate::scenario::ControllerKind::Robust;
-            let envelopes: Vec<Option<Theory>> = theorems.iter().map(|t| if robust { t.theory } else { None }).collect();
-            let outcomes = run_group_f64(path, &controllers, &arms, &integ, &envelopes);
+            let records = run_chain_group(s, (start..end).map(|i| sampler.sample(i)).collect(), &integ, path);
             progress.fetch_add(end - start, Ordering::Relaxed);
-            samples.into_iter().zip(outcomes).zip(theorems).map(|((sample, outcome), theorem)| ChainRecord { sample, outcome, theorem })
+            records
         })
         .collect()
 }
 
-/// Metadata key of an n-link results file: the run's settings (JSON).
-pub(crate) const CHAIN_RUN_KEY: &str = "rled.chain_run";
+/// Runs `samples` of `s` (at most one lane group of `path`) into records.
+fn run_chain_group(s: &ChainScenario, samples: Vec<ChainSample>, integ: &crate::sim::Integration, path: SimdPath) -> Vec<ChainRecord> {
+    let controllers: Vec<_> = samples.iter().map(|x| s.controller_for(&x.arm)).collect();
+    let arms: Vec<_> = samples.iter().map(|x| x.arm).collect();
+    let theorems: Vec<ArmTheorem> = samples.iter().map(|x| s.theorem(&x.spec, s.initial_x_norm(&x.arm))).collect();
+    let robust = s.kind() == crate::scenario::ControllerKind::Robust;
+    let envelopes: Vec<Option<Theory>> = theorems.iter().map(|t| if robust { t.theory } else { None }).collect();
+    let outcomes = run_group_f64(path, &controllers, &arms, integ, &envelopes);
+    samples.into_iter().zip(outcomes).zip(theorems).map(|((sample, outcome), theorem)| ChainRecord { sample, outcome, theorem }).collect()
+}
+
+/// Runs `samples` of `s` on the CPU, in lane groups of `path` on the
+/// current rayon pool, in order; `progress` counts finished arms.
+pub(crate) fn run_chain_samples(s: &ChainScenario, samples: Vec<ChainSample>, path: SimdPath, progress: &AtomicU64) -> Vec<ChainRecord> {
+    let integ = s.integration();
+    let width = chunk_width(Precision::F64, path);
+    let mut groups: Vec<Vec<ChainSample>> = Vec::new();
+    let mut samples = samples.into_iter().peekable();
+    while samples.peek().is_some() {
+        groups.push(samples.by_ref().take(width).collect());
+    }
+    groups
+        .into_par_iter()
+        .flat_map_iter(|group| {
+            let count = group.len() as u64;
+            let records = run_chain_group(s, group, &integ, path);
+            progress.fetch_add(count, Ordering::Relaxed);
+            records
+        })
+        .collect()
+}
+
+/// A sampled-input column of an n-link results file: its name, and its
+/// value for an arm's sample.
+pub(crate) type InputColumn = (String, Box<dyn Fn(&ChainSample) -> f64 + Sync>);
+
+/// The sampled-input columns of an n-link results file, in file order: the
+/// parameter table's `p_<column><joint>`, the disturbance harmonics
+/// `tl<j>_…`/`te<j>_…`, the initial errors `e0_<j>`/`ed0_<j>`. The writer
+/// and the input check (`super::checks`) both read this one list.
+pub(crate) fn chain_input_columns(s: &ChainScenario) -> Vec<InputColumn> {
+    let n = s.joints();
+    let mut out: Vec<InputColumn> = Vec::new();
+    for (k, name) in chain_columns(n).into_iter().enumerate() {
+        let (j, i) = (k / N_CHAIN_PARAMS, k % N_CHAIN_PARAMS);
+        out.push((name, Box::new(move |x: &ChainSample| x.values[j][i])));
+    }
+    let sampling = s.sampling();
+    for (prefix, harmonics, voltage) in [
+        ("tl", sampling.and_then(|x| x.torque).map_or(s.disturbance().torque.harmonics, |r| r.harmonics), false),
+        ("te", sampling.and_then(|x| x.voltage).map_or(s.disturbance().voltage.harmonics, |r| r.harmonics), true),
+    ] {
+        let signal = move |x: &ChainSample, j: usize| {
+            let d = &x.arm.disturbance;
+            if voltage {
+                d.voltage.joint[j]
+            } else {
+                d.torque.joint[j]
+            }
+        };
+        for j in 0..n {
+            for h in 0..harmonics.min(MAX_HARMONICS) {
+                out.push((format!("{prefix}{}_amp{h}", j + 1), Box::new(move |x: &ChainSample| signal(x, j).amp[h])));
+                out.push((format!("{prefix}{}_freq{h}", j + 1), Box::new(move |x: &ChainSample| signal(x, j).freq[h])));
+                out.push((format!("{prefix}{}_phase{h}", j + 1), Box::new(move |x: &ChainSample| signal(x, j).phase[h])));
+            }
+        }
+    }
+    for j in 0..n {
+        out.push((format!("e0_{}", j + 1), Box::new(move |x: &ChainSample| x.arm.e0[j])));
+    }
+    for j in 0..n {
+        out.push((format!("ed0_{}", j + 1), Box::new(move |x: &ChainSample| x.arm.edot0[j])));
+    }
+    out
+}
 
 /// A named column and how to read it from `T`.
 type Column<T> = (&'static str, fn(&T) -> f64);
@@ -204,15 +289,16 @@ const THEORY_COLUMNS: [Column<Theory>; 10] = [
 ];
 
 /// Writes the records of a sweep of `s` to `path` (atomically: under a
-/// temporary name until complete), with `metadata`.
+/// temporary name until complete), with `metadata`, and the `extra`
+/// columns after the sweep's.
 pub(crate) fn write_chain_results(
     path: &Path,
     s: &ChainScenario,
     records: &[ChainRecord],
     metadata: &[(String, String)],
+    extra: Vec<(Field, ArrayRef)>,
     force: bool,
 ) -> Result<PathBuf, IoError> {
-    let n = s.joints();
     let mut fields = vec![
         Field::new("arm", DataType::UInt64, false),
         Field::new("status", DataType::Utf8, false),
@@ -228,36 +314,8 @@ pub(crate) fn write_chain_results(
     ];
     let mut f64s: Vec<(String, Vec<Option<f64>>)> = Vec::new();
     let finite = |v: f64| (!v.is_nan()).then_some(v);
-    for (k, name) in chain_columns(n).into_iter().enumerate() {
-        let (j, i) = (k / N_CHAIN_PARAMS, k % N_CHAIN_PARAMS);
-        f64s.push((name, records.iter().map(|r| Some(r.sample.values[j][i])).collect()));
-    }
-    let sampling = s.sampling();
-    for (prefix, harmonics, voltage) in [
-        ("tl", sampling.and_then(|x| x.torque).map_or(s.disturbance().torque.harmonics, |r| r.harmonics), false),
-        ("te", sampling.and_then(|x| x.voltage).map_or(s.disturbance().voltage.harmonics, |r| r.harmonics), true),
-    ] {
-        for j in 0..n {
-            for h in 0..harmonics.min(MAX_HARMONICS) {
-                let sig = |r: &ChainRecord| {
-                    let d = &r.sample.arm.disturbance;
-                    if voltage {
-                        d.voltage.joint[j]
-                    } else {
-                        d.torque.joint[j]
-                    }
-                };
-                f64s.push((format!("{prefix}{}_amp{h}", j + 1), records.iter().map(|r| Some(sig(r).amp[h])).collect()));
-                f64s.push((format!("{prefix}{}_freq{h}", j + 1), records.iter().map(|r| Some(sig(r).freq[h])).collect()));
-                f64s.push((format!("{prefix}{}_phase{h}", j + 1), records.iter().map(|r| Some(sig(r).phase[h])).collect()));
-            }
-        }
-    }
-    for j in 0..n {
-        f64s.push((format!("e0_{}", j + 1), records.iter().map(|r| Some(r.sample.arm.e0[j])).collect()));
-    }
-    for j in 0..n {
-        f64s.push((format!("ed0_{}", j + 1), records.iter().map(|r| Some(r.sample.arm.edot0[j])).collect()));
+    for (name, get) in chain_input_columns(s) {
+        f64s.push((name, records.iter().map(|r| Some(get(&r.sample))).collect()));
     }
     for (k, stat) in STATISTICS.iter().enumerate() {
         f64s.push((stat.column.to_string(), records.iter().map(|r| r.outcome.ok().and_then(|x| finite(x.to_array()[k]))).collect()));
@@ -270,12 +328,28 @@ pub(crate) fn write_chain_results(
     for (name, get) in THEORY_COLUMNS {
         f64s.push((name.to_string(), records.iter().map(|r| r.theorem.theory.as_ref().map(get)).collect()));
     }
+    // The tail statistics against the arm's own ultimate bounds, as in the
+    // paper arm's files.
+    let ratios: [Column<(ArmStats, Theory)>; 3] = [
+        (names::R_RATIO, |(s, t)| s.r_tail_max / t.r_ult_pred),
+        (names::E_RATIO, |(s, t)| s.e_tail_max / t.e_ult_pred),
+        (names::V_RATIO, |(s, t)| s.v_tail_max / t.v_ult_pred),
+    ];
+    let robust = s.kind() == crate::scenario::ControllerKind::Robust;
+    for (name, ratio) in ratios {
+        let value = |r: &ChainRecord| Some(ratio(&(*r.outcome.ok()?, r.theorem.theory.filter(|_| robust)?)));
+        f64s.push((name.to_string(), records.iter().map(value).collect()));
+    }
     for (name, values) in f64s {
         fields.push(Field::new(name, DataType::Float64, true));
         columns.push(Arc::new(Float64Array::from(values)));
     }
     fields.push(Field::new("bounding_held", DataType::Boolean, true));
     columns.push(Arc::new(BooleanArray::from_iter(records.iter().map(ChainRecord::bounding_held))));
+    for (field, column) in extra {
+        fields.push(field);
+        columns.push(column);
+    }
     let schema = Arc::new(Schema::new_with_metadata(fields, metadata.iter().cloned().collect()));
     let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| IoError::arrow(path, e))?;
     let mut w = ArrowFileWriter::create(path, schema, force)?;

@@ -7,10 +7,12 @@
 //! `rled verify` run them; a file that fails one is refused, named, with
 //! what is wrong.
 
+use super::chain::{chain_input_columns, ChainSampler, InputColumn};
 use super::results::{ResultsFile, ResultsLayout};
-use super::run_info::{ArmRange, Command, RunInfo};
+use super::run_info::{ArmRange, Command, RunInfo, RunScenario};
 use super::sampling::Sampler;
 use super::sweep::ArmRecord;
+use crate::scenario::chain::ChainScenario;
 use crate::scenario::{DesignGrid, Sampling, Scenario};
 use crate::sim::{Outcome, STATISTICS};
 use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
@@ -106,15 +108,13 @@ fn check_batch_values(b: &RecordBatch) -> Result<(), (usize, String)> {
     Ok(())
 }
 
-/// Re-derives the sampled inputs of a sweep's rows from (seed, arm).
-pub(crate) struct InputCheck {
-    first: Scenario,
-    sampling: Sampling,
-    seed: u64,
-    arms: u64,
-    grid: Option<DesignGrid>,
-    layout: ResultsLayout,
-    inputs: usize,
+/// Re-derives the sampled inputs of a sweep's rows from (seed, arm), for
+/// either arm kind (one per file read: the size of its variants does not
+/// matter).
+#[allow(clippy::large_enum_variant)]
+pub(crate) enum InputCheck {
+    Paper(PaperInputCheck),
+    Chain(ChainInputCheck),
 }
 
 impl InputCheck {
@@ -124,12 +124,106 @@ impl InputCheck {
         if run.command != Command::Sweep {
             return Ok(None);
         }
+        let scenario = run.run_scenario().map_err(|e| format!("its run record's scenario does not load: {e}"))?;
+        match scenario {
+            RunScenario::Paper(s) => PaperInputCheck::new(run, s).map(|c| Some(InputCheck::Paper(c))),
+            RunScenario::Chain(s) => ChainInputCheck::new(run, s).map(|c| Some(InputCheck::Chain(c))),
+        }
+    }
+
+    /// Checks every row of `batch`: its inputs, `in_box` and design columns
+    /// must be what its arm resamples to, bit for bit.
+    pub(crate) fn check_batch(&self, batch: &RecordBatch) -> Result<(), String> {
+        match self {
+            InputCheck::Paper(c) => c.check_batch(batch),
+            InputCheck::Chain(c) => c.check_batch(batch),
+        }
+    }
+}
+
+/// A value as a message shows it (`null` for none).
+fn shown(v: Option<f64>) -> String {
+    v.map_or("null".into(), |v| format!("{v:e}"))
+}
+
+/// [`InputCheck`] of an n-link arm's sweep: the inputs of
+/// `super::chain::chain_input_columns`, resampled by `ChainSampler`.
+pub(crate) struct ChainInputCheck {
+    scenario: ChainScenario,
+    seed: u64,
+    arms: u64,
+    columns: Vec<InputColumn>,
+}
+
+impl ChainInputCheck {
+    fn new(run: &RunInfo, scenario: ChainScenario) -> Result<ChainInputCheck, String> {
+        let sampling = scenario.sampling().ok_or("its scenario has no [sampling]")?;
+        if let Some(m) = &run.method {
+            if m != sampling.method.name() {
+                return Err(format!("its run record says method {m:?}, but its scenario samples by {:?}", sampling.method.name()));
+            }
+        }
+        let arms = run.arms.ok_or("its run record has no arm count")?;
+        let seed = run.seed.unwrap_or(sampling.seed);
+        let columns = chain_input_columns(&scenario);
+        Ok(ChainInputCheck { scenario, seed, arms, columns })
+    }
+
+    fn check_batch(&self, batch: &RecordBatch) -> Result<(), String> {
+        let sampling = self.scenario.sampling().ok_or("its scenario has no [sampling]")?;
+        let sampler = ChainSampler::new(&self.scenario, sampling, self.seed, self.arms);
+        let arms = batch.column_by_name("arm").and_then(|c| c.as_any().downcast_ref::<UInt64Array>()).ok_or("no `arm` column")?;
+        let in_box = batch.column_by_name("in_box").and_then(|c| c.as_any().downcast_ref::<BooleanArray>());
+        let cols: Vec<Option<&Float64Array>> =
+            self.columns.iter().map(|(n, _)| batch.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<Float64Array>())).collect();
+        for i in 0..batch.num_rows() {
+            let arm = arms.value(i);
+            if arm >= self.arms {
+                return Err(format!("row {i} is arm {arm}, beyond the sweep's {} arms", self.arms));
+            }
+            let sample = sampler.sample(arm);
+            for ((name, get), col) in self.columns.iter().zip(&cols) {
+                let want = get(&sample);
+                let got = col.and_then(|c| c.is_valid(i).then(|| c.value(i)));
+                if got.map(f64::to_bits) != Some(want.to_bits()) {
+                    return Err(format!(
+                        "row {i} (arm {arm}) has {name} = {}, but the arm resamples to {want:e}: the row's inputs are not its arm's",
+                        shown(got)
+                    ));
+                }
+            }
+            if let Some(b) = in_box {
+                if b.is_null(i) || b.value(i) != sample.in_box {
+                    return Err(format!(
+                        "row {i} (arm {arm}) has in_box = {:?}, but the arm resamples to {}",
+                        b.is_valid(i).then(|| b.value(i)),
+                        sample.in_box
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// [`InputCheck`] of the paper arm's sweep.
+pub(crate) struct PaperInputCheck {
+    first: Scenario,
+    sampling: Sampling,
+    seed: u64,
+    arms: u64,
+    grid: Option<DesignGrid>,
+    layout: ResultsLayout,
+    inputs: usize,
+}
+
+impl PaperInputCheck {
+    fn new(run: &RunInfo, scenario: Scenario) -> Result<PaperInputCheck, String> {
         let grid = match &run.design {
             Some(info) => Some(info.grid().ok_or("its design grid names a parameter this rled does not know")?),
             None => None,
         };
-        let scenario =
-            run.scenario().and_then(|s| s.with_grid(grid)).map_err(|e| format!("its run record's scenario does not load: {e}"))?;
+        let scenario = scenario.with_grid(grid).map_err(|e| format!("its run record's scenario does not load: {e}"))?;
         let layout = ResultsLayout::for_scenario(&scenario);
         let grid = scenario.design().cloned();
         let first = scenario.designs().into_iter().next().ok_or("its scenario has no design")?;
@@ -141,12 +235,10 @@ impl InputCheck {
         }
         let arms = run.arms.ok_or("its run record has no arm count")?;
         let inputs = layout.input_columns();
-        Ok(Some(InputCheck { seed: run.seed.unwrap_or(sampling.seed), first, sampling, arms, grid, layout, inputs }))
+        Ok(PaperInputCheck { seed: run.seed.unwrap_or(sampling.seed), first, sampling, arms, grid, layout, inputs })
     }
 
-    /// Checks every row of `batch`: its inputs, `in_box` and design columns
-    /// must be what its arm resamples to, bit for bit.
-    pub(crate) fn check_batch(&self, batch: &RecordBatch) -> Result<(), String> {
+    fn check_batch(&self, batch: &RecordBatch) -> Result<(), String> {
         let sampler = Sampler::new(&self.first, &self.sampling, self.seed, self.arms);
         let u64_col = |n: &str| batch.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<UInt64Array>());
         let arms = u64_col("arm").ok_or("no `arm` column")?;
@@ -236,7 +328,7 @@ pub(crate) fn check_run_record(file: &ResultsFile) -> Result<(), String> {
             }
         }
     }
-    let scenario = run.scenario().map_err(|e| format!("its run record's scenario does not load: {e}"))?;
+    let scenario = run.run_scenario().map_err(|e| format!("its run record's scenario does not load: {e}"))?;
     // (The scenario's t_tail is rescaled with t_end, which may round.)
     if (scenario.t_tail() - run.t_tail).abs() > 1e-12 * run.t_end.abs() || !run.t_tail.is_finite() {
         return Err(format!("its run record says t_tail = {}, but its scenario gives {}: it is damaged", run.t_tail, scenario.t_tail()));

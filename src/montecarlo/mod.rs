@@ -9,6 +9,7 @@
 //! backend lost on purpose for tests ([`fault`]).
 
 pub(crate) mod chain;
+pub(crate) mod chain_worst;
 pub(crate) mod checks;
 pub(crate) mod cmaes;
 pub(crate) mod fault;

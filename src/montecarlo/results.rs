@@ -327,11 +327,27 @@ impl Incomplete {
     }
 }
 
+/// A trajectory's metadata key holding its run's statistics (JSON).
+pub(crate) const STATS_KEY: &str = "rled.stats";
+
+/// The `rled.stats` entry of a single run's trajectory: its statistics as a
+/// sweep row would hold them (null where they do not exist), at full
+/// precision.
+pub(crate) fn stats_metadata(stats: &crate::sim::ArmStats) -> (String, String) {
+    let values: serde_json::Map<String, serde_json::Value> = crate::sim::STATISTICS
+        .iter()
+        .zip(stats.to_array())
+        .map(|(s, v)| (s.column.to_string(), serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number)))
+        .collect();
+    (STATS_KEY.to_string(), serde_json::Value::Object(values).to_string())
+}
+
 /// The Arrow type every column of a results file must have, by name.
 pub(crate) fn column_type(name: &str) -> DataType {
     match name {
-        "arm" | "design" | "generation" => DataType::UInt64,
-        "status" => DataType::Utf8,
+        // A worst-case search's file adds `origin`, `generation` and `restart`.
+        "arm" | "design" | "generation" | "restart" => DataType::UInt64,
+        "status" | "origin" => DataType::Utf8,
         "bounding_held" | "in_box" => DataType::Boolean,
         _ => DataType::Float64,
     }

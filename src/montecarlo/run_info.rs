@@ -1,7 +1,8 @@
 //! `rled.run`: the fully resolved run behind a results file, as one typed
 //! record written and read here only. With it, any row can be recomputed.
 
-use crate::scenario::{DesignGrid, DesignParam, GridKind, Scenario};
+use crate::scenario::chain::{ArmFiles, ChainScenario};
+use crate::scenario::{is_chain_text, DesignGrid, DesignParam, GridKind, Scenario};
 use crate::sim::Precision;
 use serde::{Deserialize, Serialize};
 
@@ -129,6 +130,29 @@ pub struct RunInfo {
     /// Single runs: every how many steps a row was saved.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub save_every: Option<u64>,
+    /// n-link arms read from a URDF: its text and its motor table's, so
+    /// that the scenario rebuilds from the record alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm_files: Option<ArmFiles>,
+}
+
+/// The scenario a run record holds: the paper's arm, or an n-link arm.
+/// (One per command: the size of its variants does not matter.)
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
+pub enum RunScenario {
+    Paper(Scenario),
+    Chain(ChainScenario),
+}
+
+impl RunScenario {
+    /// Start of the tail window \[s\].
+    pub fn t_tail(&self) -> f64 {
+        match self {
+            RunScenario::Paper(s) => s.t_tail(),
+            RunScenario::Chain(s) => s.t_tail(),
+        }
+    }
 }
 
 impl RunInfo {
@@ -153,6 +177,34 @@ impl RunInfo {
             backend: backend.to_string(),
             adapter: adapter.to_string(),
             save_every: None,
+            arm_files: None,
+        }
+    }
+
+    /// What every file of an n-link scenario's runs records, the rest left
+    /// empty (f64 on the CPU: the only way an n-link arm runs so far).
+    pub fn for_chain(command: Command, scenario: &ChainScenario, adapter: &str) -> RunInfo {
+        let integ = scenario.integration();
+        RunInfo {
+            command,
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            scenario: scenario.name().to_string(),
+            scenario_text: scenario.source_text().to_string(),
+            controller: scenario.kind().name().to_string(),
+            arms: None,
+            seed: None,
+            method: None,
+            arm_range: None,
+            design: None,
+            dt: scenario.dt(),
+            t_end: scenario.t_end(),
+            t_tail: scenario.t_tail(),
+            divergence_limit: integ.divergence_limit,
+            precision: Precision::F64.name().to_string(),
+            backend: "cpu".to_string(),
+            adapter: adapter.to_string(),
+            save_every: None,
+            arm_files: scenario.arm_files().cloned(),
         }
     }
 
@@ -172,6 +224,17 @@ impl RunInfo {
         s.with_overrides(Some(self.dt), Some(self.t_end))
     }
 
+    /// The scenario that ran, of either arm kind, from its recorded text
+    /// (and, for a URDF arm, its recorded URDF and motor table).
+    pub fn run_scenario(&self) -> Result<RunScenario, crate::scenario::ScenarioError> {
+        let origin = format!("{RUN_KEY} scenario {}", self.scenario);
+        if is_chain_text(&self.scenario_text) {
+            let s = ChainScenario::parse_recorded(&self.scenario_text, &origin, self.arm_files.as_ref())?;
+            return Ok(RunScenario::Chain(s.with_overrides(Some(self.dt), Some(self.t_end))?));
+        }
+        self.scenario().map(RunScenario::Paper)
+    }
+
     /// Rows of the whole sweep: arms × designs.
     pub fn rows(&self) -> Option<u64> {
         Some(self.arms? * self.design.as_ref().map_or(1, |d| d.designs.len() as u64))
@@ -189,7 +252,7 @@ impl RunInfo {
             };
         }
         compare!(command, version, scenario, scenario_text, controller, arms, seed, method, design, dt, t_end, t_tail);
-        compare!(divergence_limit, precision, backend, save_every);
+        compare!(divergence_limit, precision, backend, save_every, arm_files);
         // Every SIMD path of the CPU reference gives the same bits
         // (tests/lanes.rs), so CPU shards from different CPUs are parts of
         // one run; GPU adapters round differently.

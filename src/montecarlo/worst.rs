@@ -197,15 +197,16 @@ pub(crate) fn search<R: BatchRunner>(
 }
 
 /// The running maximum of the objective over the arms of `origin`, in
-/// order: (arms simulated so far, best so far).
-pub(crate) fn best_so_far(rows: &[Evaluated], origin: Origin) -> Vec<(u64, f64)> {
+/// order, of rows given as (origin, objective): (arms simulated so far,
+/// best so far).
+pub(crate) fn best_so_far(rows: &[(Origin, f64)], origin: Origin) -> Vec<(u64, f64)> {
     let mut best = f64::NEG_INFINITY;
     rows.iter()
-        .filter(|r| r.origin == origin)
+        .filter(|r| r.0 == origin)
         .enumerate()
-        .map(|(k, r)| {
-            if !r.objective.is_nan() {
-                best = best.max(r.objective);
+        .map(|(k, &(_, objective))| {
+            if !objective.is_nan() {
+                best = best.max(objective);
             }
             (k as u64 + 1, best)
         })

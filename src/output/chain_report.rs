@@ -5,6 +5,8 @@ use super::plot::{render, Mark, Panel, PlotError, Series, PALETTE};
 use super::report::{bounding_window_text, joints_panel};
 use super::sweep_report::THEOREM_SLACK;
 use crate::montecarlo::chain::{ChainRecord, ChainRun};
+use crate::montecarlo::chain_worst::{chain_worst, ChainEvaluated, ChainSpace};
+use crate::montecarlo::worst::Origin;
 use crate::scenario::chain::{bound_method_text, ArmTheorem, ChainScenario};
 use crate::scenario::ControllerKind;
 use crate::sim::Outcome;
@@ -218,4 +220,34 @@ pub(crate) fn chain_sweep_summary(s: &ChainScenario, records: &[ChainRecord]) ->
         );
     }
     out
+}
+
+/// The report of a worst-case search on an n-link arm, as the paper arm's
+/// (`super::worst_report`): the search against plain Monte Carlo, the worst
+/// arm's coordinates against their ranges, and the worst arm against the
+/// theory.
+pub(crate) fn chain_worst_markdown(
+    rows: &[ChainEvaluated],
+    space: &ChainSpace,
+    c: &super::worst_report::WorstContext,
+    images: &[PathBuf],
+) -> String {
+    use super::worst_report::{write_heading, write_images, write_theory, write_verdict, write_worst_arm};
+    let mut w = String::new();
+    write_heading(&mut w, space.dimensions().len(), c);
+    let (Some(found), Some(mc)) = (chain_worst(rows, Origin::Search), chain_worst(rows, Origin::MonteCarlo)) else {
+        let _ = writeln!(w, "No arm has a value of `{}`: nothing to report.", c.objective);
+        return w;
+    };
+    let searched = rows.iter().filter(|r| r.origin == Origin::Search).map(|r| (r.generation, r.restart));
+    write_verdict(&mut w, searched, found.objective, mc.objective, c);
+    let sample = &found.record.sample;
+    let u = space.coordinates_of(sample);
+    let values = space.values_of(sample);
+    let coordinates = space.dimensions().iter().zip(u).zip(values).map(|((d, u), v)| (d.name.as_str(), v, d.range, u));
+    write_worst_arm(&mut w, sample.index, coordinates, c);
+    let robust = found.record.theorem.theory.filter(|_| c.controller == ControllerKind::Robust.name());
+    write_theory(&mut w, found.record.outcome.ok(), robust, c);
+    write_images(&mut w, images);
+    w
 }

@@ -42,28 +42,47 @@ fn fmt(v: f64) -> String {
     }
 }
 
+/// A coordinate's value: six decimals, or five significant digits where
+/// decimals would hide it (a rotor inertia of 2·10⁻⁴ kg·m²).
+fn coordinate(v: f64) -> String {
+    if v != 0.0 && (v.abs() < 1e-2 || v.abs() >= 1e6) {
+        format!("{v:.4e}")
+    } else {
+        format!("{v:.6}")
+    }
+}
+
 /// The report as Markdown.
 pub(crate) fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext, images: &[PathBuf]) -> String {
     let mut w = String::new();
-    write_heading(&mut w, space, c);
+    write_heading(&mut w, space.dimensions().len(), c);
     let (Some(found), Some(mc)) = (worst(rows, Origin::Search), worst(rows, Origin::MonteCarlo)) else {
         let _ = writeln!(w, "No arm has a value of `{}`: nothing to report.", c.objective);
         return w;
     };
-    write_verdict(&mut w, rows, found, mc, c);
-    write_worst_arm(&mut w, found, space, c);
-    write_theory(&mut w, found, c);
+    let searched = rows.iter().filter(|r| r.origin == Origin::Search).map(|r| (r.generation, r.restart));
+    write_verdict(&mut w, searched, found.objective, mc.objective, c);
+    let r = &found.record;
+    let u = space.coordinates_of(&r.sample.arm);
+    let coordinates = space.dimensions().iter().zip(&u).map(|(d, u)| (d.name.as_str(), space.arm_value(&r.sample.arm, d), d.range, *u));
+    write_worst_arm(&mut w, r.sample.index, coordinates, c);
+    write_theory(&mut w, r.stats(), r.theory, c);
+    write_images(&mut w, images);
+    w
+}
+
+/// The report's images, one line each.
+pub(crate) fn write_images(w: &mut String, images: &[PathBuf]) {
     let _ = writeln!(w);
     for p in images {
         let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let _ = writeln!(w, "![{name}]({name})");
     }
-    w
 }
 
 /// The title and the line of settings: objective, dimensions, budgets,
 /// seed, step, horizon, tail window and precision.
-fn write_heading(w: &mut String, space: &SearchSpace, c: &WorstContext) {
+pub(crate) fn write_heading(w: &mut String, dimensions: usize, c: &WorstContext) {
     match &c.design {
         None => {
             let _ = writeln!(w, "# Worst-case search: {} ({} controller)\n", c.scenario, c.controller);
@@ -76,7 +95,7 @@ fn write_heading(w: &mut String, space: &SearchSpace, c: &WorstContext) {
         w,
         "Objective `{}`, maximized over the {} dimensions the scenario's sweep samples; {} arms searched by CMA-ES and {} by plain Monte Carlo (seed {}), dt = {} s, T = {} s, tail window t ≥ {} s, {}.\n",
         c.objective,
-        space.dimensions().len(),
+        dimensions,
         c.budget,
         c.budget,
         c.seed,
@@ -87,13 +106,12 @@ fn write_heading(w: &mut String, space: &SearchSpace, c: &WorstContext) {
     );
 }
 
-/// Whether the search beat plain Monte Carlo at the same budget, and how
-/// the CMA-ES run went (generations, population, restarts).
-fn write_verdict(w: &mut String, rows: &[Evaluated], found: &Evaluated, mc: &Evaluated, c: &WorstContext) {
-    let searched: Vec<&Evaluated> = rows.iter().filter(|r| r.origin == Origin::Search).collect();
-    let generations = searched.iter().map(|r| r.generation).max().unwrap_or(0) + 1;
-    let restarts = searched.iter().map(|r| r.restart).max().unwrap_or(0);
-    let (f, m) = (found.objective, mc.objective);
+/// Whether the search's worst `f` beat plain Monte Carlo's `m` at the same
+/// budget, and how the CMA-ES run went (its rows' generations and
+/// restarts, the population).
+pub(crate) fn write_verdict(w: &mut String, searched: impl Iterator<Item = (u64, u32)>, f: f64, m: f64, c: &WorstContext) {
+    let (generations, restarts) = searched.fold((0, 0), |(g, r), (g1, r1)| (g.max(g1), r.max(r1)));
+    let generations = generations + 1;
     if f > m {
         let _ = writeln!(
             w,
@@ -125,11 +143,16 @@ fn write_verdict(w: &mut String, rows: &[Evaluated], found: &Evaluated, mc: &Eva
     );
 }
 
-/// The worst arm: its scenario file (or why there is none) and its
-/// coordinates against their ranges, marking the active bounds.
-fn write_worst_arm(w: &mut String, found: &Evaluated, space: &SearchSpace, c: &WorstContext) {
-    let r = &found.record;
-    let _ = writeln!(w, "## The worst arm (row {} of the search)\n", r.sample.index);
+/// The worst arm (row `row` of the search): its scenario file (or why
+/// there is none) and its coordinates (name, value, range, position in the
+/// range) against their ranges, marking the active bounds.
+pub(crate) fn write_worst_arm<'n>(
+    w: &mut String,
+    row: u64,
+    coordinates: impl Iterator<Item = (&'n str, f64, [f64; 2], f64)>,
+    c: &WorstContext,
+) {
+    let _ = writeln!(w, "## The worst arm (row {row} of the search)\n");
     match &c.scenario_file {
         Ok(p) => {
             let _ = writeln!(w, "Its scenario: `{}`; `rled simulate {}` reruns it and draws its trajectory.\n", p.display(), p.display());
@@ -139,10 +162,10 @@ fn write_worst_arm(w: &mut String, found: &Evaluated, space: &SearchSpace, c: &W
         }
     }
     let _ = writeln!(w, "| dimension | value | range | position in the range | bound |\n|---|---|---|---|---|");
-    let u = space.coordinates_of(&r.sample.arm);
-    let mut active = 0;
-    for (d, u) in space.dimensions().iter().zip(&u) {
-        let value = space.arm_value(&r.sample.arm, d);
+    let (mut active, mut count) = (0, 0);
+    for (name, value, range, u) in coordinates {
+        count += 1;
+        let u = &u;
         let bound = if *u <= ACTIVE_BOUND {
             "lower"
         } else if *u >= 1.0 - ACTIVE_BOUND {
@@ -151,17 +174,17 @@ fn write_worst_arm(w: &mut String, found: &Evaluated, space: &SearchSpace, c: &W
             ""
         };
         active += !bound.is_empty() as usize;
-        let _ = writeln!(w, "| `{}` | {value:.6} | [{}, {}] | {u:.3} | {bound} |", d.name, d.range[0], d.range[1]);
+        let _ =
+            writeln!(w, "| `{name}` | {} | [{}, {}] | {u:.3} | {bound} |", coordinate(value), coordinate(range[0]), coordinate(range[1]));
     }
-    let _ = writeln!(w, "\n{active} of {} coordinates sit at a bound of their range (within {ACTIVE_BOUND:e} of it).\n", u.len());
+    let _ = writeln!(w, "\n{active} of {count} coordinates sit at a bound of their range (within {ACTIVE_BOUND:e} of it).\n");
 }
 
 /// The worst arm against the theory: its own ultimate-bound prediction,
 /// the designer's box bound, the hypothesis (47)'s window and its peaks.
-fn write_theory(w: &mut String, found: &Evaluated, c: &WorstContext) {
-    let r = &found.record;
+pub(crate) fn write_theory(w: &mut String, stats: Option<&crate::sim::ArmStats>, theory: Option<Theory>, c: &WorstContext) {
     let _ = writeln!(w, "## Against the theory\n");
-    match (r.stats(), r.theory) {
+    match (stats, theory) {
         (None, _) => {
             let _ = writeln!(w, "The arm diverged: the objective counts it as +∞. Nothing of the theory can be checked on it.");
         }
@@ -216,7 +239,7 @@ fn write_theory(w: &mut String, found: &Evaluated, c: &WorstContext) {
 
 /// The plot at `path` (`search_vs_monte_carlo.png`): the best-so-far
 /// objective of both against the arms simulated.
-pub(crate) fn plots(rows: &[Evaluated], objective: &str, path: &Path) -> Result<Vec<PathBuf>, PlotError> {
+pub(crate) fn plots(rows: &[(Origin, f64)], objective: &str, path: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let curve = |origin| {
         let points: Vec<(f64, f64)> =
             best_so_far(rows, origin).into_iter().filter(|(_, v)| v.is_finite()).map(|(k, v)| (k as f64, v)).collect();

@@ -21,7 +21,7 @@ use crate::plant::chain::{ArmSpec, ChainArm, JointVec, MAX_JOINTS};
 use crate::plant::signal::Sines;
 use crate::plant::{Chain, Disturbance, JointSines, MAX_HARMONICS};
 use crate::sim::{Arm, Integration};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -105,6 +105,37 @@ pub(crate) struct ChainSampling {
     pub edot0: Option<[f64; 2]>,
 }
 
+/// The texts of the URDF and motor table a scenario's `[arm]` names: a
+/// results file's run record carries them, so that the arm it ran can be
+/// rebuilt from the file alone (`rled report`, `rled verify`, `simulate
+/// --from`), wherever the files have gone since.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ArmFiles {
+    pub urdf: String,
+    pub motors: String,
+    /// Where they were read, as absolute paths (not part of the record:
+    /// they say where a scenario written from this one finds the files).
+    #[serde(skip)]
+    pub paths: Option<(PathBuf, PathBuf)>,
+}
+
+/// Two records of the files are the same when their texts are.
+impl PartialEq for ArmFiles {
+    fn eq(&self, other: &ArmFiles) -> bool {
+        self.urdf == other.urdf && self.motors == other.motors
+    }
+}
+
+/// Where an `[arm]`'s URDF and motor table are read from.
+#[derive(Clone, Copy)]
+enum ArmFileSource<'a> {
+    /// From files; a relative path starts in this folder (None: the
+    /// working directory).
+    Folder(Option<&'a Path>),
+    /// The texts a run record carries.
+    Recorded(&'a ArmFiles),
+}
+
 /// A validated n-link scenario.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChainScenario {
@@ -113,6 +144,8 @@ pub struct ChainScenario {
     source_text: String,
     /// What `[arm]` named: a built-in's name or the URDF's path.
     arm_source: String,
+    /// The URDF and motor table read (None: a built-in arm).
+    arm_files: Option<ArmFiles>,
     nominal: ArmSpec,
     true_values: ChainValues,
     design_ranges: ChainRanges,
@@ -147,6 +180,23 @@ impl ChainScenario {
     /// `folder` is where a relative `urdf` or `motors` path starts (None:
     /// the working directory).
     pub fn parse(text: &str, file: &str, folder: Option<&Path>) -> Result<ChainScenario, ScenarioError> {
+        Self::parse_from(text, file, ArmFileSource::Folder(folder))
+    }
+
+    /// Parses the scenario a run record holds, its URDF and motor table
+    /// from the record's `files` (None: a built-in arm) rather than from disk.
+    pub fn parse_recorded(text: &str, file: &str, files: Option<&ArmFiles>) -> Result<ChainScenario, ScenarioError> {
+        match files {
+            Some(f) => Self::parse_from(text, file, ArmFileSource::Recorded(f)),
+            // No file is read for a built-in arm; a URDF arm without its
+            // files is refused by arm_from_raw's read.
+            None => {
+                Self::parse_from(text, file, ArmFileSource::Recorded(&ArmFiles { urdf: String::new(), motors: String::new(), paths: None }))
+            }
+        }
+    }
+
+    fn parse_from(text: &str, file: &str, source: ArmFileSource) -> Result<ChainScenario, ScenarioError> {
         let ck = Checker { file };
         if text.len() > MAX_SCENARIO_BYTES {
             return Err(ck.err("(file)", format!("is {} bytes; a scenario may have at most {MAX_SCENARIO_BYTES}", text.len())));
@@ -155,7 +205,7 @@ impl ChainScenario {
             let at = e.span().map(|span| toml_location(text, span.start)).unwrap_or_else(|| "(document)".into());
             ck.err(&at, e.message().to_string())
         })?;
-        let mut s = from_raw(&ck, raw, folder)?;
+        let mut s = from_raw(&ck, raw, source)?;
         s.source_text = text.to_string();
         Ok(s)
     }
@@ -175,6 +225,10 @@ impl ChainScenario {
     /// What `[arm]` named: a built-in's name or the URDF's path.
     pub fn arm_source(&self) -> &str {
         &self.arm_source
+    }
+    /// The texts of the URDF and motor table read (None: a built-in arm).
+    pub fn arm_files(&self) -> Option<&ArmFiles> {
+        self.arm_files.as_ref()
     }
     /// The nominal arm, as read.
     pub fn nominal(&self) -> &ArmSpec {
@@ -203,6 +257,10 @@ impl ChainScenario {
     /// Horizon T \[s\].
     pub fn t_end(&self) -> f64 {
         self.t_end
+    }
+    /// Start of the tail window \[s\].
+    pub fn t_tail(&self) -> f64 {
+        self.t_tail
     }
 
     /// Which controller the law is.
@@ -369,6 +427,83 @@ impl ChainScenario {
         }
     }
 
+    /// The scenario text of one arm of this scenario's sweep, run alone:
+    /// this scenario's text with `name`, the arm's parameter `values` in
+    /// `[arm.true]`, its disturbances and initial errors written out, and
+    /// the resolved step and horizon; `[sampling]` stays, since the
+    /// controller's ρ_L takes its disturbance bound from it. The values are
+    /// written as values (`{ value = [...] }`), not as scales: for about one
+    /// value in ten no scale times the nominal value gives it bit for bit.
+    pub(crate) fn single_arm_text(
+        &self,
+        values: &ChainValues,
+        disturbance: &Disturbance<f64, Chain>,
+        e0: &[f64],
+        edot0: &[f64],
+        name: &str,
+        header: &str,
+    ) -> Result<String, String> {
+        use toml::{Table, Value};
+        let mut doc: Table = self.source_text.parse().map_err(|e| format!("the scenario's own text does not parse: {e}"))?;
+        doc.insert("name".into(), name.into());
+        let truth: Table = CHAIN_PARAMS
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let joint_values = (0..self.joints()).map(|j| Value::Float(values[j][i])).collect();
+                (p.key.to_string(), Value::Table([("value".to_string(), Value::Array(joint_values))].into_iter().collect()))
+            })
+            .collect();
+        let arm = doc.get_mut("arm").and_then(Value::as_table_mut).ok_or("[arm] is not a table")?;
+        arm.insert("true".into(), Value::Table(truth));
+        // A URDF arm's files where this scenario read them, wherever the
+        // new one is written.
+        if let Some((urdf, motors)) = self.arm_files.as_ref().and_then(|f| f.paths.as_ref()) {
+            arm.insert("urdf".into(), urdf.display().to_string().into());
+            arm.insert("motors".into(), motors.display().to_string().into());
+        }
+        let harmonic = |s: &Sines<f64>, h: usize| {
+            let t: Table =
+                [("amp", s.amp[h]), ("freq", s.freq[h]), ("phase", s.phase[h])].into_iter().map(|(k, v)| (k.into(), v.into())).collect();
+            Value::Table(t)
+        };
+        let signal = |s: &JointSines<f64, Chain>| {
+            let mut t = Table::new();
+            for j in 0..self.joints() {
+                t.insert(format!("joint{}", j + 1), Value::Array((0..s.harmonics).map(|h| harmonic(&s.joint[j], h)).collect()));
+            }
+            if (0..self.joints()).any(|j| s.joint[j].bias != 0.0) {
+                t.insert("bias".into(), Value::Array((0..self.joints()).map(|j| s.joint[j].bias.into()).collect()));
+            }
+            Value::Table(t)
+        };
+        let mut written = Table::new();
+        for (key, s) in [("torque", &disturbance.torque), ("voltage", &disturbance.voltage)] {
+            if s.harmonics > 0 {
+                written.insert(key.into(), signal(s));
+            }
+        }
+        doc.remove("disturbance");
+        if !written.is_empty() {
+            doc.insert("disturbance".into(), Value::Table(written));
+        }
+        let list = |v: &[f64]| Value::Array(v.iter().map(|x| (*x).into()).collect());
+        let initial: Table = [("e0", list(e0)), ("edot0", list(edot0))].into_iter().map(|(k, v)| (k.into(), v)).collect();
+        doc.insert("initial".into(), Value::Table(initial));
+        let integration = doc.entry("integration").or_insert_with(|| Value::Table(Table::new()));
+        let integration = integration.as_table_mut().ok_or("[integration] is not a table")?;
+        for (key, v) in [("dt", self.dt), ("t_end", self.t_end), ("t_tail", self.t_tail)] {
+            integration.insert(key.into(), v.into());
+        }
+        let body = toml::to_string(&doc).map_err(|e| format!("cannot write the scenario: {e}"))?;
+        Ok(format!("{header}{body}"))
+    }
+
+    /// The values of every parameter of the single arm (`[arm.true]`).
+    pub(crate) fn true_values(&self) -> &ChainValues {
+        &self.true_values
+    }
+
     /// Whether every value lies in the design box.
     pub(crate) fn in_design_box(&self, values: &ChainValues) -> bool {
         values.iter().zip(&self.design_ranges).all(|(v, r)| v.iter().zip(r).all(|(x, r)| r[0] <= *x && *x <= r[1]))
@@ -394,11 +529,11 @@ pub(crate) fn bound_method_text(method: BoundMethod) -> &'static str {
     }
 }
 
-fn from_raw(ck: &Checker, raw: RawChainScenario, folder: Option<&Path>) -> Result<ChainScenario, ScenarioError> {
+fn from_raw(ck: &Checker, raw: RawChainScenario, source: ArmFileSource) -> Result<ChainScenario, ScenarioError> {
     if let Some(problem) = name_problem(&raw.name) {
         return Err(ck.err(&NAME.path(), format!("{problem}, got {:?}", raw.name)));
     }
-    let (nominal, arm_source) = arm_from_raw(ck, &raw.arm, folder)?;
+    let (nominal, arm_source, arm_files) = arm_from_raw(ck, &raw.arm, source)?;
     let n = nominal.links.len();
     let v_s = ck.number(&ARM_V_S, raw.arm.v_s)?;
     let nominal_values = nominal_chain_values(&nominal);
@@ -519,6 +654,7 @@ fn from_raw(ck: &Checker, raw: RawChainScenario, folder: Option<&Path>) -> Resul
         description: raw.description.clone().unwrap_or_default(),
         source_text: String::new(),
         arm_source,
+        arm_files,
         nominal,
         true_values,
         design_ranges,
@@ -551,8 +687,8 @@ fn from_raw(ck: &Checker, raw: RawChainScenario, folder: Option<&Path>) -> Resul
     Ok(s)
 }
 
-/// The nominal arm `[arm]` names, and how to name it.
-fn arm_from_raw(ck: &Checker, a: &RawArm, folder: Option<&Path>) -> Result<(ArmSpec, String), ScenarioError> {
+/// The nominal arm `[arm]` names, how to name it, and the texts it was read from.
+fn arm_from_raw(ck: &Checker, a: &RawArm, source: ArmFileSource) -> Result<(ArmSpec, String, Option<ArmFiles>), ScenarioError> {
     let gravity = match &a.gravity {
         Some(g) => {
             let g: [f64; 3] = ck.exactly("arm.gravity", g, "a vector [gx, gy, gz]")?;
@@ -566,22 +702,34 @@ fn arm_from_raw(ck: &Checker, a: &RawArm, folder: Option<&Path>) -> Result<(ArmS
     let arm_error = |key: &str, e: ArmError| ck.err(key, e.to_string());
     let resolve = |p: &str| -> PathBuf {
         let p = Path::new(p);
-        match folder {
-            Some(f) if p.is_relative() => f.join(p),
+        match source {
+            ArmFileSource::Folder(Some(f)) if p.is_relative() => f.join(p),
             _ => p.to_path_buf(),
         }
     };
     let read = |key: &str, path: &Path| -> Result<String, ScenarioError> {
-        std::fs::read_to_string(path).map_err(|e| ck.err(key, format!("cannot read {}: {e}", path.display())))
+        match source {
+            ArmFileSource::Folder(_) => {
+                std::fs::read_to_string(path).map_err(|e| ck.err(key, format!("cannot read {}: {e}", path.display())))
+            }
+            ArmFileSource::Recorded(files) => {
+                let text = if key == "arm.urdf" { &files.urdf } else { &files.motors };
+                if text.is_empty() {
+                    return Err(ck.err(key, format!("the run record does not carry {}: the arm cannot be rebuilt", path.display())));
+                }
+                Ok(text.clone())
+            }
+        }
     };
-    let (mut spec, source) = match (&a.builtin, &a.urdf) {
+    let recorded = matches!(source, ArmFileSource::Recorded(_));
+    let (mut spec, name, files) = match (&a.builtin, &a.urdf) {
         (Some(name), None) => {
             if a.motors.is_some() {
                 return Err(ck.err("arm.motors", "a built-in arm has its motors; `motors` goes with `urdf`"));
             }
             let spec = builtin(name)
                 .ok_or_else(|| ck.err("arm.builtin", format!("no built-in arm {name:?} (built-in: {})", builtin_names().join(", "))))?;
-            (spec, name.clone())
+            (spec, name.clone(), None)
         }
         (None, Some(urdf)) => {
             let urdf_path = resolve(urdf);
@@ -590,7 +738,7 @@ fn arm_from_raw(ck: &Checker, a: &RawArm, folder: Option<&Path>) -> Result<(ArmS
                 None => motors_beside(&urdf_path),
             };
             let urdf_text = read("arm.urdf", &urdf_path)?;
-            if a.motors.is_none() && !motors_path.exists() {
+            if a.motors.is_none() && !recorded && !motors_path.exists() {
                 return Err(ck.err(
                     "arm.motors",
                     format!(
@@ -603,7 +751,9 @@ fn arm_from_raw(ck: &Checker, a: &RawArm, folder: Option<&Path>) -> Result<(ArmS
             let spec =
                 arm_from_texts(&urdf_text, &urdf_path.display().to_string(), &motors_text, &motors_path.display().to_string(), gravity)
                     .map_err(|e| arm_error("arm.urdf", e))?;
-            (spec, urdf.clone())
+            let paths = (!recorded).then(|| (std::path::absolute(&urdf_path), std::path::absolute(&motors_path)));
+            let paths = paths.and_then(|(u, m)| Some((u.ok()?, m.ok()?)));
+            (spec, urdf.clone(), Some(ArmFiles { urdf: urdf_text, motors: motors_text, paths }))
         }
         (Some(_), Some(_)) => return Err(ck.err("arm", "give `builtin` or `urdf`, not both")),
         (None, None) => return Err(ck.err("arm", "names no arm: give `builtin = \"NAME\"` or `urdf = \"FILE\"`")),
@@ -612,7 +762,7 @@ fn arm_from_raw(ck: &Checker, a: &RawArm, folder: Option<&Path>) -> Result<(ArmS
     if spec.links.is_empty() || spec.links.len() > MAX_JOINTS {
         return Err(ck.err("arm", format!("has {} joints; rled runs arms of 1 to {MAX_JOINTS}", spec.links.len())));
     }
-    Ok((spec, source))
+    Ok((spec, name, files))
 }
 
 /// A number or a list of them, as TOML holds it.
@@ -701,7 +851,10 @@ fn ranges_from_raw(
 }
 
 /// Every joint's values from a table of scales: `<row> = s` for every
-/// joint, `<row> = [s1, …, sn]` one per joint; absent rows are nominal.
+/// joint, `<row> = [s1, …, sn]` one per joint, or the values themselves,
+/// `<row> = { value = [v1, …, vn] }` (as `rled` writes a sampled arm, whose
+/// values a scale times the nominal value cannot always give bit for bit);
+/// absent rows are nominal.
 fn values_from_raw(
     ck: &Checker,
     table: &str,
@@ -716,7 +869,22 @@ fn values_from_raw(
             let known: Vec<&str> = CHAIN_PARAMS.iter().map(|p| p.key).collect();
             ck.err(&key, format!("unknown parameter (known: {})", known.join(", ")))
         })?;
-        let scales = numbers(v).ok_or_else(|| ck.err(&key, "must be a scale, or one scale per joint"))?;
+        if let Some(table) = v.as_table() {
+            let values = match (table.len(), table.get("value").and_then(numbers)) {
+                (1, Some(values)) if values.len() == n => values,
+                _ => return Err(ck.err(&key, format!("a table here must be {{ value = [v1, …, v{n}] }}, one value per joint"))),
+            };
+            for (j, x) in values.into_iter().enumerate() {
+                ck.non_negative(&key, x)?;
+                // Scales of zero nominal values are zero: so are the values.
+                if nominal[j][i] == 0.0 && x != 0.0 {
+                    return Err(ck.err(&key, format!("joint {}: the nominal value is 0, so the value must be 0, got {x}", j + 1)));
+                }
+                out[j][i] = x;
+            }
+            continue;
+        }
+        let scales = numbers(v).ok_or_else(|| ck.err(&key, "must be a scale, one scale per joint, or { value = [...] }"))?;
         let scales = match scales.len() {
             1 => vec![scales[0]; n],
             len if len == n => scales,

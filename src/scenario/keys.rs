@@ -325,7 +325,7 @@ keys! {
         "in a single run, the designer bounds the torque-disturbance amplitudes by this multiple of the scenario's")
         .check(Check::AtLeastOne("the designer's bound cannot be below the disturbance"));
     ARM_BOX = Key::new(&["arm"], "box", Kind::Table, KeyDefault::Absent, "the design box, as scales of the nominal values");
-    ARM_TRUE = Key::new(&["arm"], "true", Kind::Table, KeyDefault::Absent, "the true arm of a single run, as scales of the nominal values");
+    ARM_TRUE = Key::new(&["arm"], "true", Kind::Table, KeyDefault::Absent, "the true arm of a single run, as scales of the nominal values (or a row's values themselves, `{ value = [v1, …, vn] }`)");
     ARM_BOX_SCALE = Key::new(&["arm.box", "sampling.box"], "scale", Kind::Shape("`[lo, hi]`"), KeyDefault::Value("[1, 1]"),
         "every parameter's range is its nominal value × [lo, hi]; a parameter's own key overrides it, for every joint \
          (`mass = [lo, hi]`) or joint by joint (`mass = [[lo, hi], …]`, one pair per joint)");

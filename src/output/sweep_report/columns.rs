@@ -8,7 +8,6 @@
 //! on a corrective run) is not looked up, and reads as NaN.
 
 use crate::montecarlo::results::columns as names;
-use crate::plant::PARAM_NAMES;
 use crate::sim::stats::{Scope, Stats, STATISTIC_COLUMNS};
 use crate::sim::STATISTICS;
 use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
@@ -57,7 +56,8 @@ pub(crate) struct ReportColumns {
     pub(crate) theory: TheoryColumns,
     /// The sampled inputs, in file order.
     pub(crate) inputs: Vec<Column>,
-    /// The sampled plant parameters, `p_<name>` in [`PARAM_NAMES`] order.
+    /// The sampled plant parameters, `p_<name>` in the order of the names
+    /// given to [`ReportColumns::read`].
     pub(crate) params: Vec<Column>,
 }
 
@@ -102,12 +102,15 @@ impl Table<'_> {
 
 impl ReportColumns {
     /// The columns of `batches` (whose columns are `fields`, in order), of a
-    /// run of the robust controller or not, and of a design sweep or not.
+    /// run of the robust controller or not, and of a design sweep or not;
+    /// `param_names` are the arm's parameters (the paper arm's
+    /// [`crate::plant::PARAM_NAMES`], an n-link arm's `chain_columns`).
     pub(crate) fn read<'f>(
         fields: impl IntoIterator<Item = &'f str>,
         batches: &[RecordBatch],
         robust: bool,
         design_sweep: bool,
+        param_names: &[String],
     ) -> Result<ReportColumns, MissingColumn> {
         let table = Table { batches };
         let arm = table.u64(names::ARM)?;
@@ -133,7 +136,7 @@ impl ReportColumns {
             e_ratio: theory(names::E_RATIO)?,
             v_ratio: theory(names::V_RATIO)?,
         };
-        let params = PARAM_NAMES.iter().map(|p| table.f64(&format!("{}{p}", names::PARAM_PREFIX))).collect::<Result<_, _>>()?;
+        let params = param_names.iter().map(|p| table.f64(&format!("{}{p}", names::PARAM_PREFIX))).collect::<Result<_, _>>()?;
         let inputs = fields.into_iter().filter(|n| is_input(n)).map(|n| table.f64(n)).collect::<Result<_, _>>()?;
         Ok(ReportColumns {
             design: if design_sweep { table.u64(names::DESIGN)? } else { vec![0; rows] },
@@ -153,6 +156,7 @@ impl ReportColumns {
 mod tests {
     use super::*;
     use crate::montecarlo::results::ResultsLayout;
+    use crate::plant::PARAM_NAMES;
     use arrow_array::ArrayRef;
     use arrow_schema::{DataType, Field, Schema};
     use std::collections::HashMap;
@@ -198,7 +202,8 @@ mod tests {
     }
 
     fn read(fields: &[Field], robust: bool, design_sweep: bool) -> Result<ReportColumns, MissingColumn> {
-        ReportColumns::read(fields.iter().map(|f| f.name().as_str()), &[batch(fields)], robust, design_sweep)
+        let params: Vec<String> = PARAM_NAMES.iter().map(|p| p.to_string()).collect();
+        ReportColumns::read(fields.iter().map(|f| f.name().as_str()), &[batch(fields)], robust, design_sweep, &params)
     }
 
     /// The values a column of [`batch`] holds, by name.

@@ -9,12 +9,23 @@ use crate::control::theory::Theory;
 use crate::montecarlo::results::columns as names;
 use crate::montecarlo::results::{Incomplete, ResultsFile};
 use crate::montecarlo::run_info::ArmRange;
-use crate::scenario::{DesignGrid, Scenario};
+use crate::montecarlo::run_info::RunScenario;
+use crate::plant::chain::params::chain_columns;
+use crate::plant::PARAM_NAMES;
+use crate::scenario::DesignGrid;
 use crate::sim::stats::Stats;
 
 /// The slack of the theorem check (model.md §11): rounding and the
 /// converged RK4 error, relative to the bound.
 pub(crate) const THEOREM_SLACK: f64 = 1e-6;
+
+/// At most this many sampled inputs' correlations are listed and drawn.
+pub(crate) const SHOWN_CORRELATIONS: usize = 30;
+/// An arm with at most this many parameters shows all of them beside its
+/// worst arms; one with more, the [`SHOWN_PARAMS_OF_MANY`] most correlated
+/// with the tail error.
+const SHOWN_PARAMS: usize = 12;
+const SHOWN_PARAMS_OF_MANY: usize = 8;
 
 /// Which of the designer's bounds predicts a trade-off statistic.
 #[derive(Clone, Copy)]
@@ -119,14 +130,27 @@ impl SweepReport {
     pub fn from_results(f: &ResultsFile) -> Result<SweepReport, MissingColumn> {
         let robust = f.run.controller == "robust";
         let fields = f.schema.fields().iter().map(|field| field.name().as_str());
-        let columns = ReportColumns::read(fields, &f.batches, robust, f.run.design.is_some())?;
+        let scenario = f.run.run_scenario().ok();
+        let param_names: Vec<String> = match &scenario {
+            Some(RunScenario::Chain(s)) => {
+                chain_columns(s.joints()).iter().map(|c| c.strip_prefix(names::PARAM_PREFIX).unwrap_or(c).to_string()).collect()
+            }
+            _ => PARAM_NAMES.iter().map(|p| p.to_string()).collect(),
+        };
+        let columns = ReportColumns::read(fields, &f.batches, robust, f.run.design.is_some(), &param_names)?;
         let held_at_the_end: Vec<bool> = columns.stats.t_hyp.values.iter().map(|t| t.is_finite()).collect();
-        let scenario = f.run.scenario().ok();
         // The grid that ran: the run record has it, --design overrides included.
         let grid = f.run.design.as_ref().and_then(|d| d.grid());
         let design_count = f.run.design.as_ref().map_or(1, |d| d.designs.len());
-        let designs =
-            (0..design_count).map(|d| design_report(&columns, d, scenario.as_ref(), grid.as_ref(), robust, f.run.t_tail)).collect();
+        let box_theory = |d: usize| match &scenario {
+            Some(RunScenario::Paper(s)) => match &grid {
+                Some(g) => s.with_design(g, d).box_theory(),
+                None => s.box_theory(),
+            },
+            Some(RunScenario::Chain(s)) => s.box_theory(),
+            None => None,
+        };
+        let designs = (0..design_count).map(|d| design_report(&columns, d, box_theory(d), grid.as_ref(), robust, f.run.t_tail)).collect();
         let mut report = SweepReport {
             scenario: f.run.scenario.clone(),
             controller: f.run.controller.clone(),
@@ -166,6 +190,42 @@ impl SweepReport {
             }
         }
         self.correlations.sort_by(|a, b| b.1.unwrap_or(0.0).abs().total_cmp(&a.1.unwrap_or(0.0).abs()));
+    }
+
+    /// The correlations shown, strongest first: all of them, or the
+    /// [`SHOWN_CORRELATIONS`] strongest of an arm with many inputs.
+    pub(crate) fn shown_correlations(&self) -> &[(String, Option<f64>, Option<f64>)] {
+        &self.correlations[..self.correlations.len().min(SHOWN_CORRELATIONS)]
+    }
+
+    /// The |ρ| below which a Spearman correlation over the first design's
+    /// arms is indistinguishable from none at the 95% level:
+    /// 1.96/√(n − 1), from the variance 1/(n − 1) of ρ between independent
+    /// samples and its large-sample normality.
+    pub(crate) fn correlation_noise(&self) -> f64 {
+        let n = self.designs[0].rows.len() as f64;
+        if n > 1.0 {
+            1.96 / (n - 1.0).sqrt()
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The parameters the worst-arm table shows: all of them, or, for an
+    /// arm with more than [`SHOWN_PARAMS`], those among the inputs most
+    /// correlated with the tail error (indices into a worst arm's list).
+    pub(crate) fn shown_params(&self) -> Vec<usize> {
+        let Some((_, _, _, params)) = self.worst.first() else { return Vec::new() };
+        if params.len() <= SHOWN_PARAMS {
+            return (0..params.len()).collect();
+        }
+        let name = |c: &str| c.strip_prefix(names::PARAM_PREFIX).map(str::to_string);
+        self.correlations
+            .iter()
+            .filter_map(|c| name(&c.0))
+            .filter_map(|n| params.iter().position(|p| p.0 == n))
+            .take(SHOWN_PARAMS_OF_MANY)
+            .collect()
     }
 
     /// Whether the file's arms can be held to Theorem 3.1: robust, and in
@@ -290,16 +350,12 @@ impl SweepReport {
 fn design_report(
     c: &ReportColumns,
     d: usize,
-    scenario: Option<&Scenario>,
+    box_theory: Option<Theory>,
     grid: Option<&DesignGrid>,
     robust: bool,
     t_tail: f64,
 ) -> DesignReport {
     let rows: Vec<usize> = (0..c.arm.len()).filter(|&i| c.design[i] as usize == d).collect();
-    let scenario_d = scenario.map(|s| match grid {
-        Some(g) => s.with_design(g, d),
-        None => s.clone(),
-    });
     let (t_hyp, lyap, env_hyp) = (&c.stats.t_hyp.values, &c.stats.lyap_ratio_max.values, &c.stats.envelope_hyp_ratio_max.values);
     let mut counts = Counts { arms: rows.len(), ..Default::default() };
     let mut violations = Vec::new();
@@ -333,7 +389,7 @@ fn design_report(
         }
     }
     let values = grid.map_or_else(Vec::new, |g| g.params.iter().zip(&g.designs[d]).map(|(p, v)| (p.name().to_string(), *v)).collect());
-    DesignReport { values, rows, counts, box_theory: scenario_d.as_ref().and_then(|s| s.box_theory()), violations, outside_box }
+    DesignReport { values, rows, counts, box_theory, violations, outside_box }
 }
 
 /// The five worst arms by e_tail_max, over every design.

@@ -176,10 +176,11 @@ impl SweepReport {
 
     /// The Spearman correlations of the sampled inputs.
     fn spearman_plot(&self, dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), PlotError> {
-        if !self.correlations.is_empty() {
-            let a: Vec<f64> = self.correlations.iter().map(|c| c.1.unwrap_or(0.0)).collect();
-            let b: Vec<f64> = self.correlations.iter().map(|c| c.2.unwrap_or(0.0)).collect();
-            let names: Vec<String> = self.correlations.iter().map(|c| c.0.clone()).collect();
+        let shown = self.shown_correlations();
+        if !shown.is_empty() {
+            let a: Vec<f64> = shown.iter().map(|c| c.1.unwrap_or(0.0)).collect();
+            let b: Vec<f64> = shown.iter().map(|c| c.2.unwrap_or(0.0)).collect();
+            let names: Vec<String> = shown.iter().map(|c| c.0.clone()).collect();
             let s = self.stats();
             let (with_e, with_u) = (format!("with {}", s.e_tail_max.name), format!("with {}", s.u_e_abs_max.name));
             let path = dir.join("spearman.png");

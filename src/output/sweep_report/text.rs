@@ -152,20 +152,29 @@ impl SweepReport {
         let e_tail = &self.stats().e_tail_max.name;
         let _ = writeln!(w, "## Worst arms by {e_tail}\n");
         if let Some((_, _, _, params)) = self.worst.first() {
+            let shown = self.shown_params();
+            if shown.len() < params.len() {
+                let _ = writeln!(
+                    w,
+                    "Of the arm's {} parameters, the table shows the {} most correlated with {e_tail} (below); the file's row holds every one.\n",
+                    params.len(),
+                    shown.len()
+                );
+            }
             let design = if self.designs.len() > 1 { "design | " } else { "" };
             let rerun = if self.source.is_some() { " rerun it |" } else { "" };
-            let _ =
-                writeln!(w, "| {design}arm | {e_tail} |{rerun} {} |", params.iter().map(|p| p.0.as_str()).collect::<Vec<_>>().join(" | "));
+            let names = shown.iter().map(|&k| params[k].0.as_str()).collect::<Vec<_>>().join(" | ");
+            let _ = writeln!(w, "| {design}arm | {e_tail} |{rerun} {names} |");
             let _ = writeln!(
                 w,
                 "|{}---|---|{}{}",
                 if design.is_empty() { "" } else { "---|" },
-                "---|".repeat(params.len()),
+                "---|".repeat(shown.len()),
                 if rerun.is_empty() { "" } else { "---|" }
             );
             for (d, arm, e, params) in &self.worst {
                 let lead = if design.is_empty() { String::new() } else { format!("{d} | ") };
-                let vals = params.iter().map(|p| format!("{:.4}", p.1)).collect::<Vec<_>>().join(" | ");
+                let vals = shown.iter().map(|&k| parameter_value(params[k].1)).collect::<Vec<_>>().join(" | ");
                 let command = match &self.source {
                     Some(file) if design.is_empty() => format!(" `rled simulate --from {file} --arm {arm}` |"),
                     Some(file) => format!(" `rled simulate --from {file} --arm {arm} --design {d}` |"),
@@ -179,13 +188,34 @@ impl SweepReport {
 
     fn correlations_section(&self, w: &mut String) {
         let _ = writeln!(w, "## What drives the error (Spearman rank correlation)\n");
+        let shown = self.shown_correlations();
+        if shown.len() < self.correlations.len() {
+            let _ = writeln!(w, "The {} strongest of {} sampled inputs that vary.", shown.len(), self.correlations.len());
+        }
+        let _ = writeln!(
+            w,
+            "Over {} arms, a |ρ| below {:.3} is indistinguishable from no correlation at the 95% level (1.96/√(n − 1)).\n",
+            self.designs[0].rows.len(),
+            self.correlation_noise()
+        );
         let s = self.stats();
         let _ = writeln!(w, "| sampled input | with {} | with {} |\n|---|---|---|", s.e_tail_max.name, s.u_e_abs_max.name);
         let f = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:+.3}"));
-        for (n, a, b) in &self.correlations {
+        for (n, a, b) in shown {
             let _ = writeln!(w, "| `{n}` | {} | {} |", f(*a), f(*b));
         }
         let _ = writeln!(w);
+    }
+}
+
+/// A parameter's value in the worst-arm table: four decimals, or four
+/// significant digits where decimals would hide it (a rotor inertia of
+/// 2·10⁻⁴ kg·m²).
+fn parameter_value(v: f64) -> String {
+    if v != 0.0 && (v.abs() < 1e-2 || v.abs() >= 1e5) {
+        format!("{v:.3e}")
+    } else {
+        format!("{v:.4}")
     }
 }
 
