@@ -180,14 +180,16 @@ pub(crate) fn chain_objective_names() -> Vec<String> {
     out
 }
 
-/// The objective `name` of a record: +∞ where it diverged, NaN where it
-/// has no value (a robust-only statistic of a corrective run).
-pub(crate) fn chain_objective(name: &str, record: &ChainRecord) -> f64 {
+/// The objective `name` of a record of a run of the robust controller or
+/// not: +∞ where it diverged, NaN where it has no value (a robust-only
+/// statistic, or a ratio to an ultimate bound, of a corrective run: the
+/// results file leaves those null).
+pub(crate) fn chain_objective(name: &str, record: &ChainRecord, robust: bool) -> f64 {
     let Some(stats) = record.outcome.ok() else { return f64::INFINITY };
     if let Some(k) = STATISTICS.iter().position(|s| s.column == name) {
         return stats.to_array()[k];
     }
-    let Some(t) = record.theorem.theory else { return f64::NAN };
+    let Some(t) = record.theorem.theory.filter(|_| robust) else { return f64::NAN };
     match name {
         n if n == names::R_RATIO => stats.r_tail_max / t.r_ult_pred,
         n if n == names::E_RATIO => stats.e_tail_max / t.e_ult_pred,
@@ -209,7 +211,8 @@ pub(crate) fn chain_search(
     progress: &AtomicU64,
 ) -> Vec<ChainEvaluated> {
     let space = ChainSpace::new(s, sampling);
-    let objective = |r: &ChainRecord| chain_objective(&settings.objective, r);
+    let robust = s.kind() == crate::scenario::ControllerKind::Robust;
+    let objective = |r: &ChainRecord| chain_objective(&settings.objective, r, robust);
     let lambda = settings.population as u64;
     let mut out: Vec<ChainEvaluated> = Vec::new();
     // Plain Monte Carlo: arms 0..budget of the sweep with this seed.

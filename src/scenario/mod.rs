@@ -531,7 +531,10 @@ impl Scenario {
         if let Some(dt) = dt {
             self.dt = dt;
         }
-        if let Some(t) = t_end {
+        // The tail keeps its share of a new horizon; the same horizon
+        // keeps it as it was (rescaling could move it by an ulp, and a
+        // rerun's tail by a step).
+        if let Some(t) = t_end.filter(|t| t.to_bits() != self.t_end.to_bits()) {
             self.t_end = t;
             self.t_tail = tail_fraction * t;
         }

@@ -21,10 +21,10 @@ pub(crate) const THEOREM_SLACK: f64 = 1e-6;
 
 /// At most this many sampled inputs' correlations are listed and drawn.
 pub(crate) const SHOWN_CORRELATIONS: usize = 30;
-/// An arm with at most this many parameters shows all of them beside its
-/// worst arms; one with more, the [`SHOWN_PARAMS_OF_MANY`] most correlated
-/// with the tail error.
-const SHOWN_PARAMS: usize = 12;
+/// An arm with at most this many parameters (the paper arm's 15) shows all
+/// of them beside its worst arms; one with more, the
+/// [`SHOWN_PARAMS_OF_MANY`] most correlated with the tail error.
+const SHOWN_PARAMS: usize = 16;
 const SHOWN_PARAMS_OF_MANY: usize = 8;
 
 /// Which of the designer's bounds predicts a trade-off statistic.

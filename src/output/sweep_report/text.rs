@@ -161,26 +161,30 @@ impl SweepReport {
                     shown.len()
                 );
             }
-            let design = if self.designs.len() > 1 { "design | " } else { "" };
-            let rerun = if self.source.is_some() { " rerun it |" } else { "" };
-            let names = shown.iter().map(|&k| params[k].0.as_str()).collect::<Vec<_>>().join(" | ");
-            let _ = writeln!(w, "| {design}arm | {e_tail} |{rerun} {names} |");
-            let _ = writeln!(
-                w,
-                "|{}---|---|{}{}",
-                if design.is_empty() { "" } else { "---|" },
-                "---|".repeat(shown.len()),
-                if rerun.is_empty() { "" } else { "---|" }
-            );
+            let designs = self.designs.len() > 1;
+            let mut header: Vec<&str> = Vec::new();
+            if designs {
+                header.push("design");
+            }
+            header.extend(["arm", e_tail.as_str()]);
+            if self.source.is_some() {
+                header.push("rerun it");
+            }
+            header.extend(shown.iter().map(|&k| params[k].0.as_str()));
+            let _ = writeln!(w, "| {} |\n|{}", header.join(" | "), "---|".repeat(header.len()));
             for (d, arm, e, params) in &self.worst {
-                let lead = if design.is_empty() { String::new() } else { format!("{d} | ") };
-                let vals = shown.iter().map(|&k| parameter_value(params[k].1)).collect::<Vec<_>>().join(" | ");
-                let command = match &self.source {
-                    Some(file) if design.is_empty() => format!(" `rled simulate --from {file} --arm {arm}` |"),
-                    Some(file) => format!(" `rled simulate --from {file} --arm {arm} --design {d}` |"),
-                    None => String::new(),
-                };
-                let _ = writeln!(w, "| {lead}{arm} | {e:.3e} |{command} {vals} |");
+                let mut cells: Vec<String> = Vec::new();
+                if designs {
+                    cells.push(d.to_string());
+                }
+                cells.extend([arm.to_string(), format!("{e:.3e}")]);
+                match &self.source {
+                    Some(file) if !designs => cells.push(format!("`rled simulate --from {file} --arm {arm}`")),
+                    Some(file) => cells.push(format!("`rled simulate --from {file} --arm {arm} --design {d}`")),
+                    None => {}
+                }
+                cells.extend(shown.iter().map(|&k| parameter_value(params[k].1)));
+                let _ = writeln!(w, "| {} |", cells.join(" | "));
             }
             let _ = writeln!(w);
         }
