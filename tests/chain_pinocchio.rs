@@ -4,7 +4,10 @@
 //! (rnea), the forward dynamics (aba) and the energies, on random chains of
 //! 1 to 7 revolute joints (random axes, joint origins, masses, centers of
 //! mass, physical inertia tensors, armatures, gravity) at random states, and
-//! on the paper's two-link arm (`tests/python/pinocchio_dynamics.py`).
+//! on the paper's two-link arm (`tests/python/pinocchio_dynamics.py`); and
+//! the published and built-in URDF arms end to end: `rled arm --json` on the
+//! file against Pinocchio reading the same file with its own URDF parser
+//! (`tests/python/pinocchio_urdf.py`).
 //!
 //! The Python is `RLED_PYTHON` (default `python3`), with Pinocchio (pip
 //! `pin`). Without it the test is reported as ignored, with the reason; with
@@ -245,6 +248,140 @@ fn chains_agree_with_pinocchio() -> Result<(), String> {
     }
 }
 
+/// A motor table of `n` motors with random gear ratios and rotor inertias
+/// (the only motor values M, C, G and τ depend on: the armature J_m N²).
+fn random_motor_table(rng: &mut TestRng, n: usize) -> String {
+    (0..n)
+        .map(|_| {
+            let (gear_ratio, rotor_inertia) = (rng.uniform(1.0, 150.0), rng.uniform(0.0, 3e-4));
+            format!(
+                "[[motor]]\nresistance = 1.0\ninductance = 0.01\ntorque_constant = 1.0\ngear_ratio = {gear_ratio:?}\n\
+                 rotor_inertia = {rotor_inertia:?}\nviscous = 0.0\ncoulomb = 0.0\n\n"
+            )
+        })
+        .collect()
+}
+
+/// One URDF arm at one state, through `rled arm --json`.
+struct UrdfCase {
+    label: String,
+    urdf: std::path::PathBuf,
+    motors: std::path::PathBuf,
+    ours: Value,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+}
+
+/// `rled arm URDF --motors MOTORS [--q … --qd … --qdd …] ARGS`, its stdout.
+fn rled_arm(urdf: &std::path::Path, motors: &std::path::Path, state: Option<[&[f64]; 3]>, args: &[&str]) -> Result<Vec<u8>, String> {
+    let join = |v: &[f64]| v.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(",");
+    let mut command = common::rled();
+    command.arg("arm").arg(urdf).arg("--motors").arg(motors).args(args);
+    if let Some([q, qd, qdd]) = state {
+        command.args(["--q", &join(q), "--qd", &join(qd), "--qdd", &join(qdd)]);
+    }
+    let o = command.output().map_err(|e| e.to_string())?;
+    if !o.status.success() {
+        return Err(format!("rled arm {}: {}", s(urdf), common::describe(&o)));
+    }
+    Ok(o.stdout)
+}
+
+/// The published arms (the vendored UR5 and Panda of tests/data, unchanged
+/// but for the Panda's two prismatic finger joints, welded) and every
+/// built-in arm's URDF with its own motor table; each also as rled writes
+/// it back (`rled arm --urdf`), so that Pinocchio checks that reading too.
+/// M, C, G and the RNEA torque within 1e-12 relative, at random states.
+fn urdf_arms_agree_with_pinocchio() -> Result<(), String> {
+    let dir = tmpdir("urdf-pinocchio");
+    let mut rng = TestRng(0x0AD5_EED5);
+    let read = |path: &str| std::fs::read_to_string(root().join(path)).map_err(|e| format!("{path}: {e}"));
+    let mut arms: Vec<(String, String, Option<String>)> = vec![
+        ("ur5".into(), read("tests/data/ur5/ur5_robot.urdf")?, None),
+        ("panda_fingers_welded".into(), read("tests/data/panda/panda.urdf")?.replace("type=\"prismatic\"", "type=\"fixed\""), None),
+    ];
+    for builtin in ["paper_2link", "puma560", "puma560_3axis"] {
+        arms.push((builtin.into(), read(&format!("arms/{builtin}.urdf"))?, Some(read(&format!("arms/{builtin}.motors.toml"))?)));
+    }
+    let mut cases = Vec::new();
+    for (name, text, motors) in arms {
+        let urdf = dir.join(format!("{name}.urdf"));
+        std::fs::write(&urdf, &text).map_err(|e| e.to_string())?;
+        let joints = text.matches("type=\"revolute\"").count() + text.matches("type=\"continuous\"").count();
+        let motors_path = dir.join(format!("{name}.motors.toml"));
+        std::fs::write(&motors_path, motors.unwrap_or_else(|| random_motor_table(&mut rng, joints))).map_err(|e| e.to_string())?;
+        let rewritten = dir.join(format!("{name}.rled.urdf"));
+        std::fs::write(&rewritten, rled_arm(&urdf, &motors_path, None, &["--urdf"])?).map_err(|e| e.to_string())?;
+        for _ in 0..4 {
+            let state = |rng: &mut TestRng, h: f64| (0..joints).map(|_| rng.uniform(-h, h)).collect::<Vec<f64>>();
+            let (q, qd, qdd) = (state(&mut rng, 3.0), state(&mut rng, 2.0), state(&mut rng, 5.0));
+            let stdout = rled_arm(&urdf, &motors_path, Some([&q, &qd, &qdd]), &["--json"])?;
+            let ours: Value = serde_json::from_slice(&stdout).map_err(|e| format!("rled arm {name} --json: {e}"))?;
+            for (label, path) in [(name.clone(), &urdf), (format!("{name} as rled writes it"), &rewritten)] {
+                let (q, qd, qdd) = (q.clone(), qd.clone(), qdd.clone());
+                cases.push(UrdfCase { label, urdf: path.clone(), motors: motors_path.clone(), ours: ours.clone(), q, qd, qdd });
+            }
+        }
+    }
+    let document = json!({ "cases": cases.iter().map(|c| json!({
+        "urdf": s(&c.urdf), "motors": s(&c.motors), "gravity": c.ours["gravity"], "q": c.q, "qd": c.qd, "qdd": c.qdd,
+    })).collect::<Vec<_>>() });
+    let input = dir.join("cases.json");
+    std::fs::write(&input, document.to_string()).map_err(|e| e.to_string())?;
+    let script = root().join("tests").join("python").join("pinocchio_urdf.py");
+    let o = Command::new(python()).arg(&script).arg(&input).output().map_err(|e| e.to_string())?;
+    if !o.status.success() {
+        return Err(format!("{} failed:\n{}", s(&script), String::from_utf8_lossy(&o.stderr)));
+    }
+    let answer: Value = serde_json::from_slice(&o.stdout).map_err(|e| format!("{} wrote no JSON: {e}", s(&script)))?;
+    let results = answer["results"].as_array().ok_or("no results array")?;
+    if results.len() != cases.len() {
+        return Err(format!("{} results for {} cases", results.len(), cases.len()));
+    }
+    let mut failures = Vec::new();
+    let mut largest = 0.0_f64;
+    for (case, theirs) in cases.iter().zip(results) {
+        let coriolis_floor = matrix(&theirs["mass_matrix"], "M").map_or(0.0, |m| norm(&m) * norm(&case.qd));
+        let terms = [
+            ("M", "M", "mass_matrix", 0.0),
+            ("C", "C", "coriolis_matrix", coriolis_floor),
+            ("G", "G", "gravity", 0.0),
+            ("M q̈ + C q̇ + G", "tau", "rnea", 0.0),
+        ];
+        for (what, our_key, their_key, floor) in terms {
+            let pair = |v: &Value, what: &str| if v.get(0).is_some_and(Value::is_array) { matrix(v, what) } else { numbers(v, what) };
+            match (pair(&case.ours[our_key], our_key), pair(&theirs[their_key], their_key)) {
+                (Ok(ours), Ok(theirs)) if ours.len() == theirs.len() => {
+                    let d = difference_norm(&ours, &theirs) / norm(&theirs).max(floor);
+                    largest = largest.max(d);
+                    if d.is_nan() || d > TOLERANCE {
+                        failures.push(format!("{}: {what} off by {d:e} relative:\n  ours   {ours:?}\n  theirs {theirs:?}", case.label));
+                    }
+                }
+                (Ok(ours), Ok(theirs)) => {
+                    failures.push(format!("{}: {what} has {} entries, Pinocchio's {}", case.label, ours.len(), theirs.len()))
+                }
+                (Err(e), _) | (_, Err(e)) => failures.push(format!("{}: {e}", case.label)),
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    eprintln!("{} URDF cases: largest relative difference from Pinocchio {}: {largest:.1e}", cases.len(), answer["pinocchio"]);
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("{} of the comparisons fail:\n{}", failures.len(), failures.join("\n")))
+    }
+}
+
 fn main() -> std::process::ExitCode {
-    common::run_requiring(missing(), "RLED_REQUIRE_PYTHON", vec![("chains_agree_with_pinocchio", chains_agree_with_pinocchio)])
+    common::run_requiring(
+        missing(),
+        "RLED_REQUIRE_PYTHON",
+        vec![
+            ("chains_agree_with_pinocchio", chains_agree_with_pinocchio),
+            ("urdf_arms_agree_with_pinocchio", urdf_arms_agree_with_pinocchio),
+        ],
+    )
 }
