@@ -376,39 +376,43 @@ impl<T: Real> ChainArm<T> {
     /// the armature in D_i = S_iᵀ U_i + J_m N² (as Pinocchio's `aba`).
     #[inline(always)]
     pub(crate) fn forward_dynamics_aba(&self, kin: &Kinematics<T>, qd: &JointVec<T>, tau: &JointVec<T>) -> JointVec<T> {
-        let zero_inertia = ArticulatedInertia { angular: zero33(), coupling: zero33(), linear: zero33() };
-        let mut articulated = [zero_inertia; MAX_JOINTS];
         let mut bias_forces = [Force::zero(); MAX_JOINTS];
         let mut velocity_products = [Motion::zero(); MAX_JOINTS];
-        // Pass 1: v_i, c_i = v_i × v_J, I^A_i = I_i, p^A_i = v_i ×* I_i v_i.
+        // Pass 1: v_i, c_i = v_i × v_J, p_i = v_i ×* I_i v_i.
         let mut velocity = Motion::zero();
         for i in 0..self.n {
             let (x, joint) = (&kin.parent_to_joint[i], &self.joints[i]);
             let joint_velocity = Motion::about_axis(joint.axis, qd[i]);
             velocity = x.apply_motion(velocity).add(joint_velocity);
             velocity_products[i] = velocity.cross_motion(joint_velocity);
-            let inertia = joint.spatial_inertia();
-            articulated[i] = ArticulatedInertia::from_rigid(&inertia);
-            bias_forces[i] = velocity.cross_force(inertia.mul_motion(velocity));
+            bias_forces[i] = velocity.cross_force(joint.spatial_inertia().mul_motion(velocity));
         }
         // Pass 2, inward: U_i, D_i, u_i, and the articulated inertia and
-        // bias force that link i's subtree presents to its parent.
+        // bias force that link i's subtree presents to its parent. In a
+        // serial chain link i + 1 is link i's only child, so I^A_i = I_i +
+        // (what link i + 1 presents) is carried as one running value, not
+        // an array of them.
         let mut u_vectors = [Force::zero(); MAX_JOINTS];
         let mut inv_d = JointVec::zero();
         let mut u_scalars = JointVec::zero();
+        let mut presented: Option<(ArticulatedInertia<T>, Force<T>)> = None;
         for i in (0..self.n).rev() {
             let joint = &self.joints[i];
-            let u = articulated[i].mul_axis(joint.axis);
+            let mut articulated = ArticulatedInertia::from_rigid(&joint.spatial_inertia());
+            let mut bias_force = bias_forces[i];
+            if let Some((inertia, force)) = &presented {
+                articulated = articulated.add_articulated(inertia);
+                bias_force = bias_force.add(*force);
+            }
+            let u = articulated.mul_axis(joint.axis);
             let inv = T::one() / (dot3(joint.axis, u.moment) + joint.armature);
-            let joint_force = tau[i] - dot3(joint.axis, bias_forces[i].moment);
+            let joint_force = tau[i] - dot3(joint.axis, bias_force.moment);
             (u_vectors[i], inv_d[i], u_scalars[i]) = (u, inv, joint_force);
             if i > 0 {
-                let projected = articulated[i].sub_outer(u, inv);
-                let carried = bias_forces[i].add(projected.mul_motion(velocity_products[i])).add(u.scale(joint_force * inv));
+                let projected = articulated.sub_outer(u, inv);
+                let carried = bias_force.add(projected.mul_motion(velocity_products[i])).add(u.scale(joint_force * inv));
                 let x = &kin.parent_to_joint[i];
-                let parent_inertia = x.transpose_apply_articulated(&projected);
-                articulated[i - 1] = articulated[i - 1].add_articulated(&parent_inertia);
-                bias_forces[i - 1] = bias_forces[i - 1].add(x.transpose_apply_force(carried));
+                presented = Some((x.transpose_apply_articulated(&projected), x.transpose_apply_force(carried)));
             }
         }
         // Pass 3, outward: a'_i = X a_λ + c_i, q̈_i = D⁻¹(u_i − U_iᵀ a'_i), a_i = a'_i + S q̈_i.
@@ -518,11 +522,7 @@ mod tests {
 
     impl TestRng {
         fn next_u64(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
+            crate::numeric::splitmix64(&mut self.0)
         }
         /// Uniform in [lo, hi).
         fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
