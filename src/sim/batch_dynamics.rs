@@ -4,8 +4,7 @@
 //! `scripts/pinocchio_peer.py`): the step loop computes the same q̈ inside
 //! each RK4 stage.
 
-use super::engine::runnable;
-use crate::numeric::lanes::{self, Lanes};
+use crate::numeric::lanes::{self, dispatch_lanes, Lanes};
 use crate::numeric::SimdPath;
 use crate::plant::chain::{ChainArm, JointVec, MAX_JOINTS};
 use rayon::prelude::*;
@@ -35,7 +34,7 @@ pub(crate) fn forward_dynamics_batch(
     algorithm: ForwardDynamics,
     states: &[JointState],
 ) -> Vec<[f64; MAX_JOINTS]> {
-    let width = match runnable(path) {
+    let width = match path.runnable() {
         SimdPath::Avx512 => 8,
         SimdPath::Avx2 => 4,
         SimdPath::Neon => 2,
@@ -51,26 +50,12 @@ pub(crate) fn forward_dynamics_batch(
 
 /// One task: its states in lane groups of the path's width.
 fn task(path: SimdPath, arm: &ChainArm<f64>, algorithm: ForwardDynamics, states: &[JointState], out: &mut [[f64; MAX_JOINTS]]) {
-    #[allow(unused_macros)]
-    macro_rules! on_path {
-        ($features:literal, $f64s:ty) => {{
-            #[target_feature(enable = $features)]
-            fn wide<L: Lanes>(arm: &ChainArm<f64>, algorithm: ForwardDynamics, states: &[JointState], out: &mut [[f64; MAX_JOINTS]]) {
-                task_body::<L>(arm, algorithm, states, out)
-            }
-            // SAFETY: the CPU has the path's instructions (`runnable`).
-            unsafe { wide::<$f64s>(arm, algorithm, states, out) }
-        }};
-    }
-    match runnable(path) {
-        #[cfg(target_arch = "x86_64")]
-        SimdPath::Avx512 => on_path!("avx512f,avx512dq,avx2,fma", lanes::F64x8),
-        #[cfg(target_arch = "x86_64")]
-        SimdPath::Avx2 => on_path!("avx2,fma", lanes::F64x4),
-        #[cfg(target_arch = "aarch64")]
-        SimdPath::Neon => on_path!("neon", lanes::F64x2),
-        _ => task_body::<f64>(arm, algorithm, states, out),
-    }
+    dispatch_lanes!(
+        path,
+        [lanes::F64x8, lanes::F64x4, lanes::F64x2, f64],
+        <> (arm: &ChainArm<f64>, algorithm: ForwardDynamics, states: &[JointState], out: &mut [[f64; MAX_JOINTS]]) -> (),
+        task_body
+    )
 }
 
 #[inline(always)]

@@ -23,7 +23,7 @@ use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
 use crate::control::{monitor, Controller, ErrorState, Signals};
 #[allow(unused_imports)]
-use crate::numeric::lanes;
+use crate::numeric::lanes::{self, dispatch_lanes};
 use crate::numeric::{JointVector, Lanes, Real, SimdPath};
 use crate::plant::{ArmKind, ArmModel, Reference};
 
@@ -357,19 +357,10 @@ impl Precision {
     }
 }
 
-/// `path` where the CPU runs it, else the scalar path.
-pub(super) fn runnable(path: SimdPath) -> SimdPath {
-    if path.supported() {
-        path
-    } else {
-        SimdPath::Scalar
-    }
-}
-
 /// Arms per group of [`run_group`] in this precision on `path` (one where
 /// the CPU lacks it: the scalar path is taken).
 pub fn group_width(precision: Precision, path: SimdPath) -> usize {
-    let (f64s, f32s) = runnable(path).widths();
+    let (f64s, f32s) = path.runnable().widths();
     match precision {
         Precision::F64 => f64s,
         Precision::F32 => f32s,
@@ -396,41 +387,15 @@ pub fn run_group<K: ArmKind>(
 ) -> Vec<Outcome<ArmStats>> {
     assert!(arms.len() <= chunk_width(precision, path));
     let (c, a, th) = (controllers, arms, theories);
-    /// The group body compiled with a path's instructions, on its f64 or
-    /// f32 lane type.
-    #[allow(unused_macros)]
-    macro_rules! on_path {
-        ($features:literal, $f64s:ty, $f32s:ty) => {{
-            #[target_feature(enable = $features)]
-            fn wide<L: Lanes, K: ArmKind>(
-                c: &[Controller<f64, K>],
-                a: &[Arm<f64, K>],
-                integ: &Integration,
-                th: &[Option<Theory>],
-            ) -> Vec<Outcome<ArmStats>> {
-                run_groups_body::<L, K>(c, a, integ, th)
-            }
-            // SAFETY: the CPU has the path's instructions (`runnable`).
-            unsafe {
-                match precision {
-                    Precision::F64 => wide::<$f64s, K>(c, a, integ, th),
-                    Precision::F32 => wide::<$f32s, K>(c, a, integ, th),
-                }
-            }
-        }};
-    }
-    match runnable(path) {
-        #[cfg(target_arch = "x86_64")]
-        SimdPath::Avx512 => on_path!("avx512f,avx512dq,avx2,fma", lanes::F64x8, lanes::F32x16),
-        #[cfg(target_arch = "x86_64")]
-        SimdPath::Avx2 => on_path!("avx2,fma", lanes::F64x4, lanes::F32x8),
-        #[cfg(target_arch = "aarch64")]
-        SimdPath::Neon => on_path!("neon", lanes::F64x2, lanes::F32x4),
-        _ => match precision {
-            Precision::F64 => run_groups_body::<f64, K>(c, a, integ, th),
-            // The model and controller rounded to f32, the statistics in f64.
-            Precision::F32 => run_groups_body::<f32, K>(c, a, integ, th),
-        },
+    match precision {
+        Precision::F64 => run_group_f64(path, c, a, integ, th),
+        // The model and controller rounded to f32, the statistics in f64.
+        Precision::F32 => dispatch_lanes!(
+            path,
+            [lanes::F32x16, lanes::F32x8, lanes::F32x4, f32],
+            <K: ArmKind> (c: &[Controller<f64, K>], a: &[Arm<f64, K>], integ: &Integration, th: &[Option<Theory>]) -> Vec<Outcome<ArmStats>>,
+            run_groups_body
+        ),
     }
 }
 
@@ -447,29 +412,10 @@ pub(crate) fn run_group_f64<K: ArmKind>(
 ) -> Vec<Outcome<ArmStats>> {
     assert!(arms.len() <= chunk_width(Precision::F64, path));
     let (c, a, th) = (controllers, arms, theories);
-    #[allow(unused_macros)]
-    macro_rules! on_path {
-        ($features:literal, $f64s:ty) => {{
-            #[target_feature(enable = $features)]
-            fn wide<L: Lanes, K: ArmKind>(
-                c: &[Controller<f64, K>],
-                a: &[Arm<f64, K>],
-                integ: &Integration,
-                th: &[Option<Theory>],
-            ) -> Vec<Outcome<ArmStats>> {
-                run_groups_body::<L, K>(c, a, integ, th)
-            }
-            // SAFETY: the CPU has the path's instructions (`runnable`).
-            unsafe { wide::<$f64s, K>(c, a, integ, th) }
-        }};
-    }
-    match runnable(path) {
-        #[cfg(target_arch = "x86_64")]
-        SimdPath::Avx512 => on_path!("avx512f,avx512dq,avx2,fma", lanes::F64x8),
-        #[cfg(target_arch = "x86_64")]
-        SimdPath::Avx2 => on_path!("avx2,fma", lanes::F64x4),
-        #[cfg(target_arch = "aarch64")]
-        SimdPath::Neon => on_path!("neon", lanes::F64x2),
-        _ => run_groups_body::<f64, K>(c, a, integ, th),
-    }
+    dispatch_lanes!(
+        path,
+        [lanes::F64x8, lanes::F64x4, lanes::F64x2, f64],
+        <K: ArmKind> (c: &[Controller<f64, K>], a: &[Arm<f64, K>], integ: &Integration, th: &[Option<Theory>]) -> Vec<Outcome<ArmStats>>,
+        run_groups_body
+    )
 }

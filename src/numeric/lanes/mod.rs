@@ -135,6 +135,15 @@ impl SimdPath {
         }
     }
 
+    /// The path where this CPU runs it, else the scalar path.
+    pub(crate) fn runnable(self) -> SimdPath {
+        if self.supported() {
+            self
+        } else {
+            SimdPath::Scalar
+        }
+    }
+
     /// Whether this CPU runs the path.
     pub fn supported(self) -> bool {
         match self {
@@ -816,6 +825,48 @@ mod avx2;
 mod avx512;
 #[cfg(target_arch = "aarch64")]
 mod neon;
+
+/// Calls `$body::<L, G…>(args…)`, an `#[inline(always)]` function generic
+/// over the lane type L, inside a function compiled with the instructions
+/// of `$path` where the CPU has them (`SimdPath::runnable`: the scalar body
+/// where it lacks them), on that path's lane type of the list `[avx512,
+/// avx2, neon, scalar]`. The caller's generic parameters G (with one bound
+/// each) and the arguments' types are repeated for the compiled function:
+///
+/// `dispatch_lanes!(path, [F64x8, F64x4, F64x2, f64], <K: ArmKind> (c: &[Controller<f64, K>], …) -> Vec<…>, body)`
+macro_rules! dispatch_lanes {
+    (
+        $path:expr, [$avx512:ty, $avx2:ty, $neon:ty, $scalar:ty],
+        <$($g:ident: $bound:path),*> ($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty, $body:ident
+    ) => {{
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
+        fn avx512<$($g: $bound),*>($($arg: $ty),*) -> $ret {
+            $body::<$avx512 $(, $g)*>($($arg),*)
+        }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        fn avx2<$($g: $bound),*>($($arg: $ty),*) -> $ret {
+            $body::<$avx2 $(, $g)*>($($arg),*)
+        }
+        #[cfg(target_arch = "aarch64")]
+        #[target_feature(enable = "neon")]
+        fn neon<$($g: $bound),*>($($arg: $ty),*) -> $ret {
+            $body::<$neon $(, $g)*>($($arg),*)
+        }
+        match $crate::numeric::SimdPath::runnable($path) {
+            // SAFETY (each wide arm): the CPU has the path's instructions (`runnable`).
+            #[cfg(target_arch = "x86_64")]
+            $crate::numeric::SimdPath::Avx512 => unsafe { avx512($($arg),*) },
+            #[cfg(target_arch = "x86_64")]
+            $crate::numeric::SimdPath::Avx2 => unsafe { avx2($($arg),*) },
+            #[cfg(target_arch = "aarch64")]
+            $crate::numeric::SimdPath::Neon => unsafe { neon($($arg),*) },
+            _ => $body::<$scalar $(, $g)*>($($arg),*),
+        }
+    }};
+}
+pub(crate) use dispatch_lanes;
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) use avx2::{F32x8, F64x4};
