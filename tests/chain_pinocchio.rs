@@ -215,13 +215,12 @@ fn compare(index: usize, case: &Case, ours: &ChainTerms, theirs: &Value, worst: 
     failures
 }
 
-fn chains_agree_with_pinocchio() -> Result<(), String> {
-    let cases = cases();
-    let dir = tmpdir("chain-pinocchio");
+/// `tests/python/SCRIPT` on `{"cases": cases}` written to `dir`: Pinocchio's
+/// version and its result for each case, in case order.
+fn pinocchio(dir: &std::path::Path, script: &str, cases: Vec<Value>) -> Result<(String, Vec<Value>), String> {
     let input = dir.join("cases.json");
-    let document = json!({ "cases": cases.iter().map(case_json).collect::<Vec<_>>() });
-    std::fs::write(&input, document.to_string()).map_err(|e| e.to_string())?;
-    let script = root().join("tests").join("python").join("pinocchio_dynamics.py");
+    std::fs::write(&input, json!({ "cases": cases }).to_string()).map_err(|e| e.to_string())?;
+    let script = root().join("tests").join("python").join(script);
     let o = Command::new(python()).arg(&script).arg(&input).output().map_err(|e| e.to_string())?;
     if !o.status.success() {
         return Err(format!("{} failed:\n{}", s(&script), String::from_utf8_lossy(&o.stderr)));
@@ -231,15 +230,22 @@ fn chains_agree_with_pinocchio() -> Result<(), String> {
     if results.len() != cases.len() {
         return Err(format!("{} results for {} cases", results.len(), cases.len()));
     }
+    Ok((answer["pinocchio"].to_string(), results.clone()))
+}
+
+fn chains_agree_with_pinocchio() -> Result<(), String> {
+    let cases = cases();
+    let dir = tmpdir("chain-pinocchio");
+    let (version, results) = pinocchio(&dir, "pinocchio_dynamics.py", cases.iter().map(case_json).collect())?;
     let mut worst = BTreeMap::new();
     let mut failures = Vec::new();
     for (index, (case, theirs)) in cases.iter().zip(results).enumerate() {
         let ours = chain_terms(&case.spec, &case.q, &case.qd, &case.qdd, &case.tau);
-        failures.extend(compare(index, case, &ours, theirs, &mut worst));
+        failures.extend(compare(index, case, &ours, &theirs, &mut worst));
     }
     let _ = std::fs::remove_dir_all(&dir);
     let worst: Vec<String> = worst.iter().map(|(what, d)| format!("{what} {d:.1e}")).collect();
-    eprintln!("largest relative differences from Pinocchio {}: {}", answer["pinocchio"], worst.join(", "));
+    eprintln!("largest relative differences from Pinocchio {version}: {}", worst.join(", "));
     if failures.is_empty() {
         eprintln!("{} cases agree with Pinocchio within {TOLERANCE:e}", cases.len());
         Ok(())
@@ -324,21 +330,11 @@ fn urdf_arms_agree_with_pinocchio() -> Result<(), String> {
             }
         }
     }
-    let document = json!({ "cases": cases.iter().map(|c| json!({
-        "urdf": s(&c.urdf), "motors": s(&c.motors), "gravity": c.ours["gravity"], "q": c.q, "qd": c.qd, "qdd": c.qdd,
-    })).collect::<Vec<_>>() });
-    let input = dir.join("cases.json");
-    std::fs::write(&input, document.to_string()).map_err(|e| e.to_string())?;
-    let script = root().join("tests").join("python").join("pinocchio_urdf.py");
-    let o = Command::new(python()).arg(&script).arg(&input).output().map_err(|e| e.to_string())?;
-    if !o.status.success() {
-        return Err(format!("{} failed:\n{}", s(&script), String::from_utf8_lossy(&o.stderr)));
-    }
-    let answer: Value = serde_json::from_slice(&o.stdout).map_err(|e| format!("{} wrote no JSON: {e}", s(&script)))?;
-    let results = answer["results"].as_array().ok_or("no results array")?;
-    if results.len() != cases.len() {
-        return Err(format!("{} results for {} cases", results.len(), cases.len()));
-    }
+    let cases_json = cases
+        .iter()
+        .map(|c| json!({"urdf": s(&c.urdf), "motors": s(&c.motors), "gravity": c.ours["gravity"], "q": c.q, "qd": c.qd, "qdd": c.qdd}))
+        .collect();
+    let (version, results) = pinocchio(&dir, "pinocchio_urdf.py", cases_json)?;
     let mut failures = Vec::new();
     let mut largest = 0.0_f64;
     for (case, theirs) in cases.iter().zip(results) {
@@ -367,7 +363,7 @@ fn urdf_arms_agree_with_pinocchio() -> Result<(), String> {
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    eprintln!("{} URDF cases: largest relative difference from Pinocchio {}: {largest:.1e}", cases.len(), answer["pinocchio"]);
+    eprintln!("{} URDF cases: largest relative difference from Pinocchio {version}: {largest:.1e}", cases.len());
     if failures.is_empty() {
         Ok(())
     } else {

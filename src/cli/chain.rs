@@ -188,19 +188,7 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     let path = match &a.out {
         Some(out) => out.clone(),
         None => {
-            let mut name = s.name().to_string();
-            if a.arms.is_some() && arms != sampling.arms {
-                name.push_str(&format!("-arms{arms}"));
-            }
-            if a.seed.is_some() && seed != sampling.seed {
-                name.push_str(&format!("-seed{seed}"));
-            }
-            if let Some(t) = a.horizon.t_end {
-                name.push_str(&format!("-T{t}"));
-            }
-            if let Some(dt) = a.horizon.dt {
-                name.push_str(&format!("-dt{dt}"));
-            }
+            let name = super::sweep::output_stem(s.name(), a, (arms, sampling.arms), (seed, sampling.seed));
             PathBuf::from("results").join(format!("{name}.arrow"))
         }
     };

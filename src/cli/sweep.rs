@@ -64,16 +64,15 @@ fn parse_shard(text: &str) -> Result<Shard> {
     Shard::parse(text).map_err(|e| UsageError(e.to_string()).into())
 }
 
-/// `results/<name>.arrow`, with every setting that differs from the
-/// scenario's own in the name, so that runs with overrides never collide
-/// with the scenario's default run (or with each other).
-fn default_output(scenario: &Scenario, a: &SweepArgs, runner: &Runner, shard: Option<Shard>, arms: u64, seed: u64) -> PathBuf {
-    let sampling = scenario.sampling().expect("a sweep scenario");
-    let mut name = scenario.name().to_string();
-    if a.arms.is_some() && arms != sampling.default_arms() {
+/// The scenario's name with the sweep's overrides of its arm count (arms,
+/// the scenario's), seed (seed, the scenario's), horizon and step: the
+/// start of every sweep's default output name (both arm kinds).
+pub(super) fn output_stem(scenario: &str, a: &SweepArgs, (arms, default_arms): (u64, u64), (seed, default_seed): (u64, u64)) -> String {
+    let mut name = scenario.to_string();
+    if a.arms.is_some() && arms != default_arms {
         name.push_str(&format!("-arms{arms}"));
     }
-    if a.seed.is_some() && seed != sampling.seed {
+    if a.seed.is_some() && seed != default_seed {
         name.push_str(&format!("-seed{seed}"));
     }
     if let Some(t) = a.horizon.t_end {
@@ -82,6 +81,15 @@ fn default_output(scenario: &Scenario, a: &SweepArgs, runner: &Runner, shard: Op
     if let Some(dt) = a.horizon.dt {
         name.push_str(&format!("-dt{dt}"));
     }
+    name
+}
+
+/// `results/<name>.arrow`, with every setting that differs from the
+/// scenario's own in the name, so that runs with overrides never collide
+/// with the scenario's default run (or with each other).
+fn default_output(scenario: &Scenario, a: &SweepArgs, runner: &Runner, shard: Option<Shard>, arms: u64, seed: u64) -> PathBuf {
+    let sampling = scenario.sampling().expect("a sweep scenario");
+    let mut name = output_stem(scenario.name(), a, (arms, sampling.default_arms()), (seed, sampling.seed));
     if runner.backend() != "cpu" {
         name.push_str(&format!("-{}", runner.backend()));
     }

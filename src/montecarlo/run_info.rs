@@ -158,53 +158,49 @@ impl RunScenario {
 impl RunInfo {
     /// What every file of a scenario's runs records, the rest left empty.
     pub fn new(command: Command, scenario: &Scenario, precision: Precision, backend: &str, adapter: &str) -> RunInfo {
-        RunInfo {
-            command,
-            version: env!("CARGO_PKG_VERSION").to_string(),
-            scenario: scenario.name().to_string(),
-            scenario_text: scenario.source_text().to_string(),
-            controller: scenario.kind().name().to_string(),
-            arms: None,
-            seed: None,
-            method: None,
-            arm_range: None,
-            design: None,
-            dt: scenario.dt(),
-            t_end: scenario.t_end(),
-            t_tail: scenario.t_tail(),
-            divergence_limit: scenario.divergence_limit(),
-            precision: precision.name().to_string(),
-            backend: backend.to_string(),
-            adapter: adapter.to_string(),
-            save_every: None,
-            arm_files: None,
-        }
+        let horizon = [scenario.dt(), scenario.t_end(), scenario.t_tail(), scenario.divergence_limit()];
+        let recorded = (scenario.name(), scenario.source_text(), scenario.kind().name(), horizon);
+        Self::blank(command, recorded, precision, backend, adapter, None)
     }
 
     /// What every file of an n-link scenario's runs records, the rest left
     /// empty (f64 on the CPU: the only way an n-link arm runs so far).
     pub fn for_chain(command: Command, scenario: &ChainScenario, adapter: &str) -> RunInfo {
-        let integ = scenario.integration();
+        let horizon = [scenario.dt(), scenario.t_end(), scenario.t_tail(), scenario.integration().divergence_limit];
+        let recorded = (scenario.name(), scenario.source_text(), scenario.kind().name(), horizon);
+        Self::blank(command, recorded, Precision::F64, "cpu", adapter, scenario.arm_files().cloned())
+    }
+
+    /// The record of a scenario given as (name, text, controller, [dt,
+    /// t_end, t_tail, divergence limit]), the sweep fields left empty.
+    fn blank(
+        command: Command,
+        (name, text, controller, [dt, t_end, t_tail, divergence_limit]): (&str, &str, &str, [f64; 4]),
+        precision: Precision,
+        backend: &str,
+        adapter: &str,
+        arm_files: Option<ArmFiles>,
+    ) -> RunInfo {
         RunInfo {
             command,
             version: env!("CARGO_PKG_VERSION").to_string(),
-            scenario: scenario.name().to_string(),
-            scenario_text: scenario.source_text().to_string(),
-            controller: scenario.kind().name().to_string(),
+            scenario: name.to_string(),
+            scenario_text: text.to_string(),
+            controller: controller.to_string(),
             arms: None,
             seed: None,
             method: None,
             arm_range: None,
             design: None,
-            dt: scenario.dt(),
-            t_end: scenario.t_end(),
-            t_tail: scenario.t_tail(),
-            divergence_limit: integ.divergence_limit,
-            precision: Precision::F64.name().to_string(),
-            backend: "cpu".to_string(),
+            dt,
+            t_end,
+            t_tail,
+            divergence_limit,
+            precision: precision.name().to_string(),
+            backend: backend.to_string(),
             adapter: adapter.to_string(),
             save_every: None,
-            arm_files: scenario.arm_files().cloned(),
+            arm_files,
         }
     }
 

@@ -14,3 +14,14 @@ pub use lanes::{Lanes, SimdPath};
 pub use real::{Real, M2, V2};
 pub(crate) use vector::{build_array, map_array};
 pub use vector::{JointMatrix, JointVector, MatN, VecN};
+
+/// SplitMix64 (Steele, Lea & Flood, OOPSLA 2014): the next number of the
+/// small deterministic generator the unit tests draw their random arms from.
+#[cfg(test)]
+pub(crate) fn splitmix64(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}

@@ -7,6 +7,7 @@
 
 use super::arm::{arm_from_texts, builtin, builtin_names, motors_beside, ArmError, DEFAULT_GRAVITY};
 use super::keys::*;
+use super::override_horizon;
 use super::raw::{RawController, RawHarmonic, RawInitial, RawInitialRanges, RawIntegration, RawSignalRanges};
 use super::validate::{
     arm_count, check_integration_values, initial_ranges, name_problem, robust_from_raw, sampling_method, signal_ranges, toml_location,
@@ -279,17 +280,7 @@ impl ChainScenario {
     /// Applies command-line overrides of dt and T (the tail keeps its share
     /// of the horizon) and re-validates.
     pub fn with_overrides(mut self, dt: Option<f64>, t_end: Option<f64>) -> Result<ChainScenario, ScenarioError> {
-        let tail_fraction = self.t_tail / self.t_end;
-        if let Some(dt) = dt {
-            self.dt = dt;
-        }
-        // The tail keeps its share of a new horizon; the same horizon
-        // keeps it as it was (rescaling could move it by an ulp, and a
-        // rerun's tail by a step).
-        if let Some(t) = t_end.filter(|t| t.to_bits() != self.t_end.to_bits()) {
-            self.t_end = t;
-            self.t_tail = tail_fraction * t;
-        }
+        override_horizon([&mut self.dt, &mut self.t_end, &mut self.t_tail], dt, t_end);
         let name = format!("scenario {} (command-line overrides)", self.name);
         let ck = Checker { file: &name };
         check_integration_values(&ck, self.dt, self.t_end, &mut self.t_tail, self.divergence_limit, false)?;

@@ -330,6 +330,21 @@ pub struct Scenario {
     design: Option<DesignGrid>,
 }
 
+/// Command-line overrides of dt and T on a scenario's [dt, T, t_tail]
+/// (both arm kinds): the tail keeps its share of a new horizon, and the
+/// same horizon keeps it as it was (rescaling could move it by an ulp, and
+/// a rerun's tail by a step). The caller re-validates.
+pub(crate) fn override_horizon([dt, t_end, t_tail]: [&mut f64; 3], new_dt: Option<f64>, new_t_end: Option<f64>) {
+    let tail_fraction = *t_tail / *t_end;
+    if let Some(new_dt) = new_dt {
+        *dt = new_dt;
+    }
+    if let Some(t) = new_t_end.filter(|t| t.to_bits() != t_end.to_bits()) {
+        *t_end = t;
+        *t_tail = tail_fraction * t;
+    }
+}
+
 impl Scenario {
     /// The scenario's name; it names the output folder `results/<name>/`.
     pub fn name(&self) -> &str {
@@ -527,17 +542,7 @@ impl Scenario {
     /// Applies command-line overrides of dt and T (the tail keeps its share
     /// of the horizon) and re-validates.
     pub fn with_overrides(mut self, dt: Option<f64>, t_end: Option<f64>) -> Result<Scenario, ScenarioError> {
-        let tail_fraction = self.t_tail / self.t_end;
-        if let Some(dt) = dt {
-            self.dt = dt;
-        }
-        // The tail keeps its share of a new horizon; the same horizon
-        // keeps it as it was (rescaling could move it by an ulp, and a
-        // rerun's tail by a step).
-        if let Some(t) = t_end.filter(|t| t.to_bits() != self.t_end.to_bits()) {
-            self.t_end = t;
-            self.t_tail = tail_fraction * t;
-        }
+        override_horizon([&mut self.dt, &mut self.t_end, &mut self.t_tail], dt, t_end);
         let name = format!("scenario {} (command-line overrides)", self.name);
         validate::check_integration(&mut self, &name, false)?;
         Ok(self)

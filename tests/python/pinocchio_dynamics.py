@@ -66,11 +66,13 @@ def evaluate(case):
     }
 
 
-def main():
+def run(evaluate_case):
+    """Reads the cases of the file named by argv[1] and writes
+    {"pinocchio": version, "results": [evaluate_case(case), ...]}."""
     with open(sys.argv[1], encoding="utf-8") as f:
         cases = json.load(f)["cases"]
-    json.dump({"pinocchio": pin.__version__, "results": [evaluate(case) for case in cases]}, sys.stdout)
+    json.dump({"pinocchio": pin.__version__, "results": [evaluate_case(case) for case in cases]}, sys.stdout)
 
 
 if __name__ == "__main__":
-    main()
+    run(evaluate)

@@ -17,12 +17,11 @@ Pinocchio's model.armature. Continuous joints take (cos q, sin q) in
 Pinocchio's configuration vector.
 """
 
-import json
-import sys
 import tomllib
 
 import numpy as np
 import pinocchio as pin
+from pinocchio_dynamics import run
 
 
 def configuration(model, angles):
@@ -53,11 +52,5 @@ def evaluate(case):
     }
 
 
-def main():
-    with open(sys.argv[1], encoding="utf-8") as f:
-        cases = json.load(f)["cases"]
-    json.dump({"pinocchio": pin.__version__, "results": [evaluate(case) for case in cases]}, sys.stdout)
-
-
 if __name__ == "__main__":
-    main()
+    run(evaluate)
