@@ -324,6 +324,10 @@ fn urdf_arms_agree_with_pinocchio() -> Result<(), String> {
             let (q, qd, qdd) = (state(&mut rng, 3.0), state(&mut rng, 2.0), state(&mut rng, 5.0));
             let stdout = rled_arm(&urdf, &motors_path, Some([&q, &qd, &qdd]), &["--json"])?;
             let ours: Value = serde_json::from_slice(&stdout).map_err(|e| format!("rled arm {name} --json: {e}"))?;
+            // A URDF's gravity is along the world −z (Pinocchio's default, which its side keeps).
+            if ours["gravity"] != json!([0.0, 0.0, -9.81]) {
+                return Err(format!("rled arm {name}: gravity {}, not [0, 0, -9.81]", ours["gravity"]));
+            }
             for (label, path) in [(name.clone(), &urdf), (format!("{name} as rled writes it"), &rewritten)] {
                 let (q, qd, qdd) = (q.clone(), qd.clone(), qdd.clone());
                 cases.push(UrdfCase { label, urdf: path.clone(), motors: motors_path.clone(), ours: ours.clone(), q, qd, qdd });
@@ -332,7 +336,7 @@ fn urdf_arms_agree_with_pinocchio() -> Result<(), String> {
     }
     let cases_json = cases
         .iter()
-        .map(|c| json!({"urdf": s(&c.urdf), "motors": s(&c.motors), "gravity": c.ours["gravity"], "q": c.q, "qd": c.qd, "qdd": c.qdd}))
+        .map(|c| json!({"urdf": s(&c.urdf), "motors": s(&c.motors), "q": c.q, "qd": c.qd, "qdd": c.qdd}))
         .collect();
     let (version, results) = pinocchio(&dir, "pinocchio_urdf.py", cases_json)?;
     let mut failures = Vec::new();

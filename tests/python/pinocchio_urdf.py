@@ -5,8 +5,8 @@ for tests/chain_pinocchio.rs (the published and built-in arms through
 Usage: python pinocchio_urdf.py CASES.json > RESULTS.json
 
 CASES.json: {"cases": [{"urdf": path, "motors": path of the motor table
-(TOML, one [[motor]] per joint in joint order), "gravity": [gx, gy, gz],
-"q": [...], "qd": [...], "qdd": [...]}, ...]}.
+(TOML, one [[motor]] per joint in joint order), "q": [...], "qd": [...],
+"qdd": [...]}, ...]}. Gravity is Pinocchio's default, (0, 0, -9.81).
 
 Writes {"pinocchio": version, "results": [{"nv", "mass_matrix",
 "coriolis_matrix", "gravity", "rnea"}, ...]} in case order: M from crba
@@ -38,7 +38,6 @@ def evaluate(case):
     if len(motors) != model.nv:
         raise SystemExit(f"{case['urdf']}: {model.nv} joints, {len(motors)} motors")
     model.armature = np.array([float(m["rotor_inertia"]) * float(m["gear_ratio"]) ** 2 for m in motors])
-    model.gravity = pin.Motion(np.array(case["gravity"], dtype=float), np.zeros(3))
     data = model.createData()
     q = configuration(model, case["q"])
     qd, qdd = (np.array(case[key], dtype=float) for key in ("qd", "qdd"))
