@@ -334,10 +334,8 @@ fn urdf_arms_agree_with_pinocchio() -> Result<(), String> {
             }
         }
     }
-    let cases_json = cases
-        .iter()
-        .map(|c| json!({"urdf": s(&c.urdf), "motors": s(&c.motors), "q": c.q, "qd": c.qd, "qdd": c.qdd}))
-        .collect();
+    let cases_json =
+        cases.iter().map(|c| json!({"urdf": s(&c.urdf), "motors": s(&c.motors), "q": c.q, "qd": c.qd, "qdd": c.qdd})).collect();
     let (version, results) = pinocchio(&dir, "pinocchio_urdf.py", cases_json)?;
     let mut failures = Vec::new();
     let mut largest = 0.0_f64;

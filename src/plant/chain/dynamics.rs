@@ -32,10 +32,10 @@
 //! vector are exactly 0, and M's padding block is the identity.
 
 use super::spatial::{
-    add3, axis_rotation, cross3, dot3, identity33, mat3_mul_transpose, mat3_transpose_vec, scale3, zero3, zero33, ArticulatedInertia,
-    Force, Motion, RigidInertia, Transform,
+    add3, congruence33, cross3, dot3, identity33, mat3_mul, mat3_transpose_vec, scale3, sub3, transpose33, zero3, zero33,
+    ArticulatedInertia, Force, Motion, RigidInertia, Transform,
 };
-use super::{ArmSpec, ChainArm, Joint, JointVec, Motors, MAX_JOINTS};
+use super::{ArmSpec, ChainArm, Joint, JointVec, Motors, M3, MAX_JOINTS, V3};
 #[cfg(test)]
 use crate::numeric::Lanes;
 use crate::numeric::{map_array, MatN, Real, VecN};
@@ -47,30 +47,21 @@ impl ChainArm<f64> {
     pub(crate) fn from_spec(spec: &ArmSpec) -> ChainArm<f64> {
         debug_assert!(spec.links.len() <= MAX_JOINTS && spec.links.len() == spec.motors.len());
         let n = spec.links.len().min(spec.motors.len()).min(MAX_JOINTS);
-        let padding = Joint {
-            rotation: identity33(),
-            translation: zero3(),
-            axis: [0.0, 0.0, 1.0],
-            mass: 0.0,
-            com: zero3(),
-            inertia: zero33(),
-            armature: 0.0,
-        };
-        let joints = std::array::from_fn(
-            #[inline(always)]
-            |i| match (i < n, spec.links.get(i), spec.motors.get(i)) {
-                (true, Some(link), Some(motor)) => Joint {
-                    rotation: link.rotation,
-                    translation: link.translation,
-                    axis: link.axis,
-                    mass: link.mass,
-                    com: link.com,
-                    inertia: link.inertia,
-                    armature: motor.rotor_inertia * motor.gear_ratio * motor.gear_ratio,
-                },
-                _ => padding,
-            },
-        );
+        let padding = Joint { rotation: identity33(), translation: zero3(), body: RigidInertia::zero(), armature: 0.0 };
+        let mut joints = [padding; MAX_JOINTS];
+        // Q_{i−1}: the parent's alignment (the world's is the identity).
+        let mut parent = identity33();
+        for (joint, (link, motor)) in joints.iter_mut().zip(spec.links.iter().zip(&spec.motors)).take(n) {
+            let align = align_z(link.axis);
+            let com = mat3_transpose_vec(&align, link.com);
+            *joint = Joint {
+                rotation: mat3_mul(&mat3_mul(&transpose33(&parent), &link.rotation), &align),
+                translation: mat3_transpose_vec(&parent, link.translation),
+                body: RigidInertia::from_center_of_mass(link.mass, com, &congruence33(&align, &link.inertia)),
+                armature: motor.rotor_inertia * motor.gear_ratio * motor.gear_ratio,
+            };
+            parent = align;
+        }
         let motor = |get: fn(&super::MotorSpec) -> f64, padding: f64| {
             VecN::from_fn(
                 #[inline(always)]
@@ -118,6 +109,24 @@ impl ChainArm<f64> {
     }
 }
 
+/// A rotation Q with Q ẑ = a/|a|: the columns (u, v, a) of a right-handed
+/// orthonormal frame around the axis (u ⟂ a from the coordinate axis least
+/// aligned with a), the identity where a is already ẑ. For a coordinate
+/// axis every entry is 0 or ±1, so the aligned arm's numbers are the URDF's.
+fn align_z(axis: V3<f64>) -> M3<f64> {
+    let a: V3<f64> = scale3(axis, 1.0 / dot3(axis, axis).sqrt());
+    if a == [0.0, 0.0, 1.0] {
+        return identity33();
+    }
+    let least = (0..3).min_by(|&i, &j| a[i].abs().total_cmp(&a[j].abs())).unwrap_or(0);
+    let mut helper = [0.0; 3];
+    helper[least] = 1.0;
+    let u = cross3(helper, a);
+    let u = scale3(u, 1.0 / dot3(u, u).sqrt());
+    let v = cross3(a, u);
+    transpose33(&[u, v, a])
+}
+
 impl<T: Real> Joint<T> {
     #[inline(always)]
     fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> Joint<U> {
@@ -128,14 +137,7 @@ impl<T: Real> Joint<T> {
                 |row| map_array(&row, f),
             ),
             translation: map_array(&self.translation, f),
-            axis: map_array(&self.axis, f),
-            mass: f(self.mass),
-            com: map_array(&self.com, f),
-            inertia: map_array(
-                &self.inertia,
-                #[inline(always)]
-                |row| map_array(&row, f),
-            ),
+            body: self.body.map(f),
             armature: f(self.armature),
         }
     }
@@ -143,7 +145,7 @@ impl<T: Real> Joint<T> {
     /// The link's spatial inertia about the joint frame's origin (eq. 2.63).
     #[inline(always)]
     fn spatial_inertia(&self) -> RigidInertia<T> {
-        RigidInertia::from_center_of_mass(self.mass, self.com, &self.inertia)
+        self.body
     }
 }
 
@@ -187,16 +189,18 @@ impl<T: Real> ChainArm<T> {
         }
     }
 
-    /// The [`Kinematics`] of configuration q: joint i's frame is its origin
-    /// (rotation R_o, translation r) then a turn by q_i about its axis a, so
-    /// E_i = (R_o Rot(a, q_i))ᵀ = Rot(a, −q_i) R_oᵀ.
+    /// The [`Kinematics`] of configuration q: joint i's aligned frame is its
+    /// origin (rotation R', translation r') then a turn by q_i about z, so
+    /// E_i = (R' Rz(q_i))ᵀ = Rz(−q_i) R'ᵀ: rows c P₀ + s P₁, c P₁ − s P₀ and
+    /// P₂ of P = R'ᵀ.
     #[inline(always)]
     pub(crate) fn kinematics(&self, q: &JointVec<T>) -> Kinematics<T> {
         let mut parent_to_joint = [Transform::identity(); MAX_JOINTS];
         for (i, joint) in self.joints.iter().enumerate().take(self.n) {
             let (sin, cos) = q[i].sin_cos();
-            let unturn = axis_rotation(joint.axis, -sin, cos);
-            parent_to_joint[i] = Transform { rotation: mat3_mul_transpose(&unturn, &joint.rotation), translation: joint.translation };
+            let [p0, p1, p2] = transpose33(&joint.rotation);
+            let rotation = [add3(scale3(p0, cos), scale3(p1, sin)), sub3(scale3(p1, cos), scale3(p0, sin)), p2];
+            parent_to_joint[i] = Transform { rotation, translation: joint.translation };
         }
         Kinematics { parent_to_joint }
     }
@@ -217,12 +221,11 @@ impl<T: Real> ChainArm<T> {
         for i in (0..self.n).rev() {
             let body = self.joints[i].spatial_inertia();
             composite = if i + 1 < self.n { body.add(&kin.parent_to_joint[i + 1].transpose_apply_rigid(&composite)) } else { body };
-            let axis = self.joints[i].axis;
-            let mut force = composite.mul_axis(axis);
-            m.0[i][i] = dot3(axis, force.moment) + self.joints[i].armature;
+            let mut force = composite.mul_z();
+            m.0[i][i] = force.moment[2] + self.joints[i].armature;
             for j in (0..i).rev() {
                 force = kin.parent_to_joint[j + 1].transpose_apply_force(force);
-                let entry = dot3(self.joints[j].axis, force.moment);
+                let entry = force.moment[2];
                 m.0[i][j] = entry;
                 m.0[j][i] = entry;
             }
@@ -253,12 +256,10 @@ impl<T: Real> ChainArm<T> {
         let (mut velocity, mut reference, mut acceleration) = (Motion::zero(), Motion::zero(), base_acceleration);
         for i in 0..self.n {
             let (x, joint) = (&kin.parent_to_joint[i], &self.joints[i]);
-            let joint_velocity = Motion::about_axis(joint.axis, qd[i]);
-            velocity = x.apply_motion(velocity).add(joint_velocity);
-            reference = x.apply_motion(reference).add(Motion::about_axis(joint.axis, v[i]));
+            velocity = x.apply_motion(velocity).plus_z_turn(qd[i]);
+            reference = x.apply_motion(reference).plus_z_turn(v[i]);
             // J̇_i v − X J̇_λ v = (Σ_{j<i} S_j v_j) × S_i q̇_i = w_i × S_i q̇_i.
-            acceleration =
-                x.apply_motion(acceleration).add(Motion::about_axis(joint.axis, a[i])).add(reference.cross_motion(joint_velocity));
+            acceleration = x.apply_motion(acceleration).plus_z_turn(a[i]).add(reference.cross_z(qd[i]));
             let inertia = joint.spatial_inertia();
             let gyroscopic = velocity.cross_force(inertia.mul_motion(reference)).add(reference.cross_force(inertia.mul_motion(velocity)));
             forces[i] = inertia.mul_motion(acceleration.add(velocity.cross_motion(reference).scale(half))).add(gyroscopic.scale(half));
@@ -273,7 +274,7 @@ impl<T: Real> ChainArm<T> {
     fn project_inward(&self, kin: &Kinematics<T>, forces: &mut [Force<T>; MAX_JOINTS], a: &JointVec<T>) -> JointVec<T> {
         let mut tau = JointVec::zero();
         for i in (0..self.n).rev() {
-            tau[i] = dot3(self.joints[i].axis, forces[i].moment) + self.joints[i].armature * a[i];
+            tau[i] = forces[i].moment[2] + self.joints[i].armature * a[i];
             if i > 0 {
                 forces[i - 1] = forces[i - 1].add(kin.parent_to_joint[i].transpose_apply_force(forces[i]));
             }
@@ -313,9 +314,11 @@ impl<T: Real> ChainArm<T> {
                 first_moment = add3(mat3_transpose_vec(&x.rotation, first_moment), scale3(x.translation, mass));
             }
             let joint = &self.joints[i];
-            mass += joint.mass;
-            first_moment = add3(first_moment, scale3(joint.com, joint.mass));
-            g[i] = -dot3(joint.axis, cross3(first_moment, gravity[i]));
+            mass += joint.body.mass;
+            first_moment = add3(first_moment, joint.body.first_moment);
+            // −S_iᵀ (h × g, ·) = −(h × g)_z.
+            let (h, g_i) = (first_moment, gravity[i]);
+            g[i] = -(h[0] * g_i[1] - h[1] * g_i[0]);
         }
         g
     }
@@ -340,9 +343,8 @@ impl<T: Real> ChainArm<T> {
         let (mut velocity, mut acceleration) = (Motion::zero(), self.base_acceleration());
         for i in 0..self.n {
             let (x, joint) = (&kin.parent_to_joint[i], &self.joints[i]);
-            let joint_velocity = Motion::about_axis(joint.axis, qd[i]);
-            velocity = x.apply_motion(velocity).add(joint_velocity);
-            acceleration = x.apply_motion(acceleration).add(velocity.cross_motion(joint_velocity));
+            velocity = x.apply_motion(velocity).plus_z_turn(qd[i]);
+            acceleration = x.apply_motion(acceleration).add(velocity.cross_z(qd[i]));
             let inertia = joint.spatial_inertia();
             forces[i] = inertia.mul_motion(acceleration).add(velocity.cross_force(inertia.mul_motion(velocity)));
         }
@@ -382,9 +384,8 @@ impl<T: Real> ChainArm<T> {
         let mut velocity = Motion::zero();
         for i in 0..self.n {
             let (x, joint) = (&kin.parent_to_joint[i], &self.joints[i]);
-            let joint_velocity = Motion::about_axis(joint.axis, qd[i]);
-            velocity = x.apply_motion(velocity).add(joint_velocity);
-            velocity_products[i] = velocity.cross_motion(joint_velocity);
+            velocity = x.apply_motion(velocity).plus_z_turn(qd[i]);
+            velocity_products[i] = velocity.cross_z(qd[i]);
             bias_forces[i] = velocity.cross_force(joint.spatial_inertia().mul_motion(velocity));
         }
         // Pass 2, inward: U_i, D_i, u_i, and the articulated inertia and
@@ -404,9 +405,9 @@ impl<T: Real> ChainArm<T> {
                 articulated = articulated.add_articulated(inertia);
                 bias_force = bias_force.add(*force);
             }
-            let u = articulated.mul_axis(joint.axis);
-            let inv = T::one() / (dot3(joint.axis, u.moment) + joint.armature);
-            let joint_force = tau[i] - dot3(joint.axis, bias_force.moment);
+            let u = articulated.mul_z();
+            let inv = T::one() / (u.moment[2] + joint.armature);
+            let joint_force = tau[i] - bias_force.moment[2];
             (u_vectors[i], inv_d[i], u_scalars[i]) = (u, inv, joint_force);
             if i > 0 {
                 let projected = articulated.sub_outer(u, inv);
@@ -419,10 +420,9 @@ impl<T: Real> ChainArm<T> {
         let mut qdd = JointVec::zero();
         let mut acceleration = self.base_acceleration();
         for i in 0..self.n {
-            let joint = &self.joints[i];
             let before_joint = kin.parent_to_joint[i].apply_motion(acceleration).add(velocity_products[i]);
             qdd[i] = (u_scalars[i] - before_joint.dot(u_vectors[i])) * inv_d[i];
-            acceleration = before_joint.add(Motion::about_axis(joint.axis, qdd[i]));
+            acceleration = before_joint.plus_z_turn(qdd[i]);
         }
         qdd
     }
@@ -438,7 +438,7 @@ impl<T: Real> ChainArm<T> {
             let (x, joint) = (&kin.parent_to_joint[i], &self.joints[i]);
             origin_height += dot3(g, x.translation);
             g = super::spatial::mat3_vec(&x.rotation, g);
-            energy -= joint.mass * origin_height + dot3(g, scale3(joint.com, joint.mass));
+            energy -= joint.body.mass * origin_height + dot3(g, joint.body.first_moment);
         }
         energy
     }
@@ -450,7 +450,7 @@ impl<T: Real> ChainArm<T> {
         let mut velocity = Motion::zero();
         for i in 0..self.n {
             let (x, joint) = (&kin.parent_to_joint[i], &self.joints[i]);
-            velocity = x.apply_motion(velocity).add(Motion::about_axis(joint.axis, qd[i]));
+            velocity = x.apply_motion(velocity).plus_z_turn(qd[i]);
             twice += velocity.dot(joint.spatial_inertia().mul_motion(velocity)) + joint.armature * qd[i] * qd[i];
         }
         twice * T::from_f64(0.5)
@@ -545,7 +545,7 @@ mod tests {
         fn rotation(&mut self) -> M3<f64> {
             let [roll, pitch, yaw] = [(); 3].map(|_| self.uniform(-std::f64::consts::PI, std::f64::consts::PI));
             let (x, y, z) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
-            let about = |axis: V3<f64>, angle: f64| axis_rotation(axis, angle.sin(), angle.cos());
+            let about = |axis: V3<f64>, angle: f64| super::super::spatial::axis_rotation(axis, angle.sin(), angle.cos());
             super::super::spatial::mat3_mul(&super::super::spatial::mat3_mul(&about(z, yaw), &about(y, pitch)), &about(x, roll))
         }
         /// A physical inertia tensor: R diag(a, b, c) Rᵀ with the principal

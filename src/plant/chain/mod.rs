@@ -14,6 +14,11 @@
 //! the joint frame). Link i's frame is joint i's frame; its center of mass
 //! and inertia are in it. Joint 0's parent is the world (fixed links at the
 //! root are folded into joint 0's origin).
+//!
+//! [`ChainArm`] re-expresses each link in its joint's *aligned* frame, the
+//! URDF frame turned so that the joint's axis is z (`Joint`): the dynamics
+//! then take S_i = (ẑ, 0), whose products are a component's pick instead of
+//! a 3-vector product, and the kinematics a plane rotation of two rows.
 
 use crate::numeric::VecN;
 
@@ -102,21 +107,23 @@ pub struct ArmSpec {
     pub gravity: V3<f64>,
 }
 
-/// One joint of a [`ChainArm`], in any [`Real`](crate::numeric::Real).
+/// One joint of a [`ChainArm`], in any [`Real`](crate::numeric::Real), in
+/// its *aligned* frame: the URDF joint frame turned by a fixed rotation Q_i
+/// with Q_i ẑ = the joint's axis, so that every joint turns about its
+/// frame's z (as Pinocchio's `JointModelRZ`) and S_i = (ẑ, 0). Joint-space
+/// quantities (M, C, G, τ, q̈) do not depend on the link frames chosen.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Joint<T> {
-    /// See [`LinkSpec::rotation`].
+    /// R'_i = Q_{i−1}ᵀ R_i Q_i: the origin's rotation ([`LinkSpec::rotation`]
+    /// R_i) between the aligned frames (Q_{−1} = 1, the world).
     pub rotation: M3<T>,
-    /// See [`LinkSpec::translation`].
+    /// Q_{i−1}ᵀ r_i: the origin's translation ([`LinkSpec::translation`]) in
+    /// the parent's aligned frame.
     pub translation: V3<T>,
-    /// See [`LinkSpec::axis`].
-    pub axis: V3<T>,
-    /// See [`LinkSpec::mass`].
-    pub mass: T,
-    /// See [`LinkSpec::com`].
-    pub com: V3<T>,
-    /// See [`LinkSpec::inertia`].
-    pub inertia: M3<T>,
+    /// The link's spatial inertia about the joint's origin in the aligned
+    /// frame (mass, first moment m Q_iᵀ c, Featherstone eq. 2.63), computed
+    /// once from [`LinkSpec::mass`], `com` and `inertia`.
+    pub(crate) body: spatial::RigidInertia<T>,
     /// J_m N² [kg·m²], added to M's diagonal.
     pub armature: T,
 }

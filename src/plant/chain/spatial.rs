@@ -92,12 +92,6 @@ pub(crate) fn mat3_mul<T: Real>(a: &M3<T>, b: &M3<T>) -> M3<T> {
     [mat3_transpose_vec(b, a[0]), mat3_transpose_vec(b, a[1]), mat3_transpose_vec(b, a[2])]
 }
 
-/// a bᵀ.
-#[inline(always)]
-pub(crate) fn mat3_mul_transpose<T: Real>(a: &M3<T>, b: &M3<T>) -> M3<T> {
-    [mat3_vec(b, a[0]), mat3_vec(b, a[1]), mat3_vec(b, a[2])]
-}
-
 /// a + b.
 #[inline(always)]
 pub(crate) fn add33<T: Real>(a: &M3<T>, b: &M3<T>) -> M3<T> {
@@ -153,7 +147,8 @@ pub(crate) fn skew<T: Real>(a: V3<T>) -> M3<T> {
 /// θ), by Rodrigues' formula R = c·1 + s·a× + (1 − c)·a aᵀ: it maps the
 /// rotated frame's coordinates to the unrotated frame's, so that Rᵀ is the
 /// E of a revolute joint's X_J about an arbitrary axis (Featherstone Table
-/// 4.1 gives it for the coordinate axes).
+/// 4.1 gives it for the coordinate axes). The tests' rotations.
+#[cfg(test)]
 #[inline(always)]
 pub(crate) fn axis_rotation<T: Real>(a: V3<T>, sin: T, cos: T) -> M3<T> {
     let versine = T::one() - cos;
@@ -188,12 +183,19 @@ impl<T: Real> Motion<T> {
     pub(crate) fn zero() -> Self {
         Self { angular: zero3(), linear: zero3() }
     }
-    /// A pure translation-free motion: rotation at `rate` about the unit
-    /// `axis` through the origin — a revolute joint's S q̇ (Featherstone
-    /// Table 4.1, with the axis in the joint frame).
+    /// self + (ẑ rate, 0), written out: the joint's S q̇ added.
     #[inline(always)]
-    pub(crate) fn about_axis(axis: V3<T>, rate: T) -> Self {
-        Self { angular: scale3(axis, rate), linear: zero3() }
+    pub(crate) fn plus_z_turn(self, rate: T) -> Self {
+        let mut out = self;
+        out.angular[2] += rate;
+        out
+    }
+    /// self × (ẑ rate, 0) = rate (ω_y, −ω_x, 0; v_y, −v_x, 0): the motion
+    /// cross product with a joint's S q̇, written out.
+    #[inline(always)]
+    pub(crate) fn cross_z(self, rate: T) -> Self {
+        let (w, v) = (self.angular, self.linear);
+        Self { angular: [w[1] * rate, -(w[0] * rate), T::zero()], linear: [v[1] * rate, -(v[0] * rate), T::zero()] }
     }
     /// A pure linear motion (the fictitious base acceleration −g, §5.3).
     #[inline(always)]
@@ -350,10 +352,29 @@ impl<T: Real> RigidInertia<T> {
             linear: sub3(scale3(m.linear, self.mass), cross3(self.first_moment, m.angular)),
         }
     }
-    /// I a for a = (axis, 0), a revolute joint's S: (Ī a, −h × a).
+    /// I S for a revolute joint about its frame's z, S = (ẑ, 0): (Ī ẑ, ẑ × h).
     #[inline(always)]
-    pub(crate) fn mul_axis(&self, axis: V3<T>) -> Force<T> {
-        Force { moment: mat3_vec(&self.rotational, axis), linear: cross3(axis, self.first_moment) }
+    pub(crate) fn mul_z(&self) -> Force<T> {
+        let (i, h) = (&self.rotational, self.first_moment);
+        Force { moment: [i[0][2], i[1][2], i[2][2]], linear: [-h[1], h[0], T::zero()] }
+    }
+    /// The zero inertia (padding links).
+    #[inline(always)]
+    pub(crate) fn zero() -> Self {
+        Self { mass: T::zero(), first_moment: zero3(), rotational: zero33() }
+    }
+    /// Every number converted by `f`.
+    #[inline(always)]
+    pub(crate) fn map<U: Real>(&self, f: impl Fn(T) -> U + Copy) -> RigidInertia<U> {
+        RigidInertia {
+            mass: f(self.mass),
+            first_moment: crate::numeric::map_array(&self.first_moment, f),
+            rotational: crate::numeric::map_array(
+                &self.rotational,
+                #[inline(always)]
+                |row| crate::numeric::map_array(&row, f),
+            ),
+        }
     }
     #[inline(always)]
     pub(crate) fn add(&self, o: &Self) -> Self {
@@ -387,10 +408,12 @@ impl<T: Real> ArticulatedInertia<T> {
             linear: add3(mat3_transpose_vec(&self.coupling, m.angular), mat3_vec(&self.linear, m.linear)),
         }
     }
-    /// I^A (axis, 0) = (A a, Hᵀ a): Table 7.1's U_i = I^A_i S_i.
+    /// I^A (ẑ, 0) = (A ẑ, Hᵀ ẑ): Table 7.1's U_i = I^A_i S_i in the joint's
+    /// aligned frame.
     #[inline(always)]
-    pub(crate) fn mul_axis(&self, axis: V3<T>) -> Force<T> {
-        Force { moment: mat3_vec(&self.angular, axis), linear: mat3_transpose_vec(&self.coupling, axis) }
+    pub(crate) fn mul_z(&self) -> Force<T> {
+        let (a, h) = (&self.angular, &self.coupling);
+        Force { moment: [a[0][2], a[1][2], a[2][2]], linear: h[2] }
     }
     /// self − s u uᵀ, the articulated inertia less the joint's projection
     /// (Table 7.1: I^a = I^A − U D⁻¹ Uᵀ, with s = D⁻¹).
