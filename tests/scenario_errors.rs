@@ -82,14 +82,39 @@ fn lower_bound_above_upper_bound() {
     error_naming(&text, "design_box.ranges.K1");
 }
 
+/// The nominal arm must lie in the design box; the true arm of a single
+/// run may lie outside it, and the run then says that Theorem 3.1 does not
+/// cover it.
 #[test]
-fn nominal_or_true_value_outside_the_box() {
+fn nominal_value_outside_the_box_is_refused_and_a_true_one_runs_without_a_verdict() {
     let text = edited("paper_fig2", &[("[design_box]\n", "[design_box]\nranges = { m1 = [1.5, 2.0] }\n")]);
     let msg = error_naming(&text, "plant.nominal.m1");
     assert!(msg.contains("outside the design box"), "{msg}");
-    let text = edited("paper_fig2", &[("[design_box]\n", "[plant.true]\nR2 = 3.0\n\n[design_box]\n")]);
-    let msg = error_naming(&text, "plant.true.R2");
-    assert!(msg.contains("outside the design box"), "{msg}");
+    let dir = std::env::temp_dir().join(format!("rled-outside-box-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (true_arm, outside) in [("R2 = 3.0", true), ("R2 = 1.0", false)] {
+        let text = edited("paper_fig2", &[("[design_box]\n", &format!("[plant.true]\n{true_arm}\n\n[design_box]\n"))]);
+        let file = dir.join("outside.toml");
+        std::fs::write(&file, text).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_rled"))
+            .args([
+                "simulate",
+                file.to_str().unwrap(),
+                "--t-end",
+                "0.05",
+                "--no-plots",
+                "--out",
+                dir.join(format!("run-{outside}")).to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        let printed = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{printed}{}", String::from_utf8_lossy(&out.stderr));
+        let said = printed.contains("the true arm lies outside the design box (plant.true.R2: value 3 lies outside the design box [")
+            && printed.contains("no verdict");
+        assert_eq!(said, outside, "{true_arm}: {printed}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

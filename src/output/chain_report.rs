@@ -2,7 +2,7 @@
 //! run (the paper's figure layout, one line per joint) and its sweep.
 
 use super::plot::{render, Mark, Panel, PlotError, Series, PALETTE};
-use super::report::{bounding_window_text, joints_panel};
+use super::report::{bounding_window_text, joints_panel, outside_box_text};
 use super::sweep_report::THEOREM_SLACK;
 use crate::montecarlo::chain::{ChainRecord, ChainRun};
 use crate::montecarlo::chain_worst::{chain_worst, ChainEvaluated, ChainSpace};
@@ -77,6 +77,9 @@ pub(crate) fn chain_run_summary(s: &ChainScenario, run: &ChainRun) -> String {
             }
         },
         ControllerKind::Robust => {
+            if let Some(outside) = s.true_arm_outside_box() {
+                let _ = writeln!(out, "{}", outside_box_text(&outside));
+            }
             let _ = writeln!(
                 out,
                 "bounding functions: max ‖w_L‖/ρ_L = {:.4}, max ‖w_E‖/ρ_E = {:.4} over the run; condition (47) {}",
@@ -202,7 +205,13 @@ pub(crate) fn chain_sweep_summary(s: &ChainScenario, records: &[ChainRecord]) ->
         let throughout = robust.iter().filter(|(r, _)| r.bounding_held() == Some(true)).count();
         let windows: Vec<_> = robust.iter().filter(|(_, st)| st.t_hyp.is_finite()).collect();
         let exceeded = |v: f64| v > 1.0 + THEOREM_SLACK;
-        let violations = windows.iter().filter(|(_, st)| exceeded(st.lyap_ratio_max) || exceeded(st.envelope_hyp_ratio_max)).count();
+        // An arm outside the design box is not covered by the theorem (its
+        // hypothesis is that the arm lies in the box the controller was
+        // designed for): its exceedances are counted apart, as the report does.
+        let (violations, outside_box) = windows
+            .iter()
+            .filter(|(_, st)| exceeded(st.lyap_ratio_max) || exceeded(st.envelope_hyp_ratio_max))
+            .fold((0, 0), |(inside, outside), (r, _)| if r.sample.in_box { (inside + 1, outside) } else { (inside, outside + 1) });
         let latest = windows.iter().map(|(_, st)| st.t_hyp).fold(0.0, f64::max);
         let _ = writeln!(
             out,
@@ -210,14 +219,19 @@ pub(crate) fn chain_sweep_summary(s: &ChainScenario, records: &[ChainRecord]) ->
             windows.len() - throughout.min(windows.len()),
             robust.len() - windows.len()
         );
-        let worst = |f: &dyn Fn(&crate::sim::ArmStats) -> f64| windows.iter().map(|(_, st)| f(st)).fold(0.0, f64::max);
+        let worst = |f: &dyn Fn(&crate::sim::ArmStats) -> f64| {
+            windows.iter().filter(|(r, _)| r.sample.in_box).map(|(_, st)| f(st)).fold(0.0, f64::max)
+        };
         let _ = writeln!(
             out,
-            "Theorem 3.1 over the windows: {violations} violations (max V/V_bound = {:.4}, max ‖r‖/envelope = {:.3e}); largest e_tail_max/e_ult_pred = {:.3e}",
+            "Theorem 3.1 over the windows: {violations} violations in the design box (max V/V_bound = {:.4}, max ‖r‖/envelope = {:.3e}); largest e_tail_max/e_ult_pred = {:.3e}",
             worst(&|st| st.lyap_ratio_max),
             worst(&|st| st.envelope_hyp_ratio_max),
             robust.iter().filter_map(|(r, st)| r.theorem.theory.map(|th| st.e_tail_max / th.e_ult_pred)).fold(0.0, f64::max)
         );
+        if outside_box > 0 {
+            let _ = writeln!(out, "{outside_box} arms outside the design box exceed a bound; the theorem does not cover them");
+        }
     }
     out
 }
@@ -250,4 +264,41 @@ pub(crate) fn chain_worst_markdown(
     write_theory(&mut w, found.record.outcome.ok(), robust, c);
     write_images(&mut w, images);
     w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::montecarlo::chain::run_chain_sweep;
+    use crate::numeric::SimdPath;
+    use std::sync::atomic::AtomicU64;
+
+    /// Arms of `mc_puma560_box30` over a short horizon, as a sweep computes them.
+    fn records(arms: u64) -> (ChainScenario, Vec<ChainRecord>) {
+        let text = include_str!("../../scenarios/mc_puma560_box30.toml");
+        let s = ChainScenario::parse(text, "mc_puma560_box30.toml", None).unwrap().with_overrides(None, Some(0.01)).unwrap();
+        let records = run_chain_sweep(&s, 7, arms, 0..arms, SimdPath::Scalar, &AtomicU64::new(0));
+        (s, records)
+    }
+
+    /// A bound exceeded in an arm outside the design box is no violation of
+    /// Theorem 3.1 (the arm breaks its hypothesis): the summary counts it
+    /// apart, and the same exceedance inside the box is a violation.
+    #[test]
+    fn exceedances_outside_the_design_box_are_not_violations() {
+        let (s, mut records) = records(3);
+        assert!(records.iter().all(|r| r.theorem.theory.is_some() && r.outcome.ok().is_some()));
+        if let Outcome::Ok(st) = &mut records[1].outcome {
+            (st.t_hyp, st.lyap_ratio_max) = (0.0, 2.0);
+        }
+        records[1].sample.in_box = false;
+        let outside = chain_sweep_summary(&s, &records);
+        assert!(outside.contains("0 violations in the design box"), "{outside}");
+        assert!(outside.contains("1 arms outside the design box exceed a bound"), "{outside}");
+        assert!(!outside.contains("max V/V_bound = 2."), "{outside}");
+        records[1].sample.in_box = true;
+        let inside = chain_sweep_summary(&s, &records);
+        assert!(inside.contains("1 violations in the design box (max V/V_bound = 2.0000"), "{inside}");
+        assert!(!inside.contains("outside the design box exceed"), "{inside}");
+    }
 }

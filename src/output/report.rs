@@ -39,6 +39,9 @@ pub(crate) fn single_run_summary(s: &Scenario, run: &SingleRun) -> String {
             let _ = writeln!(out, "peak |u_E| = {:.4} V, |I| = {:.4} A, |K I| = {:.4} N·m", st.u_e_abs_max, st.i_abs_max, st.tau_abs_max);
             if s.kind() == ControllerKind::Robust {
                 let th = &run.theory;
+                if let Some(outside) = s.true_arm_outside_box() {
+                    let _ = writeln!(out, "{}", outside_box_text(&outside));
+                }
                 let window = bounding_window_text(st);
                 let _ = writeln!(
                     out,
@@ -75,6 +78,14 @@ pub(crate) fn single_run_summary(s: &Scenario, run: &SingleRun) -> String {
         }
     }
     out
+}
+
+/// The line of a single run whose true arm lies outside the design box
+/// (`outside` says where): Theorem 3.1 gives it no verdict.
+pub(super) fn outside_box_text(outside: &str) -> String {
+    format!(
+        "the true arm lies outside the design box ({outside}): Theorem 3.1 assumes it inside and does not cover this run; the figures below are for reference, no verdict"
+    )
 }
 
 /// Where the bounding condition (47) held along a run, and Theorem 3.1's

@@ -106,6 +106,34 @@ pub(crate) struct ChainSampling {
     pub edot0: Option<[f64; 2]>,
 }
 
+impl ChainSampling {
+    /// The (joint, parameter row) of every sampled range that is not a
+    /// single value, joint by joint, in `CHAIN_PARAMS` order.
+    pub(crate) fn varied(&self) -> Vec<(usize, usize)> {
+        let rows = self.ranges.iter().enumerate();
+        rows.flat_map(|(j, r)| r.iter().enumerate().filter(|(_, r)| r[0] < r[1]).map(move |(i, _)| (j, i))).collect()
+    }
+
+    /// Number of vertices of the box of the varied values (`corners`),
+    /// saturated.
+    pub(crate) fn corner_count(&self) -> u64 {
+        1u64.checked_shl(self.varied().len() as u32).unwrap_or(u64::MAX)
+    }
+
+    /// The default arm count: the scenario's, or for `corners` every vertex.
+    pub(crate) fn default_arms(&self) -> u64 {
+        if self.method == SamplingMethod::Corners {
+            self.corner_count()
+        } else {
+            self.arms
+        }
+    }
+}
+
+/// The most values `corners` enumerates the vertices of: 2^40 arms, a
+/// sweep's largest.
+const MAX_CORNER_VALUES: usize = 40;
+
 /// The texts of the URDF and motor table a scenario's `[arm]` names: a
 /// results file's run record carries them, so that the arm it ran can be
 /// rebuilt from the file alone (`rled report`, `rled verify`, `simulate
@@ -499,9 +527,43 @@ impl ChainScenario {
     }
 
     /// Whether every value lies in the design box.
+    /// Where the single run's true arm leaves the design box, described
+    /// (`arm.true.mass: joint 2: value … lies outside the design box […]`);
+    /// None where it lies in it, as Theorem 3.1 assumes.
+    pub(crate) fn true_arm_outside_box(&self) -> Option<String> {
+        outside_box(&self.true_values, &self.design_ranges).map(|o| format!("arm.true.{}: {o}", o.key))
+    }
+
     pub(crate) fn in_design_box(&self, values: &ChainValues) -> bool {
         values.iter().zip(&self.design_ranges).all(|(v, r)| v.iter().zip(r).all(|(x, r)| r[0] <= *x && *x <= r[1]))
     }
+}
+
+/// A value of an arm outside the design box: which parameter, of which
+/// joint, and the range.
+struct OutsideBox {
+    key: &'static str,
+    joint: usize,
+    value: f64,
+    range: [f64; 2],
+}
+
+impl std::fmt::Display for OutsideBox {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "joint {}: value {} lies outside the design box [{}, {}]", self.joint, self.value, self.range[0], self.range[1])
+    }
+}
+
+/// The first value of `values` outside `ranges`, in joint then parameter order.
+fn outside_box(values: &ChainValues, ranges: &ChainRanges) -> Option<OutsideBox> {
+    values.iter().zip(ranges).enumerate().find_map(|(j, (v, r))| {
+        v.iter().zip(r).position(|(x, r)| *x < r[0] || *x > r[1]).map(|i| OutsideBox {
+            key: CHAIN_PARAMS[i].key,
+            joint: j + 1,
+            value: v[i],
+            range: r[i],
+        })
+    })
 }
 
 /// The bounds of one arm and its theorem (None where m1 is degenerate: no
@@ -533,17 +595,11 @@ fn from_raw(ck: &Checker, raw: RawChainScenario, source: ArmFileSource) -> Resul
     let nominal_values = nominal_chain_values(&nominal);
     let design_ranges = ranges_from_raw(ck, "arm.box", raw.arm.design_box.as_ref(), &nominal_values)?;
     let true_values = values_from_raw(ck, "arm.true", raw.arm.true_arm.as_ref(), &nominal_values)?;
-    for (what, values) in [("arm (nominal)", &nominal_values), ("arm.true", &true_values)] {
-        for (j, (v, r)) in values.iter().zip(&design_ranges).enumerate() {
-            for (i, (x, r)) in v.iter().zip(r).enumerate() {
-                if *x < r[0] || *x > r[1] {
-                    return Err(ck.err(
-                        &format!("{what}.{}", CHAIN_PARAMS[i].key),
-                        format!("joint {}: value {x} lies outside the design box [{}, {}]", j + 1, r[0], r[1]),
-                    ));
-                }
-            }
-        }
+    // The box is designed about the nominal arm, which must lie in it. The
+    // true arm may lie outside (an arm a sweep or a search found there,
+    // rerun alone): the run then says that Theorem 3.1 does not cover it.
+    if let Some(outside) = outside_box(&nominal_values, &design_ranges) {
+        return Err(ck.err(&format!("arm (nominal).{}", outside.key), outside.to_string()));
     }
     let design_bounds = theory_bounds(&nominal, &joint_boxes(&design_ranges));
     let disturbance_scale =
@@ -608,18 +664,22 @@ fn from_raw(ck: &Checker, raw: RawChainScenario, source: ArmFileSource) -> Resul
         .as_ref()
         .map(|rs| -> Result<ChainSampling, ScenarioError> {
             let method = sampling_method(ck, rs.method.as_deref())?;
-            if matches!(method, SamplingMethod::Corners | SamplingMethod::LogUniform) {
-                return Err(ck.err(
-                    &METHOD.path(),
-                    "an n-link arm's sweep samples \"uniform\" or \"lhs\"; corners and loguniform are not implemented for it yet",
-                ));
-            }
-            let ranges = match &rs.sampled_box {
-                Some(b) => ranges_from_raw(ck, "sampling.box", Some(b), &nominal_values)?,
-                None => design_ranges.clone(),
+            let (table, ranges) = match &rs.sampled_box {
+                Some(b) => ("sampling.box", ranges_from_raw(ck, "sampling.box", Some(b), &nominal_values)?),
+                None => ("arm.box", design_ranges.clone()),
             };
+            if method == SamplingMethod::LogUniform {
+                for (j, rows) in ranges.iter().enumerate() {
+                    if let Some(i) = rows.iter().position(|r| r[0] < r[1] && r[0] <= 0.0) {
+                        return Err(ck.err(
+                            &format!("{table}.{}", CHAIN_PARAMS[i].key),
+                            format!("joint {}: loguniform sampling needs a positive lower bound, got [{}, {}]", j + 1, rows[i][0], rows[i][1]),
+                        ));
+                    }
+                }
+            }
             let (e0, edot0) = initial_ranges(ck, &rs.initial)?;
-            Ok(ChainSampling {
+            let sampling = ChainSampling {
                 arms: arm_count(ck, rs.arms)?,
                 seed: rs.seed.unwrap_or_else(|| SEED.default_u64()),
                 method,
@@ -628,7 +688,17 @@ fn from_raw(ck: &Checker, raw: RawChainScenario, source: ArmFileSource) -> Resul
                 voltage: signal_ranges(ck, &SAMPLING_VOLTAGE.path(), &rs.voltage)?,
                 e0,
                 edot0,
-            })
+            };
+            let varied = sampling.varied().len();
+            if method == SamplingMethod::Corners && varied > MAX_CORNER_VALUES {
+                return Err(ck.err(
+                    &METHOD.path(),
+                    format!(
+                        "\"corners\" runs every vertex of the box of the varied values, 2^{varied} here (`{table}` varies {varied} values): more than a sweep's 2^{MAX_CORNER_VALUES} arms; vary at most {MAX_CORNER_VALUES} values (give the others single values) or sample \"uniform\" or \"lhs\""
+                    ),
+                ));
+            }
+            Ok(sampling)
         })
         .transpose()?;
 

@@ -690,6 +690,13 @@ impl Scenario {
             .then(|| crate::control::theory::arm_theory(&arm.params, &self.theory_inputs(self.initial_x_norm(arm), 0.0)))
     }
 
+    /// Where the single run's true arm leaves the design box, described
+    /// (`plant.true.R2: value … lies outside the design box […]`); None
+    /// where it lies in it, as Theorem 3.1 assumes.
+    pub(crate) fn true_arm_outside_box(&self) -> Option<String> {
+        validate::outside_box(&self.design_box, &self.true_params).map(|(name, what)| format!("{}.{name}: {what}", keys::TRUE.path()))
+    }
+
     /// The designer's prediction from the box (robust only), for zero
     /// initial errors (x(0) = 0).
     pub fn box_theory(&self) -> Option<Theory> {

@@ -327,7 +327,7 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
     };
     let v_s = ck.number(&V_S, raw.plant.v_s)?;
 
-    let design_box = design_box_from_raw(ck, &raw, &nominal, &true_params)?;
+    let design_box = design_box_from_raw(ck, &raw, &nominal)?;
     let disturbance_scale = ck.number(&DISTURBANCE_SCALE, raw.design_box.disturbance_scale)?;
 
     let c = &raw.controller;
@@ -374,26 +374,25 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
     Ok(s)
 }
 
+/// The first parameter of `p` outside `design_box`: its name, and the
+/// value against the range, described.
+pub(super) fn outside_box(design_box: &ParamBox, p: &ArmParams<f64>) -> Option<(&'static str, String)> {
+    let (lo, hi, v) = (design_box.lo.to_array(), design_box.hi.to_array(), p.to_array());
+    (0..N_PARAMS)
+        .find(|&i| v[i] < lo[i] || v[i] > hi[i])
+        .map(|i| (PARAM_NAMES[i], format!("value {} lies outside the design box [{}, {}]", v[i], lo[i], hi[i])))
+}
+
 /// The design box: `[design_box]`'s ranges about the nominal plant, which
-/// it and the true plant must lie in.
-fn design_box_from_raw(
-    ck: &Checker,
-    raw: &RawScenario,
-    nominal: &ArmParams<f64>,
-    true_params: &ArmParams<f64>,
-) -> Result<ParamBox, ScenarioError> {
+/// must lie in it.
+fn design_box_from_raw(ck: &Checker, raw: &RawScenario, nominal: &ArmParams<f64>) -> Result<ParamBox, ScenarioError> {
     let box_ranges = ck.param_ranges("design_box", nominal, raw.design_box.scale.as_ref(), raw.design_box.ranges.as_ref(), true)?;
     let design_box = ParamBox { lo: ArmParams::from_array(box_ranges.map(|r| r[0])), hi: ArmParams::from_array(box_ranges.map(|r| r[1])) };
-    for (what, p) in [(NOMINAL.path(), nominal), (TRUE.path(), true_params)] {
-        let (lo, hi, v) = (design_box.lo.to_array(), design_box.hi.to_array(), p.to_array());
-        for i in 0..N_PARAMS {
-            if v[i] < lo[i] || v[i] > hi[i] {
-                return Err(ck.err(
-                    &format!("{what}.{}", PARAM_NAMES[i]),
-                    format!("value {} lies outside the design box [{}, {}]", v[i], lo[i], hi[i]),
-                ));
-            }
-        }
+    // The box is designed about the nominal arm, which must lie in it. The
+    // true arm may lie outside (an arm a sweep or a search found there,
+    // rerun alone): the run then says that Theorem 3.1 does not cover it.
+    if let Some(outside) = outside_box(&design_box, nominal) {
+        return Err(ck.err(&format!("{}.{}", NOMINAL.path(), outside.0), outside.1));
     }
     Ok(design_box)
 }
