@@ -196,7 +196,7 @@ fn bad_n_link_scenarios_are_refused_by_key() {
         ("joint6 = [{ amp = 0.5, freq = 1.5 }]\n", "", "trajectory.joint6: missing"),
         ("joint6 = [{ amp = 0.1, freq = 1.5 }]\n", "joint7 = [{ amp = 0.1, freq = 1.5 }]\n", "disturbance.torque.joint7: unknown key"),
         ("[controller.robust]", "[controller.corrective]\nmodel_scale = 1.0\n\n[controller.robust]", "given for the robust controller"),
-        ("disturbance_scale = 1.5", "disturbance_scale = 1.5\n[arm.true]\nmass = 2.0", "lies outside the design box"),
+        ("scale = [0.7, 1.3]", "scale = [1.1, 1.3]", "lies outside the design box"),
         ("disturbance_scale = 1.5", "disturbance_scale = 1.5\n[arm.true]\nmass = { value = [1.0] }", "must be { value = [v1, …, v6] }"),
     ];
     for (from, to, expected) in cases {
@@ -297,6 +297,132 @@ fn an_n_link_sweep_is_verified_reported_and_rerun_from_its_file() {
     let past = rled(&["simulate", "--from", "p.arrow", "--arm", "6", "--no-plots"], &dir);
     assert_eq!(past.status.code(), Some(2), "{}", text(&past));
     assert!(text(&past).contains("--arm 6: the sweep of p.arrow has arms 0..6"), "{}", text(&past));
+}
+
+/// The n-link sweep's `loguniform` and `corners` sampling: every sampled
+/// value lies in its range (at an end, for corners: arm i is the box's
+/// vertex i, bit b of i the b-th varied value's upper end), `rled verify`
+/// resamples every row, and a box of more than 2^40 vertices, or a log
+/// range through 0, is refused by key.
+#[test]
+fn an_n_link_sweep_samples_loguniform_and_corners() {
+    let dir = temp("methods");
+    let puma = std::fs::read_to_string(repo().join("scenarios/mc_puma560_box30.toml")).unwrap();
+    assert!(puma.contains("method = \"uniform\""));
+    let with = |method: &str, sampled: &str| {
+        puma.replace("method = \"uniform\"", &format!("method = \"{method}\""))
+            .replace("[sampling.torque]", &format!("[sampling.box]\n{sampled}\n\n[sampling.torque]"))
+    };
+    // Only the six link masses vary, in [0.7, 1.3] × nominal: 64 vertices.
+    std::fs::write(dir.join("corners.toml"), with("corners", "scale = [1.0, 1.0]\nmass = [0.7, 1.3]")).unwrap();
+    std::fs::write(dir.join("log.toml"), with("loguniform", "scale = [0.5, 2.0]")).unwrap();
+    let quick = ["--t-end", "0.01", "--check-dt", "0", "-q"];
+    for (file, arms) in [("corners.toml", "64"), ("log.toml", "6")] {
+        let out = format!("{file}.arrow");
+        let o = rled(&[&["sweep", file, "--arms", arms][..], &quick, &["--out", &out]].concat(), &dir);
+        assert!(o.status.success(), "{file}: {}", text(&o));
+        let v = rled(&["verify", &out], &dir);
+        assert!(v.status.success(), "{file}: {}", text(&v));
+    }
+    let masses = |file: &str| -> Vec<Vec<f64>> {
+        let (_, batches, _) = read_arrow_file(&dir.join(file)).unwrap();
+        let batch = arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap();
+        (1..=6)
+            .map(|j| {
+                let c = batch.column_by_name(&format!("p_m{j}")).unwrap_or_else(|| panic!("no column p_m{j}"));
+                c.as_any().downcast_ref::<arrow_array::Float64Array>().unwrap().values().to_vec()
+            })
+            .collect()
+    };
+    // Corners: the varied masses (a massless link has the single value 0)
+    // take their ends, arm a the vertex a mod 2^k.
+    let corners = masses("corners.toml.arrow");
+    let lowest = |m: &[f64]| m.iter().copied().fold(f64::INFINITY, f64::min);
+    let highest = |m: &[f64]| m.iter().copied().fold(0.0, f64::max);
+    let varied: Vec<&Vec<f64>> = corners.iter().filter(|m| lowest(m) < highest(m)).collect();
+    assert!(varied.len() >= 5, "{} varied masses", varied.len());
+    for arm in 0..64usize {
+        for (b, m) in varied.iter().enumerate() {
+            let expected = if arm % (1 << varied.len()) >> b & 1 == 1 { highest(m) } else { lowest(m) };
+            assert_eq!(m[arm], expected, "arm {arm}: bit {b} of its vertex");
+        }
+    }
+    // Loguniform: within [0.5, 2] × nominal, each mass's range a factor 4.
+    for m in masses("log.toml.arrow").iter().filter(|m| highest(m) > 0.0) {
+        assert!(lowest(m) > 0.0 && highest(m) / lowest(m) <= 4.0, "{m:?}");
+    }
+    // Refused by key.
+    for (text, expected) in [
+        (with("corners", "scale = [0.5, 1.5]"), "more than a sweep's 2^40 arms"),
+        (with("loguniform", "scale = [0.5, 1.5]\ncoulomb = [0.0, 1.0]"), "loguniform sampling needs a positive lower bound"),
+    ] {
+        let e = ChainScenario::parse(&text, "s.toml", None).expect_err(expected).to_string();
+        assert!(e.contains(expected), "{expected:?} not in {e:?}");
+    }
+}
+
+/// An n-link sweep in shards: each shard computes its arms of the whole
+/// sweep, under a name of its own; `rled merge` joins them into the whole
+/// sweep's rows, bit for bit, which `rled verify` accepts.
+#[test]
+fn an_n_link_sweep_in_shards_merges_into_the_whole_sweep() {
+    let dir = temp("shards");
+    let quick = ["--arms", "7", "--t-end", "0.02", "--check-dt", "0", "-q"];
+    let whole = rled(&[&["sweep", "mc_puma560_box30"][..], &quick, &["--out", "whole.arrow"]].concat(), &dir);
+    assert!(whole.status.success(), "{}", text(&whole));
+    for k in 0..3 {
+        let shard = format!("{k}/3");
+        let o = rled(&[&["sweep", "mc_puma560_box30", "--shard", &shard][..], &quick].concat(), &dir);
+        assert!(o.status.success(), "{}", text(&o));
+        assert!(text(&o).contains(&format!("(shard {k}/3 of 7: arms ")), "{}", text(&o));
+    }
+    let parts: Vec<String> = (0..3).map(|k| format!("results/mc_puma560_box30-arms7-T0.02.shard-{k:04}-of-0003.arrow")).collect();
+    assert!(parts.iter().all(|p| dir.join(p).is_file()), "{:?}", std::fs::read_dir(dir.join("results")).unwrap().collect::<Vec<_>>());
+    // Merged out of order.
+    let merge = rled(&["merge", "merged.arrow", &parts[2], &parts[0], &parts[1]], &dir);
+    assert!(merge.status.success(), "{}", text(&merge));
+    let batches = |name: &str| {
+        let (_, batches, _) = read_arrow_file(&dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap()
+    };
+    let (one, merged) = (batches("whole.arrow"), batches("merged.arrow"));
+    assert_eq!(one.num_rows(), 7);
+    assert_eq!(one.columns(), merged.columns(), "one run vs 3 shards merged differ");
+    let verify = rled(&["verify", "merged.arrow"], &dir);
+    assert!(verify.status.success(), "{}", text(&verify));
+    let missing = rled(&["merge", "partial.arrow", &parts[0], &parts[2]], &dir);
+    assert_eq!(missing.status.code(), Some(2), "{}", text(&missing));
+}
+
+/// Arms sampled outside the design box (a sampling box wider than it) run
+/// alone: `simulate --from` reruns one bit for bit, and `rled worst` writes
+/// the worst arm's scenario; both runs say that Theorem 3.1, whose
+/// hypothesis is an arm inside the box, does not cover them.
+#[test]
+fn arms_outside_the_design_box_rerun_alone_without_a_verdict() {
+    let dir = temp("outside");
+    let puma = std::fs::read_to_string(repo().join("scenarios/mc_puma560_box30.toml")).unwrap();
+    assert!(puma.contains("name = \"mc_puma560_box30\"") && puma.contains("[sampling.torque]"));
+    let wide = puma
+        .replace("name = \"mc_puma560_box30\"", "name = \"wide\"")
+        .replace("[sampling.torque]", "[sampling.box]\nscale = [0.5, 1.5]\n\n[sampling.torque]");
+    std::fs::write(dir.join("wide.toml"), wide).unwrap();
+    let sweep = rled(&["sweep", "wide.toml", "--arms", "4", "--t-end", "0.02", "--check-dt", "0", "-q", "--out", "w.arrow"], &dir);
+    assert!(sweep.status.success(), "{}", text(&sweep));
+    assert!(text(&sweep).contains("0 in the design box"), "±50% on 95 coordinates against a ±30% box: {}", text(&sweep));
+    let rerun = rled(&["simulate", "--from", "w.arrow", "--arm", "2", "--no-plots", "--out", "arm2"], &dir);
+    let printed = text(&rerun);
+    assert!(rerun.status.success(), "{printed}");
+    assert!(printed.contains("relative difference 0.0e0"), "{printed}");
+    assert!(printed.contains("the true arm lies outside the design box (arm.true.") && printed.contains("no verdict"), "{printed}");
+    let worst = rled(
+        &["worst", "wide.toml", "--budget", "16", "--population", "8", "--t-end", "0.02", "-q", "--no-plots", "--out", "s/s.arrow"],
+        &dir,
+    );
+    assert!(worst.status.success(), "{}", text(&worst));
+    let alone = rled(&["simulate", "s/s.toml", "--no-plots", "--out", "s/rerun"], &dir);
+    assert!(alone.status.success(), "{}", text(&alone));
+    assert!(text(&alone).contains("the true arm lies outside the design box"), "{}", text(&alone));
 }
 
 /// `rled worst` on an n-link arm: Monte Carlo and CMA-ES at the same

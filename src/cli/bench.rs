@@ -393,7 +393,7 @@ fn chain_section(a: &BenchArgs, cores: usize, paper_robust_f64: Option<f64>) -> 
         for threads in [1, cores] {
             let p = pool(threads)?;
             let m = arm_steps_per_second(work, a.repeats, || {
-                p.install(|| run_chain_sweep(&s, 1, arms, simd, &progress));
+                p.install(|| run_chain_sweep(&s, 1, arms, 0..arms, simd, &progress));
             });
             cells.push(fmt(&m));
         }

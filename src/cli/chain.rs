@@ -163,61 +163,52 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
         return usage(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", s.name()));
     };
     refuse_gpu_and_f32(s, &a.run)?;
-    let refused = [
-        (a.shard.is_some(), "--shard"),
-        (a.rerun.resume, "--resume"),
-        (!a.rows.design.is_empty(), "--design"),
-        (a.rows.batch_size.is_some(), "--batch-size"),
-    ];
+    let refused = [(a.rerun.resume, "--resume"), (!a.rows.design.is_empty(), "--design"), (a.rows.batch_size.is_some(), "--batch-size")];
     if let Some((_, flag)) = refused.iter().find(|(given, _)| *given) {
         return usage(format!("{flag}: not implemented for an n-link arm's sweep yet (it runs whole, in one file)"));
     }
     super::sweep::check_threads(a.threads)?;
     let seed = a.seed.unwrap_or(sampling.seed);
-    let arms = a.arms.unwrap_or(sampling.arms);
+    let arms = a.arms.unwrap_or(sampling.default_arms());
     if arms == 0 || arms > MAX_ARMS {
         return usage(format!("--arms must be between 1 and 2^40 = {MAX_ARMS}, got {arms}"));
     }
-    let work = arms as f64 * s.integration().steps as f64;
+    let shard = a.shard.as_deref().map(super::sweep::parse_shard).transpose()?;
+    let range = shard.unwrap_or(crate::montecarlo::shard::Shard::WHOLE).range(arms);
+    let computed = range.end - range.start;
+    let work = computed as f64 * s.integration().steps as f64;
     if work > super::sweep::MAX_ARM_STEPS {
         return usage(format!(
-            "{arms} arms × {} steps = {work:.2e} arm-steps: too long to finish; use fewer --arms or a shorter --t-end",
+            "{computed} arms × {} steps = {work:.2e} arm-steps: too long to finish; use fewer --arms, more shards or a shorter --t-end",
             s.integration().steps
         ));
     }
-    let path = match &a.out {
-        Some(out) => out.clone(),
-        None => {
-            let name = super::sweep::output_stem(s.name(), a, (arms, sampling.arms), (seed, sampling.seed));
-            PathBuf::from("results").join(format!("{name}.arrow"))
-        }
-    };
-    if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
-        return usage(format!("--out {} is a folder; give a file name", path.display()));
-    }
-    refuse_input(&path, &a.scenario)?;
+    let path = super::sweep::resolve_output(a, shard, || {
+        super::sweep::results_path(super::sweep::output_stem(s.name(), a, (arms, sampling.default_arms()), (seed, sampling.seed)), shard)
+    })?;
     check_new_output(&path, a.rerun.force).map_err(|e| super::UsageError(e.to_string()))?;
-    create_parent(&path)?;
 
     let simd = SimdPath::current();
     let pool = worker_pool(a.threads)?;
     let counter = Arc::new(AtomicU64::new(0));
-    let progress = Progress::start(counter.clone(), arms, 0, !a.quiet && std::io::stderr().is_terminal());
+    let progress = Progress::start(counter.clone(), computed, 0, !a.quiet && std::io::stderr().is_terminal());
     let t0 = Instant::now();
-    let records = pool.install(|| run_chain_sweep(s, seed, arms, simd, &counter));
+    let records = pool.install(|| run_chain_sweep(s, seed, arms, range.clone(), simd, &counter));
     progress.finish();
     let seconds = t0.elapsed().as_secs_f64();
     let mut run = RunInfo::for_chain(Command::Sweep, s, &cpu_adapter(simd));
     run.arms = Some(arms);
     run.seed = Some(seed);
     run.method = Some(sampling.method.name().to_string());
-    run.arm_range = Some(ArmRange { first: 0, end: arms });
+    run.arm_range = Some(ArmRange { first: range.start, end: range.end });
     let metadata = super::sweep::sweep_metadata(&run, s.box_theory().as_ref());
     let written = write_chain_results(&path, s, &records, &metadata, Vec::new(), a.rerun.force)?;
     print(&chain_sweep_summary(s, &records))?;
-    let steps = arms as f64 * s.integration().steps as f64;
+    let steps = computed as f64 * s.integration().steps as f64;
+    let of_shard =
+        shard.map_or(String::new(), |k| format!(" (shard {}/{} of {arms}: arms {}..{})", k.index, k.count, range.start, range.end));
     line(&format!(
-        "{arms} arms × {} steps in {seconds:.1} s ({:.3e} arm-steps/s, CPU f64 on {} lanes); wrote {}",
+        "{computed} arms{of_shard} × {} steps in {seconds:.1} s ({:.3e} arm-steps/s, CPU f64 on {} lanes); wrote {}",
         s.integration().steps,
         steps / seconds,
         simd.name(),

@@ -57,7 +57,7 @@ impl super::args::RowOptions {
 }
 
 /// `--shard`: K/N, or from the Slurm job array the task runs in.
-fn parse_shard(text: &str) -> Result<Shard> {
+pub(super) fn parse_shard(text: &str) -> Result<Shard> {
     if text == "slurm" || text.starts_with("slurm/") {
         return crate::montecarlo::slurm::array_shard(text, |k| std::env::var(k).ok()).map_err(|e| UsageError(e.to_string()).into());
     }
@@ -104,6 +104,11 @@ fn default_output(scenario: &Scenario, a: &SweepArgs, runner: &Runner, shard: Op
         let names: Vec<&str> = a.rows.design.iter().filter_map(|d| d.split_once('=').map(|(n, _)| n)).collect();
         name.push_str(&format!("-design-{}-{:08x}", names.join("+"), h as u32));
     }
+    results_path(name, shard)
+}
+
+/// `results/<name>.arrow`, or the shard's `results/<name>.shard-K-of-N.arrow`.
+pub(super) fn results_path(mut name: String, shard: Option<Shard>) -> PathBuf {
     if let Some(s) = shard {
         name.push_str(&format!(".shard-{:04}-of-{:04}", s.index, s.count));
     }
@@ -232,13 +237,19 @@ pub(super) fn create_parent(path: &Path) -> Result<()> {
 /// the default name; refused where it is a folder or the scenario itself.
 /// Its folder is created.
 fn output_path(a: &SweepArgs, scenario: &Scenario, runner: &Runner, shard: Option<Shard>, arms: u64, seed: u64) -> Result<PathBuf> {
+    resolve_output(a, shard, || default_output(scenario, a, runner, shard, arms, seed))
+}
+
+/// `--out`, or `default` where it is not given, checked as
+/// [`output_path`] says (both arm kinds).
+pub(super) fn resolve_output(a: &SweepArgs, shard: Option<Shard>, default: impl FnOnce() -> PathBuf) -> Result<PathBuf> {
     // Before the shard goes into the name, which would hide a trailing slash.
     if let Some(out) = &a.out {
         if let Some(why) = crate::storage::paths::unusable_output(out) {
             return usage(format!("--out {}: {why}", out.display()));
         }
     }
-    let path = a.out.clone().unwrap_or_else(|| default_output(scenario, a, runner, shard, arms, seed));
+    let path = a.out.clone().unwrap_or_else(default);
     // A Slurm task's shard goes into the name it was given.
     let path = match (shard, a.out.is_some() && a.shard.as_deref().is_some_and(|s| s.starts_with("slurm"))) {
         (Some(s), true) => s.path(&path),

@@ -9,7 +9,7 @@
 //! sweeps (`super::sampling`), at draw numbers of their own.
 
 use super::results::columns as names;
-use super::sampling::{lerp, permute_index, signal_from, ArmStream};
+use super::sampling::{lerp, log_lerp, permute_index, signal_from, ArmStream};
 use crate::control::theory::Theory;
 use crate::numeric::SimdPath;
 use crate::plant::chain::params::{chain_columns, spec_with, ChainValues, N_CHAIN_PARAMS};
@@ -73,12 +73,23 @@ impl<'a> ChainSampler<'a> {
                 let draw = (j * N_CHAIN_PARAMS + i) as u32;
                 let u = s.uniform(DRAW_CHAIN_PARAMS + draw);
                 values[j][i] = match self.sampling.method {
+                    SamplingMethod::Uniform => lerp(*range, u),
+                    SamplingMethod::LogUniform => log_lerp(*range, u),
                     SamplingMethod::LatinHypercube => {
                         let stratum = permute_index(index % self.arms, self.arms, self.seed, DRAW_CHAIN_LHS + draw);
                         lerp(*range, (stratum as f64 + u) / self.arms as f64)
                     }
-                    _ => lerp(*range, u),
+                    SamplingMethod::Corners => range[0],
                 };
+            }
+        }
+        if self.sampling.method == SamplingMethod::Corners {
+            // Vertex `index mod 2^k`: bit b of it selects the upper end of
+            // the b-th varied value, joint by joint (as the paper arm's).
+            let vertex = index % self.sampling.corner_count();
+            for (b, (j, i)) in self.sampling.varied().into_iter().enumerate() {
+                let range = self.sampling.ranges[j][i];
+                values[j][i] = if vertex >> b & 1 == 1 { range[1] } else { range[0] };
             }
         }
         let sc = self.scenario;
@@ -176,14 +187,23 @@ impl ChainRecord {
     }
 }
 
-/// Runs arms `0..arms` of the sweep of `s` on the CPU, in lane groups of
-/// `path` on the current rayon pool; `progress` counts finished arms.
-pub(crate) fn run_chain_sweep(s: &ChainScenario, seed: u64, arms: u64, path: SimdPath, progress: &AtomicU64) -> Vec<ChainRecord> {
+/// Runs arms `range` of the sweep of `arms` arms of `s` (all of them, or a
+/// shard's) on the CPU, in lane groups of `path` on the current rayon pool;
+/// `progress` counts finished arms. Arm i is a function of (seed, i) alone.
+pub(crate) fn run_chain_sweep(
+    s: &ChainScenario,
+    seed: u64,
+    arms: u64,
+    range: std::ops::Range<u64>,
+    path: SimdPath,
+    progress: &AtomicU64,
+) -> Vec<ChainRecord> {
     let sampling = s.sampling().expect("a sweep scenario");
     let sampler = ChainSampler::new(s, sampling, seed, arms);
     let integ = s.integration();
     let width = chunk_width(Precision::F64, path) as u64;
-    let chunks: Vec<(u64, u64)> = (0..arms.div_ceil(width)).map(|c| (c * width, ((c + 1) * width).min(arms))).collect();
+    let chunks: Vec<(u64, u64)> =
+        (range.start..range.end).step_by(width as usize).map(|start| (start, (start + width).min(range.end))).collect();
     chunks
         .into_par_iter()
         .flat_map_iter(|(start, end)| {

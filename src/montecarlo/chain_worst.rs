@@ -10,13 +10,13 @@
 use super::chain::{run_chain_samples, ChainRecord, ChainSample, ChainSampler};
 use super::cmaes::{self, CmaSettings};
 use super::results::columns as names;
-use super::sampling::lerp;
+use super::sampling::{lerp, log_lerp};
 use super::worst::{Origin, WorstSettings};
 use crate::numeric::SimdPath;
 use crate::plant::chain::params::CHAIN_PARAMS;
 use crate::plant::{Chain, Disturbance, JointSines, MAX_HARMONICS};
 use crate::scenario::chain::{ChainSampling, ChainScenario};
-use crate::scenario::SignalRanges;
+use crate::scenario::{SamplingMethod, SignalRanges};
 use crate::sim::STATISTICS;
 use std::sync::atomic::AtomicU64;
 
@@ -45,6 +45,8 @@ enum ChainTarget {
 pub(crate) struct ChainDimension {
     pub name: String,
     pub range: [f64; 2],
+    /// Searched on a log scale (the link and motor values of a `loguniform` sweep).
+    log: bool,
     target: ChainTarget,
 }
 
@@ -60,11 +62,12 @@ impl<'a> ChainSpace<'a> {
     pub(crate) fn new(scenario: &'a ChainScenario, sampling: &'a ChainSampling) -> Self {
         let n = scenario.joints();
         let mut dims = Vec::new();
+        let log = sampling.method == SamplingMethod::LogUniform;
         for (joint, rows) in sampling.ranges.iter().enumerate() {
             for (row, range) in rows.iter().enumerate() {
                 if range[0] < range[1] {
                     let name = format!("{}{}{}", names::PARAM_PREFIX, CHAIN_PARAMS[row].column, joint + 1);
-                    dims.push(ChainDimension { name, range: *range, target: ChainTarget::Param { joint, row } });
+                    dims.push(ChainDimension { name, range: *range, log, target: ChainTarget::Param { joint, row } });
                 }
             }
         }
@@ -75,7 +78,12 @@ impl<'a> ChainSpace<'a> {
                     for (part, (what, range)) in [("amp", r.amp), ("freq", r.freq), ("phase", r.phase)].into_iter().enumerate() {
                         if range[0] < range[1] {
                             let name = format!("{prefix}{}_{what}{harmonic}", joint + 1);
-                            dims.push(ChainDimension { name, range, target: ChainTarget::Signal { voltage, joint, harmonic, part } });
+                            dims.push(ChainDimension {
+                                name,
+                                range,
+                                log: false,
+                                target: ChainTarget::Signal { voltage, joint, harmonic, part },
+                            });
                         }
                     }
                 }
@@ -85,7 +93,7 @@ impl<'a> ChainSpace<'a> {
             let Some(range) = range.filter(|r| r[0] < r[1]) else { continue };
             for j in 0..n {
                 let target = if initial { ChainTarget::E0(j) } else { ChainTarget::Edot0(j) };
-                dims.push(ChainDimension { name: format!("{prefix}_{}", j + 1), range, target });
+                dims.push(ChainDimension { name: format!("{prefix}_{}", j + 1), range, log: false, target });
             }
         }
         ChainSpace { scenario, sampling, dims }
@@ -102,7 +110,14 @@ impl<'a> ChainSpace<'a> {
         assert_eq!(u.len(), self.dims.len(), "one coordinate per dimension");
         let (s, sampling) = (self.scenario, self.sampling);
         let n = s.joints();
-        let value = |k: usize| lerp(self.dims[k].range, u[k].clamp(0.0, 1.0));
+        let value = |k: usize| {
+            let (d, u) = (&self.dims[k], u[k].clamp(0.0, 1.0));
+            if d.log {
+                log_lerp(d.range, u)
+            } else {
+                lerp(d.range, u)
+            }
+        };
         let find = |t: ChainTarget| self.dims.iter().position(|d| d.target == t).map(value);
         let mut values: Vec<[f64; crate::plant::chain::params::N_CHAIN_PARAMS]> =
             sampling.ranges.iter().map(|rows| rows.map(|r| r[0])).collect();

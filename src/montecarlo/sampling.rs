@@ -70,7 +70,7 @@ pub(crate) fn lerp(r: [f64; 2], u: f64) -> f64 {
     v.clamp(r[0], r[1])
 }
 
-fn log_lerp(r: [f64; 2], u: f64) -> f64 {
+pub(crate) fn log_lerp(r: [f64; 2], u: f64) -> f64 {
     if r[0] == r[1] {
         r[0]
     } else {
