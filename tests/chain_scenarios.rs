@@ -342,8 +342,9 @@ fn an_n_link_sweep_samples_loguniform_and_corners() {
     let varied: Vec<&Vec<f64>> = corners.iter().filter(|m| lowest(m) < highest(m)).collect();
     assert!(varied.len() >= 5, "{} varied masses", varied.len());
     for arm in 0..64usize {
+        let vertex = arm % (1 << varied.len());
         for (b, m) in varied.iter().enumerate() {
-            let expected = if arm % (1 << varied.len()) >> b & 1 == 1 { highest(m) } else { lowest(m) };
+            let expected = if vertex >> b & 1 == 1 { highest(m) } else { lowest(m) };
             assert_eq!(m[arm], expected, "arm {arm}: bit {b} of its vertex");
         }
     }
