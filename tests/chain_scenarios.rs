@@ -421,6 +421,8 @@ fn arms_outside_the_design_box_rerun_alone_without_a_verdict() {
         &dir,
     );
     assert!(worst.status.success(), "{}", text(&worst));
+    let report = std::fs::read_to_string(dir.join("s/s_report/report.md")).unwrap();
+    assert!(report.contains("The worst arm lies outside the design box"), "{report}");
     let alone = rled(&["simulate", "s/s.toml", "--no-plots", "--out", "s/rerun"], &dir);
     assert!(alone.status.success(), "{}", text(&alone));
     assert!(text(&alone).contains("the true arm lies outside the design box"), "{}", text(&alone));

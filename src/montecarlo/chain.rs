@@ -86,8 +86,9 @@ impl<'a> ChainSampler<'a> {
         if self.sampling.method == SamplingMethod::Corners {
             // Vertex `index mod 2^k`: bit b of it selects the upper end of
             // the b-th varied value, joint by joint (as the paper arm's).
-            let vertex = index % self.sampling.corner_count();
-            for (b, (j, i)) in self.sampling.varied().into_iter().enumerate() {
+            let varied = self.sampling.varied();
+            let vertex = index % 1u64.checked_shl(varied.len() as u32).unwrap_or(u64::MAX);
+            for (b, (j, i)) in varied.into_iter().enumerate() {
                 let range = self.sampling.ranges[j][i];
                 values[j][i] = if vertex >> b & 1 == 1 { range[1] } else { range[0] };
             }

@@ -169,7 +169,11 @@ impl<'a> ChainSpace<'a> {
         self.dims
             .iter()
             .zip(self.values_of(sample))
-            .map(|(dim, v)| ((v - dim.range[0]) / (dim.range[1] - dim.range[0])).clamp(0.0, 1.0))
+            .map(|(dim, v)| {
+                let [lo, hi] = dim.range;
+                let u = if dim.log { (v.ln() - lo.ln()) / (hi.ln() - lo.ln()) } else { (v - lo) / (hi - lo) };
+                u.clamp(0.0, 1.0)
+            })
             .collect()
     }
 }
@@ -280,7 +284,16 @@ mod tests {
     /// disturbances and initial errors, to rounding.
     #[test]
     fn an_arm_s_coordinates_give_it_back() {
-        let text = include_str!("../../scenarios/mc_puma560_box30.toml");
+        let uniform = include_str!("../../scenarios/mc_puma560_box30.toml");
+        // And on a log scale: a loguniform sweep's values are searched in ln.
+        let log = uniform.replace("method = \"uniform\"", "method = \"loguniform\"");
+        assert_ne!(uniform, log);
+        for text in [uniform, &log] {
+            coordinates_give_the_arm_back(text);
+        }
+    }
+
+    fn coordinates_give_the_arm_back(text: &str) {
         let s = ChainScenario::parse(text, "mc_puma560_box30", None).expect("the built-in parses");
         let sampling = s.sampling().expect("a sweep");
         let space = ChainSpace::new(&s, sampling);

@@ -224,10 +224,10 @@ pub(crate) fn chain_sweep_summary(s: &ChainScenario, records: &[ChainRecord]) ->
         };
         let _ = writeln!(
             out,
-            "Theorem 3.1 over the windows: {violations} violations in the design box (max V/V_bound = {:.4}, max ‖r‖/envelope = {:.3e}); largest e_tail_max/e_ult_pred = {:.3e}",
+            "Theorem 3.1 over the windows: {violations} violations in the design box (max V/V_bound = {:.4}, max ‖r‖/envelope = {:.3e}); largest e_tail_max/e_ult_pred in it = {:.3e}",
             worst(&|st| st.lyap_ratio_max),
             worst(&|st| st.envelope_hyp_ratio_max),
-            robust.iter().filter_map(|(r, st)| r.theorem.theory.map(|th| st.e_tail_max / th.e_ult_pred)).fold(0.0, f64::max)
+            robust.iter().filter(|(r, _)| r.sample.in_box).filter_map(|(r, st)| r.theorem.theory.map(|th| st.e_tail_max / th.e_ult_pred)).fold(0.0, f64::max)
         );
         if outside_box > 0 {
             let _ = writeln!(out, "{outside_box} arms outside the design box exceed a bound; the theorem does not cover them");
@@ -261,7 +261,7 @@ pub(crate) fn chain_worst_markdown(
     let coordinates = space.dimensions().iter().zip(u).zip(values).map(|((d, u), v)| (d.name.as_str(), v, d.range, u));
     write_worst_arm(&mut w, sample.index, coordinates, c);
     let robust = found.record.theorem.theory.filter(|_| c.controller == ControllerKind::Robust.name());
-    write_theory(&mut w, found.record.outcome.ok(), robust, c);
+    write_theory(&mut w, found.record.outcome.ok(), robust, found.record.sample.in_box, c);
     write_images(&mut w, images);
     w
 }

@@ -66,7 +66,7 @@ pub(crate) fn markdown(rows: &[Evaluated], space: &SearchSpace, c: &WorstContext
     let u = space.coordinates_of(&r.sample.arm);
     let coordinates = space.dimensions().iter().zip(&u).map(|(d, u)| (d.name.as_str(), space.arm_value(&r.sample.arm, d), d.range, *u));
     write_worst_arm(&mut w, r.sample.index, coordinates, c);
-    write_theory(&mut w, r.stats(), r.theory, c);
+    write_theory(&mut w, r.stats(), r.theory, r.sample.in_box, c);
     write_images(&mut w, images);
     w
 }
@@ -182,8 +182,16 @@ pub(crate) fn write_worst_arm<'n>(
 
 /// The worst arm against the theory: its own ultimate-bound prediction,
 /// the designer's box bound, the hypothesis (47)'s window and its peaks.
-pub(crate) fn write_theory(w: &mut String, stats: Option<&crate::sim::ArmStats>, theory: Option<Theory>, c: &WorstContext) {
+/// `in_box`: whether it lies in the design box, as Theorem 3.1 assumes
+/// (outside it, the figures are shown for reference, without a verdict).
+pub(crate) fn write_theory(w: &mut String, stats: Option<&crate::sim::ArmStats>, theory: Option<Theory>, in_box: bool, c: &WorstContext) {
     let _ = writeln!(w, "## Against the theory\n");
+    if !in_box && stats.is_some() && theory.is_some() {
+        let _ = writeln!(
+            w,
+            "The worst arm lies outside the design box: Theorem 3.1 assumes the arm inside the box the controller was designed for and does not cover it. Its figures are for reference, no verdict.\n"
+        );
+    }
     match (stats, theory) {
         (None, _) => {
             let _ = writeln!(w, "The arm diverged: the objective counts it as +∞. Nothing of the theory can be checked on it.");

@@ -526,7 +526,6 @@ impl ChainScenario {
         &self.true_values
     }
 
-    /// Whether every value lies in the design box.
     /// Where the single run's true arm leaves the design box, described
     /// (`arm.true.mass: joint 2: value … lies outside the design box […]`);
     /// None where it lies in it, as Theorem 3.1 assumes.
@@ -534,6 +533,7 @@ impl ChainScenario {
         outside_box(&self.true_values, &self.design_ranges).map(|o| format!("arm.true.{}: {o}", o.key))
     }
 
+    /// Whether every value lies in the design box.
     pub(crate) fn in_design_box(&self, values: &ChainValues) -> bool {
         values.iter().zip(&self.design_ranges).all(|(v, r)| v.iter().zip(r).all(|(x, r)| r[0] <= *x && *x <= r[1]))
     }
