@@ -192,15 +192,7 @@ impl ChainInputCheck {
                     ));
                 }
             }
-            if let Some(b) = in_box {
-                if b.is_null(i) || b.value(i) != sample.in_box {
-                    return Err(format!(
-                        "row {i} (arm {arm}) has in_box = {:?}, but the arm resamples to {}",
-                        b.is_valid(i).then(|| b.value(i)),
-                        sample.in_box
-                    ));
-                }
-            }
+            check_in_box(in_box, i, arm, sample.in_box)?;
         }
         Ok(())
     }
@@ -266,15 +258,7 @@ impl PaperInputCheck {
                     ));
                 }
             }
-            if let Some(b) = in_box {
-                if b.is_null(i) || b.value(i) != sample.in_box {
-                    return Err(format!(
-                        "row {i} (arm {arm}) has in_box = {:?}, but the arm resamples to {}",
-                        b.is_valid(i).then(|| b.value(i)),
-                        sample.in_box
-                    ));
-                }
-            }
+            check_in_box(in_box, i, arm, sample.in_box)?;
             if let Some(grid) = &self.grid {
                 let d = grid
                     .designs
@@ -440,5 +424,16 @@ fn verify_unguarded(path: &Path) -> Result<String, String> {
             rows += b.num_rows();
         }
         Ok(format!("{}: OK (a checkpoint: {n} complete batches, {rows} rows, every checksum and row checked)", path.display()))
+    }
+}
+
+/// Row `i` (arm `arm`)'s `in_box` against the resampled arm's (both arm
+/// kinds); a file without the column passes.
+fn check_in_box(column: Option<&BooleanArray>, i: usize, arm: u64, resampled: bool) -> Result<(), String> {
+    match column {
+        Some(b) if b.is_null(i) || b.value(i) != resampled => {
+            Err(format!("row {i} (arm {arm}) has in_box = {:?}, but the arm resamples to {resampled}", b.is_valid(i).then(|| b.value(i))))
+        }
+        _ => Ok(()),
     }
 }
