@@ -229,6 +229,11 @@ impl Real for Counted {
     fn to_f64(self) -> f64 {
         self.0
     }
+    /// Two flops (a multiply and an add), as a peak counts one FMA.
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        count(2);
+        Counted(self.0.mul_add(a.0, b.0))
+    }
     fn sqrt(self) -> Self {
         count(1);
         SQUARE_ROOTS.with(|c| c.set(c.get() + 1));

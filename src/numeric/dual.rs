@@ -95,6 +95,12 @@ impl<T: Real> Real for Dual<T> {
     fn to_f64(self) -> f64 {
         self.re.to_f64()
     }
+    /// (a b + c)' = a' b + a b' + c', each part fused: the value is the
+    /// plain type's `mul_add`, bit for bit.
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        Self::new(self.re.mul_add(a.re, b.re), self.re.mul_add(a.eps, self.eps.mul_add(a.re, b.eps)))
+    }
     #[inline(always)]
     fn sqrt(self) -> Self {
         let s = self.re.sqrt();

@@ -31,6 +31,11 @@ pub trait Real:
     fn from_f64(x: f64) -> Self;
     /// The primal value as `f64` (for statistics and output).
     fn to_f64(self) -> f64;
+    /// self · a + b rounded once (IEEE 754 fusedMultiplyAdd), the same bits
+    /// on every type and CPU: the SIMD lanes' FMA instruction, a scalar's
+    /// `mul_add` (an instruction where the CPU has FMA, libm's exact `fma`
+    /// otherwise).
+    fn mul_add(self, a: Self, b: Self) -> Self;
     /// √x (see [`Real::norm_sqrt`] for a norm that is differentiated).
     fn sqrt(self) -> Self;
     /// sin x, x \[rad\]; for f64 and f32 the soft math of `soft_math`, the algorithm the WGSL kernel runs.
@@ -87,6 +92,10 @@ macro_rules! impl_real_for_float {
             #[inline(always)]
             fn to_f64(self) -> f64 {
                 self as f64
+            }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                <$t>::mul_add(self, a, b)
             }
             #[inline(always)]
             fn sqrt(self) -> Self {

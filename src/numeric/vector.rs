@@ -370,7 +370,7 @@ impl<T: Real, const N: usize> MatN<T, N> {
             for i in j..n {
                 let mut s = self.0[i][j];
                 for k in 0..j {
-                    s -= scaled[i][k] * lower[j][k];
+                    s = (-scaled[i][k]).mul_add(lower[j][k], s);
                 }
                 if i == j {
                     inv_pivot[j] = T::one() / s;
@@ -385,7 +385,7 @@ impl<T: Real, const N: usize> MatN<T, N> {
         for i in 0..n {
             let mut s = b.0[i];
             for k in 0..i {
-                s -= lower[i][k] * x.0[k];
+                s = (-lower[i][k]).mul_add(x.0[k], s);
             }
             x.0[i] = s;
         }
@@ -395,7 +395,7 @@ impl<T: Real, const N: usize> MatN<T, N> {
         for i in (0..n).rev() {
             let mut s = x.0[i];
             for k in i + 1..n {
-                s -= lower[k][i] * x.0[k];
+                s = (-lower[k][i]).mul_add(x.0[k], s);
             }
             x.0[i] = s;
         }

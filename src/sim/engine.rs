@@ -206,6 +206,7 @@ fn run<L: Lanes, K: ArmKind, O: Observer<L, K>>(
 
 /// Integrates one arm (`T` of width 1: f64, f32, or a counting type),
 /// showing every step end to `observer`.
+#[inline(always)]
 pub fn simulate<T: Lanes, K: ArmKind, O: Observer<T, K>>(
     c: &Controller<T, K>,
     arm: &Arm<T, K>,
@@ -217,6 +218,28 @@ pub fn simulate<T: Lanes, K: ArmKind, O: Observer<T, K>>(
         None => Outcome::Ok(()),
         Some(step) => Outcome::Diverged { step },
     }
+}
+
+/// [`simulate`] of one f64 arm, compiled with hardware FMA where the CPU
+/// has it (`lanes::has_fma`): the chain's fused products
+/// ([`Real::mul_add`]) are then one instruction each instead of a libm
+/// call. The same bits either way.
+pub(crate) fn simulate_f64<K: ArmKind, O: Observer<f64, K>>(
+    c: &Controller<f64, K>,
+    arm: &Arm<f64, K>,
+    integ: &Integration,
+    observer: &mut O,
+) -> Outcome<()> {
+    #[cfg_attr(target_arch = "x86_64", target_feature(enable = "fma"))]
+    fn fused<K: ArmKind, O: Observer<f64, K>>(c: &Controller<f64, K>, arm: &Arm<f64, K>, integ: &Integration, o: &mut O) -> Outcome<()> {
+        simulate(c, arm, integ, o)
+    }
+    if lanes::has_fma() {
+        // SAFETY: the CPU has FMA, checked on the line above.
+        #[allow(unused_unsafe)]
+        return unsafe { fused(c, arm, integ, observer) };
+    }
+    simulate(c, arm, integ, observer)
 }
 
 /// `L::WIDTH` scalar structures made into one of lanes: `map` visits the

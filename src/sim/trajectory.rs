@@ -6,7 +6,7 @@
 //! drawn).
 
 use super::accumulator::StatsAccumulator;
-use super::engine::simulate;
+use super::engine::simulate_f64;
 use super::hypothesis::HypothesisWindow;
 use super::observer::{Observer, Step};
 use super::stats::{ArmStats, Decay, LaneTheory, Stats};
@@ -286,7 +286,7 @@ pub(crate) fn record<K: ArmKind>(
     };
     let stats = StatsAccumulator::<f64, K>::new(integ, torque_constant, &[theory]);
     let mut both = (stats, recording);
-    let outcome = match simulate(c, arm, integ, &mut both) {
+    let outcome = match simulate_f64(c, arm, integ, &mut both) {
         Outcome::Ok(()) => Outcome::Ok(both.0.finish(0)),
         Outcome::Diverged { step } => Outcome::Diverged { step },
     };

@@ -440,6 +440,10 @@ impl<R: Register> Real for Simd<R> {
         self.lane(0)
     }
     #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        SimdFloat::mul_add(self, a, b)
+    }
+    #[inline(always)]
     fn sqrt(self) -> Self {
         Simd(unsafe { R::sqrt(self.0) })
     }
@@ -562,7 +566,7 @@ impl<H: Half> SimdFloat for Pair<H> {
     }
     #[inline(always)]
     fn mul_add(self, a: Pair<H>, b: Pair<H>) -> Pair<H> {
-        Pair(self.0.mul_add(a.0, b.0), self.1.mul_add(a.1, b.1))
+        Pair(SimdFloat::mul_add(self.0, a.0, b.0), SimdFloat::mul_add(self.1, a.1, b.1))
     }
     #[inline(always)]
     fn floor(self) -> Pair<H> {
@@ -600,6 +604,10 @@ impl<H: Half> Real for Pair<H> {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self.0.lane(0)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        Pair(Real::mul_add(self.0, a.0, b.0), Real::mul_add(self.1, a.1, b.1))
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
@@ -776,7 +784,7 @@ macro_rules! check_type {
         check_op!($lanes, $elem, $same, "select_pos", $xs, |a, b, c| a.select_pos(b, c), |x, y, z| x.select_pos(y, z));
         check_op!($lanes, $elem, $same, "floor", $xs, |a, _b, _c| a.floor(), |x, _y, _z| x.floor());
         check_op!($lanes, $elem, $same, "trunc", $xs, |a, _b, _c| a.trunc(), |x, _y, _z| x.trunc());
-        check_op!($lanes, $elem, $same, "mul_add", $xs, |a, b, c| a.mul_add(b, c), |x, y, z| x.mul_add(y, z));
+        check_op!($lanes, $elem, $same, "mul_add", $xs, |a, b, c| SimdFloat::mul_add(a, b, c), |x, y, z| SimdFloat::mul_add(x, y, z));
         check_op!($lanes, $elem, $same, "select_lt", $xs, |a, b, c| a.select_lt(b, c, a), |x, y, z| x.select_lt(y, z, x));
         check_op!($lanes, $elem, $same, "clamp", $xs, |a, _b, _c| a.clamp(<$lanes>::splat(-2.0), <$lanes>::splat(3.0)), |x, _y, _z| {
             SimdFloat::clamp(x, -2.0, 3.0)
@@ -854,6 +862,12 @@ macro_rules! dispatch_lanes {
         fn neon<$($g: $bound),*>($($arg: $ty),*) -> $ret {
             $body::<$neon $(, $g)*>($($arg),*)
         }
+        // The scalar body with hardware FMA (`Real::mul_add` one instruction,
+        // not a libm call; the same bits).
+        #[cfg_attr(target_arch = "x86_64", target_feature(enable = "fma"))]
+        fn scalar_fused<$($g: $bound),*>($($arg: $ty),*) -> $ret {
+            $body::<$scalar $(, $g)*>($($arg),*)
+        }
         match $crate::numeric::SimdPath::runnable($path) {
             // SAFETY (each wide arm): the CPU has the path's instructions (`runnable`).
             #[cfg(target_arch = "x86_64")]
@@ -862,11 +876,27 @@ macro_rules! dispatch_lanes {
             $crate::numeric::SimdPath::Avx2 => unsafe { avx2($($arg),*) },
             #[cfg(target_arch = "aarch64")]
             $crate::numeric::SimdPath::Neon => unsafe { neon($($arg),*) },
+            // SAFETY: the CPU has FMA (`has_fma`), where the function needs it.
+            #[allow(unused_unsafe)]
+            _ if $crate::numeric::lanes::has_fma() => unsafe { scalar_fused($($arg),*) },
             _ => $body::<$scalar $(, $g)*>($($arg),*),
         }
     }};
 }
 pub(crate) use dispatch_lanes;
+
+/// Whether this CPU fuses a multiply-add in one instruction: FMA3 on
+/// x86-64 (detected once, then a cached load), always on aarch64; false
+/// elsewhere (`mul_add` is then libm's `fma`, exact but slower).
+#[inline]
+pub(crate) fn has_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::is_x86_feature_detected!("fma");
+    #[cfg(target_arch = "aarch64")]
+    return true;
+    #[allow(unreachable_code)]
+    false
+}
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) use avx2::{F32x8, F64x4};

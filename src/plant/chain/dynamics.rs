@@ -32,8 +32,8 @@
 //! vector are exactly 0, and M's padding block is the identity.
 
 use super::spatial::{
-    add3, congruence33, cross3, dot3, identity33, mat3_mul, mat3_transpose_vec, scale3, sub3, transpose33, zero3, zero33,
-    ArticulatedInertia, Force, Motion, RigidInertia, Transform,
+    add3, congruence33, cross3, dot3, identity33, mat3_mul, mat3_transpose_vec, mat3_transpose_vec_add, scale3, scale_add3, transpose33,
+    zero3, zero33, ArticulatedInertia, Force, Motion, RigidInertia, Transform,
 };
 use super::{ArmSpec, ChainArm, Joint, JointVec, Motors, M3, MAX_JOINTS, V3};
 #[cfg(test)]
@@ -199,7 +199,7 @@ impl<T: Real> ChainArm<T> {
         for (i, joint) in self.joints.iter().enumerate().take(self.n) {
             let (sin, cos) = q[i].sin_cos();
             let [p0, p1, p2] = transpose33(&joint.rotation);
-            let rotation = [add3(scale3(p0, cos), scale3(p1, sin)), sub3(scale3(p1, cos), scale3(p0, sin)), p2];
+            let rotation = [scale_add3(p1, sin, scale3(p0, cos)), scale_add3(p0, -sin, scale3(p1, cos)), p2];
             parent_to_joint[i] = Transform { rotation, translation: joint.translation };
         }
         Kinematics { parent_to_joint }
@@ -274,7 +274,7 @@ impl<T: Real> ChainArm<T> {
     fn project_inward(&self, kin: &Kinematics<T>, forces: &mut [Force<T>; MAX_JOINTS], a: &JointVec<T>) -> JointVec<T> {
         let mut tau = JointVec::zero();
         for i in (0..self.n).rev() {
-            tau[i] = forces[i].moment[2] + self.joints[i].armature * a[i];
+            tau[i] = self.joints[i].armature.mul_add(a[i], forces[i].moment[2]);
             if i > 0 {
                 forces[i - 1] = forces[i - 1].add(kin.parent_to_joint[i].transpose_apply_force(forces[i]));
             }
@@ -311,14 +311,14 @@ impl<T: Real> ChainArm<T> {
             if i + 1 < self.n {
                 // Carry the subtree's (m, h) to joint i: h' = Eᵀ h + m r.
                 let x = &kin.parent_to_joint[i + 1];
-                first_moment = add3(mat3_transpose_vec(&x.rotation, first_moment), scale3(x.translation, mass));
+                first_moment = mat3_transpose_vec_add(&x.rotation, first_moment, scale3(x.translation, mass));
             }
             let joint = &self.joints[i];
             mass += joint.body.mass;
             first_moment = add3(first_moment, joint.body.first_moment);
             // −S_iᵀ (h × g, ·) = −(h × g)_z.
             let (h, g_i) = (first_moment, gravity[i]);
-            g[i] = -(h[0] * g_i[1] - h[1] * g_i[0]);
+            g[i] = h[1].mul_add(g_i[0], -(h[0] * g_i[1]));
         }
         g
     }
@@ -1047,12 +1047,12 @@ mod tests {
             use crate::numeric::lanes::F64x4;
             use crate::numeric::SimdPath;
             #[target_feature(enable = "avx2,fma")]
-            fn lanes(arms: &[ChainArm<f64>], q: &JointVec<f64>, qd: &JointVec<f64>, v: &JointVec<f64>, a: &JointVec<f64>) -> [f64; 4] {
+            fn lanes(arms: &[ChainArm<f64>], q: &JointVec<f64>, qd: &JointVec<f64>, v: &JointVec<f64>, a: &JointVec<f64>) -> [f64; 6] {
                 let arm = ChainArm::gather::<F64x4>(arms);
                 let splat = |x: &JointVec<f64>| x.map(F64x4::from_f64);
                 let (qd, v, a) = (splat(qd), splat(v), splat(a));
                 let mut q = splat(q);
-                let mut out = [0.0; 4];
+                let mut out = [0.0; 6];
                 for (which, slot) in out.iter_mut().enumerate() {
                     let start = Instant::now();
                     for k in 0..CALLS {
@@ -1062,7 +1062,9 @@ mod tests {
                             0 => kin.parent_to_joint[0].translation[0],
                             1 => arm.forward_dynamics_crba(&kin, &qd, &a)[0],
                             2 => arm.forward_dynamics_aba(&kin, &qd, &a)[0],
-                            _ => arm.inverse_dynamics(&kin, &qd, &v, &a)[0],
+                            3 => arm.inverse_dynamics(&kin, &qd, &v, &a)[0],
+                            4 => arm.mass_matrix(&kin).0[0][1],
+                            _ => arm.bias(&kin, &qd)[0],
                         };
                         black_box(result);
                     }
@@ -1075,10 +1077,11 @@ mod tests {
                     let arms: Vec<ChainArm<f64>> = cases.iter().filter(|c| c.arm.n == n).take(4).map(|c| c.arm).collect();
                     let case = cases.iter().find(|c| c.arm.n == n).expect("a case of every n");
                     // SAFETY: the CPU has AVX2 and FMA, checked above.
-                    let [kinematics, crba, aba, inverse] = unsafe { lanes(&arms, &case.q, &case.qd, &case.v, &case.a) };
+                    let [kinematics, crba, aba, inverse, mass, bias] = unsafe { lanes(&arms, &case.q, &case.qd, &case.v, &case.a) };
                     println!(
-                        "n = {n}, F64x4 lanes, per arm: kinematics {kinematics:.0} ns, forward dynamics CRBA+LDLT {crba:.0} ns, ABA {aba:.0} ns, \
-                         inverse dynamics {inverse:.0} ns (each including the kinematics)"
+                        "n = {n}, F64x4 lanes, per arm: kinematics {kinematics:.0} ns, forward dynamics CRBA+LDLT {crba:.0} ns \
+                         (M alone {mass:.0} ns, bias alone {bias:.0} ns), ABA {aba:.0} ns, inverse dynamics {inverse:.0} ns \
+                         (each including the kinematics)"
                     );
                 }
             }

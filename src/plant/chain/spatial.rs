@@ -8,6 +8,11 @@
 //! branch, so that one text runs on f64, f32, dual numbers and SIMD lanes of
 //! several arms. Nothing allocates; everything the step loop reaches is
 //! `#[inline(always)]`.
+//!
+//! Every product that is summed is a fused multiply-add ([`Real::mul_add`],
+//! rounded once): a dot product a·b is fma(a₂, b₂, fma(a₁, b₁, a₀b₀)). On
+//! the SIMD lanes that is one instruction for two flops; every type rounds
+//! the same way, so the lanes still give the scalar evaluation's bits.
 
 // Real through the chain module, which names it for its own docs.
 use super::{M3, V3};
@@ -33,16 +38,38 @@ pub(crate) fn scale3<T: Real>(a: V3<T>, s: T) -> V3<T> {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 
+/// s·a + b, fused.
+#[inline(always)]
+pub(crate) fn scale_add3<T: Real>(a: V3<T>, s: T, b: V3<T>) -> V3<T> {
+    [a[0].mul_add(s, b[0]), a[1].mul_add(s, b[1]), a[2].mul_add(s, b[2])]
+}
+
+/// a·b + c, fused.
+#[inline(always)]
+pub(crate) fn dot3_add<T: Real>(a: V3<T>, b: V3<T>, c: T) -> T {
+    a[2].mul_add(b[2], a[1].mul_add(b[1], a[0].mul_add(b[0], c)))
+}
+
 /// a·b.
 #[inline(always)]
 pub(crate) fn dot3<T: Real>(a: V3<T>, b: V3<T>) -> T {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    a[2].mul_add(b[2], a[1].mul_add(b[1], a[0] * b[0]))
 }
 
 /// a × b.
 #[inline(always)]
 pub(crate) fn cross3<T: Real>(a: V3<T>, b: V3<T>) -> V3<T> {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [a[1].mul_add(b[2], -(a[2] * b[1])), a[2].mul_add(b[0], -(a[0] * b[2])), a[0].mul_add(b[1], -(a[1] * b[0]))]
+}
+
+/// a × b + c, fused.
+#[inline(always)]
+pub(crate) fn cross3_add<T: Real>(a: V3<T>, b: V3<T>, c: V3<T>) -> V3<T> {
+    [
+        a[1].mul_add(b[2], (-a[2]).mul_add(b[1], c[0])),
+        a[2].mul_add(b[0], (-a[0]).mul_add(b[2], c[1])),
+        a[0].mul_add(b[1], (-a[1]).mul_add(b[0], c[2])),
+    ]
 }
 
 /// The zero 3-vector.
@@ -72,12 +99,22 @@ pub(crate) fn mat3_vec<T: Real>(m: &M3<T>, v: V3<T>) -> V3<T> {
     [dot3(m[0], v), dot3(m[1], v), dot3(m[2], v)]
 }
 
+/// m v + c, fused.
+#[inline(always)]
+pub(crate) fn mat3_vec_add<T: Real>(m: &M3<T>, v: V3<T>, c: V3<T>) -> V3<T> {
+    [dot3_add(m[0], v, c[0]), dot3_add(m[1], v, c[1]), dot3_add(m[2], v, c[2])]
+}
+
 /// mᵀ v.
 #[inline(always)]
 pub(crate) fn mat3_transpose_vec<T: Real>(m: &M3<T>, v: V3<T>) -> V3<T> {
-    let mut out = scale3(m[0], v[0]);
-    out = add3(out, scale3(m[1], v[1]));
-    add3(out, scale3(m[2], v[2]))
+    scale_add3(m[2], v[2], scale_add3(m[1], v[1], scale3(m[0], v[0])))
+}
+
+/// mᵀ v + c, fused.
+#[inline(always)]
+pub(crate) fn mat3_transpose_vec_add<T: Real>(m: &M3<T>, v: V3<T>, c: V3<T>) -> V3<T> {
+    scale_add3(m[2], v[2], scale_add3(m[1], v[1], scale_add3(m[0], v[0], c)))
 }
 
 /// mᵀ.
@@ -110,10 +147,10 @@ pub(crate) fn scale33<T: Real>(a: &M3<T>, s: T) -> M3<T> {
     [scale3(a[0], s), scale3(a[1], s), scale3(a[2], s)]
 }
 
-/// The outer product a bᵀ.
+/// m − a bᵀ, fused.
 #[inline(always)]
-pub(crate) fn outer3<T: Real>(a: V3<T>, b: V3<T>) -> M3<T> {
-    [scale3(b, a[0]), scale3(b, a[1]), scale3(b, a[2])]
+pub(crate) fn sub_outer3<T: Real>(m: &M3<T>, a: V3<T>, b: V3<T>) -> M3<T> {
+    [scale_add3(b, -a[0], m[0]), scale_add3(b, -a[1], m[1]), scale_add3(b, -a[2], m[2])]
 }
 
 /// Eᵀ m E, the congruence that re-expresses a tensor given in the
@@ -214,18 +251,18 @@ impl<T: Real> Motion<T> {
     /// (ω × m_ω, ω × m_v + v × m_ω).
     #[inline(always)]
     pub(crate) fn cross_motion(self, m: Self) -> Self {
-        Self { angular: cross3(self.angular, m.angular), linear: add3(cross3(self.angular, m.linear), cross3(self.linear, m.angular)) }
+        Self { angular: cross3(self.angular, m.angular), linear: cross3_add(self.angular, m.linear, cross3(self.linear, m.angular)) }
     }
     /// self ×* f, the force cross product (Featherstone §2.9, eq. 2.32):
     /// (ω × n + v × f, ω × f).
     #[inline(always)]
     pub(crate) fn cross_force(self, f: Force<T>) -> Force<T> {
-        Force { moment: add3(cross3(self.angular, f.moment), cross3(self.linear, f.linear)), linear: cross3(self.angular, f.linear) }
+        Force { moment: cross3_add(self.angular, f.moment, cross3(self.linear, f.linear)), linear: cross3(self.angular, f.linear) }
     }
     /// The scalar product m·f, a power (Featherstone §2.4).
     #[inline(always)]
     pub(crate) fn dot(self, f: Force<T>) -> T {
-        dot3(self.angular, f.moment) + dot3(self.linear, f.linear)
+        dot3_add(self.angular, f.moment, dot3(self.linear, f.linear))
     }
 }
 
@@ -268,7 +305,8 @@ impl<T: Real> Transform<T> {
     pub(crate) fn apply_motion(&self, m: Motion<T>) -> Motion<T> {
         Motion {
             angular: mat3_vec(&self.rotation, m.angular),
-            linear: mat3_vec(&self.rotation, sub3(m.linear, cross3(self.translation, m.angular))),
+            // v − r × ω = ω × r + v.
+            linear: mat3_vec(&self.rotation, cross3_add(m.angular, self.translation, m.linear)),
         }
     }
     /// Xᵀ f, a force in B's coordinates carried back to A's (Xᵀ = ^AX_B*,
@@ -276,7 +314,7 @@ impl<T: Real> Transform<T> {
     #[inline(always)]
     pub(crate) fn transpose_apply_force(&self, f: Force<T>) -> Force<T> {
         let linear = mat3_transpose_vec(&self.rotation, f.linear);
-        Force { moment: add3(mat3_transpose_vec(&self.rotation, f.moment), cross3(self.translation, linear)), linear }
+        Force { moment: mat3_transpose_vec_add(&self.rotation, f.moment, cross3(self.translation, linear)), linear }
     }
     /// Xᵀ I X, a rigid-body inertia in B's coordinates re-expressed in A's
     /// (Featherstone §2.13, the (m, h, Ī) form): with y = Eᵀ h,
@@ -289,9 +327,9 @@ impl<T: Real> Transform<T> {
         let m = inertia.mass;
         let rotated = congruence33(&self.rotation, &inertia.rotational);
         // Ī' = Eᵀ Ī E + (2 r·y + m r·r) 1 − y rᵀ − r yᵀ − m r rᵀ = ... − y rᵀ − r (y + m r)ᵀ.
-        let h = add3(y, scale3(r, m));
-        let diagonal = dot3(r, y) + dot3(r, h);
-        let mut rotational = sub33(&sub33(&rotated, &outer3(y, r)), &outer3(r, h));
+        let h = scale_add3(r, m, y);
+        let diagonal = dot3_add(r, y, dot3(r, h));
+        let mut rotational = sub_outer3(&sub_outer3(&rotated, y, r), r, h);
         for (k, row) in rotational.iter_mut().enumerate() {
             row[k] += diagonal;
         }
@@ -337,7 +375,7 @@ impl<T: Real> RigidInertia<T> {
     pub(crate) fn from_center_of_mass(mass: T, com: V3<T>, inertia_about_com: &M3<T>) -> Self {
         let h = scale3(com, mass);
         // −m c× c× = m (c·c 1 − c cᵀ).
-        let mut rotational = sub33(inertia_about_com, &outer3(h, com));
+        let mut rotational = sub_outer3(inertia_about_com, h, com);
         let diagonal = dot3(h, com);
         for (k, row) in rotational.iter_mut().enumerate() {
             row[k] += diagonal;
@@ -348,8 +386,8 @@ impl<T: Real> RigidInertia<T> {
     #[inline(always)]
     pub(crate) fn mul_motion(&self, m: Motion<T>) -> Force<T> {
         Force {
-            moment: add3(mat3_vec(&self.rotational, m.angular), cross3(self.first_moment, m.linear)),
-            linear: sub3(scale3(m.linear, self.mass), cross3(self.first_moment, m.angular)),
+            moment: mat3_vec_add(&self.rotational, m.angular, cross3(self.first_moment, m.linear)),
+            linear: cross3_add(m.angular, self.first_moment, scale3(m.linear, self.mass)),
         }
     }
     /// I S for a revolute joint about its frame's z, S = (ẑ, 0): (Ī ẑ, ẑ × h).
@@ -404,8 +442,8 @@ impl<T: Real> ArticulatedInertia<T> {
     #[inline(always)]
     pub(crate) fn mul_motion(&self, m: Motion<T>) -> Force<T> {
         Force {
-            moment: add3(mat3_vec(&self.angular, m.angular), mat3_vec(&self.coupling, m.linear)),
-            linear: add3(mat3_transpose_vec(&self.coupling, m.angular), mat3_vec(&self.linear, m.linear)),
+            moment: mat3_vec_add(&self.angular, m.angular, mat3_vec(&self.coupling, m.linear)),
+            linear: mat3_transpose_vec_add(&self.coupling, m.angular, mat3_vec(&self.linear, m.linear)),
         }
     }
     /// I^A (ẑ, 0) = (A ẑ, Hᵀ ẑ): Table 7.1's U_i = I^A_i S_i in the joint's
@@ -421,9 +459,9 @@ impl<T: Real> ArticulatedInertia<T> {
     pub(crate) fn sub_outer(&self, u: Force<T>, s: T) -> Self {
         let scaled = u.scale(s);
         Self {
-            angular: sub33(&self.angular, &outer3(u.moment, scaled.moment)),
-            coupling: sub33(&self.coupling, &outer3(u.moment, scaled.linear)),
-            linear: sub33(&self.linear, &outer3(u.linear, scaled.linear)),
+            angular: sub_outer3(&self.angular, u.moment, scaled.moment),
+            coupling: sub_outer3(&self.coupling, u.moment, scaled.linear),
+            linear: sub_outer3(&self.linear, u.linear, scaled.linear),
         }
     }
     #[inline(always)]
