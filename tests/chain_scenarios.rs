@@ -395,6 +395,52 @@ fn an_n_link_sweep_in_shards_merges_into_the_whole_sweep() {
     assert_eq!(missing.status.code(), Some(2), "{}", text(&missing));
 }
 
+/// An n-link sweep is written batch by batch into its checkpoint: one that
+/// fails part-way keeps the batches it finished, `--resume` completes it
+/// (at another batch size) to the bits of the sweep run whole, with the
+/// same summary, and a resume of another run is refused.
+#[test]
+fn an_interrupted_n_link_sweep_resumes_to_the_bits_of_one_run() {
+    let dir = temp("resume");
+    let quick = ["sweep", "mc_puma560_box30", "--arms", "7", "--t-end", "0.02", "--check-dt", "2", "-q"];
+    let whole = rled(&[&quick[..], &["--out", "whole.arrow"]].concat(), &dir);
+    assert!(whole.status.success(), "{}", text(&whole));
+    let failed = Command::new(env!("CARGO_BIN_EXE_rled"))
+        .args([&quick[..], &["--out", "part.arrow", "--batch-size", "2"]].concat())
+        .env("RLED_FAULT", "batch@2")
+        .current_dir(&dir)
+        .output()
+        .expect("rled runs");
+    assert_eq!(failed.status.code(), Some(1), "{}", text(&failed));
+    assert!(text(&failed).contains("the 4 arms completed before the failure are in"), "{}", text(&failed));
+    assert!(dir.join("part.incomplete.arrow").is_file() && !dir.join("part.arrow").exists(), "{}", text(&failed));
+    let again = rled(&[&quick[..], &["--out", "part.arrow"]].concat(), &dir);
+    assert_eq!(again.status.code(), Some(2), "{}", text(&again));
+    assert!(text(&again).contains("--resume"), "{}", text(&again));
+    let other = rled(&[&quick[..], &["--out", "part.arrow", "--seed", "9", "--resume"]].concat(), &dir);
+    assert_eq!(other.status.code(), Some(2), "{}", text(&other));
+    assert!(text(&other).contains("from a different run"), "{}", text(&other));
+    let resumed = rled(&[&quick[..], &["--out", "part.arrow", "--batch-size", "3", "--resume"]].concat(), &dir);
+    assert!(resumed.status.success(), "{}", text(&resumed));
+    assert!(text(&resumed).contains("resuming: 4 of 7 arms are done already"), "{}", text(&resumed));
+    assert!(text(&resumed).contains("3 arms × ") && text(&resumed).contains("(4 arms resumed)"), "{}", text(&resumed));
+    let batches = |name: &str| {
+        let (_, batches, _) = read_arrow_file(&dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap()
+    };
+    assert_eq!(batches("whole.arrow").columns(), batches("part.arrow").columns(), "a resumed n-link sweep differs from one run");
+    // The summary and the step-size check read the resumed rows too.
+    let summary = |o: &Output| -> Vec<String> {
+        text(o).lines().filter(|l| !l.contains(" steps in ") && !l.contains("resuming")).map(str::to_string).collect()
+    };
+    assert_eq!(summary(&whole), summary(&resumed));
+    assert!(text(&resumed).contains("--check-dt: the 2 arms of largest tail error"), "{}", text(&resumed));
+    let verify = rled(&["verify", "part.arrow"], &dir);
+    assert!(verify.status.success(), "{}", text(&verify));
+    let done = rled(&[&quick[..], &["--out", "part.arrow", "--resume"]].concat(), &dir);
+    assert!(done.status.success() && text(&done).contains("is complete already"), "{}", text(&done));
+}
+
 /// Arms sampled outside the design box (a sampling box wider than it) run
 /// alone: `simulate --from` reruns one bit for bit, and `rled worst` writes
 /// the worst arm's scenario; both runs say that Theorem 3.1, whose

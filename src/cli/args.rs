@@ -181,7 +181,7 @@ pub(super) struct RowOptions {
     /// Rerun K arms (spread over the sweep, or over each shard) at dt/2 and report the change; 0 turns it off.
     #[arg(long, value_name = "K", default_value_t = 8)]
     pub check_dt: u64,
-    /// Arms held in memory and written per batch [default: 4096 on the CPU, up to 262144 on the GPU].
+    /// Arms held in memory and written per batch [default: 4096 on the CPU, up to 262144 on the GPU; an n-link arm's about 2e7 arm-steps, 100 arms of mc_puma560_box30].
     #[arg(long)]
     pub batch_size: Option<usize>,
 }

@@ -12,10 +12,14 @@ use super::progress::Progress;
 use super::rerun::{compare_with_row, rerun_tolerance, SweepRow};
 use super::scenarios::BUILTIN_SCENARIOS;
 use super::sweep::{create_parent, refuse_input, worker_pool};
+use super::sweep::{nothing_to_resume, resume_error};
 use super::usage;
 use crate::backend::cpu_adapter;
-use crate::montecarlo::chain::{run_chain_sweep, simulate_chain_single, write_chain_results, ChainRecord, ChainSampler};
+use crate::montecarlo::chain::{
+    chain_results_schema, simulate_chain_single, write_chain_results, write_chain_sweep, ChainArmSummary, ChainRecord, ChainSampler,
+};
 use crate::montecarlo::results::ResultsFile;
+use crate::montecarlo::resume::{open_checkpoint, resume_sweep};
 use crate::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
 use crate::numeric::SimdPath;
 use crate::output::chain_report::{chain_run_plots, chain_run_summary, chain_sweep_summary};
@@ -156,16 +160,32 @@ fn ours(path: &Path) -> bool {
     run.is_some_and(|r| r.command == Command::Simulate)
 }
 
-/// `rled sweep` of an n-link scenario: every arm on the CPU in f64, into
-/// one results file written atomically.
+/// Arms per batch of an n-link sweep without `--batch-size`: about
+/// [`BATCH_ARM_STEPS`] arm-steps (some 20 s of 6-axis arms on 2 threads at
+/// 10⁶ arm-steps/s), so that an interruption loses little; at least four
+/// lane groups per thread, so that every thread has work; at most the
+/// paper arm's CPU batch.
+fn default_chain_batch(steps: u64, threads: usize, lanes: usize) -> u64 {
+    let fill = (lanes * threads * 4) as u64;
+    ((BATCH_ARM_STEPS / steps.max(1) as f64) as u64).clamp(fill.min(4096), 4096)
+}
+
+/// The work of one default n-link batch, in arm-steps.
+const BATCH_ARM_STEPS: f64 = 2e7;
+
+/// `rled sweep` of an n-link scenario: every arm on the CPU in f64, batch
+/// by batch into the results file's checkpoint (`--resume` continues an
+/// interrupted one), put in place when complete.
 pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     let Some(sampling) = s.sampling() else {
         return usage(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", s.name()));
     };
     refuse_gpu_and_f32(s, &a.run)?;
-    let refused = [(a.rerun.resume, "--resume"), (!a.rows.design.is_empty(), "--design"), (a.rows.batch_size.is_some(), "--batch-size")];
-    if let Some((_, flag)) = refused.iter().find(|(given, _)| *given) {
-        return usage(format!("{flag}: not implemented for an n-link arm's sweep yet (it runs whole, in one file)"));
+    if !a.rows.design.is_empty() {
+        return usage("--design: not implemented for an n-link arm's sweep yet");
+    }
+    if a.rows.batch_size == Some(0) {
+        return usage("--batch-size must be at least 1");
     }
     super::sweep::check_threads(a.threads)?;
     let seed = a.seed.unwrap_or(sampling.seed);
@@ -186,36 +206,75 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     let path = super::sweep::resolve_output(a, shard, || {
         super::sweep::results_path(super::sweep::output_stem(s.name(), a, (arms, sampling.default_arms()), (seed, sampling.seed)), shard)
     })?;
-    check_new_output(&path, a.rerun.force).map_err(|e| super::UsageError(e.to_string()))?;
-
     let simd = SimdPath::current();
-    let pool = worker_pool(a.threads)?;
-    let counter = Arc::new(AtomicU64::new(0));
-    let progress = Progress::start(counter.clone(), computed, 0, !a.quiet && std::io::stderr().is_terminal());
-    let t0 = Instant::now();
-    let records = pool.install(|| run_chain_sweep(s, seed, arms, range.clone(), simd, &counter));
-    progress.finish();
-    let seconds = t0.elapsed().as_secs_f64();
     let mut run = RunInfo::for_chain(Command::Sweep, s, &cpu_adapter(simd));
     run.arms = Some(arms);
     run.seed = Some(seed);
     run.method = Some(sampling.method.name().to_string());
     run.arm_range = Some(ArmRange { first: range.start, end: range.end });
     let metadata = super::sweep::sweep_metadata(&run, s.box_theory().as_ref());
-    let written = write_chain_results(&path, s, &records, &metadata, Vec::new(), a.rerun.force)?;
-    print(&chain_sweep_summary(s, &records))?;
+    let schema = chain_results_schema(s, &metadata);
+    if let Some(code) = super::sweep::earlier_output(&path, a, &run)? {
+        return Ok(code);
+    }
+    let pool = worker_pool(a.threads)?;
+    let lanes = crate::sim::chunk_width(crate::sim::Precision::F64, simd);
+    let batch_size =
+        a.rows.batch_size.map_or_else(|| default_chain_batch(s.integration().steps, pool.current_num_threads(), lanes), |b| b as u64);
+    let mut summaries: Vec<ChainArmSummary> = Vec::new();
+    let mut unreadable = None;
+    let checkpoint = open_checkpoint(&path, &schema, a.rerun.resume, a.rerun.force, "sweep", nothing_to_resume("sweep", &path), |old| {
+        resume_sweep(&path, old, &schema, &run, |b| match ChainArmSummary::of_batch(b) {
+            Ok(rows) => summaries.extend(rows),
+            Err(e) => unreadable = Some(e),
+        })
+    })
+    .map_err(resume_error)?;
+    if let Some(e) = unreadable {
+        return usage(format!("cannot resume from the checkpoint of {}: {e}; pass --force to start over", path.display()));
+    }
+    let done = checkpoint.rows();
+    if done > 0 {
+        error(&format!("rled: resuming: {done} of {computed} arms are done already"));
+    }
+    let counter = Arc::new(AtomicU64::new(0));
+    let progress = Progress::start(counter.clone(), computed, done, !a.quiet && std::io::stderr().is_terminal());
+    let t0 = Instant::now();
+    let result = pool.install(|| {
+        write_chain_sweep(s, seed, arms, range.clone(), batch_size, simd, &counter, &schema, checkpoint, &metadata, |records| {
+            summaries.extend(records.iter().map(ChainArmSummary::of))
+        })
+    });
+    progress.finish();
+    let checkpoint = result.map_err(|failure| {
+        if let Some(p) = &failure.kept {
+            error(&format!(
+                "rled: the {} arms completed before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
+                failure.rows_kept,
+                p.display()
+            ));
+        }
+        anyhow::anyhow!(failure.error)
+    })?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let footer = [("rled.threads".to_string(), pool.current_num_threads().to_string())];
+    let written = super::sweep::finish_checkpoint(checkpoint, &footer, a.rerun.force, "computed")?;
+    print(&chain_sweep_summary(s, &summaries))?;
+    let computed = computed - done;
     let steps = computed as f64 * s.integration().steps as f64;
+    let resumed = if done > 0 { format!(" ({done} arms resumed)") } else { String::new() };
     let of_shard =
         shard.map_or(String::new(), |k| format!(" (shard {}/{} of {arms}: arms {}..{})", k.index, k.count, range.start, range.end));
     line(&format!(
-        "{computed} arms{of_shard} × {} steps in {seconds:.1} s ({:.3e} arm-steps/s, CPU f64 on {} lanes); wrote {}",
+        "{computed} arms{of_shard} × {} steps in {seconds:.1} s ({:.3e} arm-steps/s, CPU f64 on {} lanes){resumed}; wrote {}",
         s.integration().steps,
         steps / seconds,
         simd.name(),
         written.display()
     ))?;
     if a.rows.check_dt > 0 {
-        check_dt(s, &records, a.rows.check_dt as usize, simd)?;
+        let sampler = ChainSampler::new(s, sampling, seed, arms);
+        check_dt(s, &summaries, &sampler, a.rows.check_dt as usize, simd)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -223,29 +282,29 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
 /// `--check-dt K`: the K arms of largest tail error rerun at dt/2; their
 /// tail errors must agree to within 1% for the sweep's dt to have
 /// converged (a warning otherwise).
-fn check_dt(s: &ChainScenario, records: &[ChainRecord], k: usize, simd: SimdPath) -> Result<()> {
+fn check_dt(s: &ChainScenario, arms: &[ChainArmSummary], sampler: &ChainSampler, k: usize, simd: SimdPath) -> Result<()> {
     let Ok(half) = s.clone().with_overrides(Some(s.dt() / 2.0), None) else {
         line("--check-dt: this scenario cannot take dt/2; no convergence check")?;
         return Ok(());
     };
-    let mut worst: Vec<&ChainRecord> = records.iter().filter(|r| r.outcome.ok().is_some()).collect();
-    worst.sort_by(|x, y| {
-        y.outcome.ok().map(|s| s.e_tail_max).partial_cmp(&x.outcome.ok().map(|s| s.e_tail_max)).unwrap_or(std::cmp::Ordering::Equal)
-    });
+    let mut worst: Vec<(u64, crate::sim::ArmStats)> = arms.iter().filter_map(|r| Some((r.arm, r.stats?))).collect();
+    worst.sort_by(|x, y| y.1.e_tail_max.partial_cmp(&x.1.e_tail_max).unwrap_or(std::cmp::Ordering::Equal));
     worst.truncate(k);
     if worst.is_empty() {
         return Ok(());
     }
-    let controllers: Vec<_> = worst.iter().map(|r| half.controller_for(&r.sample.arm)).collect();
-    let arms: Vec<_> = worst.iter().map(|r| r.sample.arm).collect();
+    // Each arm resampled from (seed, arm), as the sweep drew it.
+    let samples: Vec<_> = worst.iter().map(|(i, _)| sampler.sample(*i)).collect();
+    let controllers: Vec<_> = samples.iter().map(|x| half.controller_for(&x.arm)).collect();
+    let arms: Vec<_> = samples.iter().map(|x| x.arm).collect();
     let width = crate::sim::chunk_width(crate::sim::Precision::F64, simd);
     let mut largest: f64 = 0.0;
     for start in (0..arms.len()).step_by(width) {
         let end = (start + width).min(arms.len());
         let none = vec![None; end - start];
         let outcomes = crate::sim::run_group_f64(simd, &controllers[start..end], &arms[start..end], &half.integration(), &none);
-        for (r, o) in worst[start..end].iter().zip(outcomes) {
-            let (Some(a), Some(b)) = (r.outcome.ok(), o.ok()) else {
+        for ((_, a), o) in worst[start..end].iter().zip(outcomes) {
+            let Some(b) = o.ok() else {
                 largest = f64::INFINITY;
                 continue;
             };

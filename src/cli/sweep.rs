@@ -293,7 +293,7 @@ pub(super) fn sweep_metadata(run: &RunInfo, box_theory: Option<&Theory>) -> Vec<
 /// What an earlier run left under `path`: with `--resume`, `Some` (exit
 /// 0) where it is this sweep complete, refused where it is not this
 /// sweep; else refused unless `--force`. `None`: go on.
-fn earlier_output(path: &Path, a: &SweepArgs, run: &RunInfo) -> Result<Option<ExitCode>> {
+pub(super) fn earlier_output(path: &Path, a: &SweepArgs, run: &RunInfo) -> Result<Option<ExitCode>> {
     if !path.exists() {
         return Ok(None);
     }

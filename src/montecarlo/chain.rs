@@ -9,6 +9,8 @@
 //! sweeps (`super::sampling`), at draw numbers of their own.
 
 use super::results::columns as names;
+use super::results::{Incomplete, SweepFailure, INCOMPLETE_KEY};
+use super::run_info::ArmRange;
 use super::sampling::{lerp, log_lerp, permute_index, signal_from, ArmStream};
 use crate::control::theory::Theory;
 use crate::numeric::SimdPath;
@@ -19,9 +21,9 @@ use crate::scenario::chain::{ArmTheorem, ChainSampling, ChainScenario};
 use crate::scenario::SamplingMethod;
 use crate::sim::trajectory::{record, Recording};
 use crate::sim::{chunk_width, run_group_f64, Arm, ArmStats, Outcome, Precision, STATISTICS};
-use crate::storage::io::{ArrowFileWriter, IoError};
-use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
-use arrow_schema::{DataType, Field, Schema};
+use crate::storage::io::{ArrowFileWriter, Checkpoint, IoError};
+use arrow_array::{Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
+use arrow_schema::{ArrowError, DataType, Field, Schema, SchemaRef};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -215,6 +217,56 @@ pub(crate) fn run_chain_sweep(
         .collect()
 }
 
+/// Arms `range` of the sweep of `arms` arms of `s` (all of them, or a
+/// shard's) after the `checkpoint`'s rows (a resumed run's), in batches of
+/// `batch_size` arms on `path`, each batch durable in the checkpoint once
+/// computed and then shown to `observe`: an interrupted or failed run keeps
+/// what it finished, and `--resume` continues from it. On success the
+/// checkpoint comes back unfinished, for the caller's footer. On failure (a
+/// write error, or the batch that `RLED_FAULT=batch@N` loses) the
+/// completed batches are finished as `NAME.incomplete.arrow`, with
+/// `metadata` and what is missing (`super::results::write_sweep`'s rule).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn write_chain_sweep(
+    s: &ChainScenario,
+    seed: u64,
+    arms: u64,
+    range: std::ops::Range<u64>,
+    batch_size: u64,
+    path: SimdPath,
+    progress: &AtomicU64,
+    schema: &SchemaRef,
+    mut checkpoint: Checkpoint,
+    metadata: &[(String, String)],
+    mut observe: impl FnMut(&[ChainRecord]),
+) -> Result<Checkpoint, SweepFailure<String>> {
+    let lost = super::fault::lost_batch();
+    let first = range.start + checkpoint.rows();
+    let mut result = Ok(());
+    for (batch, start) in (first..range.end).step_by(batch_size.max(1) as usize).enumerate() {
+        let end = (start + batch_size).min(range.end);
+        if lost == Some(batch) {
+            result = Err(format!("batch {batch} (arms {start}..{end}) failed: the backend was lost (injected by RLED_FAULT)"));
+            break;
+        }
+        let records = run_chain_sweep(s, seed, arms, start..end, path, progress);
+        let written =
+            chain_results_batch(schema, s, &records).map_err(|e| IoError::arrow(checkpoint.path(), e)).and_then(|b| checkpoint.write(&b));
+        if let Err(e) = written {
+            result = Err(e.to_string());
+            break;
+        }
+        observe(&records);
+    }
+    let Err(error) = result else { return Ok(checkpoint) };
+    let rows = checkpoint.rows();
+    let missing = ArmRange { first: range.start + rows, end: range.end };
+    let mut footer = metadata.to_vec();
+    footer.push((INCOMPLETE_KEY.to_string(), Incomplete { missing: vec![missing], reason: error.clone() }.to_json()));
+    let kept = checkpoint.abandon(&footer);
+    Err(SweepFailure { error, rows_kept: if kept.is_some() { rows } else { 0 }, kept })
+}
+
 /// Runs `samples` of `s` (at most one lane group of `path`) into records.
 fn run_chain_group(s: &ChainScenario, samples: Vec<ChainSample>, integ: &crate::sim::Integration, path: SimdPath) -> Vec<ChainRecord> {
     let controllers: Vec<_> = samples.iter().map(|x| s.controller_for(&x.arm)).collect();
@@ -320,18 +372,43 @@ pub(crate) fn write_chain_results(
     extra: Vec<(Field, ArrayRef)>,
     force: bool,
 ) -> Result<PathBuf, IoError> {
-    let mut fields = vec![
-        Field::new("arm", DataType::UInt64, false),
-        Field::new("status", DataType::Utf8, false),
-        Field::new("in_box", DataType::Boolean, false),
-    ];
-    let mut columns: Vec<ArrayRef> = vec![
-        Arc::new(UInt64Array::from_iter_values(records.iter().map(|r| r.sample.index))),
-        Arc::new(StringArray::from_iter_values(records.iter().map(|r| match r.outcome {
-            Outcome::Ok(_) => "ok",
-            Outcome::Diverged { .. } => "diverged",
-        }))),
-        Arc::new(BooleanArray::from_iter(records.iter().map(|r| Some(r.sample.in_box)))),
+    let (mut fields, mut columns): (Vec<Field>, Vec<ArrayRef>) = chain_result_columns(s, records).into_iter().unzip();
+    for (field, column) in extra {
+        fields.push(field);
+        columns.push(column);
+    }
+    let schema = Arc::new(Schema::new_with_metadata(fields, metadata.iter().cloned().collect()));
+    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| IoError::arrow(path, e))?;
+    let mut w = ArrowFileWriter::create(path, schema, force)?;
+    w.write(&batch)?;
+    w.finish()
+}
+
+/// The schema of an n-link sweep's results file (`docs/results.md`,
+/// "n-link results"), with `metadata`: what [`chain_results_batch`] fills.
+pub(crate) fn chain_results_schema(s: &ChainScenario, metadata: &[(String, String)]) -> SchemaRef {
+    let fields: Vec<Field> = chain_result_columns(s, &[]).into_iter().map(|(f, _)| f).collect();
+    Arc::new(Schema::new_with_metadata(fields, metadata.iter().cloned().collect()))
+}
+
+/// The records of a sweep of `s` as one batch of `schema` (from
+/// [`chain_results_schema`]).
+pub(crate) fn chain_results_batch(schema: &SchemaRef, s: &ChainScenario, records: &[ChainRecord]) -> Result<RecordBatch, ArrowError> {
+    RecordBatch::try_new(schema.clone(), chain_result_columns(s, records).into_iter().map(|(_, c)| c).collect())
+}
+
+/// The columns of an n-link results file, each with its field, for `records`.
+fn chain_result_columns(s: &ChainScenario, records: &[ChainRecord]) -> Vec<(Field, ArrayRef)> {
+    let mut out: Vec<(Field, ArrayRef)> = vec![
+        (Field::new("arm", DataType::UInt64, false), Arc::new(UInt64Array::from_iter_values(records.iter().map(|r| r.sample.index)))),
+        (
+            Field::new("status", DataType::Utf8, false),
+            Arc::new(StringArray::from_iter_values(records.iter().map(|r| match r.outcome {
+                Outcome::Ok(_) => "ok",
+                Outcome::Diverged { .. } => "diverged",
+            }))),
+        ),
+        (Field::new("in_box", DataType::Boolean, false), Arc::new(BooleanArray::from_iter(records.iter().map(|r| Some(r.sample.in_box))))),
     ];
     let mut f64s: Vec<(String, Vec<Option<f64>>)> = Vec::new();
     let finite = |v: f64| (!v.is_nan()).then_some(v);
@@ -362,18 +439,64 @@ pub(crate) fn write_chain_results(
         f64s.push((name.to_string(), records.iter().map(value).collect()));
     }
     for (name, values) in f64s {
-        fields.push(Field::new(name, DataType::Float64, true));
-        columns.push(Arc::new(Float64Array::from(values)));
+        out.push((Field::new(name, DataType::Float64, true), Arc::new(Float64Array::from(values))));
     }
-    fields.push(Field::new("bounding_held", DataType::Boolean, true));
-    columns.push(Arc::new(BooleanArray::from_iter(records.iter().map(ChainRecord::bounding_held))));
-    for (field, column) in extra {
-        fields.push(field);
-        columns.push(column);
+    out.push((
+        Field::new("bounding_held", DataType::Boolean, true),
+        Arc::new(BooleanArray::from_iter(records.iter().map(ChainRecord::bounding_held))),
+    ));
+    out
+}
+
+/// What an n-link sweep's summary reads of one arm: a record computed now,
+/// or a row of a resumed checkpoint read back.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ChainArmSummary {
+    /// The arm (its index in the sweep).
+    pub arm: u64,
+    pub in_box: bool,
+    /// The statistics, None for a diverged arm.
+    pub stats: Option<ArmStats>,
+    /// The arm's predicted ultimate bound on ‖e‖, None where its m1 bound
+    /// is degenerate (no theorem check).
+    pub e_ult_pred: Option<f64>,
+    /// Condition (47) held along the whole run (robust, not diverged).
+    pub bounding_held: Option<bool>,
+}
+
+impl ChainArmSummary {
+    pub(crate) fn of(r: &ChainRecord) -> Self {
+        ChainArmSummary {
+            arm: r.sample.index,
+            in_box: r.sample.in_box,
+            stats: r.outcome.ok().copied(),
+            e_ult_pred: r.theorem.theory.map(|t| t.e_ult_pred),
+            bounding_held: r.bounding_held(),
+        }
     }
-    let schema = Arc::new(Schema::new_with_metadata(fields, metadata.iter().cloned().collect()));
-    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| IoError::arrow(path, e))?;
-    let mut w = ArrowFileWriter::create(path, schema, force)?;
-    w.write(&batch)?;
-    w.finish()
+
+    /// The rows of a batch of an n-link results file (one [`chain_results_batch`]
+    /// wrote, its checksums checked): every statistic of an arm that
+    /// finished, a statistic the file holds as null (NaN) NaN again.
+    pub(crate) fn of_batch(b: &RecordBatch) -> Result<Vec<Self>, String> {
+        let column = |name: &str| b.column_by_name(name).ok_or_else(|| format!("no {name} column"));
+        let f64s = |name: &str| column(name)?.as_any().downcast_ref::<Float64Array>().cloned().ok_or_else(|| format!("{name} is not f64"));
+        let bools =
+            |name: &str| column(name)?.as_any().downcast_ref::<BooleanArray>().cloned().ok_or_else(|| format!("{name} is not boolean"));
+        let status = column("status")?.as_any().downcast_ref::<StringArray>().cloned().ok_or("status is not text")?;
+        let arm = column("arm")?.as_any().downcast_ref::<UInt64Array>().cloned().ok_or("arm is not u64")?;
+        let (in_box, held, e_ult) = (bools("in_box")?, bools("bounding_held")?, f64s("e_ult_pred")?);
+        let stats: Vec<Float64Array> = STATISTICS.iter().map(|s| f64s(s.column)).collect::<Result<_, _>>()?;
+        let value = |a: &Float64Array, i: usize| (!a.is_null(i)).then(|| a.value(i));
+        Ok((0..b.num_rows())
+            .map(|i| ChainArmSummary {
+                arm: arm.value(i),
+                in_box: in_box.value(i),
+                stats: (status.value(i) == "ok")
+                    .then(|| ArmStats::from_array(std::array::from_fn(|k| value(&stats[k], i).unwrap_or(f64::NAN)))),
+                e_ult_pred: value(&e_ult, i),
+                bounding_held: (!held.is_null(i)).then(|| held.value(i)),
+            })
+            .collect())
+    }
 }

@@ -15,7 +15,7 @@ use std::sync::atomic::AtomicU64;
 use std::sync::OnceLock;
 
 /// The batch that `RLED_FAULT` says the backend is lost at (read once).
-fn lost_batch() -> Option<usize> {
+pub(crate) fn lost_batch() -> Option<usize> {
     static AT: OnceLock<Option<usize>> = OnceLock::new();
     *AT.get_or_init(|| parse(&std::env::var("RLED_FAULT").ok()?, std::env::var("SLURM_ARRAY_TASK_ID").ok().as_deref()))
 }

@@ -4,7 +4,7 @@
 use super::plot::{render, Mark, Panel, PlotError, Series, PALETTE};
 use super::report::{bounding_window_text, joints_panel, outside_box_text};
 use super::sweep_report::THEOREM_SLACK;
-use crate::montecarlo::chain::{ChainRecord, ChainRun};
+use crate::montecarlo::chain::{ChainArmSummary, ChainRun};
 use crate::montecarlo::chain_worst::{chain_worst, ChainEvaluated, ChainSpace};
 use crate::montecarlo::worst::Origin;
 use crate::scenario::chain::{bound_method_text, ArmTheorem, ChainScenario};
@@ -169,17 +169,18 @@ pub(crate) fn chain_run_plots(s: &ChainScenario, run: &ChainRun, dir: &Path) -> 
     Ok(written)
 }
 
-/// The printed summary of an n-link arm's sweep.
-pub(crate) fn chain_sweep_summary(s: &ChainScenario, records: &[ChainRecord]) -> String {
+/// The printed summary of an n-link arm's sweep, from its arms' rows (the
+/// records computed now and the rows of a resumed checkpoint alike).
+pub(crate) fn chain_sweep_summary(s: &ChainScenario, arms: &[ChainArmSummary]) -> String {
     let mut out = String::new();
-    let finished: Vec<_> = records.iter().filter_map(|r| r.outcome.ok().map(|st| (r, st))).collect();
-    let diverged = records.len() - finished.len();
-    let in_box = records.iter().filter(|r| r.sample.in_box).count();
-    let degenerate = records.iter().filter(|r| r.theorem.theory.is_none()).count();
+    let finished: Vec<_> = arms.iter().filter_map(|r| r.stats.as_ref().map(|st| (r, st))).collect();
+    let diverged = arms.len() - finished.len();
+    let in_box = arms.iter().filter(|r| r.in_box).count();
+    let degenerate = arms.iter().filter(|r| r.e_ult_pred.is_none()).count();
     let _ = writeln!(
         out,
         "{} arms of {} ({} joints, {} controller): {} finished, {diverged} diverged; {in_box} in the design box",
-        records.len(),
+        arms.len(),
         s.arm_source(),
         s.joints(),
         s.kind().name(),
@@ -201,8 +202,8 @@ pub(crate) fn chain_sweep_summary(s: &ChainScenario, records: &[ChainRecord]) ->
     if s.kind() == ControllerKind::Robust {
         // As the paper arm's report counts them (sweep_report/model.rs):
         // Theorem 3.1 is checked from t_hyp on, where (47) held to the end.
-        let robust: Vec<_> = finished.iter().filter(|(r, _)| r.theorem.theory.is_some()).collect();
-        let throughout = robust.iter().filter(|(r, _)| r.bounding_held() == Some(true)).count();
+        let robust: Vec<_> = finished.iter().filter(|(r, _)| r.e_ult_pred.is_some()).collect();
+        let throughout = robust.iter().filter(|(r, _)| r.bounding_held == Some(true)).count();
         let windows: Vec<_> = robust.iter().filter(|(_, st)| st.t_hyp.is_finite()).collect();
         let exceeded = |v: f64| v > 1.0 + THEOREM_SLACK;
         // An arm outside the design box is not covered by the theorem (its
@@ -211,7 +212,7 @@ pub(crate) fn chain_sweep_summary(s: &ChainScenario, records: &[ChainRecord]) ->
         let (violations, outside_box) = windows
             .iter()
             .filter(|(_, st)| exceeded(st.lyap_ratio_max) || exceeded(st.envelope_hyp_ratio_max))
-            .fold((0, 0), |(inside, outside), (r, _)| if r.sample.in_box { (inside + 1, outside) } else { (inside, outside + 1) });
+            .fold((0, 0), |(inside, outside), (r, _)| if r.in_box { (inside + 1, outside) } else { (inside, outside + 1) });
         let latest = windows.iter().map(|(_, st)| st.t_hyp).fold(0.0, f64::max);
         let _ = writeln!(
             out,
@@ -219,15 +220,14 @@ pub(crate) fn chain_sweep_summary(s: &ChainScenario, records: &[ChainRecord]) ->
             windows.len() - throughout.min(windows.len()),
             robust.len() - windows.len()
         );
-        let worst = |f: &dyn Fn(&crate::sim::ArmStats) -> f64| {
-            windows.iter().filter(|(r, _)| r.sample.in_box).map(|(_, st)| f(st)).fold(0.0, f64::max)
-        };
+        let worst =
+            |f: &dyn Fn(&crate::sim::ArmStats) -> f64| windows.iter().filter(|(r, _)| r.in_box).map(|(_, st)| f(st)).fold(0.0, f64::max);
         let _ = writeln!(
             out,
             "Theorem 3.1 over the windows: {violations} violations in the design box (max V/V_bound = {:.4}, max ‖r‖/envelope = {:.3e}); largest e_tail_max/e_ult_pred in it = {:.3e}",
             worst(&|st| st.lyap_ratio_max),
             worst(&|st| st.envelope_hyp_ratio_max),
-            robust.iter().filter(|(r, _)| r.sample.in_box).filter_map(|(r, st)| r.theorem.theory.map(|th| st.e_tail_max / th.e_ult_pred)).fold(0.0, f64::max)
+            robust.iter().filter(|(r, _)| r.in_box).filter_map(|(r, st)| r.e_ult_pred.map(|e| st.e_tail_max / e)).fold(0.0, f64::max)
         );
         if outside_box > 0 {
             let _ = writeln!(out, "{outside_box} arms outside the design box exceed a bound; the theorem does not cover them");
@@ -269,7 +269,7 @@ pub(crate) fn chain_worst_markdown(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::montecarlo::chain::run_chain_sweep;
+    use crate::montecarlo::chain::{run_chain_sweep, ChainRecord};
     use crate::numeric::SimdPath;
     use std::sync::atomic::AtomicU64;
 
@@ -292,12 +292,13 @@ mod tests {
             (st.t_hyp, st.lyap_ratio_max) = (0.0, 2.0);
         }
         records[1].sample.in_box = false;
-        let outside = chain_sweep_summary(&s, &records);
+        let rows = |records: &[ChainRecord]| records.iter().map(ChainArmSummary::of).collect::<Vec<_>>();
+        let outside = chain_sweep_summary(&s, &rows(&records));
         assert!(outside.contains("0 violations in the design box"), "{outside}");
         assert!(outside.contains("1 arms outside the design box exceed a bound"), "{outside}");
         assert!(!outside.contains("max V/V_bound = 2."), "{outside}");
         records[1].sample.in_box = true;
-        let inside = chain_sweep_summary(&s, &records);
+        let inside = chain_sweep_summary(&s, &rows(&records));
         assert!(inside.contains("1 violations in the design box (max V/V_bound = 2.0000"), "{inside}");
         assert!(!inside.contains("outside the design box exceed"), "{inside}");
     }
