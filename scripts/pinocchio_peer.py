@@ -97,6 +97,9 @@ def main():
     for name, values in rows.items():
         print(f"| rled {name}, {args.threads} threads | {values[1]:.3e} |")
     print(f"\nrled's ABA / Pinocchio's abaInParallel: {rows['ABA'][1] / aba[0]:.1f}×")
+    if "CRBA" in rows:
+        # rled's faster form against Pinocchio's only batched forward dynamics.
+        print(f"rled's CRBA + LDLᵀ / Pinocchio's abaInParallel: {rows['CRBA'][1] / aba[0]:.1f}×")
     print(bench)
 
 

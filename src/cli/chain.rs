@@ -274,7 +274,7 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     ))?;
     if a.rows.check_dt > 0 {
         let sampler = ChainSampler::new(s, sampling, seed, arms);
-        check_dt(s, &summaries, &sampler, a.rows.check_dt as usize, simd)?;
+        pool.install(|| check_dt(s, &summaries, &sampler, a.rows.check_dt as usize, simd))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -214,8 +214,18 @@ fn check_size(a: &SweepArgs, scenario: &Scenario, range: &std::ops::Range<u64>) 
 
 /// The pool of `--threads` worker threads (0: one per core).
 pub(super) fn worker_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
-    rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().context("starting the worker threads")
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .stack_size(WORKER_STACK_BYTES)
+        .build()
+        .context("starting the worker threads")
 }
+
+/// A worker thread's stack: a lane group of 6-axis arms keeps its
+/// state on the stack, which an unoptimized (debug) build copies from
+/// frame to frame beyond the 2 MiB default. Reserved address space, not
+/// memory: only the pages touched are.
+const WORKER_STACK_BYTES: usize = 32 << 20;
 
 /// Refuses an output that is the scenario file being run.
 pub(super) fn refuse_input(path: &Path, scenario: &str) -> Result<()> {
