@@ -246,16 +246,7 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
         })
     });
     progress.finish();
-    let checkpoint = result.map_err(|failure| {
-        if let Some(p) = &failure.kept {
-            error(&format!(
-                "rled: the {} arms completed before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
-                failure.rows_kept,
-                p.display()
-            ));
-        }
-        anyhow::anyhow!(failure.error)
-    })?;
+    let checkpoint = result.map_err(|failure| super::sweep::failed_part_way(failure, |e| anyhow::anyhow!(e)))?;
     let seconds = t0.elapsed().as_secs_f64();
     let footer = [("rled.threads".to_string(), pool.current_num_threads().to_string())];
     let written = super::sweep::finish_checkpoint(checkpoint, &footer, a.rerun.force, "computed")?;

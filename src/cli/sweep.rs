@@ -7,7 +7,7 @@ use super::progress::Progress;
 use super::{usage, UsageError};
 use crate::backend::Runner;
 use crate::control::theory::Theory;
-use crate::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout};
+use crate::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout, SweepFailure};
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
 use crate::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
 use crate::montecarlo::shard::Shard;
@@ -482,16 +482,7 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
         )
     });
     progress.finish();
-    let checkpoint = result.map_err(|failure| {
-        if let Some(p) = &failure.kept {
-            error(&format!(
-                "rled: the {} arms completed before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
-                failure.rows_kept,
-                p.display()
-            ));
-        }
-        failure.error
-    })?;
+    let checkpoint = result.map_err(|failure| failed_part_way(failure, anyhow::Error::from))?;
     let elapsed = t0.elapsed().as_secs_f64();
 
     let checks = if a.rows.check_dt > 0 {
@@ -514,6 +505,19 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
         ));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A sweep's failure as its error, once it has said where the arms it
+/// completed are (if any) and that `--resume` continues from them.
+pub(super) fn failed_part_way<E>(failure: SweepFailure<E>, into: impl FnOnce(E) -> anyhow::Error) -> anyhow::Error {
+    if let Some(p) = &failure.kept {
+        error(&format!(
+            "rled: the {} arms completed before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
+            failure.rows_kept,
+            p.display()
+        ));
+    }
+    into(failure.error)
 }
 
 /// A checkpoint that could not be opened or continued, as the error it is:
