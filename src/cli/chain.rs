@@ -184,9 +184,6 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     if !a.rows.design.is_empty() {
         return usage("--design: not implemented for an n-link arm's sweep yet");
     }
-    if a.rows.batch_size == Some(0) {
-        return usage("--batch-size must be at least 1");
-    }
     super::sweep::check_threads(a.threads)?;
     let seed = a.seed.unwrap_or(sampling.seed);
     let arms = a.arms.unwrap_or(sampling.default_arms());
@@ -278,8 +275,10 @@ fn check_dt(s: &ChainScenario, arms: &[ChainArmSummary], sampler: &ChainSampler,
         line("--check-dt: this scenario cannot take dt/2; no convergence check")?;
         return Ok(());
     };
-    let mut worst: Vec<(u64, crate::sim::ArmStats)> = arms.iter().filter_map(|r| Some((r.arm, r.stats?))).collect();
-    worst.sort_by(|x, y| y.1.e_tail_max.partial_cmp(&x.1.e_tail_max).unwrap_or(std::cmp::Ordering::Equal));
+    // (An arm whose tail error is not a number has no rate to compare.)
+    let mut worst: Vec<(u64, crate::sim::ArmStats)> =
+        arms.iter().filter_map(|r| Some((r.arm, r.stats?))).filter(|(_, st)| st.e_tail_max.is_finite()).collect();
+    worst.sort_by(|x, y| y.1.e_tail_max.total_cmp(&x.1.e_tail_max));
     worst.truncate(k);
     if worst.is_empty() {
         return Ok(());
