@@ -439,6 +439,22 @@ fn an_interrupted_n_link_sweep_resumes_to_the_bits_of_one_run() {
     assert!(verify.status.success(), "{}", text(&verify));
     let done = rled(&[&quick[..], &["--out", "part.arrow", "--resume"]].concat(), &dir);
     assert!(done.status.success() && text(&done).contains("is complete already"), "{}", text(&done));
+    // Another sweep forced over that file and interrupted: --resume says
+    // to move the file away (it would replace it), and then continues.
+    let forced = Command::new(env!("CARGO_BIN_EXE_rled"))
+        .args([&quick[..], &["--out", "part.arrow", "--seed", "5", "--batch-size", "2", "--force"]].concat())
+        .env("RLED_FAULT", "batch@1")
+        .current_dir(&dir)
+        .output()
+        .expect("rled runs");
+    assert_eq!(forced.status.code(), Some(1), "{}", text(&forced));
+    let blocked = rled(&[&quick[..], &["--out", "part.arrow", "--seed", "5", "--resume"]].concat(), &dir);
+    assert_eq!(blocked.status.code(), Some(2), "{}", text(&blocked));
+    assert!(text(&blocked).contains("move part.arrow away, then the same command with --resume continues"), "{}", text(&blocked));
+    std::fs::rename(dir.join("part.arrow"), dir.join("seed0.arrow")).unwrap();
+    let moved = rled(&[&quick[..], &["--out", "part.arrow", "--seed", "5", "--resume"]].concat(), &dir);
+    assert!(moved.status.success(), "{}", text(&moved));
+    assert!(text(&moved).contains("resuming: 2 of 7 arms are done already"), "{}", text(&moved));
 }
 
 /// Arms sampled outside the design box (a sampling box wider than it) run

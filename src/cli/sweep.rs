@@ -314,6 +314,16 @@ pub(super) fn earlier_output(path: &Path, a: &SweepArgs, run: &RunInfo) -> Resul
                 return Ok(Some(ExitCode::SUCCESS));
             }
         }
+        if let Some(old) = io::leftover(path) {
+            // A `--force` run over another sweep's file, interrupted: its
+            // checkpoint is this run's, but finishing it would replace the
+            // file, which a plain `--resume` must not do.
+            return usage(format!(
+                "{} exists and is not a run of this sweep, and {} beside it holds an earlier run's arms: move {0} away, then the same command with --resume continues from them (or pass --force to start over)",
+                path.display(),
+                old.display()
+            ));
+        }
         return usage(format!("{} exists and is not a run of this sweep: choose another --out", path.display()));
     }
     io::check_new_output(path, a.rerun.force).map_err(|e| UsageError(e.to_string()))?;
