@@ -9,7 +9,7 @@
 //! sweeps (`super::sampling`), at draw numbers of their own.
 
 use super::results::columns as names;
-use super::results::{Incomplete, SweepFailure, INCOMPLETE_KEY};
+use super::results::{outcomes_of_batch, Incomplete, SweepFailure, INCOMPLETE_KEY};
 use super::run_info::ArmRange;
 use super::sampling::{lerp, log_lerp, permute_index, signal_from, ArmStream};
 use crate::control::theory::Theory;
@@ -476,25 +476,24 @@ impl ChainArmSummary {
     }
 
     /// The rows of a batch of an n-link results file (one [`chain_results_batch`]
-    /// wrote, its checksums checked): every statistic of an arm that
-    /// finished, a statistic the file holds as null (NaN) NaN again.
+    /// wrote, its checksums checked), their statistics read as a resumed
+    /// search's are ([`outcomes_of_batch`]).
     pub(crate) fn of_batch(b: &RecordBatch) -> Result<Vec<Self>, String> {
-        let column = |name: &str| b.column_by_name(name).ok_or_else(|| format!("no {name} column"));
-        let f64s = |name: &str| column(name)?.as_any().downcast_ref::<Float64Array>().cloned().ok_or_else(|| format!("{name} is not f64"));
-        let bools =
-            |name: &str| column(name)?.as_any().downcast_ref::<BooleanArray>().cloned().ok_or_else(|| format!("{name} is not boolean"));
-        let status = column("status")?.as_any().downcast_ref::<StringArray>().cloned().ok_or("status is not text")?;
-        let arm = column("arm")?.as_any().downcast_ref::<UInt64Array>().cloned().ok_or("arm is not u64")?;
-        let (in_box, held, e_ult) = (bools("in_box")?, bools("bounding_held")?, f64s("e_ult_pred")?);
-        let stats: Vec<Float64Array> = STATISTICS.iter().map(|s| f64s(s.column)).collect::<Result<_, _>>()?;
-        let value = |a: &Float64Array, i: usize| (!a.is_null(i)).then(|| a.value(i));
-        Ok((0..b.num_rows())
-            .map(|i| ChainArmSummary {
+        let column = |name: &str| b.column_by_name(name).ok_or_else(|| format!("a stored batch has no column `{name}`"));
+        let bools = |name: &str| {
+            column(name)?.as_any().downcast_ref::<BooleanArray>().cloned().ok_or_else(|| format!("its `{name}` column is not boolean"))
+        };
+        let arm = column("arm")?.as_any().downcast_ref::<UInt64Array>().cloned().ok_or("its `arm` column is not u64")?;
+        let e_ult = column("e_ult_pred")?.as_any().downcast_ref::<Float64Array>().cloned().ok_or("its `e_ult_pred` column is not f64")?;
+        let (in_box, held) = (bools("in_box")?, bools("bounding_held")?);
+        Ok(outcomes_of_batch(b)?
+            .into_iter()
+            .enumerate()
+            .map(|(i, outcome)| ChainArmSummary {
                 arm: arm.value(i),
                 in_box: in_box.value(i),
-                stats: (status.value(i) == "ok")
-                    .then(|| ArmStats::from_array(std::array::from_fn(|k| value(&stats[k], i).unwrap_or(f64::NAN)))),
-                e_ult_pred: value(&e_ult, i),
+                stats: outcome.ok().copied(),
+                e_ult_pred: (!e_ult.is_null(i)).then(|| e_ult.value(i)),
                 bounding_held: (!held.is_null(i)).then(|| held.value(i)),
             })
             .collect())

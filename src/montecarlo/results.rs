@@ -213,39 +213,55 @@ impl ResultsLayout {
         if batch.num_rows() != samples.len() {
             return Err(format!("a stored batch has {} rows where the run has {} arms", batch.num_rows(), samples.len()));
         }
-        let column = |name: &str| batch.column_by_name(name).ok_or_else(|| format!("a stored batch has no column `{name}`"));
-        let arms = column("arm")?.as_any().downcast_ref::<UInt64Array>().ok_or("its `arm` column is not u64")?;
-        let status = column("status")?.as_any().downcast_ref::<StringArray>().ok_or("its `status` column is not text")?;
-        let stats: Vec<&Float64Array> = STATISTICS
-            .iter()
-            .map(|s| {
-                column(s.column)?.as_any().downcast_ref::<Float64Array>().ok_or_else(|| format!("its `{}` column is not f64", s.column))
-            })
-            .collect::<Result<_, _>>()?;
+        let arms = stored_column(batch, "arm")?.as_any().downcast_ref::<UInt64Array>().ok_or("its `arm` column is not u64")?;
         samples
             .iter()
+            .zip(outcomes_of_batch(batch)?)
             .enumerate()
-            .map(|(i, sample)| {
+            .map(|(i, (sample, outcome))| {
                 if arms.value(i) != sample.index {
                     return Err(format!("a stored row is arm {} where the run has arm {}", arms.value(i), sample.index));
                 }
-                let outcome = match status.value(i) {
-                    "ok" => {
-                        let mut values = [f64::NAN; STATISTICS.len()];
-                        for (v, c) in values.iter_mut().zip(&stats) {
-                            if c.is_valid(i) {
-                                *v = c.value(i);
-                            }
-                        }
-                        Outcome::Ok(ArmStats::from_array(values))
-                    }
-                    "diverged" => Outcome::Diverged { step: 0 },
-                    other => return Err(format!("a stored row has status {other:?}")),
-                };
                 Ok(ArmRecord { design: 0, sample: *sample, outcome, theory: scenario.arm_theory(&sample.arm) })
             })
             .collect()
     }
+}
+
+fn stored_column<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a ArrayRef, String> {
+    batch.column_by_name(name).ok_or_else(|| format!("a stored batch has no column `{name}`"))
+}
+
+/// The outcome of each row of a batch of results (either arm kind's):
+/// the statistics from their columns, a null (a NaN written) NaN again,
+/// where its status is `ok`. Only the step at which a diverged arm
+/// diverged is not in the file, so it reads back as step 0.
+pub(crate) fn outcomes_of_batch(batch: &RecordBatch) -> Result<Vec<Outcome<ArmStats>>, String> {
+    let status = stored_column(batch, "status")?.as_any().downcast_ref::<StringArray>().ok_or("its `status` column is not text")?;
+    let stats: Vec<&Float64Array> = STATISTICS
+        .iter()
+        .map(|s| {
+            stored_column(batch, s.column)?
+                .as_any()
+                .downcast_ref::<Float64Array>()
+                .ok_or_else(|| format!("its `{}` column is not f64", s.column))
+        })
+        .collect::<Result<_, _>>()?;
+    (0..batch.num_rows())
+        .map(|i| match status.value(i) {
+            "ok" => {
+                let mut values = [f64::NAN; STATISTICS.len()];
+                for (v, c) in values.iter_mut().zip(&stats) {
+                    if c.is_valid(i) {
+                        *v = c.value(i);
+                    }
+                }
+                Ok(Outcome::Ok(ArmStats::from_array(values)))
+            }
+            "diverged" => Ok(Outcome::Diverged { step: 0 }),
+            other => Err(format!("a stored row has status {other:?}")),
+        })
+        .collect()
 }
 
 /// A sweep that failed part-way.
