@@ -3,6 +3,9 @@
 //! of an n-link arm against its own scenario, the sweep's determinism, and
 //! every class of bad input refused with a message that names it.
 
+mod common;
+
+use common::TempDir;
 use rled::internals::{read_arrow_file, simulate_chain_single, simulate_single, ChainScenario};
 use rled::Scenario;
 use std::path::{Path, PathBuf};
@@ -16,11 +19,8 @@ fn text(o: &Output) -> String {
     format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
 }
 
-fn temp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rled-chain-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+fn temp(name: &str) -> TempDir {
+    TempDir::new(&format!("chain-{name}"))
 }
 
 fn repo() -> PathBuf {

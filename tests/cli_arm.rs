@@ -62,8 +62,7 @@ fn the_json_of_every_builtin_arm_is_consistent_with_its_bounds() {
 
 #[test]
 fn a_vendor_urdf_loads_with_a_motor_table() {
-    let dir = std::env::temp_dir().join(format!("rled-arm-ur5-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("arm-ur5");
     let urdf = dir.join("ur5.urdf");
     std::fs::copy(common::root().join("tests/data/ur5/ur5_robot.urdf"), &urdf).unwrap();
     let row = "[[motor]]\nresistance = 1.0\ninductance = 0.002\ntorque_constant = 10.0\ngear_ratio = 100.0\nrotor_inertia = 1e-5\nviscous = 0.5\ncoulomb = 1.0\n";
@@ -77,15 +76,15 @@ fn a_vendor_urdf_loads_with_a_motor_table() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Writes `urdf` (and a motor table of `motors` rows) to a fresh folder.
-fn files(name: &str, urdf: &str, motors: usize) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rled-arm-bad-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+/// Writes `urdf` (and a motor table of `motors` rows) to a fresh folder;
+/// returns it and the URDF's path.
+fn files(name: &str, urdf: &str, motors: usize) -> (common::TempDir, PathBuf) {
+    let dir = common::TempDir::new(&format!("arm-bad-{name}"));
     let path = dir.join("arm.urdf");
     std::fs::write(&path, urdf).unwrap();
     let row = "[[motor]]\nresistance = 1.0\ninductance = 0.01\ntorque_constant = 1.0\ngear_ratio = 1.0\nrotor_inertia = 0.0\nviscous = 0.1\ncoulomb = 0.0\n";
     std::fs::write(dir.join("arm.motors.toml"), row.repeat(motors)).unwrap();
-    path
+    (dir, path)
 }
 
 fn link(name: &str, inertial: &str) -> String {
@@ -126,11 +125,11 @@ fn every_class_of_bad_arm_is_refused_by_name() {
             joint("j2", "revolute", "l1", "l2"),
         ])
     };
-    assert!(common::run(&["arm", files("good", &good(INERTIAL), 2).to_str().unwrap()]).status.success());
+    assert!(common::run(&["arm", files("good", &good(INERTIAL), 2).1.to_str().unwrap()]).status.success());
     let prismatic = robot(&[base.clone(), link("l1", INERTIAL), joint("slide", "prismatic", "base", "l1")]);
-    refused("prismatic", &files("prismatic", &prismatic, 1), &["slide", "prismatic"]);
+    refused("prismatic", &files("prismatic", &prismatic, 1).1, &["slide", "prismatic"]);
     let floating = robot(&[base.clone(), link("l1", INERTIAL), joint("free", "floating", "base", "l1")]);
-    refused("floating", &files("floating", &floating, 1), &["free", "floating"]);
+    refused("floating", &files("floating", &floating, 1).1, &["free", "floating"]);
     let branch = robot(&[
         base.clone(),
         link("l1", INERTIAL),
@@ -140,12 +139,12 @@ fn every_class_of_bad_arm_is_refused_by_name() {
         joint("ja", "revolute", "l1", "a"),
         joint("jb", "revolute", "l1", "b"),
     ]);
-    refused("branch", &files("branch", &branch, 3), &["l1"]);
-    refused("missing inertial", &files("noinertial", &good(""), 2), &["l2"]);
+    refused("branch", &files("branch", &branch, 3).1, &["l1"]);
+    refused("missing inertial", &files("noinertial", &good(""), 2).1, &["l2"]);
     let nonphysical = INERTIAL.replace("izz=\"0.01\"", "izz=\"0.05\"");
-    refused("non-physical inertia", &files("nonphysical", &good(&nonphysical), 2), &["l2"]);
-    refused("motor table of the wrong length", &files("motors", &good(INERTIAL), 3), &["3 motors for an arm of 2 joints"]);
-    refused("malformed XML", &files("xml", "<robot name=\"x\"><link name=\"a\">", 1), &["arm.urdf"]);
+    refused("non-physical inertia", &files("nonphysical", &good(&nonphysical), 2).1, &["l2"]);
+    refused("motor table of the wrong length", &files("motors", &good(INERTIAL), 3).1, &["3 motors for an arm of 2 joints"]);
+    refused("malformed XML", &files("xml", "<robot name=\"x\"><link name=\"a\">", 1).1, &["arm.urdf"]);
     let out = common::run(&["arm", "no_such_arm"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("puma560"), "the message lists the built-in arms");

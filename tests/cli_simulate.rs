@@ -11,8 +11,7 @@ use std::process::Command;
 #[test]
 fn simulate_writes_trajectory_and_figures_for_both_paper_runs() {
     for (name, robust) in [("paper_fig1", false), ("paper_fig2", true)] {
-        let dir = std::env::temp_dir().join(format!("rled-e2e-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
+        let dir = common::TempDir::new(&format!("e2e-{name}"));
         let scenario = common::root().join("scenarios").join(format!("{name}.toml"));
         let out = Command::new(env!("CARGO_BIN_EXE_rled")).arg("simulate").arg(&scenario).arg("--out").arg(&dir).output().unwrap();
         let stdout = String::from_utf8_lossy(&out.stdout);

@@ -8,6 +8,8 @@
 //! Columns that a fingerprint does not list (added later) are not compared;
 //! every listed column must still exist and hash the same.
 
+mod common;
+
 use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -103,11 +105,8 @@ fn check(name: &str, hashes: &BTreeMap<String, String>) {
     assert!(changed.is_empty(), "{name}: results changed against {}:\n{}", path.display(), changed.join("\n"));
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-fingerprint-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("fingerprint-{name}"))
 }
 
 fn sweep_fingerprint(name: &str, args: &[&str]) {

@@ -96,8 +96,7 @@ fn parity(test: &str, s: &Scenario, precision: Precision) -> rled::Comparison {
 /// two implementations, and `--check-dt` says so.)
 fn a_design_sweep_on_the_gpu_matches_the_cpu() -> Result<(), String> {
     use rled::ResultsFile;
-    let d = std::env::temp_dir().join(format!("rled-gpu-design-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new("gpu-design");
     let mut files = Vec::new();
     for backend in ["cpu", "gpu"] {
         let out = d.join(format!("{backend}.arrow"));

@@ -10,6 +10,8 @@
 //! `tests/reference/`); `RLED_WRITE_REFERENCE=1 cargo test --release --test
 //! reference` rewrites them, which a commit must justify.
 
+mod common;
+
 use arrow_array::{Array, Float64Array, RecordBatch, UInt64Array};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -63,9 +65,7 @@ fn reference_file(name: &str) -> PathBuf {
 }
 
 fn run_and_compare(name: &str, scenario: &str, arms: &str) {
-    let dir = std::env::temp_dir().join(format!("rled-reference-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new(&format!("reference-{name}"));
     let out = dir.join("sweep.arrow");
     let args = ["sweep", scenario, "--arms", arms, "--backend", "cpu", "--precision", "f64", "--check-dt", "0", "--quiet", "--out"];
     let run = Command::new(env!("CARGO_BIN_EXE_rled")).args(args).arg(&out).output().unwrap();

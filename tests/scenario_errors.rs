@@ -90,8 +90,7 @@ fn nominal_value_outside_the_box_is_refused_and_a_true_one_runs_without_a_verdic
     let text = edited("paper_fig2", &[("[design_box]\n", "[design_box]\nranges = { m1 = [1.5, 2.0] }\n")]);
     let msg = error_naming(&text, "plant.nominal.m1");
     assert!(msg.contains("outside the design box"), "{msg}");
-    let dir = std::env::temp_dir().join(format!("rled-outside-box-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("outside-box");
     for (true_arm, outside) in [("R2 = 3.0", true), ("R2 = 1.0", false)] {
         let text = edited("paper_fig2", &[("[design_box]\n", &format!("[plant.true]\n{true_arm}\n\n[design_box]\n"))]);
         let file = dir.join("outside.toml");
@@ -153,8 +152,7 @@ fn bad_controller_choices() {
 
 #[test]
 fn cli_rejects_a_bad_scenario_with_status_2_and_writes_nothing() {
-    let dir = std::env::temp_dir().join(format!("rled-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("bad");
     let file = dir.join("bad.toml");
     std::fs::write(&file, edited("paper_fig2", &[("m1 = 1.0", "m1 = -1.0")])).unwrap();
     let out_dir = dir.join("out");

@@ -144,12 +144,51 @@ pub fn refused(o: &std::process::Output, needle: &str) {
     assert!(!err.contains("panicked"), "{}", describe(o));
 }
 
-/// A fresh, empty folder for one test (one per test binary's process).
-pub fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A test's own folder under the system's temporary directory, removed
+/// when the test passes and kept, for a look, when it fails (a panic).
+pub struct TempDir(PathBuf);
+
+impl TempDir {
+    /// A fresh, empty folder `rled-NAME-PID` (one per test binary's process).
+    pub fn new(name: &str) -> TempDir {
+        let d = std::env::temp_dir().join(format!("rled-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        TempDir(d)
+    }
+}
+
+impl std::ops::Deref for TempDir {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for TempDir {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for TempDir {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A fresh, empty folder for one test (one per test binary's process),
+/// removed when the test passes.
+pub fn tmpdir(name: &str) -> TempDir {
+    TempDir::new(&format!("test-{name}"))
 }
 
 pub fn s(p: &std::path::Path) -> &str {
