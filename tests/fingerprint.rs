@@ -139,6 +139,14 @@ fn corrective_sweep_with_diverging_arms() {
     sweep_fingerprint("corrective_diverging", &["mc_corrective_box50", "--arms", "24", "--dt", "2e-3", "--t-end", "3"]);
 }
 
+/// The 6-axis Puma 560 (the generic chain: Featherstone's algorithms on the
+/// SIMD lanes), 9 arms: two full AVX2 groups and one padded, robust law with
+/// its per-arm theorem columns.
+#[test]
+fn n_link_sweep_f64() {
+    sweep_fingerprint("puma560_f64", &["mc_puma560_box30", "--arms", "9", "--t-end", "0.02", "--seed", "3"]);
+}
+
 #[test]
 fn paper_fig2_trajectory() {
     let d = tmp("fig2");
