@@ -227,11 +227,20 @@ fn commands_that_cannot_run_an_n_link_arm_say_so() {
     let zero = rled(&["simulate", "puma560_robust", "--save-every", "0"], &dir);
     assert_eq!(zero.status.code(), Some(2), "{}", text(&zero));
     assert!(text(&zero).contains("--save-every must be at least 1"), "{}", text(&zero));
-    for args in [&["slurm", "mc_puma560_box30", "--tasks", "2"][..], &["validate", "mc_puma560_box30"][..]] {
-        let o = rled(args, &dir);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
-        assert!(text(&o).contains("names an n-link arm"), "{args:?}: {}", text(&o));
+    let validate = rled(&["validate", "mc_puma560_box30"], &dir);
+    assert_eq!(validate.status.code(), Some(2), "{}", text(&validate));
+    assert!(text(&validate).contains("names an n-link arm"), "{}", text(&validate));
+    // What an n-link sweep cannot do, its Slurm job refuses before writing.
+    for (flags, message) in [
+        (["--backend", "gpu"], "the kernel integrates the paper's two-link arm only so far"),
+        (["--precision", "f32"], "an n-link arm runs in f64 only so far"),
+        (["--design", "k_l=10,20"], "--design: not implemented for an n-link arm's sweep yet"),
+    ] {
+        let o = rled(&[&["slurm", "mc_puma560_box30", "--tasks", "2", "--out", "job"][..], &flags].concat(), &dir);
+        assert_eq!(o.status.code(), Some(2), "{flags:?}: {}", text(&o));
+        assert!(text(&o).contains(message), "{flags:?}: {}", text(&o));
     }
+    assert!(!dir.join("job").exists(), "no job was written");
     assert!(!dir.join("results").exists(), "nothing was written");
 }
 
@@ -524,4 +533,70 @@ fn the_worst_case_search_runs_on_an_n_link_arm_and_its_worst_arm_reruns() {
     let (_, _, metadata) = read_arrow_file(&dir.join("rerun/trajectory.arrow")).unwrap();
     let stats: serde_json::Value = serde_json::from_str(&metadata["rled.stats"]).unwrap();
     assert_eq!(stats["e_tail_max"].as_f64().unwrap().to_bits(), worst.to_bits(), "the rerun's e_tail_max against the search's {worst:e}");
+}
+
+/// `rled slurm` of a URDF arm's sweep copies the URDF and the motor table
+/// into the job's folder, beside the scenario, which names them there: the
+/// job runs after the user's files are gone, its tasks (run here by bash,
+/// as Slurm would, with the array's variables) and its merge give one
+/// process's rows bit for bit, and `rled verify` accepts the merged file.
+#[test]
+fn an_n_link_slurm_job_carries_its_arm_files() {
+    let dir = temp("slurm");
+    for sub in ["arms", "study"] {
+        std::fs::create_dir_all(dir.join(sub)).unwrap();
+    }
+    for file in ["puma560.urdf", "puma560.motors.toml"] {
+        std::fs::copy(repo().join("arms").join(file), dir.join("arms").join(file)).unwrap();
+    }
+    let builtin = std::fs::read_to_string(repo().join("scenarios/mc_puma560_box30.toml")).unwrap();
+    let mine = builtin
+        .replace("name = \"mc_puma560_box30\"", "name = \"my_puma\"")
+        .replace("builtin = \"puma560\"", "urdf = \"../arms/puma560.urdf\"");
+    std::fs::write(dir.join("study/my.toml"), mine).unwrap();
+    let quick = ["--arms", "6", "--t-end", "0.02", "--check-dt", "0"];
+    let single = rled(&[&["sweep", "study/my.toml", "-q", "--out", "single.arrow"][..], &quick].concat(), &dir);
+    assert!(single.status.success(), "{}", text(&single));
+    // No --time: the pilot measures this machine on the arm.
+    let job = rled(&[&["slurm", "study/my.toml", "--tasks", "3", "--out", "job"][..], &quick].concat(), &dir);
+    assert!(job.status.success(), "{}", text(&job));
+    for (copy, original) in [("my_puma.urdf", "puma560.urdf"), ("my_puma.motors.toml", "puma560.motors.toml")] {
+        assert!(text(&job).contains(copy), "{}", text(&job));
+        assert_eq!(std::fs::read(dir.join("job").join(copy)).unwrap(), std::fs::read(dir.join("arms").join(original)).unwrap());
+    }
+    let copy = std::fs::read_to_string(dir.join("job/my_puma.toml")).unwrap();
+    assert!(copy.contains("urdf = \"my_puma.urdf\"") && copy.contains("motors = \"my_puma.motors.toml\""), "{copy}");
+    let script = std::fs::read_to_string(dir.join("job/my_puma.sbatch")).unwrap();
+    assert!(script.contains("a pilot of") && script.contains("--shard slurm/3"), "{script}");
+    std::fs::remove_dir_all(dir.join("arms")).unwrap();
+    std::fs::remove_dir_all(dir.join("study")).unwrap();
+    // The scripts run in a folder of their own, which they leave empty:
+    // every path in them is absolute.
+    let elsewhere = dir.join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let bash = |script: &str, task: Option<usize>| {
+        let mut c = Command::new("bash");
+        c.arg(dir.join("job").join(script)).current_dir(&elsewhere);
+        if let Some(k) = task {
+            c.env("SLURM_ARRAY_TASK_ID", k.to_string()).env("SLURM_ARRAY_TASK_COUNT", "3").env("SLURM_ARRAY_TASK_MIN", "0");
+        }
+        c.output().expect("bash runs")
+    };
+    for k in 0..3 {
+        let task = bash("my_puma.sbatch", Some(k));
+        assert!(task.status.success(), "task {k}: {}", text(&task));
+    }
+    let merge = bash("my_puma-merge.sbatch", None);
+    assert!(merge.status.success(), "{}", text(&merge));
+    assert_eq!(std::fs::read_dir(&elsewhere).unwrap().count(), 0, "the job wrote into its working folder");
+    assert!(dir.join("job/my_puma_report/report.md").is_file(), "the merge job reports");
+    let batches = |path: &Path| {
+        let (_, batches, _) = read_arrow_file(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap()
+    };
+    let (one, merged) = (batches(&dir.join("single.arrow")), batches(&dir.join("job/my_puma.arrow")));
+    assert_eq!(one.num_rows(), 6);
+    assert_eq!(one.columns(), merged.columns(), "one process vs the job's 3 tasks merged differ");
+    let verify = rled(&["verify", "job/my_puma.arrow"], &dir);
+    assert!(verify.status.success(), "{}", text(&verify));
 }

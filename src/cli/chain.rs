@@ -177,13 +177,7 @@ const BATCH_ARM_STEPS: f64 = 2e7;
 /// by batch into the results file's checkpoint (`--resume` continues an
 /// interrupted one), put in place when complete.
 pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
-    let Some(sampling) = s.sampling() else {
-        return usage(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", s.name()));
-    };
-    refuse_gpu_and_f32(s, &a.run)?;
-    if !a.rows.design.is_empty() {
-        return usage("--design: not implemented for an n-link arm's sweep yet");
-    }
+    let sampling = sweep_sampling(s, &a.run, &a.rows)?;
     super::sweep::check_threads(a.threads)?;
     let seed = a.seed.unwrap_or(sampling.seed);
     let arms = a.arms.unwrap_or(sampling.default_arms());
@@ -470,6 +464,24 @@ pub(super) fn worst(s: &ChainScenario, a: &WorstArgs) -> Result<ExitCode> {
     wrote += &format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
     line(&wrote)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The sampling of a sweep of `s` (`rled sweep`, `rled slurm`), after
+/// refusing what an n-link sweep cannot do yet: no `[sampling]` table, the
+/// GPU, f32, design grids.
+pub(super) fn sweep_sampling<'a>(
+    s: &'a ChainScenario,
+    run: &super::args::BackendOptions,
+    rows: &super::args::RowOptions,
+) -> Result<&'a crate::scenario::chain::ChainSampling> {
+    let Some(sampling) = s.sampling() else {
+        return usage(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", s.name()));
+    };
+    refuse_gpu_and_f32(s, run)?;
+    if !rows.design.is_empty() {
+        return usage("--design: not implemented for an n-link arm's sweep yet");
+    }
+    Ok(sampling)
 }
 
 /// `--backend gpu` and `--precision f32` on an n-link arm: refused, saying why.

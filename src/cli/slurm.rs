@@ -8,6 +8,7 @@ use super::output::{line, print};
 use super::{usage, UsageError};
 use crate::montecarlo::slurm::{is_slurm_time, sh, slurm_time};
 use crate::montecarlo::sweep::CpuRunner;
+use crate::scenario::chain::{ChainSampling, ChainScenario};
 use crate::scenario::{Sampling, Scenario};
 use crate::storage::io::{check_new_output, write_atomic};
 use anyhow::{Context, Result};
@@ -23,25 +24,49 @@ fn check_time(t: &str) -> Result<()> {
     Ok(())
 }
 
+/// The pilot's length: at most this many steps of one lane group.
+const PILOT_STEPS: u64 = 4000;
+
 /// Measures this machine on a short piece of the sweep (one thread, one
-/// lane group of arms, at most 4000 steps): arm-steps per second per
-/// thread, and how it was measured.
+/// lane group of arms, at most [`PILOT_STEPS`] steps): arm-steps per second
+/// per thread, and how it was measured.
 fn pilot(scenario: &Scenario, sampling: &Sampling, seed: u64) -> Result<(f64, String)> {
     use crate::montecarlo::sampling::Sampler;
     use crate::montecarlo::sweep::BatchRunner;
-    let steps = scenario.integration().steps.min(4000);
+    let steps = scenario.integration().steps.min(PILOT_STEPS);
     let short = scenario.clone().with_overrides(None, Some(scenario.dt() * steps as f64)).map_err(|e| UsageError(e.to_string()))?;
     let width = crate::sim::group_width(crate::sim::Precision::F64, crate::numeric::SimdPath::current());
     let sampler = Sampler::new(scenario, sampling, seed, width as u64);
     let samples: Vec<_> = (0..width as u64).map(|i| sampler.sample(i)).collect();
+    timed_on_one_thread(width, short.integration().steps, |progress| {
+        CpuRunner::new(crate::sim::Precision::F64).run_batch(&short, 0, &samples, progress).unwrap_or_else(|e| match e {});
+    })
+}
+
+/// [`pilot`] for an n-link sweep, each arm's bounds included.
+fn chain_pilot(scenario: &ChainScenario, sampling: &ChainSampling, seed: u64) -> Result<(f64, String)> {
+    use crate::montecarlo::chain::{run_chain_samples, ChainSampler};
+    let steps = scenario.integration().steps.min(PILOT_STEPS);
+    let short = scenario.clone().with_overrides(None, Some(scenario.dt() * steps as f64)).map_err(|e| UsageError(e.to_string()))?;
+    let path = crate::numeric::SimdPath::current();
+    let width = crate::sim::group_width(crate::sim::Precision::F64, path);
+    let sampler = ChainSampler::new(&short, sampling, seed, width as u64);
+    let samples: Vec<_> = (0..width as u64).map(|i| sampler.sample(i)).collect();
+    timed_on_one_thread(width, short.integration().steps, |progress| {
+        run_chain_samples(&short, samples, path, progress);
+    })
+}
+
+/// Times `run` of `width` arms × `steps` steps on a pool of one thread:
+/// the arm-steps per second, and how they were measured.
+fn timed_on_one_thread(width: usize, steps: u64, run: impl FnOnce(&std::sync::atomic::AtomicU64) + Send) -> Result<(f64, String)> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().context("starting the pilot's thread")?;
     let progress = std::sync::atomic::AtomicU64::new(0);
     let t0 = Instant::now();
-    let runs = short.integration().steps;
-    pool.install(|| CpuRunner::new(crate::sim::Precision::F64).run_batch(&short, 0, &samples, &progress)).unwrap_or_else(|e| match e {});
+    pool.install(|| run(&progress));
     let elapsed = t0.elapsed().as_secs_f64().max(1e-6);
-    let rate = (width as u64 * runs) as f64 / elapsed;
-    Ok((rate, format!("a pilot of {width} arms × {runs} steps on one CPU thread of this machine ran at {rate:.3e} arm-steps/s")))
+    let rate = (width as u64 * steps) as f64 / elapsed;
+    Ok((rate, format!("a pilot of {width} arms × {steps} steps on one CPU thread of this machine ran at {rate:.3e} arm-steps/s")))
 }
 
 /// Refuses a value that goes into a job script with a control character
@@ -104,15 +129,19 @@ fn check_flags(a: &SlurmArgs) -> Result<()> {
 struct JobFiles {
     dir: PathBuf,
     scenario_file: PathBuf,
+    /// An n-link arm's URDF and motor table, copied beside the scenario
+    /// (None: the paper's arm, or a built-in n-link arm).
+    arm_files: Option<(PathBuf, PathBuf)>,
     array_script: PathBuf,
     merge_script: PathBuf,
     rled: String,
 }
 
 /// Creates the output folder (with `parts/` and `logs/`) and names the
-/// job's files in it; refuses earlier scripts without `--force`, and paths
-/// that would break a script.
-fn job_files(a: &SlurmArgs, name: &str) -> Result<JobFiles> {
+/// job's files in it (`with_arm_files`: the copies of a URDF arm's files
+/// too); refuses earlier scripts without `--force`, and paths that would
+/// break a script.
+fn job_files(a: &SlurmArgs, name: &str, with_arm_files: bool) -> Result<JobFiles> {
     let dir = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{name}-slurm")));
     std::fs::create_dir_all(dir.join("parts")).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
     std::fs::create_dir_all(dir.join("logs")).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
@@ -121,14 +150,15 @@ fn job_files(a: &SlurmArgs, name: &str) -> Result<JobFiles> {
     let scenario_file = dir.join(format!("{name}.toml"));
     let array_script = dir.join(format!("{name}.sbatch"));
     let merge_script = dir.join(format!("{name}-merge.sbatch"));
-    for p in [&scenario_file, &array_script, &merge_script] {
+    let arm_files = with_arm_files.then(|| (dir.join(format!("{name}.urdf")), dir.join(format!("{name}.motors.toml"))));
+    for p in [&scenario_file, &array_script, &merge_script].into_iter().chain(arm_files.iter().flat_map(|(u, m)| [u, m])) {
         check_new_output(p, a.force).map_err(|e| UsageError(e.to_string()))?;
     }
     let rled = std::env::current_exe().and_then(|p| p.canonicalize()).context("finding this rled's path")?;
     let rled = rled.display().to_string();
     check_script_value("this rled's path", &rled)?;
     check_script_value("the output folder", &dir.display().to_string())?;
-    Ok(JobFiles { dir, scenario_file, array_script, merge_script, rled })
+    Ok(JobFiles { dir, scenario_file, arm_files, array_script, merge_script, rled })
 }
 
 /// The `--backend` every task passes on, as its word.
@@ -174,14 +204,13 @@ fn sweep_flags(a: &SlurmArgs, arms: u64, seed: u64) -> String {
     sweep_flags.iter().map(|f| sh(f)).collect::<Vec<_>>().join(" ")
 }
 
-/// The time limit per task and how it was chosen: given, or 2 × the
-/// pilot's estimate + 5 minutes.
-fn time_limit(a: &SlurmArgs, scenario: &Scenario, sampling: &Sampling, seed: u64, per_task: u64) -> Result<(String, String)> {
-    let steps = scenario.integration().steps;
+/// The time limit per task of `steps` steps per arm and how it was
+/// chosen: given, or 2 × the estimate from the `pilot`'s rate + 5 minutes.
+fn time_limit(a: &SlurmArgs, steps: u64, per_task: u64, pilot: impl FnOnce() -> Result<(f64, String)>) -> Result<(String, String)> {
     Ok(match &a.time {
         Some(t) => (t.clone(), "given with --time".to_string()),
         None => {
-            let (rate, how) = pilot(scenario, sampling, seed)?;
+            let (rate, how) = pilot()?;
             let arm_steps = per_task as f64 * steps as f64 + a.rows.check_dt as f64 * 2.0 * steps as f64;
             let estimate = arm_steps / (rate * a.cpus_per_task as f64);
             let limit = 2.0 * estimate + 300.0;
@@ -300,7 +329,11 @@ exec {rled} report {merged}
 /// Says what was written and, without `--submit`, how to submit it; with
 /// it, submits the array and the merge after it.
 fn report_and_submit(a: &SlurmArgs, files: &JobFiles, per_task: u64, time: &str, merged: &Path) -> Result<ExitCode> {
-    let mut out = format!(
+    let mut out = String::new();
+    if let Some((urdf, motors)) = &files.arm_files {
+        out += &format!("wrote {}\nwrote {}\n", urdf.display(), motors.display());
+    }
+    out += &format!(
         "wrote {}\nwrote {} ({} tasks of at most {per_task} rows, --time {time})\nwrote {}\n",
         files.scenario_file.display(),
         files.array_script.display(),
@@ -324,33 +357,105 @@ fn report_and_submit(a: &SlurmArgs, files: &JobFiles, per_task: u64, time: &str,
     Ok(ExitCode::SUCCESS)
 }
 
+/// The sweep a job runs, of either arm kind.
+struct JobSweep {
+    name: String,
+    arms: u64,
+    seed: u64,
+    designs: usize,
+    steps: u64,
+}
+
 pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
     check_script_values(&a)?;
     check_flags(&a)?;
+    if let Some(s) = super::chain::chain_scenario(&a.scenario, &a.horizon)? {
+        return run_chain(&a, &s);
+    }
     let scenario = a.rows.with_design(a.horizon.load_sweep(&a.scenario)?)?;
     let sampling = scenario.sampling().cloned().expect("load_sweep checks it");
-    let arms = a.arms.unwrap_or(sampling.default_arms());
-    if arms == 0 || arms > crate::scenario::MAX_ARMS {
+    let sweep = JobSweep {
+        name: scenario.name().to_string(),
+        arms: a.arms.unwrap_or(sampling.default_arms()),
+        seed: a.seed.unwrap_or(sampling.seed),
+        designs: scenario.designs().len(),
+        steps: scenario.integration().steps,
+    };
+    let seed = sweep.seed;
+    let write_inputs = |files: &JobFiles| -> Result<()> {
+        write_atomic(&files.scenario_file, scenario.source_text().as_bytes(), a.force)?;
+        Ok(())
+    };
+    write_job(&a, &sweep, false, write_inputs, || pilot(&scenario, &sampling, seed))
+}
+
+/// `rled slurm` of an n-link scenario: a URDF arm's files are copied into
+/// the job's folder beside the scenario, which names them there, so that
+/// the tasks read what was checked here wherever they run.
+fn run_chain(a: &SlurmArgs, s: &ChainScenario) -> Result<ExitCode> {
+    let sampling = super::chain::sweep_sampling(s, &a.run, &a.rows)?;
+    let sweep = JobSweep {
+        name: s.name().to_string(),
+        arms: a.arms.unwrap_or(sampling.default_arms()),
+        seed: a.seed.unwrap_or(sampling.seed),
+        designs: 1,
+        steps: s.integration().steps,
+    };
+    let write_inputs = |files: &JobFiles| -> Result<()> {
+        let text = match (&files.arm_files, s.arm_files()) {
+            (Some((urdf, motors)), Some(texts)) => {
+                write_atomic(urdf, texts.urdf.as_bytes(), a.force)?;
+                write_atomic(motors, texts.motors.as_bytes(), a.force)?;
+                let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                let header = format!(
+                    "# {} for the Slurm job beside it: its [arm] names the copies of {} here.\n",
+                    s.name(),
+                    texts
+                        .paths
+                        .as_ref()
+                        .map_or_else(|| s.arm_source().to_string(), |(u, m)| format!("{} and {}", u.display(), m.display()))
+                );
+                s.text_with_arm_files_beside(&name(urdf), &name(motors), &header).map_err(|e| anyhow::anyhow!("{}: {e}", s.name()))?
+            }
+            _ => s.source_text().to_string(),
+        };
+        write_atomic(&files.scenario_file, text.as_bytes(), a.force)?;
+        Ok(())
+    };
+    write_job(a, &sweep, s.arm_files().is_some(), write_inputs, || chain_pilot(s, sampling, sweep.seed))
+}
+
+/// Plans the job array of `sweep` and writes its files: the inputs (by
+/// `write_inputs`: the scenario, and an n-link arm's files where
+/// `with_arm_files`), the array's script and the merge's; then reports or
+/// submits them. `pilot` measures this machine where no `--time` is given.
+fn write_job(
+    a: &SlurmArgs,
+    sweep: &JobSweep,
+    with_arm_files: bool,
+    write_inputs: impl FnOnce(&JobFiles) -> Result<()>,
+    pilot: impl FnOnce() -> Result<(f64, String)>,
+) -> Result<ExitCode> {
+    let JobSweep { name, arms, seed, designs, steps } = sweep;
+    if *arms == 0 || *arms > crate::scenario::MAX_ARMS {
         return usage(format!("--arms must be between 1 and 2^40, got {arms}"));
     }
-    let seed = a.seed.unwrap_or(sampling.seed);
-    let rows = arms * scenario.designs().len() as u64;
+    let rows = arms * *designs as u64;
     if a.tasks > rows {
         return usage(format!("--tasks {} is more than the sweep's {rows} rows: each task needs at least one arm", a.tasks));
     }
-    let name = scenario.name().to_string();
-    let files = job_files(&a, &name)?;
-    let flags = sweep_flags(&a, arms, seed);
+    let files = job_files(a, name, with_arm_files)?;
+    let flags = sweep_flags(a, *arms, *seed);
     let per_task = rows.div_ceil(a.tasks);
-    let (time, time_note) = time_limit(&a, &scenario, &sampling, seed, per_task)?;
+    let (time, time_note) = time_limit(a, *steps, per_task, pilot)?;
     let merged = files.dir.join(format!("{name}.arrow"));
-    let plan = Plan { name, arms, rows, designs: scenario.designs().len(), per_task, time, time_note, flags };
-    let array = array_text(&a, &files, &plan);
-    let merge = merge_text(&a, &files, &plan.name, &merged);
-    write_atomic(&files.scenario_file, scenario.source_text().as_bytes(), a.force)?;
+    let plan = Plan { name: name.clone(), arms: *arms, rows, designs: *designs, per_task, time, time_note, flags };
+    let array = array_text(a, &files, &plan);
+    let merge = merge_text(a, &files, &plan.name, &merged);
+    write_inputs(&files)?;
     write_atomic(&files.array_script, array.as_bytes(), a.force)?;
     write_atomic(&files.merge_script, merge.as_bytes(), a.force)?;
-    report_and_submit(&a, &files, plan.per_task, &plan.time, &merged)
+    report_and_submit(a, &files, plan.per_task, &plan.time, &merged)
 }
 
 /// `sbatch --parsable ARGS`: the job id.

@@ -521,6 +521,24 @@ impl ChainScenario {
         Ok(format!("{header}{body}"))
     }
 
+    /// The text of a copy of this scenario in a folder that holds its arm's
+    /// URDF and motor table as the files `urdf` and `motors` (names beside
+    /// the copy): `[arm]` names them there, so that the copy runs wherever
+    /// the folder goes (a cluster job's). A built-in arm's scenario is its
+    /// own text, unchanged.
+    pub(crate) fn text_with_arm_files_beside(&self, urdf: &str, motors: &str, header: &str) -> Result<String, String> {
+        use toml::{Table, Value};
+        if self.arm_files.is_none() {
+            return Ok(self.source_text.clone());
+        }
+        let mut doc: Table = self.source_text.parse().map_err(|e| format!("the scenario's own text does not parse: {e}"))?;
+        let arm = doc.get_mut("arm").and_then(Value::as_table_mut).ok_or("[arm] is not a table")?;
+        arm.insert("urdf".into(), urdf.into());
+        arm.insert("motors".into(), motors.into());
+        let body = toml::to_string(&doc).map_err(|e| format!("cannot write the scenario: {e}"))?;
+        Ok(format!("{header}{body}"))
+    }
+
     /// The values of every parameter of the single arm (`[arm.true]`).
     pub(crate) fn true_values(&self) -> &ChainValues {
         &self.true_values

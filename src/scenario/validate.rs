@@ -303,7 +303,7 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
     if super::is_chain_text(text) {
         return Err(ck.err(
             "arm",
-            "this scenario names an n-link arm: `rled simulate` and `rled sweep` run it; the other commands run the paper's two-link arm only so far",
+            "this scenario names an n-link arm: `rled simulate`, `sweep`, `worst` and `slurm` run it; this command runs the paper's two-link arm only so far",
         ));
     }
     let raw: RawScenario = toml::from_str(text).map_err(|e| {
