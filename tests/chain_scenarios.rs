@@ -519,7 +519,7 @@ fn the_worst_case_search_runs_on_an_n_link_arm_and_its_worst_arm_reruns() {
 
     // The search's worst objective, from the file.
     let (_, batches, _) = read_arrow_file(&dir.join("w.arrow")).unwrap();
-    let b = &batches[0];
+    let b = &arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap();
     let origin = b.column_by_name("origin").unwrap().as_any().downcast_ref::<arrow_array::StringArray>().unwrap();
     let searched = (0..b.num_rows()).filter(|&i| origin.value(i) == "search").count();
     // The search's 64: its first generation (Monte Carlo's first 16 again), then 48 of its own.
@@ -535,11 +535,60 @@ fn the_worst_case_search_runs_on_an_n_link_arm_and_its_worst_arm_reruns() {
     assert_eq!(stats["e_tail_max"].as_f64().unwrap().to_bits(), worst.to_bits(), "the rerun's e_tail_max against the search's {worst:e}");
 }
 
+/// An n-link search keeps each batch (Monte Carlo's, then one per
+/// generation) in its checkpoint as it is evaluated: one that fails
+/// part-way keeps them, `--resume` replays them and finishes with the rows
+/// of the search run whole, bit for bit; a resume of another search is
+/// refused, and one of a complete file does nothing.
+#[test]
+fn an_interrupted_n_link_search_resumes_to_the_rows_of_one_run() {
+    let dir = temp("worst-resume");
+    let search = |out: &str, extra: &[&str], fault: Option<&str>| {
+        let mut args = vec!["worst", "mc_puma560_box30", "--budget", "48", "--population", "16", "--t-end", "0.02", "-q", "--no-plots"];
+        args.extend(["--out", out]);
+        args.extend(extra);
+        let mut c = Command::new(env!("CARGO_BIN_EXE_rled"));
+        c.args(&args).current_dir(&dir);
+        if let Some(f) = fault {
+            c.env("RLED_FAULT", f);
+        }
+        c.output().expect("rled runs")
+    };
+    let whole = search("whole.arrow", &[], None);
+    assert!(whole.status.success(), "{}", text(&whole));
+    // Batch 0 is Monte Carlo's 48 arms, 1 the search's first generation
+    // (Monte Carlo's first 16 again), 2 its second: lost.
+    let failed = search("part.arrow", &[], Some("batch@2"));
+    assert_eq!(failed.status.code(), Some(1), "{}", text(&failed));
+    assert!(text(&failed).contains("the 64 rows evaluated before the failure are in"), "{}", text(&failed));
+    assert!(!dir.join("part.arrow").exists());
+    let other = search("part.arrow", &["--resume", "--seed", "5"], None);
+    assert_eq!(other.status.code(), Some(2), "{}", text(&other));
+    assert!(text(&other).contains("from a different run"), "{}", text(&other));
+    let resumed = search("part.arrow", &["--resume"], None);
+    assert!(resumed.status.success(), "{}", text(&resumed));
+    assert!(text(&resumed).contains("resuming: 64 rows are done already"), "{}", text(&resumed));
+    let rows = |name: &str| {
+        let (_, batches, _) = read_arrow_file(&dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap()
+    };
+    let (one, two) = (rows("whole.arrow"), rows("part.arrow"));
+    assert_eq!(one.num_rows(), 96);
+    assert_eq!(one.columns(), two.columns(), "the resumed search's rows differ from one run's");
+    let again = search("part.arrow", &["--resume"], None);
+    assert!(again.status.success() && text(&again).contains("complete already"), "{}", text(&again));
+    let verify = rled(&["verify", "part.arrow"], &dir);
+    assert!(verify.status.success(), "{}", text(&verify));
+}
+
 /// `rled slurm` of a URDF arm's sweep copies the URDF and the motor table
 /// into the job's folder, beside the scenario, which names them there: the
 /// job runs after the user's files are gone, its tasks (run here by bash,
 /// as Slurm would, with the array's variables) and its merge give one
 /// process's rows bit for bit, and `rled verify` accepts the merged file.
+/// The scenario's name, which the scripts use, holds a space, a quote and
+/// a command substitution: they stay words, never commands. A job whose
+/// copies would replace its inputs is refused, before anything is written.
 #[test]
 fn an_n_link_slurm_job_carries_its_arm_files() {
     let dir = temp("slurm");
@@ -549,54 +598,66 @@ fn an_n_link_slurm_job_carries_its_arm_files() {
     for file in ["puma560.urdf", "puma560.motors.toml"] {
         std::fs::copy(repo().join("arms").join(file), dir.join("arms").join(file)).unwrap();
     }
+    let name = "my puma's $(touch PWNED)";
     let builtin = std::fs::read_to_string(repo().join("scenarios/mc_puma560_box30.toml")).unwrap();
     let mine = builtin
-        .replace("name = \"mc_puma560_box30\"", "name = \"my_puma\"")
+        .replace("name = \"mc_puma560_box30\"", &format!("name = \"{name}\""))
         .replace("builtin = \"puma560\"", "urdf = \"../arms/puma560.urdf\"");
-    std::fs::write(dir.join("study/my.toml"), mine).unwrap();
+    std::fs::write(dir.join("study/my.toml"), &mine).unwrap();
     let quick = ["--arms", "6", "--t-end", "0.02", "--check-dt", "0"];
     let single = rled(&[&["sweep", "study/my.toml", "-q", "--out", "single.arrow"][..], &quick].concat(), &dir);
     assert!(single.status.success(), "{}", text(&single));
     // No --time: the pilot measures this machine on the arm.
     let job = rled(&[&["slurm", "study/my.toml", "--tasks", "3", "--out", "job"][..], &quick].concat(), &dir);
     assert!(job.status.success(), "{}", text(&job));
-    for (copy, original) in [("my_puma.urdf", "puma560.urdf"), ("my_puma.motors.toml", "puma560.motors.toml")] {
-        assert!(text(&job).contains(copy), "{}", text(&job));
-        assert_eq!(std::fs::read(dir.join("job").join(copy)).unwrap(), std::fs::read(dir.join("arms").join(original)).unwrap());
+    let in_job = |suffix: &str| dir.join("job").join(format!("{name}{suffix}"));
+    for (suffix, original) in [(".urdf", "puma560.urdf"), (".motors.toml", "puma560.motors.toml")] {
+        assert!(text(&job).contains(&format!("{name}{suffix}")), "{}", text(&job));
+        assert_eq!(std::fs::read(in_job(suffix)).unwrap(), std::fs::read(dir.join("arms").join(original)).unwrap());
     }
-    let copy = std::fs::read_to_string(dir.join("job/my_puma.toml")).unwrap();
-    assert!(copy.contains("urdf = \"my_puma.urdf\"") && copy.contains("motors = \"my_puma.motors.toml\""), "{copy}");
-    let script = std::fs::read_to_string(dir.join("job/my_puma.sbatch")).unwrap();
+    let copy = std::fs::read_to_string(in_job(".toml")).unwrap();
+    assert!(copy.contains(&format!("urdf = \"{name}.urdf\"")) && copy.contains(&format!("motors = \"{name}.motors.toml\"")), "{copy}");
+    let script = std::fs::read_to_string(in_job(".sbatch")).unwrap();
     assert!(script.contains("a pilot of") && script.contains("--shard slurm/3"), "{script}");
+    assert!(script.contains("#SBATCH --job-name=rled-my_puma_s___touch_PWNED_\n"), "{script}");
     std::fs::remove_dir_all(dir.join("arms")).unwrap();
     std::fs::remove_dir_all(dir.join("study")).unwrap();
     // The scripts run in a folder of their own, which they leave empty:
-    // every path in them is absolute.
+    // every path in them is absolute, and no word of them runs a command.
     let elsewhere = dir.join("elsewhere");
     std::fs::create_dir_all(&elsewhere).unwrap();
-    let bash = |script: &str, task: Option<usize>| {
+    let bash = |script: &Path, task: Option<usize>| {
         let mut c = Command::new("bash");
-        c.arg(dir.join("job").join(script)).current_dir(&elsewhere);
+        c.arg(script).current_dir(&elsewhere);
         if let Some(k) = task {
             c.env("SLURM_ARRAY_TASK_ID", k.to_string()).env("SLURM_ARRAY_TASK_COUNT", "3").env("SLURM_ARRAY_TASK_MIN", "0");
         }
         c.output().expect("bash runs")
     };
     for k in 0..3 {
-        let task = bash("my_puma.sbatch", Some(k));
+        let task = bash(&in_job(".sbatch"), Some(k));
         assert!(task.status.success(), "task {k}: {}", text(&task));
     }
-    let merge = bash("my_puma-merge.sbatch", None);
+    let merge = bash(&in_job("-merge.sbatch"), None);
     assert!(merge.status.success(), "{}", text(&merge));
     assert_eq!(std::fs::read_dir(&elsewhere).unwrap().count(), 0, "the job wrote into its working folder");
-    assert!(dir.join("job/my_puma_report/report.md").is_file(), "the merge job reports");
+    assert!(in_job("_report").join("report.md").is_file(), "the merge job reports");
     let batches = |path: &Path| {
         let (_, batches, _) = read_arrow_file(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap()
     };
-    let (one, merged) = (batches(&dir.join("single.arrow")), batches(&dir.join("job/my_puma.arrow")));
+    let (one, merged) = (batches(&dir.join("single.arrow")), batches(&in_job(".arrow")));
     assert_eq!(one.num_rows(), 6);
     assert_eq!(one.columns(), merged.columns(), "one process vs the job's 3 tasks merged differ");
-    let verify = rled(&["verify", "job/my_puma.arrow"], &dir);
+    let merged_name = format!("job/{name}.arrow");
+    let verify = rled(&["verify", &merged_name], &dir);
     assert!(verify.status.success(), "{}", text(&verify));
+    // A job written into the scenario's own folder, whose copy would
+    // replace the scenario itself: refused even with --force.
+    std::fs::create_dir_all(dir.join("own")).unwrap();
+    std::fs::write(dir.join("own/mine.toml"), builtin.replace("name = \"mc_puma560_box30\"", "name = \"mine\"")).unwrap();
+    let over = rled(&[&["slurm", "own/mine.toml", "--tasks", "2", "--out", "own", "--force"][..], &quick].concat(), &dir);
+    assert_eq!(over.status.code(), Some(2), "{}", text(&over));
+    assert!(text(&over).contains("is an input of this job"), "{}", text(&over));
+    assert!(!dir.join("own/parts").exists(), "a refused job creates nothing");
 }

@@ -1,23 +1,21 @@
-//! `rled simulate`, `rled sweep` and `rled worst` on an n-link arm's
-//! scenario (one with an `[arm]` table, docs/scenarios.md "n-link arms"),
-//! and `simulate --from` on its sweep's file. `rled report`, `verify` and
-//! `merge` read an n-link arm's files through their run record
-//! (`RunScenario`); `validate` and Slurm run the paper's arm only so far:
-//! its scenario loader refuses an n-link scenario with a message that says
-//! so.
+//! `rled simulate` and `rled sweep` on an n-link arm's scenario (one with
+//! an `[arm]` table, docs/scenarios.md "n-link arms"), and `simulate
+//! --from` on its sweep's file; `rled worst` is `super::chain_worst`'s,
+//! `rled slurm` `super::slurm`'s. `rled report`, `verify` and `merge` read
+//! an n-link arm's files through their run record (`RunScenario`);
+//! `validate` runs the paper's arm only so far: its scenario loader
+//! refuses an n-link scenario with a message that says so.
 
-use super::args::{BackendArg, PrecisionArg, SimulateArgs, SweepArgs, WorstArgs};
+use super::args::{BackendArg, PrecisionArg, SimulateArgs, SweepArgs};
 use super::output::{error, line, print};
 use super::progress::Progress;
 use super::rerun::{compare_with_row, rerun_tolerance, SweepRow};
 use super::scenarios::BUILTIN_SCENARIOS;
-use super::sweep::{create_parent, refuse_input, worker_pool};
+use super::sweep::worker_pool;
 use super::sweep::{nothing_to_resume, resume_error};
 use super::usage;
 use crate::backend::cpu_adapter;
-use crate::montecarlo::chain::{
-    chain_results_schema, simulate_chain_single, write_chain_results, write_chain_sweep, ChainArmSummary, ChainRecord, ChainSampler,
-};
+use crate::montecarlo::chain::{chain_results_schema, simulate_chain_single, write_chain_sweep, ChainArmSummary, ChainSampler};
 use crate::montecarlo::results::ResultsFile;
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep};
 use crate::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
@@ -171,7 +169,7 @@ fn default_chain_batch(steps: u64, threads: usize, lanes: usize) -> u64 {
 }
 
 /// The work of one default n-link batch, in arm-steps.
-const BATCH_ARM_STEPS: f64 = 2e7;
+pub(super) const BATCH_ARM_STEPS: f64 = 2e7;
 
 /// `rled sweep` of an n-link scenario: every arm on the CPU in f64, batch
 /// by batch into the results file's checkpoint (`--resume` continues an
@@ -304,168 +302,6 @@ fn check_dt(s: &ChainScenario, arms: &[ChainArmSummary], sampler: &ChainSampler,
     Ok(())
 }
 
-/// `rled worst` on an n-link scenario: Monte Carlo and CMA-ES at the same
-/// budget on the CPU's f64 lanes, into one results file written
-/// atomically; the worst arm as a scenario beside it, and the report.
-pub(super) fn worst(s: &ChainScenario, a: &WorstArgs) -> Result<ExitCode> {
-    use crate::montecarlo::chain_worst::{chain_objective_names, chain_search, chain_worst, ChainSpace};
-    use crate::montecarlo::cmaes::default_population;
-    use crate::montecarlo::worst::{Origin, WorstSettings};
-    use crate::output::chain_report::chain_worst_markdown;
-    use crate::output::worst_report::{self, WorstContext};
-    use arrow_array::{ArrayRef, Float64Array, StringArray, UInt64Array};
-    use arrow_schema::{DataType, Field};
-
-    let Some(sampling) = s.sampling() else {
-        return usage(format!("scenario {} has no [sampling] table: a search needs its ranges (see docs/scenarios.md)", s.name()));
-    };
-    refuse_gpu_and_f32(s, &a.run)?;
-    if a.rerun.resume {
-        return usage("--resume: not implemented for an n-link arm's search yet (it runs whole, in one file)");
-    }
-    super::sweep::check_threads(a.threads)?;
-    let objectives = chain_objective_names();
-    if !objectives.contains(&a.objective) {
-        return usage(format!("unknown objective {:?}; expected one of: {}", a.objective, objectives.join(", ")));
-    }
-    let space = ChainSpace::new(s, sampling);
-    if space.dimensions().is_empty() {
-        return usage("the scenario's [sampling] ranges vary nothing: there is nothing to search");
-    }
-    let population = match a.population {
-        Some(p) if p < 4 => return usage(format!("--population must be at least 4, got {p}")),
-        Some(p) => p,
-        None => default_population(space.dimensions().len(), 8, super::worst::POPULATION_MULTIPLE),
-    };
-    if a.budget < 2 * population as u64 {
-        return usage(format!(
-            "a budget of {} arms is less than two generations of {population}: give --budget at least {}",
-            a.budget,
-            2 * population
-        ));
-    }
-    let steps = s.integration().steps as f64;
-    if 2.0 * a.budget as f64 * steps > super::sweep::MAX_ARM_STEPS {
-        return usage(format!("2 × {} arms × {steps} steps: too long to finish; lower --budget or --t-end", a.budget));
-    }
-    let seed = a.seed.unwrap_or(sampling.seed);
-    let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{}_worst-{}.arrow", s.name(), a.objective)));
-    if let Some(why) = crate::storage::paths::unusable_output(&path) {
-        return usage(format!("--out {}: {why}", path.display()));
-    }
-    refuse_input(&path, &a.scenario)?;
-    let scenario_path = path.with_extension("toml");
-    for p in [&path, &scenario_path] {
-        check_new_output(p, a.rerun.force).map_err(|e| super::UsageError(e.to_string()))?;
-    }
-    create_parent(&path)?;
-
-    let simd = SimdPath::current();
-    let pool = worker_pool(a.threads)?;
-    let settings = WorstSettings { seed, budget: a.budget, objective: a.objective.clone(), population, batch: 4096 };
-    let counter = Arc::new(AtomicU64::new(0));
-    let total = 2 * a.budget - population as u64;
-    let progress = Progress::start(counter.clone(), total, 0, !a.quiet && std::io::stderr().is_terminal());
-    let t0 = Instant::now();
-    let rows = pool.install(|| chain_search(s, sampling, &settings, simd, &counter));
-    progress.finish();
-    let elapsed = t0.elapsed().as_secs_f64();
-
-    let mut run = RunInfo::for_chain(Command::Worst, s, &cpu_adapter(simd));
-    run.arms = Some(2 * a.budget);
-    run.seed = Some(seed);
-    run.method = Some("cma-es".into());
-    run.arm_range = Some(ArmRange { first: 0, end: 2 * a.budget });
-    let metadata: Vec<(String, String)> = vec![
-        (RUN_KEY.into(), run.to_json()),
-        ("rled.objective".into(), a.objective.clone()),
-        ("rled.population".into(), population.to_string()),
-        ("rled.version".into(), run.version.clone()),
-    ];
-    let extra: Vec<(Field, ArrayRef)> = vec![
-        (Field::new("origin", DataType::Utf8, false), Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.origin.name())))),
-        (Field::new("generation", DataType::UInt64, false), Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.generation)))),
-        (Field::new("restart", DataType::UInt64, false), Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.restart as u64)))),
-        (
-            Field::new("objective", DataType::Float64, true),
-            Arc::new(Float64Array::from_iter(rows.iter().map(|r| Some(r.objective).filter(|v| !v.is_nan())))),
-        ),
-    ];
-    let records: Vec<ChainRecord> = rows.iter().map(|r| r.record.clone()).collect();
-    let written = write_chain_results(&path, s, &records, &metadata, extra, a.rerun.force)?;
-
-    let scenario_file = chain_worst(&rows, Origin::Search).ok_or_else(|| "the search evaluated no arm".to_string()).and_then(|found| {
-        let x = &found.record.sample;
-        let header = format!(
-            "# The worst arm `rled worst` found for {} (objective {} = {:e}, seed {seed}, budget {}):\n# rled simulate {} reruns it.\n",
-            s.name(),
-            a.objective,
-            found.objective,
-            a.budget,
-            scenario_path.display()
-        );
-        let n = s.joints();
-        let text = s.single_arm_text(
-            &x.values,
-            &x.arm.disturbance,
-            &x.arm.e0.0[..n],
-            &x.arm.edot0.0[..n],
-            &format!("{}_worst", s.name()),
-            &header,
-        )?;
-        match ChainScenario::parse_recorded(&text, "the worst arm's scenario", s.arm_files()) {
-            Ok(back) if back.single_arm().1 == x.arm && back.controller_for(&x.arm) == s.controller_for(&x.arm) => {
-                crate::storage::io::write_atomic(&scenario_path, text.as_bytes(), a.rerun.force).map_err(|e| e.to_string())
-            }
-            Ok(_) => Err("its scenario does not read back as the same arm and controller".to_string()),
-            Err(e) => Err(format!("the arm cannot be written as a single run ({e})")),
-        }
-    });
-
-    let stem = path.file_stem().map(|x| x.to_string_lossy().into_owned()).unwrap_or_else(|| "worst".into());
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).join(format!("{stem}_report"));
-    std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
-    let staging = super::report::staging_folder(&dir)?;
-    let mut wrote = format!("\n{} arms in {elapsed:.1} s (CPU f64 on {} lanes)\nwrote {}", rows.len(), simd.name(), written.display());
-    if let Ok(p) = &scenario_file {
-        wrote += &format!("\nwrote {}", p.display());
-    }
-    let context = WorstContext {
-        scenario: s.name(),
-        design: None,
-        controller: s.kind().name(),
-        precision: "f64",
-        objective: &a.objective,
-        budget: a.budget,
-        seed,
-        population,
-        dt: s.dt(),
-        t_end: s.t_end(),
-        t_tail: s.t_tail(),
-        box_theory: s.box_theory(),
-        scenario_file,
-    };
-    let built = (|| -> Result<(String, PathBuf, PathBuf, Vec<PathBuf>)> {
-        let curve: Vec<(Origin, f64)> = rows.iter().map(|r| (r.origin, r.objective)).collect();
-        let staged =
-            if a.no_plots { Vec::new() } else { worst_report::plots(&curve, &a.objective, &staging.join("search_vs_monte_carlo.png"))? };
-        let images = super::report::final_names(&dir, &staged);
-        let md = chain_worst_markdown(&rows, &space, &context, &images);
-        let title = format!("rled worst: {}", path.display());
-        let (md_path, html_path) = super::report::put_in_place(&title, &md, &dir, &staging, &staged, |_| Ok(()))?;
-        Ok((md, md_path, html_path, images))
-    })();
-    let _ = std::fs::remove_dir_all(&staging);
-    let (md, md_path, html_path, images) = built?;
-    print(&md)?;
-    for p in &images {
-        wrote += &format!("\nwrote {}", p.display());
-    }
-    wrote += &format!("\nwrote {}\nwrote {}", md_path.display(), html_path.display());
-    line(&wrote)?;
-    Ok(ExitCode::SUCCESS)
-}
-
 /// The sampling of a sweep of `s` (`rled sweep`, `rled slurm`), after
 /// refusing what an n-link sweep cannot do yet: no `[sampling]` table, the
 /// GPU, f32, design grids.
@@ -485,7 +321,7 @@ pub(super) fn sweep_sampling<'a>(
 }
 
 /// `--backend gpu` and `--precision f32` on an n-link arm: refused, saying why.
-fn refuse_gpu_and_f32(s: &ChainScenario, run: &super::args::BackendOptions) -> Result<()> {
+pub(super) fn refuse_gpu_and_f32(s: &ChainScenario, run: &super::args::BackendOptions) -> Result<()> {
     if matches!(run.backend, BackendArg::Gpu) {
         return usage(format!(
             "--backend gpu: the kernel integrates the paper's two-link arm only so far, and {} has {} joints: use --backend cpu (or auto)",

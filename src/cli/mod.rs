@@ -15,6 +15,7 @@ mod args;
 mod arm;
 mod bench;
 mod chain;
+mod chain_worst;
 mod merge;
 mod output;
 mod progress;
@@ -135,7 +136,7 @@ fn run() -> Result<ExitCode> {
         Command::Bench(a) => bench::run(a),
         Command::Validate(a) => validate::run(a),
         Command::Worst(a) => match chain::chain_scenario(&a.scenario, &a.horizon)? {
-            Some(s) => chain::worst(&s, &a),
+            Some(s) => chain_worst::worst(&s, &a),
             None => worst::run(a),
         },
         Command::Slurm(a) => slurm::run(a),

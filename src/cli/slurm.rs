@@ -137,28 +137,55 @@ struct JobFiles {
     rled: String,
 }
 
-/// Creates the output folder (with `parts/` and `logs/`) and names the
-/// job's files in it (`with_arm_files`: the copies of a URDF arm's files
-/// too); refuses earlier scripts without `--force`, and paths that would
-/// break a script.
-fn job_files(a: &SlurmArgs, name: &str, with_arm_files: bool) -> Result<JobFiles> {
+/// The longest name a job's files may derive from, in bytes: a shard's
+/// checkpoint, `.NAME.shard-KKKK-of-NNNN.arrow.partial.copy`, must stay
+/// within the 255 bytes of a file name.
+const MAX_JOB_NAME_BYTES: usize = 200;
+
+/// Names the job's files in the output folder (`inputs`: the scenario
+/// file run and, for a URDF arm, its URDF and motor table, which the job's
+/// copies must not replace), then creates it with `parts/` and `logs/`:
+/// refuses earlier scripts without `--force`, an input in their place, and
+/// paths that would break a script, before anything is created.
+fn job_files(a: &SlurmArgs, name: &str, inputs: &[&Path]) -> Result<JobFiles> {
+    if name.len() > MAX_JOB_NAME_BYTES {
+        return usage(format!(
+            "the scenario's name is {} bytes long: the job's file names derive from it and would pass the 255 bytes a file name may have; give it a name of at most {MAX_JOB_NAME_BYTES} bytes",
+            name.len()
+        ));
+    }
     let dir = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(format!("{name}-slurm")));
-    std::fs::create_dir_all(dir.join("parts")).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
-    std::fs::create_dir_all(dir.join("logs")).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
+    if dir.to_str().is_none() {
+        return usage(format!("--out {}: the folder's name is not UTF-8, and the job's scripts name it as text", dir.display()));
+    }
     // The tasks run on other nodes, in other folders: every path absolute.
-    let dir = dir.canonicalize().with_context(|| format!("resolving {}", dir.display()))?;
+    let dir = std::path::absolute(&dir).with_context(|| format!("resolving {}", dir.display()))?;
+    check_script_value("the output folder", &dir.display().to_string())?;
     let scenario_file = dir.join(format!("{name}.toml"));
     let array_script = dir.join(format!("{name}.sbatch"));
     let merge_script = dir.join(format!("{name}-merge.sbatch"));
-    let arm_files = with_arm_files.then(|| (dir.join(format!("{name}.urdf")), dir.join(format!("{name}.motors.toml"))));
-    for p in [&scenario_file, &array_script, &merge_script].into_iter().chain(arm_files.iter().flat_map(|(u, m)| [u, m])) {
+    let arm_files = (inputs.len() > 1).then(|| (dir.join(format!("{name}.urdf")), dir.join(format!("{name}.motors.toml"))));
+    let written: Vec<&PathBuf> =
+        [&scenario_file, &array_script, &merge_script].into_iter().chain(arm_files.iter().flat_map(|(u, m)| [u, m])).collect();
+    for p in &written {
+        if let Some(input) = inputs.iter().find(|i| super::sweep::same_file(p, i)) {
+            return usage(format!("{} is an input of this job ({}): choose another --out", p.display(), input.display()));
+        }
         check_new_output(p, a.force).map_err(|e| UsageError(e.to_string()))?;
     }
     let rled = std::env::current_exe().and_then(|p| p.canonicalize()).context("finding this rled's path")?;
     let rled = rled.display().to_string();
     check_script_value("this rled's path", &rled)?;
-    check_script_value("the output folder", &dir.display().to_string())?;
+    for sub in ["parts", "logs"] {
+        std::fs::create_dir_all(dir.join(sub)).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
+    }
     Ok(JobFiles { dir, scenario_file, arm_files, array_script, merge_script, rled })
+}
+
+/// The scenario's name as a Slurm job name: letters, digits, `-`, `_` and
+/// `.` kept, anything else `_` (an `#SBATCH` line takes no quoting).
+fn job_name(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || "-_.".contains(c) { c } else { '_' }).collect()
 }
 
 /// The `--backend` every task passes on, as its word.
@@ -265,7 +292,7 @@ fn array_text(a: &SlurmArgs, files: &JobFiles, plan: &Plan) -> String {
 # Time limit per task {time}: {time_note}.
 # Each task resumes from its checkpoint when it is run again, and does nothing when its shard is complete:
 # resubmit a failed or preempted task alone with  sbatch --array=K {array_script}
-#SBATCH --job-name=rled-{name}
+#SBATCH --job-name=rled-{job}
 #SBATCH --array=0-{last}
 #SBATCH --cpus-per-task={cpus}
 #SBATCH --time={time}
@@ -274,6 +301,7 @@ fn array_text(a: &SlurmArgs, files: &JobFiles, plan: &Plan) -> String {
 exec {rled} sweep {scenario_file} --shard slurm/{tasks} --resume --threads \"${{SLURM_CPUS_PER_TASK:-{cpus}}}\" -q --out {parts} {flags}
 ",
         designs = if plan.designs > 1 { format!(" × {} designs", plan.designs) } else { String::new() },
+        job = job_name(name),
         tasks = a.tasks,
         command = command_line.join(" "),
         array_script = sh(&files.array_script.display().to_string()),
@@ -293,18 +321,19 @@ fn merge_text(a: &SlurmArgs, files: &JobFiles, name: &str, merged: &Path) -> Str
     let count = format!("{:04}", a.tasks);
     let logs = files.dir.join("logs");
     let common = common_lines(a);
-    let part_glob = format!("{}/{name}.shard-*-of-{count}.arrow", sh(&files.dir.join("parts").display().to_string()));
+    // The name quoted, the glob not: bash joins the words.
+    let part_glob = format!("{}/{}.shard-*-of-{count}.arrow", sh(&files.dir.join("parts").display().to_string()), sh(name));
     format!(
         "#!/bin/bash
 # Merges the {tasks} shards of {array_script} into {merged} and reports on it; runs after the array, however its tasks ended.
-#SBATCH --job-name=rled-{name}-merge
+#SBATCH --job-name=rled-{job}-merge
 #SBATCH --cpus-per-task=1
 #SBATCH --time=1:00:00
 #SBATCH --output={logs}/%x-%j.out
 {common}set -euo pipefail
 missing=()
 for k in $(seq 0 {last}); do
-  [ -f \"$(printf '%s/{name}.shard-%04d-of-{count}.arrow' {parts_dir} \"$k\")\" ] || missing+=(\"$k\")
+  [ -f \"$(printf '%s/%s.shard-%04d-of-{count}.arrow' {parts_dir} {quoted_name} \"$k\")\" ] || missing+=(\"$k\")
 done
 if [ ${{#missing[@]}} -gt 0 ]; then
   list=$(IFS=,; echo \"${{missing[*]}}\")
@@ -323,6 +352,8 @@ exec {rled} report {merged}
         last = a.tasks - 1,
         parts_dir = sh(&files.dir.join("parts").display().to_string()),
         rled = sh(&files.rled),
+        job = job_name(name),
+        quoted_name = sh(name),
     )
 }
 
@@ -386,7 +417,7 @@ pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
         write_atomic(&files.scenario_file, scenario.source_text().as_bytes(), a.force)?;
         Ok(())
     };
-    write_job(&a, &sweep, false, write_inputs, || pilot(&scenario, &sampling, seed))
+    write_job(&a, &sweep, &[Path::new(&a.scenario)], write_inputs, || pilot(&scenario, &sampling, seed))
 }
 
 /// `rled slurm` of an n-link scenario: a URDF arm's files are copied into
@@ -394,6 +425,9 @@ pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
 /// the tasks read what was checked here wherever they run.
 fn run_chain(a: &SlurmArgs, s: &ChainScenario) -> Result<ExitCode> {
     let sampling = super::chain::sweep_sampling(s, &a.run, &a.rows)?;
+    if a.gpus_per_task.is_some() {
+        return usage("--gpus-per-task: an n-link arm's sweep runs on the CPU only so far");
+    }
     let sweep = JobSweep {
         name: s.name().to_string(),
         arms: a.arms.unwrap_or(sampling.default_arms()),
@@ -407,13 +441,15 @@ fn run_chain(a: &SlurmArgs, s: &ChainScenario) -> Result<ExitCode> {
                 write_atomic(urdf, texts.urdf.as_bytes(), a.force)?;
                 write_atomic(motors, texts.motors.as_bytes(), a.force)?;
                 let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                // Paths as quoted strings, a control character escaped: a
+                // newline in a folder's name must not end the comment.
                 let header = format!(
                     "# {} for the Slurm job beside it: its [arm] names the copies of {} here.\n",
                     s.name(),
-                    texts
-                        .paths
-                        .as_ref()
-                        .map_or_else(|| s.arm_source().to_string(), |(u, m)| format!("{} and {}", u.display(), m.display()))
+                    texts.paths.as_ref().map_or_else(
+                        || format!("{:?}", s.arm_source()),
+                        |(u, m)| format!("{:?} and {:?}", u.display().to_string(), m.display().to_string())
+                    )
                 );
                 s.text_with_arm_files_beside(&name(urdf), &name(motors), &header).map_err(|e| anyhow::anyhow!("{}: {e}", s.name()))?
             }
@@ -422,17 +458,22 @@ fn run_chain(a: &SlurmArgs, s: &ChainScenario) -> Result<ExitCode> {
         write_atomic(&files.scenario_file, text.as_bytes(), a.force)?;
         Ok(())
     };
-    write_job(a, &sweep, s.arm_files().is_some(), write_inputs, || chain_pilot(s, sampling, sweep.seed))
+    let mut inputs = vec![Path::new(&a.scenario)];
+    if let Some((urdf, motors)) = s.arm_files().and_then(|f| f.paths.as_ref()) {
+        inputs.extend([urdf.as_path(), motors.as_path()]);
+    }
+    write_job(a, &sweep, &inputs, write_inputs, || chain_pilot(s, sampling, sweep.seed))
 }
 
-/// Plans the job array of `sweep` and writes its files: the inputs (by
-/// `write_inputs`: the scenario, and an n-link arm's files where
-/// `with_arm_files`), the array's script and the merge's; then reports or
-/// submits them. `pilot` measures this machine where no `--time` is given.
+/// Plans the job array of `sweep` and writes its files: the copies of its
+/// `inputs` (by `write_inputs`: the scenario file run, and a URDF arm's
+/// URDF and motor table where `inputs` has them), the array's script and
+/// the merge's; then reports or submits them. `pilot` measures this
+/// machine where no `--time` is given.
 fn write_job(
     a: &SlurmArgs,
     sweep: &JobSweep,
-    with_arm_files: bool,
+    inputs: &[&Path],
     write_inputs: impl FnOnce(&JobFiles) -> Result<()>,
     pilot: impl FnOnce() -> Result<(f64, String)>,
 ) -> Result<ExitCode> {
@@ -444,7 +485,8 @@ fn write_job(
     if a.tasks > rows {
         return usage(format!("--tasks {} is more than the sweep's {rows} rows: each task needs at least one arm", a.tasks));
     }
-    let files = job_files(a, name, with_arm_files)?;
+    check_script_value("the scenario's name", name)?;
+    let files = job_files(a, name, inputs)?;
     let flags = sweep_flags(a, *arms, *seed);
     let per_task = rows.div_ceil(a.tasks);
     let (time, time_note) = time_limit(a, *steps, per_task, pilot)?;

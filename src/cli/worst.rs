@@ -36,7 +36,7 @@ const BATCH: usize = 4096;
 
 /// The metadata a resumed search must share with the run that stored its
 /// batches, besides the run itself.
-const RESUME_KEYS: &[&str] = &["rled.objective", "rled.population"];
+pub(super) const RESUME_KEYS: &[&str] = &["rled.objective", "rled.population"];
 
 /// The results table of every evaluated arm: the sweep's columns, then
 /// `origin`, `generation`, `restart` and `objective`.
@@ -49,63 +49,66 @@ fn results_schema(layout: &ResultsLayout, metadata: HashMap<String, String>) -> 
     Arc::new(Schema::new_with_metadata(fields, metadata))
 }
 
-/// The results file while the search runs (its checkpoint, one batch per
+/// A search's results file while it runs (its checkpoint, one batch per
 /// Monte Carlo batch and per generation), and on `--resume` the batches an
-/// earlier run of the search stored, replayed in order.
-struct FileJournal<'a> {
-    layout: &'a ResultsLayout,
-    /// The sweep's columns alone.
-    base: SchemaRef,
-    schema: SchemaRef,
-    checkpoint: Checkpoint,
-    stored: VecDeque<RecordBatch>,
+/// earlier run of the search stored, replayed in order: what the journals
+/// of both arm kinds keep their rows in.
+pub(super) struct SearchStore {
+    pub schema: SchemaRef,
+    pub checkpoint: Checkpoint,
+    pub stored: VecDeque<RecordBatch>,
     /// Batches replayed so far.
-    replayed: usize,
-    /// The design being searched: its rows get it in their `design` column.
-    design: u32,
-    /// Whether writing the checkpoint failed (a full disk): a failure of
-    /// the run, not of its input.
-    write_failed: bool,
+    pub replayed: usize,
+    /// Whether the run failed, not its input: a checkpoint that could not
+    /// be written (a full disk), an injected loss.
+    pub run_failed: bool,
 }
 
-impl FileJournal<'_> {
-    fn batch(&self, rows: &[Evaluated]) -> Result<RecordBatch, String> {
-        let records: Vec<ArmRecord> = rows.iter().map(|r| ArmRecord { design: self.design, ..r.record }).collect();
-        let batch = self.layout.batch(&self.base, &records).map_err(|e| format!("building a results batch: {e}"))?;
-        let mut columns: Vec<ArrayRef> = batch.columns().to_vec();
-        columns.push(Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.origin.name()))));
-        columns.push(Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.generation))));
-        columns.push(Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.restart as u64))));
-        columns.push(Arc::new(Float64Array::from_iter(rows.iter().map(|r| Some(r.objective).filter(|v| !v.is_nan())))));
+impl SearchStore {
+    /// The checkpoint at `path`, new or (with `--resume`) the earlier run's,
+    /// with the batches it stored; says so where it resumes.
+    pub(super) fn open(a: &WorstArgs, path: &Path, schema: &SchemaRef, info: &RunInfo) -> Result<SearchStore> {
+        let mut stored = Vec::new();
+        let checkpoint = open_checkpoint(path, schema, a.rerun.resume, a.rerun.force, "search", nothing_to_resume("search", path), |old| {
+            let (checkpoint, batches) = resume_stored(path, old, schema, info, RESUME_KEYS)?;
+            stored = batches;
+            Ok(checkpoint)
+        })
+        .map_err(resume_error)?;
+        if !stored.is_empty() {
+            error(&format!(
+                "rled: resuming: {} rows are done already; replaying them brings the search back to where it stopped",
+                checkpoint.rows()
+            ));
+        }
+        Ok(SearchStore { schema: schema.clone(), checkpoint, stored: stored.into(), replayed: 0, run_failed: false })
+    }
+
+    /// The columns of `base` (the sweep's, of the rows), then the search's:
+    /// each row's origin, generation, restart and objective.
+    pub(super) fn batch(&self, base: &RecordBatch, rows: &[(Origin, u64, u32, f64)]) -> Result<RecordBatch, String> {
+        let mut columns: Vec<ArrayRef> = base.columns().to_vec();
+        columns.push(Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.0.name()))));
+        columns.push(Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.1))));
+        columns.push(Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.2 as u64))));
+        columns.push(Arc::new(Float64Array::from_iter(rows.iter().map(|r| Some(r.3).filter(|v| !v.is_nan())))));
         RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| format!("building a results batch: {e}"))
     }
 
-    fn damaged(&self, why: &str) -> String {
+    pub(super) fn damaged(&self, why: &str) -> String {
         format!(
             "{}: stored batch {} {why}: it is damaged or from another version of rled; pass --force to start over",
             self.checkpoint.path().display(),
             self.replayed
         )
     }
-}
 
-impl Journal for FileJournal<'_> {
-    fn replay(&mut self, scenario: &Scenario, samples: &[ArmSample]) -> Result<Option<Vec<ArmRecord>>, String> {
-        match self.stored.front() {
-            None => Ok(None),
-            Some(b) => self
-                .layout
-                .records_from_batch(b, scenario, samples)
-                .map(Some)
-                .map_err(|e| self.damaged(&format!("does not read back ({e})"))),
-        }
-    }
-
-    fn commit(&mut self, rows: &[Evaluated]) -> Result<(), String> {
-        let batch = self.batch(rows)?;
+    /// Keeps `batch` in the checkpoint; where an earlier run stored this
+    /// batch, holds it to the stored one instead: the search, shown the
+    /// stored objectives, must have put the same arms in it and got the
+    /// same rows.
+    pub(super) fn keep(&mut self, batch: RecordBatch) -> Result<(), String> {
         match self.stored.pop_front() {
-            // A replayed batch: the search, shown the stored objectives,
-            // must have put the same arms in it and got the same rows.
             Some(stored) => {
                 let same = stored.num_columns() == batch.num_columns()
                     && stored.columns().iter().zip(batch.columns()).all(|(a, b)| a.to_data() == b.to_data());
@@ -116,16 +119,69 @@ impl Journal for FileJournal<'_> {
                 Ok(())
             }
             None => self.checkpoint.write(&batch).map_err(|e| {
-                self.write_failed = true;
+                self.run_failed = true;
                 e.to_string()
             }),
         }
+    }
+
+    /// After a failure: the checkpoint abandoned where it holds nothing,
+    /// else kept, and said where, for `--resume`. Whether the run (not its
+    /// input) failed.
+    pub(super) fn keep_failed(self) -> bool {
+        let kept = self.checkpoint.rows();
+        let at = self.checkpoint.path().to_path_buf();
+        let run_failed = self.run_failed;
+        if kept == 0 {
+            // Nothing done worth resuming: no empty checkpoint is left behind.
+            let _ = self.checkpoint.abandon(&[]);
+        } else {
+            drop(self.checkpoint);
+            if at.exists() {
+                error(&format!(
+                    "rled: the {kept} rows evaluated before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
+                    at.display()
+                ));
+            }
+        }
+        run_failed
+    }
+}
+
+/// The paper arm's journal: its rows in the [`SearchStore`].
+struct FileJournal<'a> {
+    layout: &'a ResultsLayout,
+    /// The sweep's columns alone.
+    base: SchemaRef,
+    store: SearchStore,
+    /// The design being searched: its rows get it in their `design` column.
+    design: u32,
+}
+
+impl Journal for FileJournal<'_> {
+    fn replay(&mut self, scenario: &Scenario, samples: &[ArmSample]) -> Result<Option<Vec<ArmRecord>>, String> {
+        match self.store.stored.front() {
+            None => Ok(None),
+            Some(b) => self
+                .layout
+                .records_from_batch(b, scenario, samples)
+                .map(Some)
+                .map_err(|e| self.store.damaged(&format!("does not read back ({e})"))),
+        }
+    }
+
+    fn commit(&mut self, rows: &[Evaluated]) -> Result<(), String> {
+        let records: Vec<ArmRecord> = rows.iter().map(|r| ArmRecord { design: self.design, ..r.record }).collect();
+        let base = self.layout.batch(&self.base, &records).map_err(|e| format!("building a results batch: {e}"))?;
+        let search: Vec<(Origin, u64, u32, f64)> = rows.iter().map(|r| (r.origin, r.generation, r.restart, r.objective)).collect();
+        let batch = self.store.batch(&base, &search)?;
+        self.store.keep(batch)
     }
 }
 
 /// Rows of stored batches that were simulated (not the search's first
 /// generation, which is Monte Carlo's first arms again).
-fn simulated_rows(batches: &[RecordBatch]) -> u64 {
+pub(super) fn simulated_rows(batches: &[RecordBatch]) -> u64 {
     batches
         .iter()
         .map(|b| {
@@ -245,7 +301,7 @@ fn run_info(a: &WorstArgs, scenario: &Scenario, runner: &Runner, seed: u64) -> R
 /// With `--resume`, what an earlier run left at `path`: `Some` (exit 0)
 /// where it is this search complete, refused where it is not this search.
 /// `None`: go on.
-fn earlier_output(path: &Path, a: &WorstArgs, schema: &SchemaRef, info: &RunInfo) -> Result<Option<ExitCode>> {
+pub(super) fn earlier_output(path: &Path, a: &WorstArgs, schema: &SchemaRef, info: &RunInfo) -> Result<Option<ExitCode>> {
     if !(a.rerun.resume && path.exists()) {
         return Ok(None);
     }
@@ -258,32 +314,9 @@ fn earlier_output(path: &Path, a: &WorstArgs, schema: &SchemaRef, info: &RunInfo
     usage(format!("{} exists and is not a run of this search: choose another --out", path.display()))
 }
 
-/// The checkpoint, new or (with `--resume`) the earlier run's, with the
-/// batches it stored; says so where it resumes.
+/// The paper arm's journal, on the [`SearchStore`] of `path`.
 fn open_journal<'a>(a: &WorstArgs, path: &Path, layout: &'a ResultsLayout, schema: &SchemaRef, info: &RunInfo) -> Result<FileJournal<'a>> {
-    let mut stored = Vec::new();
-    let checkpoint = open_checkpoint(path, schema, a.rerun.resume, a.rerun.force, "search", nothing_to_resume("search", path), |old| {
-        let (checkpoint, batches) = resume_stored(path, old, schema, info, RESUME_KEYS)?;
-        stored = batches;
-        Ok(checkpoint)
-    })
-    .map_err(resume_error)?;
-    if !stored.is_empty() {
-        error(&format!(
-            "rled: resuming: {} rows are done already; replaying them brings the search back to where it stopped",
-            checkpoint.rows()
-        ));
-    }
-    Ok(FileJournal {
-        layout,
-        base: layout.schema(HashMap::new()),
-        schema: schema.clone(),
-        checkpoint,
-        stored: stored.into(),
-        replayed: 0,
-        design: 0,
-        write_failed: false,
-    })
+    Ok(FileJournal { layout, base: layout.schema(HashMap::new()), store: SearchStore::open(a, path, schema, info)?, design: 0 })
 }
 
 /// Every evaluated arm of every design, and each design's range of them.
@@ -302,7 +335,7 @@ fn search_designs<'a>(
     mut journal: FileJournal<'a>,
 ) -> Result<(Searched, FileJournal<'a>)> {
     let designs = scenario.designs();
-    let already = simulated_rows(journal.stored.make_contiguous());
+    let already = simulated_rows(journal.store.stored.make_contiguous());
     let counter = Arc::new(AtomicU64::new(0));
     let total = designs.len() as u64 * (2 * a.budget - settings.population as u64);
     let progress = Progress::start(counter.clone(), total, already, !a.quiet && std::io::stderr().is_terminal());
@@ -362,10 +395,10 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
     let t0 = std::time::Instant::now();
     let ((rows, per_design), journal) = search_designs(&a, &scenario, &sampling, &settings, &pool, &mut runner, journal)?;
     let elapsed = t0.elapsed().as_secs_f64();
-    if !journal.stored.is_empty() {
-        return usage(journal.damaged("is beyond the end of this run"));
+    if !journal.store.stored.is_empty() {
+        return usage(journal.store.damaged("is beyond the end of this run"));
     }
-    let written = finish_checkpoint(journal.checkpoint, &metadata, a.rerun.force, "evaluated")?;
+    let written = finish_checkpoint(journal.store.checkpoint, &metadata, a.rerun.force, "evaluated")?;
 
     let report = Report {
         a: &a,
@@ -386,21 +419,7 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
 /// nothing, else kept (and said where, for `--resume`); the error as the
 /// run's (a backend's, a full disk's) or the user's (exit 2).
 fn search_failure(journal: FileJournal, e: WorstError<crate::gpu::GpuError>) -> anyhow::Error {
-    let kept = journal.checkpoint.rows();
-    let at = journal.checkpoint.path().to_path_buf();
-    let write_failed = journal.write_failed;
-    if kept == 0 {
-        // Nothing done worth resuming: no empty checkpoint is left behind.
-        let _ = journal.checkpoint.abandon(&[]);
-    } else {
-        drop(journal);
-        if at.exists() {
-            error(&format!(
-                "rled: the {kept} rows evaluated before the failure are in {}; once the cause is fixed, the same command with --resume continues from them",
-                at.display()
-            ));
-        }
-    }
+    let write_failed = journal.store.keep_failed();
     match e {
         WorstError::Backend(e) => anyhow::Error::new(e).context("running the arms"),
         WorstError::Journal(why) if write_failed => anyhow::anyhow!("the search's checkpoint could not be written: {why}"),

@@ -21,11 +21,10 @@ use crate::scenario::chain::{ArmTheorem, ChainSampling, ChainScenario};
 use crate::scenario::SamplingMethod;
 use crate::sim::trajectory::{record, Recording};
 use crate::sim::{chunk_width, run_group_f64, Arm, ArmStats, Outcome, Precision, STATISTICS};
-use crate::storage::io::{ArrowFileWriter, Checkpoint, IoError};
+use crate::storage::io::{Checkpoint, IoError};
 use arrow_array::{Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{ArrowError, DataType, Field, Schema, SchemaRef};
 use rayon::prelude::*;
-use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
@@ -360,29 +359,6 @@ const THEORY_COLUMNS: [Column<Theory>; 10] = [
     ("r_ult_tight", |t| t.r_ult_tight),
     ("V_ult_pred", |t| t.v_ult_pred),
 ];
-
-/// Writes the records of a sweep of `s` to `path` (atomically: under a
-/// temporary name until complete), with `metadata`, and the `extra`
-/// columns after the sweep's.
-pub(crate) fn write_chain_results(
-    path: &Path,
-    s: &ChainScenario,
-    records: &[ChainRecord],
-    metadata: &[(String, String)],
-    extra: Vec<(Field, ArrayRef)>,
-    force: bool,
-) -> Result<PathBuf, IoError> {
-    let (mut fields, mut columns): (Vec<Field>, Vec<ArrayRef>) = chain_result_columns(s, records).into_iter().unzip();
-    for (field, column) in extra {
-        fields.push(field);
-        columns.push(column);
-    }
-    let schema = Arc::new(Schema::new_with_metadata(fields, metadata.iter().cloned().collect()));
-    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| IoError::arrow(path, e))?;
-    let mut w = ArrowFileWriter::create(path, schema, force)?;
-    w.write(&batch)?;
-    w.finish()
-}
 
 /// The schema of an n-link sweep's results file (`docs/results.md`,
 /// "n-link results"), with `metadata`: what [`chain_results_batch`] fills.

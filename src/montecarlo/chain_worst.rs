@@ -217,33 +217,57 @@ pub(crate) fn chain_objective(name: &str, record: &ChainRecord, robust: bool) ->
     }
 }
 
+/// Where an n-link search's evaluated arms go, batch by batch, and from
+/// which an interrupted search resumes (the paper arm's
+/// [`super::worst::Journal`]).
+pub(crate) trait ChainJournal {
+    /// The stored records of the next batch, for `samples`, where an earlier
+    /// run stored it (a resumed search); `None`: simulate them.
+    fn replay(&mut self, samples: &[ChainSample]) -> Result<Option<Vec<ChainRecord>>, String>;
+    /// Keeps a batch of evaluated arms (a replayed one is checked instead).
+    fn commit(&mut self, rows: &[ChainEvaluated]) -> Result<(), String>;
+}
+
 /// Monte Carlo and the search, `settings.budget` arms each, on the CPU's
-/// `path` lanes on the current rayon pool; `progress` counts simulated
-/// arms. Every evaluated arm, Monte Carlo's first, in order. The caller
-/// has checked the objective's name, that the space has a dimension, and
-/// that the budget holds two generations.
+/// `path` lanes on the current rayon pool, each batch (of Monte Carlo, then
+/// per generation) replayed from or kept in `journal`; `progress` counts
+/// simulated arms. Every evaluated arm, Monte Carlo's first, in order. The
+/// caller has checked the objective's name, that the space has a
+/// dimension, and that the budget holds two generations.
 pub(crate) fn chain_search(
     s: &ChainScenario,
     sampling: &ChainSampling,
     settings: &WorstSettings,
     path: SimdPath,
+    journal: &mut impl ChainJournal,
     progress: &AtomicU64,
-) -> Vec<ChainEvaluated> {
+) -> Result<Vec<ChainEvaluated>, String> {
     let space = ChainSpace::new(s, sampling);
     let robust = s.kind() == crate::scenario::ControllerKind::Robust;
     let objective = |r: &ChainRecord| chain_objective(&settings.objective, r, robust);
     let lambda = settings.population as u64;
     let mut out: Vec<ChainEvaluated> = Vec::new();
+    let evaluate = |journal: &mut dyn ChainJournal, samples: Vec<ChainSample>| -> Result<Vec<ChainRecord>, String> {
+        match journal.replay(&samples)? {
+            Some(records) => Ok(records),
+            None => Ok(run_chain_samples(s, samples, path, progress)),
+        }
+    };
     // Plain Monte Carlo: arms 0..budget of the sweep with this seed.
     let sampler = ChainSampler::new(s, sampling, settings.seed, settings.budget);
     let mut first = 0;
     while first < settings.budget {
         let end = (first + settings.batch.max(1) as u64).min(settings.budget);
-        let records = run_chain_samples(s, (first..end).map(|i| sampler.sample(i)).collect(), path, progress);
-        out.extend(records.into_iter().map(|r| {
-            let generation = r.sample.index / lambda;
-            ChainEvaluated { objective: objective(&r), record: r, origin: Origin::MonteCarlo, generation, restart: 0 }
-        }));
+        let records = evaluate(journal, (first..end).map(|i| sampler.sample(i)).collect())?;
+        let rows: Vec<ChainEvaluated> = records
+            .into_iter()
+            .map(|r| {
+                let generation = r.sample.index / lambda;
+                ChainEvaluated { objective: objective(&r), record: r, origin: Origin::MonteCarlo, generation, restart: 0 }
+            })
+            .collect();
+        journal.commit(&rows)?;
+        out.extend(rows);
         first = end;
     }
     // The search's first generation: Monte Carlo's first λ arms; its mean
@@ -252,22 +276,23 @@ pub(crate) fn chain_search(
         out.iter().take(settings.population).map(|e| ChainEvaluated { origin: Origin::Search, ..e.clone() }).collect();
     let start = cmaes::best_index(&seed_rows.iter().map(|e| e.objective).collect::<Vec<_>>()).unwrap_or(0);
     let mean = space.coordinates_of(&seed_rows[start].record.sample);
+    journal.commit(&seed_rows)?;
     out.extend(seed_rows);
     let cma = CmaSettings { seed: settings.seed, budget: settings.budget - lambda, population: settings.population, sigma0: 0.3 };
     let mut next_index = settings.budget;
-    let searched = cmaes::maximize(&mean, &cma, |generation, restart, points| -> Result<Vec<f64>, std::convert::Infallible> {
+    cmaes::maximize(&mean, &cma, |generation, restart, points| -> Result<Vec<f64>, String> {
         let samples: Vec<ChainSample> = points.iter().enumerate().map(|(k, u)| space.arm_at(next_index + k as u64, u)).collect();
         next_index += samples.len() as u64;
-        let rows: Vec<ChainEvaluated> = run_chain_samples(s, samples, path, progress)
+        let rows: Vec<ChainEvaluated> = evaluate(journal, samples)?
             .into_iter()
             .map(|r| ChainEvaluated { objective: objective(&r), record: r, origin: Origin::Search, generation: generation + 1, restart })
             .collect();
+        journal.commit(&rows)?;
         let values = rows.iter().map(|r| r.objective).collect();
         out.extend(rows);
         Ok(values)
-    });
-    let Ok(_) = searched;
-    out
+    })?;
+    Ok(out)
 }
 
 /// The worst arm of `origin`: the first of the largest objective.
