@@ -11,7 +11,7 @@
 //   signal.wgsl                    src/plant/signal.rs
 //   control.wgsl                   src/control/laws.rs
 //   rk4.wgsl                       src/sim/rk4.rs
-//   stats.wgsl                     src/sim/stats.rs
+//   stats_slots.wgsl, stats.wgsl   src/sim/stats.rs
 //   engine.wgsl                    src/sim/engine.rs, and the structs of src/gpu/layout.rs
 // The Rust twins are generic over the scalar; here the controller's u_L is
 // written once on dual numbers, and its primal part is bit for bit the plain
@@ -19,39 +19,7 @@
 // Constants shared with Rust are checked against their twins by a test
 // (src/gpu/layout.rs).
 
-const STATUS_RUNNING: u32 = 0u;
-const STATUS_DIVERGED: u32 = 1u;
-
-// Twin: gpu::layout::GpuConfigF32 / GpuConfigF64. Shared by every arm of a dispatch.
-struct Config {
-    n_arms: u32,
-    step_begin: u32,
-    step_count: u32,
-    steps_total: u32,
-    tail_start: u32,
-    // The design of a design sweep the batch runs under (0 in a plain
-    // sweep), written into every arm's state for the host to read back.
-    design: u32,
-    // t of the last anchor step of the disturbance clock at or before
-    // step_begin (the f64 stage time, rounded): see `main`.
-    anchor_time: real,
-    dt: real,
-    divergence_limit: real,
-    alpha: real,
-    k_l: real,
-    k_e: real,
-    inv_vs: real,
-    inv_k_lower: real,
-    eps_l: real,
-    eps_e: real,
-    // 1.0, read at run time: an optimization barrier for compensated_add.
-    unit: real,
-    // box: m_bar, c_bar, g_bar, f_bar, fs_bar, tl_bar; poly: z0, z1, z2
-    rho_l: array<real, 6>,
-    rho_e: array<real, 3>,
-    // The corrective controller's model p̂ (model.md §1 order, one pad).
-    model: array<real, 16>,
-}
+// STATUS_* and Config, shared with the n-link kernel: config.wgsl.
 
 // Twin: gpu::layout::GpuArmF32 / GpuArmF64. What the sampler drew for one arm.
 struct ArmInput {
@@ -83,7 +51,7 @@ struct ArmState {
     // the compensation of the Kahan-summed state, same order
     comp: array<real, 6>,
     // the accumulated statistics, slot S_<COLUMN> for each row of the
-    // table in src/sim/stats.rs (stats.wgsl)
+    // table in src/sim/stats.rs (stats_slots.wgsl)
     stats: array<real, STATS_LEN>,
     // The hypothesis window (stats.wgsl): V and ‖x‖² at its start
     window: array<real, 2>,

@@ -1,37 +1,12 @@
 // stats.wgsl — the per-arm statistics, twin of the table in
-// src/sim/stats.rs: one slot S_<COLUMN> per row, in the table's order
-// (checked by a test against STATISTICS), each folded as its row says.
+// src/sim/stats.rs: each slot S_<COLUMN> (stats_slots.wgsl) folded as its
+// row says.
 // TailRms slots hold Σ v² over the tail, Kahan-summed (the CPU sums in
 // f64; 2·10⁵ plain f32 additions lost 4·10⁻⁴ of e_tail_rms, measured); the
 // host divides by the count. The rows the table stores as squares (norms and
 // ratios of norms: `Stored::Square`) hold the largest square, rooted by the
 // host. Unlike the CPU, the kernel evaluates e^{−λt} by r_exp at every step
 // (a recurrence would drift by 3mu per step in f32; see stats::Decay).
-
-const S_R_TAIL_MAX: u32 = 0u;
-const S_E_TAIL_MAX: u32 = 1u;
-const S_EDOT_TAIL_MAX: u32 = 2u;
-const S_E_TAIL_RMS: u32 = 3u;
-const S_UE_ABS_MAX: u32 = 4u;
-const S_I_ABS_MAX: u32 = 5u;
-const S_TAU_ABS_MAX: u32 = 6u;
-const S_RATIO_L_MAX: u32 = 7u;
-const S_RATIO_E_MAX: u32 = 8u;
-const S_ENVELOPE_RATIO_MAX: u32 = 9u;
-const S_V_TAIL_MAX: u32 = 10u;
-// The hypothesis window's rows: t_hyp and hyp_fraction are formed by the
-// host from the window's step counts (exactly, whatever the precision);
-// the two maxima are the kernel's.
-const S_T_HYP: u32 = 11u;
-const S_HYP_FRACTION: u32 = 12u;
-const S_LYAP_RATIO_MAX: u32 = 13u;
-const S_ENVELOPE_HYP_RATIO_MAX: u32 = 14u;
-const S_RATIO_L_TAIL_MAX: u32 = 15u;
-const S_RATIO_E_TAIL_MAX: u32 = 16u;
-const STATS_LEN: u32 = 17u;
-
-// What a running maximum of the window holds before its first value.
-const EMPTY: real = -1.0;
 
 // A + B e^{−λt}, the square of the envelope (eq. 48); twin:
 // LaneTheory::envelope_squared.

@@ -82,6 +82,7 @@ pub mod internals {
     pub use crate::control::laws::{control, monitor, tracking};
     pub use crate::control::theory::arm_theory;
     pub use crate::control::{fictitious_current_with_rate, Controller, ErrorState, Law, Signals, Tracking};
+    pub use crate::gpu::chain::{chain_kernel_source, ChainSpecialization};
     pub use crate::gpu::layout::TABLE_BYTES;
     pub use crate::gpu::shader::kernel_source;
     pub use crate::gpu::{probe_f64_math, quiet_vulkan_loader, Specialization};
@@ -92,7 +93,7 @@ pub mod internals {
     pub use crate::numeric::{Real, M2, V2};
     pub use crate::plant::chain::dynamics::{chain_terms, ChainTerms};
     pub use crate::plant::chain::paper::paper_arm_spec;
-    pub use crate::plant::chain::{ArmSpec, LinkSpec, MotorSpec};
+    pub use crate::plant::chain::{ArmSpec, LinkSpec, MotorSpec, MAX_JOINTS};
     pub use crate::plant::{
         coriolis_matrix, gravity, link_acceleration, mass_matrix, mechanical_energy, plant_derivative, potential_energy, MAX_HARMONICS,
         N_PARAMS, PARAM_NAMES,

@@ -210,20 +210,20 @@ fn bad_n_link_scenarios_are_refused_by_key() {
     assert!(e.contains("initial.e0: must have one value per joint (6), got 2"), "{e}");
 }
 
-/// The GPU kernel integrates the paper's arm only: `--backend gpu` on an
-/// n-link arm exits 2 saying so (for `sweep` and `worst`); the commands
-/// that run the paper's arm only refuse an n-link scenario by name.
+/// Of the commands on an n-link arm only `rled sweep` runs the kernel
+/// (tests/chain_gpu.rs): `worst --backend gpu` exits 2 saying so, as does
+/// f32 on the CPU; the commands that run the paper's arm only refuse an
+/// n-link scenario by name.
 #[test]
 fn commands_that_cannot_run_an_n_link_arm_say_so() {
     let dir = temp("refuse");
-    let gpu = rled(&["sweep", "mc_puma560_box30", "--backend", "gpu", "--arms", "2"], &dir);
-    assert_eq!(gpu.status.code(), Some(2), "{}", text(&gpu));
-    assert!(text(&gpu).contains("the kernel integrates the paper's two-link arm only so far"), "{}", text(&gpu));
+    let only_sweep = "only rled sweep runs the kernel so far";
     let worst_gpu = rled(&["worst", "mc_puma560_box30", "--backend", "gpu"], &dir);
     assert_eq!(worst_gpu.status.code(), Some(2), "{}", text(&worst_gpu));
-    assert!(text(&worst_gpu).contains("the kernel integrates the paper's two-link arm only so far"), "{}", text(&worst_gpu));
-    let f32 = rled(&["sweep", "mc_puma560_box30", "--precision", "f32", "--arms", "2"], &dir);
+    assert!(text(&worst_gpu).contains(only_sweep), "{}", text(&worst_gpu));
+    let f32 = rled(&["sweep", "mc_puma560_box30", "--precision", "f32", "--backend", "cpu", "--arms", "2"], &dir);
     assert_eq!(f32.status.code(), Some(2), "{}", text(&f32));
+    assert!(text(&f32).contains("the CPU runs it in f64"), "{}", text(&f32));
     let zero = rled(&["simulate", "puma560_robust", "--save-every", "0"], &dir);
     assert_eq!(zero.status.code(), Some(2), "{}", text(&zero));
     assert!(text(&zero).contains("--save-every must be at least 1"), "{}", text(&zero));
@@ -232,8 +232,8 @@ fn commands_that_cannot_run_an_n_link_arm_say_so() {
     assert!(text(&validate).contains("names an n-link arm"), "{}", text(&validate));
     // What an n-link sweep cannot do, its Slurm job refuses before writing.
     for (flags, message) in [
-        (["--backend", "gpu"], "the kernel integrates the paper's two-link arm only so far"),
-        (["--precision", "f32"], "an n-link arm runs in f64 only so far"),
+        (["--backend", "gpu"], "only rled sweep runs the kernel so far"),
+        (["--precision", "f32"], "an n-link arm runs in f32 only in rled sweep's kernel"),
         (["--design", "k_l=10,20"], "--design: not implemented for an n-link arm's sweep yet"),
     ] {
         let o = rled(&[&["slurm", "mc_puma560_box30", "--tasks", "2", "--out", "job"][..], &flags].concat(), &dir);

@@ -15,7 +15,10 @@ use super::sweep::worker_pool;
 use super::sweep::{nothing_to_resume, resume_error};
 use super::usage;
 use crate::backend::cpu_adapter;
-use crate::montecarlo::chain::{chain_results_schema, simulate_chain_single, write_chain_sweep, ChainArmSummary, ChainSampler};
+use crate::gpu::ChainGpu;
+use crate::montecarlo::chain::{
+    chain_results_schema, simulate_chain_single, write_chain_sweep, ChainArmSummary, ChainRunner, ChainSampler, CpuChainRunner,
+};
 use crate::montecarlo::results::ResultsFile;
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep};
 use crate::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
@@ -175,7 +178,7 @@ pub(super) const BATCH_ARM_STEPS: f64 = 2e7;
 /// by batch into the results file's checkpoint (`--resume` continues an
 /// interrupted one), put in place when complete.
 pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
-    let sampling = sweep_sampling(s, &a.run, &a.rows)?;
+    let sampling = sweep_sampling(s, &a.rows)?;
     super::sweep::check_threads(a.threads)?;
     let seed = a.seed.unwrap_or(sampling.seed);
     let arms = a.arms.unwrap_or(sampling.default_arms());
@@ -195,8 +198,12 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     let path = super::sweep::resolve_output(a, shard, || {
         super::sweep::results_path(super::sweep::output_stem(s.name(), a, (arms, sampling.default_arms()), (seed, sampling.seed)), shard)
     })?;
+    let pool = worker_pool(a.threads)?;
     let simd = SimdPath::current();
-    let mut run = RunInfo::for_chain(Command::Sweep, s, &cpu_adapter(simd));
+    let mut backend = pool.install(|| ChainBackend::open(s, &a.run, simd))?;
+    let mut run = RunInfo::for_chain(Command::Sweep, s, &backend.adapter());
+    run.backend = backend.name().to_string();
+    run.precision = backend.precision().name().to_string();
     run.arms = Some(arms);
     run.seed = Some(seed);
     run.method = Some(sampling.method.name().to_string());
@@ -206,10 +213,7 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     if let Some(code) = super::sweep::earlier_output(&path, a, &run)? {
         return Ok(code);
     }
-    let pool = worker_pool(a.threads)?;
-    let lanes = crate::sim::chunk_width(crate::sim::Precision::F64, simd);
-    let batch_size =
-        a.rows.batch_size.map_or_else(|| default_chain_batch(s.integration().steps, pool.current_num_threads(), lanes), |b| b as u64);
+    let batch_size = a.rows.batch_size.map_or_else(|| backend.default_batch(s, pool.current_num_threads()), |b| b as u64);
     let mut summaries: Vec<ChainArmSummary> = Vec::new();
     let mut unreadable = None;
     let checkpoint = open_checkpoint(&path, &schema, a.rerun.resume, a.rerun.force, "sweep", nothing_to_resume("sweep", &path), |old| {
@@ -230,7 +234,7 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     let progress = Progress::start(counter.clone(), computed, done, !a.quiet && std::io::stderr().is_terminal());
     let t0 = Instant::now();
     let result = pool.install(|| {
-        write_chain_sweep(s, seed, arms, range.clone(), batch_size, simd, &counter, &schema, checkpoint, &metadata, |records| {
+        write_chain_sweep(s, seed, arms, range.clone(), batch_size, backend.runner(), &counter, &schema, checkpoint, &metadata, |records| {
             summaries.extend(records.iter().map(ChainArmSummary::of))
         })
     });
@@ -246,10 +250,10 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     let of_shard =
         shard.map_or(String::new(), |k| format!(" (shard {}/{} of {arms}: arms {}..{})", k.index, k.count, range.start, range.end));
     line(&format!(
-        "{computed} arms{of_shard} × {} steps in {seconds:.1} s ({:.3e} arm-steps/s, CPU f64 on {} lanes){resumed}; wrote {}",
+        "{computed} arms{of_shard} × {} steps in {seconds:.1} s ({:.3e} arm-steps/s, {}){resumed}; wrote {}",
         s.integration().steps,
         steps / seconds,
-        simd.name(),
+        backend.describe(),
         written.display()
     ))?;
     if a.rows.check_dt > 0 {
@@ -303,34 +307,137 @@ fn check_dt(s: &ChainScenario, arms: &[ChainArmSummary], sampler: &ChainSampler,
 }
 
 /// The sampling of a sweep of `s` (`rled sweep`, `rled slurm`), after
-/// refusing what an n-link sweep cannot do yet: no `[sampling]` table, the
-/// GPU, f32, design grids.
+/// refusing what an n-link sweep cannot do yet: no `[sampling]` table,
+/// design grids. (The backend is the caller's to check.)
 pub(super) fn sweep_sampling<'a>(
     s: &'a ChainScenario,
-    run: &super::args::BackendOptions,
     rows: &super::args::RowOptions,
 ) -> Result<&'a crate::scenario::chain::ChainSampling> {
     let Some(sampling) = s.sampling() else {
         return usage(format!("scenario {} has no [sampling] table: a sweep needs one (see docs/scenarios.md)", s.name()));
     };
-    refuse_gpu_and_f32(s, run)?;
     if !rows.design.is_empty() {
         return usage("--design: not implemented for an n-link arm's sweep yet");
     }
     Ok(sampling)
 }
 
-/// `--backend gpu` and `--precision f32` on an n-link arm: refused, saying why.
+/// `--backend gpu` and `--precision f32` on an n-link arm where only
+/// `rled sweep` runs them (`simulate`, `worst`, `slurm`): refused, saying why.
 pub(super) fn refuse_gpu_and_f32(s: &ChainScenario, run: &super::args::BackendOptions) -> Result<()> {
     if matches!(run.backend, BackendArg::Gpu) {
         return usage(format!(
-            "--backend gpu: the kernel integrates the paper's two-link arm only so far, and {} has {} joints: use --backend cpu (or auto)",
+            "--backend gpu: of the commands on an n-link arm ({}, {} joints), only rled sweep runs the kernel so far: use --backend cpu (or auto)",
             s.name(),
             s.joints()
         ));
     }
     if matches!(run.precision, Some(PrecisionArg::F32)) {
-        return usage("--precision f32: an n-link arm runs in f64 only so far");
+        return usage("--precision f32: an n-link arm runs in f32 only in rled sweep's kernel (--backend gpu) so far");
     }
     Ok(())
+}
+
+/// Where an n-link sweep's arms run: the CPU's f64 lanes, or the n-link
+/// kernel on a GPU adapter.
+enum ChainBackend {
+    Cpu(CpuChainRunner),
+    Gpu(Box<ChainGpu>),
+}
+
+impl ChainBackend {
+    /// The backend `run` asks for: `cpu` (f64 only), `gpu` (the robust law,
+    /// f32 by default, as for the paper arm), or `auto`, which takes a
+    /// hardware GPU where there is one and the law runs on it, else the CPU.
+    fn open(s: &ChainScenario, run: &super::args::BackendOptions, simd: SimdPath) -> Result<ChainBackend> {
+        run.check_adapter()?;
+        let gpu_options = run.gpu.clone().checked()?;
+        let precision: Option<crate::sim::Precision> = run.precision.map(Into::into);
+        let open_gpu = |precision: crate::sim::Precision| -> Result<ChainBackend> {
+            let gpu = crate::gpu::Gpu::select(&gpu_options.selection(), precision).map_err(|e| super::UsageError(e.to_string()))?;
+            if let Some(why) = crate::gpu::chain::beyond_limits(&gpu.adapter, s.joints(), precision) {
+                return usage(format!("--backend gpu: {} cannot run {}: {why}", gpu.adapter.name, s.name()));
+            }
+            let settings = crate::gpu::DispatchSettings { steps_per_dispatch: gpu_options.steps_per_dispatch, ..Default::default() };
+            Ok(ChainBackend::Gpu(Box::new(ChainGpu::new(gpu, settings))))
+        };
+        let cpu = || -> Result<ChainBackend> {
+            if precision == Some(crate::sim::Precision::F32) {
+                return usage("--precision f32: an n-link arm runs in f32 on the GPU only (--backend gpu); the CPU runs it in f64");
+            }
+            Ok(ChainBackend::Cpu(CpuChainRunner(simd)))
+        };
+        match run.backend {
+            BackendArg::Cpu => cpu(),
+            BackendArg::Gpu => {
+                if let Some(why) = crate::gpu::chain::unsupported(s) {
+                    return usage(format!("--backend gpu: {why}"));
+                }
+                open_gpu(precision.unwrap_or(crate::sim::Precision::F32))
+            }
+            BackendArg::Auto => {
+                let hardware = crate::gpu::list_adapters().iter().any(|a| a.device_type != "Cpu");
+                match (hardware && crate::gpu::chain::unsupported(s).is_none())
+                    .then(|| open_gpu(precision.unwrap_or(crate::sim::Precision::F32)).ok())
+                    .flatten()
+                {
+                    Some(b) => {
+                        error(&format!("rled: --backend auto: using the GPU ({})", b.adapter()));
+                        Ok(b)
+                    }
+                    None => {
+                        error("rled: --backend auto: no hardware GPU for this arm, using the CPU");
+                        cpu()
+                    }
+                }
+            }
+        }
+    }
+
+    fn runner(&mut self) -> &mut dyn ChainRunner {
+        match self {
+            ChainBackend::Cpu(c) => c,
+            ChainBackend::Gpu(g) => g.as_mut(),
+        }
+    }
+
+    fn name(&self) -> &'static str {
+        match self {
+            ChainBackend::Cpu(_) => "cpu",
+            ChainBackend::Gpu(_) => "gpu",
+        }
+    }
+
+    fn adapter(&self) -> String {
+        match self {
+            ChainBackend::Cpu(c) => cpu_adapter(c.0),
+            ChainBackend::Gpu(g) => g.adapter(),
+        }
+    }
+
+    fn precision(&self) -> crate::sim::Precision {
+        match self {
+            ChainBackend::Cpu(_) => crate::sim::Precision::F64,
+            ChainBackend::Gpu(g) => g.gpu.precision,
+        }
+    }
+
+    /// Where the arms ran, for the sweep's last line.
+    fn describe(&self) -> String {
+        match self {
+            ChainBackend::Cpu(c) => format!("CPU f64 on {} lanes", c.0.name()),
+            ChainBackend::Gpu(g) => format!("GPU {} on {}", g.gpu.precision.name(), g.gpu.adapter.name),
+        }
+    }
+
+    /// Arms per batch without `--batch-size`: about [`BATCH_ARM_STEPS`]
+    /// arm-steps on the CPU; on the GPU, as many as one submission takes
+    /// (the paper arm's GPU batch), within that work's bound times 8.
+    fn default_batch(&self, s: &ChainScenario, threads: usize) -> u64 {
+        let steps = s.integration().steps;
+        match self {
+            ChainBackend::Cpu(c) => default_chain_batch(steps, threads, crate::sim::chunk_width(crate::sim::Precision::F64, c.0)),
+            ChainBackend::Gpu(g) => ((8.0 * BATCH_ARM_STEPS / steps.max(1) as f64) as u64).clamp(64, g.gpu.max_batch.min(1 << 18) as u64),
+        }
+    }
 }

@@ -424,7 +424,8 @@ pub(super) fn run(a: SlurmArgs) -> Result<ExitCode> {
 /// the job's folder beside the scenario, which names them there, so that
 /// the tasks read what was checked here wherever they run.
 fn run_chain(a: &SlurmArgs, s: &ChainScenario) -> Result<ExitCode> {
-    let sampling = super::chain::sweep_sampling(s, &a.run, &a.rows)?;
+    super::chain::refuse_gpu_and_f32(s, &a.run)?;
+    let sampling = super::chain::sweep_sampling(s, &a.rows)?;
     if a.gpus_per_task.is_some() {
         return usage("--gpus-per-task: an n-link arm's sweep runs on the CPU only so far");
     }

@@ -131,6 +131,10 @@ macro_rules! gpu_structs {
                 v as $real
             }
 
+            fn wide(v: $real) -> f64 {
+                v as f64
+            }
+
             fn config(c: &GpuConfigF64) -> $config {
                 let r = Self::real;
                 $config {
@@ -192,6 +196,8 @@ pub(crate) trait KernelLayout {
     const PRECISION: Precision;
     /// A host value rounded to the kernel's real.
     fn real(v: f64) -> Self::Real;
+    /// A kernel value in f64 (exact).
+    fn wide(v: Self::Real) -> f64;
     fn config(c: &GpuConfigF64) -> Self::Config;
     fn arm(a: &GpuArmF64) -> Self::Arm;
     /// What the host reads of an arm's state when the batch is done.

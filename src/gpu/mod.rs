@@ -16,9 +16,12 @@
 //!   behind [`layout::KernelLayout`];
 //! - [`dispatch`] — a batch's buffers and its submissions of dispatches;
 //! - [`readback`] — the states mapped back into the sweep's records;
-//! - [`probe`] — the f64 math library run alone (`shaders/probe_f64.wgsl`).
+//! - [`probe`] — the f64 math library run alone (`shaders/probe_f64.wgsl`);
+//! - [`chain`] — the n-link kernel (`shaders/chain/`): its source, inputs,
+//!   dispatches and readback, beside the paper arm's above.
 
 pub(crate) mod adapters;
+pub(crate) mod chain;
 pub(crate) mod device;
 pub(crate) mod dispatch;
 pub(crate) mod layout;
@@ -30,6 +33,7 @@ pub(crate) mod specialize;
 
 pub use adapters::AdapterSelection;
 pub(crate) use adapters::{list_adapters, slurm_adapter_index};
+pub use chain::ChainGpu;
 pub use device::Gpu;
 pub(crate) use dispatch::MAX_STEPS_PER_DISPATCH;
 pub use dispatch::{DispatchSettings, GpuRunner};

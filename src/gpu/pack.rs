@@ -4,9 +4,9 @@
 use super::layout::{GpuArmF64, GpuConfigF64, ENTRY_REFERENCE, ENTRY_SHIFTS, REFERENCE_LEN, SIGNAL_LEN, STEP_ENTRY_LEN};
 use super::GpuError;
 use crate::control::theory::Theory;
-use crate::control::{Law, RhoL};
+use crate::control::{Controller, Law, RhoL};
 use crate::montecarlo::sampling::ArmSample;
-use crate::plant::{JointSines, Reference, MAX_HARMONICS};
+use crate::plant::{ArmKind, JointSines, Reference, MAX_HARMONICS};
 use crate::scenario::Scenario;
 use crate::sim::Integration;
 
@@ -35,10 +35,20 @@ impl Batch<'_> {
 
 /// Kernel settings of a scenario, for the batch under `design`.
 pub(crate) fn kernel_config(scenario: &Scenario, design: u32) -> GpuConfigF64 {
-    let integ = scenario.integration();
     // The controller's arm-independent part (the corrective law's disturbance
     // model is per arm and read from the arm's own disturbance in the kernel).
     let c = scenario.controller_for(&scenario.single_arm());
+    let mut cfg = controller_config(&c, &scenario.integration(), design);
+    if let Law::Corrective { model, .. } = &c.law {
+        cfg.model[..15].copy_from_slice(&model.to_array());
+    }
+    cfg
+}
+
+/// The settings of a controller on `integ` that both kernels read: the
+/// gains and the robust law's constants (the corrective law's model, which
+/// only the paper arm's kernel reads, left zero).
+pub(crate) fn controller_config<K: ArmKind>(c: &Controller<f64, K>, integ: &Integration, design: u32) -> GpuConfigF64 {
     let mut cfg = GpuConfigF64 {
         n_arms: 0,
         step_begin: 0,
@@ -61,18 +71,15 @@ pub(crate) fn kernel_config(scenario: &Scenario, design: u32) -> GpuConfigF64 {
         rho_e: [0.0; 3],
         model: [0.0; 16],
     };
-    match &c.law {
-        Law::Robust(r) => {
-            cfg.inv_k_lower = r.inv_k_lower;
-            cfg.eps_l = r.eps_l;
-            cfg.eps_e = r.eps_e;
-            match r.rho_l {
-                RhoL::Box(b) => cfg.rho_l = [b.m_bar, b.c_bar, b.g_bar, b.f_bar, b.fs_bar, b.tl_bar],
-                RhoL::Poly(z) => cfg.rho_l[..3].copy_from_slice(&z),
-            }
-            cfg.rho_e = r.rho_e;
+    if let Law::Robust(r) = &c.law {
+        cfg.inv_k_lower = r.inv_k_lower;
+        cfg.eps_l = r.eps_l;
+        cfg.eps_e = r.eps_e;
+        match r.rho_l {
+            RhoL::Box(b) => cfg.rho_l = [b.m_bar, b.c_bar, b.g_bar, b.f_bar, b.fs_bar, b.tl_bar],
+            RhoL::Poly(z) => cfg.rho_l[..3].copy_from_slice(&z),
         }
-        Law::Corrective { model, .. } => cfg.model[..15].copy_from_slice(&model.to_array()),
+        cfg.rho_e = r.rho_e;
     }
     cfg
 }

@@ -18,6 +18,17 @@ pub(crate) fn states<L: KernelLayout>(
     timeout: Duration,
     fail: impl Fn(String) -> GpuError,
 ) -> Result<Vec<StateOut>, GpuError> {
+    let bytes = mapped_bytes(gpu, readback, timeout, fail)?;
+    Ok(bytemuck::pod_collect_to_vec::<u8, L::State>(&bytes).iter().map(L::state_out).collect())
+}
+
+/// The contents of a `MAP_READ` buffer, once the queue's work is done.
+pub(crate) fn mapped_bytes(
+    gpu: &Gpu,
+    readback: &wgpu::Buffer,
+    timeout: Duration,
+    fail: impl Fn(String) -> GpuError,
+) -> Result<Vec<u8>, GpuError> {
     let slice = readback.slice(..);
     let mapped = Arc::new(Mutex::new(None));
     {
@@ -37,10 +48,10 @@ pub(crate) fn states<L: KernelLayout>(
         None => return Err(fail("the results buffer was never mapped".into())),
     }
     let view = slice.get_mapped_range().map_err(|e| fail(format!("reading the results: {e}")))?;
-    let states = bytemuck::cast_slice::<u8, L::State>(&view).iter().map(L::state_out).collect();
+    let bytes = view.to_vec();
     drop(view);
     readback.unmap();
-    Ok(states)
+    Ok(bytes)
 }
 
 /// The batch's records from its arms' final states. Every arm still running

@@ -7,15 +7,21 @@ use crate::sim::Precision;
 
 pub(crate) const REAL_F32: &str = include_str!("../../shaders/real_f32.wgsl");
 pub(crate) const REAL_F64: &str = include_str!("../../shaders/real_f64.wgsl");
+/// The status values and the dispatch's `Config`, shared by both kernels.
+pub(crate) const CONFIG: &str = include_str!("../../shaders/config.wgsl");
+/// The statistics' slots, shared by both kernels.
+pub(crate) const STATS_SLOTS: &str = include_str!("../../shaders/stats_slots.wgsl");
 
 /// The kernel's files after `real`, each with the Rust module it mirrors.
-pub(crate) const MODULES: [(&str, &str); 7] = [
+pub(crate) const MODULES: [(&str, &str); 9] = [
     ("dual.wgsl", include_str!("../../shaders/dual.wgsl")),
     ("model.wgsl", include_str!("../../shaders/model.wgsl")),
     ("signal.wgsl", include_str!("../../shaders/signal.wgsl")),
     ("control.wgsl", include_str!("../../shaders/control.wgsl")),
     ("rk4.wgsl", include_str!("../../shaders/rk4.wgsl")),
+    ("stats_slots.wgsl", STATS_SLOTS),
     ("stats.wgsl", include_str!("../../shaders/stats.wgsl")),
+    ("config.wgsl", CONFIG),
     ("engine.wgsl", include_str!("../../shaders/engine.wgsl")),
 ];
 

@@ -218,11 +218,11 @@ pub(crate) fn run_chain_sweep(
 
 /// Arms `range` of the sweep of `arms` arms of `s` (all of them, or a
 /// shard's) after the `checkpoint`'s rows (a resumed run's), in batches of
-/// `batch_size` arms on `path`, each batch durable in the checkpoint once
+/// `batch_size` arms on `runner`, each batch durable in the checkpoint once
 /// computed and then shown to `observe`: an interrupted or failed run keeps
 /// what it finished, and `--resume` continues from it. On success the
 /// checkpoint comes back unfinished, for the caller's footer. On failure (a
-/// write error, or the batch that `RLED_FAULT=batch@N` loses) the
+/// write error, a backend's failure, or the batch that `RLED_FAULT=batch@N` loses) the
 /// completed batches are finished as `NAME.incomplete.arrow`, with
 /// `metadata` and what is missing (`super::results::write_sweep`'s rule).
 #[allow(clippy::too_many_arguments)]
@@ -232,7 +232,7 @@ pub(crate) fn write_chain_sweep(
     arms: u64,
     range: std::ops::Range<u64>,
     batch_size: u64,
-    path: SimdPath,
+    runner: &mut dyn ChainRunner,
     progress: &AtomicU64,
     schema: &SchemaRef,
     mut checkpoint: Checkpoint,
@@ -248,7 +248,13 @@ pub(crate) fn write_chain_sweep(
             result = Err(format!("batch {batch} (arms {start}..{end}) failed: the backend was lost (injected by RLED_FAULT)"));
             break;
         }
-        let records = run_chain_sweep(s, seed, arms, start..end, path, progress);
+        let records = match runner.run_range(s, seed, arms, start..end, progress) {
+            Ok(r) => r,
+            Err(e) => {
+                result = Err(e);
+                break;
+            }
+        };
         let written =
             chain_results_batch(schema, s, &records).map_err(|e| IoError::arrow(checkpoint.path(), e)).and_then(|b| checkpoint.write(&b));
         if let Err(e) = written {
@@ -271,10 +277,51 @@ fn run_chain_group(s: &ChainScenario, samples: Vec<ChainSample>, integ: &crate::
     let controllers: Vec<_> = samples.iter().map(|x| s.controller_for(&x.arm)).collect();
     let arms: Vec<_> = samples.iter().map(|x| x.arm).collect();
     let theorems: Vec<ArmTheorem> = samples.iter().map(|x| s.theorem(&x.spec, s.initial_x_norm(&x.arm))).collect();
+    let outcomes = run_group_f64(path, &controllers, &arms, integ, &envelopes(s, &theorems));
+    chain_records(samples, outcomes, theorems)
+}
+
+/// Each arm's Theorem 3.1 envelope for the step loop: its theorem's
+/// constants under the robust law, none under the corrective one.
+pub(crate) fn envelopes(s: &ChainScenario, theorems: &[ArmTheorem]) -> Vec<Option<Theory>> {
     let robust = s.kind() == crate::scenario::ControllerKind::Robust;
-    let envelopes: Vec<Option<Theory>> = theorems.iter().map(|t| if robust { t.theory } else { None }).collect();
-    let outcomes = run_group_f64(path, &controllers, &arms, integ, &envelopes);
+    theorems.iter().map(|t| if robust { t.theory } else { None }).collect()
+}
+
+/// The records of `samples` from their outcomes and theorems, in order.
+pub(crate) fn chain_records(samples: Vec<ChainSample>, outcomes: Vec<Outcome<ArmStats>>, theorems: Vec<ArmTheorem>) -> Vec<ChainRecord> {
     samples.into_iter().zip(outcomes).zip(theorems).map(|((sample, outcome), theorem)| ChainRecord { sample, outcome, theorem }).collect()
+}
+
+/// What runs the arms of an n-link sweep, batch by batch: the CPU's lanes
+/// ([`CpuChainRunner`]) or the GPU kernel (`crate::gpu::chain::ChainGpu`).
+pub(crate) trait ChainRunner {
+    /// Arms `range` of the sweep of `arms` arms of `s` with `seed`, in
+    /// order; `progress` counts finished arms.
+    fn run_range(
+        &mut self,
+        s: &ChainScenario,
+        seed: u64,
+        arms: u64,
+        range: std::ops::Range<u64>,
+        progress: &AtomicU64,
+    ) -> Result<Vec<ChainRecord>, String>;
+}
+
+/// The CPU in f64 on `path`'s lane groups, on the current rayon pool.
+pub(crate) struct CpuChainRunner(pub SimdPath);
+
+impl ChainRunner for CpuChainRunner {
+    fn run_range(
+        &mut self,
+        s: &ChainScenario,
+        seed: u64,
+        arms: u64,
+        range: std::ops::Range<u64>,
+        progress: &AtomicU64,
+    ) -> Result<Vec<ChainRecord>, String> {
+        Ok(run_chain_sweep(s, seed, arms, range, self.0, progress))
+    }
 }
 
 /// Runs `samples` of `s` on the CPU, in lane groups of `path` on the

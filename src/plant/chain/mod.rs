@@ -33,7 +33,7 @@ pub(crate) mod spatial;
 pub(crate) mod bounds;
 
 /// The most joints an arm may have (7: the Panda and the Kinova Gen3).
-pub(crate) const MAX_JOINTS: usize = 7;
+pub const MAX_JOINTS: usize = 7;
 
 /// A vector over the joints (padding past n is zero).
 pub(crate) type JointVec<T> = VecN<T, MAX_JOINTS>;
