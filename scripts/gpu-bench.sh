@@ -6,7 +6,9 @@
 #   rled adapters; rled validate (CPU f64 / CPU f32 / GPU f32 / GPU f64);
 #   sweeps of 10^4, 10^5 and 10^6 arms of mc_robust_box50 in f32 and f64
 #   on the GPU (T = 1 s: 40,000 RK4 steps per arm); rled bench --gpu-only
-#   up to 10^6 arms.
+#   up to 10^6 arms; the 6-axis Puma (mc_puma560_box30, the n-link kernel)
+#   on 10^4 and 10^5 arms in f32 and f64 (T = 0.1 s: 4,000 steps), beside
+#   10^3 arms on the CPU's lanes.
 #
 # Usage: scripts/gpu-bench.sh [OUTDIR]      (default: results/gpu-bench-<UTC time>)
 # Environment: RLED (the binary; default target/release/rled, built if
@@ -67,5 +69,13 @@ for precision in f32 f64; do
       "${adapter[@]}" --arms "$arms" --t-end 1 --check-dt 0 -q --force --out "$out/sweep-$precision-$arms.arrow"
   done
 done
+for precision in f32 f64; do
+  for arms in 10000 100000; do
+    step "Sweep: $arms arms of the 6-axis Puma, GPU $precision, T = 0.1 s" "$rled" sweep mc_puma560_box30 --backend gpu \
+      --precision "$precision" "${adapter[@]}" --arms "$arms" --t-end 0.1 --check-dt 0 -q --force --out "$out/puma-$precision-$arms.arrow"
+  done
+done
+step "Sweep: 1000 arms of the 6-axis Puma, CPU f64, T = 0.1 s (the peer)" "$rled" sweep mc_puma560_box30 --backend cpu \
+  --arms 1000 --t-end 0.1 --check-dt 0 -q --force --out "$out/puma-cpu-1000.arrow"
 step "rled bench --gpu-only" "$rled" bench --gpu-only --max-arms 1000000 --steps 200 --repeats 3 "${adapter[@]}"
 echo "wrote $log" >&2

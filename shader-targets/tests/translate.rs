@@ -1,7 +1,8 @@
-//! Portability without the hardware: the kernel, in every specialization
-//! rled compiles (controller, ρ_L form, disturbance model, harmonic counts
-//! at their extremes) and both precisions, goes through naga's back ends as
-//! a driver stack would take it:
+//! Portability without the hardware: both kernels — the paper arm's and the
+//! n-link one's for every joint count 1…7 (shaders/chain/) — in every
+//! specialization rled compiles (controller, ρ_L form, disturbance model,
+//! friction, harmonic counts at their extremes) and both precisions, go
+//! through naga's back ends as a driver stack would take them:
 //!
 //! - SPIR-V (Vulkan: NVIDIA, AMD, Intel, lavapipe): f32 and f64, each
 //!   binary checked by Khronos' validator `spirv-val` (Debian's
@@ -21,6 +22,7 @@ use naga::valid::{Capabilities, ValidationFlags, Validator};
 use rled::internals::kernel_source;
 use rled::internals::Specialization;
 use rled::internals::MAX_HARMONICS;
+use rled::internals::{chain_kernel_source, ChainSpecialization, MAX_JOINTS};
 use rled::Precision;
 
 fn specializations() -> Vec<Specialization> {
@@ -53,35 +55,78 @@ fn capabilities(precision: Precision) -> Capabilities {
     }
 }
 
-/// The kernel of `spec` with its overrides applied, validated.
-fn specialized(precision: Precision, spec: &Specialization) -> (naga::Module, naga::valid::ModuleInfo) {
-    let src = kernel_source(precision);
-    let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+/// The n-link kernel's specializations: every joint count, the robust law
+/// (the one it runs), both ρ_L forms, friction and a constant ρ_E on and
+/// off, harmonic counts at their extremes.
+fn chain_specializations() -> Vec<ChainSpecialization> {
+    let mut out = Vec::new();
+    for joints in 1..=MAX_JOINTS {
+        for rho_l_poly in [false, true] {
+            for n in [0, 1, MAX_HARMONICS as u32] {
+                out.push(ChainSpecialization {
+                    joints,
+                    rho_l_poly,
+                    has_coulomb: n != 1,
+                    rho_e_constant: n == 1,
+                    n_torque: n,
+                    n_voltage: MAX_HARMONICS as u32 - n,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// A kernel to translate: its WGSL and its pipeline constants.
+struct Kernel {
+    what: String,
+    src: String,
+    constants: PipelineConstants,
+}
+
+/// Every kernel rled compiles in `precision`.
+fn kernels(precision: Precision) -> Vec<Kernel> {
+    let constants = |c: &[(&str, f64)]| c.iter().map(|(k, v)| (k.to_string(), *v)).collect();
+    let paper = specializations().into_iter().map(|spec| Kernel {
+        what: format!("{precision:?} {spec:?}"),
+        src: kernel_source(precision),
+        constants: constants(&spec.constants()),
+    });
+    let chain = chain_specializations().into_iter().map(|spec| Kernel {
+        what: format!("{precision:?} {spec:?}"),
+        src: chain_kernel_source(spec.joints, precision),
+        constants: constants(&spec.constants()),
+    });
+    paper.chain(chain).collect()
+}
+
+/// A kernel with its overrides applied, validated.
+fn specialized(precision: Precision, kernel: &Kernel) -> (naga::Module, naga::valid::ModuleInfo) {
+    let src = &kernel.src;
+    let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(src)));
     let info = Validator::new(ValidationFlags::all(), capabilities(precision)).validate(&module).expect("the WGSL validates");
-    let constants: PipelineConstants = spec.constants().iter().map(|(k, v)| (k.to_string(), *v)).collect();
     let (module, info) =
-        naga::back::pipeline_constants::process_overrides(&module, &info, Some((naga::ShaderStage::Compute, "main")), &constants)
-            .unwrap_or_else(|e| panic!("{spec:?}: {e}"));
+        naga::back::pipeline_constants::process_overrides(&module, &info, Some((naga::ShaderStage::Compute, "main")), &kernel.constants)
+            .unwrap_or_else(|e| panic!("{}: {e}", kernel.what));
     (module.into_owned(), info.into_owned())
 }
 
 #[test]
 fn every_specialization_translates_to_spirv_and_reads_back() {
     for precision in [Precision::F32, Precision::F64] {
-        for spec in specializations() {
-            let (module, info) = specialized(precision, &spec);
+        for kernel in kernels(precision) {
+            let (module, info) = specialized(precision, &kernel);
+            let what = &kernel.what;
             let options = naga::back::spv::Options { lang_version: (1, 3), ..Default::default() };
             let pipeline = naga::back::spv::PipelineOptions { shader_stage: naga::ShaderStage::Compute, entry_point: "main".into() };
-            let words = naga::back::spv::write_vec(&module, &info, &options, Some(&pipeline))
-                .unwrap_or_else(|e| panic!("{precision:?} {spec:?}: {e}"));
+            let words = naga::back::spv::write_vec(&module, &info, &options, Some(&pipeline)).unwrap_or_else(|e| panic!("{what}: {e}"));
             assert_eq!(words[0], 0x0723_0203, "the SPIR-V magic number");
             let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
             // naga's own SPIR-V reader takes it back (its IR cannot hold
             // every SPIR-V form, so the module is not validated again).
-            let back =
-                naga::front::spv::parse_u8_slice(&bytes, &Default::default()).unwrap_or_else(|e| panic!("{precision:?} {spec:?}: {e}"));
-            assert!(back.entry_points.iter().any(|e| e.stage == naga::ShaderStage::Compute), "{precision:?} {spec:?}");
-            spirv_val(&bytes, &format!("{precision:?} {spec:?}"));
+            let back = naga::front::spv::parse_u8_slice(&bytes, &Default::default()).unwrap_or_else(|e| panic!("{what}: {e}"));
+            assert!(back.entry_points.iter().any(|e| e.stage == naga::ShaderStage::Compute), "{what}");
+            spirv_val(&bytes, what);
         }
     }
 }
@@ -106,20 +151,22 @@ fn every_f32_specialization_translates_to_msl_and_f64_is_refused() {
     let options = naga::back::msl::Options { lang_version: (2, 4), fake_missing_bindings: true, ..Default::default() };
     let pipeline =
         naga::back::msl::PipelineOptions { entry_point: Some((naga::ShaderStage::Compute, "main".into())), ..Default::default() };
-    for spec in specializations() {
-        let (module, info) = specialized(Precision::F32, &spec);
-        let (text, _) = naga::back::msl::write_string(&module, &info, &options, &pipeline).unwrap_or_else(|e| panic!("{spec:?}: {e}"));
-        assert!(text.contains("kernel void main_"), "{spec:?}: no compute entry point in the MSL");
-        assert!(!text.contains("double"), "{spec:?}: f64 in the f32 kernel");
+    for kernel in kernels(Precision::F32) {
+        let what = &kernel.what;
+        let (module, info) = specialized(Precision::F32, &kernel);
+        let (text, _) = naga::back::msl::write_string(&module, &info, &options, &pipeline).unwrap_or_else(|e| panic!("{what}: {e}"));
+        assert!(text.contains("kernel void main_"), "{what}: no compute entry point in the MSL");
+        assert!(!text.contains("double"), "{what}: f64 in the f32 kernel");
     }
     // Metal has no f64: wgpu gives no Metal device FLOAT64, and the f64
     // kernel does not validate without it.
-    let src = kernel_source(Precision::F64);
-    let module = naga::front::wgsl::parse_str(&src).unwrap();
-    assert!(
-        Validator::new(ValidationFlags::all(), Capabilities::empty()).validate(&module).is_err(),
-        "the f64 kernel validated without FLOAT64"
-    );
+    for src in [kernel_source(Precision::F64), chain_kernel_source(6, Precision::F64)] {
+        let module = naga::front::wgsl::parse_str(&src).unwrap();
+        assert!(
+            Validator::new(ValidationFlags::all(), Capabilities::empty()).validate(&module).is_err(),
+            "an f64 kernel validated without FLOAT64"
+        );
+    }
 }
 
 #[test]
@@ -128,14 +175,15 @@ fn every_specialization_translates_to_hlsl() {
         naga::back::hlsl::Options { shader_model: naga::back::hlsl::ShaderModel::V6_0, fake_missing_bindings: true, ..Default::default() };
     let pipeline = naga::back::hlsl::PipelineOptions { entry_point: Some((naga::ShaderStage::Compute, "main".into())) };
     for precision in [Precision::F32, Precision::F64] {
-        for spec in specializations() {
-            let (module, info) = specialized(precision, &spec);
+        for kernel in kernels(precision) {
+            let what = &kernel.what;
+            let (module, info) = specialized(precision, &kernel);
             let mut text = String::new();
             naga::back::hlsl::Writer::new(&mut text, &options, &pipeline)
                 .write(&module, &info, None)
-                .unwrap_or_else(|e| panic!("{precision:?} {spec:?}: {e}"));
-            assert!(text.contains("[numthreads(64, 1, 1)]"), "{precision:?} {spec:?}: no compute entry point in the HLSL");
-            assert_eq!(text.contains("double"), precision == Precision::F64, "{precision:?} {spec:?}");
+                .unwrap_or_else(|e| panic!("{what}: {e}"));
+            assert!(text.contains("[numthreads(64, 1, 1)]"), "{what}: no compute entry point in the HLSL");
+            assert_eq!(text.contains("double"), precision == Precision::F64, "{what}");
         }
     }
 }

@@ -34,6 +34,12 @@ pub(super) fn run() -> Result<ExitCode> {
             a.max_compute_workgroups_per_dimension,
             a.max_storage_buffers_per_shader_stage
         );
+        let joints = |p| crate::gpu::chain::max_joints(a, p);
+        out += &format!(
+            "    n-link kernel (an [arm] scenario's rled sweep): up to {} joints in f32, {} in f64, by its bindings\n",
+            joints(crate::sim::Precision::F32),
+            if a.shader_f64 { joints(crate::sim::Precision::F64).to_string() } else { "none".to_string() }
+        );
     }
     print(&out)?;
     Ok(ExitCode::SUCCESS)

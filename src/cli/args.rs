@@ -125,8 +125,8 @@ pub(super) struct BenchArgs {
     /// Skip the peak-memory measurement of a 10^6-arm sweep.
     #[arg(long)]
     pub no_memory: bool,
-    /// Measure the n-link arms only (the 3- and 6-axis Puma, robust, CPU f64), beside the
-    /// paper arm's robust sweep on the same batch size.
+    /// Measure the n-link arms only (the 3- and 6-axis Puma, robust: CPU f64, and the n-link kernel in f32 and
+    /// f64 unless --no-gpu), beside the paper arm's robust sweep.
     #[arg(long, conflicts_with = "gpu_only")]
     pub n_link_only: bool,
     /// Measure batched forward dynamics only: q̈ of the 6-axis Puma at STATES random states (ABA, and CRBA with

@@ -367,11 +367,14 @@ fn n_link_only(a: &BenchArgs, cores: usize) -> Result<ExitCode> {
 }
 
 /// The n-link section: `mc_puma560_box30`'s robust controller with full
-/// monitoring on the 6-axis Puma and on its first three axes, 64 sampled
-/// arms of `steps` steps, CPU f64 lanes, one thread and every thread,
-/// beside the paper arm's best rate of this same run.
+/// monitoring on the 6-axis Puma and on its first three axes, 256 sampled
+/// arms of `steps` steps, CPU f64 lanes on one thread and every thread, and
+/// (without `--no-gpu`) the n-link kernel in f32 and f64 on the same arms,
+/// each timed after a first run that compiles it; beside the paper arm's
+/// best rate of this same run.
 fn chain_section(a: &BenchArgs, cores: usize, paper_robust_f64: Option<f64>) -> Result<()> {
-    use crate::montecarlo::chain::run_chain_sweep;
+    use crate::gpu::ChainGpu;
+    use crate::montecarlo::chain::{run_chain_sweep, ChainRunner};
     use crate::scenario::chain::ChainScenario;
     let text = super::scenarios::BUILTIN_SCENARIOS.iter().find(|(n, _)| *n == "mc_puma560_box30").map(|(_, t)| *t).context("built-in")?;
     let three_axis: String = text
@@ -381,12 +384,24 @@ fn chain_section(a: &BenchArgs, cores: usize, paper_robust_f64: Option<f64>) -> 
         .collect::<Vec<_>>()
         .join("\n");
     let simd = crate::numeric::SimdPath::current();
-    say!("## n-link arms (robust controller with full monitoring, CPU f64 on `{}` lanes, 64 arms)\n", simd.name());
-    say!("| arm | joints | 1 thread: arm-steps/s | {cores} threads: arm-steps/s |\n|---|---|---|---|");
+    let mut kernels: Vec<(Precision, ChainGpu)> = Vec::new();
+    if !a.no_gpu {
+        for p in [Precision::F32, Precision::F64] {
+            match Gpu::open(a.adapter.as_deref(), p) {
+                Ok(g) => kernels.push((p, ChainGpu::new(g, DispatchSettings::default()))),
+                Err(e) => say!("n-link kernel, GPU {}: not measured — {e}\n", p.name()),
+            }
+        }
+    }
+    let arms = 256u64;
+    say!("## n-link arms (robust controller with full monitoring, {arms} arms)\n");
+    if let Some((_, g)) = kernels.first() {
+        say!("CPU f64 on `{}` lanes; GPU: {}.\n", simd.name(), g.adapter());
+    }
+    say!("| arm | joints | CPU f64, 1 thread: arm-steps/s | CPU f64, {cores} threads | GPU f32 | GPU f64 |\n|---|---|---|---|---|---|");
     for (label, scenario_text) in [("puma560_3axis", three_axis.as_str()), ("puma560", text)] {
         let s = ChainScenario::parse(scenario_text, label, None).map_err(|e| anyhow::anyhow!("{e}"))?;
         let s = s.clone().with_overrides(None, Some(s.dt() * a.steps as f64)).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let arms = 64u64;
         let work = (arms * a.steps) as f64;
         let progress = AtomicU64::new(0);
         let mut cells = Vec::new();
@@ -397,7 +412,24 @@ fn chain_section(a: &BenchArgs, cores: usize, paper_robust_f64: Option<f64>) -> 
             });
             cells.push(fmt(&m));
         }
-        say!("| {label} | {} | {} | {} |", s.joints(), cells[0], cells[1]);
+        for want in [Precision::F32, Precision::F64] {
+            let Some((_, g)) = kernels.iter_mut().find(|(p, _)| *p == want) else {
+                cells.push("–".into());
+                continue;
+            };
+            // The first run compiles the kernel (minutes on lavapipe at six joints).
+            let mut failed = g.run_range(&s, 1, arms, 0..arms, &progress).err();
+            let m = arm_steps_per_second(work, a.repeats, || {
+                if let Err(e) = g.run_range(&s, 1, arms, 0..arms, &progress) {
+                    failed = Some(e);
+                }
+            });
+            cells.push(match failed {
+                Some(e) => format!("failed: {e}"),
+                None => fmt(&m),
+            });
+        }
+        say!("| {label} | {} | {} |", s.joints(), cells.join(" | "));
     }
     if let Some(paper) = paper_robust_f64 {
         say!("\nThe paper's two-link arm, robust (`mc_robust_box50`), CPU f64, {cores} threads, in this run: {paper:.3e} arm-steps/s.");
