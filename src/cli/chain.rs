@@ -195,12 +195,13 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
             s.integration().steps
         ));
     }
-    let path = super::sweep::resolve_output(a, shard, || {
-        super::sweep::results_path(super::sweep::output_stem(s.name(), a, (arms, sampling.default_arms()), (seed, sampling.seed)), shard)
-    })?;
+    // The backend first: what it refuses, it refuses before any output exists.
     let pool = worker_pool(a.threads)?;
     let simd = SimdPath::current();
     let mut backend = pool.install(|| ChainBackend::open(s, &a.run, simd))?;
+    let path = super::sweep::resolve_output(a, shard, || {
+        super::sweep::results_path(super::sweep::output_stem(s.name(), a, (arms, sampling.default_arms()), (seed, sampling.seed)), shard)
+    })?;
     let mut run = RunInfo::for_chain(Command::Sweep, s, &backend.adapter());
     run.backend = backend.name().to_string();
     run.precision = backend.precision().name().to_string();
