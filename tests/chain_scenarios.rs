@@ -411,7 +411,9 @@ fn an_n_link_sweep_in_shards_merges_into_the_whole_sweep() {
 #[test]
 fn an_interrupted_n_link_sweep_resumes_to_the_bits_of_one_run() {
     let dir = temp("resume");
-    let quick = ["sweep", "mc_puma560_box30", "--arms", "7", "--t-end", "0.02", "--check-dt", "2", "-q"];
+    // (Over 0.02 s the tail window is the transient, where halving dt moves
+    // e_tail_max by some 1e-5: the check runs, and is allowed to find that.)
+    let quick = ["sweep", "mc_puma560_box30", "--arms", "7", "--t-end", "0.02", "--check-dt", "2", "--allow-unconverged", "-q"];
     let whole = rled(&[&quick[..], &["--out", "whole.arrow"]].concat(), &dir);
     assert!(whole.status.success(), "{}", text(&whole));
     let failed = Command::new(env!("CARGO_BIN_EXE_rled"))
@@ -443,7 +445,7 @@ fn an_interrupted_n_link_sweep_resumes_to_the_bits_of_one_run() {
         text(o).lines().filter(|l| !l.contains(" steps in ") && !l.contains("resuming")).map(str::to_string).collect()
     };
     assert_eq!(summary(&whole), summary(&resumed));
-    assert!(text(&resumed).contains("--check-dt: the 2 arms of largest tail error"), "{}", text(&resumed));
+    assert!(text(&resumed).contains("step-size check: 2 arms rerun at dt/2"), "{}", text(&resumed));
     let verify = rled(&["verify", "part.arrow"], &dir);
     assert!(verify.status.success(), "{}", text(&verify));
     let done = rled(&[&quick[..], &["--out", "part.arrow", "--resume"]].concat(), &dir);
@@ -660,4 +662,30 @@ fn an_n_link_slurm_job_carries_its_arm_files() {
     assert_eq!(over.status.code(), Some(2), "{}", text(&over));
     assert!(text(&over).contains("is an input of this job"), "{}", text(&over));
     assert!(!dir.join("own/parts").exists(), "a refused job creates nothing");
+}
+
+/// The step-size check holds an n-link sweep to what it holds the paper
+/// arm's to, on the sweep's own backend, with its record in the file: at
+/// the step `mc_puma560_box30` had before, 2.5e-5 s, the Puma's motor loop
+/// is resolved poorly on some arms of the box and the sweep exits 3 naming
+/// them; at the scenario's step the same arms pass.
+#[test]
+fn the_step_size_check_finds_an_n_link_sweep_unconverged() {
+    let dir = temp("chain-dt");
+    let args = ["sweep", "mc_puma560_box30", "--arms", "8", "--t-end", "0.1", "--check-dt", "8", "-q", "--out", "c.arrow"];
+    let coarse = rled(&[&args[..], &["--dt", "2.5e-5"]].concat(), &dir);
+    assert_eq!(coarse.status.code(), Some(3), "{}", text(&coarse));
+    assert!(text(&coarse).contains("not converged in dt; try --dt 0.0000125"), "{}", text(&coarse));
+    assert!(text(&coarse).contains("step-size check: 8 arms rerun at dt/2 = 0.0000125 s"), "{}", text(&coarse));
+    let (_, _, metadata) = read_arrow_file(&dir.join("c.arrow")).expect("the file is written");
+    let record: serde_json::Value = serde_json::from_str(&metadata["rled.check_dt"]).unwrap();
+    let rows = record["arms"].as_array().unwrap();
+    assert_eq!(rows.len(), 8);
+    // V_tail_max, formed from the current error, is what moves most.
+    let worst_v = rows.iter().map(|r| r["V_tail_max"].as_f64().unwrap_or(f64::INFINITY)).fold(0.0, f64::max);
+    assert!(worst_v > 1e-2, "V_tail_max moved by only {worst_v:e}");
+    let report = rled(&["report", "c.arrow"], &dir);
+    assert!(text(&report).contains("**NOT CONVERGED IN dt**"), "{}", text(&report));
+    let fine = rled(&[&args[..], &["--force"]].concat(), &dir);
+    assert_eq!(fine.status.code(), Some(0), "{}", text(&fine));
 }

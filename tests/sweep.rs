@@ -581,3 +581,66 @@ fn slurm_array_tasks_shard_name_and_merge() {
     assert_eq!(rows(&merged).columns(), rows(&single).columns());
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// A sweep whose step-size check fails — the paper's ±50% box at dt = 1e-4,
+/// where the small-inertia arms chatter (model.md §8) — still writes its
+/// file, with the check's record, but exits 3 and says which arms moved and
+/// what to try; its report says so at its top and no longer calls the steps
+/// converged; `--allow-unconverged` makes it exit 0 with a warning.
+#[test]
+fn an_unconverged_sweep_exits_3_and_its_report_says_so() {
+    let d = tmpdir("unconverged");
+    let out = d.join("u.arrow");
+    let args = ["sweep", "mc_robust_box50", "--arms", "16", "--t-end", "0.5", "--dt", "1e-4", "--check-dt", "16", "-q", "--out", s(&out)];
+    let o = rled(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("the run is not converged in dt; try --dt 0.00005") && err.contains("of the 16 rechecked arms"), "{err}");
+    let f = ResultsFile::read(&out).expect("the file is written");
+    let record: serde_json::Value = serde_json::from_str(&f.metadata["rled.check_dt"]).unwrap();
+    assert_eq!(record["arms"].as_array().unwrap().len(), 16);
+    assert!(record["tolerance"]["amplified"].as_f64().is_some());
+    let report = rled(&["report", s(&out)]);
+    let md = String::from_utf8_lossy(&report.stdout);
+    let warning = md.find("**NOT CONVERGED IN dt**").unwrap_or_else(|| panic!("{md}"));
+    assert!(warning < md.find("## Counts").unwrap(), "the warning is not at the top: {md}");
+    assert!(md.contains("converged RK4 steps, and this run's steps are not converged"), "{md}");
+    let allowed = rled(&[&args[..], &["--force", "--allow-unconverged"]].concat());
+    let err = String::from_utf8_lossy(&allowed.stderr);
+    assert_eq!(allowed.status.code(), Some(0), "{err}");
+    assert!(err.contains("warning: halving dt changed the statistics"), "{err}");
+    // At the scenario's own step, the same arms are converged: exit 0, no warning.
+    let fine = rled(&["sweep", "mc_robust_box50", "--arms", "16", "--t-end", "0.5", "--check-dt", "16", "-q", "--force", "--out", s(&out)]);
+    assert_eq!(fine.status.code(), Some(0), "{}", String::from_utf8_lossy(&fine.stderr));
+    let md = String::from_utf8_lossy(&rled(&["report", s(&out)]).stdout).into_owned();
+    assert!(!md.contains("NOT CONVERGED"), "{md}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A copy of a built-in scenario, edited but not renamed, writes where the
+/// built-in does: rled says so, once, and names where; an unedited copy,
+/// which is the built-in, gets no warning.
+#[test]
+fn a_scenario_named_as_a_built_in_gets_a_warning_saying_where_outputs_go() {
+    let d = tmpdir("builtin-name");
+    let edited_copy = d.join("mine.toml");
+    std::fs::write(
+        &edited_copy,
+        scenario_text("mc_robust_box50").replace("scale = [0.5, 1.5]               # every", "scale = [0.3, 1.7]               # every"),
+    )
+    .unwrap();
+    let same = d.join("same.toml");
+    std::fs::write(&same, scenario_text("mc_robust_box50")).unwrap();
+    for (file, warned) in [(&edited_copy, true), (&same, false)] {
+        let o =
+            rled(&["sweep", s(file), "--arms", "2", "--t-end", "0.01", "--check-dt", "0", "-q", "--out", s(&d.join("x.arrow")), "--force"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        let warnings = err.matches("is named \"mc_robust_box50\", as the built-in scenario is").count();
+        assert_eq!(warnings, usize::from(warned), "{}: {err}", file.display());
+        if warned {
+            assert!(err.contains("results/mc_robust_box50.arrow") && err.contains("give it a name of its own"), "{err}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -21,7 +21,7 @@ pub(super) enum Command {
     Sweep(SweepArgs),
     /// Merge the files of one sweep (shards, or merges of shards) into one file.
     Merge(MergeArgs),
-    /// Summarize a sweep results file against the theory: report.md and plots beside it.
+    /// Summarize a sweep results file against the theory: report.md, report.html and the plots, in <stem>_report/ beside the file.
     Report(ReportArgs),
     /// Check files rled wrote (results, merges, checkpoints, trajectories): checksums, rows, sampled inputs.
     Verify(VerifyArgs),
@@ -167,13 +167,21 @@ pub(super) struct GpuOptions {
     pub steps_per_dispatch: u32,
 }
 
+/// `--design`'s help, with the names it takes from the table of design
+/// parameters.
+fn design_help() -> String {
+    let names: Vec<&str> = crate::scenario::DesignParam::ALL.iter().map(|p| p.name()).collect();
+    format!(
+        "A design sweep: run the arms under every design of these values, e.g. `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]). NAME is one of: {}",
+        names.join(", ")
+    )
+}
+
 /// The design grid, the dt/2 check and the batching of a sweep, shared by
 /// sweep and slurm (which passes them to each task's sweep).
 #[derive(Args, Debug, Clone)]
 pub(super) struct RowOptions {
-    /// A design sweep: run the arms under every design of these values, e.g.
-    /// `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]).
-    #[arg(long, value_name = "NAME=V1,V2,…")]
+    #[arg(long, value_name = "NAME=V1,V2,…", help = design_help())]
     pub design: Vec<String>,
     /// Combine the --design lists as a zip of equal-length lists instead of a full factorial.
     #[arg(long)]
@@ -181,7 +189,10 @@ pub(super) struct RowOptions {
     /// Rerun K arms (spread over the sweep, or over each shard) at dt/2 and report the change; 0 turns it off.
     #[arg(long, value_name = "K", default_value_t = 8)]
     pub check_dt: u64,
-    /// Arms held in memory and written per batch [default: 4096 on the CPU, up to 262144 on the GPU; an n-link arm's about 2e7 arm-steps, 100 arms of mc_puma560_box30].
+    /// Exit 0 even when the dt/2 check finds the run unconverged (a warning still says so); without it the sweep writes its file and exits 3.
+    #[arg(long)]
+    pub allow_unconverged: bool,
+    /// Arms held in memory and written per batch [default: 4096 on the CPU, up to 262144 on the GPU; an n-link arm's about 2e7 arm-steps, 50 arms of mc_puma560_box30].
     #[arg(long)]
     pub batch_size: Option<usize>,
 }

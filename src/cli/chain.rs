@@ -19,6 +19,7 @@ use crate::gpu::ChainGpu;
 use crate::montecarlo::chain::{
     chain_results_schema, simulate_chain_single, write_chain_sweep, ChainArmSummary, ChainRunner, ChainSampler, CpuChainRunner,
 };
+use crate::montecarlo::dt_check::{check_chain_dt, dt_check_line, dt_check_rows, DtTolerance};
 use crate::montecarlo::results::ResultsFile;
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep};
 use crate::montecarlo::run_info::{ArmRange, Command, RunInfo, RUN_KEY};
@@ -46,7 +47,7 @@ pub(super) fn chain_scenario(arg: &str, horizon: &super::args::Horizon) -> Resul
         if !is_chain_text(&text) {
             return Ok(None);
         }
-        ChainScenario::load(path)
+        ChainScenario::load(path).inspect(|s| super::scenarios::warn_if_builtin_name(path, s.name()))
     } else if let Some((name, text)) = BUILTIN_SCENARIOS.iter().find(|(n, _)| *n == arg) {
         if !is_chain_text(text) {
             return Ok(None);
@@ -195,6 +196,11 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
             s.integration().steps
         ));
     }
+    if a.rows.check_dt > 0 {
+        if let Err(e) = s.clone().with_overrides(Some(s.dt() / 2.0), None) {
+            return usage(format!("--check-dt reruns arms at dt/2, which this scenario cannot take ({e}); pass --check-dt 0"));
+        }
+    }
     // The backend first: what it refuses, it refuses before any output exists.
     let pool = worker_pool(a.threads)?;
     let simd = SimdPath::current();
@@ -242,7 +248,16 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     progress.finish();
     let checkpoint = result.map_err(|failure| super::sweep::failed_part_way(failure, |e| anyhow::anyhow!(e)))?;
     let seconds = t0.elapsed().as_secs_f64();
-    let footer = [("rled.threads".to_string(), pool.current_num_threads().to_string())];
+    // The step-size check on the sweep's own backend, before the file is put
+    // in place, so that its record is in the file.
+    let checks = if a.rows.check_dt > 0 {
+        let rows = dt_check_rows(range.clone(), a.rows.check_dt);
+        pool.install(|| check_chain_dt(s, seed, arms, &rows, backend.runner())).map_err(|e| anyhow::anyhow!(e))?
+    } else {
+        Vec::new()
+    };
+    let tolerance = DtTolerance::of_precision(backend.precision());
+    let footer = super::sweep::sweep_footer(pool.current_num_threads(), &checks, tolerance, seconds);
     let written = super::sweep::finish_checkpoint(checkpoint, &footer, a.rerun.force, "computed")?;
     print(&chain_sweep_summary(s, &summaries))?;
     let computed = computed - done;
@@ -257,54 +272,10 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
         backend.describe(),
         written.display()
     ))?;
-    if a.rows.check_dt > 0 {
-        let sampler = ChainSampler::new(s, sampling, seed, arms);
-        pool.install(|| check_dt(s, &summaries, &sampler, a.rows.check_dt as usize, simd))?;
+    if !checks.is_empty() {
+        line(&dt_check_line(&checks, tolerance, s.dt()))?;
     }
-    Ok(ExitCode::SUCCESS)
-}
-
-/// `--check-dt K`: the K arms of largest tail error rerun at dt/2; their
-/// tail errors must agree to within 1% for the sweep's dt to have
-/// converged (a warning otherwise).
-fn check_dt(s: &ChainScenario, arms: &[ChainArmSummary], sampler: &ChainSampler, k: usize, simd: SimdPath) -> Result<()> {
-    let Ok(half) = s.clone().with_overrides(Some(s.dt() / 2.0), None) else {
-        line("--check-dt: this scenario cannot take dt/2; no convergence check")?;
-        return Ok(());
-    };
-    // (An arm whose tail error is not a number has no rate to compare.)
-    let mut worst: Vec<(u64, crate::sim::ArmStats)> =
-        arms.iter().filter_map(|r| Some((r.arm, r.stats?))).filter(|(_, st)| st.e_tail_max.is_finite()).collect();
-    worst.sort_by(|x, y| y.1.e_tail_max.total_cmp(&x.1.e_tail_max));
-    worst.truncate(k);
-    if worst.is_empty() {
-        return Ok(());
-    }
-    // Each arm resampled from (seed, arm), as the sweep drew it.
-    let samples: Vec<_> = worst.iter().map(|(i, _)| sampler.sample(*i)).collect();
-    let controllers: Vec<_> = samples.iter().map(|x| half.controller_for(&x.arm)).collect();
-    let arms: Vec<_> = samples.iter().map(|x| x.arm).collect();
-    let width = crate::sim::chunk_width(crate::sim::Precision::F64, simd);
-    let mut largest: f64 = 0.0;
-    for start in (0..arms.len()).step_by(width) {
-        let end = (start + width).min(arms.len());
-        let none = vec![None; end - start];
-        let outcomes = crate::sim::run_group_f64(simd, &controllers[start..end], &arms[start..end], &half.integration(), &none);
-        for ((_, a), o) in worst[start..end].iter().zip(outcomes) {
-            let Some(b) = o.ok() else {
-                largest = f64::INFINITY;
-                continue;
-            };
-            largest = largest.max(((a.e_tail_max - b.e_tail_max) / b.e_tail_max).abs());
-        }
-    }
-    line(&format!(
-        "--check-dt: the {} arms of largest tail error rerun at dt/2 = {} s: e_tail_max differs by at most {largest:.2e} (relative){}",
-        worst.len(),
-        half.dt(),
-        if largest <= 1e-2 { "" } else { " — more than 1%: the sweep's dt has not converged; shorten it" }
-    ))?;
-    Ok(())
+    super::sweep::unconverged_exit(&checks, tolerance, s.dt(), a.rows.allow_unconverged)
 }
 
 /// The sampling of a sweep of `s` (`rled sweep`, `rled slurm`), after

@@ -2,7 +2,8 @@
 //! settings here, once; each command has its module; errors print with
 //! their cause chain. Exit status: 0 success, 1 a failed run (a diverged
 //! arm, a theorem violation, a validation beyond tolerance, an I/O error),
-//! 2 bad input (flags, scenario, files), 128 + N when killed by signal N
+//! 2 bad input (flags, scenario, files), 3 a sweep whose file is written
+//! but whose step-size check failed, 128 + N when killed by signal N
 //! (130 Ctrl-C, 143 SIGTERM, 141 a closed output pipe).
 
 // The doc comments of the flags are clap's --help text, written for a

@@ -225,6 +225,9 @@ fn sweep_flags(a: &SlurmArgs, arms: u64, seed: u64) -> String {
         sweep_flags.push("--design-zip".into());
     }
     sweep_flags.extend(["--check-dt".into(), a.rows.check_dt.to_string()]);
+    if a.rows.allow_unconverged {
+        sweep_flags.push("--allow-unconverged".into());
+    }
     if let Some(b) = a.rows.batch_size {
         sweep_flags.extend(["--batch-size".into(), b.to_string()]);
     }

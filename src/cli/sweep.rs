@@ -7,13 +7,12 @@ use super::progress::Progress;
 use super::{usage, UsageError};
 use crate::backend::Runner;
 use crate::control::theory::Theory;
+use crate::montecarlo::dt_check::{check_dt, dt_check_line, dt_check_record, dt_check_rows, unconverged_warning, DtCheck, DtTolerance};
 use crate::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout, SweepFailure};
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
 use crate::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
 use crate::montecarlo::shard::Shard;
-use crate::montecarlo::sweep::{
-    check_dt, dt_check_arms, dt_check_tolerance, dt_check_worst, ArmRecord, DtCheck, DtTolerance, SweepSettings,
-};
+use crate::montecarlo::sweep::{ArmRecord, SweepSettings};
 use crate::scenario::{Scenario, MAX_ARMS};
 use crate::storage::io::{self, Checkpoint};
 use anyhow::{Context, Result};
@@ -349,17 +348,10 @@ pub(super) fn finish_checkpoint(checkpoint: Checkpoint, footer: &[(String, Strin
 
 /// The footer, known at the end: the threads, the step-size checks with
 /// their tolerance, the elapsed time.
-fn sweep_footer(threads: usize, checks: &[DtCheck], tol: DtTolerance, elapsed: f64) -> Vec<(String, String)> {
-    let check_json: Vec<_> = checks
-        .iter()
-        .map(|c| serde_json::json!({"design": c.design, "arm": c.arm, "e_tail_max": c.e_tail_max, "r_tail_max": c.r_tail_max, "uE_abs_max": c.u_e_abs_max, "divergence_differs": c.divergence_differs}))
-        .collect();
+pub(super) fn sweep_footer(threads: usize, checks: &[DtCheck], tolerance: DtTolerance, elapsed: f64) -> Vec<(String, String)> {
     vec![
         ("rled.threads".to_string(), threads.to_string()),
-        (
-            "rled.check_dt".to_string(),
-            serde_json::json!({"tolerance": {"tail": tol.tail, "peak": tol.peak}, "arms": check_json}).to_string(),
-        ),
+        dt_check_record(checks, tolerance),
         ("rled.elapsed_s".to_string(), format!("{elapsed:.3}")),
     ]
 }
@@ -410,17 +402,7 @@ impl Summary<'_> {
         let steps = scenario.integration().steps;
         out += &format!("  {:.1} s, {:.3e} arm-steps/s{resumed}\n", self.elapsed, computed as f64 * steps as f64 / self.elapsed.max(1e-9));
         if !self.checks.is_empty() {
-            let worst = dt_check_worst(self.checks);
-            let tol = dt_check_tolerance(settings.precision);
-            out += &format!(
-                "  step-size check: {} arms rerun at dt/2; largest relative change: e_tail_max {:.2e}, r_tail_max {:.2e} (tolerance {:e}), uE_abs_max {:.2e} (tolerance {:e})\n",
-                self.checks.len(),
-                worst[0],
-                worst[1],
-                tol.tail,
-                worst[2],
-                tol.peak
-            );
+            out += &format!("  {}\n", dt_check_line(self.checks, DtTolerance::of_precision(settings.precision), scenario.dt()));
         }
         out += &format!("wrote {}", written.display());
         out
@@ -496,26 +478,40 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
     let elapsed = t0.elapsed().as_secs_f64();
 
     let checks = if a.rows.check_dt > 0 {
-        let arms_to_check = dt_check_arms(range.clone(), a.rows.check_dt);
+        let arms_to_check = dt_check_rows(range.clone(), a.rows.check_dt);
         pool.install(|| check_dt::<_, anyhow::Error>(&designs, &sampling, &settings, &arms_to_check, &mut runner))?
     } else {
         Vec::new()
     };
-    let footer = sweep_footer(pool.current_num_threads(), &checks, dt_check_tolerance(precision), elapsed);
+    let tolerance = DtTolerance::of_precision(precision);
+    let footer = sweep_footer(pool.current_num_threads(), &checks, tolerance, elapsed);
     let written = finish_checkpoint(checkpoint, &footer, a.rerun.force, "computed")?;
 
     let summary =
         Summary { scenario: &scenario, shard, range, settings: &settings, adapter: &adapter, counts: &counts, elapsed, checks: &checks };
     line(&summary.text(&written))?;
-    let failing: Vec<u64> = checks.iter().filter(|c| !c.converged(precision)).map(|c| c.arm).collect();
-    if !failing.is_empty() {
-        error(&format!(
-            "rled: warning: halving dt changed the statistics beyond tolerance: the run is not converged in dt (arms {failing:?}); try --dt {}",
-            scenario.dt() / 2.0
-        ));
-    }
-    Ok(ExitCode::SUCCESS)
+    unconverged_exit(&checks, tolerance, scenario.dt(), a.rows.allow_unconverged)
 }
+
+/// After a sweep whose file is written: exit 3 where its step-size check
+/// found rows beyond tolerance (a warning that says so and what to try),
+/// unless `--allow-unconverged` was given (then the warning only).
+pub(super) fn unconverged_exit(checks: &[DtCheck], tolerance: DtTolerance, dt: f64, allowed: bool) -> Result<ExitCode> {
+    let Some(warning) = unconverged_warning(checks, tolerance, dt) else { return Ok(ExitCode::SUCCESS) };
+    if allowed {
+        error(&format!("rled: warning: {warning} (--allow-unconverged: exit 0)"));
+        Ok(ExitCode::SUCCESS)
+    } else {
+        error(&format!(
+            "rled: {warning}. The file is written and `rled report` says so at its top; exit {UNCONVERGED_EXIT} (--allow-unconverged: 0)"
+        ));
+        Ok(ExitCode::from(UNCONVERGED_EXIT))
+    }
+}
+
+/// The exit status of a sweep whose file is written but whose step-size
+/// check failed.
+pub(super) const UNCONVERGED_EXIT: u8 = 3;
 
 /// A sweep's failure as its error, once it has said where the arms it
 /// completed are (if any) and that `--resume` continues from them.

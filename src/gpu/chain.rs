@@ -370,7 +370,7 @@ impl ChainGpu {
     }
 
     /// Runs `samples` (one sweep's, in order) to the end of the horizon.
-    fn run_samples(&mut self, s: &ChainScenario, samples: Vec<ChainSample>, progress: &AtomicU64) -> Result<Vec<ChainRecord>, GpuError> {
+    fn run_on_gpu(&mut self, s: &ChainScenario, samples: Vec<ChainSample>, progress: &AtomicU64) -> Result<Vec<ChainRecord>, GpuError> {
         let theorems: Vec<ArmTheorem> = samples.par_iter().map(|x| s.theorem(&x.spec, s.initial_x_norm(&x.arm))).collect();
         let layout = ChainLayout { joints: s.joints() };
         let mut outcomes = Vec::with_capacity(samples.len());
@@ -608,7 +608,11 @@ impl ChainRunner for ChainGpu {
         let sampling = s.sampling().ok_or_else(|| format!("scenario {} has no [sampling] table", s.name()))?;
         let sampler = ChainSampler::new(s, sampling, seed, arms);
         let samples: Vec<ChainSample> = range.into_par_iter().map(|i| sampler.sample(i)).collect();
-        self.run_samples(s, samples, progress).map_err(|e| e.to_string())
+        self.run_on_gpu(s, samples, progress).map_err(|e| e.to_string())
+    }
+
+    fn run_samples(&mut self, s: &ChainScenario, samples: Vec<ChainSample>, progress: &AtomicU64) -> Result<Vec<ChainRecord>, String> {
+        self.run_on_gpu(s, samples, progress).map_err(|e| e.to_string())
     }
 }
 

@@ -306,6 +306,10 @@ pub(crate) trait ChainRunner {
         range: std::ops::Range<u64>,
         progress: &AtomicU64,
     ) -> Result<Vec<ChainRecord>, String>;
+
+    /// `samples` of `s` (the step-size check's arms, rerun at dt and dt/2),
+    /// in order.
+    fn run_samples(&mut self, s: &ChainScenario, samples: Vec<ChainSample>, progress: &AtomicU64) -> Result<Vec<ChainRecord>, String>;
 }
 
 /// The CPU in f64 on `path`'s lane groups, on the current rayon pool.
@@ -321,6 +325,10 @@ impl ChainRunner for CpuChainRunner {
         progress: &AtomicU64,
     ) -> Result<Vec<ChainRecord>, String> {
         Ok(run_chain_sweep(s, seed, arms, range, self.0, progress))
+    }
+
+    fn run_samples(&mut self, s: &ChainScenario, samples: Vec<ChainSample>, progress: &AtomicU64) -> Result<Vec<ChainRecord>, String> {
+        Ok(run_chain_samples(s, samples, self.0, progress))
     }
 }
 
@@ -475,8 +483,6 @@ fn chain_result_columns(s: &ChainScenario, records: &[ChainRecord]) -> Vec<(Fiel
 /// or a row of a resumed checkpoint read back.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct ChainArmSummary {
-    /// The arm (its index in the sweep).
-    pub arm: u64,
     pub in_box: bool,
     /// The statistics, None for a diverged arm.
     pub stats: Option<ArmStats>,
@@ -490,7 +496,6 @@ pub(crate) struct ChainArmSummary {
 impl ChainArmSummary {
     pub(crate) fn of(r: &ChainRecord) -> Self {
         ChainArmSummary {
-            arm: r.sample.index,
             in_box: r.sample.in_box,
             stats: r.outcome.ok().copied(),
             e_ult_pred: r.theorem.theory.map(|t| t.e_ult_pred),
@@ -506,14 +511,12 @@ impl ChainArmSummary {
         let bools = |name: &str| {
             column(name)?.as_any().downcast_ref::<BooleanArray>().cloned().ok_or_else(|| format!("its `{name}` column is not boolean"))
         };
-        let arm = column("arm")?.as_any().downcast_ref::<UInt64Array>().cloned().ok_or("its `arm` column is not u64")?;
         let e_ult = column("e_ult_pred")?.as_any().downcast_ref::<Float64Array>().cloned().ok_or("its `e_ult_pred` column is not f64")?;
         let (in_box, held) = (bools("in_box")?, bools("bounding_held")?);
         Ok(outcomes_of_batch(b)?
             .into_iter()
             .enumerate()
             .map(|(i, outcome)| ChainArmSummary {
-                arm: arm.value(i),
                 in_box: in_box.value(i),
                 stats: outcome.ok().copied(),
                 e_ult_pred: (!e_ult.is_null(i)).then(|| e_ult.value(i)),

@@ -18,4 +18,4 @@ mod theorem_text;
 
 pub use model::SweepReport;
 pub(crate) use model::THEOREM_SLACK;
-pub(crate) use text::short;
+pub(crate) use text::{short, tidy};

@@ -6,6 +6,7 @@
 use super::columns::{Column, MissingColumn, ReportColumns};
 use super::statistics::{power_law_multi, quantiles, spearman};
 use crate::control::theory::Theory;
+use crate::montecarlo::dt_check::{StoredDtCheck, DT_CHECK_KEY};
 use crate::montecarlo::results::columns as names;
 use crate::montecarlo::results::{Incomplete, ResultsFile};
 use crate::montecarlo::run_info::ArmRange;
@@ -100,6 +101,8 @@ pub struct SweepReport {
     pub(crate) precision: String,
     /// What the file is missing, if it is incomplete.
     pub(crate) incomplete: Option<Incomplete>,
+    /// The sweep's step-size check (`rled.check_dt`), where it ran.
+    pub(crate) dt_check: Option<StoredDtCheck>,
     /// The rows the file covers, and the rows of the whole sweep.
     pub(crate) arm_range: Option<ArmRange>,
     pub(crate) sweep_rows: u64,
@@ -157,6 +160,7 @@ impl SweepReport {
             robust,
             precision: f.run.precision.clone(),
             incomplete: f.incomplete().cloned(),
+            dt_check: f.metadata.get(DT_CHECK_KEY).and_then(|t| StoredDtCheck::parse(t)).filter(|c| c.rows > 0),
             arm_range: f.run.arm_range,
             sweep_rows: f.run.rows().unwrap_or(columns.arm.len() as u64),
             dt: f.run.dt,
@@ -226,6 +230,11 @@ impl SweepReport {
             .filter_map(|n| params.iter().position(|p| p.0 == n))
             .take(SHOWN_PARAMS_OF_MANY)
             .collect()
+    }
+
+    /// Whether the sweep's step-size check found rows beyond tolerance.
+    pub(crate) fn unconverged(&self) -> bool {
+        self.dt_check.as_ref().is_some_and(|c| !c.failing.is_empty())
     }
 
     /// Whether the file's arms can be held to Theorem 3.1: robust, and in

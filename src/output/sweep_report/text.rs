@@ -41,6 +41,30 @@ impl SweepReport {
                 inc.reason,
             );
         }
+        if let Some(c) = self.dt_check.as_ref().filter(|c| !c.failing.is_empty()) {
+            let rows: Vec<String> = c
+                .failing
+                .iter()
+                .take(8)
+                .map(|(row, column, change, tolerance)| {
+                    if *column == "status" {
+                        format!("{row} (diverged at one step size only)")
+                    } else {
+                        format!("{row} ({column} moved by {change:.2e}, tolerance {tolerance:e})")
+                    }
+                })
+                .collect();
+            let more = if c.failing.len() > 8 { format!(" and {} more", c.failing.len() - 8) } else { String::new() };
+            let _ = writeln!(
+                w,
+                "> **NOT CONVERGED IN dt**: the sweep's step-size check reran {} arms at dt/2 = {} s, and {} of them changed beyond tolerance: {}{more}. The statistics below carry integration error of that size, and a theorem check on them is not a check of the theorem; rerun with `--dt {}`.\n",
+                c.rows,
+                tidy(self.dt / 2.0),
+                c.failing.len(),
+                rows.join(", "),
+                tidy(self.dt / 2.0)
+            );
+        }
         if let Some(r) = self.arm_range {
             if r.first != 0 || r.end != self.sweep_rows {
                 let _ =
@@ -56,9 +80,9 @@ impl SweepReport {
             } else {
                 String::new()
             },
-            self.dt,
-            self.t_end,
-            self.t_tail
+            tidy(self.dt),
+            tidy(self.t_end),
+            tidy(self.t_tail)
         );
         if self.robust {
             self.verdict(w);
@@ -223,6 +247,16 @@ fn parameter_value(v: f64) -> String {
     }
 }
 
+/// `v` to 12 significant digits, as short as it then reads: a time that
+/// arithmetic left at 0.15000000000000002 prints as 0.15, a step of
+/// 1.2345e-5 as 0.000012345.
+pub(crate) fn tidy(v: f64) -> String {
+    if !v.is_finite() {
+        return v.to_string();
+    }
+    format!("{v:.11e}").parse::<f64>().map_or_else(|_| v.to_string(), |r| r.to_string())
+}
+
 /// A design value as a label: four significant digits, no trailing zeros.
 pub(crate) fn short(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
@@ -240,6 +274,15 @@ pub(crate) fn short(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tidy_drops_the_last_bits_of_arithmetic_only() {
+        assert_eq!((0.1 + 0.05).to_string(), "0.15000000000000002");
+        assert_eq!(tidy(0.1 + 0.05), "0.15");
+        assert_eq!(tidy(1.2345e-5), "0.000012345");
+        assert_eq!(tidy(10.0), "10");
+        assert_eq!(tidy(1.0 / 3.0), "0.333333333333");
+    }
 
     #[test]
     fn design_values_are_labelled_with_four_significant_digits() {

@@ -28,7 +28,8 @@ impl SweepReport {
         if violations == 0 {
             let _ = writeln!(
                 w,
-                "On every one of them V stayed below its comparison bound and ‖r‖ inside the envelope restarted at t_hyp: no violation.\n"
+                "On every one of them V stayed below its comparison bound and ‖r‖ inside the envelope restarted at t_hyp: no violation{}.\n",
+                if self.unconverged() { " — of the trajectories of steps that are not converged (see the top), which is not yet the arms'" } else { "" }
             );
         } else {
             let _ = writeln!(
@@ -150,7 +151,8 @@ impl SweepReport {
         }
         let _ = writeln!(
             w,
-            "From t_hyp on, V = ½ rᵀM r + ½ ηᵀL η must stay below V(t_hyp) e^(−λτ) + (ε/λ)(1 − e^(−λτ)), and ‖r‖ below the envelope (48) restarted at t_hyp (τ = t − t_hyp). An arm violates the theorem when either ratio exceeds 1 + {THEOREM_SLACK:e}: the slack covers rounding and the error of the converged RK4 steps.\n"
+            "From t_hyp on, V = ½ rᵀM r + ½ ηᵀL η must stay below V(t_hyp) e^(−λτ) + (ε/λ)(1 − e^(−λτ)), and ‖r‖ below the envelope (48) restarted at t_hyp (τ = t − t_hyp). An arm violates the theorem when either ratio exceeds 1 + {THEOREM_SLACK:e}: the slack covers rounding and the error of converged RK4 steps{}.\n",
+            if self.unconverged() { ", and this run's steps are not converged (see the top)" } else { "" }
         );
         let multi = self.designs.len() > 1;
         let _ = writeln!(
