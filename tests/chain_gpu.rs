@@ -133,10 +133,11 @@ fn six_axis(_: &Path) -> PathBuf {
 // dispatch boundaries (a dispatch runs what ChainGpu::calibrate found the
 // driver lets it: some 40–80 steps at six joints on lavapipe), short of the
 // scenario's 5 s because lavapipe compiles the six-joint kernel for some
-// 230 s on a cold shader cache (docs/validation.md). At six joints both
-// pairs are held over 0.05 s: after 0.06 s one arm of these eight parts
-// from the CPU by 2.5e-6 in V_tail_max in f64 (5.6e-3 in f32), the others
-// staying within 1e-14 (docs/validation.md: open).
+// 230 s on a cold shader cache (docs/validation.md). The six-joint pairs run
+// 0.1 s (8,000 steps at the scenario's dt): at the step it had before,
+// twice as long, one of these eight arms sat at the edge of RK4's stability
+// and the two backends' rounding parted there by 2.5e-6 in V_tail_max — as
+// a 4e-11 change of dt parts the CPU from itself (docs/validation.md).
 
 fn three_axis_f64_kernel_matches_the_cpu() -> Result<(), String> {
     parity("chain-gpu-3-f64", three_axis, "f64", 16, 0.1)
@@ -147,11 +148,11 @@ fn three_axis_f32_kernel_matches_the_cpu_f64() -> Result<(), String> {
 }
 
 fn six_axis_f64_kernel_matches_the_cpu() -> Result<(), String> {
-    parity("chain-gpu-6-f64", six_axis, "f64", 8, 0.05)
+    parity("chain-gpu-6-f64", six_axis, "f64", 8, 0.1)
 }
 
 fn six_axis_f32_kernel_matches_the_cpu_f64() -> Result<(), String> {
-    parity("chain-gpu-6-f32", six_axis, "f32", 8, 0.05)
+    parity("chain-gpu-6-f32", six_axis, "f32", 8, 0.1)
 }
 
 /// The corrective law's kernel is not written yet: `--backend gpu` on a

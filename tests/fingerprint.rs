@@ -141,10 +141,11 @@ fn corrective_sweep_with_diverging_arms() {
 
 /// The 6-axis Puma 560 (the generic chain: Featherstone's algorithms on the
 /// SIMD lanes), 9 arms: two full AVX2 groups and one padded, robust law with
-/// its per-arm theorem columns.
+/// its per-arm theorem columns. (At the scenario's first step, 2.5e-5 s,
+/// which the fingerprint was taken at: it pins the engine, not the step.)
 #[test]
 fn n_link_sweep_f64() {
-    sweep_fingerprint("puma560_f64", &["mc_puma560_box30", "--arms", "9", "--t-end", "0.02", "--seed", "3"]);
+    sweep_fingerprint("puma560_f64", &["mc_puma560_box30", "--arms", "9", "--t-end", "0.02", "--seed", "3", "--dt", "2.5e-5"]);
 }
 
 #[test]
