@@ -3,6 +3,7 @@
 //! plot is drawn into memory, encoded as PNG and written atomically.
 
 use crate::storage::io::write_atomic;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -17,7 +18,23 @@ pub(crate) enum Mark {
     LinePoints,
     /// Vertical bars of the given width (in x units), from 0 to y.
     Bars(f64),
+    /// A wide, light line: drawn first, it stays visible under a line that
+    /// runs on top of it.
+    Wide,
 }
+
+/// A legend's dashed swatch, 18 px long: dashes of `on` px, gaps of `off`.
+fn dashes(x: i32, y: i32, on: u32, off: u32, style: ShapeStyle) -> DashedPathElement<std::vec::IntoIter<(i32, i32)>, u32> {
+    DashedPathElement::new(vec![(x, y), (x + 18, y)], on, off, style)
+}
+
+const WIDE_ALPHA: f64 = 0.35;
+const WIDE_WIDTH: u32 = 7;
+
+/// The style of a panel's rules: horizontal ones dashed black, vertical ones
+/// dotted grey, so that their legend entries differ.
+const HLINE: (RGBColor, u32, u32) = (BLACK, 6, 4);
+const VLINE: (RGBColor, u32, u32) = (RGBColor(110, 110, 110), 2, 3);
 
 /// One labelled series of (x, y) values.
 #[derive(Clone, Debug)]
@@ -206,10 +223,10 @@ type PanelChart<'a, 'b> =
 
 /// The points of each series on the panel's (possibly log) axes, and the
 /// axes' extent: every point, the bars' full width down to 0, the rules, and
-/// `y_range` where given, with room above for the legend when there is one.
-/// Returns the points, (x0, x1), (y0, y1) and whether there is a legend.
+/// `y_range` where given, with room above for the legend when there is one
+/// (`plot_height`: the plotting area's height in pixels). Returns the points, (x0, x1), (y0, y1) and whether there is a legend.
 #[allow(clippy::type_complexity)]
-fn panel_extent(panel: &Panel) -> (Vec<Vec<(f64, f64)>>, (f64, f64), (f64, f64), bool) {
+fn panel_extent(panel: &Panel, plot_height: f64) -> (Vec<Vec<(f64, f64)>>, (f64, f64), (f64, f64), bool) {
     let pts: Vec<Vec<(f64, f64)>> = panel
         .series
         .iter()
@@ -230,9 +247,13 @@ fn panel_extent(panel: &Panel) -> (Vec<Vec<(f64, f64)>>, (f64, f64), (f64, f64),
         Some((lo, hi)) => (transform(lo, panel.log_y).unwrap_or(lo), transform(hi, panel.log_y).unwrap_or(hi)),
         None => span(ys.into_iter()),
     };
-    // Room above the curves for the legend, so that it covers none of them.
-    let labelled = panel.series.iter().any(|s| !s.label.is_empty()) || !panel.hlines.is_empty() || !panel.vlines.is_empty();
-    let y1 = if labelled { y1 + 0.25 * (y1 - y0) } else { y1 };
+    // Room above the curves for the legend (in the upper right corner), so
+    // that it covers none of them: its entries' height as a fraction of the
+    // plotting area's `plot_height` pixels.
+    let entries = panel.series.iter().filter(|s| !s.label.is_empty()).count() + panel.hlines.len() + panel.vlines.len();
+    let labelled = entries > 0;
+    let legend = (LEGEND_ROW * entries as f64 + LEGEND_PAD) / plot_height.max(1.0);
+    let y1 = if labelled { y1 + (y1 - y0) * legend.min(0.6) / (1.0 - legend.min(0.6)) } else { y1 };
     (pts, (x0, x1), (y0, y1), labelled)
 }
 
@@ -269,10 +290,25 @@ fn draw_series(chart: &mut PanelChart, panel: &Panel, pts: Vec<Vec<(f64, f64)>>)
                 let (a, b) = if q.1 >= 0.0 { (0.0, q.1) } else { (q.1, 0.0) };
                 Rectangle::new([(q.0 - w / 2.0, a), (q.0 + w / 2.0, b)], color.mix(0.8).filled())
             })),
+            Mark::Wide => chart.draw_series(LineSeries::new(p, color.mix(WIDE_ALPHA).stroke_width(WIDE_WIDTH))),
         }
         .map_err(|e| e.to_string())?;
+        // The legend's swatch: what the series looks like (a line, a dashed
+        // line, a dot, a bar). (A line with its point marks would need a
+        // composed element: the line alone.)
         if !s.label.is_empty() {
-            drawn.label(&s.label).legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 18, y + 4)], color.filled()));
+            let entry = drawn.label(&s.label);
+            match s.mark {
+                Mark::Line | Mark::LinePoints => {
+                    entry.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)))
+                }
+                Mark::Dashed => entry.legend(move |(x, y)| dashes(x, y, 6, 4, color.stroke_width(2))),
+                Mark::Points => entry.legend(move |(x, y)| Circle::new((x + 9, y), 3, color.filled())),
+                Mark::Bars(_) => entry.legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 18, y + 4)], color.mix(0.8).filled())),
+                Mark::Wide => {
+                    entry.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.mix(WIDE_ALPHA).stroke_width(WIDE_WIDTH)))
+                }
+            };
         }
     }
     Ok(())
@@ -281,35 +317,47 @@ fn draw_series(chart: &mut PanelChart, panel: &Panel, pts: Vec<Vec<(f64, f64)>>)
 /// Draws the panel's horizontal, then vertical, dashed rules across the
 /// whole chart, each with its legend entry.
 fn draw_rules(chart: &mut PanelChart, panel: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> Result<(), String> {
+    let (hc, h_on, h_off) = HLINE;
     for (v, label) in &panel.hlines {
         if let Some(v) = transform(*v, panel.log_y) {
             chart
-                .draw_series(DashedLineSeries::new([(x0, v), (x1, v)], 6, 4, BLACK.stroke_width(1)))
+                .draw_series(DashedLineSeries::new([(x0, v), (x1, v)], h_on, h_off, hc.stroke_width(1)))
                 .map_err(|e| e.to_string())?
                 .label(label)
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
+                .legend(move |(x, y)| dashes(x, y, h_on, h_off, hc.stroke_width(1)));
         }
     }
+    let (vc, v_on, v_off) = VLINE;
     for (v, label) in &panel.vlines {
         if let Some(v) = transform(*v, panel.log_x) {
             chart
-                .draw_series(DashedLineSeries::new([(v, y0), (v, y1)], 6, 4, BLACK.stroke_width(1)))
+                .draw_series(DashedLineSeries::new([(v, y0), (v, y1)], v_on, v_off, vc.stroke_width(2)))
                 .map_err(|e| e.to_string())?
                 .label(label)
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
+                .legend(move |(x, y)| dashes(x, y, v_on, v_off, vc.stroke_width(2)));
         }
     }
     Ok(())
 }
 
+/// A panel's layout in pixels: its caption (20 px type), margins and x
+/// label area, and one legend row (14 px type) and the legend's padding.
+const CAPTION_HEIGHT: f64 = 30.0;
+const MARGIN: f64 = 12.0;
+const X_LABELS: f64 = 42.0;
+const LEGEND_ROW: f64 = 21.0;
+const LEGEND_PAD: f64 = 24.0;
+
 /// One panel in `area`: the axes fitted to its contents, the mesh, the
 /// series, the rules and, when anything is labelled, the legend.
 fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String> {
-    let (pts, (x0, x1), (y0, y1), labelled) = panel_extent(panel);
+    // The area less the caption, the margins and the x labels.
+    let plot_height = area.dim_in_pixel().1 as f64 - (CAPTION_HEIGHT + 2.0 * MARGIN + X_LABELS);
+    let (pts, (x0, x1), (y0, y1), labelled) = panel_extent(panel, plot_height);
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(42)
+        .margin(MARGIN as u32)
+        .x_label_area_size(X_LABELS as u32)
         .y_label_area_size(72)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|e| e.to_string())?;
@@ -387,10 +435,16 @@ fn draw_categories(
             String::new()
         }
     };
+    // Two decimals, and no "-0.0" for a tick a rounding below zero.
+    let x_label = |v: &f64| {
+        let r = (v * 100.0).round() / 100.0;
+        format!("{}", if r == 0.0 { 0.0 } else { r })
+    };
     chart
         .configure_mesh()
         .y_labels(n)
         .y_label_formatter(&label)
+        .x_label_formatter(&x_label)
         .label_style(("sans-serif", 14))
         .disable_y_mesh()
         .light_line_style(RGBColor(235, 235, 235))
@@ -441,6 +495,29 @@ mod tests {
             let label: f64 = log_tick_label(v).parse().unwrap();
             let at = 10f64.powf(v);
             assert!((label - at).abs() <= 0.051 * at, "tick at {at:e} labelled {label:e}");
+        }
+    }
+
+    /// The legend (upper right, one row per entry) sits above every curve:
+    /// the data's top stays below the legend's bottom, whatever the number
+    /// of entries and the panel's height.
+    #[test]
+    fn the_legend_has_room_above_the_curves() {
+        for entries in 1..=6 {
+            for height in [200.0, 300.0, 500.0, 800.0] {
+                let series = (0..entries)
+                    .map(|k| Series::new(format!("s{k}"), vec![0.0, 1.0], vec![1.0, 10.0 + k as f64], PALETTE[k % 6], Mark::Line))
+                    .collect();
+                let panel = Panel { series, ..Default::default() };
+                let (_, _, (y0, y1), labelled) = panel_extent(&panel, height);
+                assert!(labelled);
+                let data_top = 10.0 + (entries - 1) as f64;
+                let legend_bottom = y1 - (y1 - y0) * ((LEGEND_ROW * entries as f64 + LEGEND_PAD) / height).min(0.6);
+                assert!(
+                    data_top <= legend_bottom + 1e-9,
+                    "{entries} entries at {height} px: data to {data_top}, legend from {legend_bottom}"
+                );
+            }
         }
     }
 

@@ -270,7 +270,8 @@ fn envelope_panel(s: &Scenario, run: &SingleRun) -> Panel {
     let t = rec.column("t").to_vec();
     let mut series = vec![
         Series::new("|r(t)|", t.clone(), rec.column("r_norm").to_vec(), PALETTE[0], Mark::Line),
-        Series::new("envelope (48) from t = 0", t.clone(), rec.column("envelope_r").to_vec(), PALETTE[1], Mark::Dashed),
+        // Wide and light, under the restarted envelope that often runs on it.
+        Series::new("envelope (48) from t = 0", t.clone(), rec.column("envelope_r").to_vec(), PALETTE[1], Mark::Wide),
     ];
     let mut vlines = Vec::new();
     let t_hyp = rec.t_hyp();

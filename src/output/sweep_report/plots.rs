@@ -131,11 +131,13 @@ impl SweepReport {
         Ok(())
     }
 
-    /// The run's worst ‖w_E‖/ρ_E against the tail error.
+    /// The tail window's worst ‖w_E‖/ρ_E against the tail error (the
+    /// whole run's maximum is the t = 0 kick, which would hide the split
+    /// by (47) at the end that the colours show).
     fn ratio_e_plot(&self, dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), PlotError> {
         let first = &self.designs[0];
         let e_tail = self.of(first, &self.stats().e_tail_max);
-        let ratio_e = self.of(first, &self.stats().ratio_e_max);
+        let ratio_e = self.of(first, &self.stats().ratio_e_tail_max);
         if ratio_e.iter().any(|v| v.is_finite()) {
             let (mut hx, mut hy, mut nx, mut ny) = (vec![], vec![], vec![], vec![]);
             for (k, &i) in first.rows.iter().enumerate() {
@@ -156,9 +158,9 @@ impl SweepReport {
                 900,
                 700,
                 &[Panel {
-                    title: self.plot_title("the worst |w_E|/ρ_E of the run (t = 0 included) and the tail error"),
+                    title: self.plot_title("the steady-state |w_E|/ρ_E (tail window) and the tail error"),
                     x_label: "e_tail_max [rad] (log)".into(),
-                    y_label: "max over the run of |w_E|/ρ_E (log)".into(),
+                    y_label: "ratio_E_tail_max: max over the tail window of |w_E|/ρ_E (log)".into(),
                     series: vec![
                         Series::new("(47) holds from some t_hyp to the end", hx, hy, PALETTE[2], Mark::Points),
                         Series::new("(47) fails at the end", nx, ny, PALETTE[1], Mark::Points),
@@ -187,7 +189,7 @@ impl SweepReport {
             render_categories(
                 &path,
                 1000,
-                &self.plot_title("Spearman rank correlation of each sampled input, strongest first"),
+                &self.plot_title(&format!("Spearman rank correlation of each sampled input, by |ρ| with {} first", s.e_tail_max.name)),
                 &names,
                 &[(with_e.as_str(), a), (with_u.as_str(), b)],
             )?;
