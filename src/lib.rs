@@ -101,6 +101,7 @@ pub mod internals {
     pub use crate::plant::{Chain, PaperArm};
     pub use crate::scenario::chain::ChainScenario;
     pub use crate::scenario::key_tables_in;
+    pub use crate::scenario::DesignParam;
     pub use crate::sim::rk4::{initial_state, rk4, rk4_step, signals_at, step_start_derivative, StageShifts, StepSignals};
     pub use crate::sim::stats::Class;
     pub use crate::sim::trajectory::TRAJECTORY_COLUMNS;

@@ -485,3 +485,18 @@ fn arms_said(err: &str) -> Option<u64> {
 extern "C" {
     fn kill(pid: i32, sig: i32) -> i32;
 }
+
+/// The help says what the program does: `--design` lists the names it
+/// takes (from the table of design parameters), and `rled report` says
+/// where its outputs go.
+#[test]
+fn the_help_names_what_the_flags_take_and_where_outputs_go() {
+    let help = |args: &[&str]| String::from_utf8_lossy(&rled().args(args).output().unwrap().stdout).into_owned();
+    let sweep = help(&["sweep", "--help"]);
+    for p in rled::internals::DesignParam::ALL {
+        assert!(sweep.contains(&format!(" {},", p.name())) || sweep.contains(&format!(" {}\n", p.name())), "{}: {sweep}", p.name());
+    }
+    assert!(sweep.contains("--allow-unconverged"), "{sweep}");
+    let report = help(&["report", "--help"]);
+    assert!(report.contains("<stem>_report/") && report.contains("report.html"), "{report}");
+}

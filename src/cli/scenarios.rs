@@ -24,7 +24,7 @@ pub(super) const BUILTIN_SCENARIOS: [(&str, &str); 8] = [
 pub(super) fn load(arg: &str) -> Result<Scenario> {
     let path = Path::new(arg);
     let result = if path.exists() {
-        Scenario::load(path)
+        Scenario::load(path).inspect(|s| warn_if_builtin_name(path, s.name()))
     } else if let Some((name, text)) = BUILTIN_SCENARIOS.iter().find(|(n, _)| *n == arg) {
         Scenario::parse(text, &format!("built-in scenario {name}"))
     } else {
@@ -32,6 +32,20 @@ pub(super) fn load(arg: &str) -> Result<Scenario> {
         return usage(format!("{arg}: no such scenario file, and not a built-in scenario ({})", names.join(", ")));
     };
     result.map_err(|e| super::UsageError(e.to_string()).into())
+}
+
+/// A scenario file that takes a built-in scenario's `name` but is not that
+/// scenario: its outputs go where the built-in's do, which a copy edited
+/// without renaming does not expect, so say so.
+pub(super) fn warn_if_builtin_name(path: &Path, name: &str) {
+    let Some((_, builtin)) = BUILTIN_SCENARIOS.iter().find(|(n, _)| *n == name) else { return };
+    if crate::storage::io::read_input(path).is_ok_and(|text| text == builtin.as_bytes()) {
+        return;
+    }
+    super::output::error(&format!(
+        "rled: warning: {} is named {name:?}, as the built-in scenario is, but is not it: its outputs go where the built-in's do (results/{name}.arrow, results/{name}/, results/{name}_worst-…); give it a name of its own",
+        path.display()
+    ));
 }
 
 fn check_positive(flag: &str, v: Option<f64>) -> Result<()> {

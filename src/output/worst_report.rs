@@ -4,6 +4,7 @@
 //! designer's, and whether Theorem 3.1's hypothesis held on it.
 
 use super::plot::{render, Mark, Panel, PlotError, Series, PALETTE};
+use super::sweep_report::tidy;
 use crate::control::theory::Theory;
 use crate::montecarlo::sampling::SearchSpace;
 use crate::montecarlo::worst::{best_so_far, worst, Evaluated, Origin};
@@ -99,9 +100,9 @@ pub(crate) fn write_heading(w: &mut String, dimensions: usize, c: &WorstContext)
         c.budget,
         c.budget,
         c.seed,
-        c.dt,
-        c.t_end,
-        c.t_tail,
+        tidy(c.dt),
+        tidy(c.t_end),
+        tidy(c.t_tail),
         c.precision
     );
 }

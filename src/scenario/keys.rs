@@ -213,7 +213,7 @@ const SAMPLED_SIGNAL: &[&str] = &["sampling.torque", "sampling.voltage"];
 
 keys! {
     NAME = Key::new(&[""], "name", Kind::Text, KeyDefault::Required,
-        "scenario name; names the output folder `results/<name>/`; no path separators");
+        "scenario name; names the output folder `results/<name>/` and the sweep's `results/<name>.arrow`; no path separators. A file that takes a built-in scenario's name without being it (an edited copy) gets a warning saying that its outputs go where the built-in's do");
     DESCRIPTION = Key::new(&[""], "description", Kind::Text, KeyDefault::Value("\"\""), "free text, copied into results metadata");
 
     V_S = Key::new(&["plant"], "v_s", Kind::Float, KeyDefault::Value("0.05"),

@@ -192,10 +192,15 @@ impl Sampling {
 /// A design parameter a design sweep may vary (model.md §12).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum DesignParam {
+    /// α of the filtered error r = ė + αe (paper (15), model.md §3).
     Alpha,
+    /// k_L, the gain on r in u_L (paper (23), (45)).
     KL,
+    /// k_E, the gain on η in u_E (paper (38), model.md §5).
     KE,
+    /// ε_L, the boundary layer of the robust term v_L (paper (46)).
     EpsL,
+    /// ε_E, the boundary layer of the robust term v_E (model.md §5).
     EpsE,
     /// ζE0, ζE1, ζE2 of ρ_E.
     ZetaE(usize),
@@ -232,6 +237,7 @@ impl DesignParam {
         key.design[i].name
     }
 
+    /// The parameter of that name (see [`DesignParam::name`]), if any.
     pub fn from_name(name: &str) -> Option<DesignParam> {
         DesignParam::ALL.into_iter().find(|p| p.name() == name)
     }

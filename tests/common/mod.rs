@@ -70,7 +70,7 @@ pub type TestFn = fn() -> Result<(), String>;
 /// visibly, in the summary — unless `require_var=1` is set, and then they
 /// fail. `missing` is None when they can run.
 pub fn run_requiring(missing: Option<String>, require_var: &'static str, tests: Vec<(&'static str, TestFn)>) -> std::process::ExitCode {
-    use libtest_mimic::{Arguments, Failed, Trial};
+    use libtest_mimic::{Arguments, Completion, Failed, Trial};
     let args = Arguments::from_args();
     let required = std::env::var(require_var).is_ok_and(|v| v == "1");
     if let Some(why) = &missing {
@@ -84,12 +84,13 @@ pub fn run_requiring(missing: Option<String>, require_var: &'static str, tests: 
         .into_iter()
         .map(|(name, f)| {
             let missing = missing.clone();
-            let ignore = missing.is_some() && !required;
-            Trial::test(name, move || match &missing {
-                Some(why) => Err(Failed::from(format!("{require_var}=1 but {why}"))),
-                None => f().map_err(Failed::from),
+            // Ignored at run time, so that the reason stands beside each
+            // test in the harness's output ("ignored (no usable GPU …)").
+            Trial::ignorable_test(name, move || match &missing {
+                Some(why) if required => Err(Failed::from(format!("{require_var}=1 but {why}"))),
+                Some(why) => Ok(Completion::ignored_with(format!("{why}; {require_var}=1 makes that a failure"))),
+                None => f().map(|()| Completion::Completed).map_err(Failed::from),
             })
-            .with_ignored_flag(ignore)
         })
         .collect();
     libtest_mimic::run(&args, trials).exit_code()
