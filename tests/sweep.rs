@@ -605,6 +605,13 @@ fn an_unconverged_sweep_exits_3_and_its_report_says_so() {
     let warning = md.find("**NOT CONVERGED IN dt**").unwrap_or_else(|| panic!("{md}"));
     assert!(warning < md.find("## Counts").unwrap(), "the warning is not at the top: {md}");
     assert!(md.contains("converged RK4 steps, and this run's steps are not converged"), "{md}");
+    // Resumed (as a resubmitted Slurm task is), the complete file ends as
+    // the first run did: 3, or 0 with --allow-unconverged.
+    let resumed = rled(&[&args[..], &["--resume"]].concat());
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert_eq!(resumed.status.code(), Some(3), "{err}");
+    assert!(err.contains("its step-size check found") && err.contains("try --dt 0.00005"), "{err}");
+    assert_eq!(rled(&[&args[..], &["--resume", "--allow-unconverged"]].concat()).status.code(), Some(0));
     let allowed = rled(&[&args[..], &["--force", "--allow-unconverged"]].concat());
     let err = String::from_utf8_lossy(&allowed.stderr);
     assert_eq!(allowed.status.code(), Some(0), "{err}");
@@ -641,6 +648,27 @@ fn a_scenario_named_as_a_built_in_gets_a_warning_saying_where_outputs_go() {
         if warned {
             assert!(err.contains("results/mc_robust_box50.arrow") && err.contains("give it a name of its own"), "{err}");
         }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A step the scenario takes but whose half it does not (dt/2 passes the
+/// step limit) is refused before anything runs when the step-size check
+/// would need it, for both arm kinds; `--check-dt 0` is what the message
+/// names.
+#[test]
+fn a_step_whose_half_passes_the_step_limit_is_refused_before_the_sweep() {
+    let d = tmpdir("half-step");
+    for scenario in ["mc_robust_box50", "mc_puma560_box30"] {
+        let out = d.join(format!("{scenario}.arrow"));
+        let o = rled(&["sweep", scenario, "--arms", "1", "--t-end", "1", "--dt", "1.5e-10", "-q", "--out", s(&out)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{scenario}: {err}");
+        assert!(
+            err.contains("--check-dt reruns arms at dt/2, which this scenario cannot take") && err.contains("--check-dt 0"),
+            "{scenario}: {err}"
+        );
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0, "{scenario}: a refused sweep writes nothing");
     }
     let _ = std::fs::remove_dir_all(&d);
 }

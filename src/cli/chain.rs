@@ -252,7 +252,7 @@ pub(super) fn sweep(s: &ChainScenario, a: &SweepArgs) -> Result<ExitCode> {
     // in place, so that its record is in the file.
     let checks = if a.rows.check_dt > 0 {
         let rows = dt_check_rows(range.clone(), a.rows.check_dt);
-        pool.install(|| check_chain_dt(s, seed, arms, &rows, backend.runner())).map_err(|e| anyhow::anyhow!(e))?
+        pool.install(|| check_chain_dt(s, seed, arms, &rows, backend.runner())).map_err(|e| super::sweep::check_failed(&checkpoint, e))?
     } else {
         Vec::new()
     };

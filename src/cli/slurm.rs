@@ -241,14 +241,14 @@ fn time_limit(a: &SlurmArgs, steps: u64, per_task: u64, pilot: impl FnOnce() -> 
         Some(t) => (t.clone(), "given with --time".to_string()),
         None => {
             let (rate, how) = pilot()?;
-            let arm_steps = per_task as f64 * steps as f64 + a.rows.check_dt as f64 * 2.0 * steps as f64;
+            let arm_steps = per_task as f64 * steps as f64 + a.rows.check_dt as f64 * 3.0 * steps as f64;
             let estimate = arm_steps / (rate * a.cpus_per_task as f64);
             let limit = 2.0 * estimate + 300.0;
             let gpu = if backend_name(a) == "cpu" { "" } else { " (on a GPU a task runs faster: the limit is generous)" };
             (
                 slurm_time(limit),
                 format!(
-                    "estimated: {how}; at {} CPUs per task that is {:.3e} arm-steps/s, so a task's {per_task} rows × {steps} steps (and {} dt/2 rechecks) take about {estimate:.1} s; the limit is twice that plus 5 minutes{gpu}",
+                    "estimated: {how}; at {} CPUs per task that is {:.3e} arm-steps/s, so a task's {per_task} rows × {steps} steps (and {} step-size rechecks, each at dt and at dt/2) take about {estimate:.1} s; the limit is twice that plus 5 minutes{gpu}",
                     a.cpus_per_task,
                     rate * a.cpus_per_task as f64,
                     a.rows.check_dt

@@ -7,7 +7,9 @@ use super::progress::Progress;
 use super::{usage, UsageError};
 use crate::backend::Runner;
 use crate::control::theory::Theory;
-use crate::montecarlo::dt_check::{check_dt, dt_check_line, dt_check_record, dt_check_rows, unconverged_warning, DtCheck, DtTolerance};
+use crate::montecarlo::dt_check::{
+    check_dt, dt_check_line, dt_check_record, dt_check_rows, unconverged_warning, DtCheck, DtTolerance, StoredDtCheck, DT_CHECK_KEY,
+};
 use crate::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout, SweepFailure};
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
 use crate::montecarlo::run_info::{ArmRange, Command, DesignInfo, RunInfo, RUN_KEY};
@@ -299,9 +301,10 @@ pub(super) fn sweep_metadata(run: &RunInfo, box_theory: Option<&Theory>) -> Vec<
     metadata
 }
 
-/// What an earlier run left under `path`: with `--resume`, `Some` (exit
-/// 0) where it is this sweep complete, refused where it is not this
-/// sweep; else refused unless `--force`. `None`: go on.
+/// What an earlier run left under `path`: with `--resume`, `Some` where it
+/// is this sweep complete (exit 0, or 3 where its stored step-size check
+/// failed: a resubmitted Slurm task ends as the first run did), refused
+/// where it is not this sweep; else refused unless `--force`. `None`: go on.
 pub(super) fn earlier_output(path: &Path, a: &SweepArgs, run: &RunInfo) -> Result<Option<ExitCode>> {
     if !path.exists() {
         return Ok(None);
@@ -310,7 +313,17 @@ pub(super) fn earlier_output(path: &Path, a: &SweepArgs, run: &RunInfo) -> Resul
         if let Ok(done) = ResultsFile::read(path) {
             if done.run.differences(run).is_empty() && done.run.arm_range == run.arm_range && done.incomplete().is_none() {
                 line(&format!("{} is complete already: nothing to resume", path.display()))?;
-                return Ok(Some(ExitCode::SUCCESS));
+                let stored = done.metadata.get(DT_CHECK_KEY).and_then(|t| StoredDtCheck::parse(t));
+                let Some(check) = stored.filter(|c| !c.failing.is_empty()) else { return Ok(Some(ExitCode::SUCCESS)) };
+                let rows: Vec<&str> = check.failing.iter().map(|f| f.0.as_str()).collect();
+                let warning = format!(
+                    "its step-size check found {} of the {} rechecked arms beyond tolerance ({}): the run is not converged in dt; try --dt {}",
+                    rows.len(),
+                    check.rows,
+                    rows.join(", "),
+                    run.dt / 2.0
+                );
+                return Ok(Some(unconverged_end(&warning, a.rows.allow_unconverged)));
             }
         }
         if let Some(old) = io::leftover(path) {
@@ -344,6 +357,15 @@ pub(super) fn finish_checkpoint(checkpoint: Checkpoint, footer: &[(String, Strin
         }
     })?;
     Ok(written)
+}
+
+/// A step-size check that could not run (a lost GPU, a failed lane
+/// group) as its error, saying where the sweep's computed arms are kept.
+pub(super) fn check_failed(checkpoint: &Checkpoint, e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!(
+        "the step-size check (--check-dt) failed: {e}; every arm of the sweep is computed and kept in {}: the same command with --resume finishes the file (add --check-dt 0 to skip the check)",
+        checkpoint.path().display()
+    )
 }
 
 /// The footer, known at the end: the threads, the step-size checks with
@@ -479,7 +501,8 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
 
     let checks = if a.rows.check_dt > 0 {
         let arms_to_check = dt_check_rows(range.clone(), a.rows.check_dt);
-        pool.install(|| check_dt::<_, anyhow::Error>(&designs, &sampling, &settings, &arms_to_check, &mut runner))?
+        pool.install(|| check_dt::<_, anyhow::Error>(&designs, &sampling, &settings, &arms_to_check, &mut runner))
+            .map_err(|e| check_failed(&checkpoint, e))?
     } else {
         Vec::new()
     };
@@ -498,14 +521,19 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
 /// unless `--allow-unconverged` was given (then the warning only).
 pub(super) fn unconverged_exit(checks: &[DtCheck], tolerance: DtTolerance, dt: f64, allowed: bool) -> Result<ExitCode> {
     let Some(warning) = unconverged_warning(checks, tolerance, dt) else { return Ok(ExitCode::SUCCESS) };
+    Ok(unconverged_end(&warning, allowed))
+}
+
+/// The warning of an unconverged sweep, and its exit status.
+fn unconverged_end(warning: &str, allowed: bool) -> ExitCode {
     if allowed {
         error(&format!("rled: warning: {warning} (--allow-unconverged: exit 0)"));
-        Ok(ExitCode::SUCCESS)
+        ExitCode::SUCCESS
     } else {
         error(&format!(
             "rled: {warning}. The file is written and `rled report` says so at its top; exit {UNCONVERGED_EXIT} (--allow-unconverged: 0)"
         ));
-        Ok(ExitCode::from(UNCONVERGED_EXIT))
+        ExitCode::from(UNCONVERGED_EXIT)
     }
 }
 

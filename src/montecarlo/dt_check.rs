@@ -79,11 +79,11 @@ impl DtCheck {
 
 /// |a − b| / max(|a|, |b|); 0 where both are equal or both not a number
 /// (a statistic the law does not have: V under the corrective law),
-/// infinite where only one is.
+/// infinite where only one is, or where they differ and one is infinite.
 fn relative_change(a: f64, b: f64) -> f64 {
     if a == b || (a.is_nan() && b.is_nan()) {
         0.0
-    } else if a.is_nan() || b.is_nan() {
+    } else if a.is_nan() || b.is_nan() || a.is_infinite() || b.is_infinite() {
         f64::INFINITY
     } else {
         (a - b).abs() / a.abs().max(b.abs())
@@ -169,7 +169,8 @@ pub(crate) fn dt_check_line(checks: &[DtCheck], tolerance: DtTolerance, dt: f64)
 
 /// The warning for rows beyond tolerance, None where there are none.
 pub(crate) fn unconverged_warning(checks: &[DtCheck], tolerance: DtTolerance, dt: f64) -> Option<String> {
-    let failing: Vec<String> = checks.iter().filter(|c| !c.converged(tolerance)).map(row_name).collect();
+    let designs = checks.iter().any(|c| c.design > 0);
+    let failing: Vec<String> = checks.iter().filter(|c| !c.converged(tolerance)).map(|c| row_name(c.design, c.arm, designs)).collect();
     (!failing.is_empty()).then(|| {
         format!(
             "halving dt changed the statistics of {} of the {} rechecked arms beyond tolerance ({}): the run is not converged in dt; try --dt {}",
@@ -181,18 +182,21 @@ pub(crate) fn unconverged_warning(checks: &[DtCheck], tolerance: DtTolerance, dt
     })
 }
 
-fn row_name(c: &DtCheck) -> String {
-    if c.design == 0 {
-        format!("arm {}", c.arm)
+/// A rerun row's name: its arm, and its design where the rows span more
+/// than one (`designs`).
+fn row_name(design: u32, arm: u64, designs: bool) -> String {
+    if designs {
+        format!("design {design} arm {arm}")
     } else {
-        format!("design {} arm {}", c.design, c.arm)
+        format!("arm {arm}")
     }
 }
 
 /// What `rled report` reads of a file's `rled.check_dt` record: the rows
 /// beyond tolerance, with the statistic that moved most, and the number of
-/// rows rerun. Statistics the record lacks (files of older versions) and
-/// tolerances it lacks are not judged.
+/// rows rerun. Statistics and tolerances the record lacks (files of older
+/// versions) are not judged; a change stored as null (infinite: one of the
+/// two runs lacked the statistic) is beyond tolerance.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct StoredDtCheck {
     pub rows: usize,
@@ -212,11 +216,11 @@ impl StoredDtCheck {
             record["tolerance"][key].as_f64()
         };
         let rows = record["arms"].as_array()?;
+        let design_of = |row: &serde_json::Value| row["design"].as_u64().unwrap_or(0) as u32;
+        let designs = rows.iter().any(|row| design_of(row) > 0);
         let mut failing = Vec::new();
         for row in rows {
-            let design = row["design"].as_u64().unwrap_or(0) as u32;
-            let arm = row["arm"].as_u64().unwrap_or(0);
-            let name = row_name(&DtCheck { design, arm, change: [0.0; DT_CHECKED.len()], divergence_differs: false });
+            let name = row_name(design_of(row), row["arm"].as_u64().unwrap_or(0), designs);
             if row["divergence_differs"].as_bool() == Some(true) {
                 failing.push((name, "status", f64::INFINITY, 0.0));
                 continue;
@@ -225,7 +229,7 @@ impl StoredDtCheck {
             // change stored as null (infinite: one run lacked it) is beyond.
             let worst = DT_CHECKED
                 .iter()
-                .filter_map(|c| Some((c.column, row[c.column].as_f64().unwrap_or(f64::INFINITY), tolerance(c.class)?)))
+                .filter_map(|c| Some((c.column, row.get(c.column)?.as_f64().unwrap_or(f64::INFINITY), tolerance(c.class)?)))
                 .filter(|(_, x, t)| x > t)
                 .max_by(|a, b| (a.1 / a.2).total_cmp(&(b.1 / b.2)));
             if let Some((column, x, t)) = worst {
@@ -307,6 +311,9 @@ mod tests {
         assert_eq!(relative_change(f64::NAN, f64::NAN), 0.0);
         assert_eq!(relative_change(1.0, f64::NAN), f64::INFINITY);
         assert_eq!(relative_change(2.0, 1.0), 0.5);
+        // (∞ − 1)/∞ would be NaN, which a maximum drops: it is infinite.
+        assert_eq!(relative_change(f64::INFINITY, 1.0), f64::INFINITY);
+        assert_eq!(worst_changes(&[check([0.0, 0.0, relative_change(1.0, f64::INFINITY), 0.0, 0.0])])[2], f64::INFINITY);
     }
 
     #[test]
@@ -323,9 +330,11 @@ mod tests {
         assert_eq!(stored.rows, 3);
         assert_eq!(stored.failing.len(), 2);
         // V_tail_max is 500× its tolerance, e_tail_max 2×: V is named.
-        assert_eq!((stored.failing[0].0.as_str(), stored.failing[0].1), ("arm 7", "V_tail_max"));
+        assert_eq!((stored.failing[0].0.as_str(), stored.failing[0].1), ("design 0 arm 7", "V_tail_max"));
         assert_eq!((stored.failing[1].0.as_str(), stored.failing[1].1), ("design 1 arm 2", "status"));
-        assert!(unconverged_warning(&checks, t, 1e-5).unwrap().contains("2 of the 3"));
+        assert!(unconverged_warning(&checks, t, 1e-5)
+            .unwrap()
+            .contains("2 of the 3 rechecked arms beyond tolerance (design 0 arm 7, design 1 arm 2)"));
         assert!(unconverged_warning(&checks[..1], t, 1e-5).is_none());
     }
 
@@ -334,5 +343,10 @@ mod tests {
         let old = r#"{"tolerance":{"tail":1e-5,"peak":0.05},"arms":[{"design":0,"arm":1,"e_tail_max":1e-7,"r_tail_max":1e-7,"uE_abs_max":1e-3,"divergence_differs":false},{"design":0,"arm":2,"e_tail_max":1e-3,"r_tail_max":1e-7,"uE_abs_max":1e-3,"divergence_differs":false}]}"#;
         let stored = StoredDtCheck::parse(old).unwrap();
         assert_eq!(stored.failing, vec![("arm 2".to_string(), "e_tail_max", 1e-3, 1e-5)]);
+        // With the amplified tolerance but a row lacking V_tail_max: not
+        // judged on it; a null (infinite) change is judged beyond.
+        let partial = r#"{"tolerance":{"tail":1e-5,"peak":0.05,"amplified":1e-3},"arms":[{"design":0,"arm":1,"e_tail_max":0,"r_tail_max":0,"uE_abs_max":0,"ratio_E_tail_max":0},{"design":0,"arm":2,"e_tail_max":0,"r_tail_max":0,"uE_abs_max":0,"ratio_E_tail_max":null}]}"#;
+        let stored = StoredDtCheck::parse(partial).unwrap();
+        assert_eq!(stored.failing, vec![("arm 2".to_string(), "ratio_E_tail_max", f64::INFINITY, 1e-3)]);
     }
 }

@@ -499,12 +499,14 @@ mod tests {
     }
 
     /// The legend (upper right, one row per entry) sits above every curve:
-    /// the data's top stays below the legend's bottom, whatever the number
-    /// of entries and the panel's height.
+    /// between the data's top and the plotting area's top edge there are at
+    /// least the legend's pixels, for up to six entries on a plotting area
+    /// of 300 px or more (the report's panels; a legend of more than 60% of
+    /// the area is capped there and overlaps).
     #[test]
     fn the_legend_has_room_above_the_curves() {
         for entries in 1..=6 {
-            for height in [200.0, 300.0, 500.0, 800.0] {
+            for height in [300.0, 500.0, 800.0] {
                 let series = (0..entries)
                     .map(|k| Series::new(format!("s{k}"), vec![0.0, 1.0], vec![1.0, 10.0 + k as f64], PALETTE[k % 6], Mark::Line))
                     .collect();
@@ -512,10 +514,11 @@ mod tests {
                 let (_, _, (y0, y1), labelled) = panel_extent(&panel, height);
                 assert!(labelled);
                 let data_top = 10.0 + (entries - 1) as f64;
-                let legend_bottom = y1 - (y1 - y0) * ((LEGEND_ROW * entries as f64 + LEGEND_PAD) / height).min(0.6);
+                let pixels_above_data = (y1 - data_top) / (y1 - y0) * height;
+                let legend_pixels = LEGEND_ROW * entries as f64 + LEGEND_PAD;
                 assert!(
-                    data_top <= legend_bottom + 1e-9,
-                    "{entries} entries at {height} px: data to {data_top}, legend from {legend_bottom}"
+                    pixels_above_data >= legend_pixels - 1e-9,
+                    "{entries} entries at {height} px: {pixels_above_data} px above the data for a legend of {legend_pixels} px"
                 );
             }
         }
