@@ -610,7 +610,7 @@ fn an_unconverged_sweep_exits_3_and_its_report_says_so() {
     let resumed = rled(&[&args[..], &["--resume"]].concat());
     let err = String::from_utf8_lossy(&resumed.stderr);
     assert_eq!(resumed.status.code(), Some(3), "{err}");
-    assert!(err.contains("its step-size check found") && err.contains("try --dt 0.00005"), "{err}");
+    assert!(err.contains("the run is not converged in dt; try --dt 0.00005"), "{err}");
     assert_eq!(rled(&[&args[..], &["--resume", "--allow-unconverged"]].concat()).status.code(), Some(0));
     let allowed = rled(&[&args[..], &["--force", "--allow-unconverged"]].concat());
     let err = String::from_utf8_lossy(&allowed.stderr);

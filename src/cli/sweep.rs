@@ -8,7 +8,8 @@ use super::{usage, UsageError};
 use crate::backend::Runner;
 use crate::control::theory::Theory;
 use crate::montecarlo::dt_check::{
-    check_dt, dt_check_line, dt_check_record, dt_check_rows, unconverged_warning, DtCheck, DtTolerance, StoredDtCheck, DT_CHECK_KEY,
+    check_dt, dt_check_line, dt_check_record, dt_check_rows, unconverged_text, unconverged_warning, DtCheck, DtTolerance, StoredDtCheck,
+    DT_CHECK_KEY,
 };
 use crate::montecarlo::results::{write_sweep, ResultsFile, ResultsLayout, SweepFailure};
 use crate::montecarlo::resume::{open_checkpoint, resume_sweep, ResumeError};
@@ -315,15 +316,8 @@ pub(super) fn earlier_output(path: &Path, a: &SweepArgs, run: &RunInfo) -> Resul
                 line(&format!("{} is complete already: nothing to resume", path.display()))?;
                 let stored = done.metadata.get(DT_CHECK_KEY).and_then(|t| StoredDtCheck::parse(t));
                 let Some(check) = stored.filter(|c| !c.failing.is_empty()) else { return Ok(Some(ExitCode::SUCCESS)) };
-                let rows: Vec<&str> = check.failing.iter().map(|f| f.0.as_str()).collect();
-                let warning = format!(
-                    "its step-size check found {} of the {} rechecked arms beyond tolerance ({}): the run is not converged in dt; try --dt {}",
-                    rows.len(),
-                    check.rows,
-                    rows.join(", "),
-                    run.dt / 2.0
-                );
-                return Ok(Some(unconverged_end(&warning, a.rows.allow_unconverged)));
+                let failing: Vec<String> = check.failing.into_iter().map(|f| f.0).collect();
+                return Ok(Some(unconverged_end(&unconverged_text(&failing, check.rows, run.dt), a.rows.allow_unconverged)));
             }
         }
         if let Some(old) = io::leftover(path) {

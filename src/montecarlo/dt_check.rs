@@ -171,15 +171,18 @@ pub(crate) fn dt_check_line(checks: &[DtCheck], tolerance: DtTolerance, dt: f64)
 pub(crate) fn unconverged_warning(checks: &[DtCheck], tolerance: DtTolerance, dt: f64) -> Option<String> {
     let designs = checks.iter().any(|c| c.design > 0);
     let failing: Vec<String> = checks.iter().filter(|c| !c.converged(tolerance)).map(|c| row_name(c.design, c.arm, designs)).collect();
-    (!failing.is_empty()).then(|| {
-        format!(
-            "halving dt changed the statistics of {} of the {} rechecked arms beyond tolerance ({}): the run is not converged in dt; try --dt {}",
-            failing.len(),
-            checks.len(),
-            failing.join(", "),
-            dt / 2.0
-        )
-    })
+    (!failing.is_empty()).then(|| unconverged_text(&failing, checks.len(), dt))
+}
+
+/// What a sweep says of `failing` rows of `rows` rechecked at dt/2, when it
+/// ran the check and when a resumed file's record holds it.
+pub(crate) fn unconverged_text(failing: &[String], rows: usize, dt: f64) -> String {
+    format!(
+        "halving dt changed the statistics of {} of the {rows} rechecked arms beyond tolerance ({}): the run is not converged in dt; try --dt {}",
+        failing.len(),
+        failing.join(", "),
+        dt / 2.0
+    )
 }
 
 /// A rerun row's name: its arm, and its design where the rows span more
