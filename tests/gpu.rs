@@ -34,6 +34,7 @@ fn main() -> std::process::ExitCode {
             ("diverging_arms_agree_between_gpu_and_cpu", diverging_arms_agree_between_gpu_and_cpu),
             ("dispatch_boundaries_change_no_bit", dispatch_boundaries_change_no_bit),
             ("a_design_sweep_on_the_gpu_matches_the_cpu", a_design_sweep_on_the_gpu_matches_the_cpu),
+            ("the_box_and_the_margin_on_the_gpu_match_the_cpu", the_box_and_the_margin_on_the_gpu_match_the_cpu),
             ("f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan", f64_math_on_the_gpu_matches_soft_math_and_builtins_are_nan),
             ("adapters_list_the_uniform_binding_the_kernel_needs", adapters_list_the_uniform_binding_the_kernel_needs),
         ],
@@ -124,6 +125,68 @@ fn a_design_sweep_on_the_gpu_matches_the_cpu() -> Result<(), String> {
         compared += 1;
     }
     assert!(compared > 40, "only {compared} columns compared");
+    let _ = std::fs::remove_dir_all(&d);
+    Ok(())
+}
+
+/// The box's design axis on the GPU: each design's own box (its ρ_L
+/// constants, k̲, theory) and arms, as the CPU has them; and a margin
+/// search on the GPU brackets a known margin where the CPU does.
+fn the_box_and_the_margin_on_the_gpu_match_the_cpu() -> Result<(), String> {
+    use rled::ResultsFile;
+    let d = common::TempDir::new("gpu-box");
+    let rled = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_rled")).args(args).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        o
+    };
+    let mut files = Vec::new();
+    for backend in ["cpu", "gpu"] {
+        let out = d.join(format!("{backend}.arrow"));
+        let out = out.to_str().unwrap();
+        rled(&[
+            "sweep",
+            "mc_robust_box50",
+            "--arms",
+            "4",
+            "--t-end",
+            "0.2",
+            "--check-dt",
+            "0",
+            "-q",
+            "--precision",
+            "f64",
+            "--design",
+            "box_scale=0.6,1.3",
+            "--backend",
+            backend,
+            "--out",
+            out,
+        ]);
+        files.push(ResultsFile::read(std::path::Path::new(out)).unwrap());
+    }
+    let mut compared = 0;
+    for field in files[0].schema.fields() {
+        let (Some(a), Some(b)) = (files[0].f64_column(field.name()), files[1].f64_column(field.name())) else { continue };
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            let close = x.to_bits() == y.to_bits() || (x - y).abs() <= 1e-7 * x.abs().max(y.abs()).max(1e-300);
+            assert!(close, "{} row {i}: cpu {x} gpu {y}", field.name());
+        }
+        compared += 1;
+    }
+    assert!(compared > 40, "only {compared} columns compared");
+    let bracket = |backend: &str| {
+        let out = d.join(format!("margin-{backend}.arrow"));
+        let args = ["margin", "mc_robust_box50", "--spec", "p_m1>=0.3", "--budget", "32", "--t-end", "0.005", "--tolerance", "0.05"];
+        rled(&[&args[..], &["--precision", "f64", "--backend", backend, "-q", "--no-plots", "--out", out.to_str().unwrap()]].concat());
+        let m: serde_json::Value = serde_json::from_str(&ResultsFile::read(&out).unwrap().metadata["rled.margin"]).unwrap();
+        (m["lower"].as_f64().unwrap(), m["upper"].as_f64().unwrap())
+    };
+    let (cpu, gpu) = (bracket("cpu"), bracket("gpu"));
+    // The spec reads a sampled input only: the search sees the same
+    // objectives on both backends, and so brackets the same way.
+    assert_eq!(cpu, gpu);
+    assert!(gpu.0 <= 1.4 && 1.4 < gpu.1, "{gpu:?}");
     let _ = std::fs::remove_dir_all(&d);
     Ok(())
 }

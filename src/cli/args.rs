@@ -33,6 +33,8 @@ pub(super) enum Command {
     Bench(BenchArgs),
     /// Search the sampled ranges for the worst arm (CMA-ES), next to Monte Carlo at the same budget.
     Worst(WorstArgs),
+    /// The robustness margin: the largest box scale at which every arm meets a spec (bisection on the scale, Monte Carlo and CMA-ES at each), with a witness arm and the theory's own crossing.
+    Margin(MarginArgs),
     /// Show what rled reads of an arm (URDF + motors, or a built-in): joints, links, motors, M, C, G, F and the RNEA torque at a state, and the theory's bounds.
     Arm(ArmArgs),
     /// Write (and with --submit, submit) a Slurm job array that runs a sweep in shards, and the job that merges and reports it.
@@ -139,9 +141,14 @@ pub(super) struct BenchArgs {
     pub adapter: Option<String>,
 }
 
-/// Overrides of the scenario's integration settings, shared by the commands.
+/// Overrides of the scenario's box and integration settings, shared by the commands.
 #[derive(Args, Debug, Clone, Copy)]
 pub(super) struct Horizon {
+    /// Scale the box by S about the nominal arm: every sampled parameter range and the design box
+    /// (±50% becomes ±50·S%; disturbance and initial-error ranges stay). The scenario gets the name
+    /// <name>-box<S>, so its outputs never collide with the scenario's own.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub box_scale: Option<f64>,
     /// Override the horizon T [s].
     #[arg(long)]
     pub t_end: Option<f64>,
@@ -172,7 +179,7 @@ pub(super) struct GpuOptions {
 fn design_help() -> String {
     let names: Vec<&str> = crate::scenario::DesignParam::ALL.iter().map(|p| p.name()).collect();
     format!(
-        "A design sweep: run the arms under every design of these values, e.g. `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]). NAME is one of: {}",
+        "A design sweep: run the arms under every design of these values, e.g. `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]). NAME is one of: {}; or the box's: box_scale (as --box-scale), range.<parameter> (that parameter's sampled range and design-box range nominal × [1 − w, 1 + w], e.g. range.L1=0.1,0.25)",
         names.join(", ")
     )
 }
@@ -371,6 +378,55 @@ pub(super) struct WorstArgs {
     #[arg(long)]
     pub no_plots: bool,
     /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub(super) struct MarginArgs {
+    /// Scenario file with a [sampling] table, or a built-in name (the paper's two-link arm).
+    #[arg(default_value = "mc_robust_box50")]
+    pub scenario: String,
+    /// A per-arm condition, repeatable (every one must hold): COLUMN<=VALUE or COLUMN>=VALUE on a statistics,
+    /// theory or sampled-input column (e_tail_max<=1e-3, uE_abs_max<=48, p_m1>=0.3), or `theorem` (the
+    /// hypothesis window (47) holds from some t_hyp to the end, and within it the theorem's bounds on V and ‖r‖).
+    #[arg(long, required = true, value_name = "CONDITION")]
+    pub spec: Vec<String>,
+    /// Arms per box scale of Monte Carlo, and as many of the CMA-ES search.
+    #[arg(long, default_value_t = 1024)]
+    pub budget: u64,
+    /// Close the bracket [lower, upper] when upper − lower ≤ TOLERANCE × upper.
+    #[arg(long, default_value_t = 0.05)]
+    pub tolerance: f64,
+    /// The largest box scale tried (and at most where a parameter's lower bound reaches 0).
+    #[arg(long, default_value_t = 4.0)]
+    pub max_scale: f64,
+    /// The smallest box scale tried before the spec is said to fail at every scale.
+    #[arg(long, default_value_t = 0.01)]
+    pub min_scale: f64,
+    /// Seed of the Monte Carlo arms and of the search [default: the scenario's].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// The search's first population [default: 4 + 3 ln(dimensions), rounded up to the CPU's lanes].
+    #[arg(long)]
+    pub population: Option<usize>,
+    #[command(flatten)]
+    pub horizon: Horizon,
+    /// Worker threads [default: all cores; at most 8 per core].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output file [default: results/<scenario name>_margin-<hash of the spec>.arrow]; the witness arm's
+    /// scenario goes beside it (<stem>_witness.toml), the report into <stem>_report/.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub rerun: Rerun,
+    #[command(flatten)]
+    pub run: BackendOptions,
+    /// Do not draw the PNG plot.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// No line per box scale on stderr.
     #[arg(long, short)]
     pub quiet: bool,
 }

@@ -57,6 +57,12 @@ pub(super) fn chain_scenario(arg: &str, horizon: &super::args::Horizon) -> Resul
         return Ok(None);
     };
     let s = parsed.map_err(|e| super::UsageError(e.to_string()))?;
+    if horizon.box_scale.is_some() {
+        return usage(format!(
+            "--box-scale: {} is an n-link arm, whose box is scaled in its file so far ([arm.box] and [sampling.box] scale = [lo, hi]); --box-scale takes the paper's two-link arm",
+            s.name()
+        ));
+    }
     Ok(Some(s.with_overrides(horizon.dt, horizon.t_end).map_err(|e| super::UsageError(e.to_string()))?))
 }
 

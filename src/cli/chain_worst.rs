@@ -176,10 +176,10 @@ pub(super) fn worst(s: &ChainScenario, a: &WorstArgs) -> Result<ExitCode> {
         ("rled.version".into(), run.version.clone()),
     ];
     let schema = results_schema(s, &metadata);
-    if let Some(code) = earlier_output(&path, a, &schema, &run)? {
+    if let Some(code) = earlier_output(&path, &a.rerun, &schema, &run, super::worst::RESUME_KEYS)? {
         return Ok(code);
     }
-    let mut store = SearchStore::open(a, &path, &schema, &run)?;
+    let mut store = SearchStore::open(&a.rerun, &path, &schema, &run, super::worst::RESUME_KEYS)?;
     let already = simulated_rows(store.stored.make_contiguous());
     let mut journal =
         FileJournal { scenario: s, base: chain_results_schema(s, &[]), store, committed: 0, lost: crate::montecarlo::fault::lost_batch() };

@@ -17,6 +17,7 @@ mod arm;
 mod bench;
 mod chain;
 mod chain_worst;
+mod margin;
 mod merge;
 mod output;
 mod progress;
@@ -139,6 +140,10 @@ fn run() -> Result<ExitCode> {
         Command::Worst(a) => match chain::chain_scenario(&a.scenario, &a.horizon)? {
             Some(s) => chain_worst::worst(&s, &a),
             None => worst::run(a),
+        },
+        Command::Margin(a) => match chain::chain_scenario(&a.scenario, &a.horizon)? {
+            Some(s) => usage(format!("rled margin: {} is an n-link arm; the margin takes the paper's two-link arm so far", s.name())),
+            None => margin::run(a),
         },
         Command::Slurm(a) => slurm::run(a),
         Command::Arm(a) => arm::run(a),

@@ -60,7 +60,17 @@ impl Horizon {
     pub(super) fn load(&self, scenario: &str) -> Result<Scenario> {
         check_positive("--dt", self.dt)?;
         check_positive("--t-end", self.t_end)?;
-        load(scenario)?.with_overrides(self.dt, self.t_end).map_err(|e| super::UsageError(e.to_string()).into())
+        self.scaled(load(scenario)?)?.with_overrides(self.dt, self.t_end).map_err(|e| super::UsageError(e.to_string()).into())
+    }
+
+    /// `scenario` with `--box-scale`, if given (before any other override:
+    /// it starts from the scenario's text).
+    pub(super) fn scaled(&self, scenario: Scenario) -> Result<Scenario> {
+        check_positive("--box-scale", self.box_scale)?;
+        match self.box_scale {
+            Some(s) => scenario.with_box_scale(s).map_err(|e| super::UsageError(e.to_string()).into()),
+            None => Ok(scenario),
+        }
     }
 
     /// [`Horizon::load`] for a command that samples arms: the scenario must

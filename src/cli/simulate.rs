@@ -39,6 +39,12 @@ fn ours_or_absent(path: &Path) -> bool {
 fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::args::Horizon) -> Result<Rerun> {
     let command =
         read_arrow_file(path).ok().and_then(|(_, _, m)| m.get(RUN_KEY).and_then(|r| RunInfo::from_json(r).ok())).map(|r| r.command);
+    if command == Some(Command::Margin) {
+        return usage(format!(
+            "--from {}: a robustness-margin search's file; its witness arm is the _witness.toml written beside it (rled simulate that file)",
+            path.display()
+        ));
+    }
     if command == Some(Command::Worst) {
         return usage(format!(
             "--from {}: a worst-case search's file; its worst arm is the .toml written beside it (rled simulate that file)",
@@ -53,6 +59,12 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
         if design.is_some() {
             return usage(format!("--design: {} is not a design sweep", path.display()));
         }
+        if horizon.box_scale.is_some() {
+            return usage(format!(
+                "--box-scale: {} is an n-link arm's sweep; --box-scale takes the paper's two-link arm so far",
+                path.display()
+            ));
+        }
         let (single, row) = super::chain::arm_of_sweep(path, &file, s, arm, horizon)?;
         return Ok(Rerun::Chain(single, row));
     }
@@ -63,7 +75,10 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
             })?),
             None => None,
         };
-    let scenario = run.scenario().and_then(|s| s.with_grid(grid)).map_err(|e| UsageError(format!("--from {}: {e}", path.display())))?;
+    let scenario = run.scenario().map_err(|e| UsageError(format!("--from {}: {e}", path.display())))?;
+    // --box-scale: the same arm (its random numbers) drawn in the scaled box.
+    let scenario = horizon.scaled(scenario)?;
+    let scenario = scenario.with_grid(grid).map_err(|e| UsageError(format!("--from {}: {e}", path.display())))?;
     let designs = scenario.designs();
     if design.is_some() && scenario.design().is_none() {
         return usage(format!("--design: {} is not a design sweep", path.display()));
@@ -78,8 +93,10 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
     }
     let sampling =
         designs[0].sampling().cloned().ok_or_else(|| UsageError(format!("--from {}: its scenario has no [sampling]", path.display())))?;
-    let sample = Sampler::new(&designs[0], &sampling, run.seed.unwrap_or(sampling.seed), arms).sample(arm);
     let chosen = &designs[d as usize];
+    // Each design's own box (a design sweep's box axes), the same random numbers.
+    let sampling = chosen.sampling().cloned().unwrap_or(sampling);
+    let sample = Sampler::new(chosen, &sampling, run.seed.unwrap_or(sampling.seed), arms).sample(arm);
     let name = match design {
         Some(d) => format!("{}_design{d}_arm{arm}", chosen.name()),
         None => format!("{}_arm{arm}", chosen.name()),
@@ -96,7 +113,8 @@ fn arm_of_sweep(path: &Path, arm: u64, design: Option<u64>, horizon: &super::arg
     let single = single.with_overrides(horizon.dt, horizon.t_end).map_err(|e| UsageError(e.to_string()))?;
     // The file's row for the arm, if it holds it: its inputs must be the
     // resampled arm's, bit for bit.
-    let row = file.row_ids().iter().position(|&r| r == d * arms + arm);
+    // Not where --box-scale drew the arm in another box.
+    let row = file.row_ids().iter().position(|&r| r == d * arms + arm).filter(|_| horizon.box_scale.is_none());
     let mut e_tail_max = None;
     let mut diverged = false;
     if let Some(i) = row {

@@ -1,7 +1,7 @@
 //! `rled worst`: the worst-case search over a scenario's sampled ranges,
 //! its results file, the worst arm as a scenario and the report.
 
-use super::args::WorstArgs;
+use super::args::{Rerun, WorstArgs};
 use super::output::{error, line, print};
 use super::progress::Progress;
 use super::sweep::{
@@ -40,7 +40,7 @@ pub(super) const RESUME_KEYS: &[&str] = &["rled.objective", "rled.population"];
 
 /// The results table of every evaluated arm: the sweep's columns, then
 /// `origin`, `generation`, `restart` and `objective`.
-fn results_schema(layout: &ResultsLayout, metadata: HashMap<String, String>) -> SchemaRef {
+pub(super) fn results_schema(layout: &ResultsLayout, metadata: HashMap<String, String>) -> SchemaRef {
     let mut fields: Vec<Field> = layout.schema(HashMap::new()).fields().iter().map(|f| f.as_ref().clone()).collect();
     fields.push(Field::new("origin", DataType::Utf8, false));
     fields.push(Field::new("generation", DataType::UInt64, false));
@@ -67,10 +67,10 @@ pub(super) struct SearchStore {
 impl SearchStore {
     /// The checkpoint at `path`, new or (with `--resume`) the earlier run's,
     /// with the batches it stored; says so where it resumes.
-    pub(super) fn open(a: &WorstArgs, path: &Path, schema: &SchemaRef, info: &RunInfo) -> Result<SearchStore> {
+    pub(super) fn open(rerun: &Rerun, path: &Path, schema: &SchemaRef, info: &RunInfo, keys: &[&str]) -> Result<SearchStore> {
         let mut stored = Vec::new();
-        let checkpoint = open_checkpoint(path, schema, a.rerun.resume, a.rerun.force, "search", nothing_to_resume("search", path), |old| {
-            let (checkpoint, batches) = resume_stored(path, old, schema, info, RESUME_KEYS)?;
+        let checkpoint = open_checkpoint(path, schema, rerun.resume, rerun.force, "search", nothing_to_resume("search", path), |old| {
+            let (checkpoint, batches) = resume_stored(path, old, schema, info, keys)?;
             stored = batches;
             Ok(checkpoint)
         })
@@ -87,11 +87,23 @@ impl SearchStore {
     /// The columns of `base` (the sweep's, of the rows), then the search's:
     /// each row's origin, generation, restart and objective.
     pub(super) fn batch(&self, base: &RecordBatch, rows: &[(Origin, u64, u32, f64)]) -> Result<RecordBatch, String> {
+        self.batch_with(base, rows, Vec::new())
+    }
+
+    /// [`SearchStore::batch`], then the columns `extra` (a schema with
+    /// more columns than a search's: a margin's `box_scale`).
+    pub(super) fn batch_with(
+        &self,
+        base: &RecordBatch,
+        rows: &[(Origin, u64, u32, f64)],
+        extra: Vec<ArrayRef>,
+    ) -> Result<RecordBatch, String> {
         let mut columns: Vec<ArrayRef> = base.columns().to_vec();
         columns.push(Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.0.name()))));
         columns.push(Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.1))));
         columns.push(Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.2 as u64))));
         columns.push(Arc::new(Float64Array::from_iter(rows.iter().map(|r| Some(r.3).filter(|v| !v.is_nan())))));
+        columns.extend(extra);
         RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| format!("building a results batch: {e}"))
     }
 
@@ -232,8 +244,8 @@ pub(super) const POPULATION_MULTIPLE: usize = 16;
 
 /// The search's first population: `--population` (at least 4), or the
 /// default for the space's dimensions.
-fn population(a: &WorstArgs, space: &SearchSpace) -> Result<usize> {
-    Ok(match a.population {
+pub(super) fn population(given: Option<usize>, space: &SearchSpace) -> Result<usize> {
+    Ok(match given {
         Some(p) if p < 4 => return usage(format!("--population must be at least 4, got {p}")),
         Some(p) => p,
         // A multiple of every lane group (16: AVX-512's f32 lanes), not of
@@ -301,12 +313,12 @@ fn run_info(a: &WorstArgs, scenario: &Scenario, runner: &Runner, seed: u64) -> R
 /// With `--resume`, what an earlier run left at `path`: `Some` (exit 0)
 /// where it is this search complete, refused where it is not this search.
 /// `None`: go on.
-pub(super) fn earlier_output(path: &Path, a: &WorstArgs, schema: &SchemaRef, info: &RunInfo) -> Result<Option<ExitCode>> {
-    if !(a.rerun.resume && path.exists()) {
+pub(super) fn earlier_output(path: &Path, rerun: &Rerun, schema: &SchemaRef, info: &RunInfo, keys: &[&str]) -> Result<Option<ExitCode>> {
+    if !(rerun.resume && path.exists()) {
         return Ok(None);
     }
     if let Ok((theirs, _, _)) = io::read_arrow_file(path) {
-        if check_resumable(path, &theirs, schema, info, RESUME_KEYS).is_ok() {
+        if check_resumable(path, &theirs, schema, info, keys).is_ok() {
             line(&format!("{} is complete already: nothing to resume", path.display()))?;
             return Ok(Some(ExitCode::SUCCESS));
         }
@@ -316,7 +328,12 @@ pub(super) fn earlier_output(path: &Path, a: &WorstArgs, schema: &SchemaRef, inf
 
 /// The paper arm's journal, on the [`SearchStore`] of `path`.
 fn open_journal<'a>(a: &WorstArgs, path: &Path, layout: &'a ResultsLayout, schema: &SchemaRef, info: &RunInfo) -> Result<FileJournal<'a>> {
-    Ok(FileJournal { layout, base: layout.schema(HashMap::new()), store: SearchStore::open(a, path, schema, info)?, design: 0 })
+    Ok(FileJournal {
+        layout,
+        base: layout.schema(HashMap::new()),
+        store: SearchStore::open(&a.rerun, path, schema, info, RESUME_KEYS)?,
+        design: 0,
+    })
 }
 
 /// Every evaluated arm of every design, and each design's range of them.
@@ -344,7 +361,9 @@ fn search_designs<'a>(
     let mut per_design: Vec<std::ops::Range<usize>> = Vec::new();
     for (d, design) in designs.iter().enumerate() {
         journal.design = d as u32;
-        let found = pool.install(|| worst::search(design, sampling, settings, runner, &mut journal, &counter));
+        // The design's own box (its box axes), else the scenario's ranges.
+        let design_sampling = design.sampling().unwrap_or(sampling);
+        let found = pool.install(|| worst::search(design, design_sampling, settings, runner, &mut journal, &counter));
         let found = match found {
             Ok(found) => found,
             Err(e) => {
@@ -370,7 +389,7 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
     let sampling = scenario.sampling().cloned().expect("load_sweep checks it");
     let seed = a.seed.unwrap_or(sampling.seed);
     let space = SearchSpace::new(&scenario, &sampling);
-    let population = population(&a, &space)?;
+    let population = population(a.population, &space)?;
     let settings = WorstSettings { seed, budget: a.budget, objective: a.objective.clone(), population, batch: BATCH };
     worst::check::<std::convert::Infallible>(&scenario, &sampling, &settings).map_err(|e| UsageError(e.to_string()))?;
     check_size(&a, &scenario)?;
@@ -388,7 +407,7 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
         ("rled.version".into(), env!("CARGO_PKG_VERSION").into()),
     ];
     let schema = results_schema(&layout, metadata.iter().cloned().collect());
-    if let Some(code) = earlier_output(&path, &a, &schema, &info)? {
+    if let Some(code) = earlier_output(&path, &a.rerun, &schema, &info, RESUME_KEYS)? {
         return Ok(code);
     }
     let journal = open_journal(&a, &path, &layout, &schema, &info)?;

@@ -5,6 +5,10 @@
 use crate::plant::chain::MotorSpec;
 use crate::plant::{mass_matrix_at_cos, ArmParams, N_JOINTS};
 
+/// The slack of a per-arm check of Theorem 3.1's bounds (model.md §11):
+/// rounding and the converged RK4 error, relative to the bound.
+pub(crate) const THEOREM_SLACK: f64 = 1e-6;
+
 /// Lower and upper bounds of every physical parameter: the design box.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ParamBox {

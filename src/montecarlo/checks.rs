@@ -13,7 +13,7 @@ use super::run_info::{ArmRange, Command, RunInfo, RunScenario};
 use super::sampling::Sampler;
 use super::sweep::ArmRecord;
 use crate::scenario::chain::ChainScenario;
-use crate::scenario::{DesignGrid, Sampling, Scenario};
+use crate::scenario::{DesignGrid, Scenario};
 use crate::sim::{Outcome, STATISTICS};
 use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
 use std::path::Path;
@@ -200,8 +200,8 @@ impl ChainInputCheck {
 
 /// [`InputCheck`] of the paper arm's sweep.
 pub(crate) struct PaperInputCheck {
-    first: Scenario,
-    sampling: Sampling,
+    /// Every design's scenario: each samples its arms in its own box.
+    designs: Vec<Scenario>,
     seed: u64,
     arms: u64,
     grid: Option<DesignGrid>,
@@ -218,8 +218,8 @@ impl PaperInputCheck {
         let scenario = scenario.with_grid(grid).map_err(|e| format!("its run record's scenario does not load: {e}"))?;
         let layout = ResultsLayout::for_scenario(&scenario);
         let grid = scenario.design().cloned();
-        let first = scenario.designs().into_iter().next().ok_or("its scenario has no design")?;
-        let sampling = first.sampling().cloned().ok_or("its scenario has no [sampling]")?;
+        let designs = scenario.designs();
+        let sampling = designs.first().ok_or("its scenario has no design")?.sampling().cloned().ok_or("its scenario has no [sampling]")?;
         if let Some(m) = &run.method {
             if m != sampling.method.name() {
                 return Err(format!("its run record says method {m:?}, but its scenario samples by {:?}", sampling.method.name()));
@@ -227,11 +227,12 @@ impl PaperInputCheck {
         }
         let arms = run.arms.ok_or("its run record has no arm count")?;
         let inputs = layout.input_columns();
-        Ok(PaperInputCheck { seed: run.seed.unwrap_or(sampling.seed), first, sampling, arms, grid, layout, inputs })
+        Ok(PaperInputCheck { seed: run.seed.unwrap_or(sampling.seed), designs, arms, grid, layout, inputs })
     }
 
     fn check_batch(&self, batch: &RecordBatch) -> Result<(), String> {
-        let sampler = Sampler::new(&self.first, &self.sampling, self.seed, self.arms);
+        let samplers: Vec<Sampler> =
+            self.designs.iter().filter_map(|d| d.sampling().map(|sm| Sampler::new(d, sm, self.seed, self.arms))).collect();
         let u64_col = |n: &str| batch.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<UInt64Array>());
         let arms = u64_col("arm").ok_or("no `arm` column")?;
         let designs = u64_col("design");
@@ -245,6 +246,9 @@ impl PaperInputCheck {
                 return Err(format!("row {i} is arm {arm}, beyond the sweep's {} arms", self.arms));
             }
             let design = designs.map_or(0, |d| d.value(i));
+            let sampler = samplers
+                .get(design as usize)
+                .ok_or_else(|| format!("row {i} is under design {design}, beyond the sweep's {}", samplers.len()))?;
             let sample = sampler.sample(arm);
             let record = ArmRecord { design: design as u32, sample, outcome: Outcome::Diverged { step: 0 }, theory: None };
             for (k, name) in names.iter().enumerate().take(self.inputs) {
@@ -373,6 +377,7 @@ fn verify_unguarded(path: &Path) -> Result<String, String> {
         let what = match run.as_ref().map(|r| (r.command, r.arms.is_some())) {
             Some((Command::Simulate, _)) => "a trajectory",
             Some((Command::Worst, true)) => "a worst-case search",
+            Some((Command::Margin, true)) => "a robustness-margin search",
             Some((Command::Sweep, true)) => "a sweep",
             _ => "an Arrow file rled wrote",
         };

@@ -252,10 +252,11 @@ pub(crate) fn check_dt<R: BatchRunner, E: From<R::Error> + From<crate::scenario:
     rows: &[u64],
     runner: &mut R,
 ) -> Result<Vec<DtCheck>, E> {
-    let sampler = Sampler::new(&scenarios[0], sampling, settings.seed, settings.arms);
     let progress = AtomicU64::new(0);
     let mut out = Vec::new();
     for (d, scenario) in scenarios.iter().enumerate() {
+        // The design's own box (its box axes), the same random numbers.
+        let sampler = Sampler::new(scenario, scenario.sampling().unwrap_or(sampling), settings.seed, settings.arms);
         let arms: Vec<u64> = rows.iter().filter(|r| **r / settings.arms == d as u64).map(|r| r % settings.arms).collect();
         if arms.is_empty() {
             continue;

@@ -15,6 +15,7 @@ pub(crate) mod checks;
 pub(crate) mod cmaes;
 pub(crate) mod dt_check;
 pub(crate) mod fault;
+pub(crate) mod margin;
 pub(crate) mod merge;
 pub(crate) mod results;
 pub(crate) mod resume;

@@ -19,6 +19,8 @@ pub enum Command {
     Simulate,
     /// `rled worst`: the worst-case search.
     Worst,
+    /// `rled margin`: the robustness margin's search over box scales.
+    Margin,
 }
 
 /// A contiguous range of arm indices, `first..end`.

@@ -177,7 +177,10 @@ pub fn run_sweep<R: BatchRunner, E: From<R::Error>>(
 ) -> Result<(), E> {
     use rayon::prelude::*;
     assert_eq!(scenarios.len(), settings.designs.max(1), "one scenario per design");
-    let sampler = Sampler::new(&scenarios[0], sampling, settings.seed, settings.arms);
+    // Each design's own sampler: its box axes may scale the ranges (the
+    // same random numbers in each: common random numbers).
+    let samplers: Vec<Sampler> =
+        scenarios.iter().map(|s| Sampler::new(s, s.sampling().unwrap_or(sampling), settings.seed, settings.arms)).collect();
     let range = settings.row_range();
     let batch = settings.batch_size.max(1) as u64;
     let mut start = (range.start + settings.done).min(range.end);
@@ -186,6 +189,7 @@ pub fn run_sweep<R: BatchRunner, E: From<R::Error>>(
         let design = start / settings.arms;
         let end = (start + batch).min(range.end).min((design + 1) * settings.arms);
         let first_arm = start - design * settings.arms;
+        let sampler = &samplers[design as usize];
         let samples: Vec<ArmSample> = (first_arm..first_arm + (end - start)).into_par_iter().map(|i| sampler.sample(i)).collect();
         let records = runner.run_design_batch(&scenarios[design as usize], design as u32, index, &samples, progress)?;
         sink(&records)?;

@@ -145,8 +145,27 @@ pub(crate) fn search<R: BatchRunner>(
 ) -> Result<Vec<Evaluated>, WorstError<R::Error>> {
     check(scenario, sampling, settings)?;
     let layout = ResultsLayout::for_scenario(scenario);
+    search_by(scenario, sampling, settings, &|r| objective_of(&layout, &settings.objective, r), runner, journal, progress)
+}
+
+/// [`search`] maximizing `objective` (+∞ where an arm diverged, NaN where
+/// it has no value) rather than a column: `settings.objective` only names it.
+pub(crate) fn search_by<R: BatchRunner>(
+    scenario: &Scenario,
+    sampling: &Sampling,
+    settings: &WorstSettings,
+    objective: &dyn Fn(&ArmRecord) -> f64,
+    runner: &mut R,
+    journal: &mut impl Journal,
+    progress: &AtomicU64,
+) -> Result<Vec<Evaluated>, WorstError<R::Error>> {
     let space = SearchSpace::new(scenario, sampling);
-    let objective = |r: &ArmRecord| objective_of(&layout, &settings.objective, r);
+    if space.dimensions().is_empty() {
+        return Err(WorstError::NothingToVary);
+    }
+    if settings.budget < 2 * settings.population as u64 {
+        return Err(WorstError::BudgetTooSmall { budget: settings.budget, population: settings.population });
+    }
     let lambda = settings.population as u64;
     let mut out = Vec::new();
     // Plain Monte Carlo: arms 0..budget of the sweep with this seed.

@@ -6,6 +6,7 @@
 
 pub(crate) mod chain_report;
 pub(crate) mod html;
+pub(crate) mod margin_report;
 pub(crate) mod plot;
 pub(crate) mod report;
 pub(crate) mod sweep_report;

@@ -380,13 +380,31 @@ fn generated_table(what: &str) -> Option<String> {
     }
     if what == "design axes" {
         let values = |c: Check| if c == Check::NonNegative { "floats ≥ 0" } else { "floats > 0" };
+        let box_axes = [
+            vec![
+                format!("`{}`", super::DesignParam::BoxScale.name()),
+                values(super::DesignParam::BoxScale.check()).into(),
+                "scales every sampled parameter range and the design box about the nominal arm, as `--box-scale` (docs/margin.md)".into(),
+            ],
+            vec![
+                "`range.<parameter>`".into(),
+                values(super::DesignParam::Range(0).check()).into(),
+                "sets that parameter's sampled range and design-box range to nominal × [1 − w, 1 + w]; in a file, `[design.range]` with the parameter's name as key".into(),
+            ],
+        ];
         return Some(markdown_table(
             &["key", "values", "meaning"],
-            design_axes().map(|(k, i)| {
-                let only = if robust_only(k) { " (robust only)" } else { "" };
-                let element = if k.design.len() > 1 { format!(" element {i} of") } else { String::new() };
-                vec![format!("`{}`", k.design[i].name), values(k.design[i].check).into(), format!("replaces{element} `{}`{only}", k.path())]
-            }),
+            design_axes()
+                .map(|(k, i)| {
+                    let only = if robust_only(k) { " (robust only)" } else { "" };
+                    let element = if k.design.len() > 1 { format!(" element {i} of") } else { String::new() };
+                    vec![
+                        format!("`{}`", k.design[i].name),
+                        values(k.design[i].check).into(),
+                        format!("replaces{element} `{}`{only}", k.path()),
+                    ]
+                })
+                .chain(box_axes),
         ));
     }
     let tables: Vec<&str> = what.strip_prefix("keys ")?.split(", ").map(|t| t.trim_matches(|c| c == '[' || c == ']')).collect();

@@ -204,7 +204,20 @@ pub enum DesignParam {
     EpsE,
     /// ζE0, ζE1, ζE2 of ρ_E.
     ZetaE(usize),
+    /// The box scale s: every sampled parameter range and the design box
+    /// scaled by s about the nominal arm ([`Scenario::with_box_scale`]).
+    BoxScale,
+    /// One parameter's relative range w, in [`PARAM_NAMES`] order: its
+    /// sampled range and its design-box range become nominal × [1 − w, 1 + w].
+    Range(usize),
 }
+
+/// `range.<name>` of every parameter, the names of the [`DesignParam::Range`] axes.
+static RANGE_AXIS_NAMES: std::sync::LazyLock<Vec<String>> =
+    std::sync::LazyLock::new(|| PARAM_NAMES.iter().map(|n| format!("{RANGE_AXIS_PREFIX}{n}")).collect());
+
+/// The prefix of a [`DesignParam::Range`] axis's name.
+const RANGE_AXIS_PREFIX: &str = "range.";
 
 impl DesignParam {
     /// Every design parameter, in column order.
@@ -219,45 +232,82 @@ impl DesignParam {
         DesignParam::ZetaE(2),
     ];
 
-    /// Its key in the key table and the element of the key's value.
-    fn axis(&self) -> (&'static keys::Key, usize) {
-        match self {
+    /// The axes of the box, beside the controller's [`DesignParam::ALL`]:
+    /// `box_scale`, then `range.<name>` of every parameter.
+    pub fn box_axes() -> impl Iterator<Item = DesignParam> {
+        std::iter::once(DesignParam::BoxScale).chain((0..N_PARAMS).map(DesignParam::Range))
+    }
+
+    /// Every design parameter: the controller's, then the box's.
+    pub fn every() -> impl Iterator<Item = DesignParam> {
+        DesignParam::ALL.into_iter().chain(DesignParam::box_axes())
+    }
+
+    /// Its key in the key table and the element of the key's value (None
+    /// for the box's axes, which set the box rather than one key).
+    fn axis(&self) -> Option<(&'static keys::Key, usize)> {
+        Some(match self {
             DesignParam::Alpha => (&keys::ALPHA, 0),
             DesignParam::KL => (&keys::K_L, 0),
             DesignParam::KE => (&keys::K_E, 0),
             DesignParam::EpsL => (&keys::EPS_L, 0),
             DesignParam::EpsE => (&keys::EPS_E, 0),
             DesignParam::ZetaE(i) => (&keys::RHO_E, *i),
-        }
+            DesignParam::BoxScale | DesignParam::Range(_) => return None,
+        })
     }
 
     /// Its name in `[design]`, `--design` and the `d_<name>` columns.
     pub fn name(&self) -> &'static str {
-        let (key, i) = self.axis();
-        key.design[i].name
+        match (self, self.axis()) {
+            (_, Some((key, i))) => key.design[i].name,
+            (DesignParam::Range(i), None) => RANGE_AXIS_NAMES[*i].as_str(),
+            _ => "box_scale",
+        }
     }
 
     /// The parameter of that name (see [`DesignParam::name`]), if any.
     pub fn from_name(name: &str) -> Option<DesignParam> {
-        DesignParam::ALL.into_iter().find(|p| p.name() == name)
+        DesignParam::every().find(|p| p.name() == name)
+    }
+
+    /// Whether it sets the box (the sampled ranges and the design box)
+    /// rather than the controller's gains.
+    pub fn sets_box(&self) -> bool {
+        self.axis().is_none()
     }
 
     /// Whether only the robust controller has it.
     pub fn robust_only(&self) -> bool {
-        keys::robust_only(self.axis().0)
+        self.axis().is_some_and(|(key, _)| keys::robust_only(key))
     }
 
     /// What its values must be.
     pub(crate) fn check(&self) -> keys::Check {
-        let (key, i) = self.axis();
-        key.design[i].check
+        match self.axis() {
+            Some((key, i)) => key.design[i].check,
+            None if *self == DesignParam::BoxScale => keys::Check::Positive,
+            None => keys::Check::NonNegative,
+        }
     }
 
-    /// Sets it in `s`, through its key's slot.
+    /// Sets it in `s`: through its key's slot, or (the box's axes) the
+    /// sampled ranges and the design box.
     fn set(&self, s: &mut Scenario, v: f64) {
-        let (key, i) = self.axis();
-        if let Some(slot) = key.slot {
-            (slot.set)(s, i, v);
+        match (self, self.axis()) {
+            (_, Some((key, i))) => {
+                if let Some(slot) = key.slot {
+                    (slot.set)(s, i, v);
+                }
+            }
+            (DesignParam::Range(i), None) => {
+                let (design_box, ranges) = s.box_with_range(*i, v);
+                s.set_box(design_box, ranges);
+            }
+            _ => {
+                let (design_box, ranges) = s.scaled_box(v);
+                s.set_box(design_box, ranges);
+            }
         }
     }
 }
@@ -497,11 +547,29 @@ impl Scenario {
         }
         let pair = |v: V2<f64>| Value::Array(vec![v.x.into(), v.y.into()]);
         doc.insert("initial".into(), table(vec![("e0", pair(arm.e0)), ("edot0", pair(arm.edot0))]));
-        // The values a design or an override may have changed, as this
-        // scenario resolved them.
+        // The box, where a design's box axes changed it from the text's.
+        let own = Scenario::parse(&self.source_text, "the scenario's own text").ok();
+        let own_box = own.as_ref().map(|o| (o.design_box, o.sampling.as_ref().map(|s| s.ranges)));
+        let this_box = (self.design_box, self.sampling.as_ref().map(|s| s.ranges));
+        if own_box != Some(this_box) {
+            let (lo, hi) = (self.design_box.lo.to_array(), self.design_box.hi.to_array());
+            write_ranges(&mut doc, "design_box", &std::array::from_fn(|i| [lo[i], hi[i]]))?;
+            if let Some(r) = &this_box.1 {
+                write_ranges(&mut doc, "sampling", r)?;
+            }
+        }
+        self.write_slots(&mut doc)?;
+        let body = toml::to_string(&doc).map_err(|e| format!("cannot write the scenario: {e}"))?;
+        Ok(format!("{header}{body}"))
+    }
+
+    /// Writes into `doc` the values a design or an override may have
+    /// changed, as this scenario resolved them.
+    fn write_slots(&self, doc: &mut toml::Table) -> Result<(), String> {
+        use toml::{Table, Value};
         for key in keys::KEYS {
             if let Some(value) = key.slot.and_then(|slot| (slot.get)(self)) {
-                let mut table = &mut doc;
+                let mut table = &mut *doc;
                 for name in key.tables[0].split('.') {
                     table = table
                         .entry(name)
@@ -517,8 +585,7 @@ impl Scenario {
                 }
             }
         }
-        let body = toml::to_string(&doc).map_err(|e| format!("cannot write the scenario: {e}"))?;
-        Ok(format!("{header}{body}"))
+        Ok(())
     }
 
     /// Which controller the law is.
@@ -598,15 +665,130 @@ impl Scenario {
     }
 
     /// This scenario under design `d` of its grid: the design's values in
-    /// place of the controller's.
+    /// place of the controller's (and of its box: `box_scale` first, then
+    /// each `range.<name>`, whatever the grid's order).
     pub fn with_design(&self, grid: &DesignGrid, d: usize) -> Scenario {
         let mut s = self.clone();
         // Validation refuses robust-only parameters on the corrective law,
         // whose slots set nothing.
-        for (p, v) in grid.params.iter().zip(&grid.designs[d]) {
-            p.set(&mut s, *v);
+        let mut values: Vec<(DesignParam, f64)> = grid.params.iter().copied().zip(grid.designs[d].iter().copied()).collect();
+        values.sort_by_key(|(p, _)| match p {
+            DesignParam::BoxScale => 0,
+            DesignParam::Range(_) => 1,
+            _ => 2,
+        });
+        for (p, v) in values {
+            p.set(&mut s, v);
         }
         s
+    }
+
+    /// The design box and the sampled ranges scaled by `s` about the
+    /// nominal arm: a range [lo, hi] about nominal n becomes
+    /// [n − s(n − lo), n + s(hi − n)] (±50% becomes ±50·s%); a range of one
+    /// value stays as it is (what is not sampled stays fixed).
+    pub(crate) fn scaled_box(&self, s: f64) -> (ParamBox, Option<[[f64; 2]; N_PARAMS]>) {
+        let nominal = self.nominal.to_array();
+        let about = |r: [f64; 2], n: f64| if r[0] == r[1] || s == 1.0 { r } else { [n - s * (n - r[0]), n + s * (r[1] - n)] };
+        let (lo, hi) = (self.design_box.lo.to_array(), self.design_box.hi.to_array());
+        let design = std::array::from_fn::<_, N_PARAMS, _>(|i| about([lo[i], hi[i]], nominal[i]));
+        let design_box = ParamBox { lo: ArmParams::from_array(design.map(|r| r[0])), hi: ArmParams::from_array(design.map(|r| r[1])) };
+        let ranges = self.sampling.as_ref().map(|sm| std::array::from_fn(|i| about(sm.ranges[i], nominal[i])));
+        (design_box, ranges)
+    }
+
+    /// The design box and the sampled ranges with parameter `i`'s range
+    /// nominal × [1 − w, 1 + w] in both.
+    pub(crate) fn box_with_range(&self, i: usize, w: f64) -> (ParamBox, Option<[[f64; 2]; N_PARAMS]>) {
+        let n = self.nominal.to_array()[i];
+        let range = [n * (1.0 - w), n * (1.0 + w)];
+        let (mut lo, mut hi) = (self.design_box.lo.to_array(), self.design_box.hi.to_array());
+        (lo[i], hi[i]) = (range[0], range[1]);
+        let design_box = ParamBox { lo: ArmParams::from_array(lo), hi: ArmParams::from_array(hi) };
+        let ranges = self.sampling.as_ref().map(|sm| {
+            let mut r = sm.ranges;
+            r[i] = range;
+            r
+        });
+        (design_box, ranges)
+    }
+
+    fn set_box(&mut self, design_box: ParamBox, ranges: Option<[[f64; 2]; N_PARAMS]>) {
+        self.design_box = design_box;
+        if let (Some(sm), Some(r)) = (self.sampling.as_mut(), ranges) {
+            sm.ranges = r;
+        }
+    }
+
+    /// This scenario with its box scaled by `s` about the nominal arm
+    /// ([`Scenario::scaled_box`]: every sampled parameter range and the
+    /// design box, so that a `box` ρ_L and the theory's A_box are the
+    /// scaled box's), as a scenario of its own: its text writes every
+    /// range out and its name gets `-box<s>`, so that its outputs never
+    /// collide with the scenario's own. Disturbance and initial-error
+    /// ranges are not the box and stay. Validated as a file is: a scale
+    /// that takes a positive parameter's lower bound to zero is refused,
+    /// naming it. The gains and integration settings are written as
+    /// resolved (overrides kept); a `--design` grid is applied after it.
+    pub fn with_box_scale(&self, s: f64) -> Result<Scenario, ScenarioError> {
+        let file = format!("scenario {} with --box-scale {s}", self.name);
+        if !(s.is_finite() && s > 0.0) {
+            return Err(ScenarioError { file, key: "--box-scale".into(), reason: format!("must be a positive number, got {s}") });
+        }
+        let (design_box, ranges) = self.scaled_box(s);
+        let header = format!(
+            "# {}, its box scaled by {s} about the nominal arm (`--box-scale {s}`): every sampled parameter range and the design box.\n",
+            self.name
+        );
+        let text = self
+            .text_with_box(&design_box, ranges.as_ref(), Some(&format!("{}-box{s}", self.name)), &header)
+            .map_err(|reason| ScenarioError { file: file.clone(), key: "(text)".into(), reason })?;
+        Scenario::parse(&text, &file)
+    }
+
+    /// Whether `design_box` and `ranges` are a box this scenario can take
+    /// (the checks of a file's), as a design's box axes set them: the
+    /// scenario with them written out, read back.
+    pub(crate) fn check_box(&self, design_box: &ParamBox, ranges: Option<&[[f64; 2]; N_PARAMS]>, what: &str) -> Result<(), ScenarioError> {
+        let file = format!("scenario {} under {what}", self.name);
+        let text = self.text_with_box(design_box, ranges, None, "").map_err(|reason| ScenarioError {
+            file: file.clone(),
+            key: "(text)".into(),
+            reason,
+        })?;
+        Scenario::parse(&text, &file).map(|_| ())
+    }
+
+    /// The scenario's text with `[design_box]` and `[sampling]` giving every
+    /// parameter's range (`ranges`, no `scale`), after `header`: renamed
+    /// `name` where given, else (a design's box, checked alone) without its
+    /// `[design]`.
+    fn text_with_box(
+        &self,
+        design_box: &ParamBox,
+        ranges: Option<&[[f64; 2]; N_PARAMS]>,
+        name: Option<&str>,
+        header: &str,
+    ) -> Result<String, String> {
+        use toml::Table;
+        let mut doc: Table = self.source_text.parse().map_err(|e| format!("the scenario's own text does not parse: {e}"))?;
+        match name {
+            Some(name) => {
+                doc.insert("name".into(), name.into());
+                // Its gains and integration settings as resolved (overrides included).
+                self.write_slots(&mut doc)?;
+            }
+            None => {
+                doc.remove("design");
+            }
+        }
+        let (lo, hi) = (design_box.lo.to_array(), design_box.hi.to_array());
+        write_ranges(&mut doc, "design_box", &std::array::from_fn(|i| [lo[i], hi[i]]))?;
+        if let Some(r) = ranges {
+            write_ranges(&mut doc, "sampling", r)?;
+        }
+        let body = toml::to_string(&doc).map_err(|e| format!("cannot write the scenario: {e}"))?;
+        Ok(format!("{header}{body}"))
     }
 
     /// The fixed-step integration of dt, T, t_tail and the divergence threshold.
@@ -712,5 +894,79 @@ impl Scenario {
     /// The names of the true parameters that a sweep of this scenario varies.
     pub fn varied_param_names(&self) -> Vec<&'static str> {
         self.sampling.as_ref().map_or_else(Vec::new, |s| s.varied_params().into_iter().map(|i| PARAM_NAMES[i]).collect())
+    }
+}
+
+/// `[table]` of `doc` giving every parameter's range (`ranges`), in place
+/// of its `scale` and `ranges`: each number written reads back exactly.
+fn write_ranges(doc: &mut toml::Table, table: &str, ranges: &[[f64; 2]; N_PARAMS]) -> Result<(), String> {
+    use toml::Value;
+    let t = doc
+        .entry(table)
+        .or_insert_with(|| Value::Table(toml::Table::new()))
+        .as_table_mut()
+        .ok_or_else(|| format!("[{table}] is not a table"))?;
+    t.remove("scale");
+    let written = PARAM_NAMES.iter().zip(ranges).map(|(n, r)| (n.to_string(), Value::Array(vec![r[0].into(), r[1].into()]))).collect();
+    t.insert("ranges".into(), Value::Table(written));
+    Ok(())
+}
+
+#[cfg(test)]
+mod box_tests {
+    use super::*;
+
+    fn main_job() -> Scenario {
+        Scenario::parse(include_str!("../../scenarios/mc_robust_box50.toml"), "mc_robust_box50").unwrap()
+    }
+
+    #[test]
+    fn a_box_scale_moves_every_bound_s_times_as_far_from_nominal() {
+        let base = main_job();
+        let scaled = base.with_box_scale(1.4).unwrap();
+        assert_eq!(scaled.name(), "mc_robust_box50-box1.4");
+        let n = base.nominal().to_array();
+        let (lo, hi) = (base.design_box().lo.to_array(), base.design_box().hi.to_array());
+        let (lo2, hi2) = (scaled.design_box().lo.to_array(), scaled.design_box().hi.to_array());
+        for i in 0..N_PARAMS {
+            assert_eq!(lo2[i], n[i] - 1.4 * (n[i] - lo[i]), "{}", PARAM_NAMES[i]);
+            assert_eq!(hi2[i], n[i] + 1.4 * (hi[i] - n[i]), "{}", PARAM_NAMES[i]);
+            let (r, r2) = (base.sampling().unwrap().ranges[i], scaled.sampling().unwrap().ranges[i]);
+            if r[0] == r[1] {
+                assert_eq!(r2, r, "an unsampled parameter stays");
+            } else {
+                assert!(((r2[1] - r2[0]) - 1.4 * (r[1] - r[0])).abs() <= 1e-15 * n[i].abs().max(1.0));
+            }
+        }
+        // The controller is the scaled box's: its k̲ and A_box follow it.
+        assert!(scaled.k_lower() < base.k_lower());
+        assert!(scaled.box_theory().unwrap().a > base.box_theory().unwrap().a);
+        // Its text is a scenario that reads back as itself.
+        assert_eq!(Scenario::parse(scaled.source_text(), "scaled").unwrap(), scaled);
+        // The scale 1 is the scenario itself, up to its name.
+        let one = base.with_box_scale(1.0).unwrap();
+        assert_eq!((one.design_box(), one.sampling().unwrap().ranges), (base.design_box(), base.sampling().unwrap().ranges));
+    }
+
+    #[test]
+    fn overrides_before_a_box_scale_are_kept() {
+        let base = main_job().with_overrides(Some(5e-5), Some(2.0)).unwrap();
+        let scaled = base.with_box_scale(0.5).unwrap();
+        assert_eq!((scaled.dt(), scaled.t_end(), scaled.t_tail()), (base.dt(), base.t_end(), base.t_tail()));
+    }
+
+    #[test]
+    fn a_designs_box_is_written_into_its_single_arm_text() {
+        let base = main_job().with_design_grid(&[("box_scale".into(), vec![0.5, 1.5])], false).unwrap();
+        let designs = base.designs();
+        let arm = designs[1].single_arm();
+        let text = designs[1].single_arm_text(&arm, "one", "").unwrap();
+        let single = Scenario::parse(&text, "one").unwrap();
+        assert_eq!(single.design_box(), designs[1].design_box());
+        assert_eq!(single.controller_for(&arm), designs[1].controller_for(&arm));
+        // The unscaled design's text keeps the file's own box form.
+        let text0 =
+            base.with_design_grid(&[("k_l".into(), vec![5.0])], false).unwrap().designs()[0].single_arm_text(&arm, "two", "").unwrap();
+        assert!(!text0.contains("[design_box.ranges]"), "{text0}");
     }
 }

@@ -174,6 +174,8 @@ pub(super) struct RawInitialRanges {
 #[derive(Deserialize, Debug, Clone)]
 pub(super) struct RawDesign {
     pub grid: Option<String>,
+    /// `[design.range]`: the `range.<name>` axes, by parameter name.
+    pub range: Option<BTreeMap<String, Vec<f64>>>,
     #[serde(flatten)]
     pub values: BTreeMap<String, Vec<f64>>,
 }

@@ -10,6 +10,7 @@ use crate::control::theory::ParamBox;
 use crate::numeric::V2;
 use crate::plant::model::{Scale, Sign, PARAMS};
 use crate::plant::{ArmParams, Disturbance, JointSines, MAX_HARMONICS, N_PARAMS, PARAM_NAMES};
+use std::collections::BTreeMap;
 
 /// A scenario that failed to load: which file, which key, and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -312,6 +313,10 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
     })?;
     let mut s = from_raw(&ck, raw)?;
     s.source_text = text.to_string();
+    // A design's box is checked as a file of its own: from this text.
+    if let Some(grid) = &s.design {
+        check_design_boxes(&s, grid, &ck, "design")?;
+    }
     Ok(s)
 }
 
@@ -524,7 +529,7 @@ pub(super) fn check_grid(s: &Scenario, grid: &DesignGrid) -> Result<(), Scenario
             design_values(&ck, &key, *p, &grid.designs.iter().map(|d| d[i]).collect::<Vec<_>>())?;
         }
     }
-    Ok(())
+    check_design_boxes(s, grid, &ck, "design")
 }
 
 /// Validates (and defaults) the integration settings; called again after
@@ -696,7 +701,7 @@ pub(super) fn design_grid(
 pub(super) fn design_grid_from(s: &Scenario, values: &[(String, Vec<f64>)], zip: bool) -> Result<DesignGrid, ScenarioError> {
     let ck = Checker { file: "--design" };
     let mut checked = Vec::new();
-    for p in DesignParam::ALL {
+    for p in DesignParam::every() {
         let lists: Vec<&Vec<f64>> = values.iter().filter(|(n, _)| n == p.name()).map(|(_, v)| v).collect();
         match lists.as_slice() {
             [] => {}
@@ -707,11 +712,15 @@ pub(super) fn design_grid_from(s: &Scenario, values: &[(String, Vec<f64>)], zip:
     if let Some((unknown, _)) = values.iter().find(|(n, _)| DesignParam::from_name(n).is_none()) {
         return Err(ck.err(unknown, format!("unknown design parameter; expected one of {}", design_names())));
     }
-    design_grid(&ck, "--design", checked, if zip { GridKind::Zip } else { GridKind::Factorial }, &s.law)
+    let grid = design_grid(&ck, "--design", checked, if zip { GridKind::Zip } else { GridKind::Factorial }, &s.law)?;
+    check_design_boxes(s, &grid, &ck, "--design")?;
+    Ok(grid)
 }
 
 fn design_names() -> String {
-    DesignParam::ALL.iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
+    let mut names: Vec<String> = DesignParam::ALL.iter().map(|p| p.name().to_string()).collect();
+    names.extend(["box_scale".to_string(), "range.<parameter>".to_string()]);
+    names.join(", ")
 }
 
 fn design_from_raw(ck: &Checker, d: &RawDesign, law: &LawSpec) -> Result<DesignGrid, ScenarioError> {
@@ -721,15 +730,59 @@ fn design_from_raw(ck: &Checker, d: &RawDesign, law: &LawSpec) -> Result<DesignG
         other => return Err(ck.err(&GRID.path(), format!("must be \"factorial\" or \"zip\", got \"{other}\""))),
     };
     let mut values = Vec::new();
+    // `[design.range]`'s keys are parameter names; its axes `range.<name>`.
+    let mut given: BTreeMap<String, &Vec<f64>> = d.values.iter().map(|(k, v)| (k.clone(), v)).collect();
+    for (name, v) in d.range.iter().flatten() {
+        if param_index(name).is_none() {
+            return Err(ck.err(&format!("design.range.{name}"), format!("unknown parameter; expected one of {}", PARAM_NAMES.join(", "))));
+        }
+        given.insert(format!("range.{name}"), v);
+    }
     // In DesignParam order, so that a grid's columns do not depend on the
     // order of the keys in the file.
-    for p in DesignParam::ALL {
-        if let Some(v) = d.values.get(p.name()) {
+    for p in DesignParam::every() {
+        if let Some(v) = given.get(p.name()) {
             values.push((p, design_values(ck, &format!("design.{}", p.name()), p, v)?));
         }
     }
-    if let Some(unknown) = d.values.keys().find(|k| DesignParam::from_name(k).is_none()) {
+    if let Some(unknown) = given.keys().find(|k| DesignParam::from_name(k).is_none()) {
         return Err(ck.err(&format!("design.{unknown}"), format!("unknown design parameter; expected one of {}", design_names())));
     }
     design_grid(ck, "design", values, kind, law)
+}
+
+/// Every design's box, where the grid has box axes: each must be a box the
+/// scenario could give in its file (positive lower bounds, the nominal arm
+/// inside, finite bounds), a `range.<name>` must have a nonzero nominal to
+/// be relative to, and `corners` must vary the same parameters under every
+/// design (its arm count is their vertices).
+pub(super) fn check_design_boxes(s: &Scenario, grid: &DesignGrid, ck: &Checker, key: &str) -> Result<(), ScenarioError> {
+    if !grid.params.iter().any(|p| p.sets_box()) {
+        return Ok(());
+    }
+    let nominal = s.nominal.to_array();
+    for p in &grid.params {
+        if let DesignParam::Range(i) = p {
+            if nominal[*i] == 0.0 {
+                return Err(ck.err(
+                    &format!("{key}.{}", p.name()),
+                    format!("the nominal {} is 0, so a range relative to it is [0, 0]: give the range itself in [sampling.ranges] and [design_box.ranges]", PARAM_NAMES[*i]),
+                ));
+            }
+        }
+    }
+    let varied = s.sampling.as_ref().map(|sm| sm.varied_params());
+    for d in 0..grid.len() {
+        let ds = s.with_design(grid, d);
+        let values: Vec<String> =
+            grid.params.iter().zip(&grid.designs[d]).filter(|(p, _)| p.sets_box()).map(|(p, v)| format!("{} = {v}", p.name())).collect();
+        let what = format!("design {d} ({})", values.join(", "));
+        ds.check_box(&ds.design_box, ds.sampling.as_ref().map(|sm| &sm.ranges), &what)?;
+        if let Some(sm) = ds.sampling.as_ref().filter(|sm| sm.method == SamplingMethod::Corners) {
+            if Some(sm.varied_params()) != varied {
+                return Err(ck.err(key, format!("{what} changes which parameters vary, and `corners` runs the vertices of the varied ones: the same arms cannot run under every design")));
+            }
+        }
+    }
+    Ok(())
 }

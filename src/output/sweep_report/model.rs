@@ -16,9 +16,8 @@ use crate::plant::PARAM_NAMES;
 use crate::scenario::DesignGrid;
 use crate::sim::stats::Stats;
 
-/// The slack of the theorem check (model.md §11): rounding and the
-/// converged RK4 error, relative to the bound.
-pub(crate) const THEOREM_SLACK: f64 = 1e-6;
+/// The slack of the theorem check (model.md §11).
+pub(crate) const THEOREM_SLACK: f64 = crate::control::theory::THEOREM_SLACK;
 
 /// At most this many sampled inputs' correlations are listed and drawn.
 pub(crate) const SHOWN_CORRELATIONS: usize = 30;
