@@ -23,6 +23,8 @@ pub(super) enum Command {
     Merge(MergeArgs),
     /// Summarize a sweep results file against the theory: report.md, report.html and the plots, in <stem>_report/ beside the file.
     Report(ReportArgs),
+    /// Compare sweep results files: quantiles of every statistic side by side and their differences to the first file; where runs share arms (same seed, method and arm count), per-arm paired differences with a sign test. Writes report.md and report.html in <first stem>_compare/ beside the first file.
+    Compare(CompareArgs),
     /// Check files rled wrote (results, merges, checkpoints, trajectories): checksums, rows, sampled inputs.
     Verify(VerifyArgs),
     /// List the GPU adapters wgpu finds: name, backend, type, driver, f64 support, limits.
@@ -305,6 +307,16 @@ pub(super) struct ReportArgs {
     /// Do not draw the PNG plots.
     #[arg(long)]
     pub no_plots: bool,
+}
+
+#[derive(Args, Debug)]
+pub(super) struct CompareArgs {
+    /// Two or more sweep results files; the first is the baseline the others are compared with.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Output folder for report.md and report.html [default: <first file's stem>_compare beside the first file].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]

@@ -17,6 +17,7 @@ mod arm;
 mod bench;
 mod chain;
 mod chain_worst;
+mod compare;
 mod merge;
 mod output;
 mod progress;
@@ -132,6 +133,7 @@ fn run() -> Result<ExitCode> {
         },
         Command::Merge(a) => merge::run(a),
         Command::Report(a) => report::run(a),
+        Command::Compare(a) => compare::run(a),
         Command::Verify(a) => verify::run(a),
         Command::Adapters => adapters::run(),
         Command::Bench(a) => bench::run(a),

@@ -17,5 +17,6 @@ mod text;
 mod theorem_text;
 
 pub use model::SweepReport;
+pub(crate) use columns::is_input;
 pub(crate) use model::THEOREM_SLACK;
 pub(crate) use text::{short, tidy};
