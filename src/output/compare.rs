@@ -22,7 +22,7 @@ pub(crate) const QUANTILES_PER_MILLE: [u64; 4] = [50, 500, 950, 990];
 
 /// The header of a quantile, `p5`, `p50`, `p99.9`.
 fn quantile_label(per_mille: u64) -> String {
-    if per_mille % 10 == 0 {
+    if per_mille.is_multiple_of(10) {
         format!("p{}", per_mille / 10)
     } else {
         format!("p{}.{}", per_mille / 10, per_mille % 10)
@@ -97,6 +97,10 @@ pub(crate) fn sign_test_ln_p(greater: u64, less: u64) -> Option<f64> {
     let n = greater + less;
     if n == 0 {
         return None;
+    }
+    // 2·P(X ≤ k) ≥ 1 exactly when k ≥ (n − 1)/2: p = 1, not a rounding of it.
+    if greater.abs_diff(less) <= 1 {
+        return Some(0.0);
     }
     let k = greater.min(less);
     let terms = ln_binomials(n, k);
@@ -215,6 +219,8 @@ pub(crate) struct PairedStat {
 pub(crate) struct Paired {
     /// Rows with the same (design, arm) in both files.
     pub(crate) pairs: usize,
+    /// The rows of the baseline and of the other file.
+    pub(crate) rows: [usize; 2],
     pub(crate) inputs: Inputs,
     /// Pairs whose row is not `ok` in the baseline only, in the other
     /// file only, in both.
@@ -385,7 +391,11 @@ fn pair(a: &ResultsFile, b: &ResultsFile, stats: &[String]) -> Result<Paired, St
     let rows = pair_rows(a, b);
     if rows.is_empty() {
         let range = |f: &ResultsFile| f.run.arm_range.map_or("no arms".to_string(), |r| r.to_string());
-        return Err(format!("they share seed, method and arm count, but no (design, arm) row: the baseline holds {}, the other {}", range(a), range(b)));
+        return Err(format!(
+            "they share seed, method and arm count, but no (design, arm) row: the baseline holds {}, the other {}",
+            range(a),
+            range(b)
+        ));
     }
     let inputs = input_names(a);
     let (ia, ib) = (columns_of(a, &inputs), columns_of(b, &inputs));
@@ -404,7 +414,10 @@ fn pair(a: &ResultsFile, b: &ResultsFile, stats: &[String]) -> Result<Paired, St
     let inputs = if identical_pairs == rows.len() {
         Inputs::Identical
     } else {
-        Inputs::SharedDraws { identical_pairs, differing: inputs.iter().zip(&differing).filter(|(_, d)| **d).map(|(n, _)| n.clone()).collect() }
+        Inputs::SharedDraws {
+            identical_pairs,
+            differing: inputs.iter().zip(&differing).filter(|(_, d)| **d).map(|(n, _)| n.clone()).collect(),
+        }
     };
     let (sa, sb) = (status(a), status(b));
     let mut not_ok = [0; 3];
@@ -448,7 +461,7 @@ fn pair(a: &ResultsFile, b: &ResultsFile, stats: &[String]) -> Result<Paired, St
             }
         })
         .collect();
-    Ok(Paired { pairs: rows.len(), inputs, not_ok, run_differences: a.run.differences(&b.run), stats })
+    Ok(Paired { pairs: rows.len(), rows: [a.rows(), b.rows()], inputs, not_ok, run_differences: a.run.differences(&b.run), stats })
 }
 
 impl Comparison {
@@ -482,8 +495,7 @@ impl Comparison {
             }
         }
         let stat_names: Vec<String> = stats.iter().map(|s| s.name.clone()).collect();
-        let pairings =
-            (1..sweeps.len()).map(|i| Pairing { file: i, outcome: pair(sweeps[0].file, sweeps[i].file, &stat_names) }).collect();
+        let pairings = (1..sweeps.len()).map(|i| Pairing { file: i, outcome: pair(sweeps[0].file, sweeps[i].file, &stat_names) }).collect();
         Ok(Comparison { files, stats, empty, not_shared, pairings })
     }
 
@@ -543,7 +555,12 @@ impl Comparison {
             );
         }
         for f in self.files.iter().filter(|f| f.missing.is_some()) {
-            let _ = writeln!(w, "> **INCOMPLETE**: {} is missing {} arms; its numbers are over the arms present only.\n", f.label, f.missing.unwrap_or(0));
+            let _ = writeln!(
+                w,
+                "> **INCOMPLETE**: {} is missing {} arms; its numbers are over the arms present only.\n",
+                f.label,
+                f.missing.unwrap_or(0)
+            );
         }
         if !self.not_shared.is_empty() {
             let _ = writeln!(w, "Columns not in every file, not compared: {}.\n", list(&self.not_shared));
@@ -581,7 +598,12 @@ impl Comparison {
                     } else {
                         format!("their run records differ in {}", list(&x.run_differences))
                     };
-                    let _ = writeln!(w, "- **{b} pairs with {a}** on {} rows; {inputs}; {changed}.", x.pairs);
+                    let of = if x.rows == [x.pairs; 2] {
+                        String::new()
+                    } else {
+                        format!(" (of {a}'s {} and {b}'s {}: only those pair)", x.rows[0], x.rows[1])
+                    };
+                    let _ = writeln!(w, "- **{b} pairs with {a}** on {} rows{of}; {inputs}; {changed}.", x.pairs);
                     let [a_only, b_only, both] = x.not_ok;
                     if a_only + b_only + both > 0 {
                         let _ = writeln!(w, "  Pairs with a row not ok: {a_only} in {a} only, {b_only} in {b} only, {both} in both.");
@@ -612,7 +634,7 @@ impl Comparison {
                         let _ = writeln!(w, "| {} | {} | {} |", f.label, x.n, v.join(" | "));
                     }
                     None => {
-                        let _ = writeln!(w, "| {} | 0 | {} |", f.label, vec!["–"; 6].join(" | "));
+                        let _ = writeln!(w, "| {} | 0 | {} |", f.label, ["–"; 6].join(" | "));
                     }
                 }
             }
@@ -623,7 +645,7 @@ impl Comparison {
                         let d: Vec<String> = va.iter().zip(&vb).map(|(x, y)| fmt_diff(y - x)).collect();
                         (format!("{:+}", b.n as i64 - a.n as i64), d.join(" | "))
                     }
-                    _ => ("–".to_string(), vec!["–"; 6].join(" | ")),
+                    _ => ("–".to_string(), ["–"; 6].join(" | ")),
                 };
                 let _ = writeln!(w, "| {} − {} | {n} | {v} |", f.label, self.files[0].label);
             }
@@ -702,6 +724,9 @@ mod tests {
         assert!((p(5, 15) - 43400.0 / 1048576.0).abs() < 1e-15);
         assert_eq!(p(5, 5), 1.0);
         assert_eq!(p(1, 0), 1.0);
+        // 2·(1 + 5 + 10)/32 is 1 exactly, shown as 1.
+        assert_eq!(sign_test_ln_p(3, 2), Some(0.0));
+        assert_eq!(fmt_p(sign_test_ln_p(3, 2)), "1");
         // Large n, computed independently with Python's exact integers
         // (2·Σ_{i≤k} C(n, i) as an int, over 2ⁿ as a Fraction, to float):
         // n = 1000, k = 450 and n = 100000, k = 49500.

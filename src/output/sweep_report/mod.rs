@@ -16,7 +16,7 @@ mod statistics;
 mod text;
 mod theorem_text;
 
-pub use model::SweepReport;
 pub(crate) use columns::is_input;
+pub use model::SweepReport;
 pub(crate) use model::THEOREM_SLACK;
 pub(crate) use text::{short, tidy};
