@@ -195,3 +195,23 @@ fn bad_input_exits_2_naming_the_file() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("sweep"), "{}", describe(&o));
     assert!(!d.join("a_compare").exists(), "a refused comparison wrote its folder");
 }
+
+#[test]
+fn an_n_link_sweep_compares_with_a_paper_arm_sweep_but_does_not_pair() {
+    let d = tmpdir("compare-kinds");
+    let (chain, paper) = (d.join("chain.arrow"), d.join("paper.arrow"));
+    ok(&run(&["sweep", "mc_puma560_box30", "--arms", "4", "--t-end", "0.02", "--check-dt", "0", "--quiet", "--out", s(&chain)]));
+    sweep("mc_robust_box50", &paper, &[]);
+    let o = run(&["compare", s(&chain), s(&paper), "--out", s(&d.join("cmp"))]);
+    ok(&o);
+    let md = String::from_utf8_lossy(&o.stdout);
+    assert!(row(&md, "| A |")[4] == "n-link (6 joints)" && row(&md, "| B |")[4] == "paper 2-link", "{md}");
+    assert!(
+        md.contains("**B does not pair with A**: they are not runs over the same arms: the arm kind (n-link (6 joints) vs paper 2-link)"),
+        "{md}"
+    );
+    // The statistics of the table are both kinds'; the n-link bounds c̄, ḡ are the n-link file's only.
+    assert!(md.contains("### `e_tail_max`") && md.contains("### `V_tail_max`"), "{md}");
+    assert!(md.contains("not compared: `c_bar`, `g_bar`"), "{md}");
+    assert!(!md.contains("## Paired differences"), "{md}");
+}
