@@ -216,6 +216,10 @@ fn a_known_margin_is_bracketed_and_its_witness_reproduces() {
     assert!(scales.contains(&1.0) && scales.contains(&upper) && scales.contains(&lower));
     ok(&rled(&["verify", s(&out)]));
     assert!(d.join("m_report").join("report.md").exists() && d.join("m_report").join("report.html").exists());
+    // Its rows are the search's, not a sample of the box: no sweep report, no rerun by row.
+    refused(&rled(&["report", s(&out), "--no-plots"]), "robustness-margin search's file");
+    refused(&rled(&["simulate", "--from", s(&out), "--arm", "0", "--out", s(&d.join("x"))]), "_witness.toml");
+    refused(&rled(&["compare", s(&out), s(&out)]), "robustness-margin search's file");
 }
 
 #[test]
@@ -300,4 +304,38 @@ fn a_files_design_table_takes_the_box_axes() {
     assert!(f64s(&out, "d_range.L1").iter().all(|w| *w == 0.2));
     std::fs::write(&file, format!("{text}\n[design.range]\nnope = [0.2]\n")).unwrap();
     refused(&rled(&args), "design.range.nope: unknown parameter");
+}
+
+/// A margin search whose backend fails part-way (as a lost GPU does) keeps
+/// what it evaluated; `--resume` replays it and finishes with the file an
+/// uninterrupted run writes, bit for bit; another spec is another search.
+#[test]
+fn an_interrupted_margin_search_resumes_to_the_same_file() {
+    let d = tmpdir("margin-resume");
+    let (whole, cut) = (d.join("whole.arrow"), d.join("cut.arrow"));
+    let args = |out: &Path, spec: &'static str, extra: &[&'static str]| {
+        let mut v: Vec<String> =
+            ["margin", "mc_robust_box50", "--spec", spec, "--tolerance", "0.1", "--out", s(out)].iter().map(|a| a.to_string()).collect();
+        v.extend(MARGIN_SHORT.iter().chain(extra).map(|a| a.to_string()));
+        v
+    };
+    let run = |args: Vec<String>, env: &[(&str, &str)]| {
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        common::rled_with(&refs, env)
+    };
+    ok(&run(args(&whole, "p_m1>=0.3", &[]), &[]));
+    let failed = run(args(&cut, "p_m1>=0.3", &[]), &[("RLED_FAULT", "batch@2")]);
+    assert_eq!(failed.status.code(), Some(1), "{}", common::describe(&failed));
+    assert!(String::from_utf8_lossy(&failed.stderr).contains("--resume continues"), "{}", common::describe(&failed));
+    assert!(!cut.exists());
+    let other = run(args(&cut, "p_m1>=0.4", &["--resume"]), &[]);
+    assert_eq!(other.status.code(), Some(2), "{}", common::describe(&other));
+    assert!(String::from_utf8_lossy(&other.stderr).contains("rled.spec"), "{}", common::describe(&other));
+    let resumed = run(args(&cut, "p_m1>=0.3", &["--resume"]), &[]);
+    ok(&resumed);
+    assert!(String::from_utf8_lossy(&resumed.stderr).contains("rows are done already"));
+    assert_eq!(std::fs::read(&whole).unwrap(), std::fs::read(&cut).unwrap(), "the resumed search wrote another file");
+    let done = run(args(&cut, "p_m1>=0.3", &["--resume"]), &[]);
+    ok(&done);
+    assert!(String::from_utf8_lossy(&done.stdout).contains("complete already"));
 }

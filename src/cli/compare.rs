@@ -19,6 +19,7 @@ fn read(path: &Path) -> Result<ResultsFile> {
     if file.run.command != RunCommand::Sweep {
         let what = match file.run.command {
             RunCommand::Worst => "a worst-case search's file (`rled worst`)",
+            RunCommand::Margin => "a robustness-margin search's file (`rled margin`)",
             RunCommand::Simulate => "a single run's trajectory (`rled simulate`)",
             RunCommand::Sweep => "",
         };

@@ -2,7 +2,7 @@
 
 use super::args::ReportArgs;
 use super::output::{error, line, print};
-use super::UsageError;
+use super::{usage, UsageError};
 use crate::montecarlo::results::ResultsFile;
 use crate::output::html;
 use crate::output::sweep_report::{SweepReport, THEOREM_SLACK};
@@ -83,6 +83,19 @@ pub(super) fn staging_folder(dir: &Path) -> Result<PathBuf> {
 
 pub(super) fn run(a: ReportArgs) -> Result<ExitCode> {
     let results = ResultsFile::read(&a.file).map_err(|e| UsageError(e.to_string()))?;
+    // A search's file is not a sample of the box: its report is the one
+    // the search wrote.
+    let search = match results.run.command {
+        crate::montecarlo::run_info::Command::Worst => Some("a worst-case search's file (`rled worst`)"),
+        crate::montecarlo::run_info::Command::Margin => Some("a robustness-margin search's file (`rled margin`)"),
+        _ => None,
+    };
+    if let Some(what) = search {
+        return usage(format!(
+            "{} is {what}: its rows are the search's, not a sample of the box; its report is the one the search wrote, in <stem>_report/ beside it",
+            a.file.display()
+        ));
+    }
     // As merge does: rows against the run record, values, sampled inputs.
     crate::montecarlo::checks::check_file(&a.file, &results).map_err(|e| UsageError(format!("{e}; refusing to report on it")))?;
     let mut report = SweepReport::from_results(&results).map_err(|e| UsageError(format!("{}: {e}", a.file.display())))?;
