@@ -292,7 +292,7 @@ pub(crate) fn next_scale(tried: &[(f64, bool)], min: f64, max: f64, tol: f64) ->
         (None, None) => Some(1f64.clamp(min, max)),
         (Some(lo), None) => (lo < max).then(|| (2.0 * lo).min(max)),
         (None, Some(hi)) => (hi > min).then(|| (hi / 2.0).max(min)),
-        (Some(lo), Some(hi)) => (hi - lo > tol * hi).then(|| 0.5 * (lo + hi)),
+        (Some(lo), Some(hi)) => (hi - lo > tol * hi).then_some(0.5 * (lo + hi)),
     }
 }
 
