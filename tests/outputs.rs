@@ -496,6 +496,7 @@ fn the_help_names_what_the_flags_take_and_where_outputs_go() {
     for p in rled::internals::DesignParam::ALL {
         assert!(sweep.contains(&format!(" {},", p.name())) || sweep.contains(&format!(" {}\n", p.name())), "{}: {sweep}", p.name());
     }
+    assert!(sweep.contains(" box_scale ") && sweep.contains(" range.<parameter> "), "{sweep}");
     assert!(sweep.contains("--allow-unconverged"), "{sweep}");
     let report = help(&["report", "--help"]);
     assert!(report.contains("<stem>_report/") && report.contains("report.html"), "{report}");

@@ -181,7 +181,7 @@ pub(super) struct GpuOptions {
 fn design_help() -> String {
     let names: Vec<&str> = crate::scenario::DesignParam::ALL.iter().map(|p| p.name()).collect();
     format!(
-        "A design sweep: run the arms under every design of these values, e.g. `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]). NAME is one of: {}; or the box's: box_scale (as --box-scale), range.<parameter> (that parameter's sampled range and design-box range nominal × [1 − w, 1 + w], e.g. range.L1=0.1,0.25)",
+        "A design sweep: run the arms under every design of these values, e.g. `--design eps_l=0.1,1,10` (repeatable; replaces the scenario's [design]). NAME is one of: {}, or the box's box_scale (as --box-scale) and range.<parameter> (that parameter's sampled range and design-box range nominal × [1 − w, 1 + w], e.g. range.L1=0.1,0.25)",
         names.join(", ")
     )
 }
