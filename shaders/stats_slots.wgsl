@@ -23,7 +23,13 @@ const S_LYAP_RATIO_MAX: u32 = 13u;
 const S_ENVELOPE_HYP_RATIO_MAX: u32 = 14u;
 const S_RATIO_L_TAIL_MAX: u32 = 15u;
 const S_RATIO_E_TAIL_MAX: u32 = 16u;
-const STATS_LEN: u32 = 17u;
+// The drive's rows (model.md §13): the kernels run the ideal loop only, so
+// far, and leave them at 0 (the host makes them NaN).
+const S_V_SAT_FRACTION: u32 = 17u;
+const S_I_SAT_FRACTION: u32 = 18u;
+const S_UE_DRIVE_ERROR_MAX: u32 = 19u;
+const S_RATIO_E_IDEAL_TAIL_MAX: u32 = 20u;
+const STATS_LEN: u32 = 21u;
 
 // What a running maximum of the window holds before its first value.
 const EMPTY: real = -1.0;

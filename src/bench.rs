@@ -345,7 +345,7 @@ pub(crate) fn flops_per_arm_step(scenario: &Scenario, steps: u64) -> OperationCo
     let c = s.controller_for(&sample.arm).map(Counted::from_f64);
     let integ = s.integration();
     let theory = s.arm_theory(&sample.arm);
-    let mut stats = StatsAccumulator::<Counted>::new(&integ, arm.params.torque_constant(), &[theory]);
+    let mut stats = StatsAccumulator::<Counted>::new(&integ, arm.params.torque_constant(), &[theory], false);
     let reset = |c: &'static std::thread::LocalKey<Cell<u64>>| c.with(|c| c.set(0));
     let read = |c: &'static std::thread::LocalKey<Cell<u64>>| c.with(|c| c.get()) as f64 / steps as f64;
     for c in [&FLOPS, &DIVISIONS, &SQUARE_ROOTS] {

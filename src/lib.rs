@@ -79,9 +79,10 @@ pub use plant::{ArmParams, State};
 /// inside the library for. Nothing here is stable or meant for users.
 #[doc(hidden)]
 pub mod internals {
-    pub use crate::control::laws::{control, monitor, tracking};
+    pub use crate::control::laws::{control, monitor, monitor_applied, tracking};
     pub use crate::control::theory::arm_theory;
     pub use crate::control::{fictitious_current_with_rate, Controller, ErrorState, Law, Signals, Tracking};
+    pub use crate::control::{Drive, VelocityEstimate};
     pub use crate::gpu::chain::{chain_kernel_source, ChainSpecialization};
     pub use crate::gpu::layout::TABLE_BYTES;
     pub use crate::gpu::shader::kernel_source;
@@ -106,7 +107,7 @@ pub mod internals {
     pub use crate::sim::stats::Class;
     pub use crate::sim::trajectory::TRAJECTORY_COLUMNS;
     pub use crate::sim::twin::{arm_on_chain, controller_on_chain};
-    pub use crate::sim::{group_width, run_group, run_scalar_f64, simulate, Arm, Integration, Observer, Step};
+    pub use crate::sim::{group_width, run_group, run_scalar_f64, simulate, Arm, DriveFlags, Integration, Observer, RunScope, Step};
     pub use crate::storage::integrity::{panics_caught, read_file, read_stream};
     pub use crate::storage::io::{read_arrow_file, read_batches, write_f64_table, ArrowFileWriter, Checkpoint};
 }

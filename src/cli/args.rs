@@ -314,6 +314,9 @@ pub(super) struct ReportArgs {
     /// Do not draw the PNG plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// A per-arm target the designs are held to, `COLUMN<=V` or `COLUMN>=V` on a statistic (e.g. 'e_tail_max<=2e-3'): the fraction of arms meeting it per design, and for a design sweep of the drive the smallest sample_hz and v_max at which every arm does.
+    #[arg(long)]
+    pub target: Option<String>,
 }
 
 #[derive(Args, Debug)]

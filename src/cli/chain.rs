@@ -141,7 +141,7 @@ pub(super) fn arm_of_sweep(
     let a = &sample.arm;
     let n = s.joints();
     let text = s
-        .single_arm_text(&sample.values, &a.disturbance, &a.e0.0[..n], &a.edot0.0[..n], &name, &header)
+        .single_arm_text(&sample.values, &a.disturbance, &a.e0.0[..n], &a.edot0.0[..n], a.stream, &name, &header)
         .map_err(|e| super::UsageError(format!("--arm {arm}: {e}")))?;
     let single = ChainScenario::parse_recorded(&text, &format!("arm {arm} of {}", path.display()), run.arm_files.as_ref())
         .map_err(|e| super::UsageError(format!("--arm {arm} cannot be run alone: {e}")))?;

@@ -230,8 +230,15 @@ fn worst_scenario(s: &ChainScenario, rows: &[ChainEvaluated], a: &WorstArgs, see
         path.display()
     );
     let n = s.joints();
-    let text =
-        s.single_arm_text(&x.values, &x.arm.disturbance, &x.arm.e0.0[..n], &x.arm.edot0.0[..n], &format!("{}_worst", s.name()), &header)?;
+    let text = s.single_arm_text(
+        &x.values,
+        &x.arm.disturbance,
+        &x.arm.e0.0[..n],
+        &x.arm.edot0.0[..n],
+        x.arm.stream,
+        &format!("{}_worst", s.name()),
+        &header,
+    )?;
     match ChainScenario::parse_recorded(&text, "the worst arm's scenario", s.arm_files()) {
         Ok(back) if back.single_arm().1 == x.arm && back.controller_for(&x.arm) == s.controller_for(&x.arm) => {
             crate::storage::io::write_atomic(path, text.as_bytes(), a.rerun.force).map_err(|e| e.to_string())

@@ -157,7 +157,7 @@ pub(super) fn run(a: MarginArgs) -> Result<ExitCode> {
     let (path, stem, witness_path) = output_paths(&a, &scenario, &spec)?;
 
     let pool = worker_pool(a.threads)?;
-    let mut runner = a.run.open(&pool)?;
+    let mut runner = a.run.open(&pool, &scenario)?;
     let mut info = RunInfo::new(Command::Margin, &scenario, runner.precision(), runner.backend(), &runner.adapter());
     info.arms = Some(2 * a.budget);
     info.seed = Some(seed);

@@ -100,6 +100,9 @@ pub(super) fn run(a: ReportArgs) -> Result<ExitCode> {
     crate::montecarlo::checks::check_file(&a.file, &results).map_err(|e| UsageError(format!("{e}; refusing to report on it")))?;
     let mut report = SweepReport::from_results(&results).map_err(|e| UsageError(format!("{}: {e}", a.file.display())))?;
     report.source = Some(a.file.display().to_string());
+    if let Some(t) = &a.target {
+        report.set_target(t).map_err(UsageError)?;
+    }
     // Beside the file: <stem>_report/report.md and its PNGs.
     let parent = a.file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let stem = a.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());

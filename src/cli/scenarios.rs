@@ -9,12 +9,14 @@ use anyhow::Result;
 use std::path::Path;
 
 /// Built-in scenarios, compiled into the binary.
-pub(super) const BUILTIN_SCENARIOS: [(&str, &str); 8] = [
+pub(super) const BUILTIN_SCENARIOS: [(&str, &str); 10] = [
     ("paper_fig1", include_str!("../../scenarios/paper_fig1.toml")),
     ("paper_fig2", include_str!("../../scenarios/paper_fig2.toml")),
     ("mc_robust_box50", include_str!("../../scenarios/mc_robust_box50.toml")),
     ("mc_corrective_box50", include_str!("../../scenarios/mc_corrective_box50.toml")),
     ("mc_design_eps", include_str!("../../scenarios/mc_design_eps.toml")),
+    ("mc_fig2_drive", include_str!("../../scenarios/mc_fig2_drive.toml")),
+    ("mc_fig2_drive_design", include_str!("../../scenarios/mc_fig2_drive_design.toml")),
     ("puma560_corrective", include_str!("../../scenarios/puma560_corrective.toml")),
     ("puma560_robust", include_str!("../../scenarios/puma560_robust.toml")),
     ("mc_puma560_box30", include_str!("../../scenarios/mc_puma560_box30.toml")),
@@ -130,9 +132,42 @@ impl super::args::BackendOptions {
         Ok(())
     }
 
-    /// Opens the backend, on `pool`'s threads, lost at the batch
-    /// `RLED_FAULT` names, if any (a test hook: [`LosesBatch`]).
-    pub(super) fn open(&self, pool: &rayon::ThreadPool) -> Result<LosesBatch<crate::backend::Runner>> {
+    /// Opens the backend for `scenario`, on `pool`'s threads, lost at the
+    /// batch `RLED_FAULT` names, if any (a test hook: [`LosesBatch`]). A
+    /// scenario with a drive (in its `[drive]` or a design's) runs on the
+    /// CPU: `--backend gpu` is refused, `auto` takes the CPU.
+    pub(super) fn open(
+        &self,
+        pool: &rayon::ThreadPool,
+        scenario: &crate::scenario::Scenario,
+    ) -> Result<LosesBatch<crate::backend::Runner>> {
+        let driven = scenario.designs().iter().any(|d| d.drive().is_some());
+        if driven {
+            match self.backend {
+                super::args::BackendArg::Gpu => {
+                    return super::usage(format!(
+                        "scenario {} has a drive ([drive] or a drive design axis): the drive runs on the CPU only so far (docs/drive.md); use --backend cpu",
+                        scenario.name()
+                    ));
+                }
+                super::args::BackendArg::Auto => {
+                    self.check_adapter()?;
+                    eprintln!(
+                        "rled: --backend auto: scenario {} has a drive, which runs on the CPU only so far: using the CPU",
+                        scenario.name()
+                    );
+                    let precision = self.precision.map(Into::into).unwrap_or(crate::sim::Precision::F64);
+                    let runner = crate::backend::Runner::Cpu(crate::montecarlo::sweep::CpuRunner::new(precision));
+                    return Ok(LosesBatch::from_env(runner, |l| GpuError::Batch {
+                        batch: l.batch,
+                        first: l.first,
+                        end: l.end,
+                        reason: "the backend was lost (injected by RLED_FAULT)".into(),
+                    }));
+                }
+                super::args::BackendArg::Cpu => {}
+            }
+        }
         self.check_adapter()?;
         let gpu = self.gpu.clone().checked()?;
         let precision = self.precision.map(Into::into);

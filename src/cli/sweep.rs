@@ -441,7 +441,7 @@ pub(super) fn run(a: SweepArgs) -> Result<ExitCode> {
     check_size(&a, &scenario, &range)?;
 
     let pool = worker_pool(a.threads)?;
-    let mut runner = a.run.open(&pool)?;
+    let mut runner = a.run.open(&pool, &scenario)?;
     let path = output_path(&a, &scenario, &runner, shard, arms, seed)?;
 
     let precision = runner.precision();

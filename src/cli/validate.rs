@@ -42,6 +42,11 @@ pub(super) fn run(a: ValidateArgs) -> Result<ExitCode> {
     }
     let mut skipped = Vec::new();
     for (name, p) in [("gpu-f32", Precision::F32), ("gpu-f64", Precision::F64)] {
+        if scenario.drive().is_some() {
+            out += &format!("{name}: SKIPPED — the scenario's [drive] runs on the CPU only so far (docs/drive.md)\n");
+            skipped.push(name);
+            continue;
+        }
         match Gpu::select(&gpu_options.selection(), p) {
             Ok(gpu) => {
                 out += &format!(
@@ -93,7 +98,8 @@ pub(super) fn run(a: ValidateArgs) -> Result<ExitCode> {
         }
     }
     if !skipped.is_empty() {
-        out += &format!("\nnot checked (no usable adapter): {}\n", skipped.join(", "));
+        let why = if scenario.drive().is_some() { "the drive runs on the CPU only" } else { "no usable adapter" };
+        out += &format!("\nnot checked ({why}): {}\n", skipped.join(", "));
     }
     print(&out)?;
     if failed {

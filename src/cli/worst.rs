@@ -396,7 +396,7 @@ pub(super) fn run(a: WorstArgs) -> Result<ExitCode> {
     let (path, stem, scenario_paths) = output_paths(&a, &scenario)?;
 
     let pool = worker_pool(a.threads)?;
-    let mut runner = a.run.open(&pool)?;
+    let mut runner = a.run.open(&pool, &scenario)?;
     let layout = ResultsLayout::for_scenario(&scenario);
     let precision = runner.precision();
     let info = run_info(&a, &scenario, &runner, seed);

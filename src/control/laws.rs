@@ -12,6 +12,7 @@
 //! `control_robust` (plain, for the RK4 stages), `corrective_terms`,
 //! `monitor`.
 
+use super::drive::Drive;
 use crate::numeric::{Dual, JointMatrix, JointVector, Real};
 use crate::plant::{ArmKind, ArmModel, JointSines, PaperArm, Reference, State};
 
@@ -129,11 +130,16 @@ pub struct Controller<T: Real, K: ArmKind = PaperArm> {
     /// (for a lane group: of any of its arms). Without one, the friction's
     /// tanh terms are skipped: a specialization that changes no result.
     pub coulomb: bool,
+    /// The drive between the law and the motor (model.md §14); None for
+    /// the ideal loop of the paper: the law at every RK4 stage, exact
+    /// measurements, no limits.
+    pub drive: Option<Drive<T, K>>,
 }
 
 impl<T: Real + PartialEq, K: ArmKind> PartialEq for Controller<T, K>
 where
     K::Params<T>: PartialEq,
+    K::V<T>: PartialEq,
 {
     fn eq(&self, o: &Self) -> bool {
         self.alpha == o.alpha
@@ -143,6 +149,7 @@ where
             && self.trajectory == o.trajectory
             && self.inv_vs == o.inv_vs
             && self.coulomb == o.coulomb
+            && self.drive == o.drive
     }
 }
 
@@ -171,6 +178,7 @@ impl<T: Real, K: ArmKind> Controller<T, K> {
             trajectory: self.trajectory,
             inv_vs: f(self.inv_vs),
             coulomb: self.coulomb,
+            drive: self.drive.map(|d| d.map(f)),
         }
     }
 
@@ -561,13 +569,22 @@ pub struct Observation<T: Real, K: ArmKind = PaperArm> {
     pub tracking: Tracking<T, K>,
     pub u_l: K::V<T>,
     pub eta: K::V<T>,
-    /// The control u_E at this instant (bit for bit [`control`]'s).
+    /// The voltage applied at this instant: [`control`]'s u_E bit for bit
+    /// in the ideal loop, the drive's held and limited output with a drive.
     pub u_e: K::V<T>,
+    /// The applied u_E minus the law's at the exact state, the drive's
+    /// error (zero in the ideal loop). It enters w_E as a voltage
+    /// disturbance: L η̇ = w_E − u_E − (u_applied − u_E) (model.md §14).
+    pub drive_error: K::V<T>,
     pub rho_l: T,
     pub rho_e: T,
     /// ‖w_L‖² and ‖w_E‖² (their ratios to ρ² need no square root).
     pub w_l_norm_squared: T,
     pub w_e_norm_squared: T,
+    /// ‖w_E + d‖², w_E without the drive's error d (`drive_error`): what
+    /// (47) would ask of ρ_E at this state with an ideal drive. Equal to
+    /// `w_e_norm_squared` in the ideal loop.
+    pub w_e_ideal_norm_squared: T,
     /// The Lyapunov function V = ½ rᵀ M(q) r + ½ ηᵀ L η with the true M and
     /// L (eq. 31); NaN for the corrective controller.
     pub lyapunov: T,
@@ -589,6 +606,11 @@ impl<T: Real, K: ArmKind> Observation<T, K> {
     pub fn ratio_e_squared(&self) -> T {
         self.w_e_norm_squared / (self.rho_e * self.rho_e)
     }
+    /// (‖w_E + d‖/ρ_E)²: the ratio with an ideal drive at this state.
+    #[inline(always)]
+    pub fn ratio_e_ideal_squared(&self) -> T {
+        self.w_e_ideal_norm_squared / (self.rho_e * self.rho_e)
+    }
     /// ‖w_L‖/ρ_L, ‖w_E‖/ρ_E.
     pub fn ratio_l(&self) -> T {
         self.w_l_norm_squared.sqrt() / self.rho_l
@@ -604,6 +626,22 @@ impl<T: Real, K: ArmKind> Observation<T, K> {
 /// step loop evaluates the law once less.
 #[inline(always)]
 pub fn monitor<T: Real, K: ArmKind>(c: &Controller<T, K>, p: &K::Params<T>, s: &Signals<T, K>, x: &ErrorState<T, K>) -> Observation<T, K> {
+    monitor_applied(c, p, s, x, None)
+}
+
+/// [`monitor`] where the drive applies `applied` instead of the law's u_E
+/// (model.md §14): `u_e` is then the applied voltage, `drive_error` its
+/// difference from the law's, and w_E carries it as a voltage disturbance,
+/// so that (47) and Theorem 3.1 are checked for the loop as it runs.
+#[inline(always)]
+pub fn monitor_applied<T: Real, K: ArmKind>(
+    c: &Controller<T, K>,
+    p: &K::Params<T>,
+    s: &Signals<T, K>,
+    x: &ErrorState<T, K>,
+    applied: Option<K::V<T>>,
+) -> Observation<T, K> {
+    let zero = K::V::<T>::zero();
     match &c.law {
         Law::Corrective { model, model_torque_disturbance, model_voltage_disturbance } => {
             // No ρ to hold w_L, w_E against, so no rate of u_L along the true motion is needed.
@@ -615,11 +653,13 @@ pub fn monitor<T: Real, K: ArmKind>(c: &Controller<T, K>, p: &K::Params<T>, s: &
                 tracking: tr,
                 u_l,
                 eta,
-                u_e,
+                u_e: applied.unwrap_or(u_e),
+                drive_error: applied.map_or(zero, |a| a - u_e),
                 rho_l: nan,
                 rho_e: nan,
                 w_l_norm_squared: nan,
                 w_e_norm_squared: nan,
+                w_e_ideal_norm_squared: nan,
                 lyapunov: nan,
                 x_norm_squared,
                 link_acceleration: None,
@@ -636,7 +676,9 @@ pub fn monitor<T: Real, K: ArmKind>(c: &Controller<T, K>, p: &K::Params<T>, s: &
             let eta = u_l - x.i;
             let (u_e, rho_e) = robust_voltage(law, c.k_e, &tr, eta);
             let w_l = model_w_l_at::<T, K>(p, smoothing, c.alpha, &tr, &at, &m, phys.qd, s.torque);
-            let w_e = electrical_term::<T, K>(p, u_l_rate, x.i, phys.qd, s.voltage, tr.r);
+            let drive_error = applied.map_or(zero, |a| a - u_e);
+            let voltage = if applied.is_some() { s.voltage - drive_error } else { s.voltage };
+            let w_e = electrical_term::<T, K>(p, u_l_rate, x.i, phys.qd, voltage, tr.r);
             let half = T::from_f64(0.5);
             let lyapunov = half * tr.r.dot(m.mul_vec(tr.r)) + half * eta.dot(p.inductance().mul_elem(eta));
             let x_norm_squared = tr.r.norm_squared() + eta.norm_squared();
@@ -644,11 +686,13 @@ pub fn monitor<T: Real, K: ArmKind>(c: &Controller<T, K>, p: &K::Params<T>, s: &
                 tracking: tr,
                 u_l,
                 eta,
-                u_e,
+                u_e: applied.unwrap_or(u_e),
+                drive_error,
                 rho_l,
                 rho_e,
                 w_l_norm_squared: w_l.norm_squared(),
                 w_e_norm_squared: w_e.norm_squared(),
+                w_e_ideal_norm_squared: if applied.is_some() { (w_e + drive_error).norm_squared() } else { w_e.norm_squared() },
                 lyapunov,
                 x_norm_squared,
                 link_acceleration: Some(qdd),

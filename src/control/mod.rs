@@ -2,10 +2,13 @@
 //! bounding condition along a trajectory (model.md §6), and the theory that
 //! predicts the ultimate bound (model.md §7).
 
+pub(crate) mod drive;
 pub(crate) mod laws;
 pub(crate) mod theory;
 
+pub use drive::{Drive, VelocityEstimate};
 pub(crate) use laws::fictitious_current;
 pub use laws::{
-    control, fictitious_current_with_rate, monitor, Controller, ErrorState, Law, Observation, RhoL, RhoLBox, RobustLaw, Signals, Tracking,
+    control, fictitious_current_with_rate, monitor, monitor_applied, Controller, ErrorState, Law, Observation, RhoL, RhoLBox, RobustLaw,
+    Signals, Tracking,
 };

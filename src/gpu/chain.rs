@@ -588,7 +588,8 @@ impl ChainGpu {
                 if status != 0 {
                     return Outcome::Diverged { step: last as u64 };
                 }
-                let mut stats = ArmStats::from_accumulated(st.stats, tail_samples, true);
+                let mut stats =
+                    ArmStats::from_accumulated(st.stats, tail_samples, integ.steps, crate::sim::RunScope { robust: true, drive: false });
                 crate::sim::hypothesis::window_results(start as u64, held as u64, pending != 0, integ.steps, integ.dt, &mut stats);
                 Outcome::Ok(stats)
             })
@@ -622,6 +623,12 @@ pub(crate) fn unsupported(s: &ChainScenario) -> Option<String> {
     if s.kind() != ControllerKind::Robust {
         return Some(format!(
             "{}: the n-link kernel runs the robust controller only so far, and this scenario's is the corrective one: use --backend cpu",
+            s.name()
+        ));
+    }
+    if s.drive().is_some() {
+        return Some(format!(
+            "{}: the scenario has a [drive], which runs on the CPU only so far (docs/drive.md): use --backend cpu",
             s.name()
         ));
     }

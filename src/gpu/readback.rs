@@ -81,7 +81,8 @@ pub(crate) fn records(b: &Batch, integ: &Integration, states: Vec<StateOut>) -> 
             design: st.design,
             sample: *sample,
             outcome: if st.status == 0 {
-                let mut stats = ArmStats::from_accumulated(st.stats, tail_samples, robust);
+                let mut stats =
+                    ArmStats::from_accumulated(st.stats, tail_samples, integ.steps, crate::sim::RunScope { robust, drive: false });
                 if robust {
                     let (start, held, pending) = st.window;
                     crate::sim::hypothesis::window_results(start, held, pending, integ.steps, integ.dt, &mut stats);

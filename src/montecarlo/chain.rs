@@ -109,7 +109,9 @@ impl<'a> ChainSampler<'a> {
         };
         let e0 = pick(self.sampling.e0, sc.e0(), DRAW_CHAIN_INITIAL);
         let edot0 = pick(self.sampling.edot0, sc.edot0(), DRAW_CHAIN_INITIAL + MAX_JOINTS as u32);
-        ChainSample::new(sc, index, values, Disturbance { torque, voltage }, &e0, &edot0)
+        let mut sample = ChainSample::new(sc, index, values, Disturbance { torque, voltage }, &e0, &edot0);
+        sample.arm.stream = (self.seed, index);
+        sample
     }
 }
 

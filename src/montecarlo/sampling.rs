@@ -9,26 +9,7 @@ use crate::plant::{ArmKind, ArmParams, Disturbance, JointSines, MAX_HARMONICS, N
 use crate::scenario::{Sampling, SamplingMethod, Scenario, SignalRanges};
 use crate::sim::Arm;
 
-/// Philox 4×32 with 10 rounds (Salmon et al., SC'11): a counter-based
-/// generator, `philox4x32(counter, key)` → four independent 32-bit words.
-pub(crate) fn philox4x32(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
-    const M0: u64 = 0xD251_1F53;
-    const M1: u64 = 0xCD9E_8D57;
-    const W0: u32 = 0x9E37_79B9;
-    const W1: u32 = 0xBB67_AE85;
-    let mut c = counter;
-    let mut k = key;
-    for round in 0..10 {
-        if round > 0 {
-            k[0] = k[0].wrapping_add(W0);
-            k[1] = k[1].wrapping_add(W1);
-        }
-        let p0 = M0 * c[0] as u64;
-        let p1 = M1 * c[2] as u64;
-        c = [(p1 >> 32) as u32 ^ c[1] ^ k[0], p1 as u32, (p0 >> 32) as u32 ^ c[3] ^ k[1], p0 as u32];
-    }
-    c
-}
+pub(crate) use crate::numeric::philox4x32;
 
 /// Streams of draws for one arm: draw `d` of arm `i` is a pure function of
 /// (seed, i, d).
@@ -179,7 +160,8 @@ impl<'a> Sampler<'a> {
         };
         let e0 = pick(self.sampling.e0, sc.e0(), DRAW_INITIAL);
         let edot0 = pick(self.sampling.edot0, sc.edot0(), DRAW_INITIAL + 2);
-        ArmSample { index, arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0), in_box: sc.design_box().contains(&params) }
+        let arm = Arm { stream: (self.seed, index), ..Arm::new(params, Disturbance { torque, voltage }, e0, edot0) };
+        ArmSample { index, arm, in_box: sc.design_box().contains(&params) }
     }
 }
 
@@ -309,7 +291,9 @@ impl<'a> SearchSpace<'a> {
         let e0 = initial(sampling.e0, sc.e0(), Target::E0);
         let edot0 = initial(sampling.edot0, sc.edot0(), Target::Edot0);
         let params = ArmParams::from_array(p);
-        ArmSample { index, arm: Arm::new(params, Disturbance { torque, voltage }, e0, edot0), in_box: sc.design_box().contains(&params) }
+        // A searched arm's noise stream: the scenario's seed and its index.
+        let arm = Arm { stream: (self.sampling.seed, index), ..Arm::new(params, Disturbance { torque, voltage }, e0, edot0) };
+        ArmSample { index, arm, in_box: sc.design_box().contains(&params) }
     }
 
     /// The value of dimension `d` in `arm`.

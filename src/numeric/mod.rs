@@ -5,12 +5,14 @@
 
 pub(crate) mod dual;
 pub(crate) mod lanes;
+mod philox;
 pub(crate) mod real;
 pub mod soft_math;
 pub(crate) mod vector;
 
 pub use dual::Dual;
 pub use lanes::{Lanes, SimdPath};
+pub(crate) use philox::philox4x32;
 pub use real::{Real, M2, V2};
 pub(crate) use vector::{build_array, map_array};
 pub use vector::{JointMatrix, JointVector, MatN, VecN};

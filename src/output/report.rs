@@ -37,6 +37,28 @@ pub(crate) fn single_run_summary(s: &Scenario, run: &SingleRun) -> String {
                 st.e_tail_max, st.edot_tail_max, st.r_tail_max, st.e_tail_rms
             );
             let _ = writeln!(out, "peak |u_E| = {:.4} V, |I| = {:.4} A, |K I| = {:.4} N·m", st.u_e_abs_max, st.i_abs_max, st.tau_abs_max);
+            if let Some(d) = s.drive() {
+                let _ = writeln!(
+                    out,
+                    "drive: {}; the bus clamped u_E at {:.2}% of the steps, the current limit cut it at {:.2}%; max |u_applied − u_E| = {:.4e} V (model.md §14)",
+                    d.describe(),
+                    100.0 * st.v_sat_fraction,
+                    100.0 * st.i_sat_fraction,
+                    st.drive_error_max
+                );
+                if s.kind() == ControllerKind::Robust
+                    && st.ratio_e_tail_max > 1.0 + crate::control::theory::THEOREM_SLACK
+                    && st.ratio_e_ideal_tail_max <= 1.0 + crate::control::theory::THEOREM_SLACK
+                {
+                    let why =
+                        if st.v_sat_fraction > 0.0 || st.i_sat_fraction > 0.0 { "saturation" } else { "measurement and sampling error" };
+                    let _ = writeln!(
+                        out,
+                        "  Theorem 3.1 does not apply to this run: the drive's error breaks (47) in steady state (max ‖w_E‖/ρ_E over the tail {:.4} with it, {:.4} without it), by {why}",
+                        st.ratio_e_tail_max, st.ratio_e_ideal_tail_max
+                    );
+                }
+            }
             if s.kind() == ControllerKind::Robust {
                 let th = &run.theory;
                 if let Some(outside) = s.true_arm_outside_box() {

@@ -44,6 +44,7 @@ struct RawChainScenario {
     initial: Option<RawInitial>,
     integration: RawIntegration,
     sampling: Option<RawChainSampling>,
+    drive: Option<super::drive::RawDrive>,
 }
 
 #[derive(Deserialize, Debug, Clone)]
@@ -195,6 +196,8 @@ pub struct ChainScenario {
     t_tail: f64,
     divergence_limit: f64,
     sampling: Option<ChainSampling>,
+    /// The drive between law and motor (`[drive]`, model.md §14).
+    drive: Option<super::DriveSpec>,
 }
 
 impl ChainScenario {
@@ -312,7 +315,15 @@ impl ChainScenario {
         let name = format!("scenario {} (command-line overrides)", self.name);
         let ck = Checker { file: &name };
         check_integration_values(&ck, self.dt, self.t_end, &mut self.t_tail, self.divergence_limit, false)?;
+        if let Some(d) = &self.drive {
+            super::validate::check_drive(&ck, d, self.dt, self.t_end)?;
+        }
         Ok(self)
+    }
+
+    /// The drive (`[drive]`), if any.
+    pub fn drive(&self) -> Option<&super::DriveSpec> {
+        self.drive.as_ref()
     }
 
     /// The true arm of the single run.
@@ -331,13 +342,15 @@ impl ChainScenario {
             e0: JointVec::from_fn(|j| entry(e0, j)),
             edot0: JointVec::from_fn(|j| entry(edot0, j)),
             inv_inductance: JointVec::from_fn(|j| 1.0 / params.motors.inductance[j]),
+            stream: (0, 0),
         }
     }
 
     /// The scenario's single arm.
     pub(crate) fn single_arm(&self) -> (ArmSpec, Arm<f64, Chain>) {
         let spec = self.true_spec();
-        let arm = self.arm_for(&spec, self.disturbance, &self.e0, &self.edot0);
+        let mut arm = self.arm_for(&spec, self.disturbance, &self.e0, &self.edot0);
+        arm.stream = self.drive.as_ref().and_then(|d| d.noise_stream).unwrap_or((0, 0));
         (spec, arm)
     }
 
@@ -396,7 +409,22 @@ impl ChainScenario {
         };
         let has_coulomb = |a: &ChainArm<f64>| (0..a.n).any(|j| a.motors.coulomb[j] != 0.0);
         let coulomb = has_coulomb(&arm.params) || matches!(&law, Law::Corrective { model, .. } if has_coulomb(model));
-        Controller { alpha: self.alpha, k_l: self.k_l, k_e: self.k_e, law, trajectory: self.trajectory, inv_vs: 1.0 / self.v_s, coulomb }
+        let drive = self.drive.as_ref().map(|d| {
+            let nominal = ChainArm::from_spec(&self.nominal);
+            let gear = JointVec::from_fn(|j| self.nominal.motors.get(j).map_or(1.0, |m| m.gear_ratio));
+            use crate::plant::ArmModel;
+            d.build::<Chain>(self.dt, nominal.resistance(), nominal.torque_constant(), gear)
+        });
+        Controller {
+            alpha: self.alpha,
+            k_l: self.k_l,
+            k_e: self.k_e,
+            law,
+            trajectory: self.trajectory,
+            inv_vs: 1.0 / self.v_s,
+            coulomb,
+            drive,
+        }
     }
 
     /// ‖x(0)‖ = ‖ė0 + αe0‖ (η(0) = 0 by construction).
@@ -456,12 +484,14 @@ impl ChainScenario {
     /// controller's ρ_L takes its disturbance bound from it. The values are
     /// written as values (`{ value = [...] }`), not as scales: for about one
     /// value in ten no scale times the nominal value gives it bit for bit.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn single_arm_text(
         &self,
         values: &ChainValues,
         disturbance: &Disturbance<f64, Chain>,
         e0: &[f64],
         edot0: &[f64],
+        stream: (u64, u64),
         name: &str,
         header: &str,
     ) -> Result<String, String> {
@@ -516,6 +546,12 @@ impl ChainScenario {
         let integration = integration.as_table_mut().ok_or("[integration] is not a table")?;
         for (key, v) in [("dt", self.dt), ("t_end", self.t_end), ("t_tail", self.t_tail)] {
             integration.insert(key.into(), v.into());
+        }
+        if self.drive.is_some() {
+            // The arm's own noise: a rerun draws what the sweep drew.
+            let drive = doc.get_mut("drive").and_then(Value::as_table_mut).ok_or("[drive] is not a table")?;
+            let int = |v: u64| i64::try_from(v).map(Value::Integer).map_err(|_| format!("the noise stream's {v} exceeds a TOML integer"));
+            drive.insert("noise_stream".into(), Value::Array(vec![int(stream.0)?, int(stream.1)?]));
         }
         let body = toml::to_string(&doc).map_err(|e| format!("cannot write the scenario: {e}"))?;
         Ok(format!("{header}{body}"))
@@ -730,6 +766,10 @@ fn from_raw(ck: &Checker, raw: RawChainScenario, source: ArmFileSource) -> Resul
         divergence_limit,
         raw.integration.t_tail.is_none(),
     )?;
+    let drive = raw.drive.as_ref().map(|d| super::validate::drive_from_raw(ck, d, nominal.links.len())).transpose()?;
+    if let Some(d) = &drive {
+        super::validate::check_drive(ck, d, raw.integration.dt, raw.integration.t_end)?;
+    }
 
     let s = ChainScenario {
         name: raw.name.clone(),
@@ -756,6 +796,7 @@ fn from_raw(ck: &Checker, raw: RawChainScenario, source: ArmFileSource) -> Resul
         t_tail,
         divergence_limit,
         sampling,
+        drive,
     };
     if s.kind() == ControllerKind::Robust {
         let b = s.rho_l_box();

@@ -330,6 +330,44 @@ keys! {
         "every parameter's range is its nominal value × [lo, hi]; a parameter's own key overrides it, for every joint \
          (`mass = [lo, hi]`) or joint by joint (`mass = [[lo, hi], …]`, one pair per joint)");
 
+    DRIVE_SAMPLE_HZ = Key::new(&["drive"], "sample_hz", Kind::Float, KeyDefault::Derived("none: the law at every RK4 stage"),
+        "the control rate: the law runs at each sample and u_E is held between samples (zero-order hold); `dt` must divide 1/sample_hz")
+        .unit("Hz").check(Check::Positive).design(&[axis("sample_hz", Check::Positive)])
+        .slot(|s| s.drive.as_ref()?.sample_hz.map(Value::from), |s, _, v| s.drive_mut().sample_hz = Some(v));
+    DRIVE_DELAY_SAMPLES = Key::new(&["drive"], "delay_samples", Kind::Integer, KeyDefault::Value("0"),
+        "the computed u_E is applied this many samples later (needs `sample_hz`)")
+        .check(Check::NonNegative).design(&[axis("delay_samples", Check::NonNegative)])
+        .slot(|s| s.drive.as_ref().map(|d| Value::from(d.delay_samples as i64)), |s, _, v| s.drive_mut().delay_samples = v);
+    DRIVE_V_MAX = Key::new(&["drive"], "v_max", Kind::Float, KeyDefault::Derived("none: no bus limit"),
+        "the applied voltage is clamped to ±v_max, per joint")
+        .unit("V").check(Check::Positive).design(&[axis("v_max", Check::Positive)])
+        .slot(|s| s.drive.as_ref()?.v_max.map(Value::from), |s, _, v| s.drive_mut().v_max = Some(v));
+    DRIVE_I_MAX = Key::new(&["drive"], "i_max", Kind::Float, KeyDefault::Derived("none: no current limit"),
+        "the current limit: where the measured \\|I_j\\| reaches it, u_E,j may only hold the current or pull it back (docs/drive.md)")
+        .unit("A").check(Check::Positive).design(&[axis("i_max", Check::Positive)])
+        .slot(|s| s.drive.as_ref()?.i_max.map(Value::from), |s, _, v| s.drive_mut().i_max = Some(v));
+    DRIVE_ENCODER_COUNTS = Key::new(&["drive"], "encoder_counts", Kind::Integer, KeyDefault::Derived("none: exact q"),
+        "encoder counts per motor revolution: the controller sees q rounded to 2π/(counts · gear ratio) (needs `sample_hz`)")
+        .check(Check::Positive).design(&[axis("encoder_counts", Check::Positive)])
+        .slot(|s| s.drive.as_ref()?.encoder_counts.map(|c| Value::from(c as i64)), |s, _, v| s.drive_mut().encoder_counts = Some(v));
+    DRIVE_GEAR_RATIO = Key::new(&["drive"], "gear_ratio", Kind::Shape("float > 0, or one per joint"),
+        KeyDefault::Derived("1 (the paper's arm), the motor table's (an n-link arm)"),
+        "motor revolutions per link revolution, for the encoder's resolution at the link");
+    DRIVE_VELOCITY = Key::new(&["drive"], "velocity", Kind::Shape("`\"exact\"`, `\"difference\"` or `\"filtered\"`"), KeyDefault::Value("\"exact\""),
+        "the controller's q̇: exact, the backward difference of the measured q over one sample, or that difference through a first-order low-pass");
+    DRIVE_VELOCITY_CUTOFF_HZ = Key::new(&["drive"], "velocity_cutoff_hz", Kind::Float, KeyDefault::Derived("required for `\"filtered\"`"),
+        "the low-pass cutoff f_c of the filtered velocity, below sample_hz/2").unit("Hz").check(Check::Positive);
+    DRIVE_CURRENT_NOISE = Key::new(&["drive"], "current_noise", Kind::Float, KeyDefault::Value("0"),
+        "standard deviation of the Gaussian noise on the measured I, drawn from the arm's own random stream (needs `sample_hz`)")
+        .unit("A").check(Check::NonNegative).design(&[axis("current_noise", Check::NonNegative)])
+        .slot(|s| s.drive.as_ref().map(|d| Value::from(d.current_noise)), |s, _, v| s.drive_mut().current_noise = v);
+    DRIVE_CURRENT_BITS = Key::new(&["drive"], "current_bits", Kind::Integer, KeyDefault::Derived("none: no ADC rounding"),
+        "bits of the current ADC: the measured I rounded to 2·current_range/2^bits and held within ±current_range (1 to 32)");
+    DRIVE_CURRENT_RANGE = Key::new(&["drive"], "current_range", Kind::Float, KeyDefault::Derived("`i_max`"),
+        "full-scale range of the current ADC").unit("A").check(Check::Positive);
+    DRIVE_NOISE_STREAM = Key::new(&["drive"], "noise_stream", Kind::Shape("`[seed, arm]`"), KeyDefault::Value("[0, 0]"),
+        "the random stream of a single run's current noise; in a sweep arm i draws from (seed, i), and a rerun of it (`simulate --from`) writes that here");
+
     GRID = Key::new(&["design"], "grid", Kind::Shape("`\"factorial\"` or `\"zip\"`"), KeyDefault::Value("\"factorial\""),
         "every combination of the lists, or the i-th value of every list together (the lists must then have equal lengths)");
 }
@@ -493,7 +531,7 @@ mod tests {
 
     #[test]
     fn the_raw_structs_read_the_keys_of_the_table() {
-        let structs: [(&str, Vec<&str>); 15] = [
+        let structs: [(&str, Vec<&str>); 16] = [
             ("", fields::<RawScenario>()),
             ("plant", fields::<RawPlant>()),
             ("design_box", fields::<RawBox>()),
@@ -509,6 +547,7 @@ mod tests {
             ("sampling.torque", fields::<RawSignalRanges>()),
             ("sampling.initial", fields::<RawInitialRanges>()),
             ("plant.nominal", fields::<RawParams>()),
+            ("drive", fields::<super::super::drive::RawDrive>()),
         ];
         for (table, read) in structs {
             let mut expected = if table == "plant.nominal" { PARAMS.iter().map(|p| p.name).collect() } else { table_names(table) };
@@ -524,6 +563,7 @@ mod tests {
                     "integration",
                     "sampling",
                     "design",
+                    "drive",
                 ]);
             }
             expected.sort_unstable();

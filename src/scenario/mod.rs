@@ -4,10 +4,12 @@
 
 pub(crate) mod arm;
 pub(crate) mod chain;
+mod drive;
 mod keys;
 mod raw;
 mod validate;
 
+pub use drive::DriveSpec;
 pub use keys::key_tables_in;
 pub use validate::ScenarioError;
 pub(crate) use validate::MAX_ARMS;
@@ -204,6 +206,18 @@ pub enum DesignParam {
     EpsE,
     /// ζE0, ζE1, ζE2 of ρ_E.
     ZetaE(usize),
+    /// The drive's control rate (model.md §14).
+    SampleHz,
+    /// The drive's delay in samples.
+    DelaySamples,
+    /// The drive's bus voltage limit.
+    VMax,
+    /// The drive's current limit.
+    IMax,
+    /// The encoders' counts per motor revolution.
+    EncoderCounts,
+    /// The current sensor's noise.
+    CurrentNoise,
     /// The box scale s: every sampled parameter range and the design box
     /// scaled by s about the nominal arm ([`Scenario::with_box_scale`]).
     BoxScale,
@@ -221,7 +235,7 @@ const RANGE_AXIS_PREFIX: &str = "range.";
 
 impl DesignParam {
     /// Every design parameter, in column order.
-    pub const ALL: [DesignParam; 8] = [
+    pub const ALL: [DesignParam; 14] = [
         DesignParam::Alpha,
         DesignParam::KL,
         DesignParam::KE,
@@ -230,6 +244,12 @@ impl DesignParam {
         DesignParam::ZetaE(0),
         DesignParam::ZetaE(1),
         DesignParam::ZetaE(2),
+        DesignParam::SampleHz,
+        DesignParam::DelaySamples,
+        DesignParam::VMax,
+        DesignParam::IMax,
+        DesignParam::EncoderCounts,
+        DesignParam::CurrentNoise,
     ];
 
     /// The axes of the box, beside the controller's [`DesignParam::ALL`]:
@@ -253,6 +273,12 @@ impl DesignParam {
             DesignParam::EpsL => (&keys::EPS_L, 0),
             DesignParam::EpsE => (&keys::EPS_E, 0),
             DesignParam::ZetaE(i) => (&keys::RHO_E, *i),
+            DesignParam::SampleHz => (&keys::DRIVE_SAMPLE_HZ, 0),
+            DesignParam::DelaySamples => (&keys::DRIVE_DELAY_SAMPLES, 0),
+            DesignParam::VMax => (&keys::DRIVE_V_MAX, 0),
+            DesignParam::IMax => (&keys::DRIVE_I_MAX, 0),
+            DesignParam::EncoderCounts => (&keys::DRIVE_ENCODER_COUNTS, 0),
+            DesignParam::CurrentNoise => (&keys::DRIVE_CURRENT_NOISE, 0),
             DesignParam::BoxScale | DesignParam::Range(_) => return None,
         })
     }
@@ -275,6 +301,11 @@ impl DesignParam {
     /// rather than the controller's gains.
     pub fn sets_box(&self) -> bool {
         self.axis().is_none()
+    }
+
+    /// Whether it sets a key of the drive (`[drive]`).
+    pub fn sets_drive(&self) -> bool {
+        self.axis().is_some_and(|(key, _)| key.tables == ["drive"])
     }
 
     /// Whether only the robust controller has it.
@@ -384,6 +415,9 @@ pub struct Scenario {
     sampling: Option<Sampling>,
     /// The designs of a design sweep (`[design]`), if any.
     design: Option<DesignGrid>,
+    /// The drive between law and motor (`[drive]`, model.md §14); None:
+    /// the paper's ideal loop.
+    drive: Option<DriveSpec>,
 }
 
 /// Command-line overrides of dt and T on a scenario's [dt, T, t_tail]
@@ -490,6 +524,15 @@ impl Scenario {
     pub fn design(&self) -> Option<&DesignGrid> {
         self.design.as_ref()
     }
+    /// The drive (`[drive]`), if any.
+    pub fn drive(&self) -> Option<&DriveSpec> {
+        self.drive.as_ref()
+    }
+    /// The drive to set a key of (a design axis), the ideal one where the
+    /// scenario has none.
+    pub(crate) fn drive_mut(&mut self) -> &mut DriveSpec {
+        self.drive.get_or_insert_with(DriveSpec::default)
+    }
 }
 
 impl Scenario {
@@ -559,6 +602,13 @@ impl Scenario {
             }
         }
         self.write_slots(&mut doc)?;
+        if self.drive.is_some() {
+            // The arm's own noise: a rerun draws what the sweep drew.
+            let drive = doc.get_mut("drive").and_then(Value::as_table_mut).ok_or("[drive] is not a table")?;
+            let stream =
+                |v: u64| i64::try_from(v).map(Value::Integer).map_err(|_| format!("the noise stream's {v} exceeds a TOML integer"));
+            drive.insert("noise_stream".into(), Value::Array(vec![stream(arm.stream.0)?, stream(arm.stream.1)?]));
+        }
         let body = toml::to_string(&doc).map_err(|e| format!("cannot write the scenario: {e}"))?;
         Ok(format!("{header}{body}"))
     }
@@ -847,12 +897,27 @@ impl Scenario {
         };
         let has_coulomb = |p: &crate::plant::ArmParams<f64>| p.fs1 != 0.0 || p.fs2 != 0.0;
         let coulomb = has_coulomb(&arm.params) || matches!(&law, Law::Corrective { model, .. } if has_coulomb(model));
-        Controller { alpha: self.alpha, k_l: self.k_l, k_e: self.k_e, law, trajectory: self.trajectory, inv_vs: 1.0 / self.v_s, coulomb }
+        let drive = self.drive.as_ref().map(|d| {
+            let n = &self.nominal;
+            d.build::<crate::plant::PaperArm>(self.dt, n.resistance(), n.torque_constant(), V2::new(1.0, 1.0))
+        });
+        Controller {
+            alpha: self.alpha,
+            k_l: self.k_l,
+            k_e: self.k_e,
+            law,
+            trajectory: self.trajectory,
+            inv_vs: 1.0 / self.v_s,
+            coulomb,
+            drive,
+        }
     }
 
-    /// The scenario's single arm (true parameters, its disturbances, initial errors).
+    /// The scenario's single arm (true parameters, its disturbances, initial
+    /// errors, and its drive's noise stream).
     pub fn single_arm(&self) -> Arm<f64> {
-        Arm::new(self.true_params, self.disturbance, self.e0, self.edot0)
+        let stream = self.drive.as_ref().and_then(|d| d.noise_stream).unwrap_or((0, 0));
+        Arm { stream, ..Arm::new(self.true_params, self.disturbance, self.e0, self.edot0) }
     }
 
     /// ‖x(0)‖ = ‖(r(0), η(0))‖ = ‖ė0 + αe0‖, since η(0) = 0 by construction.

@@ -21,6 +21,7 @@ pub(super) struct RawScenario {
     pub integration: RawIntegration,
     pub sampling: Option<RawSampling>,
     pub design: Option<RawDesign>,
+    pub drive: Option<super::drive::RawDrive>,
 }
 
 #[derive(Deserialize, Debug, Clone)]

@@ -349,6 +349,7 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
 
     let sampling = raw.sampling.as_ref().map(|rs| sampling_from_raw(ck, rs, &nominal)).transpose()?;
     let design = raw.design.as_ref().map(|d| design_from_raw(ck, d, &law)).transpose()?;
+    let drive = raw.drive.as_ref().map(|d| drive_from_raw(ck, d, 2)).transpose()?;
 
     let mut s = Scenario {
         name: raw.name.clone(),
@@ -373,6 +374,7 @@ fn from_raw(ck: &Checker, raw: RawScenario) -> Result<Scenario, ScenarioError> {
         divergence_limit: raw.integration.divergence_limit.unwrap_or_else(|| DIVERGENCE_LIMIT.default_f64()),
         sampling,
         design,
+        drive,
     };
     check_integration(&mut s, ck.file, raw.integration.t_tail.is_none())?;
     check_bounds_are_finite(ck, &s)?;
@@ -539,6 +541,9 @@ pub(super) fn check_integration(s: &mut Scenario, file: &str, default_tail: bool
     let mut tail = s.t_tail;
     check_integration_values(&ck, s.dt, s.t_end, &mut tail, s.divergence_limit, default_tail)?;
     s.t_tail = tail;
+    if let Some(d) = &s.drive {
+        check_drive(&ck, d, s.dt, s.t_end)?;
+    }
     Ok(())
 }
 
@@ -757,6 +762,24 @@ fn design_from_raw(ck: &Checker, d: &RawDesign, law: &LawSpec) -> Result<DesignG
 /// be relative to, and `corners` must vary the same parameters under every
 /// design (its arm count is their vertices).
 pub(super) fn check_design_boxes(s: &Scenario, grid: &DesignGrid, ck: &Checker, key: &str) -> Result<(), ScenarioError> {
+    // A design's drive is checked as a file's `[drive]` would be (its
+    // sample rate against dt, above all).
+    if grid.params.iter().any(|p| p.sets_drive()) {
+        for d in 0..grid.len() {
+            let ds = s.with_design(grid, d);
+            let values: Vec<String> = grid
+                .params
+                .iter()
+                .zip(&grid.designs[d])
+                .filter(|(p, _)| p.sets_drive())
+                .map(|(p, v)| format!("{} = {v}", p.name()))
+                .collect();
+            let file = format!("{} under design {d} ({})", ck.file, values.join(", "));
+            if let Some(drive) = &ds.drive {
+                check_drive(&Checker { file: &file }, drive, ds.dt, ds.t_end)?;
+            }
+        }
+    }
     if !grid.params.iter().any(|p| p.sets_box()) {
         return Ok(());
     }
@@ -783,6 +806,163 @@ pub(super) fn check_design_boxes(s: &Scenario, grid: &DesignGrid, ck: &Checker, 
                 return Err(ck.err(key, format!("{what} changes which parameters vary, and `corners` runs the vertices of the varied ones: the same arms cannot run under every design")));
             }
         }
+    }
+    Ok(())
+}
+
+// The `[drive]` table (docs/drive.md): read, then checked against dt and T.
+
+/// The most samples of delay.
+const MAX_DELAY_SAMPLES: f64 = 100_000.0;
+
+/// How far m·dt may lie from the sample period, relative: dt must divide it.
+const PERIOD_TOLERANCE: f64 = 1e-9;
+
+/// Whole, at least `min`, at most `max`.
+fn whole(ck: &Checker, key: &Key, v: f64, min: f64, max: f64) -> Result<f64, ScenarioError> {
+    ck.finite(&key.path(), v)?;
+    if v.fract() != 0.0 || v < min || v > max {
+        return Err(ck.err(&key.path(), format!("must be a whole number in [{min}, {max}], got {v}")));
+    }
+    Ok(v)
+}
+
+/// `[drive]` read and its values checked one by one; [`check_drive`]
+/// checks them together and against the integration.
+pub(super) fn drive_from_raw(ck: &Checker, raw: &super::drive::RawDrive, joints: usize) -> Result<super::DriveSpec, ScenarioError> {
+    let positive = |key: &Key, v: Option<f64>| v.map(|v| ck.positive(&key.path(), v)).transpose();
+    let gear_ratio = match &raw.gear_ratio {
+        None => None,
+        Some(super::drive::OneOrEach::One(g)) => Some(vec![ck.positive(&DRIVE_GEAR_RATIO.path(), *g)?; joints]),
+        Some(super::drive::OneOrEach::Each(list)) => {
+            if list.len() != joints {
+                return Err(
+                    ck.err(&DRIVE_GEAR_RATIO.path(), format!("must be one number or one per joint ({joints}), got {} numbers", list.len()))
+                );
+            }
+            for g in list {
+                ck.positive(&DRIVE_GEAR_RATIO.path(), *g)?;
+            }
+            Some(list.clone())
+        }
+    };
+    let velocity = match raw.velocity.as_deref() {
+        None => crate::control::VelocityEstimate::Exact,
+        Some(name) => crate::control::VelocityEstimate::from_name(name)
+            .ok_or_else(|| ck.err(&DRIVE_VELOCITY.path(), format!("must be \"exact\", \"difference\" or \"filtered\", got {name:?}")))?,
+    };
+    let noise_stream = match &raw.noise_stream {
+        None => None,
+        Some(v) if v.len() == 2 => Some((v[0], v[1])),
+        Some(v) => return Err(ck.err(&DRIVE_NOISE_STREAM.path(), format!("must be [seed, arm] (2 integers), got {} numbers", v.len()))),
+    };
+    let spec = super::DriveSpec {
+        sample_hz: positive(&DRIVE_SAMPLE_HZ, raw.sample_hz)?,
+        delay_samples: raw.delay_samples.map_or(Ok(0.0), |v| whole(ck, &DRIVE_DELAY_SAMPLES, v, 0.0, MAX_DELAY_SAMPLES))?,
+        v_max: positive(&DRIVE_V_MAX, raw.v_max)?,
+        i_max: positive(&DRIVE_I_MAX, raw.i_max)?,
+        encoder_counts: raw.encoder_counts.map(|v| whole(ck, &DRIVE_ENCODER_COUNTS, v, 1.0, 2f64.powi(40))).transpose()?,
+        gear_ratio,
+        velocity,
+        velocity_cutoff_hz: positive(&DRIVE_VELOCITY_CUTOFF_HZ, raw.velocity_cutoff_hz)?,
+        current_noise: raw.current_noise.map_or(Ok(0.0), |v| ck.non_negative(&DRIVE_CURRENT_NOISE.path(), v))?,
+        current_bits: raw.current_bits.map(|v| whole(ck, &DRIVE_CURRENT_BITS, v, 1.0, 32.0)).transpose()?,
+        current_range: positive(&DRIVE_CURRENT_RANGE, raw.current_range)?,
+        noise_stream,
+    };
+    Ok(spec)
+}
+
+/// The drive's keys checked together and against dt and T: a sample rate
+/// whose period dt divides; the effects that need samples given one; a
+/// filter with its cutoff; an ADC with its range. Also the values a design
+/// axis sets (they come as plain numbers).
+pub(super) fn check_drive(ck: &Checker, d: &super::DriveSpec, dt: f64, t_end: f64) -> Result<(), ScenarioError> {
+    let path = |k: &Key| k.path();
+    for (key, v) in
+        [(&DRIVE_SAMPLE_HZ, d.sample_hz), (&DRIVE_V_MAX, d.v_max), (&DRIVE_I_MAX, d.i_max), (&DRIVE_CURRENT_RANGE, d.current_range)]
+    {
+        if let Some(v) = v {
+            ck.positive(&path(key), v)?;
+        }
+    }
+    ck.non_negative(&path(&DRIVE_CURRENT_NOISE), d.current_noise)?;
+    whole(ck, &DRIVE_DELAY_SAMPLES, d.delay_samples, 0.0, MAX_DELAY_SAMPLES)?;
+    if let Some(c) = d.encoder_counts {
+        whole(ck, &DRIVE_ENCODER_COUNTS, c, 1.0, 2f64.powi(40))?;
+    }
+    if let Some(b) = d.current_bits {
+        whole(ck, &DRIVE_CURRENT_BITS, b, 1.0, 32.0)?;
+    }
+    match d.sample_hz {
+        Some(f) => {
+            let period = 1.0 / f;
+            let steps = period / dt;
+            let m = steps.round();
+            if m < 1.0 || ((m * dt - period) / period).abs() > PERIOD_TOLERANCE {
+                let (below, above) = (steps.floor().max(1.0), steps.ceil().max(1.0));
+                return Err(ck.err(
+                    &path(&DRIVE_SAMPLE_HZ),
+                    format!(
+                        "the RK4 step dt = {dt} s must divide the sample period 1/sample_hz = {period:e} s ({steps} steps); \
+                         take sample_hz = 1/(m·dt), for example {} Hz (m = {below}) or {} Hz (m = {above}), or change dt",
+                        1.0 / (below * dt),
+                        1.0 / (above * dt)
+                    ),
+                ));
+            }
+            let samples = (t_end / (m * dt)).ceil();
+            if d.current_noise > 0.0 && samples > u32::MAX as f64 {
+                return Err(ck.err(
+                    &path(&DRIVE_CURRENT_NOISE),
+                    format!("the run has {samples:e} samples; the noise's counter numbers at most {} of them", u32::MAX),
+                ));
+            }
+        }
+        None => {
+            let needs = [
+                (d.delay_samples > 0.0, &DRIVE_DELAY_SAMPLES),
+                (d.encoder_counts.is_some(), &DRIVE_ENCODER_COUNTS),
+                (d.velocity != crate::control::VelocityEstimate::Exact, &DRIVE_VELOCITY),
+                (d.current_noise > 0.0, &DRIVE_CURRENT_NOISE),
+                (d.current_bits.is_some(), &DRIVE_CURRENT_BITS),
+            ];
+            if let Some((_, key)) = needs.iter().find(|(given, _)| *given) {
+                return Err(ck.err(
+                    &path(key),
+                    format!(
+                        "acts at the drive's samples, and [drive] has no {}: give the control rate (without it the law runs at every RK4 stage, with only v_max and i_max)",
+                        DRIVE_SAMPLE_HZ.name
+                    ),
+                ));
+            }
+        }
+    }
+    match (d.velocity, d.velocity_cutoff_hz) {
+        (crate::control::VelocityEstimate::Filtered, None) => {
+            return Err(ck.err(&path(&DRIVE_VELOCITY_CUTOFF_HZ), "the \"filtered\" velocity needs its low-pass cutoff [Hz]"));
+        }
+        (crate::control::VelocityEstimate::Exact | crate::control::VelocityEstimate::Difference, Some(_)) => {
+            return Err(
+                ck.err(&path(&DRIVE_VELOCITY_CUTOFF_HZ), "is the cutoff of the \"filtered\" velocity; velocity is not \"filtered\"")
+            );
+        }
+        _ => {}
+    }
+    if let (Some(fc), Some(f)) = (d.velocity_cutoff_hz, d.sample_hz) {
+        if fc >= f / 2.0 {
+            return Err(
+                ck.err(&path(&DRIVE_VELOCITY_CUTOFF_HZ), format!("{fc} Hz is not below the Nyquist rate sample_hz/2 = {} Hz", f / 2.0))
+            );
+        }
+    }
+    if d.current_bits.is_some() && d.current_range.is_none() && d.i_max.is_none() {
+        return Err(
+            ck.err(&path(&DRIVE_CURRENT_RANGE), "a current ADC (current_bits) needs its full-scale range: give current_range or i_max")
+        );
+    }
+    if d.current_range.is_some() && d.current_bits.is_none() {
+        return Err(ck.err(&path(&DRIVE_CURRENT_RANGE), "is the range of the current ADC; give current_bits too"));
     }
     Ok(())
 }

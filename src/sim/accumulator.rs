@@ -5,7 +5,7 @@
 
 use super::hypothesis::HypothesisWindow;
 use super::observer::{Observer, Step};
-use super::stats::{fold, ArmStats, Decay, Fold, LaneTheory, Scope, Stats, StepContext, EMPTY, STATISTICS};
+use super::stats::{fold, ArmStats, Decay, Fold, LaneTheory, RunScope, Stats, StepContext, EMPTY, STATISTICS};
 use super::Integration;
 use crate::control::theory::Theory;
 use crate::numeric::{Lanes, Real};
@@ -18,6 +18,8 @@ pub(crate) struct StatsAccumulator<L: Lanes, K: ArmKind = PaperArm> {
     steps: u64,
     dt: f64,
     robust: bool,
+    /// Whether the arms run with a drive (its rows of the table).
+    drive: bool,
     torque_constant: K::V<L::Wide>,
     theory: LaneTheory<L::Wide>,
     /// e^{−λ t_k} of the envelope.
@@ -28,14 +30,16 @@ pub(crate) struct StatsAccumulator<L: Lanes, K: ArmKind = PaperArm> {
 
 impl<L: Lanes, K: ArmKind> StatsAccumulator<L, K> {
     /// `torque_constant`: the arms' true K; `theories`: their Theorem 3.1
-    /// constants (robust controller), None for the corrective one.
-    pub(crate) fn new(integ: &Integration, torque_constant: K::V<L::Wide>, theories: &[Option<Theory>]) -> Self {
+    /// constants (robust controller), None for the corrective one;
+    /// `drive`: whether they run with a drive.
+    pub(crate) fn new(integ: &Integration, torque_constant: K::V<L::Wide>, theories: &[Option<Theory>], drive: bool) -> Self {
         let robust = theories[0].is_some();
+        let scope = RunScope { robust, drive };
         let zero = L::Wide::zero();
         let nan = L::Wide::from_f64(f64::NAN);
         let empty = L::Wide::from_f64(EMPTY);
         let init = Stats::from_array(STATISTICS.map(|s| match (s.scope, s.fold) {
-            (Scope::Robust, _) if !robust => nan,
+            (scope_of, _) if !scope.has(scope_of) => nan,
             (_, Fold::Window) => empty,
             _ => zero,
         }));
@@ -46,6 +50,7 @@ impl<L: Lanes, K: ArmKind> StatsAccumulator<L, K> {
             steps: integ.steps,
             dt: integ.dt,
             robust,
+            drive,
             torque_constant,
             theory,
             decay: Decay::new(&theory, integ.dt),
@@ -56,7 +61,8 @@ impl<L: Lanes, K: ArmKind> StatsAccumulator<L, K> {
 
     /// Lane i's statistics (meaningful only where the lane did not diverge).
     pub(crate) fn finish(&self, lane: usize) -> ArmStats {
-        let mut stats = ArmStats::from_accumulated(self.stats.to_array().map(|v| v.lane(lane)), self.tail_samples, self.robust);
+        let scope = RunScope { robust: self.robust, drive: self.drive };
+        let mut stats = ArmStats::from_accumulated(self.stats.to_array().map(|v| v.lane(lane)), self.tail_samples, self.steps, scope);
         if self.robust {
             self.window.finish(lane, self.steps, self.dt, &mut stats);
         }
@@ -71,8 +77,15 @@ impl<L: Lanes, K: ArmKind> Observer<L, K> for StatsAccumulator<L, K> {
         if self.robust {
             self.decay.advance(step.k, L::Wide::from_f64(step.t), &theory);
         }
-        let context = StepContext { x: step.x, obs: step.obs, decay: self.decay.value, torque_constant: &torque_constant, theory: &theory };
-        fold(&mut self.stats, step.k, self.tail_start, self.robust, &context, step.alive);
+        let context = StepContext {
+            x: step.x,
+            obs: step.obs,
+            decay: self.decay.value,
+            torque_constant: &torque_constant,
+            theory: &theory,
+            drive: &step.drive,
+        };
+        fold(&mut self.stats, step.k, self.tail_start, self.robust, self.drive, &context, step.alive);
         if self.robust {
             let c = &context;
             self.window.step(

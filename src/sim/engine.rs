@@ -15,13 +15,14 @@
 //! instructions, and as plain code in [`simulate`].
 
 use super::accumulator::StatsAccumulator;
+use super::drive::{DriveFlags, DriveRun};
 use super::harmonics::{DisturbanceClock, DisturbancePhases};
 use super::observer::{Observer, Step};
-use super::rk4::{initial_state, rk4_step, signals_with, step_start_derivative, StageShifts, StepSignals};
+use super::rk4::{initial_state, rk4_step_held, signals_with, step_start_derivative, StageShifts, StepSignals};
 use super::stats::ArmStats;
 use super::{Arm, Integration, Outcome};
 use crate::control::theory::Theory;
-use crate::control::{monitor, Controller, ErrorState, Signals};
+use crate::control::{monitor_applied, Controller, ErrorState, Signals};
 #[allow(unused_imports)]
 use crate::numeric::lanes::{self, dispatch_lanes};
 use crate::numeric::{JointVector, Lanes, Real, SimdPath};
@@ -99,12 +100,21 @@ struct GroupRun<'a, L: Lanes, K: ArmKind, O> {
     diverged_at: Vec<Option<u64>>,
     /// false once every lane has diverged.
     running: bool,
+    /// The drive between law and motor (model.md §14), if the controller has one.
+    drive: Option<DriveRun<L, K>>,
 }
 
 impl<'a, L: Lanes, K: ArmKind, O: Observer<L, K>> GroupRun<'a, L, K, O> {
     /// The initial state at t = 0, its check and its observation (k = 0).
     #[inline(always)]
-    fn new(c: &'a Controller<L, K>, arm: &'a Arm<L, K>, integ: &Integration, start_reference: &Reference<f64, K>, mut observer: O) -> Self {
+    fn new(
+        c: &'a Controller<L, K>,
+        arm: &'a Arm<L, K>,
+        streams: &[(u64, u64)],
+        integ: &Integration,
+        start_reference: &Reference<f64, K>,
+        mut observer: O,
+    ) -> Self {
         let mut diverged_at = vec![None; L::WIDTH];
         let mut alive = L::Wide::one();
         let clock = DisturbanceClock::new(&arm.disturbance, integ);
@@ -115,13 +125,16 @@ impl<'a, L: Lanes, K: ArmKind, O: Observer<L, K>> GroupRun<'a, L, K, O> {
         let comp = ErrorState { e: zero, edot: zero, i: zero };
         let running = check_divergence(&x, 0, integ.divergence_limit, &mut alive, &mut diverged_at);
         let mut k1 = comp;
+        let mut drive = c.drive.map(|d| DriveRun::new(d, streams.to_vec()));
         if running {
-            let obs = monitor(c, &arm.params, &start, &x);
+            let applied = drive.as_mut().map(|d| d.at_step_end(0, c, &start, &x));
+            let obs = monitor_applied(c, &arm.params, &start, &x, applied);
             // ẋ at the step's start: from the monitoring's u_E (and q̈, where it has one).
             k1 = step_start_derivative(c, arm, &start, &x, obs.u_e, obs.link_acceleration);
-            observer.observe(&Step { k: 0, t: 0.0, x: &x, obs: &obs, alive });
+            let flags = drive.as_ref().map_or(DriveFlags::none(), DriveRun::flags);
+            observer.observe(&Step { k: 0, t: 0.0, x: &x, obs: &obs, alive, drive: flags });
         }
-        GroupRun { c, arm, observer, clock, phases, start, x, comp, k1, alive, diverged_at, running }
+        GroupRun { c, arm, observer, clock, phases, start, x, comp, k1, alive, diverged_at, running, drive }
     }
 
     /// Steps `first` … `first + table.len() − 1`, step `first + j` with the
@@ -140,22 +153,27 @@ impl<'a, L: Lanes, K: ArmKind, O: Observer<L, K>> GroupRun<'a, L, K, O> {
             let mid = signals_with(arm, t_mid, &shared.mid, &phases_mid);
             let end = signals_with(arm, t_end, &shared.end, &phases_end);
             let shifts = shared.shifts.map(L::from_f64);
-            rk4_step(c, arm, &StepSignals { start: self.start, mid, end, shifts }, dt, &mut self.x, &mut self.comp, self.k1);
+            let signals = StepSignals { start: self.start, mid, end, shifts };
+            let held = self.drive.as_ref().and_then(DriveRun::held);
+            rk4_step_held(c, arm, &signals, dt, &mut self.x, &mut self.comp, self.k1, held);
             if !check_divergence(&self.x, k + 1, integ.divergence_limit, &mut self.alive, &mut self.diverged_at) {
                 self.running = false;
                 return;
             }
-            let obs = monitor(c, &arm.params, &end, &self.x);
+            let applied = self.drive.as_mut().map(|d| d.at_step_end(k + 1, c, &end, &self.x));
+            let obs = monitor_applied(c, &arm.params, &end, &self.x, applied);
             self.k1 = step_start_derivative(c, arm, &end, &self.x, obs.u_e, obs.link_acceleration);
-            self.observer.observe(&Step { k: k + 1, t: integ.time(k + 1), x: &self.x, obs: &obs, alive: self.alive });
+            let flags = self.drive.as_ref().map_or(DriveFlags::none(), DriveRun::flags);
+            self.observer.observe(&Step { k: k + 1, t: integ.time(k + 1), x: &self.x, obs: &obs, alive: self.alive, drive: flags });
             self.start = end;
             self.phases = phases_end;
         }
     }
 }
 
-/// One lane group's controller and arm.
-type GroupOf<'a, L, K> = (&'a Controller<L, K>, &'a Arm<L, K>);
+/// One lane group's controller and arm, and each lane's random stream
+/// (seed, arm index) for its drive's noise.
+type GroupOf<'a, L, K> = (&'a Controller<L, K>, &'a Arm<L, K>, &'a [(u64, u64)]);
 
 /// Integrates lane groups over the horizon, all of them with the same
 /// trajectory, in lockstep: block by block of [`BLOCK_STEPS`] steps, each
@@ -172,7 +190,7 @@ fn run_lockstep<L: Lanes, K: ArmKind, O: Observer<L, K>>(
     let pair = trajectory.on_lanes::<L::Wide>();
     let mut reference = trajectory.reference(0.0, |v| v);
     let mut runs: Vec<GroupRun<'_, L, K, O>> =
-        groups.iter().zip(observers).map(|(&(c, arm), o)| GroupRun::new(c, arm, integ, &reference, o)).collect();
+        groups.iter().zip(observers).map(|(&(c, arm, streams), o)| GroupRun::new(c, arm, streams, integ, &reference, o)).collect();
     let mut table = Vec::with_capacity(BLOCK_STEPS as usize);
     let mut first = 0;
     while first < integ.steps && runs.iter().any(|r| r.running) {
@@ -201,7 +219,8 @@ fn run<L: Lanes, K: ArmKind, O: Observer<L, K>>(
     integ: &Integration,
     observer: &mut O,
 ) -> Vec<Option<u64>> {
-    run_lockstep(&c.trajectory, &[(c, arm)], integ, vec![observer]).remove(0).0
+    assert_eq!(L::WIDTH, 1, "a lane group runs with run_lockstep");
+    run_lockstep(&c.trajectory, &[(c, arm, &[arm.stream])], integ, vec![observer]).remove(0).0
 }
 
 /// Integrates one arm (`T` of width 1: f64, f32, or a counting type),
@@ -270,15 +289,20 @@ fn gather<S, L: Lanes, O>(items: &[&S], map: impl Fn(&S, &dyn Fn(f64) -> L) -> O
     })
 }
 
+/// A lane group as [`lane_group`] makes it: its controller and arm on
+/// lanes, each lane's random stream, its statistics.
+type LaneGroup<L, K> = (Controller<L, K>, Arm<L, K>, Vec<(u64, u64)>, StatsAccumulator<L, K>);
+
 /// One lane group of up to `L::WIDTH` arms (fewer are padded with copies of
-/// the last): its controller and arm on lanes, and its statistics.
+/// the last): its controller and arm on lanes, each lane's random stream,
+/// and its statistics.
 #[inline(always)]
 fn lane_group<L: Lanes, K: ArmKind>(
     controllers: &[Controller<f64, K>],
     arms: &[Arm<f64, K>],
     integ: &Integration,
     theories: &[Option<Theory>],
-) -> (Controller<L, K>, Arm<L, K>, StatsAccumulator<L, K>) {
+) -> LaneGroup<L, K> {
     let n = arms.len();
     assert!(n > 0 && n <= L::WIDTH && controllers.len() == n && theories.len() == n);
     let pick = |i: usize| i.min(n - 1);
@@ -294,7 +318,9 @@ fn lane_group<L: Lanes, K: ArmKind>(
     }
     let torque_constant: K::V<L::Wide> = gather(&arm_refs, |a, f| K::map(a.params.torque_constant(), f));
     let padded: Vec<Option<Theory>> = (0..L::WIDTH).map(|i| theories[pick(i)]).collect();
-    (c, arm, StatsAccumulator::<L, K>::new(integ, torque_constant, &padded))
+    let streams = arm_refs.iter().map(|a| a.stream).collect();
+    let drive = c.drive.is_some();
+    (c, arm, streams, StatsAccumulator::<L, K>::new(integ, torque_constant, &padded, drive))
 }
 
 /// Runs any number of arms with the statistics of `super::stats`, in lane
@@ -316,11 +342,11 @@ fn run_groups_body<L: Lanes, K: ArmKind>(
     let mut observers = Vec::new();
     for start in (0..arms.len()).step_by(w) {
         let end = (start + w).min(arms.len());
-        let (c, arm, stats) = lane_group::<L, K>(&controllers[start..end], &arms[start..end], integ, &theories[start..end]);
-        groups.push((c, arm));
+        let (c, arm, streams, stats) = lane_group::<L, K>(&controllers[start..end], &arms[start..end], integ, &theories[start..end]);
+        groups.push((c, arm, streams));
         observers.push(stats);
     }
-    let refs: Vec<GroupOf<'_, L, K>> = groups.iter().map(|(c, a)| (c, a)).collect();
+    let refs: Vec<GroupOf<'_, L, K>> = groups.iter().map(|(c, a, streams)| (c, a, streams.as_slice())).collect();
     let runs = run_lockstep(&controllers[0].trajectory, &refs, integ, observers);
     (0..arms.len())
         .map(|i| {

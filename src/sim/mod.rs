@@ -4,6 +4,7 @@
 
 pub(crate) mod accumulator;
 pub(crate) mod batch_dynamics;
+pub(crate) mod drive;
 pub(crate) mod engine;
 pub(crate) mod harmonics;
 pub(crate) mod hypothesis;
@@ -14,10 +15,11 @@ pub(crate) mod trajectory;
 pub(crate) mod twin;
 
 pub(crate) use accumulator::StatsAccumulator;
+pub use drive::DriveFlags;
 pub(crate) use engine::{chunk_width, run_group_f64};
 pub use engine::{group_width, run_group, run_scalar_f64, simulate, Precision};
 pub use observer::{Observer, Step};
-pub use stats::{ArmStats, STATISTICS};
+pub use stats::{ArmStats, RunScope, STATISTICS};
 
 use crate::numeric::{Real, V2};
 use crate::plant::{ArmKind, ArmModel, ArmParams, Disturbance, PaperArm};
@@ -90,6 +92,10 @@ pub struct Arm<T: Real, K: ArmKind = PaperArm> {
     /// loop multiplies where eq. 62 divides: a division costs a vector unit
     /// ~30 FMAs, measured in docs/benchmarks.md).
     pub inv_inductance: K::V<T>,
+    /// The arm's random stream (seed, arm index) in a sweep, (0, 0) for a
+    /// single run: the drive's measurement noise is drawn from it, so that
+    /// arm i's noise is a function of (seed, i) (model.md §14).
+    pub stream: (u64, u64),
 }
 
 impl<T: Real + PartialEq, K: ArmKind> PartialEq for Arm<T, K>
@@ -103,13 +109,14 @@ where
             && self.e0 == o.e0
             && self.edot0 == o.edot0
             && self.inv_inductance == o.inv_inductance
+            && self.stream == o.stream
     }
 }
 
 impl Arm<f64> {
     /// An arm from its parameters, disturbances and initial errors (1/L computed here).
     pub fn new(params: ArmParams<f64>, disturbance: Disturbance<f64>, e0: V2<f64>, edot0: V2<f64>) -> Self {
-        Arm { params, disturbance, e0, edot0, inv_inductance: V2::new(1.0 / params.L1, 1.0 / params.L2) }
+        Arm { params, disturbance, e0, edot0, inv_inductance: V2::new(1.0 / params.L1, 1.0 / params.L2), stream: (0, 0) }
     }
 }
 
@@ -122,6 +129,7 @@ impl<T: Real, K: ArmKind> Arm<T, K> {
             e0: K::map(self.e0, f),
             edot0: K::map(self.edot0, f),
             inv_inductance: K::map(self.inv_inductance, f),
+            stream: self.stream,
         }
     }
 }

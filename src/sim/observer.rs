@@ -20,6 +20,9 @@ pub struct Step<'a, L: Lanes, K: ArmKind = PaperArm> {
     /// Per lane: 1 while the arm runs, 0 once it has diverged (its values
     /// are then meaningless and must not be folded in).
     pub alive: L::Wide,
+    /// Where the drive's limits acted on the applied voltage (none in the
+    /// ideal loop).
+    pub drive: super::drive::DriveFlags<L::Wide>,
 }
 
 /// Receives every step end k = 0 … N of a run.

@@ -197,11 +197,17 @@ pub(crate) fn signals_with<T: Real, K: ArmKind>(
 }
 
 /// The closed loop as a vector field over one step: at every RK4 stage the
-/// control at (t, x), then the plant.
+/// control at (t, x), then the plant. With a drive (model.md §14), the
+/// voltage it holds over the step (`held`), or without a sample rate the
+/// law at (t, x) through its limits: one body for both loops, so that the
+/// step loop is compiled once per lane type (the branch on the drive is
+/// the same at every stage of a run).
 pub(crate) struct ClosedLoop<'a, T: Real, K: ArmKind> {
     pub controller: &'a Controller<T, K>,
     pub arm: &'a Arm<T, K>,
     pub signals: &'a StepSignals<T, K>,
+    /// The voltage a sampled drive holds over this step.
+    pub held: Option<K::V<T>>,
 }
 
 impl<T: Real, K: ArmKind> VectorField<ErrorState<T, K>> for ClosedLoop<'_, T, K> {
@@ -209,7 +215,16 @@ impl<T: Real, K: ArmKind> VectorField<ErrorState<T, K>> for ClosedLoop<'_, T, K>
     fn eval(&self, stage: Stage, x: &ErrorState<T, K>) -> ErrorState<T, K> {
         let s = self.signals.at(stage);
         let x = self.signals.shifted(stage, x);
-        closed_loop_derivative(self.controller, self.arm, s, &x, control(self.controller, s, &x))
+        let c = self.controller;
+        let u = match (self.held, &c.drive) {
+            (Some(u), _) => u,
+            (None, None) => control(c, s, &x),
+            (None, Some(d)) => {
+                let phys = x.physical(&s.reference);
+                d.limit(control(c, s, &x), phys.i, phys.qd)
+            }
+        };
+        closed_loop_derivative(c, self.arm, s, &x, u)
     }
 }
 
@@ -327,6 +342,23 @@ pub fn rk4_step<T: Real, K: ArmKind>(
     comp: &mut ErrorState<T, K>,
     k1: ErrorState<T, K>,
 ) {
-    let delta = rk4_increment(x, dt, k1, &ClosedLoop { controller: c, arm, signals });
+    rk4_step_held(c, arm, signals, dt, x, comp, k1, None)
+}
+
+/// [`rk4_step`] with the voltage a sampled drive holds over the step
+/// (None: the law at every stage, through the drive's limits if it has any).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn rk4_step_held<T: Real, K: ArmKind>(
+    c: &Controller<T, K>,
+    arm: &Arm<T, K>,
+    signals: &StepSignals<T, K>,
+    dt: T,
+    x: &mut ErrorState<T, K>,
+    comp: &mut ErrorState<T, K>,
+    k1: ErrorState<T, K>,
+    held: Option<K::V<T>>,
+) {
+    let delta = rk4_increment(x, dt, k1, &ClosedLoop { controller: c, arm, signals, held });
     compensated_add(x, comp, &delta);
 }

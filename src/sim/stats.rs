@@ -34,6 +34,9 @@ pub enum Fold {
     RunMax,
     /// max of v_k over t > 0.
     AfterStartMax,
+    /// mean of v_k over the whole run, t = 0 included: a fraction of the
+    /// time where v_k is 0 or 1.
+    RunMean,
     /// Set by the hypothesis window (`super::hypothesis`), not folded step
     /// by step from a value of its own.
     Window,
@@ -46,6 +49,11 @@ pub enum Scope {
     All,
     /// The robust controller only: it needs ρ_L, ρ_E or Theorem 3.1.
     Robust,
+    /// Runs with a drive only (model.md §14): what its limits and its
+    /// error did.
+    Drive,
+    /// The robust controller with a drive.
+    RobustDrive,
 }
 
 /// What kind of quantity a statistic is, for the tolerances of comparisons
@@ -107,6 +115,8 @@ pub(crate) struct StepContext<'a, L: Lanes, K: ArmKind = PaperArm> {
     /// The arms' true torque constants (f64), for τ = K I.
     pub torque_constant: &'a K::V<L::Wide>,
     pub theory: &'a LaneTheory<L::Wide>,
+    /// Where the drive's limits acted at this step end.
+    pub drive: &'a super::drive::DriveFlags<L::Wide>,
 }
 
 impl<L: Lanes, K: ArmKind> StepContext<'_, L, K> {
@@ -162,6 +172,27 @@ impl<L: Lanes, K: ArmKind> StepContext<'_, L, K> {
     #[inline(always)]
     pub(crate) fn lyapunov(&self) -> L::Wide {
         self.obs.lyapunov.widen()
+    }
+    /// (‖w_E + d‖/ρ_E)²: ratio_E as an ideal drive would have it here.
+    #[inline(always)]
+    pub(crate) fn ratio_e_ideal_squared(&self) -> L::Wide {
+        self.obs.ratio_e_ideal_squared().widen()
+    }
+    /// 1 where the bus clamped the applied voltage, else 0.
+    #[inline(always)]
+    pub(crate) fn voltage_saturated(&self) -> L::Wide {
+        self.drive.voltage
+    }
+    /// 1 where the current limit cut the applied voltage, else 0.
+    #[inline(always)]
+    pub(crate) fn current_saturated(&self) -> L::Wide {
+        self.drive.current
+    }
+    /// max_i |u_applied,i − u_E,i|, the drive's error against the law at
+    /// the exact state.
+    #[inline(always)]
+    pub(crate) fn drive_error_abs(&self) -> L::Wide {
+        self.obs.drive_error.abs_max().widen()
     }
     /// ‖x‖², x = (r, η).
     #[inline(always)]
@@ -277,6 +308,13 @@ macro_rules! statistics {
             }
         }
 
+        impl<W> Stats<W> {
+            /// References to the values, in table order.
+            pub(crate) fn as_refs(&self) -> [&W; STATISTICS.len()] {
+                [$(&self.$field),*]
+            }
+        }
+
         impl<W: Copy> Stats<W> {
             /// The values in table order.
             pub fn to_array(self) -> [W; STATISTICS.len()] {
@@ -291,13 +329,15 @@ macro_rules! statistics {
 
         /// Folds step end k into every statistic of the table in `stats`
         /// (the tail window starts at step `tail_start`; the robust
-        /// controller's rows only where `robust`).
+        /// controller's rows only where `robust`, the drive's where `drive`).
         #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
         pub(super) fn fold<L: Lanes, K: ArmKind>(
             stats: &mut Stats<L::Wide>,
             k: u64,
             tail_start: u64,
             robust: bool,
+            drive: bool,
             context: &StepContext<'_, L, K>,
             alive: L::Wide,
         ) {
@@ -305,16 +345,22 @@ macro_rules! statistics {
                 $($(
                     let active = match Fold::$fold {
                         Fold::TailMax | Fold::TailRms => tail,
-                        Fold::RunMax => true,
+                        Fold::RunMax | Fold::RunMean => true,
                         Fold::AfterStartMax => k > 0,
                         Fold::Window => false,
                     };
-                    if active && (Scope::$scope == Scope::All || robust) {
+                    let scoped = match Scope::$scope {
+                        Scope::All => true,
+                        Scope::Robust => robust,
+                        Scope::Drive => drive,
+                        Scope::RobustDrive => robust && drive,
+                    };
+                    if active && scoped {
                         let $s = context;
                         let value = $value;
                         let old = stats.$field;
                         // (A TailRms row's value is already the square.)
-                        let new = if Fold::$fold == Fold::TailRms { old + value } else { old.max(value) };
+                        let new = if matches!(Fold::$fold, Fold::TailRms | Fold::RunMean) { old + value } else { old.max(value) };
                         stats.$field = keep(alive, new, old);
                     }
                 )?)*
@@ -358,6 +404,19 @@ statistics! {
     ratio_l_tail_max = "ratio_L_tail_max", TailMax, Robust, Amplified, Square, |s| s.ratio_l_squared();
     /// max of ‖w_E‖/ρ_E over the tail window: whether ρ_E bounds in steady state.
     ratio_e_tail_max = "ratio_E_tail_max", TailMax, Robust, Amplified, Square, |s| s.ratio_e_squared();
+    /// The fraction of step ends at which the drive's bus clamped the
+    /// applied voltage to ±v_max (a drive only; model.md §14).
+    v_sat_fraction = "v_sat_fraction", RunMean, Drive, Window, Value, |s| s.voltage_saturated();
+    /// The fraction of step ends at which the drive's current limit cut the
+    /// applied voltage.
+    i_sat_fraction = "i_sat_fraction", RunMean, Drive, Window, Value, |s| s.current_saturated();
+    /// max over the run and joints of |u_applied − u_E| \[V\]: the drive's
+    /// error against the law at the exact state, which w_E carries.
+    drive_error_max = "uE_drive_error_max", RunMax, Drive, Peak, Value, |s| s.drive_error_abs();
+    /// max of ‖w_E + d‖/ρ_E over the tail window: `ratio_E_tail_max` with
+    /// the drive's error d taken out, whether ρ_E would bound in steady
+    /// state with an ideal drive (robust controller with a drive).
+    ratio_e_ideal_tail_max = "ratio_E_ideal_tail_max", TailMax, RobustDrive, Amplified, Square, |s| s.ratio_e_ideal_squared();
 }
 
 /// The finished statistics of one arm.
@@ -371,23 +430,47 @@ impl ArmStats {
 
     /// The finished statistics from the accumulated values (the kernel's
     /// slots): RMS folds hold Σ v², divided here by the tail's sample count,
-    /// and [`Stored::Square`] rows v², rooted here (all but the hypothesis
-    /// window's [`EMPTY`]); statistics the controller
-    /// does not have are NaN.
-    pub fn from_accumulated(values: [f64; STATISTICS.len()], tail_samples: u64, robust: bool) -> ArmStats {
+    /// mean folds Σ v, divided by the run's (`steps` + 1), and
+    /// [`Stored::Square`] rows v², rooted here (all but the hypothesis
+    /// window's [`EMPTY`]); statistics the run does not have (the robust
+    /// controller's, the drive's) are NaN.
+    pub fn from_accumulated(values: [f64; STATISTICS.len()], tail_samples: u64, steps: u64, scope: RunScope) -> ArmStats {
         let mut out = values;
         for (v, s) in out.iter_mut().zip(&STATISTICS) {
-            if s.fold == Fold::TailRms {
-                *v /= tail_samples.max(1) as f64;
+            match s.fold {
+                Fold::TailRms => *v /= tail_samples.max(1) as f64,
+                Fold::RunMean => *v /= (steps + 1) as f64,
+                _ => {}
             }
             if s.stored == Stored::Square && *v != EMPTY {
                 *v = v.sqrt();
             }
-            if s.scope == Scope::Robust && !robust {
+            if !scope.has(s.scope) {
                 *v = f64::NAN;
             }
         }
         ArmStats::from_array(out)
+    }
+}
+
+/// Which of the table's scopes a run has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunScope {
+    /// The robust controller.
+    pub robust: bool,
+    /// A drive between law and motor.
+    pub drive: bool,
+}
+
+impl RunScope {
+    /// Whether the run has the statistics of `scope`.
+    pub fn has(&self, scope: Scope) -> bool {
+        match scope {
+            Scope::All => true,
+            Scope::Robust => self.robust,
+            Scope::Drive => self.drive,
+            Scope::RobustDrive => self.robust && self.drive,
+        }
     }
 }
 

@@ -284,7 +284,7 @@ pub(crate) fn record<K: ArmKind>(
         decay: Decay::new(&LaneTheory::new(&[theory]), integ.dt),
         transient: Vec::new(),
     };
-    let stats = StatsAccumulator::<f64, K>::new(integ, torque_constant, &[theory]);
+    let stats = StatsAccumulator::<f64, K>::new(integ, torque_constant, &[theory], c.drive.is_some());
     let mut both = (stats, recording);
     let outcome = match simulate_f64(c, arm, integ, &mut both) {
         Outcome::Ok(()) => Outcome::Ok(both.0.finish(0)),

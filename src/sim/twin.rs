@@ -47,6 +47,21 @@ pub fn controller_on_chain(c: &Controller<f64>) -> Controller<f64, Chain> {
         trajectory: sines_on_chain(&c.trajectory),
         inv_vs: c.inv_vs,
         coulomb: c.coulomb,
+        drive: c.drive.map(|d| crate::control::Drive {
+            sample_steps: d.sample_steps,
+            sample_period: d.sample_period,
+            delay_samples: d.delay_samples,
+            v_max: d.v_max,
+            i_max: d.i_max,
+            resistance: padded(d.resistance, 0.0),
+            torque_constant: padded(d.torque_constant, 0.0),
+            encoder_step: padded(d.encoder_step, 0.0),
+            velocity: d.velocity,
+            filter_gain: d.filter_gain,
+            current_noise: d.current_noise,
+            current_step: d.current_step,
+            current_range: d.current_range,
+        }),
     }
 }
 
@@ -58,5 +73,6 @@ pub fn arm_on_chain(a: &Arm<f64>) -> Arm<f64, Chain> {
         e0: padded(a.e0, 0.0),
         edot0: padded(a.edot0, 0.0),
         inv_inductance: padded(a.inv_inductance, 1.0),
+        stream: a.stream,
     }
 }

@@ -112,13 +112,21 @@ impl ReportColumns {
         design_sweep: bool,
         param_names: &[String],
     ) -> Result<ReportColumns, MissingColumn> {
+        let fields: Vec<&str> = fields.into_iter().collect();
         let table = Table { batches };
         let arm = table.u64(names::ARM)?;
         let rows = arm.len();
         let scopes = Stats::from_array(STATISTICS.map(|s| s.scope));
         let mut missing = None;
         let stats = STATISTIC_COLUMNS.zip(scopes).map(|(name, scope)| {
-            table.f64_if(scope == Scope::All || robust, name, rows).unwrap_or_else(|e| {
+            // The drive's statistics where the file has them (a file
+            // written before the drive has none: it ran the ideal loop).
+            let wanted = match scope {
+                Scope::All => true,
+                Scope::Robust => robust,
+                Scope::Drive | Scope::RobustDrive => fields.contains(&name),
+            };
+            table.f64_if(wanted, name, rows).unwrap_or_else(|e| {
                 missing.get_or_insert(e);
                 Column { name: name.to_string(), values: Vec::new() }
             })
@@ -256,7 +264,7 @@ mod tests {
             [names::ARM, names::STATUS, names::IN_BOX, names::BOUNDING_HELD].contains(&name)
                 || (name == names::DESIGN && design_sweep)
                 || name.starts_with(names::PARAM_PREFIX)
-                || statistic.is_some_and(|s| s.scope == Scope::All || robust)
+                || statistic.is_some_and(|s| s.scope == Scope::All || (s.scope == Scope::Robust && robust))
                 || (theory.contains(&name) && robust)
         };
         for (robust, design_sweep) in [(true, false), (false, false), (true, true)] {

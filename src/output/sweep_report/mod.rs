@@ -5,11 +5,12 @@
 //! Data flows one way: the results file's columns (`columns.rs`, each
 //! reached through the one place that names it) → the model of the report
 //! (`model.rs`: counts, violations, correlations, design axes) → its text
-//! (`text.rs`, `theorem_text.rs`, `design_text.rs`) and its plots
+//! (`text.rs`, `theorem_text.rs`, `design_text.rs`, `drive_text.rs`) and its plots
 //! (`plots.rs`), with the statistics they share in `statistics.rs`.
 
 mod columns;
 mod design_text;
+mod drive_text;
 mod model;
 mod plots;
 mod statistics;

@@ -124,6 +124,19 @@ pub struct SweepReport {
     pub(crate) sampled: Vec<usize>,
     /// Per row: (47) held at the last step (t_hyp is finite).
     pub(crate) held_at_the_end: Vec<bool>,
+    /// Each design's drive (`[drive]`, model.md §14), None for the ideal loop.
+    pub(crate) drives: Vec<Option<crate::scenario::DriveSpec>>,
+    /// The target the designs are held to (`rled report --target`).
+    pub(crate) target: Option<Target>,
+}
+
+/// A per-arm target, `COLUMN<=V` or `COLUMN>=V` on a statistic.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Target {
+    /// As the report writes it.
+    pub(crate) text: String,
+    /// Per row: whether the arm meets it (a diverged arm does not).
+    pub(crate) within: Vec<bool>,
 }
 
 impl SweepReport {
@@ -173,6 +186,17 @@ impl SweepReport {
             columns,
             sampled: Vec::new(),
             held_at_the_end,
+            drives: (0..design_count)
+                .map(|d| match &scenario {
+                    Some(RunScenario::Paper(s)) => match &grid {
+                        Some(g) => s.with_design(g, d).drive().cloned(),
+                        None => s.drive().cloned(),
+                    },
+                    Some(RunScenario::Chain(s)) => s.drive().cloned(),
+                    None => None,
+                })
+                .collect(),
+            target: None,
         };
         report.correlate();
         Ok(report)
@@ -250,6 +274,30 @@ impl SweepReport {
     /// ratios exceed the slack, which are not a verdict.
     pub fn violations(&self) -> usize {
         self.designs.iter().map(|d| d.violations.len()).sum()
+    }
+
+    /// Sets the target of `text`, `COLUMN<=V` or `COLUMN>=V` on a
+    /// statistic; an error says what is wrong with it.
+    pub fn set_target(&mut self, text: &str) -> Result<(), String> {
+        let t = text.trim();
+        let (column, upper, limit) = match (t.split_once("<="), t.split_once(">=")) {
+            (Some((c, v)), None) => (c.trim(), true, v.trim()),
+            (None, Some((c, v))) => (c.trim(), false, v.trim()),
+            _ => return Err(format!("--target {text:?}: expected COLUMN<=VALUE or COLUMN>=VALUE, e.g. 'e_tail_max<=2e-3'")),
+        };
+        let limit: f64 = limit
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| format!("--target {text:?}: {limit:?} is not a finite number"))?;
+        let k = crate::sim::STATISTICS.iter().position(|s| s.column == column).ok_or_else(|| {
+            let names: Vec<&str> = crate::sim::STATISTICS.iter().map(|s| s.column).collect();
+            format!("--target {text:?}: {column:?} is not a statistic; one of {}", names.join(", "))
+        })?;
+        let values = &self.stats().as_refs()[k].values;
+        let within = values.iter().map(|&v| if upper { v <= limit } else { v >= limit }).collect();
+        self.target = Some(Target { text: format!("`{column} {} {}`", if upper { "≤" } else { "≥" }, limit), within });
+        Ok(())
     }
 
     /// The statistics, row by row.

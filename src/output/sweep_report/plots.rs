@@ -15,7 +15,9 @@ impl SweepReport {
     pub fn is_plot_name(name: &str) -> bool {
         const FIXED: [&str; 5] =
             ["e_ratio_histogram.png", "e_tail_vs_prediction.png", "theorem_check.png", "ratio_E_vs_e_tail.png", "spearman.png"];
-        let tradeoff = name.strip_prefix("tradeoff_").and_then(|r| r.strip_suffix("_bounds.png").or_else(|| r.strip_suffix("_cost.png")));
+        let tradeoff = name
+            .strip_prefix("tradeoff_")
+            .and_then(|r| r.strip_suffix("_bounds.png").or_else(|| r.strip_suffix("_cost.png")).or_else(|| r.strip_suffix("_drive.png")));
         FIXED.contains(&name) || tradeoff.is_some_and(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()))
     }
 
@@ -285,6 +287,56 @@ impl SweepReport {
             ];
             render(&path, 1000, 900, &cost)?;
             out.push(path);
+            if self.has_drive() {
+                // The drive's trade-off: the arms within the target, and
+                // the time the bus was saturated, per design along this axis.
+                let per_design = |value: &dyn Fn(usize) -> f64, what: &str| {
+                    groups
+                        .iter()
+                        .take(shown)
+                        .enumerate()
+                        .map(|(c, (key, ds))| {
+                            let label = if single { what.to_string() } else { format!("{what}, {key}") };
+                            Series::new(
+                                label,
+                                ds.iter().map(|&i| xs[i]).collect(),
+                                ds.iter().map(|&i| value(i)).collect(),
+                                PALETTE[c],
+                                Mark::LinePoints,
+                            )
+                        })
+                        .collect::<Vec<Series>>()
+                };
+                let mut panels = Vec::new();
+                if let Some(target) = &self.target {
+                    let within = |i: usize| {
+                        let rows = &self.designs[i].rows;
+                        100.0 * rows.iter().filter(|&&r| target.within[r]).count() as f64 / rows.len().max(1) as f64
+                    };
+                    panels.push(Panel {
+                        y_range: Some((0.0, 105.0)),
+                        log_y: false,
+                        ..panel(
+                            format!("{}: arms within {} against {name}", self.scenario, target.text.trim_matches('`')),
+                            "arms within the target [%]",
+                            per_design(&within, "within"),
+                        )
+                    });
+                }
+                let saturated = |i: usize| 100.0 * q(i, &s.v_sat_fraction, 4);
+                panels.push(Panel {
+                    y_range: Some((0.0, 105.0)),
+                    log_y: false,
+                    ..panel(
+                        format!("{}: time at the bus against {name}", self.scenario),
+                        "time at ±v_max, worst arm [%]",
+                        per_design(&saturated, "worst arm"),
+                    )
+                });
+                let path = dir.join(format!("tradeoff_{k}_drive.png"));
+                render(&path, 1000, 450 * panels.len() as u32, &panels)?;
+                out.push(path);
+            }
         }
         Ok(out)
     }

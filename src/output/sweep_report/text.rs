@@ -100,6 +100,8 @@ impl SweepReport {
         if self.designs.len() > 1 {
             self.tradeoffs(w);
         }
+        self.drive_section(w);
+        self.target_section(w);
         self.distributions(w);
         self.worst_arms(w);
         self.correlations_section(w);
