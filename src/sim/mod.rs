@@ -98,6 +98,9 @@ pub struct Arm<T: Real, K: ArmKind = PaperArm> {
     pub stream: (u64, u64),
 }
 
+/// The same physical arm: its random stream is where a drive's noise comes
+/// from, not part of the arm (a single-arm scenario without a drive has no
+/// place for it, and reads back as the same arm).
 impl<T: Real + PartialEq, K: ArmKind> PartialEq for Arm<T, K>
 where
     K::Params<T>: PartialEq,
@@ -109,7 +112,6 @@ where
             && self.e0 == o.e0
             && self.edot0 == o.edot0
             && self.inv_inductance == o.inv_inductance
-            && self.stream == o.stream
     }
 }
 
