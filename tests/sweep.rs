@@ -174,6 +174,11 @@ fn results_file_has_the_spec_columns_types_and_metadata() {
         "envelope_hyp_ratio_max",
         "ratio_L_tail_max",
         "ratio_E_tail_max",
+        // The drive's statistics (null without a drive, docs/drive.md).
+        "v_sat_fraction",
+        "i_sat_fraction",
+        "uE_drive_error_max",
+        "ratio_E_ideal_tail_max",
         "m1",
         "m2",
         "lambda1",
