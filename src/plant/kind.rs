@@ -21,6 +21,13 @@ pub trait ArmKind: Copy + Debug + PartialEq + Default + Send + Sync + 'static {
     /// Entries of a joint vector: the joint count (2), or a capacity whose
     /// entries past the arm's joint count are zero padding.
     const ENTRIES: usize;
+    /// Whether an RK4 step inlines the closed loop once per stage (three
+    /// copies of the controller and the dynamics, whose common terms at
+    /// k2 and k3 the compiler then shares: for the paper arm's closed form,
+    /// 10% fewer instructions per step) rather than once, in a loop over
+    /// the stages (the chain's RNEA and CRBA, where three copies tripled
+    /// the step loop's compile time to save 2%).
+    const INLINE_RK4_STAGES: bool;
     /// A vector over the joints.
     type V<T: Real>: JointVector<T>;
     /// A matrix over the joints.

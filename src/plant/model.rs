@@ -393,6 +393,7 @@ pub struct PaperArm;
 
 impl ArmKind for PaperArm {
     const ENTRIES: usize = 2;
+    const INLINE_RK4_STAGES: bool = true;
     type V<T: Real> = V2<T>;
     type M<T: Real> = M2<T>;
     type Each<X: Element> = [X; 2];

@@ -84,12 +84,23 @@ pub(crate) const GROUPS_PER_CHUNK: usize = 4;
 
 /// One lane group's run, resumable block by block: the state of the step
 /// loop between two steps.
+///
+/// The step loop's two halves, the RK4 step ([`GroupRun::integrate`]) and
+/// the monitoring of its end ([`GroupRun::step_end`]), each have one call
+/// site, in [`GroupRun::advance`]: the step end k = 0 goes through the same
+/// code as every other, and the RK4 stages k2…k4 are one loop
+/// (`rk4_increment`). Everything is inlined into the `#[target_feature]`
+/// function of its SIMD path, so each call site is a copy of the whole
+/// controller and plant; one copy each keeps that function, and the time
+/// LLVM takes over it, a fraction of what three stages and a second step
+/// end inlined cost.
 struct GroupRun<'a, L: Lanes, K: ArmKind, O> {
     c: &'a Controller<L, K>,
     arm: &'a Arm<L, K>,
     observer: O,
     clock: DisturbanceClock<L, K>,
-    /// The disturbances' phases and the signals at the next step's start.
+    /// The disturbances' phases and the signals at the last step end: the
+    /// next step's start.
     phases: DisturbancePhases<L, K>,
     start: Signals<L, K>,
     x: ErrorState<L, K>,
@@ -100,12 +111,16 @@ struct GroupRun<'a, L: Lanes, K: ArmKind, O> {
     diverged_at: Vec<Option<u64>>,
     /// false once every lane has diverged.
     running: bool,
+    /// Whether the step end k = 0, the initial state, is still to be
+    /// checked and observed (by the first [`GroupRun::advance`]).
+    fresh: bool,
     /// The drive between law and motor (model.md §14), if the controller has one.
     drive: Option<DriveRun<L, K>>,
 }
 
 impl<'a, L: Lanes, K: ArmKind, O: Observer<L, K>> GroupRun<'a, L, K, O> {
-    /// The initial state at t = 0, its check and its observation (k = 0).
+    /// The initial state at t = 0; its check and observation (k = 0) come
+    /// with the first [`GroupRun::advance`].
     #[inline(always)]
     fn new(
         c: &'a Controller<L, K>,
@@ -113,61 +128,87 @@ impl<'a, L: Lanes, K: ArmKind, O: Observer<L, K>> GroupRun<'a, L, K, O> {
         streams: &[(u64, u64)],
         integ: &Integration,
         start_reference: &Reference<f64, K>,
-        mut observer: O,
+        observer: O,
     ) -> Self {
-        let mut diverged_at = vec![None; L::WIDTH];
-        let mut alive = L::Wide::one();
         let clock = DisturbanceClock::new(&arm.disturbance, integ);
         let phases = clock.at_step(&arm.disturbance, 0, integ);
         let start = signals_with(arm, 0.0, start_reference, &phases);
         let x = initial_state(c, arm, &start);
         let zero = K::V::<L>::zero();
         let comp = ErrorState { e: zero, edot: zero, i: zero };
-        let running = check_divergence(&x, 0, integ.divergence_limit, &mut alive, &mut diverged_at);
-        let mut k1 = comp;
-        let mut drive = c.drive.map(|d| DriveRun::new(d, streams.to_vec()));
-        if running {
-            let applied = drive.as_mut().map(|d| d.at_step_end(0, c, &start, &x));
-            let obs = monitor_applied(c, &arm.params, &start, &x, applied);
-            // ẋ at the step's start: from the monitoring's u_E (and q̈, where it has one).
-            k1 = step_start_derivative(c, arm, &start, &x, obs.u_e, obs.link_acceleration);
-            let flags = drive.as_ref().map_or(DriveFlags::none(), DriveRun::flags);
-            observer.observe(&Step { k: 0, t: 0.0, x: &x, obs: &obs, alive, drive: flags });
+        let drive = c.drive.map(|d| DriveRun::new(d, streams.to_vec()));
+        GroupRun {
+            c,
+            arm,
+            observer,
+            clock,
+            phases,
+            start,
+            x,
+            comp,
+            k1: comp,
+            alive: L::Wide::one(),
+            diverged_at: vec![None; L::WIDTH],
+            running: true,
+            fresh: true,
+            drive,
         }
-        GroupRun { c, arm, observer, clock, phases, start, x, comp, k1, alive, diverged_at, running, drive }
     }
 
     /// Steps `first` … `first + table.len() − 1`, step `first + j` with the
-    /// shared `table[j]`.
+    /// shared `table[j]`, each followed by its step end; before them, on
+    /// the first call (`first` = 0), the step end k = 0.
     #[inline(always)]
     fn advance(&mut self, integ: &Integration, first: u64, table: &[SharedStep<K>]) {
-        let (c, arm) = (self.c, self.arm);
-        let dt = L::from_f64(integ.dt);
-        for (k, shared) in (first..).zip(table) {
+        debug_assert!(!self.fresh || first == 0, "the first block starts at step 0");
+        let from = if self.fresh { first } else { first + 1 };
+        self.fresh = false;
+        for end in from..=first + table.len() as u64 {
             if !self.running {
                 return;
             }
-            // The step's two new times (t_k's signals are the last step's end).
-            let [_, t_mid, t_end] = integ.stage_times(k);
-            let [phases_mid, phases_end] = self.clock.step(&arm.disturbance, k, &self.phases, t_end);
-            let mid = signals_with(arm, t_mid, &shared.mid, &phases_mid);
-            let end = signals_with(arm, t_end, &shared.end, &phases_end);
-            let shifts = shared.shifts.map(L::from_f64);
-            let signals = StepSignals { start: self.start, mid, end, shifts };
-            let held = self.drive.as_ref().and_then(DriveRun::held);
-            rk4_step_held(c, arm, &signals, dt, &mut self.x, &mut self.comp, self.k1, held);
-            if !check_divergence(&self.x, k + 1, integ.divergence_limit, &mut self.alive, &mut self.diverged_at) {
-                self.running = false;
-                return;
+            if end > 0 {
+                self.integrate(integ, end - 1, &table[(end - 1 - first) as usize]);
             }
-            let applied = self.drive.as_mut().map(|d| d.at_step_end(k + 1, c, &end, &self.x));
-            let obs = monitor_applied(c, &arm.params, &end, &self.x, applied);
-            self.k1 = step_start_derivative(c, arm, &end, &self.x, obs.u_e, obs.link_acceleration);
-            let flags = self.drive.as_ref().map_or(DriveFlags::none(), DriveRun::flags);
-            self.observer.observe(&Step { k: k + 1, t: integ.time(k + 1), x: &self.x, obs: &obs, alive: self.alive, drive: flags });
-            self.start = end;
-            self.phases = phases_end;
+            self.step_end(integ, end);
         }
+    }
+
+    /// RK4 step k, from the last step end to t_{k+1}, whose signals and
+    /// phases become the next step's start.
+    #[inline(always)]
+    fn integrate(&mut self, integ: &Integration, k: u64, shared: &SharedStep<K>) {
+        let (c, arm) = (self.c, self.arm);
+        // The step's two new times (t_k's signals are the last step's end).
+        let [_, t_mid, t_end] = integ.stage_times(k);
+        let [phases_mid, phases_end] = self.clock.step(&arm.disturbance, k, &self.phases, t_end);
+        let mid = signals_with(arm, t_mid, &shared.mid, &phases_mid);
+        let end = signals_with(arm, t_end, &shared.end, &phases_end);
+        let shifts = shared.shifts.map(L::from_f64);
+        let signals = StepSignals { start: self.start, mid, end, shifts };
+        let held = self.drive.as_ref().and_then(DriveRun::held);
+        rk4_step_held(c, arm, &signals, L::from_f64(integ.dt), &mut self.x, &mut self.comp, self.k1, held);
+        self.start = end;
+        self.phases = phases_end;
+    }
+
+    /// Step end k at t_k (the signals in `self.start`): the divergence
+    /// check, the drive's sample, the monitoring, ẋ for the next step's k1,
+    /// and the observer.
+    #[inline(always)]
+    fn step_end(&mut self, integ: &Integration, k: u64) {
+        let (c, arm) = (self.c, self.arm);
+        if !check_divergence(&self.x, k, integ.divergence_limit, &mut self.alive, &mut self.diverged_at) {
+            self.running = false;
+            return;
+        }
+        let end = &self.start;
+        let applied = self.drive.as_mut().map(|d| d.at_step_end(k, c, end, &self.x));
+        let obs = monitor_applied(c, &arm.params, end, &self.x, applied);
+        // ẋ at the next step's start: from the monitoring's u_E (and q̈, where it has one).
+        self.k1 = step_start_derivative(c, arm, end, &self.x, obs.u_e, obs.link_acceleration);
+        let flags = self.drive.as_ref().map_or(DriveFlags::none(), DriveRun::flags);
+        self.observer.observe(&Step { k, t: integ.time(k), x: &self.x, obs: &obs, alive: self.alive, drive: flags });
     }
 }
 
@@ -193,7 +234,9 @@ fn run_lockstep<L: Lanes, K: ArmKind, O: Observer<L, K>>(
         groups.iter().zip(observers).map(|(&(c, arm, streams), o)| GroupRun::new(c, arm, streams, integ, &reference, o)).collect();
     let mut table = Vec::with_capacity(BLOCK_STEPS as usize);
     let mut first = 0;
-    while first < integ.steps && runs.iter().any(|r| r.running) {
+    // At least one block, if an empty one: the step end k = 0 is observed
+    // in the first (a horizon of no steps has only that).
+    loop {
         let last = (first + BLOCK_STEPS).min(integ.steps);
         table.clear();
         for k in first..last {
@@ -206,6 +249,9 @@ fn run_lockstep<L: Lanes, K: ArmKind, O: Observer<L, K>>(
             run.advance(integ, first, &table);
         }
         first = last;
+        if first >= integ.steps || !runs.iter().any(|r| r.running) {
+            break;
+        }
     }
     runs.into_iter().map(|r| (r.diverged_at, r.observer)).collect()
 }
@@ -436,6 +482,12 @@ pub fn run_group<K: ArmKind>(
 ) -> Vec<Outcome<ArmStats>> {
     assert!(arms.len() <= chunk_width(precision, path));
     let (c, a, th) = (controllers, arms, theories);
+    #[cfg(test)]
+    return match precision {
+        Precision::F64 => run_group_f64(path, c, a, integ, th),
+        Precision::F32 => run_scalar_in_unit_tests::<f32, K>(c, a, integ, th),
+    };
+    #[cfg(not(test))]
     match precision {
         Precision::F64 => run_group_f64(path, c, a, integ, th),
         // The model and controller rounded to f32, the statistics in f64.
@@ -461,10 +513,45 @@ pub(crate) fn run_group_f64<K: ArmKind>(
 ) -> Vec<Outcome<ArmStats>> {
     assert!(arms.len() <= chunk_width(Precision::F64, path));
     let (c, a, th) = (controllers, arms, theories);
+    #[cfg(test)]
+    return run_scalar_in_unit_tests::<f64, K>(c, a, integ, th);
+    #[cfg(not(test))]
     dispatch_lanes!(
         path,
         [lanes::F64x8, lanes::F64x4, lanes::F64x2, f64],
         <K: ArmKind> (c: &[Controller<f64, K>], a: &[Arm<f64, K>], integ: &Integration, th: &[Option<Theory>]) -> Vec<Outcome<ArmStats>>,
         run_groups_body
     )
+}
+
+/// The step loop as the library's own unit tests compile it: on the scalar
+/// path alone (with hardware FMA where the CPU has it; the same bits), for
+/// every `path` asked for. Those tests check the model, the controllers and
+/// the statistics; the lanes are checked against the scalar path, bit for
+/// bit, by `tests/lanes.rs` and the fingerprints on every path, which link
+/// the library as users build it. One instantiation of the step loop per
+/// precision and arm kind instead of five (AVX-512, AVX2, NEON and the two
+/// scalar ones) is most of the test build's time.
+#[cfg(test)]
+fn run_scalar_in_unit_tests<L: Lanes, K: ArmKind>(
+    c: &[Controller<f64, K>],
+    a: &[Arm<f64, K>],
+    integ: &Integration,
+    th: &[Option<Theory>],
+) -> Vec<Outcome<ArmStats>> {
+    #[cfg_attr(target_arch = "x86_64", target_feature(enable = "fma"))]
+    fn fused<L: Lanes, K: ArmKind>(
+        c: &[Controller<f64, K>],
+        a: &[Arm<f64, K>],
+        integ: &Integration,
+        th: &[Option<Theory>],
+    ) -> Vec<Outcome<ArmStats>> {
+        run_groups_body::<L, K>(c, a, integ, th)
+    }
+    if lanes::has_fma() {
+        // SAFETY: the CPU has FMA, checked on the line above.
+        #[allow(unused_unsafe)]
+        return unsafe { fused::<L, K>(c, a, integ, th) };
+    }
+    run_groups_body::<L, K>(c, a, integ, th)
 }

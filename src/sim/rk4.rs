@@ -25,6 +25,9 @@ pub enum Stage {
 
 /// A vector field to integrate, evaluated at a stage of the current step.
 pub(crate) trait VectorField<X> {
+    /// Whether [`rk4_increment`] writes its three evaluations out one
+    /// after another ([`ArmKind::INLINE_RK4_STAGES`]) rather than in a loop.
+    const INLINE_STAGES: bool = true;
     fn eval(&self, stage: Stage, x: &X) -> X;
 }
 
@@ -211,6 +214,7 @@ pub(crate) struct ClosedLoop<'a, T: Real, K: ArmKind> {
 }
 
 impl<T: Real, K: ArmKind> VectorField<ErrorState<T, K>> for ClosedLoop<'_, T, K> {
+    const INLINE_STAGES: bool = K::INLINE_RK4_STAGES;
     #[inline(always)]
     fn eval(&self, stage: Stage, x: &ErrorState<T, K>) -> ErrorState<T, K> {
         let s = self.signals.at(stage);
@@ -291,12 +295,23 @@ pub fn step_start_derivative<T: Real, K: ArmKind>(
 /// field `f`; `k1` is f at the start, which the caller may already have
 /// (model.md §8).
 #[inline(always)]
-pub(crate) fn rk4_increment<T: Real, X: OdeState<T>>(x: &X, dt: T, k1: X, f: &impl VectorField<X>) -> X {
+pub(crate) fn rk4_increment<T: Real, X: OdeState<T>, F: VectorField<X>>(x: &X, dt: T, k1: X, f: &F) -> X {
     let half = dt * T::from_f64(0.5);
-    let k2 = f.eval(Stage::K2, &x.axpy(half, &k1));
-    let k3 = f.eval(Stage::K3, &x.axpy(half, &k2));
-    let k4 = f.eval(Stage::K4, &x.axpy(dt, &k3));
-    X::rk4_combine([&k1, &k2, &k3, &k4], dt / T::from_f64(6.0))
+    if F::INLINE_STAGES {
+        let k2 = f.eval(Stage::K2, &x.axpy(half, &k1));
+        let k3 = f.eval(Stage::K3, &x.axpy(half, &k2));
+        let k4 = f.eval(Stage::K4, &x.axpy(dt, &k3));
+        return X::rk4_combine([&k1, &k2, &k3, &k4], dt / T::from_f64(6.0));
+    }
+    // k2, k3, k4 from one call site in a loop: `f` is inlined whole (the
+    // controller and the plant), and three copies of a chain's made the
+    // step loop's functions three times the size LLVM must optimize. The
+    // same operations in the same order: the same bits.
+    let mut k = [k1; 4];
+    for (j, (stage, h)) in [(Stage::K2, half), (Stage::K3, half), (Stage::K4, dt)].into_iter().enumerate() {
+        k[j + 1] = f.eval(stage, &x.axpy(h, &k[j]));
+    }
+    X::rk4_combine([&k[0], &k[1], &k[2], &k[3]], dt / T::from_f64(6.0))
 }
 
 /// One plain RK4 step of ẋ = f(t, x) from (t, x): x + Δ.

@@ -13,6 +13,7 @@ pub struct Chain;
 
 impl ArmKind for Chain {
     const ENTRIES: usize = MAX_JOINTS;
+    const INLINE_RK4_STAGES: bool = false;
     type V<T: Real> = VecN<T, MAX_JOINTS>;
     type M<T: Real> = MatN<T, MAX_JOINTS>;
     type Each<X: Element> = [X; MAX_JOINTS];
