@@ -898,11 +898,16 @@ pub(crate) fn has_fma() -> bool {
     false
 }
 
+// The f32 lane types serve the step loop only, which the library's unit
+// tests compile on the scalar path alone (`sim::engine`).
 #[cfg(target_arch = "x86_64")]
+#[cfg_attr(test, allow(unused_imports))]
 pub(crate) use avx2::{F32x8, F64x4};
 #[cfg(target_arch = "x86_64")]
+#[cfg_attr(test, allow(unused_imports))]
 pub(crate) use avx512::{F32x16, F64x8};
 #[cfg(target_arch = "aarch64")]
+#[cfg_attr(test, allow(unused_imports))]
 pub(crate) use neon::{F32x4, F64x2};
 
 /// Checks every operation of the wide lane types of `path` against the
