@@ -45,14 +45,7 @@ struct MarginJournal<'a> {
 
 impl Journal for MarginJournal<'_> {
     fn replay(&mut self, scenario: &Scenario, samples: &[ArmSample]) -> Result<Option<Vec<ArmRecord>>, String> {
-        match self.store.stored.front() {
-            None => Ok(None),
-            Some(b) => self
-                .layout
-                .records_from_batch(b, scenario, samples)
-                .map(Some)
-                .map_err(|e| self.store.damaged(&format!("does not read back ({e})"))),
-        }
+        self.store.replay(self.layout, scenario, samples)
     }
 
     fn commit(&mut self, rows: &[Evaluated]) -> Result<(), String> {

@@ -107,6 +107,22 @@ impl SearchStore {
         RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| format!("building a results batch: {e}"))
     }
 
+    /// The next stored batch's records, read back under `layout` (None
+    /// where the earlier run stored no more): what a [`Journal`] replays.
+    pub(super) fn replay(
+        &self,
+        layout: &ResultsLayout,
+        scenario: &Scenario,
+        samples: &[ArmSample],
+    ) -> Result<Option<Vec<ArmRecord>>, String> {
+        match self.stored.front() {
+            None => Ok(None),
+            Some(b) => {
+                layout.records_from_batch(b, scenario, samples).map(Some).map_err(|e| self.damaged(&format!("does not read back ({e})")))
+            }
+        }
+    }
+
     pub(super) fn damaged(&self, why: &str) -> String {
         format!(
             "{}: stored batch {} {why}: it is damaged or from another version of rled; pass --force to start over",
@@ -172,14 +188,7 @@ struct FileJournal<'a> {
 
 impl Journal for FileJournal<'_> {
     fn replay(&mut self, scenario: &Scenario, samples: &[ArmSample]) -> Result<Option<Vec<ArmRecord>>, String> {
-        match self.store.stored.front() {
-            None => Ok(None),
-            Some(b) => self
-                .layout
-                .records_from_batch(b, scenario, samples)
-                .map(Some)
-                .map_err(|e| self.store.damaged(&format!("does not read back ({e})"))),
-        }
+        self.store.replay(self.layout, scenario, samples)
     }
 
     fn commit(&mut self, rows: &[Evaluated]) -> Result<(), String> {
