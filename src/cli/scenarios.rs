@@ -65,8 +65,9 @@ impl Horizon {
         self.scaled(load(scenario)?)?.with_overrides(self.dt, self.t_end).map_err(|e| super::UsageError(e.to_string()).into())
     }
 
-    /// `scenario` with `--box-scale`, if given (before any other override:
-    /// it starts from the scenario's text).
+    /// `scenario` with `--box-scale`, if given ([`Scenario::with_box_scale`]
+    /// writes the gains and integration settings as resolved, so that the
+    /// overrides applied after it, and any before, are kept).
     pub(super) fn scaled(&self, scenario: Scenario) -> Result<Scenario> {
         check_positive("--box-scale", self.box_scale)?;
         match self.box_scale {
