@@ -362,7 +362,14 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend, plotters::coord::
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|e| e.to_string())?;
     let fx = axis_label(panel.log_x, x0, x1);
-    let fy = axis_label(panel.log_y, y0, y1);
+    let fy_all = axis_label(panel.log_y, y0, y1);
+    // A fixed range (a percentage) is labelled within it only: above it is
+    // the legend's room, not more of the scale.
+    let label_top = panel.y_range.map_or(f64::INFINITY, |(lo, hi)| {
+        let top = transform(hi, panel.log_y).unwrap_or(hi);
+        top + 1e-9 * (top - transform(lo, panel.log_y).unwrap_or(lo)).abs()
+    });
+    let fy = |v: &f64| if *v > label_top { String::new() } else { fy_all(v) };
     chart
         .configure_mesh()
         .x_desc(&panel.x_label)

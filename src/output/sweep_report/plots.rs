@@ -314,7 +314,7 @@ impl SweepReport {
                         100.0 * rows.iter().filter(|&&r| target.within[r]).count() as f64 / rows.len().max(1) as f64
                     };
                     panels.push(Panel {
-                        y_range: Some((0.0, 105.0)),
+                        y_range: Some((0.0, 100.0)),
                         log_y: false,
                         ..panel(
                             format!("{}: arms within {} against {name}", self.scenario, target.text.trim_matches('`')),
@@ -323,14 +323,17 @@ impl SweepReport {
                         )
                     });
                 }
-                let saturated = |i: usize| 100.0 * q(i, &s.v_sat_fraction, 4);
+                // The median arm: the worst of tens of arms sits at the bus
+                // from the first sample on wherever the bus is below the
+                // law's first peak, and its line says nothing.
+                let saturated = |i: usize| 100.0 * q(i, &s.v_sat_fraction, 1);
                 panels.push(Panel {
-                    y_range: Some((0.0, 105.0)),
+                    y_range: Some((0.0, 100.0)),
                     log_y: false,
                     ..panel(
                         format!("{}: time at the bus against {name}", self.scenario),
-                        "time at ±v_max, worst arm [%]",
-                        per_design(&saturated, "worst arm"),
+                        "time at ±v_max, median arm [%]",
+                        per_design(&saturated, "median arm"),
                     )
                 });
                 let path = dir.join(format!("tradeoff_{k}_drive.png"));
