@@ -180,6 +180,34 @@ fn a_urdf_arm_beside_its_scenario_runs() {
     assert!(text(&out).contains("Theorem 2.1 (exact model)"), "{}", text(&out));
 }
 
+/// A fault in the motor table is reported under `arm.motors`, with the
+/// table's path, whether the scenario names the table or it lies beside
+/// the URDF; a fault in the URDF under `arm.urdf`.
+#[test]
+fn a_bad_motor_table_is_named_as_the_motors_not_the_urdf() {
+    let dir = temp("motors-key");
+    std::fs::copy(repo().join("arms/puma560_3axis.urdf"), dir.join("arm.urdf")).unwrap();
+    let motors = std::fs::read_to_string(repo().join("arms/puma560_3axis.motors.toml")).unwrap();
+    // Two motors for three joints.
+    let two = motors.rsplit_once("[[motor]]").unwrap().0.to_string();
+    std::fs::write(dir.join("arm.motors.toml"), &two).unwrap();
+    std::fs::write(dir.join("named.motors.toml"), &two).unwrap();
+    let body = "[controller]\nkind = \"corrective\"\nalpha = 5.0\nk_l = 20.0\nk_e = 20.0\n[trajectory]\njoint1 = [{ amp = 0.5, freq = 1.0 }]\njoint2 = [{ amp = 0.5, freq = 1.0 }]\njoint3 = [{ amp = 0.5, freq = 1.0 }]\n[integration]\ndt = 1e-4\nt_end = 0.5\n";
+    for (arm, table) in
+        [("urdf = \"arm.urdf\"", "arm.motors.toml"), ("urdf = \"arm.urdf\"\nmotors = \"named.motors.toml\"", "named.motors.toml")]
+    {
+        let path = dir.join("s.toml");
+        std::fs::write(&path, format!("name = \"three\"\n[arm]\n{arm}\n{body}")).unwrap();
+        let e = ChainScenario::load(&path).expect_err("two motors for three joints").to_string();
+        assert!(e.contains("arm.motors:") && !e.contains("arm.urdf:") && e.contains(table), "{e}");
+    }
+    std::fs::write(dir.join("arm.motors.toml"), &motors).unwrap();
+    std::fs::write(dir.join("arm.urdf"), "<robot name=\"x\"><link name=\"a\">").unwrap();
+    std::fs::write(dir.join("s.toml"), format!("name = \"three\"\n[arm]\nurdf = \"arm.urdf\"\n{body}")).unwrap();
+    let e = ChainScenario::load(&dir.join("s.toml")).expect_err("malformed URDF").to_string();
+    assert!(e.contains("arm.urdf:"), "{e}");
+}
+
 /// Each class of bad input in an n-link scenario gets its own message,
 /// naming the key.
 #[test]
@@ -642,6 +670,9 @@ fn an_n_link_slurm_job_carries_its_arm_files() {
     }
     let merge = bash(&in_job("-merge.sbatch"), None);
     assert!(merge.status.success(), "{}", text(&merge));
+    // The merge job runs again after a success (it makes the file anew).
+    let again = bash(&in_job("-merge.sbatch"), None);
+    assert!(again.status.success(), "the merge job again: {}", text(&again));
     assert_eq!(std::fs::read_dir(&elsewhere).unwrap().count(), 0, "the job wrote into its working folder");
     assert!(in_job("_report").join("report.md").is_file(), "the merge job reports");
     let batches = |path: &Path| {

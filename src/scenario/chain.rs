@@ -873,7 +873,12 @@ fn arm_from_raw(ck: &Checker, a: &RawArm, source: ArmFileSource) -> Result<(ArmS
             let motors_text = read("arm.motors", &motors_path)?;
             let spec =
                 arm_from_texts(&urdf_text, &urdf_path.display().to_string(), &motors_text, &motors_path.display().to_string(), gravity)
-                    .map_err(|e| arm_error("arm.urdf", e))?;
+                    .map_err(|e| {
+                        // A fault in the motor table is `motors`'s, whether
+                        // the table was named or found beside the URDF.
+                        let key = if matches!(e, ArmError::Motors { .. }) { "arm.motors" } else { "arm.urdf" };
+                        arm_error(key, e)
+                    })?;
             let paths = (!recorded).then(|| (std::path::absolute(&urdf_path), std::path::absolute(&motors_path)));
             let paths = paths.and_then(|(u, m)| Some((u.ok()?, m.ok()?)));
             (spec, urdf.clone(), Some(ArmFiles { urdf: urdf_text, motors: motors_text, paths }))
