@@ -88,6 +88,7 @@ JobCompType=jobcomp/none
 AccountingStorageType=accounting_storage/none
 NodeName={host} NodeAddr=127.0.0.1 CPUs={cpus} State=UNKNOWN
 PartitionName=test Nodes={host} Default=YES MaxTime=INFINITE State=UP
+MaxArraySize=8
 ",
             port + 1
         );
@@ -247,6 +248,14 @@ fn a_sharded_sweep_on_slurm_equals_one_process_and_recovers_a_failed_task() -> R
     if !out.join("mc_robust_box50_report").join("report.md").exists() {
         return Err("the merge job wrote no report".into());
     }
+    // The merge job runs again after a success, and makes the file anew.
+    let before = std::fs::metadata(&merged).and_then(|m| m.modified()).map_err(|e| e.to_string())?;
+    run(cluster.command("sbatch").arg(out.join("mc_robust_box50-merge.sbatch")))?;
+    cluster.wait_idle(Duration::from_secs(240))?;
+    let after = std::fs::metadata(&merged).and_then(|m| m.modified()).map_err(|e| e.to_string())?;
+    if after <= before {
+        return Err(format!("the merge job did not run again after a success; logs in {}", logs.display()));
+    }
     // One process, the same arms.
     let single = dir.join("single.arrow");
     let mut args = vec!["sweep", "mc_robust_box50", "-q", "--out", s(&single)];
@@ -261,6 +270,28 @@ fn a_sharded_sweep_on_slurm_equals_one_process_and_recovers_a_failed_task() -> R
     }
     if a.1 != b.1 {
         return Err(format!("the merged metadata differs:\n{:?}\n{:?}", a.1, b.1));
+    }
+    // The cluster's MaxArraySize (8 here, from scontrol) bounds --tasks.
+    let o = rled(&cluster, &["slurm", "mc_robust_box50", "--tasks", "9", "--arms", "32", "--out", s(&dir.join("nine"))], &[]);
+    if o.status.code() != Some(2) || !String::from_utf8_lossy(&o.stderr).contains("MaxArraySize is 8") {
+        return Err(format!("--tasks 9 on a cluster of MaxArraySize 8: {}", describe(&o)));
+    }
+    // --force starts over: the earlier job's shards and merged file go, so
+    // that the new tasks neither resume nor are refused by them.
+    let mut args = vec!["slurm", "mc_robust_box50", "--tasks", "4", "--out", s(&out), "--force"];
+    args.extend(["--arms", "16", "--t-end", "0.2"]);
+    let o = rled(&cluster, &args, &[]);
+    if !o.status.success() || !String::from_utf8_lossy(&o.stdout).contains("removed") {
+        return Err(format!("rled slurm --force over an earlier job: {}", describe(&o)));
+    }
+    let left: Vec<String> = std::fs::read_dir(out.join("parts"))
+        .map_err(|e| e.to_string())?
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|f| f.contains(".shard-"))
+        .collect();
+    if !left.is_empty() || merged.exists() {
+        return Err(format!("--force left the earlier job's files: {left:?}, merged file {}", merged.exists()));
     }
     drop(cluster);
     let _ = std::fs::remove_dir_all(&dir);

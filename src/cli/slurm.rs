@@ -344,7 +344,9 @@ if [ ${{#missing[@]}} -gt 0 ]; then
   echo \"  jid=\\$(sbatch --parsable --array=$list {array_script}) && sbatch --dependency=afterany:\\$jid {merge_script}\" >&2
   exit 1
 fi
-{rled} merge {merged} {part_glob}
+# --force: the merged file is made from the shards alone, so that this job
+# runs again (after resubmitted tasks, or once more) and makes it anew.
+{rled} merge --force {merged} {part_glob}
 exec {rled} report {merged}
 ",
         tasks = a.tasks,
@@ -490,6 +492,7 @@ fn write_job(
         return usage(format!("--tasks {} is more than the sweep's {rows} rows: each task needs at least one arm", a.tasks));
     }
     check_script_value("the scenario's name", name)?;
+    let array_note = check_array_size(a.tasks, max_array_size())?;
     let files = job_files(a, name, inputs)?;
     let flags = sweep_flags(a, *arms, *seed);
     let per_task = rows.div_ceil(a.tasks);
@@ -498,10 +501,130 @@ fn write_job(
     let plan = Plan { name: name.clone(), arms: *arms, rows, designs: *designs, per_task, time, time_note, flags };
     let array = array_text(a, &files, &plan);
     let merge = merge_text(a, &files, &plan.name, &merged);
+    if a.force {
+        let removed = remove_earlier_job(&files, name, &merged)?;
+        if removed > 0 {
+            line(&format!(
+                "removed {removed} files of the earlier job {name} (its shards, checkpoints and merged file: --force starts over)"
+            ))?;
+        }
+    }
+    if let Some(note) = array_note {
+        super::output::error(&note);
+    }
     write_inputs(&files)?;
     write_atomic(&files.array_script, array.as_bytes(), a.force)?;
     write_atomic(&files.merge_script, merge.as_bytes(), a.force)?;
     report_and_submit(a, &files, plan.per_task, &plan.time, &merged)
+}
+
+/// Slurm's own default MaxArraySize (slurm.conf(5)): the largest array
+/// index is one less.
+const DEFAULT_MAX_ARRAY_SIZE: u64 = 1001;
+
+/// How long `scontrol show config` may take before the cluster is taken
+/// not to answer.
+const SCONTROL_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// This cluster's MaxArraySize, as `scontrol show config` says it; None
+/// where scontrol is missing, fails or does not answer within
+/// [`SCONTROL_TIMEOUT`].
+fn max_array_size() -> Option<u64> {
+    use std::process::{Command, Stdio};
+    let mut child =
+        Command::new("scontrol").args(["show", "config"]).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::null()).spawn().ok()?;
+    let start = Instant::now();
+    loop {
+        match child.try_wait() {
+            Ok(Some(status)) if status.success() => break,
+            Ok(None) if start.elapsed() < SCONTROL_TIMEOUT => std::thread::sleep(std::time::Duration::from_millis(20)),
+            _ => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return None;
+            }
+        }
+    }
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut child.stdout.take()?, &mut text).ok()?;
+    parse_max_array_size(&text)
+}
+
+/// `MaxArraySize = N` from `scontrol show config`'s text.
+fn parse_max_array_size(text: &str) -> Option<u64> {
+    text.lines().find_map(|l| {
+        let (key, value) = l.split_once('=')?;
+        if key.trim() == "MaxArraySize" {
+            value.trim().parse().ok()
+        } else {
+            None
+        }
+    })
+}
+
+/// Holds `--tasks` to the cluster's MaxArraySize (indices 0 … N − 1 must
+/// be below it), where scontrol says it; where it does not, a note when
+/// the array is beyond Slurm's default, which sbatch would then refuse.
+fn check_array_size(tasks: u64, max: Option<u64>) -> Result<Option<String>> {
+    match max {
+        Some(max) if tasks > max => usage(format!(
+            "--tasks {tasks}: this cluster's MaxArraySize is {max} (scontrol show config), so an array holds at most {max} tasks; give --tasks {max} or fewer (each task then takes more arms)"
+        )),
+        None if tasks > DEFAULT_MAX_ARRAY_SIZE => Ok(Some(format!(
+            "rled slurm: --tasks {tasks} is beyond Slurm's default MaxArraySize of {DEFAULT_MAX_ARRAY_SIZE}, and scontrol did not say this cluster's; sbatch refuses the array where the cluster keeps the default"
+        ))),
+        _ => Ok(None),
+    }
+}
+
+/// Whether `file` is a shard of job `name`, or a checkpoint, copy or
+/// incomplete file beside one: `NAME.shard-KKKK-of-NNNN.arrow…`, or
+/// hidden, `.NAME.shard-…`.
+fn is_shard_file(file: &str, name: &str) -> bool {
+    let rest = file.strip_prefix('.').unwrap_or(file);
+    let Some(rest) = rest.strip_prefix(name).and_then(|r| r.strip_prefix(".shard-")) else {
+        return false;
+    };
+    let digits = |t: &str| !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit());
+    match rest.split_once("-of-") {
+        Some((k, tail)) => digits(k) && tail.split_once('.').is_some_and(|(n, _)| digits(n)),
+        None => false,
+    }
+}
+
+/// What an earlier job of this name left, removed for `--force` so that
+/// the new job's tasks start over instead of resuming the old shards (or
+/// being refused by them): its shards in `parts/` with their checkpoints
+/// and incomplete files, and its merged file. Nothing is removed where a
+/// running task holds one of them; returns how many files went.
+fn remove_earlier_job(files: &JobFiles, name: &str, merged: &Path) -> Result<usize> {
+    use crate::storage::io::{checkpoint_path, incomplete_path, is_locked, remove_leftover};
+    let parts = files.dir.join("parts");
+    let entries = std::fs::read_dir(&parts).map_err(|e| super::folder_error(format!("cannot read {}", parts.display()), e))?;
+    let mut earlier: Vec<PathBuf> = Vec::new();
+    for entry in entries.flatten() {
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if is_file && entry.file_name().to_str().is_some_and(|f| is_shard_file(f, name)) {
+            earlier.push(entry.path());
+        }
+    }
+    // A long name's checkpoints are hashed (storage::io): found from their shard.
+    let derived: Vec<PathBuf> =
+        earlier.iter().flat_map(|p| [checkpoint_path(p), incomplete_path(p)]).filter(|p| p.is_file() && !earlier.contains(p)).collect();
+    earlier.extend(derived);
+    if merged.is_file() {
+        earlier.push(merged.to_path_buf());
+    }
+    if let Some(live) = earlier.iter().find(|p| is_locked(p)) {
+        return usage(format!(
+            "{} is being written now by a running task of the earlier job: --force never takes a live run's files; cancel that job (scancel) or let it finish, then run this again",
+            live.display()
+        ));
+    }
+    for p in &earlier {
+        remove_leftover(p).map_err(|e| UsageError(e.to_string()))?;
+    }
+    Ok(earlier.len())
 }
 
 /// `sbatch --parsable ARGS`: the job id.
@@ -520,4 +643,37 @@ fn sbatch(args: &[&std::ffi::OsStr]) -> Result<String> {
     let text = String::from_utf8_lossy(&o.stdout);
     // --parsable prints "ID" or "ID;CLUSTER".
     Ok(text.trim().split(';').next().unwrap_or_default().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_array_size_is_read_from_scontrol_and_held_to() {
+        let text = "Configuration data as of 2026-12-25T10:00:00\nMaxArraySize            = 8\nMaxJobCount             = 10000\n";
+        assert_eq!(parse_max_array_size(text), Some(8));
+        assert_eq!(parse_max_array_size("MaxJobCount = 10000\n"), None);
+        assert_eq!(check_array_size(8, Some(8)).unwrap(), None);
+        let refused = check_array_size(9, Some(8)).unwrap_err().to_string();
+        assert!(refused.contains("--tasks 9") && refused.contains("MaxArraySize is 8"), "{refused}");
+        // Unknown: a note beyond Slurm's default, nothing within it.
+        assert_eq!(check_array_size(DEFAULT_MAX_ARRAY_SIZE, None).unwrap(), None);
+        assert!(check_array_size(DEFAULT_MAX_ARRAY_SIZE + 1, None).unwrap().is_some_and(|n| n.contains("default MaxArraySize")));
+    }
+
+    #[test]
+    fn a_jobs_shard_files_are_told_from_others() {
+        for f in [
+            "big.shard-0007-of-0032.arrow",
+            ".big.shard-0007-of-0032.arrow.partial",
+            ".big.shard-0007-of-0032.arrow.partial.copy",
+            "big.shard-0007-of-0032.incomplete.arrow",
+        ] {
+            assert!(is_shard_file(f, "big"), "{f}");
+        }
+        for f in ["big.arrow", "bigger.shard-0007-of-0032.arrow", "big.shard-x-of-0032.arrow", "big.shard-0007.arrow", "other.toml"] {
+            assert!(!is_shard_file(f, "big"), "{f}");
+        }
+    }
 }
