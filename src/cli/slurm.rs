@@ -533,6 +533,12 @@ fn max_array_size() -> Option<u64> {
     use std::process::{Command, Stdio};
     let mut child =
         Command::new("scontrol").args(["show", "config"]).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::null()).spawn().ok()?;
+    // Read beside the wait, so that no output is ever held in a full pipe.
+    let mut stdout = child.stdout.take()?;
+    let reader = std::thread::spawn(move || {
+        let mut text = String::new();
+        std::io::Read::read_to_string(&mut stdout, &mut text).ok().map(|_| text)
+    });
     let start = Instant::now();
     loop {
         match child.try_wait() {
@@ -545,9 +551,7 @@ fn max_array_size() -> Option<u64> {
             }
         }
     }
-    let mut text = String::new();
-    std::io::Read::read_to_string(&mut child.stdout.take()?, &mut text).ok()?;
-    parse_max_array_size(&text)
+    parse_max_array_size(&reader.join().ok()??)
 }
 
 /// `MaxArraySize = N` from `scontrol show config`'s text.
