@@ -88,12 +88,12 @@ pub(crate) const GROUPS_PER_CHUNK: usize = 4;
 /// The step loop's two halves, the RK4 step ([`GroupRun::integrate`]) and
 /// the monitoring of its end ([`GroupRun::step_end`]), each have one call
 /// site, in [`GroupRun::advance`]: the step end k = 0 goes through the same
-/// code as every other, and the RK4 stages k2…k4 are one loop
-/// (`rk4_increment`). Everything is inlined into the `#[target_feature]`
-/// function of its SIMD path, so each call site is a copy of the whole
-/// controller and plant; one copy each keeps that function, and the time
-/// LLVM takes over it, a fraction of what three stages and a second step
-/// end inlined cost.
+/// code as every other, and for the chain the RK4 stages k2…k4 are one
+/// loop (`rk4_increment`, [`ArmKind::INLINE_RK4_STAGES`]). Everything is
+/// inlined into the `#[target_feature]` function of its SIMD path, so each
+/// call site is a copy of the whole controller and plant; one copy each
+/// keeps that function, and the time LLVM takes over it, a fraction of
+/// what three stages and a second step end inlined cost.
 struct GroupRun<'a, L: Lanes, K: ArmKind, O> {
     c: &'a Controller<L, K>,
     arm: &'a Arm<L, K>,
@@ -529,9 +529,10 @@ pub(crate) fn run_group_f64<K: ArmKind>(
 /// every `path` asked for. Those tests check the model, the controllers and
 /// the statistics; the lanes are checked against the scalar path, bit for
 /// bit, by `tests/lanes.rs` and the fingerprints on every path, which link
-/// the library as users build it. One instantiation of the step loop per
-/// precision and arm kind instead of five (AVX-512, AVX2, NEON and the two
-/// scalar ones) is most of the test build's time.
+/// the library as users build it. One or two instantiations of the step
+/// loop per precision and arm kind instead of one per SIMD path (four on
+/// x86-64: AVX-512, AVX2, the scalar body with and without FMA) save most
+/// of the test build's time.
 #[cfg(test)]
 fn run_scalar_in_unit_tests<L: Lanes, K: ArmKind>(
     c: &[Controller<f64, K>],
