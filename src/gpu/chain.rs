@@ -505,6 +505,8 @@ impl ChainGpu {
         let mut reported = 0u64;
         let mut step = 0u32;
         loop {
+            // Between submissions: the GPU holds no work of ours here.
+            crate::sim::cancel::check();
             let submission_end = (step as u64 + submission_steps as u64).min(until as u64) as u32;
             let mut enc = gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("rled chain steps") });
             {

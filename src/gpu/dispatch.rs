@@ -104,6 +104,8 @@ impl Gpu {
         let anchor_period = crate::sim::harmonics::anchor_period(L::PRECISION.epsilon());
         let mut step = 0u32;
         loop {
+            // Between submissions: the GPU holds no work of ours here.
+            crate::sim::cancel::check();
             let submission_end = (step as u64 + submission_steps as u64).min(cfg.steps_total as u64) as u32;
             let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("rled steps") });
             {

@@ -211,6 +211,7 @@ pub(crate) fn run_chain_sweep(
     chunks
         .into_par_iter()
         .flat_map_iter(|(start, end)| {
+            crate::sim::cancel::check();
             let records = run_chain_group(s, (start..end).map(|i| sampler.sample(i)).collect(), &integ, path);
             progress.fetch_add(end - start, Ordering::Relaxed);
             records
@@ -347,6 +348,7 @@ pub(crate) fn run_chain_samples(s: &ChainScenario, samples: Vec<ChainSample>, pa
     groups
         .into_par_iter()
         .flat_map_iter(|group| {
+            crate::sim::cancel::check();
             let count = group.len() as u64;
             let records = run_chain_group(s, group, &integ, path);
             progress.fetch_add(count, Ordering::Relaxed);

@@ -136,6 +136,7 @@ impl BatchRunner for CpuRunner {
         Ok(samples
             .par_chunks(chunk_width(self.precision, self.simd))
             .flat_map_iter(|group| {
+                crate::sim::cancel::check();
                 let mut records = run_arms(scenario, &integ, self.precision, self.simd, group);
                 progress.fetch_add(group.len() as u64, Ordering::Relaxed);
                 records.iter_mut().for_each(|r| r.design = design);
@@ -186,6 +187,7 @@ pub fn run_sweep<R: BatchRunner, E: From<R::Error>>(
     let mut start = (range.start + settings.done).min(range.end);
     let mut index = 0;
     while start < range.end {
+        crate::sim::cancel::check();
         let design = start / settings.arms;
         let end = (start + batch).min(range.end).min((design + 1) * settings.arms);
         let first_arm = start - design * settings.arms;

@@ -237,6 +237,8 @@ fn run_lockstep<L: Lanes, K: ArmKind, O: Observer<L, K>>(
     // At least one block, if an empty one: the step end k = 0 is observed
     // in the first (a horizon of no steps has only that).
     loop {
+        // A host's stop (`super::cancel`), looked at once a block.
+        super::cancel::check();
         let last = (first + BLOCK_STEPS).min(integ.steps);
         table.clear();
         for k in first..last {

@@ -4,6 +4,7 @@
 
 pub(crate) mod accumulator;
 pub(crate) mod batch_dynamics;
+pub(crate) mod cancel;
 pub(crate) mod drive;
 pub(crate) mod engine;
 pub(crate) mod harmonics;
