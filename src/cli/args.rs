@@ -144,7 +144,7 @@ pub(super) struct BenchArgs {
 }
 
 /// Overrides of the scenario's box and integration settings, shared by the commands.
-#[derive(Args, Debug, Clone, Copy)]
+#[derive(Args, Debug, Clone, Copy, Default)]
 pub(super) struct Horizon {
     /// Scale the box by S about the nominal arm: every sampled parameter range and the design box
     /// (±50% becomes ±50·S%; disturbance and initial-error ranges stay). The scenario gets the name
@@ -317,6 +317,9 @@ pub(super) struct ReportArgs {
     /// A per-arm target the designs are held to, `COLUMN<=V` or `COLUMN>=V` on a statistic (e.g. 'e_tail_max<=2e-3'): the fraction of arms meeting it per design, and for a design sweep of the drive the smallest sample_hz and v_max at which every arm does.
     #[arg(long)]
     pub target: Option<String>,
+    /// Output folder for report.md, report.html and the plots [default: <stem>_report beside the file].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]

@@ -332,7 +332,7 @@ impl ChainBackend {
         let gpu_options = run.gpu.clone().checked()?;
         let precision: Option<crate::sim::Precision> = run.precision.map(Into::into);
         let open_gpu = |precision: crate::sim::Precision| -> Result<ChainBackend> {
-            let gpu = crate::gpu::Gpu::select(&gpu_options.selection(), precision).map_err(|e| super::UsageError(e.to_string()))?;
+            let gpu = crate::gpu::Gpu::select(&gpu_options.selection(), precision).map_err(super::NoAdapterError::or_usage)?;
             if let Some(why) = crate::gpu::chain::beyond_limits(&gpu.adapter, s.joints(), precision) {
                 return usage(format!("--backend gpu: {} cannot run {}: {why}", gpu.adapter.name, s.name()));
             }

@@ -18,6 +18,7 @@ mod bench;
 mod chain;
 mod chain_worst;
 mod compare;
+pub mod embedded;
 mod margin;
 mod merge;
 mod output;
@@ -42,6 +43,26 @@ use std::process::ExitCode;
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct UsageError(pub String);
+
+/// No GPU adapter matches what the run asks for: bad input on the command
+/// line (exit status 2, as a [`UsageError`]), but the machine's rather than
+/// the user's text, which a host program tells apart (Python raises
+/// `RuntimeError` for it, `ValueError` for a [`UsageError`]).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct NoAdapterError(pub String);
+
+impl NoAdapterError {
+    /// The error a failure to open the GPU is: [`NoAdapterError`] where no
+    /// adapter matched, a [`UsageError`] otherwise (an adapter without
+    /// f64, an arm beyond its limits).
+    pub(crate) fn or_usage(e: crate::gpu::GpuError) -> anyhow::Error {
+        match e {
+            crate::gpu::GpuError::NoAdapter { .. } => NoAdapterError(e.to_string()).into(),
+            e => UsageError(e.to_string()).into(),
+        }
+    }
+}
 
 /// A folder that could not be created, as the error it is: the user's
 /// (exit 2) where the path cannot be a folder or is not theirs to write,
@@ -99,6 +120,7 @@ pub fn main() -> ExitCode {
 fn is_bad_input(err: &anyhow::Error) -> bool {
     use crate::storage::io::IoError;
     err.downcast_ref::<UsageError>().is_some()
+        || err.downcast_ref::<NoAdapterError>().is_some()
         || err.chain().any(|c| matches!(c.downcast_ref::<IoError>(), Some(IoError::Exists { .. } | IoError::Invalid { .. })))
 }
 
@@ -114,6 +136,15 @@ fn run() -> Result<ExitCode> {
             return Ok(ExitCode::from(if e.use_stderr() { 2 } else { 0 }));
         }
     };
+    dispatch(cli)
+}
+
+/// Runs the command `cli` parsed.
+fn dispatch(cli: Cli) -> Result<ExitCode> {
+    use crate::storage::io::fault::{current, Fault};
+    if current() == Some(Fault::Panic) {
+        panic!("RLED_FAULT=panic: a panic on purpose, to test that a caller survives one");
+    }
     // A forced SIMD path the CPU lacks is bad input, refused before any run.
     crate::numeric::SimdPath::chosen().map_err(|e| UsageError(e.to_string()))?;
     match cli.command {

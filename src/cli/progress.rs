@@ -30,7 +30,8 @@ impl Progress {
     /// Counts `counter` up to `total` arms; `already` of them were done before (a resume).
     pub(super) fn start(counter: Arc<AtomicU64>, total: u64, already: u64, visible: bool) -> Progress {
         let done = Arc::new(AtomicBool::new(false));
-        if !visible {
+        // Run embedded, the caller draws its own progress from the counter.
+        if super::embedded::keep_progress(&counter, total, already) || !visible {
             return Progress { done, handle: None };
         }
         let flag = done.clone();

@@ -103,10 +103,13 @@ pub(super) fn run(a: ReportArgs) -> Result<ExitCode> {
     if let Some(t) = &a.target {
         report.set_target(t).map_err(UsageError)?;
     }
-    // Beside the file: <stem>_report/report.md and its PNGs.
+    // Beside the file unless --out says where: <stem>_report/report.md and its PNGs.
     let parent = a.file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let stem = a.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());
-    let dir = parent.join(format!("{stem}_report"));
+    let dir = a.out.clone().unwrap_or_else(|| parent.join(format!("{stem}_report")));
+    if dir.exists() && !dir.is_dir() {
+        return usage(format!("--out {} exists and is not a folder", dir.display()));
+    }
     std::fs::create_dir_all(&dir).map_err(|e| super::folder_error(format!("cannot create {}", dir.display()), e))?;
     // Everything is written and made durable aside first, the plots in a
     // folder of their own, and put in place only then: a report that fails

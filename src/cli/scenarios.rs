@@ -153,10 +153,10 @@ impl super::args::BackendOptions {
                 }
                 super::args::BackendArg::Auto => {
                     self.check_adapter()?;
-                    eprintln!(
+                    super::output::error(&format!(
                         "rled: --backend auto: scenario {} has a drive, which runs on the CPU only so far: using the CPU",
                         scenario.name()
-                    );
+                    ));
                     let precision = self.precision.map(Into::into).unwrap_or(crate::sim::Precision::F64);
                     let runner = crate::backend::Runner::Cpu(crate::montecarlo::sweep::CpuRunner::new(precision));
                     return Ok(LosesBatch::from_env(runner, |l| GpuError::Batch {
@@ -175,7 +175,7 @@ impl super::args::BackendOptions {
         let adapter = gpu.selection();
         let runner = pool
             .install(|| crate::backend::Runner::open(self.backend.into(), &adapter, precision, gpu.steps_per_dispatch))
-            .map_err(|e| super::UsageError(e.to_string()))?;
+            .map_err(super::NoAdapterError::or_usage)?;
         Ok(LosesBatch::from_env(runner, |l| GpuError::Batch {
             batch: l.batch,
             first: l.first,

@@ -118,7 +118,7 @@ impl Key {
     }
 
     /// The dotted name in `table`.
-    pub(super) fn path_in(&self, table: &str) -> String {
+    pub(crate) fn path_in(&self, table: &str) -> String {
         if table.is_empty() {
             self.name.to_string()
         } else {

@@ -5,7 +5,7 @@
 pub(crate) mod arm;
 pub(crate) mod chain;
 mod drive;
-mod keys;
+pub(crate) mod keys;
 mod raw;
 mod validate;
 
@@ -793,6 +793,32 @@ impl Scenario {
         let text = self
             .text_with_box(&design_box, ranges.as_ref(), Some(&format!("{}-box{s}", self.name)), &header)
             .map_err(|reason| ScenarioError { file: file.clone(), key: "(text)".into(), reason })?;
+        Scenario::parse(&text, &file)
+    }
+
+    /// This scenario with design axes set, one value each (names and
+    /// values as `--design` gives them, checked as it checks them; not the
+    /// box's axes), as a scenario of its own named `name`: its text, after
+    /// `header`, writes the gains, ε, ρ_E and the drive as resolved.
+    /// Validated as a file is.
+    pub(crate) fn with_axis_values(&self, values: &[(String, f64)], name: &str, header: &str) -> Result<Scenario, ScenarioError> {
+        let file = format!("scenario {} with {}", self.name, values.iter().map(|(n, v)| format!("{n}={v}")).collect::<Vec<_>>().join(", "));
+        let text_error = |reason: String| ScenarioError { file: file.clone(), key: "(text)".into(), reason };
+        let lists: Vec<(String, Vec<f64>)> = values.iter().map(|(n, v)| (n.clone(), vec![*v])).collect();
+        let grid = validate::design_grid_from(self, &lists, false)?;
+        if let Some(p) = grid.params.iter().find(|p| p.sets_box()) {
+            return Err(ScenarioError {
+                file,
+                key: p.name().into(),
+                reason: "sets the box: use box_scale, or the [sampling] ranges by their dotted paths".into(),
+            });
+        }
+        let set = self.with_design(&grid, 0);
+        let mut doc: toml::Table =
+            set.source_text.parse().map_err(|e| text_error(format!("the scenario's own text does not parse: {e}")))?;
+        doc.insert("name".into(), name.into());
+        set.write_slots(&mut doc).map_err(text_error)?;
+        let text = format!("{header}{}", toml::to_string(&doc).map_err(|e| text_error(e.to_string()))?);
         Scenario::parse(&text, &file)
     }
 

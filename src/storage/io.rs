@@ -61,7 +61,9 @@ impl IoError {
 /// tests can check what a full disk or a failing rename leaves behind.
 /// Values: `write@N` (every write fails once N bytes are in a file, as a
 /// full disk does), `fsync` (every fsync fails), `rename` (every rename into
-/// place fails), `create` (creating a file fails). Its other values (a lost
+/// place fails), `create` (creating a file fails), `panic` (a command
+/// panics as it starts: a host program must survive rled's bugs,
+/// `crate::cli::embedded`). Its other values (a lost
 /// backend, `batch@N` and `task@K`) are `crate::montecarlo::fault`'s. Unset,
 /// it costs one check.
 pub(crate) mod fault {
@@ -73,6 +75,7 @@ pub(crate) mod fault {
         Fsync,
         Rename,
         Create,
+        Panic,
     }
 
     pub(crate) fn current() -> Option<Fault> {
@@ -83,6 +86,7 @@ pub(crate) mod fault {
                 "fsync" => Some(Fault::Fsync),
                 "rename" => Some(Fault::Rename),
                 "create" => Some(Fault::Create),
+                "panic" => Some(Fault::Panic),
                 _ => match v.split_once('@') {
                     Some(("write", n)) => n.parse().ok().map(Fault::WriteAt),
                     _ => None,
