@@ -3,7 +3,9 @@
 //! tables of docs/results.md (names, types, nullability) as pyarrow and
 //! polars read them (`tests/python/check_docs.py`).
 //!
-//! The Python is `RLED_PYTHON` (default `python3`), with pyarrow and polars.
+//! The Python is `RLED_PYTHON` (default `python3`), with pyarrow, polars,
+//! matplotlib and the rled package (`pip install ./python`), whose
+//! examples in docs/python.md run here too.
 //! Without them the test is reported as ignored, with the reason; with
 //! `RLED_REQUIRE_PYTHON=1` (set by `.ci/run`, which makes the venv) it
 //! fails instead.
@@ -20,9 +22,12 @@ fn python() -> String {
 /// Why the Python cannot run the check, if it cannot.
 fn missing() -> Option<String> {
     let py = python();
-    match Command::new(&py).args(["-c", "import pyarrow, polars"]).output() {
+    match Command::new(&py).args(["-c", "import pyarrow, polars, matplotlib, rled"]).output() {
         Ok(o) if o.status.success() => None,
-        Ok(o) => Some(format!("{py} lacks pyarrow or polars ({})", String::from_utf8_lossy(&o.stderr).trim().lines().last().unwrap_or(""))),
+        Ok(o) => Some(format!(
+            "{py} lacks pyarrow, polars, matplotlib or the rled package (pip install ./python; docs/python.md) ({})",
+            String::from_utf8_lossy(&o.stderr).trim().lines().last().unwrap_or("")
+        )),
         Err(e) => Some(format!("no {py} ({e})")),
     }
 }
