@@ -366,6 +366,25 @@ fn an_adapter_without_a_gpu_backend_is_refused() {
     assert!(!out.exists());
 }
 
+/// `rled report --out DIR` writes there, and nothing beside the file; an
+/// `--out` that is a file is refused, and left as it was.
+#[test]
+fn a_report_goes_where_out_says() {
+    let d = tmpdir("report-out");
+    let file = d.join("r.arrow");
+    ok(&sweep(&["--arms", "8", "--out", s(&file)]));
+    let dir = d.join("elsewhere").join("mine");
+    ok(&run(&["report", s(&file), "--no-plots", "--out", s(&dir)]));
+    assert!(std::fs::read_to_string(dir.join("report.md")).unwrap().starts_with("# Sweep report: mc_robust_box50"));
+    assert!(dir.join("report.html").is_file());
+    assert!(!d.join("r_report").exists(), "a report beside the file too: {:?}", files(&d));
+    let taken = d.join("taken");
+    std::fs::write(&taken, "mine").unwrap();
+    refused(&run(&["report", s(&file), "--no-plots", "--out", s(&taken)]), "is not a folder");
+    assert_eq!(std::fs::read_to_string(&taken).unwrap(), "mine");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn a_failed_report_leaves_the_earlier_one_as_it_was() {
     let d = tmpdir("report-fail");

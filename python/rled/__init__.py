@@ -86,14 +86,9 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, text: str) -> "Scenario":
-        """A scenario from its TOML text, validated as a file is (a relative
-        ``arm.urdf`` starts from the working folder)."""
-        with tempfile.TemporaryDirectory(prefix="rled-") as tmp:
-            path = Path(tmp) / "scenario.toml"
-            path.write_text(text)
-            name, text, _, _, _ = _rled.load_scenario(str(path))
-        # Through with_ (no overrides): a relative arm.urdf made absolute.
-        return cls(_rled.scenario_with((name, text, None, os.getcwd(), False), {}))
+        """A scenario from its TOML text, validated as a file is; a relative
+        ``arm.urdf`` starts from the working folder."""
+        return cls(_rled.scenario_from_text(text, os.getcwd()))
 
     @property
     def name(self) -> str:
@@ -129,13 +124,17 @@ class Scenario:
 
     def _argument(self, folder: Path) -> str:
         """What the command line is given for this scenario: the built-in's
-        name, the file it came from, or a file written into ``folder``."""
-        if self.is_builtin:
+        name (where no file or folder of that name is in the working folder,
+        which the command line would read instead), the file it came from
+        while that file still holds this text, or else a file written into
+        ``folder``, its relative ``arm.urdf`` made absolute."""
+        if self.is_builtin and not Path(self.name).exists():
             return self.name
-        if self.path is not None and self.path.is_file() and self.path.read_text() == self.to_toml():
+        if self.path is not None and self.path.is_file() and self.path.read_text(encoding="utf-8") == self.to_toml():
             return str(self.path)
-        path = folder / f"{self.name}.toml"
-        path.write_text(self.to_toml())
+        name, text, _, _, _ = _rled.scenario_with(self._t, {}) if self._t[3] else self._t
+        path = folder / f"{name}.toml"
+        path.write_text(text, encoding="utf-8")
         return str(path)
 
 
@@ -194,8 +193,7 @@ def _warn_for(status: int, messages: List[str]) -> None:
 def read(path: PathLike) -> pa.Table:
     """A file rled wrote (results, merge, trajectory), every checksum
     checked, as a table with the file's metadata in its schema."""
-    stream = _rled.read_table(os.fspath(path))
-    return pa.RecordBatchReader.from_stream(stream).read_all()
+    return pa.RecordBatchReader.from_stream(_rled.read_table(os.fspath(path))).read_all()
 
 
 def _flag(args: List[str], name: str, value: Any) -> None:
@@ -248,6 +246,7 @@ class _Workspace:
 
 def sweep(
     scenario: ScenarioLike = "mc_robust_box50",
+    *,
     arms: Optional[int] = None,
     seed: Optional[int] = None,
     backend: Optional[str] = None,
@@ -256,7 +255,6 @@ def sweep(
     design_zip: bool = False,
     threads: Optional[int] = None,
     progress: bool = True,
-    *,
     t_end: Optional[float] = None,
     dt: Optional[float] = None,
     box_scale: Optional[float] = None,
@@ -329,6 +327,7 @@ def rerun(results: PathLike, arm: int, design: int = 0, *, save_every: Optional[
 
 def worst(
     scenario: ScenarioLike = "mc_robust_box50",
+    *,
     budget: Optional[int] = None,
     objective: Optional[str] = None,
     seed: Optional[int] = None,
@@ -336,7 +335,6 @@ def worst(
     precision: Optional[str] = None,
     threads: Optional[int] = None,
     progress: bool = True,
-    *,
     population: Optional[int] = None,
     t_end: Optional[float] = None,
     dt: Optional[float] = None,
@@ -358,10 +356,22 @@ def worst(
         _flag(args, "--objective", objective)
         _flag(args, "--population", population)
         _common(args, seed, t_end, dt, box_scale, threads, precision, backend, adapter, force, resume)
+        _flag(args, "--no-plots", out is None)
         status, _, messages = run_command(args, progress)
         _warn_for(status, messages)
         table = read(w.out)
-        worst_arm = Scenario.load(w.out.with_suffix(".toml"))
+        # The worst arm's scenario beside the file: FILE.toml, or in a design
+        # sweep one FILE-design<d>.toml per design, of which the design whose
+        # arm is worst is taken.
+        arm_file = w.out.with_suffix(".toml")
+        if not arm_file.exists():
+            objective_column = table.schema.metadata.get(b"rled.objective", b"e_tail_max").decode()
+            best = max(
+                (row for row in table.select(["design", objective_column]).to_pylist() if row[objective_column] is not None),
+                key=lambda row: row[objective_column],
+            )
+            arm_file = w.out.with_name(f"{w.out.stem}-design{best['design']}.toml")
+        worst_arm = Scenario.load(arm_file)
         if out is None:
             # Its text is kept; the file it was read from goes with the folder.
             worst_arm = Scenario((worst_arm.name, worst_arm.to_toml(), None, None, False))

@@ -25,7 +25,7 @@ class Scenario:
     @property
     def is_builtin(self) -> bool: ...
     def to_toml(self) -> str: ...
-    def with_(self, **overrides: Union[float, int, str, bool, Sequence[float]]) -> Scenario: ...
+    def with_(self, **overrides: Any) -> Scenario: ...
 
 ScenarioLike = Union[Scenario, str, os.PathLike[str]]
 
@@ -33,6 +33,7 @@ def run_command(args: Sequence[str], progress: bool = ...) -> Tuple[int, str, Li
 def read(path: PathLike) -> pa.Table: ...
 def sweep(
     scenario: ScenarioLike = ...,
+    *,
     arms: Optional[int] = ...,
     seed: Optional[int] = ...,
     backend: Optional[str] = ...,
@@ -41,7 +42,6 @@ def sweep(
     design_zip: bool = ...,
     threads: Optional[int] = ...,
     progress: bool = ...,
-    *,
     t_end: Optional[float] = ...,
     dt: Optional[float] = ...,
     box_scale: Optional[float] = ...,
@@ -67,6 +67,7 @@ def rerun(
 ) -> pa.Table: ...
 def worst(
     scenario: ScenarioLike = ...,
+    *,
     budget: Optional[int] = ...,
     objective: Optional[str] = ...,
     seed: Optional[int] = ...,
@@ -74,7 +75,6 @@ def worst(
     precision: Optional[str] = ...,
     threads: Optional[int] = ...,
     progress: bool = ...,
-    *,
     population: Optional[int] = ...,
     t_end: Optional[float] = ...,
     dt: Optional[float] = ...,

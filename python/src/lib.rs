@@ -30,6 +30,10 @@ use std::time::Duration;
 /// How often the waiting thread looks at Python's signals and the progress.
 const POLL: Duration = Duration::from_millis(100);
 
+/// The stack of the thread a command runs on: reserved address space, of
+/// which only the pages touched become memory.
+const WORKER_STACK_BYTES: usize = 32 << 20;
+
 /// A failure as the Python exception its kind calls for: bad input is a
 /// `ValueError`; a failed run, a missing GPU adapter or a bug a
 /// `RuntimeError`; a stop a `KeyboardInterrupt`.
@@ -54,6 +58,10 @@ fn run(py: Python<'_>, args: Vec<String>, progress: Option<Py<PyAny>>) -> PyResu
         let session = session.clone();
         std::thread::Builder::new()
             .name("rled".into())
+            // The command line's main thread has 8 MiB; a 6-axis arm's lane
+            // group needs more than the 2 MiB a spawned thread gets in an
+            // unoptimized build (as rled's own worker pools, cli/sweep.rs).
+            .stack_size(WORKER_STACK_BYTES)
             .spawn(move || {
                 let result = embedded::run(&args, &session);
                 let _ = done.send(());
@@ -74,7 +82,8 @@ fn run(py: Python<'_>, args: Vec<String>, progress: Option<Py<PyAny>>) -> PyResu
     loop {
         // The receiver is not Sync: it goes into the GIL-free closure and back.
         let (receiver, over) = py.detach(move || {
-            let over = finished.recv_timeout(POLL).is_ok();
+            // Disconnected too: the thread is gone, whatever it said.
+            let over = !matches!(finished.recv_timeout(POLL), Err(mpsc::RecvTimeoutError::Timeout));
             (finished, over)
         });
         finished = receiver;
@@ -109,6 +118,16 @@ struct Stream {
 
 #[pymethods]
 impl Stream {
+    /// The address of column `name`'s value buffer in the first batch, as
+    /// rled allocated it (None when there is no such column or batch): a
+    /// consumer that did not copy sees the same address.
+    fn value_buffer_address(&self, name: &str) -> Option<usize> {
+        let (schema, batches) = self.contents.as_ref()?;
+        let column = batches.first()?.column(schema.index_of(name).ok()?);
+        let data = column.to_data();
+        data.buffers().first().map(|b| b.as_ptr() as usize + data.offset() * column.data_type().primitive_width().unwrap_or(0))
+    }
+
     /// The Arrow PyCapsule interface: a capsule named `arrow_array_stream`
     /// holding the batches (once; a second call raises). A requested
     /// schema is ignored, as the interface allows: the columns are the
@@ -173,6 +192,13 @@ fn load_scenario(source: &str) -> PyResult<ScenarioTuple> {
     embedded::load_scenario(source).map(tuple).map_err(to_python)
 }
 
+/// A scenario from its TOML text, a relative `arm.urdf` starting from
+/// `folder`.
+#[pyfunction]
+fn scenario_from_text(text: &str, folder: PathBuf) -> PyResult<ScenarioTuple> {
+    embedded::scenario_from_text(text, &folder).map(tuple).map_err(to_python)
+}
+
 /// A Python value as TOML.
 fn toml_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     use pyo3::types::{PyBool, PyFloat, PyInt, PyList, PyString};
@@ -234,6 +260,7 @@ fn _rled(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(write_table, m)?)?;
     m.add_function(wrap_pyfunction!(load_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_with, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario_from_text, m)?)?;
     m.add_function(wrap_pyfunction!(adapters_json, m)?)?;
     m.add_class::<Stream>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -13,6 +13,7 @@ import pytest
 
 import rled
 
+REPO = __import__("pathlib").Path(__file__).resolve().parents[2]
 # A short horizon keeps every sweep here to a second or so; --check-dt 0
 # skips the dt/2 reruns (tested through the CLI's own suite).
 QUICK = dict(t_end=0.2, check_dt=0)
@@ -57,18 +58,20 @@ def test_a_design_sweep_and_the_scenarios_overrides(workdir):
 
 def test_results_come_without_a_copy(workdir):
     import polars as pl
+    from rled import _rled
 
     rled.sweep("mc_robust_box50", arms=16, progress=False, out=workdir / "r.arrow", **QUICK)
-    before = pa.total_allocated_bytes()
-    table = rled.read(workdir / "r.arrow")
-    # The batches are rled's buffers: pyarrow allocated nothing for them.
-    assert pa.total_allocated_bytes() == before
-    assert table.column("e_tail_max").num_chunks == 1
+    stream = _rled.read_table(str(workdir / "r.arrow"))
+    allocated_by_rled = stream.value_buffer_address("e_tail_max")
+    table = pa.RecordBatchReader.from_stream(stream).read_all()
+    column = table.column("e_tail_max")
+    assert column.num_chunks == 1
+    # pyarrow wraps the very buffer rled allocated,
+    assert column.chunks[0].buffers()[1].address == allocated_by_rled, "pyarrow copied the column"
+    # and so does polars (it hands its buffer back to pyarrow without a
+    # copy too, so the address would differ had either side copied).
     frame = pl.from_arrow(table)
-    address = table.column("e_tail_max").chunks[0].buffers()[1].address
-    # polars hands its buffers back to pyarrow without a copy too: the same
-    # address, had neither side copied.
-    assert frame["e_tail_max"].to_arrow().buffers()[1].address == address, "polars copied the column"
+    assert frame["e_tail_max"].to_arrow().buffers()[1].address == allocated_by_rled, "polars copied the column"
 
 
 def test_the_gil_is_released_while_a_sweep_runs(workdir):
@@ -78,19 +81,37 @@ def test_the_gil_is_released_while_a_sweep_runs(workdir):
     def counter():
         while not stop.is_set():
             ticks.append(time.monotonic())
-            time.sleep(0.005)
+            time.sleep(0.001)
 
     thread = threading.Thread(target=counter)
     thread.start()
     start = time.monotonic()
-    rled.sweep("mc_robust_box50", arms=64, t_end=1.0, check_dt=0, threads=1, progress=False)
+    # Tenths of a second on one thread on any CPU this was measured on.
+    rled.sweep("mc_robust_box50", arms=64, t_end=2.0, check_dt=0, threads=1, progress=False)
     end = time.monotonic()
     stop.set()
     thread.join()
     during = [t for t in ticks if start < t < end]
-    # A held GIL would give the counter no turn at all while the sweep ran.
-    assert end - start > 0.3
-    assert len(during) > (end - start) / 0.005 / 4, f"{len(during)} ticks in {end - start:.2f} s"
+    # Rust code holding the GIL gives no other Python thread a turn: with
+    # it held, the counter would not tick at all while the sweep ran.
+    assert len(during) >= 10, f"{len(during)} ticks in {end - start:.2f} s"
+
+
+def test_two_threads_calls_run_one_after_the_other_with_their_own_rows(workdir):
+    results = {}
+
+    def call(seed):
+        results[seed] = rled.sweep("mc_robust_box50", arms=8, seed=seed, progress=False, **QUICK)
+
+    threads = [threading.Thread(target=call, args=(seed,)) for seed in (1, 2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for seed in (1, 2):
+        alone = rled.sweep("mc_robust_box50", arms=8, seed=seed, progress=False, **QUICK)
+        assert bits(results[seed].column("e_tail_max")) == bits(alone.column("e_tail_max"))
+    assert bits(results[1].column("e_tail_max")) != bits(results[2].column("e_tail_max"))
 
 
 def test_progress_counts_every_arm(workdir):
@@ -117,6 +138,29 @@ def test_bad_input_raises_value_error_with_the_command_lines_message(workdir):
         rled.sweep("mc_robust_box50", arms=0, progress=False)
     # Nothing was left behind by the refused calls.
     assert list((workdir / "tmp").iterdir()) == []
+
+
+def test_a_key_set_leaves_the_design_grid(workdir):
+    s = rled.Scenario.load("mc_design_eps").with_(eps_e=5.0)
+    assert "eps_e = [" not in s.to_toml() and "eps_l = [" in s.to_toml()
+    table = rled.sweep(s, arms=4, progress=False, **QUICK)
+    # Still the five designs of eps_l, every one at eps_e = 5.
+    assert sorted(set(table.column("d_eps_l").to_pylist())) == sorted(set(rled.sweep("mc_design_eps", arms=4, progress=False, **QUICK).column("d_eps_l").to_pylist()))
+    assert "d_eps_e" not in table.schema.names
+    both = rled.Scenario.load("mc_design_eps").with_(eps_e=5.0, eps_l=0.5)
+    assert "[design]" not in both.to_toml()
+
+
+def test_an_n_link_arm_from_python(workdir):
+    # The 6-axis Puma: its lane groups need a deep stack on the command's thread.
+    trajectory = rled.simulate("puma560_robust", t_end=0.002)
+    assert trajectory.num_rows > 0 and "q6" in trajectory.schema.names
+    text = rled.Scenario.load("puma560_robust").to_toml().replace('builtin = "puma560"', 'urdf = "arms/puma560.urdf"')
+    os.chdir(REPO)
+    mine = rled.Scenario.from_toml(text.replace('name = "puma560_robust"', 'name = "my_puma"'))
+    assert mine.name == "my_puma" and str(REPO / "arms" / "puma560.urdf") in mine.to_toml()
+    os.chdir(workdir)
+    assert rled.simulate(mine, t_end=0.002).num_rows == trajectory.num_rows
 
 
 def test_a_missing_adapter_raises_runtime_error(workdir):

@@ -18,7 +18,7 @@ use super::args::Cli;
 use super::UsageError;
 use crate::sim::cancel::{self, Cancelled};
 use clap::Parser;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 
 /// What a command says and how far it has got, shared with the caller.
@@ -27,6 +27,9 @@ pub struct Session {
     stdout: Mutex<String>,
     messages: Mutex<Vec<String>>,
     progress: Mutex<Option<Counter>>,
+    /// This session's stop: only its own command sees it, whether it runs
+    /// now or still waits for the one before it.
+    cancelled: AtomicBool,
 }
 
 /// A progress counter, as the command line's progress bar reads it.
@@ -49,9 +52,17 @@ impl Session {
         p.as_ref().map(|c| ((c.already + c.done.load(Ordering::Relaxed)).min(c.total), c.total))
     }
 
-    /// Asks the command to stop; [`run`] then returns [`Failure::Cancelled`].
+    /// Asks this session's command to stop; [`run`] then returns
+    /// [`Failure::Cancelled`]. Another session's command runs on: the
+    /// engine's stop (`crate::sim::cancel`) is asked for only while this
+    /// session's command is the one running, under the lock that [`run`]
+    /// takes to start and end it, so that no stop outlives its command.
     pub fn cancel(&self) {
-        cancel::request();
+        self.cancelled.store(true, Ordering::SeqCst);
+        let active = ACTIVE.read().unwrap_or_else(|e| e.into_inner());
+        if active.as_ref().is_some_and(|s| std::ptr::eq(Arc::as_ptr(s), self)) {
+            cancel::request();
+        }
     }
 
     /// What the command wrote to standard output so far.
@@ -127,8 +138,15 @@ pub(super) fn keep_progress(done: &Arc<AtomicU64>, total: u64, already: u64) -> 
 /// text in the session's standard output.
 pub fn run(args: &[String], session: &Arc<Session>) -> Result<u8, Failure> {
     let _one_at_a_time = RUNNING.lock().unwrap_or_else(|e| e.into_inner());
-    cancel::reset();
-    *ACTIVE.write().unwrap_or_else(|e| e.into_inner()) = Some(session.clone());
+    {
+        let mut active = ACTIVE.write().unwrap_or_else(|e| e.into_inner());
+        cancel::reset();
+        *active = Some(session.clone());
+        // A stop asked for while this command waited for the one before.
+        if session.cancelled.load(Ordering::SeqCst) {
+            cancel::request();
+        }
+    }
     let argv = std::iter::once("rled".to_string()).chain(args.iter().cloned());
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match Cli::try_parse_from(argv) {
         Ok(cli) => super::dispatch(cli),
@@ -138,9 +156,12 @@ pub fn run(args: &[String], session: &Arc<Session>) -> Result<u8, Failure> {
             Ok(std::process::ExitCode::SUCCESS)
         }
     }));
-    *ACTIVE.write().unwrap_or_else(|e| e.into_inner()) = None;
-    let stopped = cancel::requested();
-    cancel::reset();
+    {
+        let mut active = ACTIVE.write().unwrap_or_else(|e| e.into_inner());
+        *active = None;
+        cancel::reset();
+    }
+    let stopped = session.cancelled.load(Ordering::SeqCst);
     match outcome {
         Ok(Ok(code)) => Ok(status(code)),
         Ok(Err(err)) => {
@@ -219,12 +240,25 @@ pub fn load_scenario(source: &str) -> Result<ScenarioText, Failure> {
     }
 }
 
+/// A scenario from its TOML text, whose relative `arm.urdf` and
+/// `arm.motors` start from `folder` (made absolute), validated as a file
+/// is.
+pub fn scenario_from_text(text: &str, folder: &std::path::Path) -> Result<ScenarioText, Failure> {
+    let doc: toml::Table = text.parse().map_err(|e| Failure::Usage(format!("scenario text: does not parse: {e}")))?;
+    let name = match doc.get("name") {
+        Some(toml::Value::String(n)) => n.clone(),
+        _ => return Err(Failure::Usage("scenario text: name: a scenario needs a `name` (a string)".into())),
+    };
+    let folder = std::path::absolute(folder).map_err(|e| Failure::Usage(format!("{}: {e}", folder.display())))?;
+    scenario_with(&ScenarioText { name, text: text.to_string(), path: None, folder: Some(folder), builtin: false }, &[])
+}
+
 /// `base` with keys set: each override names a key by its dotted path
 /// (`controller.robust.eps_e`), by its own name where one key has it
 /// (`dt`), or by a design axis of a two-link scenario (`eps_e`, `zeta_e0`,
 /// `v_max`: set as `--design` sets them, checked as it checks them);
 /// `box_scale` scales the box of a two-link scenario as `--box-scale`
-/// does. The copy's `name` gets the overrides (`mc_robust_box50-eps_e5.0`),
+/// does. The copy's `name` gets the overrides (`mc_robust_box50-eps_e=5.0`),
 /// unless `name` is one of them, so that its outputs never collide with
 /// the original's. A relative `arm.urdf` or `arm.motors` is made absolute,
 /// since the text no longer lives beside them. Validated as a file is; an
@@ -273,6 +307,24 @@ pub fn scenario_with(base: &ScenarioText, overrides: &[(String, toml::Value)]) -
         }
         set_dotted(&mut doc, &path, value.clone()).map_err(|reason| bad(&path, reason))?;
         suffix.push_str(&format!("-{key}={value}"));
+    }
+    // A key set to one value is no longer a design axis: it leaves the
+    // `[design]` grid (the whole table, once no axis is left in it).
+    let fixed: Vec<&str> = overrides
+        .iter()
+        .flat_map(|(key, _)| {
+            KEYS.iter().flat_map(move |k| {
+                // By one of its axes, that axis; by the key itself, all of them.
+                let whole = k.name == key || k.tables.iter().any(|t| k.path_in(t) == *key);
+                k.design.iter().filter(move |a| whole || a.name == key).map(|a| a.name)
+            })
+        })
+        .collect();
+    if let Some(toml::Value::Table(grid)) = doc.get_mut("design") {
+        grid.retain(|axis, _| !fixed.contains(&axis));
+        if grid.keys().all(|k| k == "grid") {
+            doc.remove("design");
+        }
     }
     if let Some(folder) = &base.folder {
         if let Some(toml::Value::Table(arm)) = doc.get_mut("arm") {

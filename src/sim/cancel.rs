@@ -29,11 +29,6 @@ pub(crate) fn reset() {
     REQUESTED.store(false, Ordering::SeqCst);
 }
 
-/// Whether a stop was asked for since the last [`reset`].
-pub(crate) fn requested() -> bool {
-    REQUESTED.load(Ordering::SeqCst)
-}
-
 /// Unwinds with [`Cancelled`] if a stop was asked for: one relaxed load
 /// when none was. `resume_unwind` does not run the panic hook: nothing is
 /// printed.
