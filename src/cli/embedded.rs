@@ -15,66 +15,15 @@
 //! [`Failure::Cancelled`].
 
 use super::args::Cli;
+pub use super::host::Session;
+use super::host::{keep_stdout, set_active};
 use super::UsageError;
-use crate::sim::cancel::{self, Cancelled};
+use crate::sim::cancel::Cancelled;
 use clap::Parser;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Arc, Mutex};
 
-/// What a command says and how far it has got, shared with the caller.
-#[derive(Default)]
-pub struct Session {
-    stdout: Mutex<String>,
-    messages: Mutex<Vec<String>>,
-    progress: Mutex<Option<Counter>>,
-    /// This session's stop: only its own command sees it, whether it runs
-    /// now or still waits for the one before it.
-    cancelled: AtomicBool,
-}
-
-/// A progress counter, as the command line's progress bar reads it.
-struct Counter {
-    done: Arc<AtomicU64>,
-    total: u64,
-    already: u64,
-}
-
-impl Session {
-    /// A session with nothing said yet.
-    pub fn new() -> Arc<Session> {
-        Arc::new(Session::default())
-    }
-
-    /// Arms done and arms in all, of the sweep or search running now
-    /// (None before it has started counting).
-    pub fn progress(&self) -> Option<(u64, u64)> {
-        let p = self.progress.lock().unwrap_or_else(|e| e.into_inner());
-        p.as_ref().map(|c| ((c.already + c.done.load(Ordering::Relaxed)).min(c.total), c.total))
-    }
-
-    /// Asks this session's command to stop; [`run`] then returns
-    /// [`Failure::Cancelled`]. Another session's command runs on: the
-    /// engine's stop (`crate::sim::cancel`) is asked for only while this
-    /// session's command is the one running, under the lock that [`run`]
-    /// takes to start and end it, so that no stop outlives its command.
-    pub fn cancel(&self) {
-        self.cancelled.store(true, Ordering::SeqCst);
-        let active = ACTIVE.read().unwrap_or_else(|e| e.into_inner());
-        if active.as_ref().is_some_and(|s| std::ptr::eq(Arc::as_ptr(s), self)) {
-            cancel::request();
-        }
-    }
-
-    /// What the command wrote to standard output so far.
-    pub fn stdout(&self) -> String {
-        self.stdout.lock().unwrap_or_else(|e| e.into_inner()).clone()
-    }
-
-    /// The lines the command wrote to standard error so far: warnings, notes.
-    pub fn messages(&self) -> Vec<String> {
-        self.messages.lock().unwrap_or_else(|e| e.into_inner()).clone()
-    }
-}
+/// Held while a command runs: one at a time.
+static RUNNING: Mutex<()> = Mutex::new(());
 
 /// How a command ended that did not succeed.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -104,32 +53,6 @@ impl std::fmt::Display for Failure {
     }
 }
 
-/// The session of the command running now, if one runs embedded.
-static ACTIVE: RwLock<Option<Arc<Session>>> = RwLock::new(None);
-
-/// Held while a command runs: one at a time.
-static RUNNING: Mutex<()> = Mutex::new(());
-
-/// The session output goes to instead of the terminal, if any.
-pub(super) fn active() -> Option<Arc<Session>> {
-    ACTIVE.read().unwrap_or_else(|e| e.into_inner()).clone()
-}
-
-/// Keeps `text` (standard output) for the caller; false when nothing runs embedded.
-pub(super) fn keep_stdout(text: &str) -> bool {
-    active().map(|s| s.stdout.lock().unwrap_or_else(|e| e.into_inner()).push_str(text)).is_some()
-}
-
-/// Keeps one line of standard error for the caller; false when nothing runs embedded.
-pub(super) fn keep_message(text: &str) -> bool {
-    active().map(|s| s.messages.lock().unwrap_or_else(|e| e.into_inner()).push(text.trim_start_matches('\n').to_string())).is_some()
-}
-
-/// Hands a progress counter to the caller; false when nothing runs embedded.
-pub(super) fn keep_progress(done: &Arc<AtomicU64>, total: u64, already: u64) -> bool {
-    active().map(|s| *s.progress.lock().unwrap_or_else(|e| e.into_inner()) = Some(Counter { done: done.clone(), total, already })).is_some()
-}
-
 /// Runs `rled ARGS…` (`args` without the program's name) in this process,
 /// for `session`. Ok gives the command line's exit status: 0, or a status
 /// of a command that wrote its outputs and still did not succeed (3, a
@@ -138,15 +61,7 @@ pub(super) fn keep_progress(done: &Arc<AtomicU64>, total: u64, already: u64) -> 
 /// text in the session's standard output.
 pub fn run(args: &[String], session: &Arc<Session>) -> Result<u8, Failure> {
     let _one_at_a_time = RUNNING.lock().unwrap_or_else(|e| e.into_inner());
-    {
-        let mut active = ACTIVE.write().unwrap_or_else(|e| e.into_inner());
-        cancel::reset();
-        *active = Some(session.clone());
-        // A stop asked for while this command waited for the one before.
-        if session.cancelled.load(Ordering::SeqCst) {
-            cancel::request();
-        }
-    }
+    set_active(Some(session));
     let argv = std::iter::once("rled".to_string()).chain(args.iter().cloned());
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match Cli::try_parse_from(argv) {
         Ok(cli) => super::dispatch(cli),
@@ -156,12 +71,8 @@ pub fn run(args: &[String], session: &Arc<Session>) -> Result<u8, Failure> {
             Ok(std::process::ExitCode::SUCCESS)
         }
     }));
-    {
-        let mut active = ACTIVE.write().unwrap_or_else(|e| e.into_inner());
-        *active = None;
-        cancel::reset();
-    }
-    let stopped = session.cancelled.load(Ordering::SeqCst);
+    set_active(None);
+    let stopped = session.is_cancelled();
     match outcome {
         Ok(Ok(code)) => Ok(status(code)),
         Ok(Err(err)) => {

@@ -19,6 +19,7 @@ mod chain;
 mod chain_worst;
 mod compare;
 pub mod embedded;
+mod host;
 mod margin;
 mod merge;
 mod output;

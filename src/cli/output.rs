@@ -1,14 +1,14 @@
 //! Writing to stdout and stderr without panicking: a closed pipe
 //! (`rled report f | head`) ends the program quietly with the
 //! conventional status, a full device is an error with a message. A
-//! command run embedded (`super::embedded`) keeps both for its caller.
+//! command run embedded (`super::host`) keeps both for its caller.
 
 use anyhow::{Context, Result};
 use std::io::Write;
 
 /// Writes `text` to stdout, flushed.
 pub(super) fn print(text: &str) -> Result<()> {
-    if super::embedded::keep_stdout(text) {
+    if super::host::keep_stdout(text) {
         return Ok(());
     }
     let mut out = std::io::stdout().lock();
@@ -23,7 +23,7 @@ pub(super) fn line(text: &str) -> Result<()> {
 /// Writes one line to stderr; a stderr that cannot be written to is ignored
 /// (there is nowhere left to say so).
 pub(super) fn error(text: &str) {
-    if super::embedded::keep_message(text) {
+    if super::host::keep_message(text) {
         return;
     }
     let _ = writeln!(std::io::stderr().lock(), "{text}");

@@ -31,7 +31,7 @@ impl Progress {
     pub(super) fn start(counter: Arc<AtomicU64>, total: u64, already: u64, visible: bool) -> Progress {
         let done = Arc::new(AtomicBool::new(false));
         // Run embedded, the caller draws its own progress from the counter.
-        if super::embedded::keep_progress(&counter, total, already) || !visible {
+        if super::host::keep_progress(&counter, total, already) || !visible {
             return Progress { done, handle: None };
         }
         let flag = done.clone();
