@@ -313,12 +313,15 @@ def simulate(
         return read(w.out / "trajectory.arrow")
 
 
-def rerun(results: PathLike, arm: int, design: int = 0, *, save_every: Optional[int] = None, out: Optional[PathLike] = None) -> pa.Table:
+def rerun(
+    results: PathLike, arm: int, design: Optional[int] = None, *, save_every: Optional[int] = None, out: Optional[PathLike] = None
+) -> pa.Table:
     """``rled simulate --from RESULTS --arm I``: one arm of a sweep's results
-    file again, with its trajectory (its scenario, seed, design, step and
-    horizon are the file's own)."""
+    file again, with its trajectory (its scenario, seed, step and horizon
+    are the file's own; ``design`` is the design of a design sweep's arm)."""
     with _Workspace(out, "rerun") as w:
-        args = ["simulate", "--from", os.fspath(results), "--arm", str(arm), "--design", str(design), "--out", str(w.out), "--no-plots"]
+        args = ["simulate", "--from", os.fspath(results), "--arm", str(arm), "--out", str(w.out), "--no-plots"]
+        _flag(args, "--design", design)
         _flag(args, "--save-every", save_every)
         status, _, messages = run_command(args, False)
         _warn_for(status, messages)

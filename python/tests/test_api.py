@@ -180,6 +180,10 @@ def test_simulate_worst_report_and_adapters(workdir):
     swept = rled.sweep("mc_robust_box50", arms=16, progress=False, **QUICK)
     md = rled.report(swept.slice(0, 16), workdir / "report", plots=False)
     assert md.read_text().startswith("# Sweep report: mc_robust_box50")
+    kept = workdir / "kept.arrow"
+    rled.sweep("mc_robust_box50", arms=4, progress=False, out=kept, **QUICK)
+    again = rled.rerun(kept, arm=2)
+    assert again.num_rows > 0
     info = rled.adapters()
     assert info["cpu"]["current"] in info["cpu"]["available"]
     assert list((workdir / "tmp").iterdir()) == []
