@@ -45,16 +45,17 @@ def main():
         rled_alloc = pa.total_allocated_bytes() - before
         t, _ = timed(lambda: ipc.open_file(str(path)).read_all())
         rows.append(("pyarrow.ipc.open_file(...).read_all()", t))
-        t, _ = timed(lambda: pl.read_ipc(path, memory_map=False))
-        rows.append(("polars.read_ipc(memory_map=False)", t))
+        t, _ = timed(lambda: pl.read_ipc(path))
+        rows.append(("polars.read_ipc", t))
         t, frame = timed(lambda: pl.from_arrow(table, rechunk=False))
         rows.append(("polars.from_arrow(rled table, rechunk=False)", t))
         column = table.column("e_tail_max")
         addresses = {c.buffers()[1].address for c in column.chunks}
-        polars_pointers = set()
-        for s in frame["e_tail_max"].get_chunks():
-            pointer, offset, _ = s._get_buffer_info()
-            polars_pointers.add(pointer + 8 * offset)
+        # polars gives its buffers back to pyarrow without a copy: the same
+        # addresses, chunk by chunk, had neither side copied.
+        chunks = frame["e_tail_max"].get_chunks()
+        polars_pointers = {c.to_arrow().buffers()[1].address for c in chunks}
+        print(f"polars holds e_tail_max in {len(chunks)} chunks")
         print(f"{arms} arms, {len(table.schema)} columns, {size / 2**20:.1f} MiB file, {column.num_chunks} batches")
         print(f"pyarrow allocated {rled_alloc} bytes for rled.read's table; polars shares its buffers: {polars_pointers <= addresses}")
         print()
